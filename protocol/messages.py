@@ -1,0 +1,322 @@
+"""Every message that crosses a process boundary, as a frozen, validated dataclass.
+
+Frames: "world" is the simulator's inertial frame (z up). The object's planar state is measured at its
+reference point p (the paper's q = [x_p, y_p, theta]). "Body" vectors of the object are in the object's frame
+with p as origin. Joint vectors follow the order of the robot's hinge/slide joints in its own MJCF.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated, ClassVar
+
+from protocol.errors import FieldError
+from protocol.schema import (
+    FACES,
+    PARTICIPANT_ID,
+    ROBOT_ID,
+    Bool,
+    Float,
+    Floats,
+    Int,
+    Items,
+    Record,
+    Str,
+    Strs,
+)
+
+SCHEMA_VERSION = 1
+
+Step = Annotated[int, Int(0)]
+TimeS = Annotated[float, Float(0.0)]
+RobotId = Annotated[str, ROBOT_ID]
+Vec2 = Annotated[tuple[float, ...], Floats(2)]
+Vec3 = Annotated[tuple[float, ...], Floats(3)]
+JointVec = Annotated[tuple[float, ...], Floats(min_n=1, max_n=32)]
+
+MAX_MJCF_CHARS = 2_000_000
+
+
+class Message(Record):
+    """A top-level message: has a wire ``KIND`` and a per-kind payload size limit in bytes."""
+
+    __slots__ = ()
+    KIND: ClassVar[str]
+    MAX_BYTES: ClassVar[int] = 64 * 1024
+
+
+@dataclass(frozen=True, slots=True)
+class WorldTick(Message):
+    """The simulator's clock: published last at every control tick, after the states of that step.
+
+    ``allocation_step`` is the step stamp of the newest allocation a barrier participant had published when
+    it answered the previous tick (-1: none yet). An agent acts on exactly that allocation, waiting for it if
+    it has not arrived, which keeps lockstep runs deterministic whatever the network's timing.
+    """
+
+    KIND = "world_tick"
+    step: Step
+    sim_time_s: TimeS
+    allocation_step: Annotated[int, Int(-1)]
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectState(Message):
+    """The object's planar state at the reference point p, world frame (a motion-capture reading)."""
+
+    KIND = "object_state"
+    step: Step
+    sim_time_s: TimeS
+    pose: Vec3
+    """[x_p (m), y_p (m), yaw (rad)]"""
+    velocity: Vec3
+    """[xd_p (m/s), yd_p (m/s), yaw rate (rad/s)]: the velocity of the point p itself."""
+
+
+@dataclass(frozen=True, slots=True)
+class RobotState(Message):
+    """What a robot's sensors report each control tick, like Unitree's LowState plus the push plate."""
+
+    KIND = "robot_state"
+    robot_id: RobotId
+    step: Step
+    sim_time_s: TimeS
+    base_position: Vec3
+    """world frame, m"""
+    base_quat: Annotated[tuple[float, ...], Floats(4)]
+    """orientation (w, x, y, z), body to world"""
+    base_lin_vel: Vec3
+    """world frame, m/s"""
+    base_ang_vel: Vec3
+    """body frame, rad/s (what a gyroscope reads)"""
+    joint_q: JointVec
+    joint_dq: JointVec
+    joint_tau: JointVec
+    """the torque or force each motor applied in the last physics step, N m or N"""
+    foot_force: Annotated[tuple[float, ...], Floats(min_n=0, max_n=8)]
+    """normal contact force on each foot geom (named foot*), N, in the robot's foot order"""
+    plate_force: Vec3
+    """net contact force on the push plate (geoms named push_plate*), world frame, N"""
+
+    def _check(self, path: str) -> None:
+        n = len(self.joint_q)
+        for name in ("joint_dq", "joint_tau"):
+            if len(getattr(self, name)) != n:
+                raise FieldError(
+                    f"{path}.{name}", f"expected {n} numbers like joint_q, got {len(getattr(self, name))}"
+                )
+
+
+@dataclass(frozen=True, slots=True)
+class RobotCommand(Message):
+    """A motor command like Unitree's LowCmd; the motor applies tau + kp (q - q_meas) + kd (dq - dq_meas).
+
+    ``step`` is the control tick it answers (the lockstep barrier waits for it); ``command_token`` is the
+    secret the simulator handed to the session that spawned the robot.
+    """
+
+    KIND = "robot_command"
+    robot_id: RobotId
+    step: Step
+    command_token: Annotated[str, Str(max_len=64)]
+    q: JointVec
+    dq: JointVec
+    kp: JointVec
+    kd: JointVec
+    tau: JointVec
+
+    def _check(self, path: str) -> None:
+        n = len(self.q)
+        for name in ("dq", "kp", "kd", "tau"):
+            if len(getattr(self, name)) != n:
+                raise FieldError(
+                    f"{path}.{name}", f"expected {n} numbers like q, got {len(getattr(self, name))}"
+                )
+        for name in ("kp", "kd"):
+            for i, gain in enumerate(getattr(self, name)):
+                if gain < 0:
+                    raise FieldError(f"{path}.{name}[{i}]", f"gain must be >= 0, got {gain}")
+
+
+@dataclass(frozen=True, slots=True)
+class StepDone(Message):
+    """A barrier answer from a participant that is not a robot (coordinator, test drivers).
+
+    ``allocation_step``: the step stamp of the newest allocation this participant has published (-1: none).
+    """
+
+    KIND = "step_done"
+    participant_id: Annotated[str, PARTICIPANT_ID]
+    step: Step
+    allocation_step: Annotated[int, Int(-1)]
+
+
+@dataclass(frozen=True, slots=True)
+class RobotAllocation(Record):
+    """One robot's share of the object wrench (paper eq. 20), in the object's body frame about p."""
+
+    robot_id: RobotId
+    active: Annotated[bool, Bool()]
+    face: Annotated[str, Str(max_len=2, choices=FACES)]
+    force_n: Annotated[float, Float(0.0, 10_000.0)]
+    """push force magnitude F_r,i >= 0"""
+    direction_body: Vec2
+    """unit push direction n_r,i (into the object), object frame"""
+    contact_point_body: Vec2
+    """r_i = r_i0 + d_i t_i, object frame, relative to p, m"""
+    contact_offset_m: Annotated[float, Float(-100.0, 100.0)]
+    """d_i: offset along the face from the robot's nominal point r_i0, m"""
+
+    def _check(self, path: str) -> None:
+        norm = (self.direction_body[0] ** 2 + self.direction_body[1] ** 2) ** 0.5
+        if abs(norm - 1.0) > 1e-6:
+            raise FieldError(f"{path}.direction_body", f"must be a unit vector, norm is {norm:.6g}")
+        if not self.active and self.force_n != 0.0:
+            raise FieldError(f"{path}.force_n", f"must be 0 for an inactive robot, got {self.force_n}")
+
+
+@dataclass(frozen=True, slots=True)
+class Allocation(Message):
+    """The coordinator's distribution of the object wrench over the team, at ``step``."""
+
+    KIND = "allocation"
+    step: Step
+    sim_time_s: TimeS
+    robots: Annotated[tuple[RobotAllocation, ...], Items(RobotAllocation, max_n=64)]
+
+    def _check(self, path: str) -> None:
+        ids = [r.robot_id for r in self.robots]
+        for i, rid in enumerate(ids):
+            if rid in ids[:i]:
+                raise FieldError(f"{path}.robots[{i}].robot_id", f"duplicate robot id {rid!r}")
+
+    def for_robot(self, robot_id: str) -> RobotAllocation | None:
+        return next((r for r in self.robots if r.robot_id == robot_id), None)
+
+
+@dataclass(frozen=True, slots=True)
+class AgentStatus(Message):
+    """A robot agent's report to the coordinator: its behaviour mode and what its push plate senses."""
+
+    KIND = "agent_status"
+    robot_id: RobotId
+    step: Step
+    mode: Annotated[
+        str, Str(max_len=16, choices=("spawning", "idle", "approach", "engage", "push", "fallen"))
+    ]
+    in_contact: Annotated[bool, Bool()]
+    contact_point: Vec2
+    """measured contact point, world frame, m (the plate centre when not in contact)"""
+    contact_normal: Vec2
+    """unit normal of the push, world frame"""
+    fallen: Annotated[bool, Bool()]
+
+
+@dataclass(frozen=True, slots=True)
+class SpawnRequest(Message):
+    """An agent asks the simulator to add its robot, described by the robot's own MJCF."""
+
+    KIND = "spawn_request"
+    MAX_BYTES = MAX_MJCF_CHARS + 4096
+    robot_id: RobotId
+    kind: Annotated[str, Str(max_len=32, pattern=r"[a-z][a-z0-9_]*")]
+    mjcf: Annotated[str, Str(max_len=MAX_MJCF_CHARS)]
+    initial_pose: Vec3
+    """[x, y, yaw] of the robot's root body in the world"""
+    at_step: Step
+    """spawn at this control tick (0: as soon as possible); lets a scheduled join be deterministic"""
+
+
+@dataclass(frozen=True, slots=True)
+class SpawnReply(Message):
+    """The simulator's answer; on success it carries the command token only the requester receives."""
+
+    KIND = "spawn_reply"
+    robot_id: RobotId
+    accepted: Annotated[bool, Bool()]
+    reason: Annotated[str, Str(max_len=2000)]
+    step: Step
+    command_token: Annotated[str, Str(max_len=64)]
+    joint_names: Annotated[tuple[str, ...], Strs(Str(max_len=128), max_n=32)]
+    torque_limits: Annotated[tuple[float, ...], Floats(min_n=0, max_n=32)]
+
+
+@dataclass(frozen=True, slots=True)
+class WorldInfo(Message):
+    """What any participant may know of the world: timing and the object's outline (as a camera sees it)."""
+
+    KIND = "world_info"
+    step: Step
+    physics_dt_s: Annotated[float, Float(1e-5, 0.1)]
+    control_period_s: Annotated[float, Float(1e-4, 1.0)]
+    lockstep: Annotated[bool, Bool()]
+    footprint_about_p: Annotated[tuple[float, ...], Floats(4)]
+    """(x_min, x_max, y_min, y_max) of the object's footprint, object frame, p at the origin, m"""
+    object_height_m: Annotated[float, Float(0.0, 100.0)]
+    robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
+
+
+@dataclass(frozen=True, slots=True)
+class WorldEvent(Message):
+    """Something that happened in the world, for everyone's log: a spawn, a departure, a load drop, the end.
+
+    For ``robot_joined`` the detail starts with the robot's kind.
+    """
+
+    KIND = "world_event"
+    step: Step
+    sim_time_s: TimeS
+    kind: Annotated[
+        str,
+        Str(
+            max_len=24,
+            choices=(
+                "started",
+                "robot_joined",
+                "robot_left",
+                "robot_dropped",
+                "load_dropped",
+                "deadline_missed",
+                "run_end",
+            ),
+        ),
+    ]
+    subject: Annotated[str, Str(max_len=64)]
+    """the robot or participant id, or the load's name; empty when none applies"""
+    detail: Annotated[str, Str(max_len=2000)]
+
+
+@dataclass(frozen=True, slots=True)
+class ProcessStats(Message):
+    """A process's counters (missed deadlines, rejected messages, ...), published now and then and at exit."""
+
+    KIND = "process_stats"
+    participant_id: Annotated[str, PARTICIPANT_ID]
+    step: Step
+    names: Annotated[tuple[str, ...], Strs(Str(max_len=64, pattern=r"[a-z][a-z0-9_]*"), max_n=64)]
+    values: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
+
+    def _check(self, path: str) -> None:
+        if len(self.values) != len(self.names):
+            raise FieldError(
+                f"{path}.values", f"expected {len(self.names)} numbers like names, got {len(self.values)}"
+            )
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(zip(self.names, self.values, strict=True))
+
+
+MESSAGE_TYPES: tuple[type[Message], ...] = (
+    WorldTick,
+    ObjectState,
+    RobotState,
+    RobotCommand,
+    StepDone,
+    Allocation,
+    AgentStatus,
+    SpawnRequest,
+    SpawnReply,
+    WorldInfo,
+    WorldEvent,
+    ProcessStats,
+)

@@ -1,0 +1,671 @@
+"""Scenario files: TOML -> validated, frozen dataclasses.
+
+A scenario describes one run: the object (ground truth that only the simulator reads), the terrain, the
+desired trajectory of the object's reference point p, the robots and timed events.
+
+Every problem raises :class:`~protocol.errors.ScenarioError` whose ``field`` is the TOML path of the bad
+value (``object.mass``, ``terrain[2].region``, ``robot[1].start[0]``). The dataclasses validate themselves,
+so building one in code with a bad value fails the same way; a dataclass names the TOML key of its own
+table (``mass``, not ``mass_kg``) and the parser puts the path of the table in front (``object.mass``).
+
+Frames and units: lengths in m, masses in kg, times in s of simulated time, angles in rad. "Body frame" is
+the object's frame centred on the geometric centre of its main box; the footprint is that box's
+rectangle ``[-size[0]/2, size[0]/2] x [-size[1]/2, size[1]/2]``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, fields, replace
+from itertools import pairwise
+from pathlib import Path
+from typing import Any
+
+import scenarios
+from protocol.errors import ScenarioError
+
+SHAPES = ("box", "composite")
+FACES = ("-x", "+x", "-y", "+y")
+TRAJECTORY_KINDS = ("waypoints", "line", "arc", "figure8")
+YAW_MODES = ("given", "tangent")
+EVENT_KINDS = ("drop_load",)
+MAX_DURATION_S = 3600.0
+DEFAULT_LOAD_SIZE = (0.2, 0.2, 0.2)
+
+_ROBOT_ID = re.compile(r"[a-z][a-z0-9_]{0,31}")
+# Relative slack for the inertia triangle inequality: a flat plate has Izz = Ixx + Iyy exactly, which
+# rounding must not turn into a rejection.
+_TRIANGLE_SLACK = 1e-12
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Value checks: each returns the normalised value (float, tuple of floats, ...) or raises ScenarioError.
+
+
+def _type_name(value: object) -> str:
+    return type(value).__name__
+
+
+def _real(field: str, value: object) -> float:
+    """``value`` as a finite float. Bools are rejected although Python counts them as ints."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(field, f"expected a number, got {_type_name(value)}")
+    if not math.isfinite(value):
+        raise ScenarioError(field, f"must be finite, got {value}")
+    return float(value)
+
+
+def _bounded(
+    field: str, value: object, low: float, high: float, *, closed_low: bool = False, closed_high: bool = True
+) -> float:
+    """A finite float in the interval from ``low`` to ``high`` (open or closed at each end)."""
+    x = _real(field, value)
+    below = x < low if closed_low else x <= low
+    above = x > high if closed_high else x >= high
+    if below or above:
+        interval = f"{'[' if closed_low else '('}{low:g}, {high:g}{']' if closed_high else ')'}"
+        raise ScenarioError(field, f"must be in {interval}, got {x}")
+    return x
+
+
+def _positive(field: str, value: object) -> float:
+    x = _real(field, value)
+    if x <= 0.0:
+        raise ScenarioError(field, f"must be > 0, got {x}")
+    return x
+
+
+def _non_negative(field: str, value: object) -> float:
+    x = _real(field, value)
+    if x < 0.0:
+        raise ScenarioError(field, f"must be >= 0, got {x}")
+    return x
+
+
+def _integer(field: str, value: object, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ScenarioError(field, f"expected an integer, got {_type_name(value)}")
+    if value < low:
+        raise ScenarioError(field, f"must be >= {low}, got {value}")
+    return value
+
+
+def _string(field: str, value: object) -> str:
+    if not isinstance(value, str):
+        raise ScenarioError(field, f"expected a string, got {_type_name(value)}")
+    if not value:
+        raise ScenarioError(field, "must not be empty")
+    return value
+
+
+def _choice(field: str, value: object, choices: tuple[str, ...]) -> str:
+    text = _string(field, value)
+    if text not in choices:
+        raise ScenarioError(field, f"must be one of {', '.join(map(repr, choices))}, got {text!r}")
+    return text
+
+
+def _sequence(field: str, value: object, what: str) -> Sequence[Any]:
+    if not isinstance(value, list | tuple):
+        raise ScenarioError(field, f"expected {what}, got {_type_name(value)}")
+    return value
+
+
+def _numbers(field: str, value: object) -> tuple[float, ...]:
+    """A list of any length of finite numbers."""
+    items = _sequence(field, value, "a list of numbers")
+    return tuple(_real(f"{field}[{i}]", x) for i, x in enumerate(items))
+
+
+def _vector(field: str, value: object, length: int) -> tuple[float, ...]:
+    """Exactly ``length`` finite numbers."""
+    items = _sequence(field, value, f"{length} numbers")
+    if len(items) != length:
+        raise ScenarioError(field, f"expected {length} numbers, got {len(items)}")
+    return _numbers(field, items)
+
+
+def _box_size(field: str, value: object) -> tuple[float, ...]:
+    """Full extents (x, y, z) of a box, m, each in (0, 10]."""
+    size = _vector(field, value, 3)
+    return tuple(_bounded(f"{field}[{i}]", s, 0, 10) for i, s in enumerate(size))
+
+
+def _items(field: str, value: object, kind: type) -> tuple[Any, ...]:
+    items = _sequence(field, value, f"a tuple of {kind.__name__}")
+    for i, item in enumerate(items):
+        if not isinstance(item, kind):
+            raise ScenarioError(f"{field}[{i}]", f"expected a {kind.__name__}, got {_type_name(item)}")
+    return tuple(items)
+
+
+def _check_in_footprint(field: str, point: tuple[float, ...], size: tuple[float, ...]) -> None:
+    """``point`` (x, y), body frame, must lie in the footprint of a main box of ``size``; the edge counts."""
+    half_x, half_y = size[0] / 2, size[1] / 2
+    if abs(point[0]) > half_x or abs(point[1]) > half_y:
+        raise ScenarioError(
+            field,
+            f"({point[0]:g}, {point[1]:g}) lies outside the footprint "
+            f"[{-half_x:g}, {half_x:g}] x [{-half_y:g}, {half_y:g}]",
+        )
+
+
+def _set(instance: object, name: str, value: object) -> None:
+    """Store a normalised value (e.g. a list turned into a tuple of floats) on a frozen dataclass."""
+    object.__setattr__(instance, name, value)
+
+
+def solid_box_inertia(size: tuple[float, ...], mass_kg: float) -> tuple[float, float, float]:
+    """Principal inertia (Ixx, Iyy, Izz), kg m^2, of a solid homogeneous box of full extents ``size`` (m)."""
+    x, y, z = size
+    return (mass_kg * (y * y + z * z) / 12, mass_kg * (x * x + z * z) / 12, mass_kg * (x * x + y * y) / 12)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The dataclasses.
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectPart:
+    """A box rigidly attached to the main box of a composite object; geometry only.
+
+    ``size``: full extents (x, y, z), m, each in (0, 10]. ``position``: (x, y, z) of the part's centre
+    relative to the main box's geometric centre, body frame, m.
+    """
+
+    size: tuple[float, float, float]
+    position: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        _set(self, "size", _box_size("size", self.size))
+        _set(self, "position", _vector("position", self.position, 3))
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectSpec:
+    """The pushed object. ``mass_kg``, ``com_offset`` and ``inertia`` are ground truth for the simulator.
+
+    ``shape``: "box" or "composite" (main box plus ``parts``). ``size``: full extents (x, y, z) of the main
+    box, m, each in (0, 10]. ``mass_kg``: in (0, 1000]. ``com_offset``: (x, y) of the centre of mass, body
+    frame, m, within the footprint. ``inertia``: principal moments (Ixx, Iyy, Izz) about the COM, kg m^2,
+    each > 0 and satisfying the triangle inequality. ``reference_point``: (x, y) of p, the point whose pose
+    is the state, body frame, m, within the footprint (edge included). ``initial_pose``: (x, y, yaw) of p
+    in the world, m and rad. ``parts``: non-empty exactly when ``shape`` is "composite".
+    A scenario file may omit ``inertia``; the parser then fills in ``solid_box_inertia(size, mass)``.
+    """
+
+    shape: str
+    size: tuple[float, float, float]
+    mass_kg: float
+    com_offset: tuple[float, float]
+    inertia: tuple[float, float, float]
+    reference_point: tuple[float, float]
+    initial_pose: tuple[float, float, float]
+    parts: tuple[ObjectPart, ...] = ()
+
+    def __post_init__(self) -> None:
+        _choice("shape", self.shape, SHAPES)
+        _set(self, "size", _box_size("size", self.size))
+        _set(self, "mass_kg", _bounded("mass", self.mass_kg, 0, 1000))
+        _set(self, "com_offset", _vector("com_offset", self.com_offset, 2))
+        _check_in_footprint("com_offset", self.com_offset, self.size)
+        inertia = _vector("inertia", self.inertia, 3)
+        _set(self, "inertia", tuple(_positive(f"inertia[{i}]", m) for i, m in enumerate(inertia)))
+        if 2 * max(self.inertia) > sum(self.inertia) * (1 + _TRIANGLE_SLACK):
+            raise ScenarioError(
+                "inertia",
+                f"principal moments {self.inertia} violate the triangle inequality "
+                "(each must be <= the sum of the other two)",
+            )
+        _set(self, "reference_point", _vector("reference_point", self.reference_point, 2))
+        _check_in_footprint("reference_point", self.reference_point, self.size)
+        _set(self, "initial_pose", _vector("initial_pose", self.initial_pose, 3))
+        _set(self, "parts", _items("part", self.parts, ObjectPart))
+        if self.shape == "box" and self.parts:
+            raise ScenarioError("part", 'parts are only allowed with shape = "composite"')
+        if self.shape == "composite" and not self.parts:
+            raise ScenarioError("part", 'shape = "composite" needs at least one [[object.part]]')
+
+    def footprint_about_p(self) -> tuple[float, float, float, float]:
+        """Footprint rectangle (x_min, x_max, y_min, y_max), m, in the body frame with origin at p."""
+        half_x, half_y = self.size[0] / 2, self.size[1] / 2
+        px, py = self.reference_point
+        return (-half_x - px, half_x - px, -half_y - py, half_y - py)
+
+
+@dataclass(frozen=True, slots=True)
+class TerrainPatch:
+    """An axis-aligned world rectangle with sliding friction coefficient ``friction`` in (0, 5].
+
+    ``region``: (x_min, x_max, y_min, y_max), m, with min < max.
+    """
+
+    friction: float
+    region: tuple[float, float, float, float]
+
+    def __post_init__(self) -> None:
+        _set(self, "friction", _bounded("friction", self.friction, 0, 5))
+        x_min, x_max, y_min, y_max = _vector("region", self.region, 4)
+        if not (x_min < x_max and y_min < y_max):
+            raise ScenarioError("region", f"needs x_min < x_max and y_min < y_max, got {self.region}")
+        _set(self, "region", (x_min, x_max, y_min, y_max))
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether the world point (x, y), m, is in the patch; the edge counts."""
+        x_min, x_max, y_min, y_max = self.region
+        return x_min <= x <= x_max and y_min <= y <= y_max
+
+
+# TOML key -> dataclass field of TrajectorySpec, and which keys each kind requires and accepts.
+_TRAJECTORY_FIELDS = {
+    "kind": "kind",
+    "times": "times_s",
+    "yaw": "yaw",
+    "points": "points",
+    "center": "center",
+    "radius": "radius_m",
+    "start_angle": "start_angle_rad",
+    "sweep": "sweep_rad",
+    "amplitude": "amplitude",
+    "laps": "laps",
+    "yaw0": "yaw0_rad",
+}
+_TRAJECTORY_REQUIRED = {
+    "waypoints": ("kind", "points", "times"),
+    "line": ("kind", "points", "times"),
+    "arc": ("kind", "center", "radius", "start_angle", "sweep", "times"),
+    "figure8": ("kind", "center", "amplitude", "times"),
+}
+_TRAJECTORY_OPTIONAL = {
+    "waypoints": ("yaw",),
+    "line": ("yaw",),
+    "arc": ("yaw", "yaw0"),
+    "figure8": ("yaw", "laps", "yaw0"),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class TrajectorySpec:
+    """The desired trajectory of p; :class:`protocol.trajectory.Trajectory` turns it into q_d(t).
+
+    ``kind``: "waypoints", "line" (two waypoints), "arc" or "figure8". ``times_s``: strictly increasing,
+    first >= 0, s; one per waypoint, or (t0, t1) for arc and figure8. ``yaw``: "given" or "tangent" (yaw
+    follows the direction of travel). ``points``: waypoints (x, y, yaw), m and rad (yaw ignored when
+    tangent). ``center``: (x, y), m. ``radius_m`` > 0; ``start_angle_rad``: angle of the start point seen
+    from the centre; ``sweep_rad``: nonzero, signed (positive = counter-clockwise). ``amplitude``: (ax, ay),
+    m, > 0, the half extents of the figure eight; ``laps`` >= 1. ``yaw0_rad``: the constant yaw of an arc or
+    figure eight with yaw "given". Fields a kind does not use keep their defaults.
+    """
+
+    kind: str
+    times_s: tuple[float, ...]
+    yaw: str = "given"
+    points: tuple[tuple[float, float, float], ...] = ()
+    center: tuple[float, float] | None = None
+    radius_m: float | None = None
+    start_angle_rad: float | None = None
+    sweep_rad: float | None = None
+    amplitude: tuple[float, float] | None = None
+    laps: int = 1
+    yaw0_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        _choice("kind", self.kind, TRAJECTORY_KINDS)
+        _choice("yaw", self.yaw, YAW_MODES)
+        self._check_fields_of_kind()
+        times = _numbers("times", self.times_s)
+        if any(b <= a for a, b in pairwise(times)):
+            raise ScenarioError("times", f"must be strictly increasing, got {times}")
+        if times and times[0] < 0:
+            raise ScenarioError("times", f"first time must be >= 0, got {times[0]}")
+        _set(self, "times_s", times)
+        if self.kind in ("waypoints", "line"):
+            self._check_waypoints()
+        else:
+            self._check_phase_path()
+
+    def _check_fields_of_kind(self) -> None:
+        allowed = _TRAJECTORY_REQUIRED[self.kind] + _TRAJECTORY_OPTIONAL[self.kind]
+        defaults = {f.name: f.default for f in fields(self)}
+        for key, name in _TRAJECTORY_FIELDS.items():
+            value = getattr(self, name)
+            if key in _TRAJECTORY_REQUIRED[self.kind] and value == defaults[name]:
+                raise ScenarioError(key, f"required for kind {self.kind!r}")
+            if key not in allowed and value != defaults[name]:
+                raise ScenarioError(key, f"not used by kind {self.kind!r}")
+        if self.yaw == "tangent" and self.yaw0_rad != defaults["yaw0_rad"]:
+            raise ScenarioError("yaw0", 'only used with yaw = "given"')
+
+    def _check_waypoints(self) -> None:
+        rows = _sequence("points", self.points, "a list of [x, y, yaw] points")
+        points = tuple(_vector(f"points[{i}]", row, 3) for i, row in enumerate(rows))
+        if self.kind == "line" and len(points) != 2:
+            raise ScenarioError("points", f"kind 'line' needs exactly 2 points, got {len(points)}")
+        if len(points) < 2:
+            raise ScenarioError("points", f"needs at least 2 points, got {len(points)}")
+        if len(self.times_s) != len(points):
+            raise ScenarioError(
+                "times", f"expected {len(points)} times (one per point), got {len(self.times_s)}"
+            )
+        _set(self, "points", points)
+
+    def _check_phase_path(self) -> None:
+        if len(self.times_s) != 2:
+            raise ScenarioError("times", f"expected 2 numbers [t0, t1], got {len(self.times_s)}")
+        _set(self, "center", _vector("center", self.center, 2))
+        _set(self, "yaw0_rad", _real("yaw0", self.yaw0_rad))
+        if self.kind == "arc":
+            _set(self, "radius_m", _positive("radius", self.radius_m))
+            _set(self, "start_angle_rad", _real("start_angle", self.start_angle_rad))
+            sweep = _real("sweep", self.sweep_rad)
+            if sweep == 0.0:
+                raise ScenarioError("sweep", "must be nonzero")
+            _set(self, "sweep_rad", sweep)
+        else:
+            amplitude = _vector("amplitude", self.amplitude, 2)
+            _set(self, "amplitude", tuple(_positive(f"amplitude[{i}]", a) for i, a in enumerate(amplitude)))
+            _set(self, "laps", _integer("laps", self.laps, 1))
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSpec:
+    """One robot of the team.
+
+    ``id``: ``[a-z][a-z0-9_]{0,31}``. ``face``: the footprint face it pushes on, "-x", "+x", "-y" or "+y".
+    ``offset_m``: along that face from its centre, m (|offset| < half the face length, checked by
+    :class:`Scenario`). ``start``: (x, y, yaw) where it starts in the world, m and rad. ``join_at_s``: s,
+    >= 0 (and < the scenario's duration); ``leave_at_s``: s, > ``join_at_s``, or None if it never leaves.
+    """
+
+    id: str
+    face: str
+    offset_m: float
+    start: tuple[float, float, float]
+    join_at_s: float
+    leave_at_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if not _ROBOT_ID.fullmatch(_string("id", self.id)):
+            raise ScenarioError("id", f"must match [a-z][a-z0-9_]{{0,31}}, got {self.id!r}")
+        _choice("face", self.face, FACES)
+        _set(self, "offset_m", _real("offset", self.offset_m))
+        _set(self, "start", _vector("start", self.start, 3))
+        _set(self, "join_at_s", _non_negative("join_at", self.join_at_s))
+        if self.leave_at_s is not None:
+            leave = _real("leave_at", self.leave_at_s)
+            if leave <= self.join_at_s:
+                raise ScenarioError("leave_at", f"must be > join_at ({self.join_at_s}), got {leave}")
+            _set(self, "leave_at_s", leave)
+
+
+@dataclass(frozen=True, slots=True)
+class LoadDrop:
+    """Event: a box load of ``mass_kg`` in (0, 100] is dropped onto the object at time ``at_s`` (s, >= 0).
+
+    ``position``: (x, y) on the object, body frame, m, within the footprint (checked by :class:`Scenario`).
+    ``size``: full extents (x, y, z) of the load, m, each in (0, 10].
+    """
+
+    at_s: float
+    mass_kg: float
+    position: tuple[float, float]
+    size: tuple[float, float, float] = DEFAULT_LOAD_SIZE
+
+    def __post_init__(self) -> None:
+        _set(self, "at_s", _non_negative("at", self.at_s))
+        _set(self, "mass_kg", _bounded("mass", self.mass_kg, 0, 100))
+        _set(self, "position", _vector("position", self.position, 2))
+        _set(self, "size", _box_size("size", self.size))
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """One run. ``duration_s``: simulated time, s, in (0, 3600]. ``seed``: int >= 0 for every random draw.
+
+    ``terrain``: at least one patch; later patches win where they overlap. ``robots``: at least one, unique
+    ids. ``events``: stored sorted by time (stable, so simultaneous events keep their file order).
+    """
+
+    name: str
+    duration_s: float
+    seed: int
+    object: ObjectSpec
+    terrain: tuple[TerrainPatch, ...]
+    trajectory: TrajectorySpec
+    robots: tuple[RobotSpec, ...]
+    events: tuple[LoadDrop, ...] = ()
+
+    def __post_init__(self) -> None:
+        _string("name", self.name)
+        _set(self, "duration_s", _bounded("duration", self.duration_s, 0, MAX_DURATION_S))
+        _integer("seed", self.seed, 0)
+        if not isinstance(self.object, ObjectSpec):
+            raise ScenarioError("object", f"expected an ObjectSpec, got {_type_name(self.object)}")
+        if not isinstance(self.trajectory, TrajectorySpec):
+            raise ScenarioError("trajectory", f"expected a TrajectorySpec, got {_type_name(self.trajectory)}")
+        _set(self, "terrain", _items("terrain", self.terrain, TerrainPatch))
+        if not self.terrain:
+            raise ScenarioError("terrain", "needs at least one [[terrain]] patch")
+        _set(self, "robots", _items("robot", self.robots, RobotSpec))
+        self._check_robots()
+        events = _items("event", self.events, LoadDrop)
+        for i, event in enumerate(events):
+            _bounded(f"event[{i}].at", event.at_s, 0, self.duration_s, closed_low=True)
+            _check_in_footprint(f"event[{i}].position", event.position, self.object.size)
+        _set(self, "events", tuple(sorted(events, key=lambda event: event.at_s)))
+
+    def _check_robots(self) -> None:
+        if not self.robots:
+            raise ScenarioError("robot", "needs at least one [[robot]]")
+        first_index: dict[str, int] = {}
+        for i, robot in enumerate(self.robots):
+            if robot.id in first_index:
+                raise ScenarioError(
+                    f"robot[{i}].id",
+                    f"duplicate id {robot.id!r} (first used by robot[{first_index[robot.id]}])",
+                )
+            first_index[robot.id] = i
+            # A face normal to x runs along y, and the other way round.
+            face_length = self.object.size[1] if robot.face in ("-x", "+x") else self.object.size[0]
+            if abs(robot.offset_m) >= face_length / 2:
+                raise ScenarioError(
+                    f"robot[{i}].offset",
+                    f"|offset| must be < {face_length / 2:g} (half the length of face {robot.face}), "
+                    f"got {robot.offset_m}",
+                )
+            if robot.join_at_s >= self.duration_s:
+                raise ScenarioError(
+                    f"robot[{i}].join_at", f"must be < duration ({self.duration_s}), got {robot.join_at_s}"
+                )
+
+    def friction_at(self, x: float, y: float) -> float | None:
+        """Friction coefficient at world point (x, y), m: the last patch containing it, None if none does."""
+        return next((patch.friction for patch in reversed(self.terrain) if patch.contains(x, y)), None)
+
+    def with_overrides(self, seed: int | None = None, duration_s: float | None = None) -> Scenario:
+        """A copy with the given seed and/or duration (s) replaced, validated like the original."""
+        changes = {
+            name: value for name, value in (("seed", seed), ("duration_s", duration_s)) if value is not None
+        }
+        return replace(self, **changes)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The parser: checks the shape of the TOML document (tables, keys) and lets the dataclasses check values.
+
+
+@contextmanager
+def _within(path: str) -> Iterator[None]:
+    """Re-raise a dataclass's error with the TOML path of its table in front of the field."""
+    try:
+        yield
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}.{exc.field}", exc.problem) from exc
+
+
+def _check_keys(
+    path: str, table: Mapping[str, Any], required: tuple[str, ...], optional: tuple[str, ...]
+) -> None:
+    allowed = required + optional
+    prefix = f"{path}." if path else ""
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(f"{prefix}{key}", f"unknown key (allowed: {', '.join(allowed)})")
+    for key in required:
+        if key not in table:
+            raise ScenarioError(f"{prefix}{key}", "missing required key")
+
+
+def _table(path: str, value: object) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ScenarioError(path, f"expected a table, got {_type_name(value)}")
+    return value
+
+
+def _array_of_tables(path: str, value: object) -> list[Mapping[str, Any]]:
+    if not isinstance(value, list):
+        raise ScenarioError(path, f"expected an array of tables ([[{path}]]), got {_type_name(value)}")
+    return [_table(f"{path}[{i}]", item) for i, item in enumerate(value)]
+
+
+def _parse_part(path: str, table: Mapping[str, Any]) -> ObjectPart:
+    _check_keys(path, table, ("size", "position"), ())
+    with _within(path):
+        return ObjectPart(size=table["size"], position=table["position"])
+
+
+def _parse_object(table: Mapping[str, Any]) -> ObjectSpec:
+    _check_keys(
+        "object",
+        table,
+        ("shape", "size", "mass", "com_offset", "reference_point", "initial_pose"),
+        ("inertia", "part"),
+    )
+    parts = tuple(
+        _parse_part(f"object.part[{i}]", part)
+        for i, part in enumerate(_array_of_tables("object.part", table.get("part", [])))
+    )
+    if "inertia" in table:
+        inertia = table["inertia"]
+    else:
+        # The default needs a valid size and mass before ObjectSpec gets to check them.
+        inertia = solid_box_inertia(
+            _box_size("object.size", table["size"]), _bounded("object.mass", table["mass"], 0, 1000)
+        )
+    with _within("object"):
+        return ObjectSpec(
+            shape=table["shape"],
+            size=table["size"],
+            mass_kg=table["mass"],
+            com_offset=table["com_offset"],
+            inertia=inertia,
+            reference_point=table["reference_point"],
+            initial_pose=table["initial_pose"],
+            parts=parts,
+        )
+
+
+def _parse_terrain(path: str, table: Mapping[str, Any]) -> TerrainPatch:
+    _check_keys(path, table, ("friction", "region"), ())
+    with _within(path):
+        return TerrainPatch(friction=table["friction"], region=table["region"])
+
+
+def _parse_trajectory(table: Mapping[str, Any]) -> TrajectorySpec:
+    if "kind" not in table:
+        raise ScenarioError("trajectory.kind", "missing required key")
+    kind = _choice("trajectory.kind", table["kind"], TRAJECTORY_KINDS)
+    _check_keys("trajectory", table, _TRAJECTORY_REQUIRED[kind], _TRAJECTORY_OPTIONAL[kind])
+    with _within("trajectory"):
+        return TrajectorySpec(**{_TRAJECTORY_FIELDS[key]: value for key, value in table.items()})
+
+
+def _parse_robot(path: str, table: Mapping[str, Any]) -> RobotSpec:
+    _check_keys(path, table, ("id", "face", "offset", "start", "join_at"), ("leave_at",))
+    with _within(path):
+        return RobotSpec(
+            id=table["id"],
+            face=table["face"],
+            offset_m=table["offset"],
+            start=table["start"],
+            join_at_s=table["join_at"],
+            leave_at_s=table.get("leave_at"),
+        )
+
+
+def _parse_event(path: str, table: Mapping[str, Any]) -> LoadDrop:
+    _check_keys(path, table, ("at", "kind", "mass", "position"), ("size",))
+    _choice(f"{path}.kind", table["kind"], EVENT_KINDS)
+    with _within(path):
+        return LoadDrop(
+            at_s=table["at"],
+            mass_kg=table["mass"],
+            position=table["position"],
+            size=table.get("size", DEFAULT_LOAD_SIZE),
+        )
+
+
+def _parse(data: Mapping[str, Any]) -> Scenario:
+    _check_keys(
+        "", data, ("name", "duration", "seed", "object", "terrain", "trajectory", "robot"), ("event",)
+    )
+    return Scenario(
+        name=data["name"],
+        duration_s=data["duration"],
+        seed=data["seed"],
+        object=_parse_object(_table("object", data["object"])),
+        terrain=tuple(
+            _parse_terrain(f"terrain[{i}]", t)
+            for i, t in enumerate(_array_of_tables("terrain", data["terrain"]))
+        ),
+        trajectory=_parse_trajectory(_table("trajectory", data["trajectory"])),
+        robots=tuple(
+            _parse_robot(f"robot[{i}]", t) for i, t in enumerate(_array_of_tables("robot", data["robot"]))
+        ),
+        events=tuple(
+            _parse_event(f"event[{i}]", t)
+            for i, t in enumerate(_array_of_tables("event", data.get("event", [])))
+        ),
+    )
+
+
+def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a decoded TOML document. An error gets the note ``in <source>`` (shown in tracebacks)."""
+    try:
+        return _parse(data)
+    except ScenarioError as exc:
+        exc.add_note(f"in {source}")
+        raise
+
+
+def _resolve(path_or_name: str | Path) -> Path:
+    """A Path, or a string with a suffix or a directory part, is a file; any other string a built-in name."""
+    if isinstance(path_or_name, Path):
+        return path_or_name
+    candidate = Path(path_or_name)
+    if candidate.suffix or len(candidate.parts) > 1:
+        return candidate
+    return scenarios.builtin_path(path_or_name)
+
+
+def load_scenario(path_or_name: str | Path) -> Scenario:
+    """Read and validate a scenario file, or the built-in scenario of that name (see ``scenarios``).
+
+    A missing or unreadable file, bytes that are not UTF-8 and a TOML syntax error all raise ScenarioError
+    with the file's path as the field.
+    """
+    path = _resolve(path_or_name)
+    try:
+        with path.open("rb") as file:
+            data = tomllib.load(file)
+    except OSError as exc:
+        raise ScenarioError(str(path), f"cannot read scenario file ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(str(path), f"not UTF-8 text ({exc.reason})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(str(path), f"TOML syntax error: {exc}") from exc
+    return parse_scenario(data, source=str(path))

@@ -1,0 +1,130 @@
+"""Opening a Zenoh session from command-line flags and the environment.
+
+Local runs need no multicast: the hub process (the simulator, or a router) listens on an explicit loopback
+endpoint, every other process connects to it, and peers find each other through Zenoh's gossip over those
+links. ``ZENOH_CONFIG`` names a json5 file used as the base; flags given explicitly override it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from dataclasses import dataclass
+
+import zenoh
+
+from protocol.errors import FieldError
+from protocol.keys import DEFAULT_NAMESPACE, Keys
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+MODES = ("peer", "client", "router")
+
+
+@dataclass(frozen=True, slots=True)
+class SessionOptions:
+    """How a process joins the Zenoh network. Empty ``connect``/``listen`` mean "use the defaults"."""
+
+    mode: str = "peer"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    namespace: str = DEFAULT_NAMESPACE
+    config_file: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise FieldError("mode", f"must be one of {list(MODES)}, got {self.mode!r}")
+        for name in ("connect", "listen"):
+            for endpoint in getattr(self, name):
+                if "/" not in endpoint:
+                    raise FieldError(name, f"endpoint must look like tcp/127.0.0.1:7447, got {endpoint!r}")
+        Keys(self.namespace)  # validates the namespace
+
+    @property
+    def keys(self) -> Keys:
+        return Keys(self.namespace)
+
+    def to_args(self) -> list[str]:
+        """The flags that reproduce these options in a child process."""
+        args = ["--mode", self.mode, "--namespace", self.namespace]
+        for endpoint in self.connect:
+            args += ["--connect", endpoint]
+        for endpoint in self.listen:
+            args += ["--listen", endpoint]
+        return args
+
+
+def add_session_args(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("zenoh")
+    group.add_argument("--mode", choices=MODES, default="peer", help="Zenoh session mode (default: peer)")
+    group.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help=f"endpoint to connect to, repeatable (default for non-hub processes: {DEFAULT_ENDPOINT})",
+    )
+    group.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help=f"endpoint to listen on, repeatable (default for the hub: {DEFAULT_ENDPOINT})",
+    )
+    group.add_argument(
+        "--namespace",
+        default=DEFAULT_NAMESPACE,
+        help=f"key prefix of this team (default: {DEFAULT_NAMESPACE})",
+    )
+
+
+def options_from_args(args: argparse.Namespace) -> SessionOptions:
+    return SessionOptions(
+        mode=args.mode,
+        connect=tuple(args.connect),
+        listen=tuple(args.listen),
+        namespace=args.namespace,
+        config_file=os.environ.get("ZENOH_CONFIG") or None,
+    )
+
+
+def build_config(options: SessionOptions, hub: bool = False) -> zenoh.Config:
+    """The Zenoh config for ``options``; a ``hub`` listens on the default endpoint when given no endpoints."""
+    if options.config_file:
+        try:
+            config = zenoh.Config.from_file(options.config_file)
+        except Exception as exc:  # zenoh raises ZError with the parser's message
+            raise FieldError("ZENOH_CONFIG", f"cannot load {options.config_file}: {exc}") from None
+    else:
+        config = zenoh.Config()
+        # explicit endpoints only: multicast scouting is unreliable in containers and CI sandboxes
+        config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("mode", json.dumps(options.mode))
+    connect, listen = list(options.connect), list(options.listen)
+    if not options.config_file and not connect and not listen:
+        if hub:
+            listen = [DEFAULT_ENDPOINT]
+        else:
+            connect = [DEFAULT_ENDPOINT]
+    if connect:
+        config.insert_json5("connect/endpoints", json.dumps(connect))
+    if not options.config_file and not listen and options.mode == "peer":
+        # peers must be reachable for gossip to mesh them; loopback when talking to a loopback hub
+        loopback = all("127.0.0.1" in e or "localhost" in e for e in connect)
+        listen = ["tcp/127.0.0.1:0" if loopback else "tcp/0.0.0.0:0"]
+    if listen:
+        config.insert_json5("listen/endpoints", json.dumps(listen))
+    return config
+
+
+def open_session(options: SessionOptions, hub: bool = False) -> zenoh.Session:
+    """Open a session; the caller must ``close()`` it (zenoh can hang at exit otherwise)."""
+    zenoh.init_log_from_env_or("error")
+    return zenoh.open(build_config(options, hub=hub))
+
+
+def reliable_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """A publisher that never drops (BLOCK) and skips batching (express): for states, commands, barrier."""
+    return session.declare_publisher(
+        key, congestion_control=zenoh.CongestionControl.BLOCK, express=True, priority=zenoh.Priority.REAL_TIME
+    )

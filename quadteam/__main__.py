@@ -1,0 +1,5 @@
+import sys
+
+from quadteam.cli import main
+
+sys.exit(main())

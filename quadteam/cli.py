@@ -1,0 +1,120 @@
+"""The ``quadteam`` command: run a scenario's team, or start one process of it, or list scenarios."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import sys
+from pathlib import Path
+
+from protocol.errors import FieldError
+from protocol.process import add_logging_args, setup_logging
+from protocol.scenario import load_scenario
+from quadteam.bench import format_results, run_bench
+from quadteam.run import ROBOT_KINDS, RunFailed, RunOptions, run_scenario
+from scenarios import builtin_names, builtin_path
+
+# subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
+PROCESS_COMMANDS = {"sim": "simulator", "agent": "robot_agent"}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quadteam", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a scenario with its whole team and write a report")
+    run.add_argument(
+        "scenario", help="a scenario file, or the name of a built-in scenario (see `quadteam scenarios`)"
+    )
+    run.add_argument("--robots", choices=ROBOT_KINDS, default="pusher", help="robot kind of every agent")
+    run.add_argument("--out", type=Path, help="output folder (default: runs/<scenario>-<timestamp>/)")
+    run.add_argument("--seed", type=int, help="override the scenario's seed")
+    run.add_argument("--duration", type=float, help="override the scenario's duration, s of simulated time")
+    run.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
+    run.add_argument(
+        "--namespace", default="quadteam", help="Zenoh key prefix of the team (default: quadteam)"
+    )
+    run.add_argument("--deadline", type=float, default=2.0, help="lockstep deadline per tick, wall-clock s")
+    run.add_argument("--no-progress", action="store_true", help="do not show the progress line")
+    add_logging_args(run)
+    for name, module in PROCESS_COMMANDS.items():
+        sub.add_parser(
+            name, help=f"start one {module} process (flags: quadteam {name} --help)", add_help=False
+        )
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    bench = sub.add_parser("bench", help="measure the lockstep tick rate of whole teams")
+    bench.add_argument("--robots", default="1,3", help="comma-separated team sizes (default: 1,3)")
+    bench.add_argument(
+        "--duration", type=float, default=10.0, help="simulated seconds per case (default: 10)"
+    )
+    bench.add_argument(
+        "--out", type=Path, default=Path("runs/bench"), help="output folder (default: runs/bench)"
+    )
+    add_logging_args(bench)
+    return parser
+
+
+def _list_scenarios() -> int:
+    for name in builtin_names():
+        scenario = load_scenario(builtin_path(name))
+        robots = ", ".join(r.id for r in scenario.robots)
+        print(f"{name:20s} {scenario.duration_s:6.1f} s  {scenario.object.mass_kg:5.1f} kg  robots: {robots}")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    log = logging.getLogger("quadteam")
+    try:
+        scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
+        options = RunOptions(
+            robots=args.robots,
+            out_dir=args.out,
+            realtime=args.realtime,
+            namespace=args.namespace,
+            log_level=args.log_level,
+            deadline_s=args.deadline,
+            progress=not args.no_progress,
+        )
+    except (FieldError, ValueError) as exc:
+        log.error("%s", exc)
+        return 2
+    # SIGTERM is handled like Ctrl-C so the team is stopped in both cases
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    try:
+        metrics, out = run_scenario(scenario, args.scenario, options)
+    except RunFailed as exc:
+        log.error("run failed: %s", exc)
+        return 1
+    except KeyboardInterrupt:
+        log.error("interrupted: the team was stopped")
+        return 130
+    summary = {k: v for k, v in metrics.to_json().items() if k not in ("robots", "events")}
+    print(json.dumps(summary, indent=2))
+    print(f"report: {out}/metrics.json, log: {out}/run.mcap", file=sys.stderr)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    counts = tuple(int(n) for n in args.robots.split(","))
+    try:
+        results = run_bench(counts, args.duration, args.out)
+    except RunFailed as exc:
+        logging.getLogger("quadteam").error("bench failed: %s", exc)
+        return 1
+    print(format_results(results))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in PROCESS_COMMANDS:
+        os.execv(sys.executable, [sys.executable, "-m", PROCESS_COMMANDS[argv[0]], *argv[1:]])
+    args = build_parser().parse_args(argv)
+    if args.command == "scenarios":
+        return _list_scenarios()
+    setup_logging(args.log_level, "quadteam")
+    if args.command == "bench":
+        return _bench(args)
+    return _run(args)

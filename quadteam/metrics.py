@@ -1,0 +1,155 @@
+"""The figures of merit of a run, computed from its recorded log and its scenario.
+
+Tracking errors compare the measured pose of p with the desired trajectory at the same simulated time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from protocol.errors import DecodeError
+from protocol.messages import AgentStatus, ObjectState, ProcessStats, WorldEvent, WorldTick
+from protocol.scenario import Scenario
+from protocol.trajectory import Trajectory
+from quadteam.recorder import Record
+
+
+@dataclass(frozen=True, slots=True)
+class RobotRecord:
+    """One robot's membership of the team during the run."""
+
+    id: str
+    kind: str
+    joined_at: float | None
+    left_at: float | None
+
+
+@dataclass(frozen=True, slots=True)
+class RunMetrics:
+    """What ``metrics.json`` holds."""
+
+    scenario: str
+    seed: int
+    sim_time_s: float
+    wall_time_s: float
+    real_time_factor: float
+    position_rmse_m: float
+    yaw_rmse_rad: float
+    final_position_error_m: float
+    final_yaw_error_rad: float
+    max_position_error_m: float
+    contact_losses: int
+    falls: int
+    missed_deadlines: int
+    rejected_messages: int
+    robots: list[RobotRecord] = field(default_factory=list)
+    events: list[dict[str, Any]] = field(default_factory=list)
+    ticks_per_s: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(slots=True)
+class TrackingSeries:
+    """Measured and desired pose of p over time: t (n,), q (n, 3), q_d (n, 3)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    q_d: np.ndarray
+
+    @property
+    def position_error(self) -> np.ndarray:
+        return np.linalg.norm(self.q[:, :2] - self.q_d[:, :2], axis=1)  # (n,)
+
+    @property
+    def yaw_error(self) -> np.ndarray:
+        return np.remainder(self.q[:, 2] - self.q_d[:, 2] + math.pi, 2 * math.pi) - math.pi  # (n,)
+
+
+def tracking_series(states: list[ObjectState], trajectory: Trajectory) -> TrackingSeries:
+    t = np.array([s.sim_time_s for s in states])
+    q = np.array([s.pose for s in states]).reshape(-1, 3)
+    q_d = np.array([trajectory.sample(ti).q for ti in t]).reshape(-1, 3)
+    return TrackingSeries(t, q, q_d)
+
+
+def compute_metrics(
+    scenario: Scenario, records: Iterable[Record], wall_time_s: float | None = None
+) -> RunMetrics:
+    """Metrics of a run from its records (undecodable records are skipped: the log keeps them raw)."""
+    states: list[ObjectState] = []
+    last_tick: WorldTick | None = None
+    stats: dict[str, ProcessStats] = {}
+    events: list[WorldEvent] = []
+    modes: dict[str, str] = {}
+    fallen: dict[str, bool] = {}
+    contact_losses = falls = 0
+    for record in records:
+        try:
+            message = record.message()
+        except DecodeError:
+            continue
+        if isinstance(message, ObjectState):
+            states.append(message)
+        elif isinstance(message, WorldTick):
+            last_tick = message
+        elif isinstance(message, ProcessStats):
+            stats[message.participant_id] = message
+        elif isinstance(message, WorldEvent):
+            events.append(message)
+        elif isinstance(message, AgentStatus):
+            if modes.get(message.robot_id) == "push" and message.mode in ("engage", "approach"):
+                contact_losses += 1
+            if message.fallen and not fallen.get(message.robot_id, False):
+                falls += 1
+            modes[message.robot_id] = message.mode
+            fallen[message.robot_id] = message.fallen
+    series = tracking_series(states, Trajectory.from_spec(scenario.trajectory))
+    pos, yaw = series.position_error, series.yaw_error
+    sim_stats = stats["simulator"].as_dict() if "simulator" in stats else {}
+    sim_time = last_tick.sim_time_s if last_tick else 0.0
+    wall = sim_stats.get("wall_time_s", wall_time_s or 0.0)
+    return RunMetrics(
+        scenario=scenario.name,
+        seed=scenario.seed,
+        sim_time_s=sim_time,
+        wall_time_s=wall,
+        real_time_factor=sim_stats.get("real_time_factor", sim_time / wall if wall else 0.0),
+        position_rmse_m=_rms(pos),
+        yaw_rmse_rad=_rms(yaw),
+        final_position_error_m=float(pos[-1]) if len(pos) else math.nan,
+        final_yaw_error_rad=float(abs(yaw[-1])) if len(yaw) else math.nan,
+        max_position_error_m=float(pos.max()) if len(pos) else math.nan,
+        contact_losses=contact_losses,
+        falls=falls,
+        missed_deadlines=int(sim_stats.get("missed_deadlines", 0)),
+        rejected_messages=int(sum(s.as_dict().get("rejected_messages", 0) for s in stats.values())),
+        robots=_robots(events),
+        events=[
+            {"t": e.sim_time_s, "kind": e.kind, "subject": e.subject, "detail": e.detail}
+            for e in events
+            if e.kind not in ("deadline_missed",)
+        ],
+        ticks_per_s=sim_stats.get("ticks_per_s", 0.0),
+    )
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if len(values) else math.nan
+
+
+def _robots(events: list[WorldEvent]) -> list[RobotRecord]:
+    joined: dict[str, tuple[str, float]] = {}
+    left: dict[str, float] = {}
+    for e in events:
+        if e.kind == "robot_joined" and e.subject not in joined:
+            joined[e.subject] = (e.detail.split(" ", 1)[0], e.sim_time_s)
+        elif e.kind == "robot_left":
+            left[e.subject] = e.sim_time_s
+    return [RobotRecord(rid, kind, t, left.get(rid)) for rid, (kind, t) in joined.items()]

@@ -1,0 +1,165 @@
+"""``quadteam run``: start a scenario's team, record it, stop it, and write its metrics.
+
+Processes: one simulator, one agent per scenario robot (agents that join later are started at once and ask to
+be spawned at their ``join_at``). The launcher records the namespace to ``DIR/run.mcap`` and writes
+``DIR/metrics.json``; each process's stderr goes to ``DIR/logs/<name>.log``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import shutil
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+from protocol.keys import Keys
+from protocol.messages import Message, ObjectState, WorldTick
+from protocol.scenario import Scenario
+from protocol.session import SessionOptions, open_session
+from protocol.trajectory import Trajectory
+from quadteam.launcher import ProcessSpec, Team, free_tcp_port
+from quadteam.metrics import RunMetrics, compute_metrics
+from quadteam.recorder import Recorder, read_records
+
+log = logging.getLogger("quadteam")
+
+RECORDER_ID = "recorder"
+ROBOT_KINDS = ("pusher",)
+
+
+class RunFailed(Exception):
+    """A process of the team failed; the message names it and quotes the end of its log."""
+
+
+@dataclass(frozen=True, slots=True)
+class RunOptions:
+    """Options of one run (the flags of ``quadteam run``)."""
+
+    robots: str = "pusher"
+    out_dir: Path | None = None
+    realtime: bool = False
+    namespace: str = "quadteam"
+    log_level: str = "info"
+    deadline_s: float = 2.0
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.robots not in ROBOT_KINDS:
+            raise ValueError(f"robots: must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
+        Keys(self.namespace)
+
+
+def default_out_dir(scenario: Scenario) -> Path:
+    return Path("runs") / f"{scenario.name}-{datetime.now():%Y%m%d-%H%M%S}"
+
+
+def team_processes(scenario: Scenario, source: str, options: RunOptions, endpoint: str) -> list[ProcessSpec]:
+    """The processes of ``scenario``'s team: the simulator listening on ``endpoint``, agents connecting."""
+    common = f"--namespace={options.namespace} --log-level={options.log_level}".split()
+    sim = [source, f"--listen={endpoint}", f"--seed={scenario.seed}", f"--duration={scenario.duration_s}",
+           f"--deadline={options.deadline_s}", f"--expect={RECORDER_ID}", *common]  # fmt: skip
+    if options.realtime:
+        sim.append("--realtime")
+    specs = [ProcessSpec("simulator", "simulator", tuple(sim))]
+    for robot in scenario.robots:
+        x, y, yaw = robot.start
+        agent = [f"--id={robot.id}", f"--robot={options.robots}", f"--face={robot.face}",
+                 f"--offset={robot.offset_m}", f"--start={x},{y},{yaw}", f"--join-at={robot.join_at_s}",
+                 f"--connect={endpoint}", *common]  # fmt: skip
+        if robot.leave_at_s is not None:
+            agent.append(f"--leave-at={robot.leave_at_s}")
+        specs.append(ProcessSpec(f"agent-{robot.id}", "robot_agent", tuple(agent)))
+    return specs
+
+
+class Progress:
+    """A one-line progress report: simulated time, real-time factor and the current position error."""
+
+    def __init__(self, scenario: Scenario, enabled: bool) -> None:
+        self.duration_s = scenario.duration_s
+        self.trajectory = Trajectory.from_spec(scenario.trajectory)
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self.sim_time_s = 0.0
+        self.error_m = math.nan
+        self._wall0: float | None = None
+        self._last = 0.0
+
+    def on_message(self, _key: str, message: Message) -> None:
+        if isinstance(message, WorldTick):
+            if self._wall0 is None:
+                self._wall0 = time.monotonic()
+            self.sim_time_s = message.sim_time_s
+        elif isinstance(message, ObjectState):
+            q_d = self.trajectory.sample(message.sim_time_s).q
+            self.error_m = math.hypot(message.pose[0] - q_d[0], message.pose[1] - q_d[1])
+
+    def show(self, final: bool = False) -> None:
+        now = time.monotonic()
+        if not self.enabled or (now - self._last < (0.5 if self.tty else 5.0) and not final):
+            return
+        self._last = now
+        wall = now - self._wall0 if self._wall0 is not None else 0.0
+        rtf = self.sim_time_s / wall if wall > 0 else 0.0
+        frac = min(1.0, self.sim_time_s / self.duration_s)
+        bar = "#" * round(20 * frac) + "-" * (20 - round(20 * frac))
+        line = (
+            f"[{bar}] {self.sim_time_s:6.2f}/{self.duration_s:.1f} s  RTF {rtf:4.2f}  "
+            f"position error {self.error_m:6.3f} m"
+        )
+        end = "\n" if final or not self.tty else ""
+        sys.stderr.write(("\r" if self.tty else "") + line + end)
+        sys.stderr.flush()
+
+
+def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[RunMetrics, Path]:
+    """Run ``scenario`` (loaded from ``source``, a path or built-in name) with its team; raise RunFailed."""
+    out = options.out_dir or default_out_dir(scenario)
+    out.mkdir(parents=True, exist_ok=True)
+    src = Path(source)
+    if src.is_file():
+        shutil.copyfile(src, out / "scenario.toml")
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    team = Team(out / "logs")
+    for spec in team_processes(scenario, source, options, endpoint):
+        team.start(spec)
+    simulator = team.processes[0]
+    # Zenoh opens only now, after every child is started
+    session = open_session(SessionOptions(connect=(endpoint,), namespace=options.namespace))
+    progress = Progress(scenario, options.progress)
+    keys = Keys(options.namespace)
+    recorder = Recorder(session, keys, out / "run.mcap", progress.on_message)
+    token = session.liveliness().declare_token(keys.observer_alive(RECORDER_ID))
+    wall0 = time.monotonic()
+    failure: str | None = None
+    try:
+        while (code := simulator.popen.poll()) is None:
+            if (bad := team.failed()) is not None:
+                failure = f"{bad.spec.name} exited with code {bad.popen.returncode}:\n{bad.tail()}"
+                break
+            progress.show()
+            time.sleep(0.1)
+        else:
+            if code != 0:
+                failure = f"simulator exited with code {code}:\n{simulator.tail()}"
+        if failure is None:
+            for p in team.processes[1:]:  # agents end on their own when the run ends
+                team.wait(p, timeout_s=10.0)
+            if (bad := team.failed()) is not None:
+                failure = f"{bad.spec.name} exited with code {bad.popen.returncode}:\n{bad.tail()}"
+        progress.show(final=True)
+    finally:
+        team.stop()
+        token.undeclare()
+        recorder.close()
+        session.close()
+    if failure is not None:
+        raise RunFailed(failure)
+    metrics = compute_metrics(scenario, read_records(out / "run.mcap"), time.monotonic() - wall0)
+    (out / "metrics.json").write_text(json.dumps(metrics.to_json(), indent=2) + "\n")
+    return metrics, out

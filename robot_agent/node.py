@@ -1,0 +1,310 @@
+"""The robot agent process: one per robot. Spawns its robot, then answers every control tick with a command.
+
+Start-up: declare the robot's liveliness token, wait for the simulator (``WorldInfo``), subscribe to the
+states it needs, then ask to be spawned with its own MJCF. Each tick it reads its robot's state stamped with
+that tick's step, runs its controller, publishes its status and its command (the command answers the tick).
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections import Counter, deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from protocol.codec import decode, encode
+from protocol.errors import DecodeError, FieldError
+from protocol.geometry import face
+from protocol.messages import (
+    AgentStatus,
+    Allocation,
+    ObjectState,
+    ProcessStats,
+    RobotCommand,
+    RobotState,
+    SpawnReply,
+    SpawnRequest,
+    WorldEvent,
+    WorldInfo,
+    WorldTick,
+)
+from protocol.session import SessionOptions, open_session, reliable_publisher
+from robot_agent.pusher.control import PusherController
+from robot_agent.pusher.description import pusher_mjcf
+
+log = logging.getLogger("robot_agent")
+
+
+class AgentExit(Exception):
+    """The agent cannot go on; the message says why (shown to the user, exit code 1)."""
+
+
+@dataclass(frozen=True, slots=True)
+class AgentConfig:
+    """Who this agent is and where its robot starts."""
+
+    robot_id: str
+    kind: str = "pusher"
+    face: str = "-x"
+    offset_m: float = 0.0
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    join_at_s: float = 0.0
+    leave_at_s: float | None = None
+    wait_timeout_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        if self.kind != "pusher":
+            raise FieldError("kind", f"robot kind {self.kind!r} is not available (available: ['pusher'])")
+        face((-1, 1, -1, 1), self.face)  # validates the face name
+        if self.join_at_s < 0:
+            raise FieldError("join_at_s", f"must be >= 0, got {self.join_at_s}")
+        if self.leave_at_s is not None and self.leave_at_s <= self.join_at_s:
+            raise FieldError("leave_at_s", f"must be > join_at_s ({self.join_at_s}), got {self.leave_at_s}")
+
+
+class AgentNode:
+    """Owns the Zenoh session of one robot agent."""
+
+    def __init__(self, config: AgentConfig, options: SessionOptions) -> None:
+        self.config = config
+        self.keys = options.keys
+        self.counters: Counter[str] = Counter()
+        self._cond = threading.Condition()
+        self._ticks: queue.Queue[WorldTick] = queue.Queue()
+        self._state: RobotState | None = None
+        self._object: ObjectState | None = None
+        self._allocations: deque[Allocation] = deque(maxlen=16)
+        self._end: str | None = None
+        self._simulator_alive = False
+        self._stop = False
+        self.session = open_session(options)
+        k, rid = self.keys, config.robot_id
+        self._token = self.session.liveliness().declare_token(k.robot_alive(rid))
+        self._pub_cmd = reliable_publisher(self.session, k.robot_command(rid))
+        self._pub_status = reliable_publisher(self.session, k.agent_status(rid))
+        self._pub_stats = reliable_publisher(self.session, k.stats(rid))
+        self._declared = [
+            self.session.declare_subscriber(k.tick, self._on_tick),
+            self.session.declare_subscriber(k.object_state, self._on_object),
+            self.session.declare_subscriber(k.robot_state(rid), self._on_state),
+            self.session.declare_subscriber(k.allocation, self._on_allocation),
+            self.session.declare_subscriber(k.world_events, self._on_event),
+            self.session.liveliness().declare_subscriber(k.simulator_alive, self._on_simulator, history=True),
+        ]
+
+    # --- callbacks ----------------------------------------------------------------------------------------
+
+    def _decode(self, sample: zenoh.Sample, kind: type) -> Any:
+        try:
+            return decode(sample.payload.to_bytes(), kind)
+        except DecodeError as exc:
+            self.counters["rejected_messages"] += 1
+            log.warning("rejected message on %s: %s", sample.key_expr, exc)
+            return None
+
+    def _on_tick(self, sample: zenoh.Sample) -> None:
+        if (tick := self._decode(sample, WorldTick)) is not None:
+            self._ticks.put(tick)
+
+    def _on_object(self, sample: zenoh.Sample) -> None:
+        if (msg := self._decode(sample, ObjectState)) is not None:
+            with self._cond:
+                self._object = msg
+                self._cond.notify_all()
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        msg = self._decode(sample, RobotState)
+        if msg is not None and msg.robot_id == self.config.robot_id:
+            with self._cond:
+                self._state = msg
+                self._cond.notify_all()
+
+    def _on_allocation(self, sample: zenoh.Sample) -> None:
+        if (msg := self._decode(sample, Allocation)) is not None:
+            with self._cond:
+                self._allocations.append(msg)
+                self._cond.notify_all()
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        if (msg := self._decode(sample, WorldEvent)) is not None and msg.kind == "run_end":
+            self._end = msg.detail
+            self._ticks.put(
+                WorldTick(step=msg.step, sim_time_s=msg.sim_time_s, allocation_step=-1)
+            )  # wake up
+
+    def _on_simulator(self, sample: zenoh.Sample) -> None:
+        self._simulator_alive = sample.kind == zenoh.SampleKind.PUT
+        if not self._simulator_alive:
+            time.sleep(0.5)  # a clean end announces itself with run_end, which may come on another thread
+            self._ticks.put(WorldTick(step=0, sim_time_s=0.0, allocation_step=-1))  # wake the loop
+
+    # --- start-up -----------------------------------------------------------------------------------------
+
+    def _world_info(self) -> WorldInfo:
+        deadline = time.monotonic() + self.config.wait_timeout_s
+        announced = False
+        while not self._stop:
+            for reply in self.session.get(self.keys.world_info, timeout=1.0):
+                if reply.ok is not None:
+                    return decode(reply.ok.payload.to_bytes(), WorldInfo)
+            if time.monotonic() > deadline:
+                raise AgentExit(
+                    f"no simulator answered on {self.keys.world_info} within {self.config.wait_timeout_s} s"
+                )
+            if not announced:
+                log.info("waiting for the simulator at %s ...", self.keys.world_info)
+                announced = True
+            time.sleep(0.2)
+        raise AgentExit("stopped while waiting for the simulator")
+
+    def _spawn(self, info: WorldInfo, mjcf: str) -> SpawnReply:
+        request = SpawnRequest(
+            robot_id=self.config.robot_id,
+            kind=self.config.kind,
+            mjcf=mjcf,
+            initial_pose=self.config.start,
+            at_step=round(self.config.join_at_s / info.control_period_s),
+        )
+        timeout = (
+            self.config.join_at_s + self.config.wait_timeout_s + 10.0
+        )  # the simulator replies at at_step
+        for reply in self.session.get(self.keys.spawn, payload=encode(request), timeout=timeout):
+            if reply.ok is None:
+                continue
+            answer = decode(reply.ok.payload.to_bytes(), SpawnReply)
+            if not answer.accepted:
+                raise AgentExit(f"the simulator refused to spawn {self.config.robot_id!r}: {answer.reason}")
+            return answer
+        raise AgentExit(f"no answer to the spawn request on {self.keys.spawn} within {timeout:.0f} s")
+
+    # --- the loop -----------------------------------------------------------------------------------------
+
+    def _wait_state(self, step: int, timeout_s: float = 1.0) -> tuple[RobotState, ObjectState] | None:
+        """The robot's and the object's state of ``step`` (published just before its tick)."""
+        with self._cond:
+            ok = self._cond.wait_for(
+                lambda: (
+                    self._state is not None
+                    and self._object is not None
+                    and self._state.step >= step
+                    and self._object.step >= step
+                ),
+                timeout=timeout_s,
+            )
+            if not ok or self._state is None or self._object is None:
+                return None
+            return self._state, self._object
+
+    def _allocation_of(self, step: int, timeout_s: float = 1.0) -> Allocation | None:
+        """The allocation stamped ``step`` (the tick names it), waiting for it; None when step < 0."""
+        if step < 0:
+            return None
+        with self._cond:
+            found = self._cond.wait_for(
+                lambda: any(a.step == step for a in self._allocations), timeout=timeout_s
+            )
+            if not found:
+                self.counters["missing_allocations"] += 1
+                log.warning("allocation of step %d did not arrive; using the newest one", step)
+                return self._allocations[-1] if self._allocations else None
+            return next(a for a in self._allocations if a.step == step)
+
+    def run(self) -> None:
+        info = self._world_info()
+        log.info("simulator found: control period %.4f s", info.control_period_s)
+        reply = self._spawn(info, pusher_mjcf())
+        log.info(
+            "spawned %s at step %d with joints %s", self.config.robot_id, reply.step, list(reply.joint_names)
+        )
+        controller = PusherController(info.footprint_about_p)
+        n = len(reply.joint_names)
+        zeros = (0.0,) * n
+        dt = info.control_period_s
+        while not self._stop:
+            tick = self._ticks.get()
+            if self._end is not None:
+                log.info("run ended: %s", self._end)
+                return
+            if not self._simulator_alive:
+                raise AgentExit("the simulator went away without ending the run")
+            if tick.step < reply.step:
+                continue
+            if self.config.leave_at_s is not None and tick.sim_time_s >= self.config.leave_at_s - 1e-9:
+                log.info("leaving the team at %.3f s as scheduled", tick.sim_time_s)
+                return
+            states = self._wait_state(tick.step)
+            if states is None:
+                self.counters["missing_states"] += 1
+                log.warning("no state for step %d", tick.step)
+                continue
+            state, obj = states
+            if info.lockstep:
+                team_allocation = self._allocation_of(tick.allocation_step)
+            else:  # real time: the newest allocation wins
+                with self._cond:
+                    team_allocation = self._allocations[-1] if self._allocations else None
+            allocation = team_allocation.for_robot(self.config.robot_id) if team_allocation else None
+            out = controller.update(
+                np.array(state.joint_q),
+                np.array(state.joint_dq),
+                np.array(state.plate_force),
+                np.array(obj.pose),
+                np.array(obj.velocity),
+                allocation,
+                dt,
+            )
+            self._pub_status.put(
+                encode(
+                    AgentStatus(
+                        robot_id=self.config.robot_id,
+                        step=tick.step,
+                        mode=out.mode,
+                        in_contact=out.in_contact,
+                        contact_point=out.contact_point,
+                        contact_normal=out.contact_normal,
+                        fallen=False,
+                    )
+                )
+            )
+            self._pub_cmd.put(
+                encode(
+                    RobotCommand(
+                        robot_id=self.config.robot_id,
+                        step=tick.step,
+                        command_token=reply.command_token,
+                        q=zeros,
+                        dq=zeros,
+                        kp=zeros,
+                        kd=zeros,
+                        tau=out.tau,
+                    )
+                )
+            )
+
+    def stats(self) -> ProcessStats:
+        names = ("rejected_messages", "missing_states", "missing_allocations")
+        return ProcessStats(
+            participant_id=self.config.robot_id,
+            step=0,
+            names=names,
+            values=tuple(float(self.counters[n]) for n in names),
+        )
+
+    def stop(self) -> None:
+        self._stop = True
+        self._ticks.put(WorldTick(step=0, sim_time_s=0.0, allocation_step=-1))
+
+    def close(self) -> None:
+        try:
+            self._pub_stats.put(encode(self.stats()))
+            for entity in self._declared:
+                entity.undeclare()
+            self._token.undeclare()
+        finally:
+            self.session.close()

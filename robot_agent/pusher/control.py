@@ -1,0 +1,164 @@
+"""The pusher's behaviour: approach its contact point, engage until the plate feels the object, push.
+
+A small state machine over numpy arrays, no Zenoh or MuJoCo. Each control tick it maps what the robot measures
+(its planar pose and velocity, its plate force), the object's measured state at p and its allocation to the
+motor command (world-frame force on the x/y slides and torque on the yaw hinge).
+
+Modes:
+- ``idle``: no allocation for this robot: hold where it is, with zero push force;
+- ``approach``: drive to the pre-contact pose, ``standoff_m`` out from the contact point along the face
+  normal, facing the face;
+- ``engage``: close in along the normal at ``engage_speed_mps`` relative to the object until the plate force
+  exceeds ``contact_force_n``;
+- ``push``: press with the allocated force (at least ``preload_n`` to keep contact), follow the contact
+  point as the allocation moves it along the face, turn with the object; fall back to ``engage`` when contact
+  is lost.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.geometry import face, rotation
+from protocol.messages import RobotAllocation
+from robot_agent.pusher.description import DEFAULT_PARAMS, PusherParams
+
+
+@dataclass(frozen=True, slots=True)
+class PusherGains:
+    """Gains and thresholds of the pusher's behaviour (forces in N, distances in m)."""
+
+    kp_pos: float = 250.0
+    kd_pos: float = 110.0
+    kp_yaw: float = 60.0
+    kd_yaw: float = 12.0
+    force_feedback: float = 0.5
+    """gain on the plate-force error: the object gets the allocated force despite the robot's own inertia"""
+    standoff_m: float = 0.15
+    arrive_tol_m: float = 0.03
+    arrive_tol_rad: float = 0.08
+    engage_speed_mps: float = 0.12
+    contact_force_n: float = 1.0
+    preload_n: float = 1.5
+    lost_after_s: float = 0.15
+    reapproach_dist_m: float = 0.2
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True, slots=True)
+class PusherOutput:
+    """What the controller decides in one tick."""
+
+    mode: str
+    tau: np.ndarray
+    """(3,) feed-forward force x, force y (world, N) and yaw torque (N m)"""
+    in_contact: bool
+    contact_point: np.ndarray
+    """(2,) world: the plate's front centre"""
+    contact_normal: np.ndarray
+    """(2,) world: the plate's pushing direction"""
+
+
+class PusherController:
+    """Per-robot behaviour state; ``update`` is called once per control tick."""
+
+    def __init__(
+        self,
+        footprint_about_p: tuple[float, ...],
+        params: PusherParams = DEFAULT_PARAMS,
+        gains: PusherGains = PusherGains(),
+    ) -> None:
+        self.footprint = footprint_about_p
+        self.params = params
+        self.gains = gains
+        self.mode = "idle"
+        self._hold: np.ndarray | None = None
+        self._no_contact_s = 0.0
+
+    def update(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        plate_force_w: np.ndarray,
+        object_pose: np.ndarray,
+        object_vel: np.ndarray,
+        allocation: RobotAllocation | None,
+        dt_s: float,
+    ) -> PusherOutput:
+        """One tick. q, dq: (3,) [x, y, yaw] of the robot and rates; plate_force_w: (3,) force on the plate;
+        object_pose, object_vel: (3,) at p; dt_s: control period."""
+        g, reach = self.gains, self.params.plate_reach_m
+        heading = np.array([math.cos(q[2]), math.sin(q[2])])
+        plate_point = q[:2] + reach * heading
+        press_n = max(0.0, -float(plate_force_w[:2] @ heading))  # the object pushes back on the plate
+        in_contact = press_n > g.contact_force_n
+        if allocation is None:
+            self.mode = "idle"
+            if self._hold is None:
+                self._hold = q.copy()
+            tau = self._track(q, dq, self._hold, np.zeros(3))
+            return PusherOutput(self.mode, tau, in_contact, plate_point, heading)
+        self._hold = None
+        rot = rotation(object_pose[2])
+        f = face(self.footprint, allocation.face)
+        n_w = rot @ np.asarray(allocation.direction_body)  # (2,)
+        t_w = rot @ f.tangent
+        c_w = object_pose[:2] + rot @ np.asarray(allocation.contact_point_body)  # (2,)
+        rel = c_w - object_pose[:2]
+        c_vel = object_vel[:2] + object_vel[2] * np.array([-rel[1], rel[0]])  # velocity of the contact point
+        yaw_des = math.atan2(n_w[1], n_w[0])
+        yaw_err = math.remainder(yaw_des - q[2], 2 * math.pi)
+        touching = c_w - reach * n_w  # base position with the plate on the contact point
+        pre = touching - g.standoff_m * n_w
+        if in_contact:
+            self._no_contact_s = 0.0
+        else:
+            self._no_contact_s += dt_s
+        along = float((q[:2] - touching) @ n_w)  # < 0 when short of the face
+        lateral = float((q[:2] - touching) @ t_w)
+
+        if self.mode in ("idle", "approach"):
+            far = np.linalg.norm(q[:2] - pre) > g.arrive_tol_m or abs(yaw_err) > g.arrive_tol_rad
+            self.mode = "approach" if far and not in_contact else "engage"
+        if self.mode == "engage" and in_contact:
+            self.mode = "push"
+        if self.mode == "push" and self._no_contact_s > g.lost_after_s:
+            self.mode = "engage"
+        if self.mode == "engage" and (
+            abs(lateral) > g.reapproach_dist_m or along < -2 * g.standoff_m or abs(yaw_err) > 0.5
+        ):
+            self.mode = "approach"
+
+        yaw_vel_des = object_vel[2]
+        if self.mode == "approach":
+            tau = self._track(
+                q, dq, np.array([pre[0], pre[1], q[2] + yaw_err]), np.array([*c_vel, yaw_vel_des])
+            )
+        else:
+            # tangential and yaw tracking of the contact point; along the normal, velocity or force control
+            v_rel = dq[:2] - c_vel
+            f_t = g.kp_pos * (-lateral) - g.kd_pos * float(v_rel @ t_w)
+            if self.mode == "engage":
+                f_n = g.kd_pos * (g.engage_speed_mps - float(v_rel @ n_w))
+            else:
+                target = max(allocation.force_n if allocation.active else 0.0, g.preload_n)
+                f_n = target + g.force_feedback * (target - press_n)
+            torque = g.kp_yaw * yaw_err + g.kd_yaw * (yaw_vel_des - dq[2])
+            tau = np.array([*(f_n * n_w + f_t * t_w), torque])
+        return PusherOutput(self.mode, tau, in_contact, plate_point, heading)
+
+    def _track(self, q: np.ndarray, dq: np.ndarray, q_des: np.ndarray, dq_des: np.ndarray) -> np.ndarray:
+        """PD force toward a planar pose (3,), world frame."""
+        g = self.gains
+        err = q_des - q
+        err[2] = math.remainder(err[2], 2 * math.pi)
+        kp = np.array([g.kp_pos, g.kp_pos, g.kp_yaw])
+        kd = np.array([g.kd_pos, g.kd_pos, g.kd_yaw])
+        return kp * err + kd * (dq_des - dq)  # (3,)

@@ -1,0 +1,24 @@
+"""Built-in scenario files (``<name>.toml`` next to this module), loadable by name with
+``protocol.scenario.load_scenario("push_line")``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from protocol.errors import ScenarioError
+
+_DIRECTORY = Path(__file__).parent
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios (the file stems), sorted."""
+    return sorted(path.stem for path in _DIRECTORY.glob("*.toml"))
+
+
+def builtin_path(name: str) -> Path:
+    """Path of the built-in scenario ``name``; ScenarioError listing the valid names if there is none."""
+    names = builtin_names()
+    if name not in names:
+        raise ScenarioError("scenario", f"unknown built-in scenario {name!r} (valid: {', '.join(names)})")
+    return _DIRECTORY / f"{name}.toml"

@@ -1,0 +1,1 @@
+"""The simulator process: the MuJoCo world, the only holder of ground truth, and owner of lockstep time."""

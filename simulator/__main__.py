@@ -1,0 +1,89 @@
+"""``python -m simulator SCENARIO``: the MuJoCo world of a scenario, the only holder of ground truth."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from protocol.errors import FieldError
+from protocol.process import add_logging_args, on_stop_signal, setup_logging
+from protocol.scenario import load_scenario
+from protocol.session import add_session_args, options_from_args
+from simulator.node import SimulatorConfig, SimulatorNode
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quadteam sim", description=__doc__)
+    parser.add_argument("scenario", help="a scenario file, or the name of a built-in scenario")
+    parser.add_argument("--seed", type=int, help="override the scenario's seed")
+    parser.add_argument(
+        "--duration", type=float, help="override the scenario's duration, s of simulated time"
+    )
+    parser.add_argument("--realtime", action="store_true", help="pace to the wall clock, no lockstep barrier")
+    parser.add_argument(
+        "--deadline",
+        type=float,
+        default=2.0,
+        help="lockstep: wall-clock seconds a participant has to answer a tick (default: 2)",
+    )
+    parser.add_argument(
+        "--max-misses",
+        type=int,
+        default=3,
+        help="lockstep: consecutive missed deadlines before a participant is dropped (default: 3)",
+    )
+    parser.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=120.0,
+        help="seconds to wait for the scenario's initial robots before starting (default: 120)",
+    )
+    parser.add_argument(
+        "--join-timeout",
+        type=float,
+        default=30.0,
+        help="seconds to wait for a robot the scenario schedules to join later (default: 30)",
+    )
+    parser.add_argument(
+        "--expect",
+        action="append",
+        default=[],
+        metavar="ID",
+        help="a participant (coordinator) or observer (recorder) to wait for before starting; repeatable",
+    )
+    add_session_args(parser)
+    add_logging_args(parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    setup_logging(args.log_level, "simulator")
+    log = logging.getLogger("simulator")
+    try:
+        scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
+        config = SimulatorConfig(
+            realtime=args.realtime,
+            deadline_s=args.deadline,
+            max_misses=args.max_misses,
+            startup_timeout_s=args.startup_timeout,
+            join_timeout_s=args.join_timeout,
+            expect_nodes=tuple(args.expect),
+        )
+        options = options_from_args(args)
+    except FieldError as exc:
+        log.error("%s", exc)
+        return 2
+    node = SimulatorNode(scenario, options, config)
+    on_stop_signal(node.stop)
+    try:
+        stats = node.run(scenario.duration_s)
+        log.info("done: %s", {k: round(v, 3) for k, v in stats.as_dict().items()})
+    finally:
+        node.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,80 @@
+"""The lockstep barrier: the simulator steps only once every live participant has answered the current tick.
+
+A participant that misses the wall-clock deadline is counted and its last command held; after ``max_misses``
+consecutive misses it is dropped from the barrier (it may come back by answering a later tick). Pure logic,
+no clocks or threads: the node tells it what happened.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(slots=True)
+class Member:
+    consecutive_misses: int = 0
+    total_misses: int = 0
+    last_step: int = -1
+
+
+@dataclass(slots=True)
+class Barrier:
+    """Who the current tick waits for, and who has answered."""
+
+    max_misses: int = 3
+    members: dict[str, Member] = field(default_factory=dict)
+    dropped: dict[str, str] = field(default_factory=dict)  # id -> reason
+    step: int = -1
+    missed_deadlines: int = 0
+    _waiting: set[str] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        if self.max_misses < 1:
+            raise ValueError(f"max_misses must be >= 1, got {self.max_misses}")
+
+    def admit(self, participant: str) -> None:
+        self.dropped.pop(participant, None)
+        self.members.setdefault(participant, Member())
+
+    def drop(self, participant: str, reason: str) -> None:
+        if self.members.pop(participant, None) is not None:
+            self.dropped[participant] = reason
+        self._waiting.discard(participant)
+
+    def open(self, step: int) -> None:
+        """Start waiting for every member's answer to ``step``."""
+        self.step = step
+        self._waiting = set(self.members)
+
+    def answer(self, participant: str, step: int) -> bool:
+        """Record an answer; False if it is stale, from the future, or from a non-member."""
+        member = self.members.get(participant)
+        if member is None or step != self.step:
+            return False
+        member.consecutive_misses = 0
+        member.last_step = step
+        self._waiting.discard(participant)
+        return True
+
+    @property
+    def complete(self) -> bool:
+        return not self._waiting
+
+    @property
+    def waiting(self) -> frozenset[str]:
+        return frozenset(self._waiting)
+
+    def expire(self) -> tuple[list[str], list[str]]:
+        """The deadline passed: count a miss for everyone still waited for; returns (missed, dropped)."""
+        missed = sorted(self._waiting)
+        dropped = []
+        for participant in missed:
+            member = self.members[participant]
+            member.consecutive_misses += 1
+            member.total_misses += 1
+            self.missed_deadlines += 1
+            if member.consecutive_misses >= self.max_misses:
+                dropped.append(participant)
+                self.drop(participant, f"missed {member.consecutive_misses} deadlines in a row")
+        self._waiting.clear()
+        return missed, dropped

@@ -1,0 +1,416 @@
+"""The simulator process: a thin loop that runs the Simulation and talks to the team over Zenoh.
+
+Lockstep (default): at each control tick it publishes the object state, every robot's state and then the
+tick, and waits until every live participant has answered that tick (robots with their command, other
+participants with StepDone) or the deadline passes. Real time (``--realtime``): paced by the wall clock, no
+barrier, the latest command wins.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import queue
+import time
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from protocol.codec import decode, encode
+from protocol.errors import DecodeError, FieldError
+from protocol.messages import (
+    ProcessStats,
+    RobotCommand,
+    SpawnReply,
+    SpawnRequest,
+    StepDone,
+    WorldEvent,
+    WorldTick,
+)
+from protocol.scenario import Scenario
+from protocol.session import SessionOptions, open_session, reliable_publisher
+from simulator.barrier import Barrier
+from simulator.simulation import Simulation
+
+log = logging.getLogger("simulator")
+
+
+@dataclass(frozen=True, slots=True)
+class SimulatorConfig:
+    """How the simulator process runs a scenario."""
+
+    realtime: bool = False
+    deadline_s: float = 2.0
+    max_misses: int = 3
+    startup_timeout_s: float = 120.0
+    expect_nodes: tuple[str, ...] = ()
+    join_timeout_s: float = 30.0
+    stats_period_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0.001 <= self.deadline_s <= 600:
+            raise FieldError("deadline_s", f"must be in [0.001, 600], got {self.deadline_s}")
+        if self.max_misses < 1:
+            raise FieldError("max_misses", f"must be >= 1, got {self.max_misses}")
+        if self.startup_timeout_s < 0 or self.join_timeout_s < 0:
+            raise FieldError("startup_timeout_s", "timeouts must be >= 0")
+
+
+class SimulatorNode:
+    """Owns the Zenoh session; every callback only decodes and queues, the main thread does the work."""
+
+    def __init__(self, scenario: Scenario, options: SessionOptions, config: SimulatorConfig) -> None:
+        self.scenario = scenario
+        self.config = config
+        self.keys = options.keys
+        self.sim = Simulation(scenario)
+        self.barrier = Barrier(max_misses=config.max_misses)
+        self.counters: Counter[str] = Counter()
+        self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.alive_robots: set[str] = set()
+        self.alive_nodes: set[str] = set()
+        self.alive_observers: set[str] = set()
+        self._pending_spawns: list[tuple[zenoh.Query, SpawnRequest]] = []
+        self._given_up: set[str] = set()
+        self.allocation_step = -1
+        self.measures: dict[str, float] = {}
+        self._stop = False
+        self.session = open_session(options, hub=True)
+        k = self.keys
+        self._pub_object = reliable_publisher(self.session, k.object_state)
+        self._pub_tick = reliable_publisher(self.session, k.tick)
+        self._pub_events = reliable_publisher(self.session, k.world_events)
+        self._pub_stats = reliable_publisher(self.session, k.stats("simulator"))
+        self._pub_robot: dict[str, zenoh.Publisher] = {}
+        self._declared = [
+            self.session.declare_subscriber(k.robot_commands, self._on_command),
+            self.session.declare_subscriber(k.all_step_done, self._on_step_done),
+            self.session.liveliness().declare_subscriber(
+                k.all_robots_alive, self._on_robot_alive, history=True
+            ),
+            self.session.liveliness().declare_subscriber(
+                k.all_nodes_alive, self._on_node_alive, history=True
+            ),
+            self.session.liveliness().declare_subscriber(
+                k.all_observers_alive, self._on_observer_alive, history=True
+            ),
+        ]
+        self._spawn_queryable = self.session.declare_queryable(k.spawn)
+        self._info_queryable = self.session.declare_queryable(k.world_info)
+        self._token = self.session.liveliness().declare_token(k.simulator_alive)
+
+    # --- callbacks (Zenoh threads): decode, count, queue ---------------------------------------------------
+
+    def _decode(self, sample: zenoh.Sample, kind: type) -> Any:
+        try:
+            return decode(sample.payload.to_bytes(), kind)
+        except DecodeError as exc:
+            self.inbox.put(("rejected", f"{sample.key_expr}: {exc}"))
+            return None
+
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        if (msg := self._decode(sample, RobotCommand)) is not None:
+            if msg.robot_id != self.keys.participant_of(str(sample.key_expr)):
+                self.inbox.put(
+                    ("rejected", f"{sample.key_expr}: command for {msg.robot_id!r} on another robot's key")
+                )
+            else:
+                self.inbox.put(("command", msg))
+
+    def _on_step_done(self, sample: zenoh.Sample) -> None:
+        if (msg := self._decode(sample, StepDone)) is not None:
+            self.inbox.put(("step_done", msg))
+
+    def _on_robot_alive(self, sample: zenoh.Sample) -> None:
+        self.inbox.put(
+            (
+                "robot_alive",
+                (self.keys.participant_of(str(sample.key_expr)), sample.kind == zenoh.SampleKind.PUT),
+            )
+        )
+
+    def _on_observer_alive(self, sample: zenoh.Sample) -> None:
+        self.inbox.put(
+            (
+                "observer_alive",
+                (self.keys.participant_of(str(sample.key_expr)), sample.kind == zenoh.SampleKind.PUT),
+            )
+        )
+
+    def _on_node_alive(self, sample: zenoh.Sample) -> None:
+        self.inbox.put(
+            (
+                "node_alive",
+                (self.keys.participant_of(str(sample.key_expr)), sample.kind == zenoh.SampleKind.PUT),
+            )
+        )
+
+    # --- main thread ---------------------------------------------------------------------------------------
+
+    def _event(self, kind: str, subject: str = "", detail: str = "") -> None:
+        log.info("%s %s %s", kind, subject, detail)
+        self._pub_events.put(
+            encode(
+                WorldEvent(
+                    step=self.sim.step,
+                    sim_time_s=self.sim.sim_time_s,
+                    kind=kind,
+                    subject=subject,
+                    detail=detail,
+                )
+            )
+        )
+
+    def _reject(self, reason: str) -> None:
+        self.counters["rejected_messages"] += 1
+        log.warning("rejected: %s", reason)
+
+    def _handle(self, kind: str, payload: Any) -> None:
+        if kind == "rejected":
+            self._reject(payload)
+        elif kind == "command":
+            try:
+                self.sim.apply_command(payload)
+            except FieldError as exc:
+                self._reject(f"{payload.robot_id}: {exc}")
+                return
+            if not self.config.realtime:
+                if not self.barrier.answer(payload.robot_id, payload.step) and payload.step < self.sim.step:
+                    self.counters["late_commands"] += 1
+                elif payload.robot_id not in self.barrier.members and payload.step == self.sim.step:
+                    self.barrier.admit(payload.robot_id)  # a dropped robot that is answering again
+                    self.barrier.answer(payload.robot_id, payload.step)
+                    self._event("robot_joined", payload.robot_id, "re-admitted to the barrier")
+            elif payload.step < self.sim.step - 1:
+                self.counters["late_commands"] += 1
+        elif kind == "step_done":
+            if payload.participant_id not in self.alive_nodes:
+                self._reject(f"step_done from {payload.participant_id!r}, which has no liveliness token")
+            elif self.barrier.answer(payload.participant_id, payload.step):
+                self.allocation_step = max(self.allocation_step, payload.allocation_step)
+        elif kind == "robot_alive":
+            robot_id, alive = payload
+            if alive:
+                self.alive_robots.add(robot_id)
+            else:
+                self.alive_robots.discard(robot_id)
+                if robot_id in self.sim.robots:
+                    self.barrier.drop(robot_id, "liveliness token gone")
+                    self.sim.remove_robot(robot_id)
+                    self._pub_robot.pop(robot_id).undeclare()
+                    self._event(
+                        "robot_left", robot_id, "its agent's liveliness token disappeared; body removed"
+                    )
+        elif kind == "observer_alive":
+            observer, alive = payload
+            (self.alive_observers.add if alive else self.alive_observers.discard)(observer)
+        elif kind == "node_alive":
+            node, alive = payload
+            if alive:
+                self.alive_nodes.add(node)
+                self.barrier.admit(node)
+            else:
+                self.alive_nodes.discard(node)
+                self.barrier.drop(node, "liveliness token gone")
+
+    def _drain(self, timeout_s: float) -> None:
+        """Handle queued messages, waiting up to ``timeout_s`` for the first one."""
+        with contextlib.suppress(queue.Empty):
+            self._handle(*self.inbox.get(timeout=max(timeout_s, 0.0)))
+        while True:
+            try:
+                self._handle(*self.inbox.get_nowait())
+            except queue.Empty:
+                break
+        self._serve_queries()
+
+    def _serve_queries(self) -> None:
+        while (query := self._info_queryable.try_recv()) is not None:
+            query.reply(self.keys.world_info, encode(self.sim.world_info(lockstep=not self.config.realtime)))
+        while (query := self._spawn_queryable.try_recv()) is not None:
+            payload = query.payload
+            try:
+                request = decode(payload.to_bytes() if payload is not None else b"", SpawnRequest)
+            except DecodeError as exc:
+                self._reject(f"spawn request: {exc}")
+                query.reply(self.keys.spawn, encode(_refusal("unknown", str(exc), self.sim.step)))
+                continue
+            self._pending_spawns.append((query, request))
+
+    def _spawn_due(self) -> None:
+        """Spawn the requests whose ``at_step`` has come, in a deterministic order."""
+        due = sorted(
+            (p for p in self._pending_spawns if p[1].at_step <= self.sim.step), key=lambda p: p[1].robot_id
+        )
+        self._pending_spawns = [p for p in self._pending_spawns if p[1].at_step > self.sim.step]
+        for query, request in due:
+            if request.robot_id not in self.alive_robots:
+                token = self.keys.robot_alive(request.robot_id)
+                reason = f"robot {request.robot_id!r} has no liveliness token (declare {token})"
+                self._reject(f"spawn request: {reason}")
+                query.reply(self.keys.spawn, encode(_refusal(request.robot_id, reason, self.sim.step)))
+                continue
+            try:
+                reply = self.sim.add_robot(request)
+            except FieldError as exc:
+                self._reject(f"spawn request {request.robot_id!r}: {exc}")
+                query.reply(self.keys.spawn, encode(_refusal(request.robot_id, str(exc), self.sim.step)))
+                continue
+            self._pub_robot[request.robot_id] = reliable_publisher(
+                self.session, self.keys.robot_state(request.robot_id)
+            )
+            self.barrier.admit(request.robot_id)
+            query.reply(self.keys.spawn, encode(reply))
+            self._event(
+                "robot_joined", request.robot_id, f"{request.kind} spawned at {list(request.initial_pose)}"
+            )
+
+    def _expected_spawns(self, step: int) -> list[str]:
+        """Robots the scenario schedules to have joined by ``step`` that are not in the world yet."""
+        period = self.sim.control_period_s
+        return [
+            r.id
+            for r in self.scenario.robots
+            if round(r.join_at_s / period) <= step
+            and r.id not in self.sim.robots
+            and r.id not in self.sim.departed
+            and r.id not in self._given_up
+        ]
+
+    def _wait_for_team(self) -> None:
+        """Wait for the expected participants and observers, then for the initial robots to spawn.
+
+        Spawning waits for the expected ones so that a recorder sees every robot join.
+        """
+        start = time.monotonic()
+        announced = 0.0
+        while not self._stop:
+            self._drain(0.05)
+            present = self.alive_nodes | self.alive_observers
+            missing = [n for n in self.config.expect_nodes if n not in present]
+            if not missing:
+                self._spawn_due()
+            missing += self._expected_spawns(0)
+            if not missing:
+                return
+            waited = time.monotonic() - start
+            if waited >= self.config.startup_timeout_s:
+                log.warning("starting without %s after %.0f s", missing, waited)
+                return
+            if waited - announced >= 5.0 or announced == 0.0:
+                announced = waited or 1e-9
+                log.info("waiting for %s to join", ", ".join(missing))
+
+    def _publish_states(self) -> None:
+        self._pub_object.put(encode(self.sim.object_state()))
+        for robot_id, pub in self._pub_robot.items():
+            pub.put(encode(self.sim.robot_state(robot_id)))
+        self._pub_tick.put(
+            encode(
+                WorldTick(
+                    step=self.sim.step, sim_time_s=self.sim.sim_time_s, allocation_step=self.allocation_step
+                )
+            )
+        )
+
+    def _wait_barrier(self) -> None:
+        step = self.sim.step
+        self.barrier.open(step)
+        deadline = time.monotonic() + self.config.deadline_s
+        # a robot the scenario schedules for this step has until the join timeout to ask
+        while not self.barrier.complete and not self._stop:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                missed, dropped = self.barrier.expire()
+                for participant in missed:
+                    self._event(
+                        "deadline_missed",
+                        participant,
+                        f"no answer to step {step} within {self.config.deadline_s} s",
+                    )
+                for participant in dropped:
+                    self._event("robot_dropped", participant, self.barrier.dropped[participant])
+                return
+            self._drain(min(remaining, 0.05))
+
+    def _wait_scheduled_joins(self) -> None:
+        waiting_for = self._expected_spawns(self.sim.step)
+        deadline = time.monotonic() + self.config.join_timeout_s
+        while waiting_for and not self._stop and time.monotonic() < deadline:
+            self._drain(0.02)
+            self._spawn_due()
+            waiting_for = self._expected_spawns(self.sim.step)
+        for robot_id in waiting_for:
+            log.warning(
+                "robot %s was scheduled to join at step %d but did not ask in time", robot_id, self.sim.step
+            )
+            self._given_up.add(robot_id)  # do not wait for it again
+
+    def stats(self) -> ProcessStats:
+        values = {
+            "missed_deadlines": float(self.barrier.missed_deadlines),
+            "rejected_messages": 0.0,
+            **{k: float(v) for k, v in self.counters.items()},
+            **self.measures,
+        }
+        return ProcessStats(
+            participant_id="simulator", step=self.sim.step, names=tuple(values), values=tuple(values.values())
+        )
+
+    def run(self, duration_s: float) -> ProcessStats:
+        """Run the scenario for ``duration_s`` of simulated time; returns the final counters."""
+        self._wait_for_team()
+        n_steps = round(duration_s / self.sim.control_period_s)
+        stats_every = max(1, round(self.config.stats_period_s / self.sim.control_period_s))
+        self._event("started", "", f"{'realtime' if self.config.realtime else 'lockstep'}, {n_steps} steps")
+        wall_start = time.monotonic()
+        while self.sim.step < n_steps and not self._stop:
+            self._drain(0.0)
+            self._wait_scheduled_joins()
+            self._spawn_due()
+            self._publish_states()
+            if self.config.realtime:
+                target = wall_start + (self.sim.step + 1) * self.sim.control_period_s
+                self._drain(target - time.monotonic())
+            else:
+                self._wait_barrier()
+            for event in self.sim.advance():
+                self._event("load_dropped", event.split()[0], event)
+            if self.sim.step % stats_every == 0:
+                self._pub_stats.put(encode(self.stats()))
+        wall = time.monotonic() - wall_start
+        self.measures["wall_time_s"] = wall
+        self.measures["real_time_factor"] = self.sim.sim_time_s / max(wall, 1e-9)
+        self.measures["ticks_per_s"] = self.sim.step / max(wall, 1e-9)
+        final = self.stats()
+        self._pub_stats.put(encode(final))
+        self._event(
+            "run_end",
+            "",
+            f"{self.sim.step} steps, {self.sim.sim_time_s:.3f} s simulated in {wall:.2f} s wall",
+        )
+        return final
+
+    def stop(self) -> None:
+        self._stop = True
+
+    def close(self) -> None:
+        time.sleep(0.2)  # let the run_end event reach everyone before the liveliness token goes
+        for entity in self._declared:
+            entity.undeclare()
+        self._token.undeclare()
+        self.session.close()
+
+
+def _refusal(robot_id: str, reason: str, step: int) -> SpawnReply:
+    return SpawnReply(
+        robot_id=robot_id if robot_id else "unknown",
+        accepted=False,
+        reason=reason,
+        step=step,
+        command_token="",
+        joint_names=(),
+        torque_limits=(),
+    )

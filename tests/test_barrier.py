@@ -1,0 +1,73 @@
+"""The lockstep barrier's bookkeeping: who is waited for, deadlines, drops."""
+
+from __future__ import annotations
+
+from simulator.barrier import Barrier
+
+
+def _barrier(*members: str, max_misses: int = 3) -> Barrier:
+    barrier = Barrier(max_misses=max_misses)
+    for m in members:
+        barrier.admit(m)
+    return barrier
+
+
+def test_tick_completes_when_every_member_answered_it() -> None:
+    barrier = _barrier("r1", "coordinator")
+    barrier.open(7)
+    assert barrier.answer("r1", 7)
+    assert not barrier.complete
+    assert barrier.answer("coordinator", 7)
+    assert barrier.complete
+
+
+def test_answer_to_another_step_does_not_count() -> None:
+    barrier = _barrier("r1")
+    barrier.open(7)
+    assert not barrier.answer("r1", 6)
+    assert not barrier.answer("r1", 8)
+    assert barrier.waiting == {"r1"}
+
+
+def test_non_member_answer_does_not_count() -> None:
+    barrier = _barrier("r1")
+    barrier.open(0)
+    assert not barrier.answer("intruder", 0)
+
+
+def test_member_is_dropped_after_max_consecutive_misses() -> None:
+    barrier = _barrier("r1", "r2", max_misses=2)
+    barrier.open(0)
+    barrier.answer("r2", 0)
+    assert barrier.expire() == (["r1"], [])
+    barrier.open(1)
+    barrier.answer("r2", 1)
+    assert barrier.expire() == (["r1"], ["r1"])
+    assert "r1" not in barrier.members and "r1" in barrier.dropped
+    assert barrier.missed_deadlines == 2
+
+
+def test_answering_resets_the_consecutive_miss_count() -> None:
+    barrier = _barrier("r1", max_misses=2)
+    for step, answers in enumerate([False, True, False, True]):
+        barrier.open(step)
+        if answers:
+            barrier.answer("r1", step)
+        barrier.expire()
+    assert "r1" in barrier.members
+
+
+def test_dropped_member_is_not_waited_for() -> None:
+    barrier = _barrier("r1", "r2")
+    barrier.drop("r1", "liveliness token gone")
+    barrier.open(3)
+    assert barrier.waiting == {"r2"}
+    assert barrier.dropped == {"r1": "liveliness token gone"}
+
+
+def test_dropping_mid_tick_can_complete_it() -> None:
+    barrier = _barrier("r1", "r2")
+    barrier.open(0)
+    barrier.answer("r2", 0)
+    barrier.drop("r1", "killed")
+    assert barrier.complete

@@ -1,0 +1,218 @@
+"""The wire protocol, the simulator and the agent together: real processes talking over Zenoh on loopback.
+
+The test process stands in for the coordinator: it is a lockstep participant that publishes allocations.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from protocol.codec import encode
+from protocol.geometry import face
+from protocol.messages import Allocation, RobotAllocation, RobotCommand, WorldEvent
+from protocol.session import reliable_publisher
+
+from driver import Driver, TeamRun
+
+SCENARIO = """
+name = "wire"
+duration = {duration}
+seed = 0
+[object]
+shape = "box"
+size = [0.8, 0.6, 0.4]
+mass = 4.0
+com_offset = [0.0, 0.0]
+reference_point = [0.0, 0.0]
+initial_pose = [0.0, 0.0, 0.0]
+[[terrain]]
+friction = 0.3
+region = [-20.0, 20.0, -20.0, 20.0]
+[trajectory]
+kind = "line"
+points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+times = [0.0, 4.0]
+[[robot]]
+id = "r1"
+face = "-x"
+offset = 0.0
+start = [-1.3, 0.0, 0.0]
+join_at = 0.0
+"""
+
+LATE_ROBOT = """
+[[robot]]
+id = "r2"
+face = "-x"
+offset = 0.2
+start = [-1.3, 1.5, 0.0]
+join_at = {join_at}
+"""
+
+FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
+
+
+def _push(force_n: float) -> Allocation:
+    f = face(FOOTPRINT, "-x")
+    return Allocation(
+        step=0,
+        sim_time_s=0.0,
+        robots=(
+            RobotAllocation(
+                robot_id="r1",
+                active=True,
+                face="-x",
+                force_n=force_n,
+                direction_body=f.normal,
+                contact_point_body=f.point(0.0),
+                contact_offset_m=0.0,
+            ),
+        ),
+    )
+
+
+@pytest.fixture
+def team(tmp_path: Path) -> Iterator[TeamRun]:
+    run = TeamRun(tmp_path)
+    yield run
+    run.stop()
+    assert all(p.popen.poll() is not None for p in run.team.processes)
+
+
+def _scenario(tmp: Path, duration: float, late_join_at: float | None = None) -> Path:
+    text = SCENARIO.format(duration=duration)
+    if late_join_at is not None:
+        text += LATE_ROBOT.format(join_at=late_join_at)
+    path = tmp / "wire.toml"
+    path.write_text(text)
+    return path
+
+
+def _run(
+    team: TeamRun,
+    duration: float,
+    allocation: Allocation | None,
+    on_tick=None,
+    late_join_at: float | None = None,
+) -> Driver:
+    path = _scenario(team.tmp, duration, late_join_at)
+    team.simulator(path, "--expect", "allocator")
+    team.agent("r1", "--start=-1.3,0,0")
+    if late_join_at is not None:
+        team.agent("r2", "--start=-1.3,1.5,0", "--join-at", str(late_join_at))
+    driver = Driver(team.session_options(), allocation, on_tick)
+    try:
+        codes = team.wait_all(timeout_s=120.0)
+        assert set(codes.values()) == {0}, team.logs()
+        assert driver.ended.wait(5.0)
+    finally:
+        driver.close()
+    return driver
+
+
+def test_allocated_push_moves_the_object_forward(team: TeamRun) -> None:
+    driver = _run(team, duration=5.0, allocation=_push(25.0))
+    poses = driver.object_poses()
+    assert len(poses) == 2500
+    assert poses[-1][0] > 0.2  # 25 N against 11.8 N of Coulomb friction, once the pusher has arrived
+    assert abs(poses[-1][1]) < 0.05 and abs(poses[-1][2]) < 0.05
+    assert driver.stats("simulator")["missed_deadlines"] == 0
+
+
+def test_without_allocation_the_object_stays_put(team: TeamRun) -> None:
+    driver = _run(team, duration=1.0, allocation=None)
+    assert max(abs(p[0]) for p in driver.object_poses()) < 1e-3
+
+
+def test_lockstep_run_repeated_with_the_same_seed_is_bit_identical(tmp_path: Path) -> None:
+    trajectories = []
+    for attempt in range(2):
+        run = TeamRun(tmp_path / f"run{attempt}")
+        try:
+            trajectories.append(_run(run, duration=3.0, allocation=_push(25.0)).object_poses())
+        finally:
+            run.stop()
+    assert len(trajectories[0]) == 1500
+    assert trajectories[0][-1][0] > 0.01  # something happened
+    assert trajectories[0] == trajectories[1]
+
+
+def test_commands_from_a_session_that_did_not_spawn_the_robot_are_rejected(team: TeamRun) -> None:
+    sent = []
+
+    def hijack(driver: Driver, tick) -> None:
+        if not hasattr(driver, "hijacker"):
+            driver.hijacker = reliable_publisher(driver.session, driver.keys.robot_command("r1"))
+        if tick.step % 50 == 10:
+            driver.hijacker.put(
+                encode(
+                    RobotCommand(
+                        robot_id="r1",
+                        step=tick.step,
+                        command_token="f" * 32,
+                        q=(0.0,) * 3,
+                        dq=(0.0,) * 3,
+                        kp=(0.0,) * 3,
+                        kd=(0.0,) * 3,
+                        tau=(40.0, 40.0, 15.0),
+                    )
+                )
+            )
+            sent.append(tick.step)
+
+    driver = _run(team, duration=1.0, allocation=None, on_tick=hijack)
+    assert driver.stats("simulator")["rejected_messages"] == len(sent) == 10
+
+
+def test_malformed_messages_are_counted_and_the_run_goes_on(team: TeamRun) -> None:
+    def garbage(driver: Driver, tick) -> None:
+        if tick.step in (5, 6, 7):
+            driver.session.put(driver.keys.robot_command("r1"), b"\x93\x01\x02")
+
+    driver = _run(team, duration=1.0, allocation=None, on_tick=garbage)
+    assert driver.stats("simulator")["rejected_messages"] == 3
+    assert len(driver.object_poses()) == 500
+
+
+def test_robot_scheduled_to_join_mid_run_is_spawned_at_its_time(team: TeamRun) -> None:
+    driver = _run(team, duration=2.0, allocation=None, late_join_at=1.0)
+    joins = {e.subject: e.sim_time_s for e in driver.of_type(WorldEvent) if e.kind == "robot_joined"}
+    assert joins == {"r1": 0.0, "r2": 1.0}
+
+
+def test_quadteam_run_writes_metrics_and_a_log(tmp_path: Path) -> None:
+    path = _scenario(tmp_path, duration=1.0)
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [sys.executable, "-m", "quadteam", "run", str(path), "--out", str(out), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["scenario"] == "wire" and metrics["sim_time_s"] == pytest.approx(1.0, abs=0.003)
+    for key in (
+        "seed",
+        "wall_time_s",
+        "real_time_factor",
+        "position_rmse_m",
+        "yaw_rmse_rad",
+        "final_position_error_m",
+        "final_yaw_error_rad",
+        "max_position_error_m",
+        "contact_losses",
+        "falls",
+        "missed_deadlines",
+        "rejected_messages",
+    ):
+        assert key in metrics
+    assert metrics["robots"] == [{"id": "r1", "kind": "pusher", "joined_at": 0.0, "left_at": None}]
+    assert (out / "run.mcap").stat().st_size > 10_000
+    assert (out / "logs" / "simulator.log").exists()
