@@ -373,7 +373,8 @@ class SimulatorNode:
             self._publish_states()
             if self.config.realtime:
                 target = wall_start + (self.sim.step + 1) * self.sim.control_period_s
-                self._drain(target - time.monotonic())
+                while (remaining := target - time.monotonic()) > 0:
+                    self._drain(remaining)
             else:
                 self._wait_barrier()
             for event in self.sim.advance():

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -19,41 +20,7 @@ from protocol.messages import Allocation, RobotAllocation, RobotCommand, WorldEv
 from protocol.session import reliable_publisher
 
 from driver import Driver, TeamRun
-
-SCENARIO = """
-name = "wire"
-duration = {duration}
-seed = 0
-[object]
-shape = "box"
-size = [0.8, 0.6, 0.4]
-mass = 4.0
-com_offset = [0.0, 0.0]
-reference_point = [0.0, 0.0]
-initial_pose = [0.0, 0.0, 0.0]
-[[terrain]]
-friction = 0.3
-region = [-20.0, 20.0, -20.0, 20.0]
-[trajectory]
-kind = "line"
-points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
-times = [0.0, 4.0]
-[[robot]]
-id = "r1"
-face = "-x"
-offset = 0.0
-start = [-1.3, 0.0, 0.0]
-join_at = 0.0
-"""
-
-LATE_ROBOT = """
-[[robot]]
-id = "r2"
-face = "-x"
-offset = 0.2
-start = [-1.3, 1.5, 0.0]
-join_at = {join_at}
-"""
+from worlds import write_scenario
 
 FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
 
@@ -85,15 +52,6 @@ def team(tmp_path: Path) -> Iterator[TeamRun]:
     assert all(p.popen.poll() is not None for p in run.team.processes)
 
 
-def _scenario(tmp: Path, duration: float, late_join_at: float | None = None) -> Path:
-    text = SCENARIO.format(duration=duration)
-    if late_join_at is not None:
-        text += LATE_ROBOT.format(join_at=late_join_at)
-    path = tmp / "wire.toml"
-    path.write_text(text)
-    return path
-
-
 def _run(
     team: TeamRun,
     duration: float,
@@ -101,7 +59,7 @@ def _run(
     on_tick=None,
     late_join_at: float | None = None,
 ) -> Driver:
-    path = _scenario(team.tmp, duration, late_join_at)
+    path = write_scenario(team.tmp / "wire.toml", duration, late_join_at)
     team.simulator(path, "--expect", "allocator")
     team.agent("r1", "--start=-1.3,0,0")
     if late_join_at is not None:
@@ -187,7 +145,7 @@ def test_robot_scheduled_to_join_mid_run_is_spawned_at_its_time(team: TeamRun) -
 
 
 def test_quadteam_run_writes_metrics_and_a_log(tmp_path: Path) -> None:
-    path = _scenario(tmp_path, duration=1.0)
+    path = write_scenario(tmp_path / "wire.toml", duration=1.0)
     out = tmp_path / "out"
     result = subprocess.run(
         [sys.executable, "-m", "quadteam", "run", str(path), "--out", str(out), "--no-progress"],
@@ -216,3 +174,42 @@ def test_quadteam_run_writes_metrics_and_a_log(tmp_path: Path) -> None:
     assert metrics["robots"] == [{"id": "r1", "kind": "pusher", "joined_at": 0.0, "left_at": None}]
     assert (out / "run.mcap").stat().st_size > 10_000
     assert (out / "logs" / "simulator.log").exists()
+
+
+def test_killed_agent_is_dropped_at_once_and_its_robot_leaves(team: TeamRun) -> None:
+    path = write_scenario(team.tmp / "wire.toml", duration=4.0, late_join_at=0.0)
+    team.simulator(path, "--expect", "allocator", "--deadline", "30")
+    team.agent("r1", "--start=-1.3,0,0")
+    victim = team.agent("r2", "--start=-1.3,1.5,0")
+    killed = threading.Event()
+
+    def kill_r2(_driver: Driver, tick) -> None:
+        if tick.step == 500 and not killed.is_set():
+            victim.popen.kill()
+            killed.set()
+
+    driver = Driver(team.session_options(), None, kill_r2)
+    try:
+        assert team.team.wait(team.team.processes[0], 120.0) == 0, team.logs()
+        assert driver.ended.wait(5.0)
+    finally:
+        driver.close()
+    left = [e for e in driver.of_type(WorldEvent) if e.kind == "robot_left"]
+    assert [e.subject for e in left] == ["r2"]
+    assert 1.0 <= left[0].sim_time_s < 1.2  # liveliness, not the 30 s deadline
+    assert driver.stats("simulator")["missed_deadlines"] == 0
+
+
+def test_realtime_mode_is_paced_by_the_wall_clock(team: TeamRun) -> None:
+    path = write_scenario(team.tmp / "wire.toml", duration=2.0)
+    team.simulator(path, "--expect", "allocator", "--realtime")
+    team.agent("r1", "--start=-1.3,0,0")
+    driver = Driver(team.session_options(), None)
+    try:
+        assert set(team.wait_all(60.0).values()) == {0}, team.logs()
+        assert driver.ended.wait(5.0)
+    finally:
+        driver.close()
+    stats = driver.stats("simulator")
+    assert stats["real_time_factor"] == pytest.approx(1.0, abs=0.05)
+    assert "late_commands" in stats
