@@ -9,6 +9,7 @@ import sys
 from protocol.errors import FieldError
 from protocol.process import add_logging_args, on_stop_signal, setup_logging
 from protocol.session import add_session_args, options_from_args
+from robot_agent.kinds import KINDS
 from robot_agent.node import AgentConfig, AgentExit, AgentNode
 
 
@@ -22,7 +23,9 @@ def _pose(text: str) -> tuple[float, float, float]:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quadteam agent", description=__doc__)
     parser.add_argument("--id", required=True, help="robot id, [a-z][a-z0-9_]*, unique in the team")
-    parser.add_argument("--robot", default="pusher", help="robot kind (default: pusher)")
+    parser.add_argument(
+        "--robot", default="pusher", choices=sorted(KINDS), help="robot kind (default: pusher)"
+    )
     parser.add_argument("--face", default="-x", choices=("-x", "+x", "-y", "+y"), help="assigned face")
     parser.add_argument("--offset", type=float, default=0.0, help="assigned offset along the face, m")
     parser.add_argument("--start", type=_pose, default=(0.0, 0.0, 0.0), help="start pose x,y,yaw (m, m, rad)")

@@ -15,7 +15,6 @@ from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import zenoh
 
 from protocol.codec import decode, encode
@@ -35,8 +34,7 @@ from protocol.messages import (
     WorldTick,
 )
 from protocol.session import SessionOptions, open_session, reliable_publisher
-from robot_agent.pusher.control import PusherController
-from robot_agent.pusher.description import pusher_mjcf
+from robot_agent.kinds import robot_kind
 
 log = logging.getLogger("robot_agent")
 
@@ -59,8 +57,7 @@ class AgentConfig:
     wait_timeout_s: float = 60.0
 
     def __post_init__(self) -> None:
-        if self.kind != "pusher":
-            raise FieldError("kind", f"robot kind {self.kind!r} is not available (available: ['pusher'])")
+        robot_kind(self.kind)  # validates the name
         face((-1, 1, -1, 1), self.face)  # validates the face name
         if self.join_at_s < 0:
             raise FieldError("join_at_s", f"must be >= 0, got {self.join_at_s}")
@@ -218,14 +215,12 @@ class AgentNode:
     def run(self) -> None:
         info = self._world_info()
         log.info("simulator found: control period %.4f s", info.control_period_s)
-        reply = self._spawn(info, pusher_mjcf())
+        kind = robot_kind(self.config.kind)
+        reply = self._spawn(info, kind.mjcf())
         log.info(
             "spawned %s at step %d with joints %s", self.config.robot_id, reply.step, list(reply.joint_names)
         )
-        controller = PusherController(info.footprint_about_p)
-        n = len(reply.joint_names)
-        zeros = (0.0,) * n
-        dt = info.control_period_s
+        behaviour = kind.behaviour(info, reply)
         while not self._stop:
             tick = self._ticks.get()
             if self._end is not None:
@@ -250,42 +245,15 @@ class AgentNode:
                 with self._cond:
                     team_allocation = self._allocations[-1] if self._allocations else None
             allocation = team_allocation.for_robot(self.config.robot_id) if team_allocation else None
-            out = controller.update(
-                np.array(state.joint_q),
-                np.array(state.joint_dq),
-                np.array(state.plate_force),
-                np.array(obj.pose),
-                np.array(obj.velocity),
-                allocation,
-                dt,
-            )
-            self._pub_status.put(
-                encode(
-                    AgentStatus(
-                        robot_id=self.config.robot_id,
-                        step=tick.step,
-                        mode=out.mode,
-                        in_contact=out.in_contact,
-                        contact_point=out.contact_point,
-                        contact_normal=out.contact_normal,
-                        fallen=False,
-                    )
-                )
-            )
-            self._pub_cmd.put(
-                encode(
-                    RobotCommand(
-                        robot_id=self.config.robot_id,
-                        step=tick.step,
-                        command_token=reply.command_token,
-                        q=zeros,
-                        dq=zeros,
-                        kp=zeros,
-                        kd=zeros,
-                        tau=out.tau,
-                    )
-                )
-            )
+            decision = behaviour.update(state, obj, allocation, info.control_period_s)
+            rid = self.config.robot_id
+            self._pub_status.put(encode(AgentStatus(
+                robot_id=rid, step=tick.step, mode=decision.mode, in_contact=decision.in_contact,
+                contact_point=decision.contact_point, contact_normal=decision.contact_normal,
+                fallen=decision.fallen)))  # fmt: skip
+            self._pub_cmd.put(encode(RobotCommand(
+                robot_id=rid, step=tick.step, command_token=reply.command_token, q=decision.q, dq=decision.dq,
+                kp=decision.kp, kd=decision.kd, tau=decision.tau)))  # fmt: skip
 
     def stats(self) -> ProcessStats:
         names = ("rejected_messages", "missing_states", "missing_allocations")

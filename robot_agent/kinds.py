@@ -1,0 +1,16 @@
+"""The registry of robot kinds an agent can be (``--robot``)."""
+
+from __future__ import annotations
+
+from protocol.errors import FieldError
+from robot_agent.behaviour import RobotKind
+from robot_agent.pusher.behaviour import PUSHER
+
+KINDS: dict[str, RobotKind] = {kind.name: kind for kind in (PUSHER,)}
+
+
+def robot_kind(name: str) -> RobotKind:
+    """The kind called ``name``; FieldError listing the valid names otherwise."""
+    if name not in KINDS:
+        raise FieldError("robot", f"unknown robot kind {name!r} (available: {sorted(KINDS)})")
+    return KINDS[name]
