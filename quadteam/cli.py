@@ -18,7 +18,7 @@ from quadteam.run import ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_names, builtin_path
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
-PROCESS_COMMANDS = {"sim": "simulator", "agent": "robot_agent"}
+PROCESS_COMMANDS = {"sim": "simulator", "agent": "robot_agent", "router": "quadteam.router"}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,126 @@
+"""``quadteam router``: a Zenoh router, for teams whose processes sit on several hosts or in containers.
+
+It is a Zenoh session in router mode: every other process connects to it (``--connect tcp/HOST:7447``) and
+it routes their traffic, so no process needs multicast or to know the others' addresses. It serves every
+namespace. Peers on one machine work without it (the simulator is their hub). It logs each node that
+connects or leaves, and exits 0 on SIGINT or SIGTERM after closing its session.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import threading
+from dataclasses import dataclass
+
+import zenoh
+
+from protocol.errors import FieldError
+from protocol.process import add_logging_args, on_stop_signal, setup_logging
+
+DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
+
+log = logging.getLogger("router")
+
+
+@dataclass(frozen=True, slots=True)
+class RouterOptions:
+    """Where the router listens, which other routers it links to, and an optional base config file."""
+
+    listen: tuple[str, ...] = (DEFAULT_LISTEN,)
+    connect: tuple[str, ...] = ()
+    config_file: str | None = None
+
+    def __post_init__(self) -> None:
+        if not self.listen:
+            raise FieldError("listen", "a router needs at least one endpoint to listen on")
+        for name in ("listen", "connect"):
+            for endpoint in getattr(self, name):
+                if "/" not in endpoint:
+                    raise FieldError(name, f"endpoint must look like tcp/0.0.0.0:7447, got {endpoint!r}")
+
+    def config(self) -> zenoh.Config:
+        if self.config_file:
+            try:
+                config = zenoh.Config.from_file(self.config_file)
+            except Exception as exc:  # zenoh raises ZError with the parser's message
+                raise FieldError("ZENOH_CONFIG", f"cannot load {self.config_file}: {exc}") from None
+        else:
+            config = zenoh.Config()
+            # the router is the rendezvous: nobody needs to find it by multicast
+            config.insert_json5("scouting/multicast/enabled", "false")
+        config.insert_json5("mode", json.dumps("router"))
+        config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        if self.connect:
+            config.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        return config
+
+
+def _on_transport(event: zenoh.TransportEvent) -> None:
+    transport = event.transport
+    verb = "connected" if event.kind == zenoh.SampleKind.PUT else "disconnected"
+    log.info("%s %s %s", str(transport.whatami).lower().split(".")[-1], transport.zid, verb)
+
+
+def serve(options: RouterOptions) -> None:
+    """Run the router until SIGINT or SIGTERM."""
+    zenoh.init_log_from_env_or("error")
+    stop = threading.Event()
+    on_stop_signal(stop.set)
+    session = zenoh.open(options.config())
+    try:
+        listener = session.info.declare_transport_events_listener(_on_transport)
+        log.info("router %s listening on %s", session.info.zid(), ", ".join(options.listen))
+        # a timed wait, so the main thread runs the signal handlers promptly
+        while not stop.wait(0.5):
+            pass
+        listener.undeclare()
+    finally:
+        session.close()
+    log.info("router closed")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quadteam router", description=__doc__)
+    parser.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help=f"endpoint to listen on, repeatable (default: {DEFAULT_LISTEN})",
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="another router to link to, repeatable (default: none)",
+    )
+    add_logging_args(parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    setup_logging(args.log_level, "router")
+    try:
+        options = RouterOptions(
+            listen=tuple(args.listen) or (DEFAULT_LISTEN,),
+            connect=tuple(args.connect),
+            config_file=os.environ.get("ZENOH_CONFIG") or None,
+        )
+        serve(options)
+    except FieldError as exc:
+        log.error("%s", exc)
+        return 2
+    except zenoh.ZError as exc:
+        log.error("cannot start the router on %s: %s", ", ".join(args.listen or [DEFAULT_LISTEN]), exc)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
