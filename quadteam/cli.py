@@ -18,7 +18,12 @@ from quadteam.run import ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_names, builtin_path
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
-PROCESS_COMMANDS = {"sim": "simulator", "agent": "robot_agent", "router": "quadteam.router"}
+PROCESS_COMMANDS = {
+    "sim": "simulator",
+    "agent": "robot_agent",
+    "router": "quadteam.router",
+    "record": "quadteam.record",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:

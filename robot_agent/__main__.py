@@ -1,16 +1,27 @@
-"""``python -m robot_agent --id r1``: one robot's agent; it spawns its robot and controls it."""
+"""``python -m robot_agent --id r1``: one robot's agent; it spawns its robot and controls it.
+
+With ``--scenario``, the robot's face, offset, start and join and leave times come from that scenario's robot
+of the same id. ``--id auto --scenario S`` drives the first robot of S that no other agent holds
+(``robot_agent/claim.py``): replicas of one container need no hand-written ids.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
 import sys
+import threading
 
 from protocol.errors import FieldError
 from protocol.process import add_logging_args, on_stop_signal, setup_logging
-from protocol.session import add_session_args, options_from_args
+from protocol.scenario import RobotSpec, Scenario, load_scenario
+from protocol.session import SessionOptions, add_session_args, options_from_args
+from robot_agent.claim import AUTO_ID, first_free, ids_in_use
 from robot_agent.kinds import KINDS
 from robot_agent.node import AgentConfig, AgentExit, AgentNode
+
+# where the robot is and when it joins: from these flags, or from the scenario with --scenario
+PLACEMENT = {"face": "-x", "offset": 0.0, "start": (0.0, 0.0, 0.0), "join_at": 0.0, "leave_at": None}
 
 
 def _pose(text: str) -> tuple[float, float, float]:
@@ -22,14 +33,25 @@ def _pose(text: str) -> tuple[float, float, float]:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quadteam agent", description=__doc__)
-    parser.add_argument("--id", required=True, help="robot id, [a-z][a-z0-9_]*, unique in the team")
+    parser.add_argument(
+        "--id",
+        required=True,
+        help=f"robot id, [a-z][a-z0-9_]*, unique in the team; '{AUTO_ID}': the first free one of --scenario",
+    )
+    parser.add_argument(
+        "--scenario",
+        help="a scenario file or built-in name: the robot's face, offset, start, join and leave times come "
+        "from its robot of this id (needed by --id auto)",
+    )
     parser.add_argument(
         "--robot", default="pusher", choices=sorted(KINDS), help="robot kind (default: pusher)"
     )
-    parser.add_argument("--face", default="-x", choices=("-x", "+x", "-y", "+y"), help="assigned face")
-    parser.add_argument("--offset", type=float, default=0.0, help="assigned offset along the face, m")
-    parser.add_argument("--start", type=_pose, default=(0.0, 0.0, 0.0), help="start pose x,y,yaw (m, m, rad)")
-    parser.add_argument("--join-at", type=float, default=0.0, help="simulated time to join the world at, s")
+    parser.add_argument("--face", choices=("-x", "+x", "-y", "+y"), help="assigned face (default: -x)")
+    parser.add_argument("--offset", type=float, help="assigned offset along the face, m (default: 0)")
+    parser.add_argument("--start", type=_pose, help="start pose x,y,yaw (m, m, rad; default: 0,0,0)")
+    parser.add_argument(
+        "--join-at", type=float, help="simulated time to join the world at, s (default: 0, at once)"
+    )
     parser.add_argument(
         "--leave-at", type=float, help="simulated time to leave the team at, s (default: never)"
     )
@@ -44,34 +66,94 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _config(args: argparse.Namespace, robot: RobotSpec | None) -> AgentConfig:
+    """The agent's config from the flags, placed as ``robot`` says when it comes from a scenario."""
+    if robot is None:
+        placement = {name: getattr(args, name) for name in PLACEMENT}
+        placement = {n: PLACEMENT[n] if v is None else v for n, v in placement.items()}
+    else:
+        placement = {"face": robot.face, "offset": robot.offset_m, "start": robot.start,
+                     "join_at": robot.join_at_s, "leave_at": robot.leave_at_s}  # fmt: skip
+    return AgentConfig(
+        robot_id=robot.id if robot is not None else args.id,
+        kind=args.robot,
+        face=placement["face"],
+        offset_m=placement["offset"],
+        start=placement["start"],
+        join_at_s=placement["join_at"],
+        leave_at_s=placement["leave_at"],
+        wait_timeout_s=args.wait_timeout,
+    )
+
+
+def _drive(config: AgentConfig, options: SessionOptions, stopped: threading.Event) -> None:
+    """Run one agent until the run ends or a stop signal (which sets ``stopped``); raises AgentExit."""
+    node = AgentNode(config, options)
+
+    def stop() -> None:
+        stopped.set()
+        node.stop()
+
+    on_stop_signal(stop)
+    try:
+        node.run()
+    finally:
+        node.close()
+
+
+def _drive_first_free(scenario: Scenario, args: argparse.Namespace, options: SessionOptions) -> None:
+    """Claim the first free robot of ``scenario`` and drive it; on losing a race for it, take the next."""
+    log = logging.getLogger("robot_agent")
+    lost: set[str] = set()
+    stopped = threading.Event()
+    while not stopped.is_set():
+        held, in_world = ids_in_use(options)
+        robot = first_free(scenario, held | in_world | lost)
+        if robot is None:
+            ids = ", ".join(r.id for r in scenario.robots)
+            raise AgentExit(f"every robot of scenario {scenario.name!r} ({ids}) already has an agent")
+        log.info("--id auto: driving robot %s of scenario %s", robot.id, scenario.name)
+        try:
+            _drive(_config(args, robot), options, stopped)
+            return
+        except AgentExit:
+            if stopped.is_set() or robot.id not in ids_in_use(options)[1]:
+                raise
+            log.info("another agent spawned robot %s first; looking for the next free robot", robot.id)
+            lost.add(robot.id)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     setup_logging(args.log_level, f"agent[{args.id}]")
     log = logging.getLogger("robot_agent")
+    given = [f"--{n.replace('_', '-')}" for n in PLACEMENT if getattr(args, n) is not None]
     try:
-        config = AgentConfig(
-            robot_id=args.id,
-            kind=args.robot,
-            face=args.face,
-            offset_m=args.offset,
-            start=args.start,
-            join_at_s=args.join_at,
-            leave_at_s=args.leave_at,
-            wait_timeout_s=args.wait_timeout,
-        )
+        if args.scenario is None and args.id == AUTO_ID:
+            raise FieldError("--id", f"'{AUTO_ID}' needs --scenario, to know the robots to choose from")
+        if args.scenario is not None and given:
+            raise FieldError(", ".join(given), "given with --scenario, which sets them: give either")
+        scenario = load_scenario(args.scenario) if args.scenario is not None else None
+        robot = None
+        if scenario is not None and args.id != AUTO_ID:
+            robot = next((r for r in scenario.robots if r.id == args.id), None)
+            if robot is None:
+                ids = ", ".join(r.id for r in scenario.robots)
+                raise FieldError("--id", f"scenario {scenario.name!r} has no robot {args.id!r} (has {ids})")
+        config = _config(args, robot) if args.id != AUTO_ID else None
         options = options_from_args(args)
     except FieldError as exc:
         log.error("%s", exc)
         return 2
-    node = AgentNode(config, options)
-    on_stop_signal(node.stop)
     try:
-        node.run()
+        if config is None:
+            assert scenario is not None
+            _drive_first_free(scenario, args, options)
+        else:
+            _drive(config, options, threading.Event())
     except AgentExit as exc:
         log.error("%s", exc)
         return 1
-    finally:
-        node.close()
     return 0
 
 
