@@ -29,7 +29,7 @@ from quadteam.recorder import Recorder, read_records
 log = logging.getLogger("quadteam")
 
 RECORDER_ID = "recorder"
-ROBOT_KINDS = ("pusher",)
+ROBOT_KINDS = ("pusher", "a1")
 
 
 class RunFailed(Exception):

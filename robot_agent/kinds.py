@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from protocol.errors import FieldError
+from robot_agent.a1.behaviour import A1
 from robot_agent.behaviour import RobotKind
 from robot_agent.pusher.behaviour import PUSHER
 
-KINDS: dict[str, RobotKind] = {kind.name: kind for kind in (PUSHER,)}
+KINDS: dict[str, RobotKind] = {kind.name: kind for kind in (PUSHER, A1)}
 
 
 def robot_kind(name: str) -> RobotKind:

@@ -1,0 +1,34 @@
+"""The A1 as an agent behaviour: the controller's leg commands sent as LowCmd-like motor commands."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
+from robot_agent.a1.controller import A1Controller
+from robot_agent.a1.description import a1_mjcf, joint_names
+from robot_agent.behaviour import Decision, RobotKind
+
+
+class A1Behaviour:
+    def __init__(self, info: WorldInfo, reply: SpawnReply) -> None:
+        if tuple(reply.joint_names) != joint_names():
+            raise ValueError(f"joint_names: expected the A1's {joint_names()}, got {reply.joint_names}")
+        self.controller = A1Controller(info.footprint_about_p)
+
+    def update(
+        self, state: RobotState, obj: ObjectState, allocation: RobotAllocation | None, dt_s: float
+    ) -> Decision:
+        out = self.controller.update(
+            np.array(state.base_position), np.array(state.base_quat), np.array(state.base_lin_vel),
+            np.array(state.base_ang_vel), np.array(state.joint_q), np.array(state.joint_dq),
+            np.array(state.plate_force), np.array(obj.pose), np.array(obj.velocity), allocation, dt_s,
+        )  # fmt: skip
+        c = out.command
+        return Decision(
+            out.mode, c.q, c.dq, c.kp, c.kd, c.tau, out.in_contact, out.contact_point, out.contact_normal,
+            out.fallen,
+        )  # fmt: skip
+
+
+A1 = RobotKind("a1", a1_mjcf, A1Behaviour)

@@ -1,0 +1,172 @@
+"""Locomotion: the gait clock, the MPC (every ``mpc_every`` ticks), swing trajectories and leg control.
+
+Each tick it takes the measured state and a planar base command (a desired pose and velocity, the gait and
+the manipulation reaction) and returns the motor command.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from robot_agent.a1.gait import STAND, TROT, Gait
+from robot_agent.a1.kinematics import BodyState
+from robot_agent.a1.leg_control import LegCommand, LegGains, leg_command
+from robot_agent.a1.mpc import GRAVITY_MPS2, N_STATES, ConvexMpc, MpcParams, MpcSolution
+from robot_agent.a1.swing import SwingParams, foothold, swing_point
+
+
+@dataclass(frozen=True, slots=True)
+class LocomotionParams:
+    """Timing and references of the locomotion controller."""
+
+    mpc_every: int = 3
+    """control ticks between MPC solves (3 ticks of 2 ms: about 167 Hz)"""
+    com_height_m: float = 0.25
+    """the COM's reference height (the trunk stands at about 0.27 m)"""
+    max_position_error_m: float = 0.08
+    """the MPC's position reference stays this close to the robot (no wind-up when it cannot follow)"""
+    max_yaw_error_rad: float = 0.4
+    nominal_feet_body: tuple[tuple[float, float, float], ...] = (
+        (0.183, -0.132, 0.0), (0.183, 0.132, 0.0), (-0.183, -0.132, 0.0), (-0.183, 0.132, 0.0),
+    )  # fmt: skip
+    """where each foot lands at rest, trunk yaw frame relative to the trunk (x, y; z unused), m"""
+    mpc: MpcParams = field(default_factory=MpcParams)
+    swing: SwingParams = field(default_factory=SwingParams)
+    legs: LegGains = field(default_factory=LegGains)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.mpc_every <= 50:
+            raise ValueError(f"mpc_every must be in [1, 50], got {self.mpc_every}")
+        for name in ("com_height_m", "max_position_error_m", "max_yaw_error_rad"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if np.shape(self.nominal_feet_body) != (4, 3):
+            raise ValueError(f"nominal_feet_body must be 4 x 3 numbers, got {self.nominal_feet_body}")
+
+
+class BaseCommand(NamedTuple):
+    """What the behaviour asks of the body in one tick (world frame)."""
+
+    position: np.ndarray
+    """(2,) desired trunk x, y, m"""
+    yaw: float
+    """desired yaw, rad"""
+    velocity: np.ndarray
+    """(2,) desired velocity, m/s"""
+    yaw_rate: float
+    """desired yaw rate, rad/s"""
+    gait: Gait
+    reaction: np.ndarray
+    """(2,) f_r^w / m: the manipulation reaction on the robot over its mass, m/s^2 (eq. 30)"""
+
+
+def stand_command(position: np.ndarray, yaw: float) -> BaseCommand:
+    """Stand still at (position, yaw)."""
+    return BaseCommand(np.asarray(position, float)[:2], float(yaw), np.zeros(2), 0.0, STAND, np.zeros(2))
+
+
+def walk_command(position: np.ndarray, yaw: float, velocity: np.ndarray, yaw_rate: float) -> BaseCommand:
+    """Trot, tracking the moving reference (position, yaw) + (velocity, yaw_rate) t."""
+    return BaseCommand(
+        np.asarray(position, float)[:2],
+        float(yaw),
+        np.asarray(velocity, float),
+        float(yaw_rate),
+        TROT,
+        np.zeros(2),
+    )
+
+
+class Locomotion:
+    """Per-robot locomotion state: gait clock, swing lift-off points, the last MPC solution."""
+
+    def __init__(
+        self, mass_kg: float, joint_damping: np.ndarray, params: LocomotionParams = LocomotionParams()
+    ) -> None:
+        """mass_kg: the whole robot's; joint_damping: (12,) the joints' passive damping, N m s/rad."""
+        self.params = params
+        self.mass_kg = mass_kg
+        self.joint_damping = np.asarray(joint_damping, float)
+        self.mpc = ConvexMpc(params.mpc)
+        self.gait: Gait = STAND
+        self._t_s = 0.0
+        self._tick = 0
+        self._stance = np.ones(4, bool)
+        self._lift_off = np.zeros((4, 3))
+        self._forces = np.zeros((4, 3))
+        self._nominal = np.asarray(params.nominal_feet_body, float)
+        self.last_solution: MpcSolution | None = None
+
+    def _switch_gait(self, wanted: Gait) -> None:
+        if wanted is self.gait:
+            return
+        if wanted is STAND and not self._stance.all():
+            return  # wait for a moment with every foot down
+        self.gait = wanted
+        self._t_s = 0.0
+
+    def _reference(self, body: BodyState, cmd: BaseCommand) -> tuple[np.ndarray, np.ndarray]:
+        """x0 (15,) and X_ref (N, 15) of the MPC."""
+        p = self.params
+        n, dt = p.mpc.horizon, p.mpc.dt_s
+        x0 = np.zeros(N_STATES)
+        x0[0:3], x0[3:6], x0[6:9], x0[9:12] = body.rpy, body.com, body.ang_vel, body.lin_vel
+        x0[12] = -GRAVITY_MPS2
+        x0[13:15] = cmd.reaction
+        com_offset = body.com[:2] - body.position[:2]
+        pos_err = np.clip(cmd.position - body.position[:2], -p.max_position_error_m, p.max_position_error_m)
+        yaw_err = np.clip(np.remainder(cmd.yaw - body.rpy[2] + np.pi, 2 * np.pi) - np.pi,
+                          -p.max_yaw_error_rad, p.max_yaw_error_rad)  # fmt: skip
+        t = dt * np.arange(1, n + 1)  # (N,)
+        x_ref = np.tile(x0, (n, 1))  # (N, 15): g and f_r/m carry over
+        x_ref[:, 0:2] = 0.0
+        x_ref[:, 2] = body.rpy[2] + yaw_err + cmd.yaw_rate * t
+        x_ref[:, 3:5] = body.position[:2] + com_offset + pos_err + np.outer(t, cmd.velocity)
+        x_ref[:, 5] = p.com_height_m
+        x_ref[:, 6:9] = (0.0, 0.0, cmd.yaw_rate)
+        x_ref[:, 9:11] = cmd.velocity
+        x_ref[:, 11] = 0.0
+        return x0, x_ref
+
+    def update(
+        self, body: BodyState, joint_q: np.ndarray, joint_dq: np.ndarray, cmd: BaseCommand, dt_s: float
+    ) -> LegCommand:
+        """One control tick: the motor command for the measured ``body`` under ``cmd``."""
+        p = self.params
+        self._switch_gait(cmd.gait)
+        stance = self.gait.contact(self._t_s)  # (4,)
+        lifted = self._stance & ~stance
+        self._lift_off[lifted] = body.foot_pos[lifted]
+        self._stance = stance
+        if self._tick % p.mpc_every == 0:
+            x0, x_ref = self._reference(body, cmd)
+            contact = self.gait.horizon(self._t_s, p.mpc.dt_s, p.mpc.horizon)
+            contact[0] = stance
+            solution = self.mpc.solve(
+                x0, x_ref, contact, body.foot_pos - body.com, body.inertia, self.mass_kg
+            )
+            self._forces = solution.forces[0]
+            self.last_solution = solution
+        forces = np.where(stance[:, None], self._forces, 0.0)
+        pos_des, vel_des = body.foot_pos.copy(), np.zeros((4, 3))
+        progress = self.gait.swing_progress(self._t_s)
+        swing_s, stance_s = self.gait.swing_s, self.gait.stance_s
+        yaw = float(body.rpy[2])
+        for leg in np.flatnonzero(~stance):
+            target = self._lift_off[leg].copy()
+            target[:2] = foothold(
+                body.position, yaw, self._nominal[leg], body.lin_vel[:2], cmd.velocity, cmd.yaw_rate,
+                (1.0 - progress[leg]) * swing_s, stance_s, p.com_height_m, p.swing,
+            )  # fmt: skip
+            pos_des[leg], vel_des[leg] = swing_point(
+                self._lift_off[leg], target, progress[leg], swing_s, p.swing.height_m
+            )
+        self._t_s += dt_s
+        self._tick += 1
+        return leg_command(
+            stance, forces, body.foot_pos, body.foot_vel, pos_des, vel_des, body.leg_jac, body.leg_bias,
+            joint_q, joint_dq, self.joint_damping, p.legs,
+        )  # fmt: skip

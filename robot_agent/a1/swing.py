@@ -1,0 +1,82 @@
+"""Swing feet: Raibert-style footholds and a smooth lift-off to touch-down trajectory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAVITY_MPS2 = 9.81
+
+
+@dataclass(frozen=True, slots=True)
+class SwingParams:
+    """Foothold and swing-height parameters."""
+
+    height_m: float = 0.08
+    """apex of the swing above the lift-off / touch-down line, m"""
+    raibert_gain: float = 0.03
+    """k in the foothold term k (v - v_des), s"""
+    max_offset_m: float = 0.15
+    """footholds stay within this distance (per axis) of the hip's nominal foot position, m"""
+
+    def __post_init__(self) -> None:
+        for name in ("height_m", "max_offset_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.raibert_gain < 0:
+            raise ValueError(f"raibert_gain must be >= 0, got {self.raibert_gain}")
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """R_z(yaw). (3, 3)"""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def foothold(
+    base_position: np.ndarray,
+    yaw: float,
+    nominal_foot_body: np.ndarray,
+    velocity: np.ndarray,
+    velocity_des: np.ndarray,
+    yaw_rate_des: float,
+    time_to_touchdown_s: float,
+    stance_s: float,
+    height_m: float,
+    params: SwingParams,
+) -> np.ndarray:
+    """Where a swing foot lands, world frame (2,) in x, y (Raibert heuristic with a capture-point term).
+
+    p_f = p_hip(t_td) + v T_st / 2 + k (v - v_des) + (h / g)^0.5 / 2 (v x omega_des), with the hip's nominal
+    foot position carried to touch-down by the desired velocity and yaw rate (the yaw it turns by during
+    the next half stance included, so turning feet land where the body will be).
+    nominal_foot_body: (3,) the foot under the hip, trunk yaw frame; velocity, velocity_des: (2,) world.
+    """
+    turn = yaw_rate_des * (time_to_touchdown_s + 0.5 * stance_s)
+    hip = base_position[:2] + velocity_des * time_to_touchdown_s + (rot_z(yaw + turn) @ nominal_foot_body)[:2]
+    centrifugal = (
+        0.5
+        * np.sqrt(height_m / GRAVITY_MPS2)
+        * np.array([velocity[1] * yaw_rate_des, -velocity[0] * yaw_rate_des])
+    )
+    offset = 0.5 * stance_s * velocity + params.raibert_gain * (velocity - velocity_des) + centrifugal
+    return hip + np.clip(offset, -params.max_offset_m, params.max_offset_m)  # (2,)
+
+
+def swing_point(
+    lift_off: np.ndarray, touch_down: np.ndarray, progress: float, swing_s: float, height_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Position (3,) and velocity (3,) of a swing foot at ``progress`` in [0, 1] of a swing lasting swing_s.
+
+    x, y, z blend from lift_off to touch_down with the smoothstep b(s) = 3 s^2 - 2 s^3; z adds the bump
+    h 64 s^3 (1 - s)^3 (apex h at s = 1/2). Both start and end at rest.
+    """
+    s = float(np.clip(progress, 0.0, 1.0))
+    blend, d_blend = 3 * s**2 - 2 * s**3, 6 * s * (1 - s)
+    bump, d_bump = 64 * s**3 * (1 - s) ** 3, 192 * s**2 * (1 - s) ** 2 * (1 - 2 * s)
+    pos = lift_off + blend * (touch_down - lift_off)
+    vel = d_blend * (touch_down - lift_off) / swing_s
+    pos[2] += height_m * bump
+    vel[2] += height_m * d_bump / swing_s
+    return pos, vel
