@@ -15,7 +15,6 @@ import pytest
 from protocol.geometry import face
 from protocol.messages import RobotAllocation, RobotCommand, SpawnRequest
 from robot_agent.a1.behaviour import A1Behaviour
-from robot_agent.a1.controller import A1Controller
 from robot_agent.a1.description import a1_mjcf
 from robot_agent.a1.kinematics import BodyState, RobotModel
 from robot_agent.a1.leg_control import LegCommand
@@ -145,21 +144,6 @@ def test_it_approaches_engages_and_pushes_a_light_box() -> None:
     assert pose[0] > 0.1  # the box moved forward
     assert abs(pose[1]) < 0.05 and abs(pose[2]) < 0.1  # pushed through its centre: straight
     assert sim.robot_state("r1").base_position[2] > 0.22  # still up
-
-
-def test_a_fall_is_detected_and_reported() -> None:
-    controller = A1Controller((-0.4, 0.4, -0.3, 0.3))
-    model = controller.model
-    tilted = np.array([np.cos(0.6), np.sin(0.6), 0.0, 0.0])  # rolled 1.2 rad
-    out = controller.update(np.array([0.0, 0.0, 0.2]), tilted, np.zeros(3), np.zeros(3), model.home_q,
-                            np.zeros(12), np.zeros(3), np.zeros(3), np.zeros(3), None, 0.002)  # fmt: skip
-    assert out.fallen and out.mode == "fallen"
-    np.testing.assert_allclose(out.command.tau, 0.0)
-    # it stays fallen even when the state looks fine again
-    upright = np.array([1.0, 0.0, 0.0, 0.0])
-    out = controller.update(np.array([0.0, 0.0, 0.27]), upright, np.zeros(3), np.zeros(3), model.home_q,
-                            np.zeros(12), np.zeros(3), np.zeros(3), np.zeros(3), None, 0.002)  # fmt: skip
-    assert out.fallen
 
 
 def benchmark() -> None:

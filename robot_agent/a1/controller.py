@@ -6,10 +6,11 @@ Modes:
   facing the face;
 - ``engage``: trot in along the normal at ``engage_speed_mps`` relative to the object until the push plate
   senses contact (``contact_force_n``);
-- ``push``: the allocated force enters the MPC as the reaction f_r^w / m = -F n / m (eq. 30), the desired
-  position follows the contact point as the allocation moves it along the face (``press_m`` past it, so the
-  plate keeps contact) and the desired yaw follows the object's; back to ``engage`` when contact is lost for
-  ``lost_after_s``, and to ``approach`` when it is far from its contact point;
+- ``push``: the allocated force enters the MPC as the reaction f_r^w / m = -F n / m (eq. 30); along the face
+  the desired position follows the contact point as the allocation moves it, along the normal the desired
+  velocity is the contact point's plus an admittance term on the (filtered) plate-force error, so the plate
+  presses with F on average despite the trot's bounce; the desired yaw follows the object's. Back to
+  ``engage`` when contact is lost for ``lost_after_s``, and to ``approach`` when far from the contact point;
 - ``fallen``: the trunk is below ``fall_height_m`` or tilted past ``fall_tilt_rad``; the motors go limp
   (damping only) and it stays there.
 
@@ -51,7 +52,18 @@ class A1Gains:
     engage_speed_mps: float = 0.2
     contact_force_n: float = 2.0
     preload_n: float = 4.0
-    press_m: float = 0.03
+    force_feedback: float = 1.0
+    """gain on the plate-force error added to the MPC's reaction (legs and joint friction lose some force)"""
+    force_integral_per_s: float = 3.0
+    """integral gain on the plate-force error (while the plate touches the object), 1/s"""
+    max_force_integral_n: float = 15.0
+    max_push_speed_mps: float = 0.8
+    """the fastest it follows an object, m/s (a trotting A1's safe speed)"""
+    admittance_mps_per_n: float = 0.01
+    """push: closing speed along the normal per newton of plate-force shortfall (m/s per N)"""
+    max_admittance_mps: float = 0.15
+    force_filter_s: float = 0.05
+    """time constant of the low-pass filter on the plate force, s"""
     lost_after_s: float = 0.3
     reapproach_dist_m: float = 0.25
     fall_height_m: float = 0.14
@@ -103,6 +115,8 @@ class A1Controller:
         self._t_s = 0.0
         self._hold: tuple[np.ndarray, float] | None = None
         self._no_contact_s = 0.0
+        self._press_n = 0.0
+        self._force_integral_n = 0.0
 
     def update(
         self,
@@ -127,6 +141,7 @@ class A1Controller:
         plate_point = body.position[:2] + self.plate_reach_m * heading
         press_n = max(0.0, -float(np.asarray(plate_force_w)[:2] @ heading))  # the object pushes back
         in_contact = press_n > g.contact_force_n
+        self._press_n += min(1.0, dt_s / max(g.force_filter_s, dt_s)) * (press_n - self._press_n)
         self._t_s += dt_s
         tilt = math.acos(float(np.clip(body.rotation[2, 2], -1.0, 1.0)))
         if self.fallen or body.position[2] < g.fall_height_m or tilt > g.fall_tilt_rad:
@@ -185,6 +200,8 @@ class A1Controller:
         ):
             self.mode = "approach"
 
+        if self.mode != "push":
+            self._force_integral_n = 0.0
         yaw_rate = float(np.clip(g.yaw_gain * yaw_err, -g.max_yaw_rate, g.max_yaw_rate)) + float(
             object_vel[2]
         )
@@ -199,7 +216,18 @@ class A1Controller:
             position = p - lateral * t_w
         else:
             force_n = max(allocation.force_n if allocation.active else 0.0, g.preload_n)
-            reaction = reaction_state(force_n * n_w, self.model.mass_kg)
-            velocity = c_vel
-            position = touching + g.press_m * n_w
+            error_n = force_n - self._press_n
+            if in_contact:  # no wind-up while the object is out of reach
+                self._force_integral_n = float(np.clip(
+                    self._force_integral_n + g.force_integral_per_s * error_n * dt_s,
+                    -g.max_force_integral_n, g.max_force_integral_n,
+                ))  # fmt: skip
+            reaction_n = max(0.0, force_n + g.force_feedback * error_n + self._force_integral_n)
+            reaction = reaction_state(reaction_n * n_w, self.model.mass_kg)
+            shortfall = g.admittance_mps_per_n * (force_n - self._press_n)
+            velocity = c_vel + float(np.clip(shortfall, -g.max_admittance_mps, g.max_admittance_mps)) * n_w
+            speed = float(np.linalg.norm(velocity))
+            if speed > g.max_push_speed_mps:
+                velocity = velocity * (g.max_push_speed_mps / speed)
+            position = p - lateral * t_w
         return BaseCommand(position, yaw_des, velocity, yaw_rate, TROT, reaction)

@@ -82,15 +82,17 @@ def continuous_model(
     """A (15, 15) and B (15, 12) of eq. 30. r_feet: (4, 3) feet relative to the COM, world frame."""
     c, s = np.cos(yaw), np.sin(yaw)
     a = np.zeros((N_STATES, N_STATES))
-    a[0:3, 6:9] = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # R_z(yaw)^T
+    a[0:3, 6:9] = ((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0))  # R_z(yaw)^T
     a[3:6, 9:12] = np.eye(3)
     a[11, 12] = 1.0
     a[9, 13] = a[10, 14] = 1.0
+    r = np.asarray(r_feet, float)
+    skews = np.zeros((4, 3, 3))  # [r_i]_x
+    skews[:, 0, 1], skews[:, 0, 2], skews[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
+    skews[:, 1, 0], skews[:, 2, 0], skews[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
     b = np.zeros((N_STATES, 12))
-    inv_inertia = np.linalg.inv(inertia_world)
-    for i in range(4):
-        b[6:9, 3 * i : 3 * i + 3] = inv_inertia @ skew(r_feet[i])
-        b[9:12, 3 * i : 3 * i + 3] = np.eye(3) / mass_kg
+    b[6:9] = (np.linalg.inv(inertia_world) @ skews).transpose(1, 0, 2).reshape(3, 12)
+    b[9:12] = np.tile(np.eye(3) / mass_kg, 4)
     return a, b
 
 
