@@ -146,6 +146,16 @@ def test_it_approaches_engages_and_pushes_a_light_box() -> None:
     assert sim.robot_state("r1").base_position[2] > 0.22  # still up
 
 
+def test_an_off_centre_push_turns_the_object_and_the_robot_turns_with_it() -> None:
+    sim, modes, _ = push(6.0, _allocation(15.0, offset_m=0.2))  # pushing +x left of the centre
+    obj_yaw = sim.object_state().pose[2]
+    assert obj_yaw < -0.2  # clockwise
+    assert modes[-1] == "push"
+    w, x, y, z = sim.robot_state("r1").base_quat
+    robot_yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    assert robot_yaw == pytest.approx(obj_yaw, abs=0.15)
+
+
 def benchmark() -> None:
     """The longer runs of issue 4, printed."""
     rows, _ = walk(10.0, lambda t: stand_command(np.array(START[:2]), 0.0))
