@@ -85,10 +85,6 @@ class A1Params:
             if not lo < hi:
                 raise ValueError(f"{name} must be (low, high) with low < high, got {(lo, hi)}")
 
-    @property
-    def total_mass_kg(self) -> float:
-        return self.trunk_mass_kg + 4 * (self.hip_mass_kg + self.thigh_mass_kg + self.calf_mass_kg)
-
     def calf_inertia(self) -> tuple[float, float, float]:
         """Principal inertia of the calf about its COM: a rod of length calf_length_m plus a sphere foot.
 

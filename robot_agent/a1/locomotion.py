@@ -14,7 +14,7 @@ import numpy as np
 from robot_agent.a1.gait import STAND, TROT, Gait
 from robot_agent.a1.kinematics import BodyState
 from robot_agent.a1.leg_control import LegCommand, LegGains, leg_command
-from robot_agent.a1.mpc import GRAVITY_MPS2, N_STATES, ConvexMpc, MpcParams, MpcSolution
+from robot_agent.a1.mpc import GRAVITY_MPS2, N_STATES, ConvexMpc, MpcParams
 from robot_agent.a1.swing import SwingParams, foothold, swing_point
 
 
@@ -81,7 +81,7 @@ def walk_command(position: np.ndarray, yaw: float, velocity: np.ndarray, yaw_rat
 
 
 class Locomotion:
-    """Per-robot locomotion state: gait clock, swing lift-off points, the last MPC solution."""
+    """Per-robot locomotion state: gait clock, swing lift-off points, the last MPC forces."""
 
     def __init__(
         self, mass_kg: float, joint_damping: np.ndarray, params: LocomotionParams = LocomotionParams()
@@ -98,7 +98,6 @@ class Locomotion:
         self._lift_off = np.zeros((4, 3))
         self._forces = np.zeros((4, 3))
         self._nominal = np.asarray(params.nominal_feet_body, float)
-        self.last_solution: MpcSolution | None = None
 
     def _switch_gait(self, wanted: Gait) -> None:
         if wanted is self.gait:
@@ -149,7 +148,6 @@ class Locomotion:
                 x0, x_ref, contact, body.foot_pos - body.com, body.inertia, self.mass_kg
             )
             self._forces = solution.forces[0]
-            self.last_solution = solution
         forces = np.where(stance[:, None], self._forces, 0.0)
         pos_des, vel_des = body.foot_pos.copy(), np.zeros((4, 3))
         progress = self.gait.swing_progress(self._t_s)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRAVITY_MPS2 = 9.81
+from robot_agent.a1.mpc import GRAVITY_MPS2
 
 
 @dataclass(frozen=True, slots=True)
