@@ -48,6 +48,10 @@ class Keys:
     def allocation(self) -> str:
         return self._k("team", "allocation")
 
+    @property
+    def coordinator_log(self) -> str:
+        return self._k("team", "coordinator_log")
+
     def robot_state(self, robot_id: str) -> str:
         return self._k("robot", robot_id, "state")
 

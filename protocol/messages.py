@@ -58,6 +58,8 @@ class WorldTick(Message):
     step: Step
     sim_time_s: TimeS
     allocation_step: Annotated[int, Int(-1)]
+    robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
+    """the robots in the lockstep barrier at this tick (each answers it with a command)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -210,6 +212,10 @@ class AgentStatus(Message):
     contact_normal: Vec2
     """unit normal of the push, world frame"""
     fallen: Annotated[bool, Bool()]
+    face: Annotated[str, Str(max_len=2, choices=FACES)]
+    """the face this robot is assigned to"""
+    nominal_offset_m: Annotated[float, Float(-100.0, 100.0)]
+    """its nominal point r_i0 along that face, m from the face centre"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -306,6 +312,40 @@ class ProcessStats(Message):
         return dict(zip(self.names, self.values, strict=True))
 
 
+@dataclass(frozen=True, slots=True)
+class CoordinatorLog(Message):
+    """What the coordinator decided at one of its ticks, for the run's log and reports (world frame)."""
+
+    KIND = "coordinator_log"
+    step: Step
+    sim_time_s: TimeS
+    controller: Annotated[str, Str(max_len=16)]
+    allocator: Annotated[str, Str(max_len=16)]
+    desired_pose: Vec3
+    measured_pose: Vec3
+    composite_error: Vec3
+    wrench: Vec3
+    """asked by level 1: [F_x, F_y, M_p]"""
+    wrench_achieved: Vec3
+    """produced by the allocated forces, rotated back to the world frame"""
+    residual: Vec3
+    """slack of the allocation: asked minus achieved (object frame)"""
+    theta_hat: Annotated[tuple[float, ...], Floats(4)]
+    psi_hat: Annotated[tuple[float, ...], Floats(4)]
+    robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
+    in_contact: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
+    """1.0 for robots in contact, 0.0 otherwise (same order as robots)"""
+    force_n: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
+    offset_m: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
+    solve_time_s: Annotated[float, Float(0.0)]
+    status: Annotated[str, Str(max_len=64)]
+
+    def _check(self, path: str) -> None:
+        for name in ("in_contact", "force_n", "offset_m"):
+            if len(getattr(self, name)) != len(self.robots):
+                raise FieldError(f"{path}.{name}", f"expected {len(self.robots)} numbers like robots")
+
+
 MESSAGE_TYPES: tuple[type[Message], ...] = (
     WorldTick,
     ObjectState,
@@ -319,4 +359,5 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     WorldInfo,
     WorldEvent,
     ProcessStats,
+    CoordinatorLog,
 )

@@ -669,3 +669,35 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(str(path), f"TOML syntax error: {exc}") from exc
     return parse_scenario(data, source=str(path))
+
+
+@dataclass(frozen=True, slots=True)
+class Task:
+    """What a scenario tells the team (the coordinator): its name, duration and desired trajectory.
+
+    Built by :func:`load_task`, which never parses the object's table, so its ground truth (mass, COM,
+    inertia) and the terrain's friction are not read by the processes that must not know them.
+    """
+
+    name: str
+    duration_s: float
+    trajectory: TrajectorySpec
+
+
+def load_task(path_or_name: str | Path) -> Task:
+    """The task part of a scenario file (or built-in name), validated like :func:`load_scenario` does."""
+    path = _resolve(path_or_name)
+    try:
+        with path.open("rb") as file:
+            data = tomllib.load(file)
+    except OSError as exc:
+        raise ScenarioError(str(path), f"cannot read scenario file ({exc.strerror})") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(str(path), f"TOML syntax error: {exc}") from exc
+    for key in ("name", "duration", "trajectory"):
+        if key not in data:
+            raise ScenarioError(key, "missing required key")
+    name = _string("name", data["name"])
+    duration = _bounded("duration", data["duration"], 0.0, MAX_DURATION_S)
+    trajectory = _parse_trajectory(_table("trajectory", data["trajectory"]))
+    return Task(name=name, duration_s=duration, trajectory=trajectory)

@@ -14,13 +14,14 @@ from protocol.errors import FieldError
 from protocol.process import add_logging_args, setup_logging
 from protocol.scenario import load_scenario
 from quadteam.bench import format_results, run_bench
-from quadteam.run import ROBOT_KINDS, RunFailed, RunOptions, run_scenario
+from quadteam.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_names, builtin_path
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
 PROCESS_COMMANDS = {
     "sim": "simulator",
     "agent": "robot_agent",
+    "coordinator": "coordinator",
     "router": "quadteam.router",
     "record": "quadteam.record",
 }
@@ -42,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--namespace", default="quadteam", help="Zenoh key prefix of the team (default: quadteam)"
     )
     run.add_argument("--deadline", type=float, default=2.0, help="lockstep deadline per tick, wall-clock s")
+    run.add_argument(
+        "--controller", choices=CONTROLLERS, default="adaptive", help="level 1 (default: adaptive)"
+    )
+    run.add_argument("--allocator", choices=ALLOCATORS, default="qp", help="level 2 (default: qp)")
     run.add_argument("--no-progress", action="store_true", help="do not show the progress line")
     add_logging_args(run)
     for name, module in PROCESS_COMMANDS.items():
@@ -80,6 +85,8 @@ def _run(args: argparse.Namespace) -> int:
             namespace=args.namespace,
             log_level=args.log_level,
             deadline_s=args.deadline,
+            controller=args.controller,
+            allocator=args.allocator,
             progress=not args.no_progress,
         )
     except (FieldError, ValueError) as exc:

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
+from coordinator.planner import ALLOCATORS, CONTROLLERS
 from protocol.keys import Keys
 from protocol.messages import Message, ObjectState, WorldTick
 from protocol.scenario import Scenario
@@ -29,6 +30,7 @@ from quadteam.recorder import Recorder, read_records
 log = logging.getLogger("quadteam")
 
 RECORDER_ID = "recorder"
+COORDINATOR_ID = "coordinator"
 ROBOT_KINDS = ("pusher", "a1")
 
 
@@ -46,11 +48,19 @@ class RunOptions:
     namespace: str = "quadteam"
     log_level: str = "info"
     deadline_s: float = 2.0
+    controller: str = "adaptive"
+    allocator: str = "qp"
+    coordinator: bool = True
+    """False runs the simulator and agents only (a test or a user then plays the coordinator)"""
     progress: bool = True
 
     def __post_init__(self) -> None:
         if self.robots not in ROBOT_KINDS:
             raise ValueError(f"robots: must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller: must be one of {list(CONTROLLERS)}, got {self.controller!r}")
+        if self.allocator not in ALLOCATORS:
+            raise ValueError(f"allocator: must be one of {list(ALLOCATORS)}, got {self.allocator!r}")
         Keys(self.namespace)
 
 
@@ -66,6 +76,12 @@ def team_processes(scenario: Scenario, source: str, options: RunOptions, endpoin
     if options.realtime:
         sim.append("--realtime")
     specs = [ProcessSpec("simulator", "simulator", tuple(sim))]
+    if options.coordinator:
+        sim.append(f"--expect={COORDINATOR_ID}")
+        specs[0] = ProcessSpec("simulator", "simulator", tuple(sim))
+        specs.append(ProcessSpec("coordinator", "coordinator", (
+            source, f"--controller={options.controller}", f"--allocator={options.allocator}",
+            f"--connect={endpoint}", *common)))  # fmt: skip
     for robot in scenario.robots:
         x, y, yaw = robot.start
         agent = [f"--id={robot.id}", f"--robot={options.robots}", f"--face={robot.face}",

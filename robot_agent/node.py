@@ -38,6 +38,10 @@ from robot_agent.kinds import robot_kind
 
 log = logging.getLogger("robot_agent")
 
+# How long to wait for an input the tick promises (a state, the named allocation). Long: in lockstep the
+# simulator waits for us, and acting without the input would make the run depend on the machine's load.
+INPUT_TIMEOUT_S = 10.0
+
 
 class AgentExit(Exception):
     """The agent cannot go on; the message says why (shown to the user, exit code 1)."""
@@ -132,14 +136,14 @@ class AgentNode:
         if (msg := self._decode(sample, WorldEvent)) is not None and msg.kind == "run_end":
             self._end = msg.detail
             self._ticks.put(
-                WorldTick(step=msg.step, sim_time_s=msg.sim_time_s, allocation_step=-1)
+                WorldTick(step=msg.step, sim_time_s=msg.sim_time_s, allocation_step=-1, robots=())
             )  # wake up
 
     def _on_simulator(self, sample: zenoh.Sample) -> None:
         self._simulator_alive = sample.kind == zenoh.SampleKind.PUT
         if not self._simulator_alive:
             time.sleep(0.5)  # a clean end announces itself with run_end, which may come on another thread
-            self._ticks.put(WorldTick(step=0, sim_time_s=0.0, allocation_step=-1))  # wake the loop
+            self._ticks.put(WorldTick(step=0, sim_time_s=0.0, allocation_step=-1, robots=()))  # wake the loop
 
     # --- start-up -----------------------------------------------------------------------------------------
 
@@ -182,7 +186,9 @@ class AgentNode:
 
     # --- the loop -----------------------------------------------------------------------------------------
 
-    def _wait_state(self, step: int, timeout_s: float = 1.0) -> tuple[RobotState, ObjectState] | None:
+    def _wait_state(
+        self, step: int, timeout_s: float = INPUT_TIMEOUT_S
+    ) -> tuple[RobotState, ObjectState] | None:
         """The robot's and the object's state of ``step`` (published just before its tick)."""
         with self._cond:
             ok = self._cond.wait_for(
@@ -198,7 +204,7 @@ class AgentNode:
                 return None
             return self._state, self._object
 
-    def _allocation_of(self, step: int, timeout_s: float = 1.0) -> Allocation | None:
+    def _allocation_of(self, step: int, timeout_s: float = INPUT_TIMEOUT_S) -> Allocation | None:
         """The allocation stamped ``step`` (the tick names it), waiting for it; None when step < 0."""
         if step < 0:
             return None
@@ -250,7 +256,8 @@ class AgentNode:
             self._pub_status.put(encode(AgentStatus(
                 robot_id=rid, step=tick.step, mode=decision.mode, in_contact=decision.in_contact,
                 contact_point=decision.contact_point, contact_normal=decision.contact_normal,
-                fallen=decision.fallen)))  # fmt: skip
+                fallen=decision.fallen, face=self.config.face,
+                nominal_offset_m=self.config.offset_m)))  # fmt: skip
             self._pub_cmd.put(encode(RobotCommand(
                 robot_id=rid, step=tick.step, command_token=reply.command_token, q=decision.q, dq=decision.dq,
                 kp=decision.kp, kd=decision.kd, tau=decision.tau)))  # fmt: skip
@@ -266,7 +273,7 @@ class AgentNode:
 
     def stop(self) -> None:
         self._stop = True
-        self._ticks.put(WorldTick(step=0, sim_time_s=0.0, allocation_step=-1))
+        self._ticks.put(WorldTick(step=0, sim_time_s=0.0, allocation_step=-1, robots=()))
 
     def close(self) -> None:
         try:

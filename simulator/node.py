@@ -307,13 +307,10 @@ class SimulatorNode:
         self._pub_object.put(encode(self.sim.object_state()))
         for robot_id, pub in self._pub_robot.items():
             pub.put(encode(self.sim.robot_state(robot_id)))
-        self._pub_tick.put(
-            encode(
-                WorldTick(
-                    step=self.sim.step, sim_time_s=self.sim.sim_time_s, allocation_step=self.allocation_step
-                )
-            )
-        )
+        in_barrier = tuple(sorted(r for r in self.sim.robots if r in self.barrier.members))
+        tick = WorldTick(step=self.sim.step, sim_time_s=self.sim.sim_time_s,
+                         allocation_step=self.allocation_step, robots=in_barrier)  # fmt: skip
+        self._pub_tick.put(encode(tick))
 
     def _wait_barrier(self) -> None:
         step = self.sim.step

@@ -5,6 +5,7 @@ from __future__ import annotations
 from protocol.messages import (
     AgentStatus,
     Allocation,
+    CoordinatorLog,
     Message,
     ObjectState,
     ProcessStats,
@@ -20,7 +21,7 @@ from protocol.messages import (
 )
 
 EXAMPLES: dict[str, Message] = {
-    "world_tick": WorldTick(step=12, sim_time_s=0.024, allocation_step=10),
+    "world_tick": WorldTick(step=12, sim_time_s=0.024, allocation_step=10, robots=("r1", "r2")),
     "object_state": ObjectState(step=12, sim_time_s=0.024, pose=(1.0, -0.5, 0.3), velocity=(0.1, 0.0, -0.02)),
     "robot_state": RobotState(
         robot_id="r1",
@@ -79,6 +80,8 @@ EXAMPLES: dict[str, Message] = {
         contact_point=(-0.5, 0.1),
         contact_normal=(1.0, 0.0),
         fallen=False,
+        face="-x",
+        nominal_offset_m=0.15,
     ),
     "spawn_request": SpawnRequest(
         robot_id="r3", kind="pusher", mjcf="<mujoco/>", initial_pose=(-2.0, 1.0, 0.0), at_step=0
@@ -103,6 +106,26 @@ EXAMPLES: dict[str, Message] = {
     ),
     "world_event": WorldEvent(
         step=5, sim_time_s=0.01, kind="robot_joined", subject="r3", detail="pusher spawned"
+    ),
+    "coordinator_log": CoordinatorLog(
+        step=10,
+        sim_time_s=0.02,
+        controller="adaptive",
+        allocator="qp",
+        desired_pose=(0.0, 0.0, 0.0),
+        measured_pose=(0.01, 0.0, 0.0),
+        composite_error=(0.01, 0.0, 0.0),
+        wrench=(10.0, 0.0, 0.5),
+        wrench_achieved=(10.0, 0.0, 0.5),
+        residual=(0.0, 0.0, 0.0),
+        theta_hat=(5.0, 0.0, 0.0, 1.0),
+        psi_hat=(10.0, 0.0, 0.0, 0.0),
+        robots=("r1", "r2"),
+        in_contact=(1.0, 0.0),
+        force_n=(10.0, 0.0),
+        offset_m=(0.05, 0.0),
+        solve_time_s=1e-4,
+        status="PROXQP_SOLVED",
     ),
     "process_stats": ProcessStats(
         participant_id="simulator", step=100, names=("missed_deadlines",), values=(0.0,)

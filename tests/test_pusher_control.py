@@ -130,9 +130,12 @@ def test_pusher_reaches_its_contact_point_and_pushes_the_object_forward() -> Non
 
 
 def test_force_below_friction_does_not_move_the_object() -> None:
-    sim, modes = _closed_loop(force_n=8.0, offset_m=0.0, seconds=6.0)
+    sim, modes = _closed_loop(force_n=8.0, offset_m=0.0, seconds=4.0)
+    x_pushed = sim.object_state().pose[0]  # after the contact's small impact
+    for _ in range(500):
+        sim.advance()  # the last command (8 N against 11.8 N of friction) keeps acting
     assert modes[-1] == "push"
-    assert abs(sim.object_state().pose[0]) < 0.01
+    assert abs(sim.object_state().pose[0] - x_pushed) < 1e-3
 
 
 def test_off_centre_push_turns_the_object() -> None:

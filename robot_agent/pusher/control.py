@@ -37,6 +37,8 @@ class PusherGains:
     kd_yaw: float = 12.0
     force_feedback: float = 0.5
     """gain on the plate-force error: the object gets the allocated force despite the robot's own inertia"""
+    kd_follow: float = 30.0
+    """damping of the robot's normal velocity relative to the face it pushes, N s/m"""
     standoff_m: float = 0.15
     arrive_tol_m: float = 0.03
     arrive_tol_rad: float = 0.08
@@ -149,7 +151,8 @@ class PusherController:
                 f_n = g.kd_pos * (g.engage_speed_mps - float(v_rel @ n_w))
             else:
                 target = max(allocation.force_n if allocation.active else 0.0, g.preload_n)
-                f_n = target + g.force_feedback * (target - press_n)
+                # follow the face as it moves (the robot's own inertia), plus feedback on the pressing force
+                f_n = target + g.force_feedback * (target - press_n) - g.kd_follow * float(v_rel @ n_w)
             torque = g.kp_yaw * yaw_err + g.kd_yaw * (yaw_vel_des - dq[2])
             tau = np.array([*(f_n * n_w + f_t * t_w), torque])
         return PusherOutput(self.mode, tau, in_contact, plate_point, heading)

@@ -1,0 +1,86 @@
+"""``python -m coordinator SCENARIO``: levels 1 and 2, the object controller and the force allocation.
+
+It reads only the scenario's task (name, duration, desired trajectory), never the object's truth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from coordinator.adaptive import AdaptiveGains
+from coordinator.node import CoordinatorConfig, CoordinatorExit, CoordinatorNode
+from coordinator.planner import ALLOCATORS, CONTROLLERS, PlannerConfig
+from protocol.errors import FieldError
+from protocol.process import add_logging_args, on_stop_signal, setup_logging
+from protocol.scenario import load_task
+from protocol.session import add_session_args, options_from_args
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quadteam coordinator", description=__doc__)
+    parser.add_argument("scenario", help="a scenario file, or the name of a built-in scenario")
+    parser.add_argument(
+        "--controller",
+        choices=CONTROLLERS,
+        default="adaptive",
+        help="level 1: adaptive (the paper) or pd (the baseline, -K_D s only)",
+    )
+    parser.add_argument(
+        "--allocator",
+        choices=ALLOCATORS,
+        default="qp",
+        help="level 2: qp (eq. 20) or heuristic (contact offsets from the yaw error, eq. 28)",
+    )
+    parser.add_argument("--force-limit", type=float, default=40.0, help="per-robot push force limit, N")
+    parser.add_argument("--rate", type=float, default=100.0, help="planning rate, Hz of simulated time")
+    parser.add_argument(
+        "--lambda",
+        dest="lambda_per_s",
+        type=float,
+        default=AdaptiveGains().lambda_per_s,
+        help="composite error gain lambda, 1/s",
+    )
+    parser.add_argument(
+        "--wait-timeout",
+        type=float,
+        default=60.0,
+        help="seconds to wait for the simulator before giving up (default: 60)",
+    )
+    add_session_args(parser)
+    add_logging_args(parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    setup_logging(args.log_level, "coordinator")
+    log = logging.getLogger("coordinator")
+    try:
+        task = load_task(args.scenario)
+        planner = PlannerConfig(
+            controller=args.controller,
+            allocator=args.allocator,
+            force_limit_n=args.force_limit,
+            gains=AdaptiveGains(lambda_per_s=args.lambda_per_s),
+        )
+        config = CoordinatorConfig(rate_hz=args.rate, wait_timeout_s=args.wait_timeout)
+        options = options_from_args(args)
+    except FieldError as exc:
+        log.error("%s", exc)
+        return 2
+    node = CoordinatorNode(task, planner, options, config)
+    on_stop_signal(node.stop)
+    try:
+        node.run()
+    except CoordinatorExit as exc:
+        log.error("%s", exc)
+        return 1
+    finally:
+        node.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

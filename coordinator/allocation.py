@@ -1,0 +1,220 @@
+"""Level 2: sharing the object wrench out as push forces F_r,i >= 0 and contact offsets d_i (paper eq. 20).
+
+In the object frame about p, robot i pushes with ``f_i = F_i n_i`` at ``r_i = r_i0 + d_i t_i``
+(t_i = (-n_y, n_x), so ``t_i x n_i = -1``). The moment ``sum r_i x f_i = sum (r_i0 x n_i) F_i - sum d_i F_i``
+is bilinear in (F, d). It is made exact and convex by lifting ``w_i = d_i F_i``:
+
+- the wrench equalities become linear in (F, w), and are softened by a slack sigma with a heavy weight, so
+  an unreachable wrench yields the closest reachable one and the residual is reported;
+- ``d_lo <= d_i <= d_hi`` with ``F_i >= 0`` is exactly ``d_lo F_i <= w_i <= d_hi F_i``;
+- the smoothness term ``gamma3 (d_i - d_prev_i)^2`` becomes ``gamma3 (w_i - d_prev_i F_i)^2 =
+  gamma3 F_i^2 (d_i - d_prev_i)^2``: the same penalty weighted by the force, a quadratic in (F, w);
+- afterwards ``d_i = w_i / F_i`` where F_i > 0; a robot with no force keeps its previous offset.
+
+So the QP in x = [F (n), w (n), sigma (3)] is
+
+    min  gamma1 |F|^2 + gamma2 |F - F_prev|^2 + gamma3 sum (w_i - d_prev_i F_i)^2 + rho |sigma|^2
+    s.t. sum F_i n_i + sigma_xy = F_body,  sum (r_i0 x n_i) F_i - sum w_i + sigma_M = M_p,
+         0 <= F_i <= F_max,i,  d_lo,i F_i <= w_i <= d_hi,i F_i,
+
+solved by proxsuite and warm-started from the previous solution. The heuristic baseline (eq. 28) uses the same
+QP with d fixed (d_lo = d_hi = d).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import proxsuite
+
+from protocol.errors import FieldError
+
+MIN_FORCE_FOR_OFFSET_N = 1e-3
+
+
+@dataclass(frozen=True, slots=True)
+class ContactSite:
+    """Where one robot can push: nominal point r_i0, inward normal n_i, tangent t_i (object frame about p)."""
+
+    robot_id: str
+    face: str
+    nominal_point: np.ndarray
+    """(2,) r_i0, m"""
+    normal: np.ndarray
+    """(2,) unit n_i, pointing into the object"""
+    tangent: np.ndarray
+    """(2,) unit t_i = (-n_y, n_x)"""
+    offset_lo_m: float
+    offset_hi_m: float
+    force_limit_n: float
+    in_contact: bool
+
+    def __post_init__(self) -> None:
+        for name in ("nominal_point", "normal", "tangent"):
+            value = np.asarray(getattr(self, name), float)
+            if value.shape != (2,) or not np.all(np.isfinite(value)):
+                raise FieldError(
+                    f"contact_site[{self.robot_id}].{name}", f"expected 2 finite numbers, got {value}"
+                )
+            object.__setattr__(self, name, value)
+        if abs(np.linalg.norm(self.normal) - 1.0) > 1e-6:
+            raise FieldError(f"contact_site[{self.robot_id}].normal", "must be a unit vector")
+        if not self.offset_lo_m <= self.offset_hi_m:
+            raise FieldError(f"contact_site[{self.robot_id}].offset_lo_m", "must be <= offset_hi_m")
+        if not (math.isfinite(self.force_limit_n) and self.force_limit_n >= 0):
+            raise FieldError(
+                f"contact_site[{self.robot_id}].force_limit_n", f"must be >= 0, got {self.force_limit_n}"
+            )
+
+    def point(self, offset_m: float) -> np.ndarray:
+        """r_i = r_i0 + d_i t_i. (2,)"""
+        return self.nominal_point + offset_m * self.tangent
+
+
+@dataclass(frozen=True, slots=True)
+class AllocationWeights:
+    """The cost weights of eq. 20 and the slack weight rho (units: 1/N^2, 1/N^2, 1/(N m)^2, 1/N^2)."""
+
+    gamma1: float = 1e-3
+    gamma2: float = 1e-2
+    gamma3: float = 1e-2
+    slack: float = 1e7
+
+    def __post_init__(self) -> None:
+        for name in ("gamma1", "gamma2", "gamma3", "slack"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise FieldError(name, f"must be a finite number >= 0, got {value}")
+        if self.slack <= 0:
+            raise FieldError("slack", f"must be > 0, got {self.slack}")
+
+
+@dataclass(frozen=True, slots=True)
+class AllocationResult:
+    """The QP's answer for every site given, in the order given."""
+
+    force_n: np.ndarray
+    """(n,) F_r,i; exactly 0 for sites out of contact"""
+    offset_m: np.ndarray
+    """(n,) d_i"""
+    achieved_wrench: np.ndarray
+    """(3,) [F_x, F_y, M_p] in the object frame that the forces produce"""
+    residual: np.ndarray
+    """(3,) asked minus achieved"""
+    status: str
+    solve_time_s: float
+
+
+def achieved_wrench(sites: list[ContactSite], force_n: np.ndarray, offset_m: np.ndarray) -> np.ndarray:
+    """[sum F_i n_i; sum r_i x F_i n_i] in the object frame. (3,)"""
+    wrench = np.zeros(3)
+    for site, f, d in zip(sites, force_n, offset_m, strict=True):
+        r = site.point(d)
+        wrench[:2] += f * site.normal
+        wrench[2] += f * (r[0] * site.normal[1] - r[1] * site.normal[0])
+    return wrench
+
+
+class Allocator:
+    """Solves eq. 20 each tick, warm-starting proxsuite from the previous solution of the same team size."""
+
+    def __init__(self, weights: AllocationWeights | None = None) -> None:
+        self.weights = weights or AllocationWeights()
+        self._qp: proxsuite.proxqp.dense.QP | None = None
+        self._size = -1
+
+    def allocate(
+        self,
+        sites: list[ContactSite],
+        wrench_body: np.ndarray,
+        previous_force_n: np.ndarray,
+        previous_offset_m: np.ndarray,
+        fixed_offset_m: np.ndarray | None = None,
+    ) -> AllocationResult:
+        """Forces and offsets for ``sites`` to produce ``wrench_body`` (3,) = [F_x, F_y, M_p], object frame.
+
+        previous_force_n, previous_offset_m: (n,) the last tick's answer (warm start and smoothness terms);
+        fixed_offset_m: (n,) or None; when given, the offsets are not decision variables (the heuristic).
+        """
+        start = time.perf_counter()
+        n = len(sites)
+        wrench_body = np.asarray(wrench_body, float)
+        force = np.zeros(n)
+        offset = (
+            np.array(previous_offset_m, float) if fixed_offset_m is None else np.array(fixed_offset_m, float)
+        )
+        if not np.all(np.isfinite(wrench_body)):
+            raise FieldError("wrench_body", f"must be finite, got {wrench_body}")
+        active = [i for i, s in enumerate(sites) if s.in_contact and s.force_limit_n > 0]
+        status = "no robot in contact"
+        if active:
+            a_sites = [sites[i] for i in active]
+            f_prev = np.asarray(previous_force_n, float)[active]
+            d_prev = np.asarray(previous_offset_m, float)[active]
+            d_fixed = None if fixed_offset_m is None else np.asarray(fixed_offset_m, float)[active]
+            f_a, d_a, status = self._solve(a_sites, wrench_body, f_prev, d_prev, d_fixed)
+            force[active] = f_a
+            offset[active] = d_a
+        achieved = achieved_wrench(sites, force, offset)
+        return AllocationResult(
+            force, offset, achieved, wrench_body - achieved, status, time.perf_counter() - start
+        )
+
+    def _solve(
+        self,
+        sites: list[ContactSite],
+        wrench: np.ndarray,
+        f_prev: np.ndarray,
+        d_prev: np.ndarray,
+        d_fixed: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray, str]:
+        n, w8 = len(sites), self.weights
+        nx = 2 * n + 3
+        iF, iw, isg = slice(0, n), slice(n, 2 * n), slice(2 * n, nx)
+        hess = np.zeros((nx, nx))
+        # 1/2 x^T H x + g^T x; the tiny diagonal keeps H positive definite when a gamma is 0
+        hess[iF, iF] = np.diag(2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * d_prev**2) + 1e-9)
+        hess[iw, iw] = np.diag(np.full(n, 2 * w8.gamma3 + 1e-9))
+        hess[iF, iw] = hess[iw, iF] = np.diag(-2 * w8.gamma3 * d_prev)
+        hess[isg, isg] = 2 * w8.slack * np.eye(3)
+        grad = np.zeros(nx)
+        grad[iF] = -2 * w8.gamma2 * f_prev
+        normals = np.array([s.normal for s in sites])  # (n, 2)
+        arms = np.array([s.nominal_point[0] * s.normal[1] - s.nominal_point[1] * s.normal[0] for s in sites])
+        eq = np.zeros((3, nx))
+        eq[0:2, iF] = normals.T
+        eq[2, iF] = arms
+        eq[2, iw] = -1.0
+        eq[:, isg] = np.eye(3)
+        lo = np.array([s.offset_lo_m for s in sites]) if d_fixed is None else d_fixed
+        hi = np.array([s.offset_hi_m for s in sites]) if d_fixed is None else d_fixed
+        ineq = np.zeros((3 * n, nx))
+        ineq[:n, iF] = np.eye(n)
+        ineq[n : 2 * n, iw] = np.eye(n)
+        ineq[n : 2 * n, iF] = -np.diag(lo)  # w - d_lo F >= 0
+        ineq[2 * n :, iw] = np.eye(n)
+        ineq[2 * n :, iF] = -np.diag(hi)  # w - d_hi F <= 0
+        l_in = np.concatenate([np.zeros(n), np.zeros(n), np.full(n, -1e20)])
+        u_in = np.concatenate([[s.force_limit_n for s in sites], np.full(n, 1e20), np.zeros(n)])
+        if self._qp is None or self._size != n:
+            self._qp = proxsuite.proxqp.dense.QP(nx, 3, 3 * n)
+            self._qp.settings.eps_abs = 1e-9
+            self._qp.settings.max_iter = 200
+            self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            self._qp.init(hess, grad, eq, wrench, ineq, l_in, u_in)
+            self._size = n
+        else:
+            self._qp.update(hess, grad, eq, wrench, ineq, l_in, u_in)
+        self._qp.solve()
+        x = self._qp.results.x
+        status = str(self._qp.results.info.status).rsplit(".", 1)[-1]
+        force = np.clip(x[iF], 0.0, [s.force_limit_n for s in sites])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            offset = np.where(force > MIN_FORCE_FOR_OFFSET_N, x[iw] / np.maximum(force, 1e-12), d_prev)
+        if d_fixed is not None:
+            offset = d_fixed.copy()
+        offset = np.clip(offset, lo, hi)
+        return force, offset, status

@@ -1,0 +1,82 @@
+"""The planar rigid-object model about the reference point p (paper eq. 3-6) and its linear parametrisation.
+
+Configuration ``q = [x_p, y_p, theta]``; ``r_p`` is the body-frame vector from the COM to p (COM = p - R r_p);
+``rho = R r_p``. With parameters ``Theta = [m, m r_x, m r_y, I_p]`` (I_p: inertia about p):
+
+    H(q) = [[m, 0, m rho_y], [0, m, -m rho_x], [m rho_y, -m rho_x, I_p]]
+    C(q, qd) = m w [[0, 0, rho_x], [0, 0, rho_y], [0, 0, 0]]      (w = thetad; so C qd = m w^2 [rho; 0])
+
+This C makes Hdot - 2C skew-symmetric, which the stability proof (eq. 17-19) needs, and
+``H qdd_r + C qd_r = Y_Theta(q, qd, qd_r, qdd_r) Theta`` (eq. 12). The friction wrench ``f_k = Y_Psi Psi``
+(eq. 13) is linear in ``Psi = [mu m g, b_v, tau_c, b_w]`` >= 0: smoothed Coulomb and viscous force against
+the velocity of p, and Coulomb and viscous torque against the yaw rate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+N_THETA = 4
+N_PSI = 4
+
+
+def rho(theta: np.ndarray, yaw: float) -> np.ndarray:
+    """R(yaw) r_p in the world from Theta = [m, m r_x, m r_y, I_p]. (2,)"""
+    c, s = math.cos(yaw), math.sin(yaw)
+    rx, ry = theta[1] / theta[0], theta[2] / theta[0]
+    return np.array([c * rx - s * ry, s * rx + c * ry])
+
+
+def inertia_matrix(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """H(q) of eq. 6 for parameters ``theta`` (4,) at configuration ``q`` (3,). (3, 3)"""
+    m, i_p = theta[0], theta[3]
+    rx, ry = rho(theta, q[2])
+    return np.array([[m, 0.0, m * ry], [0.0, m, -m * rx], [m * ry, -m * rx, i_p]])
+
+
+def coriolis_matrix(theta: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """C(q, qd), the choice with Hdot - 2C skew-symmetric. (3, 3)"""
+    m = theta[0]
+    rx, ry = rho(theta, q[2])
+    c = np.zeros((3, 3))
+    c[0, 2], c[1, 2] = m * qd[2] * rx, m * qd[2] * ry
+    return c
+
+
+def regressor(q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray, qdd_r: np.ndarray) -> np.ndarray:
+    """Y_Theta with ``Y_Theta Theta = H qdd_r + C qd_r`` (eq. 12). All inputs (3,). (3, 4)"""
+    c, s = math.cos(q[2]), math.sin(q[2])
+    w, w_r, a_r = qd[2], qd_r[2], qdd_r[2]
+    xdd, ydd = qdd_r[0], qdd_r[1]
+    return np.array(
+        [
+            [xdd, s * a_r + c * w * w_r, c * a_r - s * w * w_r, 0.0],
+            [ydd, -c * a_r + s * w * w_r, s * a_r + c * w * w_r, 0.0],
+            [0.0, s * xdd - c * ydd, c * xdd + s * ydd, a_r],
+        ]
+    )
+
+
+def friction_regressor(qd: np.ndarray, eps_v: float = 0.02, eps_w: float = 0.05) -> np.ndarray:
+    """Y_Psi with ``f_k = Y_Psi Psi`` (eq. 13): the resisting wrench the pushers must overcome. (3, 4)
+
+    Columns: Coulomb force along v/sqrt(|v|^2 + eps_v^2), viscous force along v, Coulomb torque
+    tanh(w / eps_w), viscous torque w; v is the velocity of p (m/s), w the yaw rate (rad/s).
+    """
+    v = qd[:2]
+    unit = v / math.sqrt(float(v @ v) + eps_v**2)
+    return np.array(
+        [
+            [unit[0], v[0], 0.0, 0.0],
+            [unit[1], v[1], 0.0, 0.0],
+            [0.0, 0.0, math.tanh(qd[2] / eps_w), qd[2]],
+        ]
+    )
+
+
+def true_parameters(mass_kg: float, com_to_p: tuple[float, float], inertia_com: float) -> np.ndarray:
+    """Theta of a body with mass m, body-frame COM-to-p vector r_p and yaw inertia I_G about its COM. (4,)"""
+    rx, ry = com_to_p
+    return np.array([mass_kg, mass_kg * rx, mass_kg * ry, inertia_com + mass_kg * (rx * rx + ry * ry)])

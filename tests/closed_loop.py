@@ -1,0 +1,89 @@
+"""Levels 1-3 in one process, without Zenoh: the simulator's world, pusher behaviours and the planner.
+
+The same data flows as over the wire (object state at p, robot states, agent reports, allocations) at the same
+rates (control 500 Hz, coordinator every 5 ticks), so the control laws can be checked quickly.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from coordinator.planner import Planner, PlannerConfig, RobotReport
+from protocol.messages import CoordinatorLog, RobotCommand, SpawnRequest
+from protocol.scenario import Scenario
+from protocol.trajectory import Trajectory
+from robot_agent.pusher.behaviour import PUSHER
+from simulator.simulation import Simulation
+
+COORDINATOR_DECIMATION = 5
+
+
+@dataclass
+class ClosedLoopRun:
+    """What a closed-loop run measured: the pose of p over time, the planner's logs, each robot's modes."""
+
+    trajectory: Trajectory
+    t: list[float] = field(default_factory=list)
+    pose: list[tuple[float, ...]] = field(default_factory=list)
+    logs: list[CoordinatorLog] = field(default_factory=list)
+    modes: dict[str, list[str]] = field(default_factory=dict)
+
+    def errors(self, index: int) -> tuple[float, float]:
+        """Position (m) and absolute yaw (rad) error at sample ``index``."""
+        q, q_d = np.array(self.pose[index]), self.trajectory.sample(self.t[index]).q
+        return float(np.hypot(*(q[:2] - q_d[:2]))), abs(math.remainder(q[2] - q_d[2], 2 * math.pi))
+
+    def final_errors(self) -> tuple[float, float]:
+        return self.errors(-1)
+
+    def position_rmse(self) -> float:
+        return float(np.sqrt(np.mean([self.errors(i)[0] ** 2 for i in range(0, len(self.t), 10)])))
+
+    def contact_losses(self) -> int:
+        """How many times a robot went from pushing to not pushing."""
+        return sum(a == "push" and b != "push" for m in self.modes.values() for a, b in itertools.pairwise(m))
+
+
+def run_closed_loop(
+    scenario: Scenario, config: PlannerConfig, duration_s: float | None = None
+) -> ClosedLoopRun:
+    sim = Simulation(scenario)
+    info = sim.world_info()
+    behaviours, tokens = {}, {}
+    for robot in scenario.robots:
+        request = SpawnRequest(robot_id=robot.id, kind="pusher", mjcf=PUSHER.mjcf(), initial_pose=robot.start,
+                               at_step=0)  # fmt: skip
+        reply = sim.add_robot(request)
+        behaviours[robot.id] = PUSHER.behaviour(info, reply)
+        tokens[robot.id] = reply.command_token
+    trajectory = Trajectory.from_spec(scenario.trajectory)
+    planner = Planner(config, info.footprint_about_p, trajectory)
+    run = ClosedLoopRun(trajectory, modes={r.id: [] for r in scenario.robots})
+    reports: dict[str, RobotReport] = {}
+    allocation = None
+    dt_plan = COORDINATOR_DECIMATION * sim.control_period_s
+    for step in range(round((duration_s or scenario.duration_s) / sim.control_period_s)):
+        obj = sim.object_state()
+        run.t.append(obj.sim_time_s)
+        run.pose.append(obj.pose)
+        if step % COORDINATOR_DECIMATION == 0:
+            q, qd = np.array(obj.pose), np.array(obj.velocity)
+            plan = planner.plan(step, obj.sim_time_s, q, qd, list(reports.values()), dt_plan)
+            allocation = plan.allocation
+            run.logs.append(plan.log)
+        for robot in scenario.robots:
+            mine = allocation.for_robot(robot.id) if allocation else None
+            decision = behaviours[robot.id].update(sim.robot_state(robot.id), obj, mine, sim.control_period_s)
+            run.modes[robot.id].append(decision.mode)
+            pushing = decision.in_contact and decision.mode == "push"
+            point = (float(decision.contact_point[0]), float(decision.contact_point[1]))
+            reports[robot.id] = RobotReport(robot.id, robot.face, robot.offset_m, pushing, point)
+            d = decision
+            sim.apply_command(RobotCommand(robot_id=robot.id, step=step, command_token=tokens[robot.id],
+                                           q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau))  # fmt: skip
+        sim.advance()
+    return run
