@@ -1,0 +1,119 @@
+#!/usr/bin/env bash
+# Run compose.yaml for real with podman: build the image, run a short two-robot scenario with
+# `docker-compose up --scale agent=2`, and check the report the recorder writes to the mounted results folder.
+#
+# Usage: scripts/compose_smoke.sh [WORKDIR]   (default: a new temporary folder; it keeps the results and logs)
+# Needs root, podman, runc, debootstrap and docker-compose (Debian: apt-get install podman runc debootstrap
+# docker-compose). Debian's docker-compose talks to podman's Docker API on a socket of its own; no Docker
+# engine and no registry are needed (the python:3.11-slim base is built locally if missing, scripts/base_image.sh).
+# Exit code 0 when the run succeeded and its report is right.
+set -euo pipefail
+
+repo=$(cd "$(dirname "$0")/.." && pwd)
+work=${1:-$(mktemp -d /tmp/quadteam-compose.XXXXXX)}
+mkdir -p "$work/scenarios" "$work/results"
+rm -f "$work/results/metrics.json" "$work/results/run.mcap"
+
+# podman settings for these commands only: runc (crun fails on this kernel's cgroups), no default ulimits
+printf '[containers]\ndefault_ulimits = []\n\n[engine]\nruntime = "runc"\n' >"$work/containers.conf"
+export CONTAINERS_CONF="$work/containers.conf"
+
+seconds() { date +%s.%N; }
+elapsed() { python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.1f}')" "$1" "$(seconds)"; }
+
+t0=$(seconds)
+bash "$repo/scripts/base_image.sh"
+echo "base image: $(elapsed "$t0") s"
+
+# podman's Docker-compatible API, for docker-compose
+podman system service --time=0 "unix://$work/podman.sock" >"$work/podman-service.log" 2>&1 &
+service_pid=$!
+export DOCKER_HOST="unix://$work/podman.sock"
+export COMPOSE_PROJECT_NAME=quadteam_smoke
+export SCENARIO=/scenarios/smoke.toml SCENARIOS="$work/scenarios" RESULTS="$work/results" NAMESPACE=smoke
+ROUTER_PORT=$(python3 -c "import socket; s = socket.socket(); s.bind(('127.0.0.1', 0)); print(s.getsockname()[1])")
+export ROUTER_PORT
+compose() { docker-compose --project-directory "$repo" -f "$repo/compose.yaml" "$@"; }
+
+cleanup() {
+    compose logs --no-color >"$work/compose.log" 2>&1 || true
+    compose down --volumes --remove-orphans >/dev/null 2>&1 || true
+    kill "$service_pid" 2>/dev/null || true
+    wait "$service_pid" 2>/dev/null || true
+    # if the API service was gone, remove what compose made with podman itself
+    podman ps -aq --filter "label=com.docker.compose.project=$COMPOSE_PROJECT_NAME" | xargs -r podman rm -f >/dev/null
+    podman network rm "${COMPOSE_PROJECT_NAME}_default" >/dev/null 2>&1 || true
+}
+trap cleanup EXIT
+
+for _ in $(seq 50); do [ -S "$work/podman.sock" ] && break; sleep 0.1; done
+
+# two robots, 2 s of simulated time: r1 pushes from -x, r2 from -y
+cat >"$work/scenarios/smoke.toml" <<'TOML'
+name = "compose_smoke"
+duration = 2.0
+seed = 0
+[object]
+shape = "box"
+size = [0.8, 0.6, 0.4]
+mass = 4.0
+com_offset = [0.0, 0.0]
+reference_point = [0.0, 0.0]
+initial_pose = [0.0, 0.0, 0.0]
+[[terrain]]
+friction = 0.3
+region = [-20.0, 20.0, -20.0, 20.0]
+[trajectory]
+kind = "line"
+points = [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]
+times = [0.0, 2.0]
+[[robot]]
+id = "r1"
+face = "-x"
+offset = 0.0
+start = [-1.3, 0.0, 0.0]
+join_at = 0.0
+[[robot]]
+id = "r2"
+face = "-y"
+offset = 0.0
+start = [0.0, -1.3, 1.5708]
+join_at = 0.0
+TOML
+
+t0=$(seconds)
+compose build
+echo "image build: $(elapsed "$t0") s"
+
+t0=$(seconds)
+compose up --detach --scale agent=2
+recorder=$(compose ps -q recorder)
+code=$(podman wait "$recorder")
+echo "run: $(elapsed "$t0") s (recorder exit code $code)"
+simulator_code=$(podman inspect --format '{{.State.ExitCode}}' "$(compose ps -q simulator)")
+
+python3 - "$work/results" "$code" "$simulator_code" <<'PY'
+import json
+import sys
+from pathlib import Path
+
+results, recorder_code, simulator_code = Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
+problems = []
+if recorder_code != 0 or simulator_code != 0:
+    problems.append(f"exit codes: recorder {recorder_code}, simulator {simulator_code}")
+metrics_path = results / "metrics.json"
+if not metrics_path.is_file():
+    sys.exit(f"compose smoke: FAILED: no {metrics_path} ({'; '.join(problems)})")
+metrics = json.loads(metrics_path.read_text())
+robots = sorted((r["id"], r["joined_at"]) for r in metrics["robots"])
+if robots != [("r1", 0.0), ("r2", 0.0)]:
+    problems.append(f"robots: expected r1 and r2 joined at 0, got {robots}")
+if abs(metrics["sim_time_s"] - 2.0) > 0.003:
+    problems.append(f"sim_time_s: expected 2.0, got {metrics['sim_time_s']}")
+if (results / "run.mcap").stat().st_size < 10_000:
+    problems.append("run.mcap: smaller than 10 kB")
+if problems:
+    sys.exit("compose smoke: FAILED: " + "; ".join(problems))
+print(f"compose smoke: OK: robots {[r for r, _ in robots]}, {metrics['sim_time_s']} s simulated, "
+      f"real-time factor {metrics['real_time_factor']:.2f}, report in {results}")
+PY
