@@ -1,0 +1,152 @@
+"""Level 1: the adaptive law's stability (eq. 17-19) in a pure-numpy closed loop, projection, baselines."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from coordinator.adaptive import (
+    AdaptiveController,
+    AdaptiveGains,
+    ParameterBounds,
+    PDController,
+    composite_error,
+)
+from coordinator.object_model import (
+    coriolis_matrix,
+    friction_regressor,
+    inertia_matrix,
+    regressor,
+    true_parameters,
+)
+from protocol.errors import FieldError
+from protocol.scenario import TrajectorySpec
+from protocol.trajectory import Trajectory, TrajectorySample
+
+THETA = true_parameters(6.0, (0.2, -0.1), 0.8)
+VISCOUS = np.array([0.0, 4.0, 0.0, 1.5])  # Psi: viscous force and torque only (see below)
+GAINS = AdaptiveGains(lambda_per_s=1.5, k_d=(20.0, 20.0, 8.0), gamma_theta=(2.0, 0.5, 0.5, 0.5),
+                      gamma_psi=(1.0, 2.0, 1.0, 1.0), dead_zone=0.0)  # fmt: skip
+TRAJECTORY = Trajectory.from_spec(TrajectorySpec(kind="figure8", times_s=(0.0, 12.0), center=(0.0, 0.0),
+                                                 amplitude=(1.0, 0.5), yaw="tangent"))  # fmt: skip
+
+
+def _derivative(t: float, x: np.ndarray) -> np.ndarray:
+    """The closed loop in continuous time: the true object (eq. 5), control law (eq. 14), adaptation (15-16).
+
+    x = [q (3), qd (3), Theta_hat (4), Psi_hat (4)]. The true friction is viscous, f_k = B qd, while the
+    control uses Y_Psi(qd_r) Psi_hat; their difference adds -s^T B s to V', so V' <= -s^T K_D s holds.
+    """
+    q, qd, theta_hat, psi_hat = x[:3], x[3:6], x[6:10], x[10:14]
+    desired = TRAJECTORY.sample(t)
+    s, qd_r, qdd_r = composite_error(q, qd, desired, GAINS.lambda_per_s)
+    y_theta, y_psi = regressor(q, qd, qd_r, qdd_r), friction_regressor(qd_r)
+    tau = y_theta @ theta_hat + y_psi @ psi_hat - np.asarray(GAINS.k_d) * s
+    f_k = friction_regressor(qd) @ VISCOUS
+    qdd = np.linalg.solve(inertia_matrix(THETA, q), tau - coriolis_matrix(THETA, q, qd) @ qd - f_k)
+    return np.concatenate([qd, qdd, -np.asarray(GAINS.gamma_theta) * (y_theta.T @ s),
+                           -np.asarray(GAINS.gamma_psi) * (y_psi.T @ s)])  # fmt: skip
+
+
+def _lyapunov(t: float, x: np.ndarray) -> float:
+    """V of eq. 17."""
+    q, qd = x[:3], x[3:6]
+    s, _, _ = composite_error(q, qd, TRAJECTORY.sample(t), GAINS.lambda_per_s)
+    theta_err, psi_err = x[6:10] - THETA, x[10:14] - VISCOUS
+    return 0.5 * float(s @ inertia_matrix(THETA, q) @ s + theta_err @ (theta_err / GAINS.gamma_theta)
+                       + psi_err @ (psi_err / GAINS.gamma_psi))  # fmt: skip
+
+
+def _simulate(seconds: float, dt: float = 2e-3) -> tuple[list[float], list[float]]:
+    x = np.concatenate([[0.3, -0.2, 0.4], np.zeros(3), [2.0, 0.0, 0.0, 0.2], np.zeros(4)])
+    values, errors = [], []
+    for k in range(round(seconds / dt)):
+        t = k * dt
+        values.append(_lyapunov(t, x))
+        errors.append(float(np.linalg.norm(x[:2] - TRAJECTORY.sample(t).q[:2])))
+        k1 = _derivative(t, x)
+        k2 = _derivative(t + dt / 2, x + dt / 2 * k1)
+        k3 = _derivative(t + dt / 2, x + dt / 2 * k2)
+        k4 = _derivative(t + dt, x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return values, errors
+
+
+def test_lyapunov_function_never_increases_in_closed_loop() -> None:
+    values, _ = _simulate(12.0)
+    increases = np.diff(values)
+    assert increases.max() <= 1e-9 * max(values)
+    assert values[-1] < 0.5 * values[0]
+
+
+def test_tracking_error_converges() -> None:
+    _, errors = _simulate(20.0)
+    assert errors[0] > 0.3
+    assert max(errors[-500:]) < 0.02
+
+
+def _discrete_loop(controller, seconds: float, theta: np.ndarray, coulomb_n: float, bounds_check=None):
+    """Euler closed loop at 100 Hz of the true object with Coulomb friction; returns the final error."""
+    dt, sub = 0.01, 10
+    q, qd = np.array([0.2, 0.1, 0.1]), np.zeros(3)
+    for k in range(round(seconds / dt)):
+        out = controller.step(q, qd, TRAJECTORY.sample(k * dt), dt)
+        if bounds_check is not None:
+            bounds_check(out)
+        for _ in range(sub):
+            friction = coulomb_n * friction_regressor(qd)[:, 0]
+            qdd = np.linalg.solve(
+                inertia_matrix(theta, q), out.wrench - coriolis_matrix(theta, q, qd) @ qd - friction
+            )
+            qd = qd + dt / sub * qdd
+            q = q + dt / sub * qd
+    final = TRAJECTORY.sample(seconds)
+    return float(np.linalg.norm(q[:2] - final.q[:2])), abs(math.remainder(q[2] - final.q[2], 2 * math.pi))
+
+
+def test_estimates_stay_inside_their_bounds() -> None:
+    bounds = ParameterBounds(theta_lo=(3.0, -0.5, -0.5, 0.3), theta_hi=(4.0, 0.5, 0.5, 0.6),
+                             psi_hi=(5.0, 1.0, 1.0, 1.0))  # fmt: skip
+    controller = AdaptiveController(AdaptiveGains(gamma_theta=(50.0, 50.0, 50.0, 50.0)), bounds)
+
+    def check(out) -> None:
+        assert np.all(out.theta_hat >= np.array(bounds.theta_lo) - 1e-12)
+        assert np.all(out.theta_hat <= np.array(bounds.theta_hi) + 1e-12)
+        assert np.all(out.psi_hat >= 0.0) and np.all(out.psi_hat <= np.array(bounds.psi_hi) + 1e-12)
+
+    _discrete_loop(controller, 6.0, true_parameters(9.0, (0.3, 0.0), 1.0), coulomb_n=20.0, bounds_check=check)
+
+
+def test_adaptive_law_beats_pd_against_unknown_coulomb_friction() -> None:
+    theta = true_parameters(8.0, (0.25, -0.1), 1.0)
+    adaptive = _discrete_loop(AdaptiveController(), 16.0, theta, coulomb_n=25.0)
+    pd = _discrete_loop(PDController(), 16.0, theta, coulomb_n=25.0)
+    assert adaptive[0] < 0.05 and adaptive[1] < 0.05
+    assert pd[0] > 3 * adaptive[0]
+
+
+def test_no_adaptation_inside_the_dead_zone() -> None:
+    controller = AdaptiveController(AdaptiveGains(dead_zone=0.1))
+    before = controller.theta_hat.copy()
+    sample = TrajectorySample(np.zeros(3), np.zeros(3), np.zeros(3))
+    controller.step(np.array([0.01, 0.0, 0.0]), np.zeros(3), sample, 0.01)
+    np.testing.assert_array_equal(controller.theta_hat, before)
+
+
+def test_pd_baseline_is_minus_kd_s() -> None:
+    sample = TrajectorySample(np.zeros(3), np.zeros(3), np.zeros(3))
+    out = PDController(AdaptiveGains(lambda_per_s=2.0, k_d=(10.0, 10.0, 5.0))).step(
+        np.array([0.1, -0.2, 0.05]), np.array([0.0, 0.1, 0.0]), sample, 0.01)  # fmt: skip
+    np.testing.assert_allclose(out.wrench, [-10 * 0.2, -10 * (0.1 - 0.4), -5 * 0.1])
+
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"lambda_per_s": 0.0}, "lambda_per_s"), ({"k_d": (1.0, -1.0, 1.0)}, "k_d"),
+    ({"gamma_theta": (1.0, 1.0, 1.0)}, "gamma_theta"), ({"dead_zone": math.nan}, "dead_zone"),
+])  # fmt: skip
+def test_invalid_gains_are_refused_naming_the_field(kwargs: dict, field: str) -> None:
+    with pytest.raises(FieldError) as caught:
+        AdaptiveGains(**kwargs)
+    assert caught.value.field == field

@@ -1,0 +1,94 @@
+"""One coordinator tick: robots' slots on the faces, bad input, the heuristic baseline; and the paper's two
+comparisons in closed loop (pushers, in-process)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coordinator.planner import Planner, PlannerConfig, RobotReport
+from protocol.scenario import TrajectorySpec, load_scenario
+from protocol.trajectory import Trajectory
+
+from closed_loop import run_closed_loop
+
+FOOTPRINT = (0.0, 0.8, -0.3, 0.3)  # p at the middle of the -x face
+LINE = TrajectorySpec(kind="line", times_s=(0.0, 10.0), points=((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
+STILL = Trajectory.from_spec(LINE)
+
+
+def _report(
+    robot_id: str, offset: float, in_contact: bool = True, point=None, name: str = "-x"
+) -> RobotReport:
+    return RobotReport(robot_id, name, offset, in_contact, point if point is not None else (0.0, offset))
+
+
+def _plan(reports: list[RobotReport], q=(0.0, 0.0, 0.0), config: PlannerConfig | None = None, t: float = 5.0):
+    planner = Planner(config or PlannerConfig(), FOOTPRINT, STILL)
+    return planner, planner.plan(0, t, np.array(q, float), np.zeros(3), reports, 0.01)
+
+
+def test_robots_in_contact_share_the_push_and_others_get_none() -> None:
+    _, plan = _plan(
+        [_report("r1", -0.15), _report("r2", 0.15), _report("r3", 0.0, in_contact=False, name="-y")]
+    )
+    forces = {a.robot_id: a.force_n for a in plan.allocation.robots}
+    assert forces["r1"] > 0 and forces["r2"] > 0 and forces["r3"] == 0.0
+    assert not plan.allocation.for_robot("r3").active
+
+
+def test_two_robots_on_one_face_get_disjoint_slots() -> None:
+    planner = Planner(PlannerConfig(robot_spacing_m=0.2), FOOTPRINT, STILL)
+    slots = planner._slots([_report("r1", -0.15), _report("r2", 0.15)])
+    assert slots["r1"][1] + 0.2 <= slots["r2"][0] + 1e-12
+
+
+def test_offsets_change_at_most_at_the_configured_rate() -> None:
+    planner = Planner(PlannerConfig(offset_rate_mps=0.2), FOOTPRINT, STILL)
+    reports = [_report("r1", 0.0)]
+    previous = 0.0
+    for k in range(20):  # a large yaw error asks for a large moment
+        plan = planner.plan(k, 5.0, np.array([0.0, 0.0, 0.4]), np.zeros(3), reports, 0.01)
+        offset = plan.allocation.for_robot("r1").contact_offset_m
+        assert abs(offset - previous) <= 0.2 * 0.01 + 1e-9
+        previous = offset
+
+
+def test_non_finite_object_state_gives_zero_forces_and_a_reason() -> None:
+    _, plan = _plan([_report("r1", 0.0)], q=(np.nan, 0.0, 0.0))
+    assert plan.allocation.for_robot("r1").force_n == 0.0
+    assert any("object state is not finite" in w for w in plan.warnings)
+
+
+def test_impossible_contact_point_is_not_believed() -> None:
+    _, plan = _plan([_report("r1", 0.0, point=(3.0, 2.0)), _report("r2", 0.15)])
+    assert plan.allocation.for_robot("r1").force_n == 0.0
+    assert any("r1 reports contact at" in w and "not believed" in w for w in plan.warnings)
+    assert plan.allocation.for_robot("r2").force_n > 0
+
+
+def test_empty_team_plans_without_error() -> None:
+    _, plan = _plan([])
+    assert plan.allocation.robots == ()
+    assert plan.log.status == "no robot in contact"
+
+
+def test_heuristic_moves_the_contact_point_against_the_yaw_error() -> None:
+    # the object is turned +0.1 rad past the desired yaw: the offset must turn it back (counter-clockwise)
+    config = PlannerConfig(allocator="heuristic", heuristic_gain_m_per_rad=1.0)
+    _, plan = _plan([_report("r1", 0.0)], q=(0.0, 0.0, -0.1), config=config)
+    assert plan.allocation.for_robot("r1").contact_offset_m == pytest.approx(-0.1)
+
+
+def test_adaptive_reaches_the_target_with_loads_dropped_and_pd_does_not() -> None:
+    scenario = load_scenario("adaptive_drop")
+    adaptive = run_closed_loop(scenario, PlannerConfig(controller="adaptive")).final_errors()
+    pd = run_closed_loop(scenario, PlannerConfig(controller="pd")).final_errors()
+    assert adaptive[0] < 0.05 and adaptive[1] < 0.05
+    assert pd[0] > 3 * adaptive[0]
+
+
+def test_qp_allocation_keeps_contact_along_a_turning_line() -> None:
+    run = run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="qp"))
+    assert run.contact_losses() == 0
+    assert run.final_errors()[0] < 0.05
