@@ -14,6 +14,7 @@ from protocol.errors import FieldError
 from protocol.process import add_logging_args, setup_logging
 from protocol.scenario import load_scenario
 from quadteam.bench import format_results, run_bench
+from quadteam.bench_allocation import format_timings, time_allocation
 from quadteam.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_names, builtin_path
 
@@ -56,6 +57,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("scenarios", help="list the built-in scenarios")
     bench = sub.add_parser("bench", help="measure the lockstep tick rate of whole teams")
     bench.add_argument("--robots", default="1,3", help="comma-separated team sizes (default: 1,3)")
+    bench.add_argument(
+        "--allocation",
+        action="store_true",
+        help="time the allocation QP and the coordinator tick for 2, 3, 6 and 12 robots instead",
+    )
     bench.add_argument(
         "--duration", type=float, default=10.0, help="simulated seconds per case (default: 10)"
     )
@@ -109,6 +115,9 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.allocation:
+        print(format_timings([time_allocation(n) for n in (2, 3, 6, 12)]))
+        return 0
     counts = tuple(int(n) for n in args.robots.split(","))
     try:
         results = run_bench(counts, args.duration, args.out)
