@@ -10,6 +10,7 @@
 #   NAMESPACE  Zenoh key prefix of the team (default: quadteam)
 #   ROUTER_PORT host port the router is published on, so processes outside compose can join (default: 7447)
 #
+# The coordinator computes the team's push forces; the simulator waits for it and for the recorder.
 # Agents run `--id auto`: each replica drives the first robot of the scenario that no other agent holds.
 
 x-quadteam: &quadteam
@@ -50,11 +51,19 @@ services:
 
   simulator:
     <<: *client
-    command: ["quadteam", "sim", "${SCENARIO:-push_line}", "--expect", "recorder",
+    command: ["quadteam", "sim", "${SCENARIO:-push_line}", "--expect", "recorder", "--expect", "coordinator",
               "--mode", "client", "--connect", "tcp/router:7447", "--namespace", "${NAMESPACE:-quadteam}"]
     volumes:
       - "${SCENARIOS:-./scenarios}:/scenarios:ro"
     # a run is done once: no restart
+
+  coordinator:
+    <<: *client
+    command: ["quadteam", "coordinator", "${SCENARIO:-push_line}",
+              "--mode", "client", "--connect", "tcp/router:7447", "--namespace", "${NAMESPACE:-quadteam}"]
+    volumes:
+      - "${SCENARIOS:-./scenarios}:/scenarios:ro"
+    restart: on-failure:3
 
   agent:
     <<: *client
