@@ -113,7 +113,9 @@ def compute_metrics(
     series = tracking_series(states, Trajectory.from_spec(scenario.trajectory))
     pos, yaw = series.position_error, series.yaw_error
     sim_stats = stats["simulator"].as_dict() if "simulator" in stats else {}
-    sim_time = last_tick.sim_time_s if last_tick else 0.0
+    ends = [e.sim_time_s for e in events if e.kind == "run_end"]
+    # the run ends one control period after its last tick; a run that was cut short has no run_end
+    sim_time = ends[-1] if ends else (last_tick.sim_time_s if last_tick else 0.0)
     wall = sim_stats.get("wall_time_s", wall_time_s or 0.0)
     return RunMetrics(
         scenario=scenario.name,

@@ -16,8 +16,9 @@ import pytest
 
 from protocol.codec import encode
 from protocol.geometry import face
-from protocol.messages import Allocation, RobotAllocation, RobotCommand, WorldEvent
+from protocol.messages import Allocation, ObjectState, RobotAllocation, RobotCommand, WorldEvent
 from protocol.session import reliable_publisher
+from quadteam.recorder import read_records
 
 from driver import Driver, TeamRun
 from worlds import write_scenario
@@ -155,7 +156,7 @@ def test_quadteam_run_writes_metrics_and_a_log(tmp_path: Path) -> None:
     )
     assert result.returncode == 0, result.stderr
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["scenario"] == "wire" and metrics["sim_time_s"] == pytest.approx(1.0, abs=0.003)
+    assert metrics["scenario"] == "wire" and metrics["sim_time_s"] == 1.0
     for key in (
         "seed",
         "wall_time_s",
@@ -213,3 +214,18 @@ def test_realtime_mode_is_paced_by_the_wall_clock(team: TeamRun) -> None:
     stats = driver.stats("simulator")
     assert stats["real_time_factor"] == pytest.approx(1.0, abs=0.05)
     assert "late_commands" in stats
+
+
+def test_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -> None:
+    path = write_scenario(tmp_path / "wire.toml", duration=3.0)
+    poses = []
+    for attempt in range(2):
+        out = tmp_path / f"out{attempt}"
+        command = [sys.executable, "-m", "quadteam", "run", str(path), "--out", str(out), "--no-progress"]
+        result = subprocess.run(command, capture_output=True, text=True, timeout=180)
+        assert result.returncode == 0, result.stderr
+        records = read_records(out / "run.mcap")
+        poses.append([m.pose for m in (r.message() for r in records) if isinstance(m, ObjectState)])
+    assert len(poses[0]) == 1500
+    assert poses[0][-1][0] > 0.05  # the coordinator made the pusher move it
+    assert poses[0] == poses[1]
