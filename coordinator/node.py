@@ -31,7 +31,7 @@ from protocol.messages import (
     WorldTick,
 )
 from protocol.scenario import Task
-from protocol.session import SessionOptions, open_session, reliable_publisher
+from protocol.session import SessionOptions, open_session, reliable_publisher, wait_for_world
 from protocol.trajectory import Trajectory
 
 log = logging.getLogger("coordinator")
@@ -130,21 +130,14 @@ class CoordinatorNode:
             self._ticks.put(None)
 
     def _world_info(self) -> WorldInfo:
-        deadline = time.monotonic() + self.config.wait_timeout_s
-        announced = False
-        while not self._stop:
-            for reply in self.session.get(self.keys.world_info, timeout=1.0):
-                if reply.ok is not None:
-                    return decode(reply.ok.payload.to_bytes(), WorldInfo)
-            if time.monotonic() > deadline:
-                raise CoordinatorExit(
-                    f"no simulator answered on {self.keys.world_info} within {self.config.wait_timeout_s} s"
-                )
-            if not announced:
-                log.info("waiting for the simulator at %s ...", self.keys.world_info)
-                announced = True
-            time.sleep(0.2)
-        raise CoordinatorExit("stopped while waiting for the simulator")
+        info = wait_for_world(self.session, self.keys, self.config.wait_timeout_s, lambda: self._stop)
+        if info is None and self._stop:
+            raise CoordinatorExit("stopped while waiting for the simulator")
+        if info is None:
+            raise CoordinatorExit(
+                f"no simulator answered on {self.keys.world_info} within {self.config.wait_timeout_s} s"
+            )
+        return info
 
     def _wait_inputs(
         self, step: int, robots: tuple[str, ...]

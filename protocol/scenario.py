@@ -659,16 +659,19 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     with the file's path as the field.
     """
     path = _resolve(path_or_name)
+    return parse_scenario(_read_toml(path), source=str(path))
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
     try:
         with path.open("rb") as file:
-            data = tomllib.load(file)
+            return tomllib.load(file)
     except OSError as exc:
         raise ScenarioError(str(path), f"cannot read scenario file ({exc.strerror})") from exc
     except UnicodeDecodeError as exc:
         raise ScenarioError(str(path), f"not UTF-8 text ({exc.reason})") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(str(path), f"TOML syntax error: {exc}") from exc
-    return parse_scenario(data, source=str(path))
 
 
 @dataclass(frozen=True, slots=True)
@@ -686,14 +689,7 @@ class Task:
 
 def load_task(path_or_name: str | Path) -> Task:
     """The task part of a scenario file (or built-in name), validated like :func:`load_scenario` does."""
-    path = _resolve(path_or_name)
-    try:
-        with path.open("rb") as file:
-            data = tomllib.load(file)
-    except OSError as exc:
-        raise ScenarioError(str(path), f"cannot read scenario file ({exc.strerror})") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(str(path), f"TOML syntax error: {exc}") from exc
+    data = _read_toml(_resolve(path_or_name))
     for key in ("name", "duration", "trajectory"):
         if key not in data:
             raise ScenarioError(key, "missing required key")

@@ -9,13 +9,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
 
+from protocol.codec import decode
 from protocol.errors import FieldError
 from protocol.keys import DEFAULT_NAMESPACE, Keys
+from protocol.messages import WorldInfo
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 MODES = ("peer", "client", "router")
@@ -128,3 +133,25 @@ def reliable_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     return session.declare_publisher(
         key, congestion_control=zenoh.CongestionControl.BLOCK, express=True, priority=zenoh.Priority.REAL_TIME
     )
+
+
+def wait_for_world(
+    session: zenoh.Session, keys: Keys, timeout_s: float, stopped: Callable[[], bool]
+) -> WorldInfo | None:
+    """Ask the simulator for its WorldInfo until it answers; None when ``stopped()`` or ``timeout_s`` passes.
+
+    Logs once that it is waiting, naming the key, so a user who started this process first knows why.
+    """
+    deadline = time.monotonic() + timeout_s
+    announced = False
+    while not stopped():
+        for reply in session.get(keys.world_info, timeout=1.0):
+            if reply.ok is not None:
+                return decode(reply.ok.payload.to_bytes(), WorldInfo)
+        if time.monotonic() > deadline:
+            return None
+        if not announced:
+            logging.getLogger("session").info("waiting for the simulator at %s ...", keys.world_info)
+            announced = True
+        time.sleep(0.2)
+    return None

@@ -1,7 +1,7 @@
 """``quadteam bench``: the lockstep loop's speed with 1 and 3 robots, measured on whole runs.
 
-Each case is a real team of OS processes over Zenoh (simulator, agents, recorder); the figure is the
-simulator's control ticks per wall-clock second over the run (500 ticks = 1 s of simulated time).
+Each case is a real team of OS processes over Zenoh (simulator, coordinator, agents, recorder); the figure is
+the simulator's control ticks per wall-clock second over the run (500 ticks = 1 s of simulated time).
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def bench_scenario_text(robots: int, duration_s: float) -> str:
     return text + "".join(_ROBOT.format(i=i + 1, offset=round(o, 3)) for i, o in enumerate(offsets))
 
 
-def run_bench(robot_counts: tuple[int, ...], duration_s: float, out: Path) -> list[BenchResult]:
+def run_bench(robot_counts: tuple[int, ...], duration_s: float, out: Path, kind: str) -> list[BenchResult]:
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in robot_counts:
@@ -69,7 +69,7 @@ def run_bench(robot_counts: tuple[int, ...], duration_s: float, out: Path) -> li
             metrics, _ = run_scenario(
                 load_scenario(path),
                 str(path),
-                RunOptions(out_dir=out / f"robots_{n}", progress=False, log_level="warning"),
+                RunOptions(robots=kind, out_dir=out / f"{kind}_{n}", progress=False, log_level="warning"),
             )
             results.append(
                 BenchResult(

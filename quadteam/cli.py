@@ -35,7 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "scenario", help="a scenario file, or the name of a built-in scenario (see `quadteam scenarios`)"
     )
-    run.add_argument("--robots", choices=ROBOT_KINDS, default="pusher", help="robot kind of every agent")
+    run.add_argument(
+        "--robots", choices=ROBOT_KINDS, default="a1", help="robot kind of every agent (default: a1)"
+    )
     run.add_argument("--out", type=Path, help="output folder (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--seed", type=int, help="override the scenario's seed")
     run.add_argument("--duration", type=float, help="override the scenario's duration, s of simulated time")
@@ -57,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("scenarios", help="list the built-in scenarios")
     bench = sub.add_parser("bench", help="measure the lockstep tick rate of whole teams")
     bench.add_argument("--robots", default="1,3", help="comma-separated team sizes (default: 1,3)")
+    bench.add_argument("--kind", choices=ROBOT_KINDS, default="pusher", help="robot kind (default: pusher)")
     bench.add_argument(
         "--allocation",
         action="store_true",
@@ -120,7 +123,7 @@ def _bench(args: argparse.Namespace) -> int:
         return 0
     counts = tuple(int(n) for n in args.robots.split(","))
     try:
-        results = run_bench(counts, args.duration, args.out)
+        results = run_bench(counts, args.duration, args.out, args.kind)
     except RunFailed as exc:
         logging.getLogger("quadteam").error("bench failed: %s", exc)
         return 1

@@ -42,7 +42,7 @@ class RunFailed(Exception):
 class RunOptions:
     """Options of one run (the flags of ``quadteam run``)."""
 
-    robots: str = "pusher"
+    robots: str = "a1"
     out_dir: Path | None = None
     realtime: bool = False
     namespace: str = "quadteam"

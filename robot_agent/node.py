@@ -33,7 +33,7 @@ from protocol.messages import (
     WorldInfo,
     WorldTick,
 )
-from protocol.session import SessionOptions, open_session, reliable_publisher
+from protocol.session import SessionOptions, open_session, reliable_publisher, wait_for_world
 from robot_agent.kinds import robot_kind
 
 log = logging.getLogger("robot_agent")
@@ -148,21 +148,14 @@ class AgentNode:
     # --- start-up -----------------------------------------------------------------------------------------
 
     def _world_info(self) -> WorldInfo:
-        deadline = time.monotonic() + self.config.wait_timeout_s
-        announced = False
-        while not self._stop:
-            for reply in self.session.get(self.keys.world_info, timeout=1.0):
-                if reply.ok is not None:
-                    return decode(reply.ok.payload.to_bytes(), WorldInfo)
-            if time.monotonic() > deadline:
-                raise AgentExit(
-                    f"no simulator answered on {self.keys.world_info} within {self.config.wait_timeout_s} s"
-                )
-            if not announced:
-                log.info("waiting for the simulator at %s ...", self.keys.world_info)
-                announced = True
-            time.sleep(0.2)
-        raise AgentExit("stopped while waiting for the simulator")
+        info = wait_for_world(self.session, self.keys, self.config.wait_timeout_s, lambda: self._stop)
+        if info is None and self._stop:
+            raise AgentExit("stopped while waiting for the simulator")
+        if info is None:
+            raise AgentExit(
+                f"no simulator answered on {self.keys.world_info} within {self.config.wait_timeout_s} s"
+            )
+        return info
 
     def _spawn(self, info: WorldInfo, mjcf: str) -> SpawnReply:
         request = SpawnRequest(

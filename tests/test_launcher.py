@@ -32,7 +32,7 @@ def _start_run(tmp_path: Path, namespace: str, duration: float) -> subprocess.Po
     path = write_scenario(tmp_path / "launch.toml", duration=duration)
     return subprocess.Popen(
         [sys.executable, "-m", "quadteam", "run", str(path), "--out", str(tmp_path / "out"), "--no-progress",
-         "--namespace", namespace],
+         "--robots=pusher", "--namespace", namespace],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
 

@@ -145,16 +145,17 @@ def test_robot_scheduled_to_join_mid_run_is_spawned_at_its_time(team: TeamRun) -
     assert joins == {"r1": 0.0, "r2": 1.0}
 
 
+def _quadteam_run(scenario: Path, out: Path) -> None:
+    command = [sys.executable, "-m", "quadteam", "run", str(scenario), "--out", str(out), "--no-progress",
+               "--robots", "pusher"]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True, timeout=180)
+    assert result.returncode == 0, result.stderr
+
+
 def test_quadteam_run_writes_metrics_and_a_log(tmp_path: Path) -> None:
     path = write_scenario(tmp_path / "wire.toml", duration=1.0)
     out = tmp_path / "out"
-    result = subprocess.run(
-        [sys.executable, "-m", "quadteam", "run", str(path), "--out", str(out), "--no-progress"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr
+    _quadteam_run(path, out)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["scenario"] == "wire" and metrics["sim_time_s"] == 1.0
     for key in (
@@ -221,9 +222,7 @@ def test_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -> None:
     poses = []
     for attempt in range(2):
         out = tmp_path / f"out{attempt}"
-        command = [sys.executable, "-m", "quadteam", "run", str(path), "--out", str(out), "--no-progress"]
-        result = subprocess.run(command, capture_output=True, text=True, timeout=180)
-        assert result.returncode == 0, result.stderr
+        _quadteam_run(path, out)
         records = read_records(out / "run.mcap")
         poses.append([m.pose for m in (r.message() for r in records) if isinstance(m, ObjectState)])
     assert len(poses[0]) == 1500
