@@ -50,6 +50,10 @@ class RunMetrics:
     robots: list[RobotRecord] = field(default_factory=list)
     events: list[dict[str, Any]] = field(default_factory=list)
     ticks_per_s: float = 0.0
+    command_latency_median_ms: float = math.nan
+    """wall time from a tick's publication to a robot's command for it, as the simulator saw it"""
+    command_latency_p99_ms: float = math.nan
+    late_commands: int = 0
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -139,6 +143,9 @@ def compute_metrics(
             if e.kind not in ("deadline_missed",)
         ],
         ticks_per_s=sim_stats.get("ticks_per_s", 0.0),
+        command_latency_median_ms=sim_stats.get("command_latency_median_ms", math.nan),
+        command_latency_p99_ms=sim_stats.get("command_latency_p99_ms", math.nan),
+        late_commands=int(sim_stats.get("late_commands", 0)),
     )
 
 

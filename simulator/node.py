@@ -12,10 +12,11 @@ import contextlib
 import logging
 import queue
 import time
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import zenoh
 
 from protocol.codec import decode, encode
@@ -35,6 +36,10 @@ from simulator.barrier import Barrier
 from simulator.simulation import Simulation
 
 log = logging.getLogger("simulator")
+
+TICK_TIMES_KEPT = 1000
+LATENCIES_KEPT = 100_000
+"""command latency (tick published -> command received) is kept for the newest this many commands"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,6 +80,8 @@ class SimulatorNode:
         self._pending_spawns: list[tuple[zenoh.Query, SpawnRequest]] = []
         self._given_up: set[str] = set()
         self.allocation_step = -1
+        self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
+        self._latencies_s: deque[float] = deque(maxlen=LATENCIES_KEPT)
         self.measures: dict[str, float] = {}
         self._stop = False
         self.session = open_session(options, hub=True)
@@ -117,7 +124,7 @@ class SimulatorNode:
                     ("rejected", f"{sample.key_expr}: command for {msg.robot_id!r} on another robot's key")
                 )
             else:
-                self.inbox.put(("command", msg))
+                self.inbox.put(("command", (msg, time.monotonic())))
 
     def _on_step_done(self, sample: zenoh.Sample) -> None:
         if (msg := self._decode(sample, StepDone)) is not None:
@@ -171,6 +178,9 @@ class SimulatorNode:
         if kind == "rejected":
             self._reject(payload)
         elif kind == "command":
+            payload, received = payload
+            if (published := self._tick_times.get(payload.step)) is not None:
+                self._latencies_s.append(received - published)
             try:
                 self.sim.apply_command(payload)
             except FieldError as exc:
@@ -310,6 +320,8 @@ class SimulatorNode:
         in_barrier = tuple(sorted(r for r in self.sim.robots if r in self.barrier.members))
         tick = WorldTick(step=self.sim.step, sim_time_s=self.sim.sim_time_s,
                          allocation_step=self.allocation_step, robots=in_barrier)  # fmt: skip
+        self._tick_times[tick.step] = time.monotonic()
+        self._tick_times.pop(tick.step - TICK_TIMES_KEPT, None)
         self._pub_tick.put(encode(tick))
 
     def _wait_barrier(self) -> None:
@@ -352,6 +364,10 @@ class SimulatorNode:
             **{k: float(v) for k, v in self.counters.items()},
             **self.measures,
         }
+        if self._latencies_s:
+            latencies = np.array(self._latencies_s) * 1e3
+            values["command_latency_median_ms"] = float(np.median(latencies))
+            values["command_latency_p99_ms"] = float(np.percentile(latencies, 99))
         return ProcessStats(
             participant_id="simulator", step=self.sim.step, names=tuple(values), values=tuple(values.values())
         )

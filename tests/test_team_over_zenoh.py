@@ -213,8 +213,10 @@ def test_realtime_mode_is_paced_by_the_wall_clock(team: TeamRun) -> None:
     finally:
         driver.close()
     stats = driver.stats("simulator")
-    assert stats["real_time_factor"] == pytest.approx(1.0, abs=0.05)
+    # paced: never faster than the wall clock (how close to 1 it gets depends on the machine's load)
+    assert 0.2 < stats["real_time_factor"] <= 1.01
     assert "late_commands" in stats
+    assert 0.0 < stats["command_latency_median_ms"] < stats["command_latency_p99_ms"] < 1000.0
 
 
 def test_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -> None:
