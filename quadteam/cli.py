@@ -8,6 +8,7 @@ import logging
 import os
 import signal
 import sys
+from datetime import datetime
 from pathlib import Path
 
 from protocol.errors import FieldError
@@ -15,6 +16,8 @@ from protocol.process import add_logging_args, setup_logging
 from protocol.scenario import load_scenario
 from quadteam.bench import format_results, run_bench
 from quadteam.bench_allocation import format_timings, time_allocation
+from quadteam.compare import Variation, run_comparison
+from quadteam.report import ReportError, write_report
 from quadteam.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_names, builtin_path
 
@@ -51,12 +54,36 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--allocator", choices=ALLOCATORS, default="qp", help="level 2 (default: qp)")
     run.add_argument("--no-progress", action="store_true", help="do not show the progress line")
+    run.add_argument(
+        "--video", action="store_true", help="render DIR/video.mp4 (needs EGL and 'quadteam[video]')"
+    )
     add_logging_args(run)
     for name, module in PROCESS_COMMANDS.items():
         sub.add_parser(
             name, help=f"start one {module} process (flags: quadteam {name} --help)", add_help=False
         )
     sub.add_parser("scenarios", help="list the built-in scenarios")
+    compare = sub.add_parser("compare", help="run variants of a scenario and report them side by side")
+    compare.add_argument("scenario", help="a scenario file, or the name of a built-in scenario")
+    compare.add_argument(
+        "--vary",
+        action="append",
+        required=True,
+        metavar="NAME=V1,V2",
+        help="a run option and its values (controller, allocator, robots, seed, duration); repeatable",
+    )
+    compare.add_argument(
+        "--robots", choices=ROBOT_KINDS, default="a1", help="robot kind unless varied (default: a1)"
+    )
+    compare.add_argument(
+        "--out", type=Path, help="output folder (default: runs/<scenario>-compare-<timestamp>/)"
+    )
+    compare.add_argument("--seed", type=int, help="override the scenario's seed")
+    compare.add_argument("--duration", type=float, help="override the scenario's duration, s")
+    compare.add_argument("--no-progress", action="store_true", help="do not show the progress line")
+    add_logging_args(compare)
+    report = sub.add_parser("report", help="regenerate a run's report (metrics.json, summary.md, plots)")
+    report.add_argument("run", type=Path, help="a run folder (from `quadteam run`) or its run.mcap")
     bench = sub.add_parser("bench", help="measure the lockstep tick rate of whole teams")
     bench.add_argument("--robots", default="1,3", help="comma-separated team sizes (default: 1,3)")
     bench.add_argument("--kind", choices=ROBOT_KINDS, default="pusher", help="robot kind (default: pusher)")
@@ -97,6 +124,7 @@ def _run(args: argparse.Namespace) -> int:
             controller=args.controller,
             allocator=args.allocator,
             progress=not args.no_progress,
+            video=args.video,
         )
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
@@ -114,6 +142,38 @@ def _run(args: argparse.Namespace) -> int:
     summary = {k: v for k, v in metrics.to_json().items() if k not in ("robots", "events")}
     print(json.dumps(summary, indent=2))
     print(f"report: {out}/metrics.json, log: {out}/run.mcap", file=sys.stderr)
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    log = logging.getLogger("quadteam")
+    try:
+        scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
+        variations = [Variation.parse(text) for text in args.vary]
+        options = RunOptions(robots=args.robots, log_level=args.log_level, progress=not args.no_progress)
+        out = args.out or Path("runs") / f"{scenario.name}-compare-{datetime.now():%Y%m%d-%H%M%S}"
+        signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+        run_comparison(scenario, args.scenario, options, variations, out)
+    except (FieldError, ValueError) as exc:
+        log.error("%s", exc)
+        return 2
+    except RunFailed as exc:
+        log.error("run failed: %s", exc)
+        return 1
+    except KeyboardInterrupt:
+        log.error("interrupted: the team was stopped")
+        return 130
+    print(f"comparison: {out}/summary.md")
+    return 0
+
+
+def _report(run: Path) -> int:
+    try:
+        report = write_report(run)
+    except (ReportError, FieldError) as exc:
+        print(f"quadteam report: {exc}", file=sys.stderr)
+        return 2
+    print(f"report: {report.out_dir}/summary.md")
     return 0
 
 
@@ -138,7 +198,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "scenarios":
         return _list_scenarios()
+    if args.command == "report":
+        return _report(args.run)
     setup_logging(args.log_level, "quadteam")
     if args.command == "bench":
         return _bench(args)
+    if args.command == "compare":
+        return _compare(args)
     return _run(args)

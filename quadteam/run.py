@@ -1,16 +1,16 @@
-"""``quadteam run``: start a scenario's team, record it, stop it, and write its metrics.
+"""``quadteam run``: start a scenario's team, record it, stop it, and write its report.
 
 Processes: one simulator, one agent per scenario robot (agents that join later are started at once and ask to
-be spawned at their ``join_at``). The launcher records the namespace to ``DIR/run.mcap`` and writes
-``DIR/metrics.json``; each process's stderr goes to ``DIR/logs/<name>.log``.
+be spawned at their ``join_at``). The launcher records the namespace to ``DIR/run.mcap``, keeps the scenario's
+text in ``DIR/scenario.toml`` and writes the report (``metrics.json``, ``summary.md``, plots: see
+:mod:`quadteam.report`); each process's stderr goes to ``DIR/logs/<name>.log``.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import math
-import shutil
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -24,8 +24,11 @@ from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
 from quadteam.launcher import ProcessSpec, Team, free_tcp_port
-from quadteam.metrics import RunMetrics, compute_metrics
-from quadteam.recorder import Recorder, read_records
+from quadteam.metrics import RunMetrics
+from quadteam.recorder import Recorder
+from quadteam.report import save_scenario_text, write_report
+from quadteam.supervision import Supervisor
+from scenarios import builtin_path
 
 log = logging.getLogger("quadteam")
 
@@ -53,6 +56,8 @@ class RunOptions:
     coordinator: bool = True
     """False runs the simulator and agents only (a test or a user then plays the coordinator)"""
     progress: bool = True
+    video: bool = False
+    """the simulator renders ``DIR/video.mp4`` (see simulator/video.py)"""
 
     def __post_init__(self) -> None:
         if self.robots not in ROBOT_KINDS:
@@ -68,13 +73,18 @@ def default_out_dir(scenario: Scenario) -> Path:
     return Path("runs") / f"{scenario.name}-{datetime.now():%Y%m%d-%H%M%S}"
 
 
-def team_processes(scenario: Scenario, source: str, options: RunOptions, endpoint: str) -> list[ProcessSpec]:
-    """The processes of ``scenario``'s team: the simulator listening on ``endpoint``, agents connecting."""
+def team_processes(
+    scenario: Scenario, source: str, options: RunOptions, endpoint: str, video: Path | None = None
+) -> list[ProcessSpec]:
+    """The processes of ``scenario``'s team: the simulator listening on ``endpoint`` (rendering ``video``
+    when given), agents connecting."""
     common = f"--namespace={options.namespace} --log-level={options.log_level}".split()
     sim = [source, f"--listen={endpoint}", f"--seed={scenario.seed}", f"--duration={scenario.duration_s}",
            f"--deadline={options.deadline_s}", f"--expect={RECORDER_ID}", *common]  # fmt: skip
     if options.realtime:
         sim.append("--realtime")
+    if video is not None:
+        sim.append(f"--video={video}")
     specs = [ProcessSpec("simulator", "simulator", tuple(sim))]
     if options.coordinator:
         sim.append(f"--expect={COORDINATOR_ID}")
@@ -138,12 +148,16 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     out = options.out_dir or default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
     src = Path(source)
-    if src.is_file():
-        shutil.copyfile(src, out / "scenario.toml")
+    save_scenario_text(out, src if src.is_file() else builtin_path(source))
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     team = Team(out / "logs")
-    for spec in team_processes(scenario, source, options, endpoint):
-        team.start(spec)
+    video = out / "video.mp4" if options.video else None
+    for spec in team_processes(scenario, source, options, endpoint, video):
+        # MuJoCo picks its OpenGL backend when imported: offscreen rendering needs EGL from the start
+        env = (
+            {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")} if video and spec.name == "simulator" else None
+        )
+        team.start(spec, env)
     simulator = team.processes[0]
     # Zenoh opens only now, after every child is started
     session = open_session(SessionOptions(connect=(endpoint,), namespace=options.namespace))
@@ -153,21 +167,21 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     token = session.liveliness().declare_token(keys.observer_alive(RECORDER_ID))
     wall0 = time.monotonic()
     failure: str | None = None
+    supervisor = Supervisor(team)
     try:
-        while (code := simulator.popen.poll()) is None:
-            if (bad := team.failed()) is not None:
-                failure = f"{bad.spec.name} exited with code {bad.popen.returncode}:\n{bad.tail()}"
+        while simulator.popen.poll() is None:
+            if (bad := supervisor.fatal()) is not None:
+                failure = supervisor.failure(bad)
                 break
             progress.show()
             time.sleep(0.1)
-        else:
-            if code != 0:
-                failure = f"simulator exited with code {code}:\n{simulator.tail()}"
+        if failure is None and simulator.popen.returncode != 0:
+            failure = supervisor.failure(simulator)  # the others exit because it went: not news
         if failure is None:
             for p in team.processes[1:]:  # agents end on their own when the run ends
                 team.wait(p, timeout_s=10.0)
-            if (bad := team.failed()) is not None:
-                failure = f"{bad.spec.name} exited with code {bad.popen.returncode}:\n{bad.tail()}"
+            if (bad := supervisor.fatal()) is not None:
+                failure = supervisor.failure(bad)
         progress.show(final=True)
     finally:
         team.stop()
@@ -176,6 +190,6 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
         session.close()
     if failure is not None:
         raise RunFailed(failure)
-    metrics = compute_metrics(scenario, read_records(out / "run.mcap"), time.monotonic() - wall0)
-    (out / "metrics.json").write_text(json.dumps(metrics.to_json(), indent=2) + "\n")
-    return metrics, out
+    report = write_report(out, scenario, time.monotonic() - wall0)
+    supervisor.add_to_metrics(out / "metrics.json")
+    return report.metrics, out

@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from pathlib import Path
 
 from protocol.errors import FieldError
 from protocol.process import add_logging_args, on_stop_signal, setup_logging
 from protocol.scenario import load_scenario
 from protocol.session import add_session_args, options_from_args
 from simulator.node import SimulatorConfig, SimulatorNode
+from simulator.video import open_video
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,6 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ID",
         help="a participant (coordinator) or observer (recorder) to wait for before starting; repeatable",
     )
+    parser.add_argument(
+        "--video",
+        type=Path,
+        metavar="PATH",
+        help="render the run offscreen to this mp4 (needs EGL and imageio-ffmpeg; see simulator/video.py)",
+    )
     add_session_args(parser)
     add_logging_args(parser)
     return parser
@@ -77,10 +85,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     node = SimulatorNode(scenario, options, config)
     on_stop_signal(node.stop)
+    video = open_video(node.sim, args.video) if args.video else None
+    if video is not None:
+        node.on_tick = video.on_tick
     try:
         stats = node.run(scenario.duration_s)
         log.info("done: %s", {k: round(v, 3) for k, v in stats.as_dict().items()})
     finally:
+        if video is not None:
+            video.close()
         node.close()
     return 0
 

@@ -13,6 +13,7 @@ import logging
 import queue
 import time
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,6 +84,8 @@ class SimulatorNode:
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
         self._latencies_s: deque[float] = deque(maxlen=LATENCIES_KEPT)
         self.measures: dict[str, float] = {}
+        self.on_tick: Callable[[Simulation], None] | None = None
+        """called after every control tick (the video recorder)"""
         self._stop = False
         self.session = open_session(options, hub=True)
         k = self.keys
@@ -200,6 +203,13 @@ class SimulatorNode:
                 self._reject(f"step_done from {payload.participant_id!r}, which has no liveliness token")
             elif self.barrier.answer(payload.participant_id, payload.step):
                 self.allocation_step = max(self.allocation_step, payload.allocation_step)
+            elif payload.participant_id not in self.barrier.members and payload.step == self.sim.step:
+                # dropped for missing deadlines, answering in time again (it was stopped, or slow)
+                self.barrier.admit(payload.participant_id)
+                self.barrier.answer(payload.participant_id, payload.step)
+                self.allocation_step = max(self.allocation_step, payload.allocation_step)
+                self.counters["readmitted_nodes"] += 1
+                log.info("%s re-admitted to the barrier at step %d", payload.participant_id, payload.step)
         elif kind == "robot_alive":
             robot_id, alive = payload
             if alive:
@@ -317,7 +327,9 @@ class SimulatorNode:
         self._pub_object.put(encode(self.sim.object_state()))
         for robot_id, pub in self._pub_robot.items():
             pub.put(encode(self.sim.robot_state(robot_id)))
-        in_barrier = tuple(sorted(r for r in self.sim.robots if r in self.barrier.members))
+        # a robot that missed the last deadline may not have reported it: nobody must wait for that report
+        in_time = self.barrier.in_time()
+        in_barrier = tuple(sorted(r for r in self.sim.robots if r in in_time))
         tick = WorldTick(step=self.sim.step, sim_time_s=self.sim.sim_time_s,
                          allocation_step=self.allocation_step, robots=in_barrier)  # fmt: skip
         self._tick_times[tick.step] = time.monotonic()
@@ -392,6 +404,8 @@ class SimulatorNode:
                 self._wait_barrier()
             for event in self.sim.advance():
                 self._event("load_dropped", event.split()[0], event)
+            if self.on_tick is not None:
+                self.on_tick(self.sim)
             if self.sim.step % stats_every == 0:
                 self._pub_stats.put(encode(self.stats()))
         wall = time.monotonic() - wall_start

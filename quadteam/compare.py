@@ -1,0 +1,141 @@
+"""``quadteam compare``: run variants of one scenario and report them side by side.
+
+``--vary NAME=V1,V2`` (repeatable; several give every combination) names a run option and its values. Each
+variant runs with :func:`quadteam.run.run_scenario` into ``DIR/<variant>/`` (a full run report of its own);
+``DIR/summary.md`` then holds one table with a column per variant, and ``DIR/errors.png`` and
+``DIR/paths.png`` overlay the variants' tracking errors and paths.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from protocol.scenario import Scenario
+from quadteam.plots import plot_compare_errors, plot_compare_paths
+from quadteam.report import Report, metrics_rows, write_report
+from quadteam.run import RunOptions, run_scenario
+
+# the run options a comparison may vary, and how each value is parsed
+VARIABLE: dict[str, Callable[[str], object]] = {
+    "controller": str,
+    "allocator": str,
+    "robots": str,
+    "seed": int,
+    "duration": float,
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Variation:
+    """One ``--vary`` flag: a run option and the values it takes (at least one, no repeats)."""
+
+    option: str
+    values: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        if self.option not in VARIABLE:
+            raise ValueError(f"--vary: unknown option {self.option!r} (valid: {', '.join(VARIABLE)})")
+        if not self.values or any(not v for v in self.values):
+            raise ValueError(f"--vary {self.option}: needs comma-separated values, got {self.values!r}")
+        if len(set(self.values)) != len(self.values):
+            raise ValueError(f"--vary {self.option}: repeated value in {list(self.values)}")
+        for value in self.values:
+            try:
+                VARIABLE[self.option](value)
+            except ValueError:
+                raise ValueError(f"--vary {self.option}: {value!r} is not a valid value") from None
+
+    @staticmethod
+    def parse(text: str) -> Variation:
+        """``NAME=V1,V2,...`` as a Variation; ValueError naming what is wrong."""
+        option, sep, values = text.partition("=")
+        if not sep:
+            raise ValueError(f"--vary: expected NAME=V1,V2 (e.g. controller=adaptive,pd), got {text!r}")
+        return Variation(option.strip(), tuple(v.strip() for v in values.split(",")))
+
+
+@dataclass(frozen=True, slots=True)
+class Variant:
+    """One combination of values: ((option, value), ...)."""
+
+    settings: tuple[tuple[str, str], ...]
+
+    @property
+    def name(self) -> str:
+        """The folder name and column title, e.g. ``controller-pd`` or ``controller-pd_robots-a1``."""
+        return "_".join(f"{option}-{value}" for option, value in self.settings)
+
+    def apply(self, scenario: Scenario, options: RunOptions, out_dir: Path) -> tuple[Scenario, RunOptions]:
+        """The scenario and run options of this variant, running into ``out_dir / name``."""
+        values = {option: VARIABLE[option](value) for option, value in self.settings}
+        scenario = scenario.with_overrides(
+            seed=values.pop("seed", None), duration_s=values.pop("duration", None)
+        )
+        return scenario, dataclasses.replace(options, out_dir=out_dir / self.name, **values)
+
+
+def variants(variations: Sequence[Variation]) -> list[Variant]:
+    """Every combination of the variations' values, in the order given."""
+    options = [v.option for v in variations]
+    if len(set(options)) != len(options):
+        raise ValueError(f"--vary: an option is given twice in {options}")
+    combos = itertools.product(*(v.values for v in variations))
+    return [Variant(tuple(zip(options, combo, strict=True))) for combo in combos]
+
+
+def run_comparison(
+    scenario: Scenario, source: str, options: RunOptions, variations: Sequence[Variation], out_dir: Path
+) -> list[tuple[Variant, Report]]:
+    """Run every variant (one after the other), then write the comparison; RunFailed stops it."""
+    todo = variants(variations)
+    # every variant's options are checked before the first one runs for minutes
+    prepared = [(variant, *variant.apply(scenario, options, out_dir)) for variant in todo]
+    results = []
+    for variant, variant_scenario, variant_options in prepared:
+        _metrics, run_dir = run_scenario(variant_scenario, source, variant_options)
+        results.append((variant, write_report(run_dir, variant_scenario)))
+    write_comparison(scenario, results, out_dir)
+    return results
+
+
+def write_comparison(scenario: Scenario, results: Sequence[tuple[Variant, Report]], out_dir: Path) -> Path:
+    """``summary.md`` (one column per variant), ``comparison.json``, ``errors.png`` and ``paths.png``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = [variant.name for variant, _ in results]
+    series = [(variant.name, report.series) for variant, report in results]
+    markers = results[0][1].markers if results else ()
+    plot_compare_errors(
+        series, markers, out_dir / "errors.png", f"{scenario.name}: tracking error by variant"
+    )
+    plot_compare_paths(scenario, series, out_dir / "paths.png", f"{scenario.name}: paths of p by variant")
+    rows = [metrics_rows(report.metrics) for _, report in results]
+    lines = [
+        f"# {scenario.name}: comparison",
+        "",
+        "| metric | " + " | ".join(f"`{n}`" for n in names) + " |",
+        "|---|" + "---|" * len(names),
+    ]
+    for i, (label, _value) in enumerate(rows[0] if rows else []):
+        lines.append(f"| {label} | " + " | ".join(r[i][1] for r in rows) + " |")
+    phase_names = list(dict.fromkeys(p.name for _, report in results for p in report.phases))
+    if phase_names:
+        lines += ["", "Position RMSE (m) by phase:", ""]
+        lines += ["| phase | " + " | ".join(f"`{n}`" for n in names) + " |", "|---|" + "---|" * len(names)]
+        for phase in phase_names:
+            cells = []
+            for _, report in results:
+                match = next((p for p in report.phases if p.name == phase), None)
+                cells.append("-" if match is None else f"{match.position_rmse_m:.3f}")
+            lines.append(f"| {phase} | " + " | ".join(cells) + " |")
+    lines += ["", "Each variant's own report: " + ", ".join(f"[{n}]({n}/summary.md)" for n in names), ""]
+    lines += ["![errors.png](errors.png)", "![paths.png](paths.png)", ""]
+    (out_dir / "summary.md").write_text("\n".join(lines))
+    (out_dir / "comparison.json").write_text(
+        json.dumps({variant.name: report.to_json() for variant, report in results}, indent=2) + "\n"
+    )
+    return out_dir / "summary.md"

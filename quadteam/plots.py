@@ -1,0 +1,254 @@
+"""The report's figures, drawn headless with matplotlib's Agg backend and saved as PNG.
+
+Each function draws one figure from a run's log (or several runs' logs, for a comparison) and writes it to the
+path it is given. Times are s of simulated time; lengths m; angles rad; forces N.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: before pyplot is imported
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.patches import Polygon, Rectangle
+
+from protocol.scenario import Scenario
+from quadteam.metrics import TrackingSeries
+from quadteam.phases import Phase
+from quadteam.runlog import RunLog
+
+DPI = 110
+GRAVITY = 9.81
+EVENT_STYLES = {
+    "load_dropped": ("tab:red", "-", "load dropped"),
+    "robot_joined": ("tab:green", "--", "robot joins"),
+    "robot_left": ("tab:purple", "--", "robot leaves"),
+    "robot_dropped": ("tab:purple", ":", "robot dropped"),
+    "terrain": ("tab:brown", "-.", "terrain change"),
+}
+THETA_LABELS = ("m (kg)", "m r_x (kg m)", "m r_y (kg m)", "I_p (kg m²)")
+PSI_LABELS = ("μ m g (N)", "viscous force (N s/m)", "Coulomb torque (N m)", "viscous torque (N m s)")
+
+
+@dataclass(frozen=True, slots=True)
+class Marker:
+    """A vertical line on a time axis: an event of the run at ``t_s``."""
+
+    t_s: float
+    kind: str
+    label: str
+
+
+def event_markers(run: RunLog, phases: Sequence[Phase]) -> list[Marker]:
+    """Load drops, robots joining after the start or leaving, and terrain changes (phase boundaries)."""
+    t0 = run.states[0].sim_time_s if run.states else 0.0
+    markers = []
+    for e in run.events:
+        if e.kind == "robot_joined" and e.sim_time_s <= t0:
+            continue
+        if e.kind in EVENT_STYLES:
+            markers.append(Marker(e.sim_time_s, e.kind, f"{e.subject}" if e.subject else e.kind))
+    terrain = [p for p in phases if p.kind == "terrain"]
+    markers += [Marker(p.start_s, "terrain", p.name) for p in terrain[1:]]
+    return sorted(markers, key=lambda m: m.t_s)
+
+
+def _draw_markers(ax: Axes, markers: Sequence[Marker], legend: bool) -> None:
+    shown: set[str] = set()
+    for m in markers:
+        color, style, label = EVENT_STYLES[m.kind]
+        ax.axvline(m.t_s, color=color, linestyle=style, linewidth=1.0, alpha=0.8,
+                   label=label if legend and m.kind not in shown else None)  # fmt: skip
+        shown.add(m.kind)
+
+
+def _outline(scenario: Scenario, pose: np.ndarray) -> np.ndarray:
+    """The object's footprint corners (4, 2) in the world, for the pose of p."""
+    x0, x1, y0, y1 = scenario.object.footprint_about_p()
+    corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    return corners @ np.array([[c, s], [-s, c]]) + pose[:2]
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _top_view_size(series: TrackingSeries) -> tuple[float, float]:
+    """A figure size (in) whose shape follows the motion's extent plus the 1 m margin, so little is blank."""
+    xy = np.vstack([series.q[:, :2], series.q_d[:, :2]]) if len(series.t) else np.zeros((1, 2))
+    dx, dy = np.ptp(xy, axis=0) + 2.0
+    return 9.0, float(np.clip(9.0 * dy / dx + 1.0, 3.5, 8.0))
+
+
+def plot_path(scenario: Scenario, run: RunLog, series: TrackingSeries, path: Path, title: str) -> Path:
+    """Top view: desired and measured path of p, the object's outline now and then, contacts, terrain."""
+    fig, ax = plt.subplots(figsize=_top_view_size(series))
+    if len(scenario.terrain) > 1:
+        frictions = sorted({p.friction for p in scenario.terrain})
+        cmap = plt.get_cmap("YlGn")
+        for patch in scenario.terrain:
+            x0, x1, y0, y1 = patch.region
+            shade = cmap(0.15 + 0.5 * frictions.index(patch.friction) / max(1, len(frictions) - 1))
+            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color=shade, alpha=0.5, zorder=0,
+                                   label=f"ground μ = {patch.friction:g}"))  # fmt: skip
+    ax.plot(series.q_d[:, 0], series.q_d[:, 1], "k--", linewidth=1.5, label="desired path of p")
+    ax.plot(series.q[:, 0], series.q[:, 1], color="tab:blue", linewidth=2.0, label="measured path of p")
+    n = len(series.t)
+    for k, i in enumerate(np.linspace(0, n - 1, 6).astype(int) if n else []):
+        ax.add_patch(Polygon(_outline(scenario, series.q_d[i]), closed=True, fill=False, edgecolor="0.4",
+                             linestyle=":", label="desired outline" if k == 0 else None))  # fmt: skip
+        ax.add_patch(Polygon(_outline(scenario, series.q[i]), closed=True, fill=False, edgecolor="tab:blue",
+                             alpha=0.6, label="object outline" if k == 0 else None))  # fmt: skip
+    colors = plt.get_cmap("tab10")
+    for j, rid in enumerate(run.robot_ids()):
+        robot = run.robot_series(rid)
+        if len(robot.contact_t):
+            pts = robot.contact_points[:: max(1, len(robot.contact_points) // 300)]
+            ax.scatter(pts[:, 0], pts[:, 1], s=6, color=colors(j + 1), label=f"{rid} contact points")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title)
+    ax.set_aspect("equal")
+    # the terrain patches can be far larger than the motion: frame the motion
+    xy = np.vstack([series.q[:, :2], series.q_d[:, :2]]) if n else np.zeros((1, 2))
+    lo, hi = xy.min(axis=0) - 1.0, xy.max(axis=0) + 1.0
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_errors(series: TrackingSeries, markers: Sequence[Marker], path: Path, title: str) -> Path:
+    """Position error and yaw error of p over time, with the run's events as vertical lines."""
+    fig, (ax_p, ax_y) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    ax_p.plot(series.t, series.position_error, color="tab:blue", label="position error")
+    ax_y.plot(series.t, series.yaw_error, color="tab:orange", label="yaw error")
+    ax_y.axhline(0.0, color="0.5", linewidth=0.8)
+    _draw_markers(ax_p, markers, legend=True)
+    _draw_markers(ax_y, markers, legend=False)
+    ax_p.set_ylabel("position error |p - p_d| (m)")
+    ax_y.set_ylabel("yaw error (rad)")
+    ax_y.set_xlabel("simulated time (s)")
+    ax_p.set_title(title)
+    for ax in (ax_p, ax_y):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_allocation(run: RunLog, markers: Sequence[Marker], path: Path, title: str) -> Path:
+    """Each robot's allocated push force and contact offset d_i over time (from the coordinator's log)."""
+    fig, (ax_f, ax_d) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    colors = plt.get_cmap("tab10")
+    for j, rid in enumerate(run.robot_ids()):
+        robot = run.robot_series(rid)
+        ax_f.plot(robot.alloc_t, robot.force_n, color=colors(j + 1), label=rid)
+        offset = np.where(robot.in_contact, robot.offset_m, np.nan)  # no offset is applied without contact
+        ax_d.plot(robot.alloc_t, offset, color=colors(j + 1), label=f"{rid} (in contact)")
+    _draw_markers(ax_f, markers, legend=True)
+    _draw_markers(ax_d, markers, legend=False)
+    ax_f.set_ylabel("allocated force F_i (N)")
+    ax_d.set_ylabel("contact offset d_i (m)")
+    ax_d.set_xlabel("simulated time (s)")
+    ax_f.set_title(title)
+    for ax in (ax_f, ax_d):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
+
+
+def true_mass(scenario: Scenario, t: np.ndarray) -> np.ndarray:
+    """The object's mass plus the loads dropped on it by each time, kg."""
+    mass = np.full(len(t), scenario.object.mass_kg)
+    for event in scenario.events:
+        mass += np.where(t >= event.at_s, event.mass_kg, 0.0)
+    return mass
+
+
+def plot_estimates(
+    scenario: Scenario, run: RunLog, markers: Sequence[Marker], path: Path, title: str
+) -> Path:
+    """The adaptive law's estimates Theta_hat and Psi_hat over time; true m and μ m g for reference."""
+    fig, axes = plt.subplots(2, 4, figsize=(13, 5.5), sharex=True)
+    t = np.array([log.sim_time_s for log in run.coordinator])
+    theta = np.array([log.theta_hat for log in run.coordinator]).reshape(-1, 4)
+    psi = np.array([log.psi_hat for log in run.coordinator]).reshape(-1, 4)
+    for k in range(4):
+        axes[0, k].plot(t, theta[:, k], color="tab:blue", label="estimate")
+        axes[0, k].set_ylabel(f"Θ̂[{k}]: {THETA_LABELS[k]}")
+        axes[1, k].plot(t, psi[:, k], color="tab:green", label="estimate")
+        axes[1, k].set_ylabel(f"Ψ̂[{k}]: {PSI_LABELS[k]}")
+        axes[1, k].set_xlabel("simulated time (s)")
+    mass = true_mass(scenario, t)
+    axes[0, 0].plot(t, mass, "k--", label="true mass (+ loads)")
+    mu = np.array([scenario.friction_at(*log.measured_pose[:2]) or np.nan for log in run.coordinator])
+    axes[1, 0].plot(t, mu * mass * GRAVITY, "k--", label="true μ m g (μ under p)")
+    axes[1, 0].legend(loc="best", fontsize=7)
+    for ax in axes.flat:
+        _draw_markers(ax, markers, legend=ax is axes[0, 0])
+        ax.grid(True, alpha=0.3)
+        ax.yaxis.label.set_size(8)
+    axes[0, 0].legend(loc="best", fontsize=7)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_compare_errors(
+    variants: Sequence[tuple[str, TrackingSeries]], markers: Sequence[Marker], path: Path, title: str
+) -> Path:
+    """Position and yaw error of several variants of one scenario, overlaid."""
+    fig, (ax_p, ax_y) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    colors = plt.get_cmap("tab10")
+    for j, (name, series) in enumerate(variants):
+        ax_p.plot(series.t, series.position_error, color=colors(j), label=name)
+        ax_y.plot(series.t, series.yaw_error, color=colors(j), label=name)
+    _draw_markers(ax_p, markers, legend=True)
+    _draw_markers(ax_y, markers, legend=False)
+    ax_y.axhline(0.0, color="0.5", linewidth=0.8)
+    ax_p.set_ylabel("position error |p - p_d| (m)")
+    ax_y.set_ylabel("yaw error (rad)")
+    ax_y.set_xlabel("simulated time (s)")
+    ax_p.set_title(title)
+    for ax in (ax_p, ax_y):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_compare_paths(
+    scenario: Scenario, variants: Sequence[tuple[str, TrackingSeries]], path: Path, title: str
+) -> Path:
+    """The desired path and each variant's measured path of p, from above."""
+    fig, ax = plt.subplots(figsize=_top_view_size(variants[0][1]) if variants else (9, 6))
+    colors = plt.get_cmap("tab10")
+    if variants:
+        q_d = variants[0][1].q_d
+        ax.plot(q_d[:, 0], q_d[:, 1], "k--", linewidth=1.5, label="desired path of p")
+    for j, (name, series) in enumerate(variants):
+        ax.plot(series.q[:, 0], series.q[:, 1], color=colors(j), linewidth=2.0, label=name)
+        if len(series.t):
+            ax.add_patch(Polygon(_outline(scenario, series.q[-1]), closed=True, fill=False,
+                                 edgecolor=colors(j), label=f"{name}: object at the end"))  # fmt: skip
+    if variants and len(variants[0][1].t):
+        ax.add_patch(Polygon(_outline(scenario, variants[0][1].q_d[-1]), closed=True, fill=False,
+                             edgecolor="k", linestyle="--", label="desired object at the end"))  # fmt: skip
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    return _save(fig, path)

@@ -1,0 +1,182 @@
+"""A run's report, regenerated from its folder: ``metrics.json``, ``summary.md`` and the PNG plots.
+
+The folder holds ``run.mcap`` (everything that crossed the wire) and ``scenario.toml`` (the scenario's text,
+written by ``quadteam run`` for files and built-ins alike). ``write_report`` reads both and writes:
+
+- ``metrics.json``: the run's metrics plus ``phases`` (see :mod:`quadteam.phases`) and the ``variant``
+  (controller, allocator, robot kind) read from the log;
+- ``summary.md``: the same figures as tables, with the plots embedded;
+- ``path.png``, ``errors.png``, ``allocation.png``, ``estimates.png`` (see :mod:`quadteam.plots`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from protocol.scenario import Scenario, load_scenario
+from quadteam.metrics import RunMetrics, TrackingSeries, compute_metrics
+from quadteam.phases import Phase, run_phases
+from quadteam.plots import (
+    Marker,
+    event_markers,
+    plot_allocation,
+    plot_errors,
+    plot_estimates,
+    plot_path,
+)
+from quadteam.runlog import RunLog, read_run_log
+
+LOG_NAME = "run.mcap"
+SCENARIO_NAME = "scenario.toml"
+PLOTS = ("path.png", "errors.png", "allocation.png", "estimates.png")
+
+
+class ReportError(Exception):
+    """A run folder cannot be reported on; the message names the missing or broken file."""
+
+
+@dataclass(frozen=True, slots=True)
+class Report:
+    """What a report holds: the metrics, the phases, the variant, and where the files went."""
+
+    metrics: RunMetrics
+    phases: tuple[Phase, ...]
+    variant: dict[str, str]
+    out_dir: Path
+    series: TrackingSeries
+    markers: tuple[Marker, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            **self.metrics.to_json(),
+            "variant": self.variant,
+            "phases": [p.to_json() for p in self.phases],
+        }
+
+
+def save_scenario_text(out_dir: Path, source: Path) -> None:
+    """Keep the scenario a run used (its TOML text) in the run folder, so the report can be redone later."""
+    (out_dir / SCENARIO_NAME).write_text(source.read_text())
+
+
+def run_paths(log_or_dir: Path) -> tuple[Path, Path]:
+    """(log, folder) for a run folder or a ``run.mcap`` path; ReportError when the log is not there."""
+    log = log_or_dir / LOG_NAME if log_or_dir.is_dir() else log_or_dir
+    if not log.is_file():
+        raise ReportError(f"{log}: no such run log (expected a run folder or its {LOG_NAME})")
+    return log, log.parent
+
+
+def load_run_scenario(out_dir: Path, scenario: Scenario | None = None) -> Scenario:
+    """The scenario of the run in ``out_dir``: ``scenario`` if given, else the folder's ``scenario.toml``."""
+    if scenario is not None:
+        return scenario
+    path = out_dir / SCENARIO_NAME
+    if not path.is_file():
+        raise ReportError(f"{path}: missing; the report needs the scenario the run used")
+    return load_scenario(path)
+
+
+def variant_of(run: RunLog) -> dict[str, str]:
+    return {
+        "controller": run.controller,
+        "allocator": run.allocator,
+        "robots": ",".join(run.robot_kinds) or "none",
+    }
+
+
+def write_report(
+    log_or_dir: Path, scenario: Scenario | None = None, wall_time_s: float | None = None
+) -> Report:
+    """Regenerate the report of a run folder (or of the folder holding the given ``run.mcap``).
+
+    ``scenario``: the scenario as run (with its overrides); by default the folder's ``scenario.toml``.
+    """
+    log_path, out = run_paths(log_or_dir)
+    scenario = load_run_scenario(out, scenario)
+    run = read_run_log(log_path)
+    metrics = compute_metrics(scenario, run.records, wall_time_s)
+    series = run.tracking(scenario)
+    phases = tuple(run_phases(scenario, series, run))
+    markers = tuple(event_markers(run, phases))
+    report = Report(metrics, phases, variant_of(run), out, series, markers)
+    (out / "metrics.json").write_text(json.dumps(report.to_json(), indent=2) + "\n")
+    title = f"{scenario.name}: {report.variant['controller']} / {report.variant['allocator']}"
+    if len(series.t):
+        plot_path(scenario, run, series, out / "path.png", f"{title}: path seen from above")
+        plot_errors(series, markers, out / "errors.png", f"{title}: tracking error of p")
+    if run.coordinator:
+        plot_allocation(run, markers, out / "allocation.png", f"{title}: allocation per robot")
+        plot_estimates(scenario, run, markers, out / "estimates.png", f"{title}: parameter estimates")
+    (out / "summary.md").write_text(summary_markdown(scenario, report))
+    return report
+
+
+def _f(value: float | None, digits: int = 3) -> str:
+    """A number for a table; n/a for none or NaN."""
+    return "n/a" if value is None or math.isnan(value) else f"{value:.{digits}f}"
+
+
+def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
+    """The figures a person reads first, as (label, value) rows."""
+    return [
+        ("position RMSE (m)", _f(metrics.position_rmse_m)),
+        ("final position error (m)", _f(metrics.final_position_error_m)),
+        ("max position error (m)", _f(metrics.max_position_error_m)),
+        ("yaw RMSE (rad)", _f(metrics.yaw_rmse_rad)),
+        ("final yaw error (rad)", _f(metrics.final_yaw_error_rad)),
+        ("contact losses", str(metrics.contact_losses)),
+        ("falls", str(metrics.falls)),
+        ("missed deadlines", str(metrics.missed_deadlines)),
+        ("rejected messages", str(metrics.rejected_messages)),
+        ("simulated time (s)", _f(metrics.sim_time_s, 1)),
+        ("wall time (s)", _f(metrics.wall_time_s, 1)),
+        ("real-time factor", _f(metrics.real_time_factor, 2)),
+    ]
+
+
+def phases_table(phases: tuple[Phase, ...]) -> list[str]:
+    if not phases:
+        return []
+    lines = [
+        "| phase | from (s) | to (s) | position RMSE (m) | mean position error (m) | max position error (m) "
+        "| yaw RMSE (rad) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for p in phases:
+        lines.append(
+            f"| {p.name} | {p.start_s:.1f} | {p.end_s:.1f} | {_f(p.position_rmse_m)} "
+            f"| {_f(p.mean_position_error_m)} | {_f(p.max_position_error_m)} | {_f(p.yaw_rmse_rad)} |"
+        )
+    return lines
+
+
+def summary_markdown(scenario: Scenario, report: Report) -> str:
+    """``summary.md``: the run's figures as tables, its events, and its plots."""
+    m, v = report.metrics, report.variant
+    lines = [
+        f"# {scenario.name}",
+        "",
+        f"Controller `{v['controller']}`, allocator `{v['allocator']}`, robots `{v['robots']}`, "
+        f"seed {m.seed}, object {scenario.object.mass_kg:g} kg.",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        *(f"| {label} | {value} |" for label, value in metrics_rows(m)),
+        "",
+    ]
+    if report.phases:
+        lines += ["## Phases", "", *phases_table(report.phases), ""]
+    lines += ["## Robots", "", "| robot | kind | joined (s) | left (s) |", "|---|---|---|---|"]
+    lines += [f"| {r.id} | {r.kind} | {_f(r.joined_at, 2)} | {_f(r.left_at, 2)} |" for r in m.robots]
+    shown = [e for e in m.events if e["kind"] not in ("started", "run_end")]
+    if shown:
+        lines += ["", "## Events", "", "| t (s) | event | subject | detail |", "|---|---|---|---|"]
+        lines += [f"| {e['t']:.2f} | {e['kind']} | {e['subject']} | {e['detail']} |" for e in shown]
+    lines += ["", "## Plots", ""]
+    lines += [f"![{name}]({name})" for name in PLOTS if (report.out_dir / name).is_file()]
+    return "\n".join(lines) + "\n"

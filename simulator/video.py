@@ -1,0 +1,169 @@
+"""``video.mp4`` of a run, rendered offscreen by MuJoCo in the simulator process.
+
+A camera tracks the object from behind and above; the desired pose of the object is drawn as a
+translucent light-blue box (a user geom added to the scene); a text line at the top gives the simulated time
+and the position error of p. Frames are encoded with imageio's ffmpeg plugin.
+
+Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` in the simulator's environment (MuJoCo
+reads it when first imported; ``quadteam run --video`` sets it) with, on Debian, the packages libegl1,
+libegl-mesa0 and libgl1; encoding needs the Python packages imageio and imageio-ffmpeg
+(``pip install 'quadteam[video]'``). When either is missing, :func:`open_video` says what to install and
+returns None, and the run goes on without a video.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from protocol.trajectory import Trajectory
+from simulator.simulation import Simulation
+from simulator.world import OBJECT_BODY
+
+log = logging.getLogger("simulator")
+
+INSTALL_HINT = (
+    "to record a video, run the simulator with MUJOCO_GL=egl and install the system packages "
+    "libegl1 libegl-mesa0 libgl1 (Debian: apt-get install libegl1 libegl-mesa0 libgl1) "
+    "and the Python packages imageio imageio-ffmpeg (pip install 'quadteam[video]')"
+)
+GHOST_RGBA = np.array([0.3, 0.8, 1.0, 0.35], dtype=np.float32)  # light blue: stands out on the floor
+
+
+@dataclass(frozen=True, slots=True)
+class VideoConfig:
+    """Frame size (px), frame rate (frames per s of simulated time) and camera placement (m, deg)."""
+
+    width: int = 640
+    height: int = 480
+    fps: int = 25
+    distance_m: float = 3.5
+    elevation_deg: float = -35.0
+    azimuth_deg: float = 225.0
+
+    def __post_init__(self) -> None:
+        if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
+            raise ValueError(f"video size must be in [16, 4096] px, got {self.width} x {self.height}")
+        if self.width % 16 or self.height % 16:
+            raise ValueError(f"video size must be a multiple of 16 px, got {self.width} x {self.height}")
+        if not 1 <= self.fps <= 120:
+            raise ValueError(f"fps must be in [1, 120], got {self.fps}")
+
+
+class Video:
+    """Renders the simulation every ``1 / fps`` s of simulated time and appends the frame to the file."""
+
+    def __init__(self, sim: Simulation, path: Path, config: VideoConfig, writer: Any) -> None:
+        import mujoco
+
+        self._mujoco = mujoco
+        self.sim = sim
+        self.path = path
+        self.config = config
+        self._writer = writer
+        self._trajectory = Trajectory.from_spec(sim.scenario.trajectory)
+        self._every = max(1, round(1.0 / (config.fps * sim.control_period_s)))
+        self._renderer: Any = None
+        self._model: Any = None
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        self._camera.distance = config.distance_m
+        self._camera.elevation = config.elevation_deg
+        self._camera.azimuth = config.azimuth_deg
+        self.frames = 0
+
+    def _ensure_renderer(self) -> None:
+        # a robot joining recompiles the model: the renderer must then be rebuilt for the new one
+        if self._model is self.sim.model:
+            return
+        if self._renderer is not None:
+            self._renderer.close()
+        model = self.sim.model
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.config.width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, self.config.height)
+        self._renderer = self._mujoco.Renderer(model, self.config.height, self.config.width)
+        self._camera.trackbodyid = model.body(OBJECT_BODY).id
+        self._model = model
+
+    def on_tick(self, sim: Simulation) -> None:
+        """Called after every control tick; renders one frame every ``1 / fps`` s."""
+        if sim.step % self._every:
+            return
+        self._ensure_renderer()
+        self._renderer.update_scene(sim.data, self._camera)
+        self._add_ghost()
+        frame = self._renderer.render()
+        state = sim.object_state()
+        q_d = self._trajectory.sample(state.sim_time_s).q
+        error = math.hypot(state.pose[0] - q_d[0], state.pose[1] - q_d[1])
+        text = f"t = {state.sim_time_s:5.2f} s   position error {error:.3f} m   blue ghost = desired pose"
+        self._writer.append_data(draw_text(frame, text))
+        self.frames += 1
+
+    def _add_ghost(self) -> None:
+        """The object's main box at the desired pose of p, translucent."""
+        scene = self._renderer.scene
+        if scene.ngeom >= scene.maxgeom:
+            return
+        obj = self.sim.scenario.object
+        x, y, yaw = self._trajectory.sample(self.sim.sim_time_s).q
+        rx, ry = obj.reference_point
+        c, s = math.cos(yaw), math.sin(yaw)
+        centre = np.array([x - (c * rx - s * ry), y - (s * rx + c * ry), obj.size[2] / 2])
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        self._mujoco.mjv_initGeom(
+            scene.geoms[scene.ngeom],
+            self._mujoco.mjtGeom.mjGEOM_BOX,
+            np.array(obj.size) / 2,
+            centre,
+            rot.flatten(),
+            GHOST_RGBA,
+        )
+        scene.ngeom += 1
+
+    def close(self) -> None:
+        self._writer.close()
+        if self._renderer is not None:
+            self._renderer.close()
+        log.info("video: %d frames written to %s", self.frames, self.path)
+
+
+def draw_text(frame: np.ndarray, text: str) -> np.ndarray:
+    """``frame`` (h, w, 3) uint8 with ``text`` in white on a dark band at the top (PIL, from matplotlib)."""
+    from PIL import Image, ImageDraw
+
+    image = Image.fromarray(frame)
+    draw = ImageDraw.Draw(image)
+    band = max(18, frame.shape[0] // 20)
+    draw.rectangle((0, 0, frame.shape[1], band), fill=(20, 20, 20))
+    draw.text((8, (band - 11) // 2), text, fill=(255, 255, 255))
+    return np.asarray(image)
+
+
+def open_video(sim: Simulation, path: Path, config: VideoConfig | None = None) -> Video | None:
+    """A Video writing to ``path``, or None (logged with what to install) when rendering is not possible."""
+    config = config or VideoConfig()
+    try:
+        import imageio.v2 as imageio
+    except ImportError as exc:
+        log.error("no video: %s; %s", exc, INSTALL_HINT)
+        return None
+    try:
+        import mujoco
+
+        probe = mujoco.Renderer(sim.model, 32, 32)
+        probe.close()
+    except Exception as exc:  # mujoco raises several kinds when no GL context can be made
+        log.error("no video: MuJoCo cannot render offscreen (%s); %s", exc, INSTALL_HINT)
+        return None
+    try:
+        writer = imageio.get_writer(path, fps=config.fps, codec="libx264", quality=7, macro_block_size=16)
+    except Exception as exc:  # imageio raises several kinds when ffmpeg is missing
+        log.error("no video: cannot open an mp4 writer (%s); %s", exc, INSTALL_HINT)
+        return None
+    return Video(sim, path, config, writer)

@@ -1,0 +1,91 @@
+"""Reports: phases from synthetic series, ``--vary`` parsing, and one short team run reported end to end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from protocol.messages import WorldEvent
+from protocol.scenario import load_scenario
+from quadteam.cli import main
+from quadteam.compare import Variation, variants
+from quadteam.metrics import TrackingSeries
+from quadteam.phases import join_phases, terrain_phases
+from quadteam.report import PLOTS
+from quadteam.run import RunOptions, run_scenario
+from quadteam.runlog import RunLog
+
+from worlds import write_scenario
+
+
+def _series(error_before: float, error_after: float, t_switch: float) -> TrackingSeries:
+    """p moves along x at 0.1 m/s with a constant lateral error that changes at ``t_switch``."""
+    t = np.arange(0.0, 20.0, 0.01)
+    q_d = np.stack([0.1 * t, np.zeros_like(t), np.zeros_like(t)], axis=1)
+    q = q_d + np.stack([np.zeros_like(t), np.where(t < t_switch, error_before, error_after), 0 * t], axis=1)
+    return TrackingSeries(t, q, q_d)
+
+
+def test_join_phases_split_at_the_join_and_compare_5_s_windows() -> None:
+    series = _series(0.2, 0.05, 10.0)
+    run = RunLog(events=[WorldEvent(step=5000, sim_time_s=10.0, kind="robot_joined", subject="r3",
+                                    detail="pusher spawned")])  # fmt: skip
+    phases = {p.name: p for p in join_phases(series, run)}
+    assert phases["before r3 joins"].mean_position_error_m == pytest.approx(0.2)
+    assert phases["after r3 joins"].mean_position_error_m == pytest.approx(0.05)
+    window = phases["5 s before r3 joins"]
+    assert (window.start_s, window.end_s) == (5.0, 10.0)
+    assert phases["last 5 s (r3 in)"].position_rmse_m == pytest.approx(0.05)
+
+
+def test_terrain_phases_follow_the_patch_under_the_object_centre() -> None:
+    scenario = load_scenario("terrain_transition")  # grass past x = 1.2; p is 0.4 m behind the centre
+    series = _series(0.0, 0.0, 0.0)
+    phases = terrain_phases(scenario, series, RunLog())
+    assert [p.name for p in phases] == ["object mu 0.3", "object mu 0.8"]
+    # the centre crosses x = 1.2 when p is at x = 0.8, at t = 8 s
+    assert phases[1].start_s == pytest.approx(8.0, abs=0.011)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("controller", "expected NAME=V1,V2"),
+        ("colour=red,blue", "unknown option 'colour'"),
+        ("seed=1,x", "'x' is not a valid value"),
+        ("controller=pd,pd", "repeated value"),
+    ],
+)
+def test_bad_vary_flags_name_what_is_wrong(text: str, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Variation.parse(text)
+
+
+def test_variants_are_every_combination() -> None:
+    found = variants([Variation.parse("controller=adaptive,pd"), Variation.parse("seed=0,1")])
+    names = [v.name for v in found]
+    assert names == [f"controller-{c}_seed-{s}" for c in ("adaptive", "pd") for s in (0, 1)]
+
+
+def test_a_run_writes_its_report_and_quadteam_report_regenerates_it(tmp_path: Path, capsys) -> None:
+    source = write_scenario(tmp_path / "join.toml", duration=3.0, late_join_at=1.5)
+    scenario = load_scenario(source)
+    out = tmp_path / "run"
+    metrics, _ = run_scenario(scenario, str(source), RunOptions(robots="pusher", out_dir=out, progress=False))
+    for name in ("metrics.json", "summary.md", "scenario.toml", *PLOTS):
+        assert (out / name).is_file(), name
+    written = json.loads((out / "metrics.json").read_text())
+    assert written["variant"] == {"controller": "adaptive", "allocator": "qp", "robots": "pusher"}
+    phases = {p["name"]: p for p in written["phases"]}
+    assert phases["before r2 joins"]["end_s"] == pytest.approx(1.5, abs=0.01)
+    assert "| position RMSE (m) | " + f"{metrics.position_rmse_m:.3f} |" in (out / "summary.md").read_text()
+    (out / "metrics.json").unlink()
+    assert main(["report", str(out / "run.mcap")]) == 0
+    again = json.loads((out / "metrics.json").read_text())
+    assert again["phases"] == written["phases"]
+    assert again["position_rmse_m"] == written["position_rmse_m"]
+    assert main(["report", str(tmp_path / "nowhere")]) == 2
+    assert "no such run log" in capsys.readouterr().err
