@@ -56,6 +56,11 @@ class Barrier:
         self._waiting.discard(participant)
         return True
 
+    def in_time(self) -> frozenset[str]:
+        """Members that missed no deadline since their last answer: they answered the last tick they were
+        asked, so whatever they published before answering it exists."""
+        return frozenset(p for p, m in self.members.items() if m.consecutive_misses == 0)
+
     @property
     def complete(self) -> bool:
         return not self._waiting
