@@ -43,6 +43,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="composite error gain lambda, 1/s",
     )
     parser.add_argument(
+        "--report-timeout",
+        type=float,
+        default=CoordinatorConfig().report_timeout_s,
+        help="seconds to wait for a robot's report the tick promises before planning without it (default: "
+        f"{CoordinatorConfig().report_timeout_s}: long, so that load never changes a lockstep run)",
+    )
+    parser.add_argument(
         "--wait-timeout",
         type=float,
         default=60.0,
@@ -65,7 +72,9 @@ def main(argv: list[str] | None = None) -> int:
             force_limit_n=args.force_limit,
             gains=AdaptiveGains(lambda_per_s=args.lambda_per_s),
         )
-        config = CoordinatorConfig(rate_hz=args.rate, wait_timeout_s=args.wait_timeout)
+        config = CoordinatorConfig(
+            rate_hz=args.rate, wait_timeout_s=args.wait_timeout, report_timeout_s=args.report_timeout
+        )
         options = options_from_args(args)
     except FieldError as exc:
         log.error("%s", exc)

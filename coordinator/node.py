@@ -21,6 +21,7 @@ import zenoh
 from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError, FieldError
+from protocol.faults import FaultInjector, faulty
 from protocol.messages import (
     AgentStatus,
     ObjectState,
@@ -37,6 +38,10 @@ from protocol.trajectory import Trajectory
 log = logging.getLogger("coordinator")
 
 PARTICIPANT_ID = "coordinator"
+
+REPORT_MAX_AGE_S = 0.1
+"""a robot whose report of the previous step is missing (lost, or it missed a deadline) is planned for with
+its newest report up to this old (simulated time), rather than dropped from the plan for one lost message"""
 
 
 class CoordinatorExit(Exception):
@@ -55,6 +60,8 @@ class CoordinatorConfig:
     def __post_init__(self) -> None:
         if not 1.0 <= self.rate_hz <= 500.0:
             raise FieldError("rate_hz", f"must be in [1, 500], got {self.rate_hz}")
+        if not 0.001 <= self.report_timeout_s <= 600.0:
+            raise FieldError("report_timeout_s", f"must be in [0.001, 600] s, got {self.report_timeout_s}")
 
 
 class CoordinatorNode:
@@ -71,13 +78,17 @@ class CoordinatorNode:
         self._object: dict[int, ObjectState] = {}
         self._reports: dict[str, dict[int, AgentStatus]] = {}
         self._end: str | None = None
+        self._last_listed: dict[str, int] = {}  # robot -> the newest tick that listed it
+        self._first_object_step: int | None = None
+        self._max_age_steps = 0
         self._simulator_alive = False
         self._stop = False
         self.session = open_session(options)
         k = self.keys
-        self._pub_allocation = reliable_publisher(self.session, k.allocation)
-        self._pub_log = reliable_publisher(self.session, k.coordinator_log)
-        self._pub_done = reliable_publisher(self.session, k.step_done(PARTICIPANT_ID))
+        self._faults = FaultInjector.from_env()
+        self._pub_allocation = faulty(reliable_publisher(self.session, k.allocation), self._faults)
+        self._pub_log = faulty(reliable_publisher(self.session, k.coordinator_log), self._faults)
+        self._pub_done = faulty(reliable_publisher(self.session, k.step_done(PARTICIPANT_ID)), self._faults)
         self._pub_stats = reliable_publisher(self.session, k.stats(PARTICIPANT_ID))
         self._declared = [
             self.session.declare_subscriber(k.tick, self._on_tick),
@@ -104,6 +115,8 @@ class CoordinatorNode:
         if (msg := self._decode(sample, ObjectState)) is not None:
             with self._cond:
                 self._object[msg.step] = msg
+                if self._first_object_step is None:
+                    self._first_object_step = msg.step
                 self._cond.notify_all()
 
     def _on_status(self, sample: zenoh.Sample) -> None:
@@ -119,15 +132,21 @@ class CoordinatorNode:
             self._cond.notify_all()
 
     def _on_event(self, sample: zenoh.Sample) -> None:
-        if (msg := self._decode(sample, WorldEvent)) is not None and msg.kind == "run_end":
+        msg = self._decode(sample, WorldEvent)
+        if msg is not None and msg.kind == "robot_left":
+            with self._cond:
+                self._last_listed.pop(msg.subject, None)  # gone from the world: never plan for it again
+        if msg is not None and msg.kind == "run_end":
             self._end = msg.detail
             self._ticks.put(None)
 
     def _on_simulator(self, sample: zenoh.Sample) -> None:
         self._simulator_alive = sample.kind == zenoh.SampleKind.PUT
         if not self._simulator_alive:
-            time.sleep(0.5)  # a clean end announces itself with run_end first
+            time.sleep(0.25)  # a clean end announces itself with run_end first
             self._ticks.put(None)
+            with self._cond:  # and stop waiting for inputs that will never come
+                self._cond.notify_all()
 
     def _world_info(self) -> WorldInfo:
         info = wait_for_world(self.session, self.keys, self.config.wait_timeout_s, lambda: self._stop)
@@ -142,21 +161,36 @@ class CoordinatorNode:
     def _wait_inputs(
         self, step: int, robots: tuple[str, ...]
     ) -> tuple[ObjectState | None, list[RobotReport]]:
-        """The object's state of ``step`` and each robot's report of ``step - 1`` (missing on timeout)."""
+        """The object's state of ``step`` and each robot's report of ``step - 1`` (missing on timeout).
+
+        Robots listed recently but not by this tick, and robots whose report does not come, are planned for
+        with their newest report when it is at most ``REPORT_MAX_AGE_S`` old, without waiting for it.
+        """
         wanted = step - 1
 
         def ready() -> bool:
             return step in self._object and all(wanted in self._reports.get(r, {}) for r in robots)
 
         with self._cond:
-            if not self._cond.wait_for(ready, timeout=self.config.report_timeout_s):
+            if not self._cond.wait_for(
+                lambda: ready() or self._stop or not self._simulator_alive, self.config.report_timeout_s
+            ):
                 missing = [r for r in robots if wanted not in self._reports.get(r, {})]
                 self.counters["missing_reports"] += len(missing)
                 log.warning("step %d: no report of step %d from %s", step, wanted, missing)
+            if self._stop or not self._simulator_alive:
+                return None, []
             obj = self._object.get(step)
+            recent = [
+                r for r, s in self._last_listed.items() if r not in robots and step - s <= self._max_age_steps
+            ]
             reports = []
-            for robot_id in robots:
-                status = self._reports.get(robot_id, {}).get(wanted)
+            for robot_id in sorted((*robots, *recent)):
+                history = self._reports.get(robot_id, {})
+                status = history.get(wanted)
+                if status is None and history and wanted - max(history) <= self._max_age_steps:
+                    status = history[max(history)]
+                    self.counters["older_reports_used"] += 1
                 if status is not None:
                     reports.append(
                         RobotReport(
@@ -170,13 +204,15 @@ class CoordinatorNode:
             # what is older than this step is never needed again
             self._object = {s: o for s, o in self._object.items() if s > step}
             for history in self._reports.values():
-                for s in [s for s in history if s < wanted]:
+                newest = max(history, default=None)
+                for s in [s for s in history if s < wanted and s != newest]:
                     del history[s]
         return obj, reports
 
     def run(self) -> None:
         info = self._world_info()
         decimation = max(1, round(1.0 / (self.config.rate_hz * info.control_period_s)))
+        self._max_age_steps = round(REPORT_MAX_AGE_S / info.control_period_s)
         dt_s = decimation * info.control_period_s
         planner = Planner(
             self.planner_config, info.footprint_about_p, Trajectory.from_spec(self.task.trajectory)
@@ -192,7 +228,7 @@ class CoordinatorNode:
         allocation_step = -1
         previous_robots: tuple[str, ...] = ()
         while not self._stop:
-            tick = self._ticks.get()
+            tick = self._newest_tick()
             if self._end is not None:
                 log.info("run ended: %s", self._end)
                 return
@@ -200,9 +236,11 @@ class CoordinatorNode:
                 if not self._simulator_alive:
                     raise CoordinatorExit("the simulator went away without ending the run")
                 continue
-            if tick.step % decimation == 0:
+            if tick.step % decimation == 0 and self._has_states_of(tick.step):
                 reporting = tuple(r for r in tick.robots if r in previous_robots)
                 obj, reports = self._wait_inputs(tick.step, reporting)
+                if self._stop or not self._simulator_alive:
+                    continue  # the next tick is the None that ends the loop
                 if obj is None:
                     self.counters["missing_object_states"] += 1
                     log.warning("step %d: no object state; skipping this plan", tick.step)
@@ -217,19 +255,48 @@ class CoordinatorNode:
                     self._pub_log.put(encode(plan.log))
                     allocation_step = tick.step
             previous_robots = tick.robots
+            with self._cond:
+                self._last_listed.update(dict.fromkeys(tick.robots, tick.step))
             self._pub_done.put(
                 encode(
                     StepDone(participant_id=PARTICIPANT_ID, step=tick.step, allocation_step=allocation_step)
                 )
             )
 
+    def _newest_tick(self) -> WorldTick | None:
+        """The newest queued tick (None: woken up to stop); older ones are answered by answering it.
+
+        In lockstep only one tick is outstanding, unless this process was stopped or has just started mid-run.
+        """
+        tick = self._ticks.get()
+        while tick is not None:
+            try:
+                newer = self._ticks.get_nowait()
+            except queue.Empty:
+                break
+            if newer is None:
+                self._ticks.put(None)  # handled on the next call, after this tick
+                break
+            tick = newer
+        return tick
+
+    def _has_states_of(self, step: int) -> bool:
+        """Whether the object's state of ``step`` is sure to come: the object subscription was live by then.
+
+        A coordinator started mid-run gets its first ticks before its other subscriptions take effect; it must
+        not wait for states that were published before anyone here listened.
+        """
+        with self._cond:
+            return self._first_object_step is not None and step >= self._first_object_step
+
     def stats(self) -> ProcessStats:
-        names = ("rejected_messages", "missing_reports", "missing_object_states", "rejected_reports")
+        names = ("rejected_messages", "missing_reports", "missing_object_states", "rejected_reports",
+                 "older_reports_used")  # fmt: skip
+        values = {n: float(self.counters[n]) for n in names}
+        if self._faults is not None:
+            values.update({n: float(v) for n, v in self._faults.counters.items()})
         return ProcessStats(
-            participant_id=PARTICIPANT_ID,
-            step=0,
-            names=names,
-            values=tuple(float(self.counters[n]) for n in names),
+            participant_id=PARTICIPANT_ID, step=0, names=tuple(values), values=tuple(values.values())
         )
 
     def stop(self) -> None:

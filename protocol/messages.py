@@ -59,7 +59,8 @@ class WorldTick(Message):
     sim_time_s: TimeS
     allocation_step: Annotated[int, Int(-1)]
     robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
-    """the robots in the lockstep barrier at this tick (each answers it with a command)"""
+    """the robots in the lockstep barrier that missed no deadline since their last answer (so their reports
+    of the previous step exist); each answers this tick with a command"""
 
 
 @dataclass(frozen=True, slots=True)

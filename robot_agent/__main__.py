@@ -18,7 +18,8 @@ from protocol.scenario import RobotSpec, Scenario, load_scenario
 from protocol.session import SessionOptions, add_session_args, options_from_args
 from robot_agent.claim import AUTO_ID, first_free, ids_in_use
 from robot_agent.kinds import KINDS
-from robot_agent.node import AgentConfig, AgentExit, AgentNode
+from robot_agent.node import INPUT_TIMEOUT_S, AgentConfig, AgentExit, AgentNode
+from robot_agent.safety import SafetyConfig
 
 # where the robot is and when it joins: from these flags, or from the scenario with --scenario
 PLACEMENT = {"face": "-x", "offset": 0.0, "start": (0.0, 0.0, 0.0), "join_at": 0.0, "leave_at": None}
@@ -61,6 +62,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=60.0,
         help="seconds to wait for the simulator before giving up (default: 60)",
     )
+    parser.add_argument(
+        "--input-timeout",
+        type=float,
+        default=INPUT_TIMEOUT_S,
+        help="seconds to wait for a state or the allocation a tick names before acting without it "
+        f"(default: {INPUT_TIMEOUT_S}: long, so that load never changes a lockstep run)",
+    )
+    parser.add_argument(
+        "--max-allocation-age",
+        type=float,
+        default=SafetyConfig().max_allocation_age_s,
+        help="simulated seconds after which an allocation is stale and the robot holds a safe stance "
+        f"instead (default: {SafetyConfig().max_allocation_age_s})",
+    )
     add_session_args(parser)
     add_logging_args(parser)
     return parser
@@ -83,6 +98,8 @@ def _config(args: argparse.Namespace, robot: RobotSpec | None) -> AgentConfig:
         join_at_s=placement["join_at"],
         leave_at_s=placement["leave_at"],
         wait_timeout_s=args.wait_timeout,
+        input_timeout_s=args.input_timeout,
+        safety=SafetyConfig(max_allocation_age_s=args.max_allocation_age),
     )
 
 

@@ -12,13 +12,14 @@ import queue
 import threading
 import time
 from collections import Counter, deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import zenoh
 
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError, FieldError
+from protocol.faults import FaultInjector, faulty
 from protocol.geometry import face
 from protocol.messages import (
     AgentStatus,
@@ -35,6 +36,7 @@ from protocol.messages import (
 )
 from protocol.session import SessionOptions, open_session, reliable_publisher, wait_for_world
 from robot_agent.kinds import robot_kind
+from robot_agent.safety import AllocationGate, SafetyConfig
 
 log = logging.getLogger("robot_agent")
 
@@ -59,10 +61,15 @@ class AgentConfig:
     join_at_s: float = 0.0
     leave_at_s: float | None = None
     wait_timeout_s: float = 60.0
+    input_timeout_s: float = INPUT_TIMEOUT_S
+    """how long to wait for a state or allocation the tick promises before acting without it"""
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
         robot_kind(self.kind)  # validates the name
         face((-1, 1, -1, 1), self.face)  # validates the face name
+        if not 0.001 <= self.input_timeout_s <= 600:
+            raise FieldError("input_timeout_s", f"must be in [0.001, 600] s, got {self.input_timeout_s}")
         if self.join_at_s < 0:
             raise FieldError("join_at_s", f"must be >= 0, got {self.join_at_s}")
         if self.leave_at_s is not None and self.leave_at_s <= self.join_at_s:
@@ -77,18 +84,22 @@ class AgentNode:
         self.keys = options.keys
         self.counters: Counter[str] = Counter()
         self._cond = threading.Condition()
-        self._ticks: queue.Queue[WorldTick] = queue.Queue()
+        self._ticks: queue.Queue[WorldTick | None] = queue.Queue()  # None: wake up
         self._state: RobotState | None = None
         self._object: ObjectState | None = None
         self._allocations: deque[Allocation] = deque(maxlen=16)
         self._end: str | None = None
+        self._removed: str | None = None
         self._simulator_alive = False
         self._stop = False
+        self._gate: AllocationGate | None = None
+        self._robots_seen: set[str] = set()
         self.session = open_session(options)
         k, rid = self.keys, config.robot_id
         self._token = self.session.liveliness().declare_token(k.robot_alive(rid))
-        self._pub_cmd = reliable_publisher(self.session, k.robot_command(rid))
-        self._pub_status = reliable_publisher(self.session, k.agent_status(rid))
+        self._faults = FaultInjector.from_env()
+        self._pub_cmd = faulty(reliable_publisher(self.session, k.robot_command(rid)), self._faults)
+        self._pub_status = faulty(reliable_publisher(self.session, k.agent_status(rid)), self._faults)
         self._pub_stats = reliable_publisher(self.session, k.stats(rid))
         self._declared = [
             self.session.declare_subscriber(k.tick, self._on_tick),
@@ -97,6 +108,7 @@ class AgentNode:
             self.session.declare_subscriber(k.allocation, self._on_allocation),
             self.session.declare_subscriber(k.world_events, self._on_event),
             self.session.liveliness().declare_subscriber(k.simulator_alive, self._on_simulator, history=True),
+            self.session.liveliness().declare_subscriber(k.all_nodes_alive, self._on_node_alive),
         ]
 
     # --- callbacks ----------------------------------------------------------------------------------------
@@ -131,19 +143,37 @@ class AgentNode:
             with self._cond:
                 self._allocations.append(msg)
                 self._cond.notify_all()
+            if (gate := self._gate) is not None:
+                gate.seen(msg.step)
 
     def _on_event(self, sample: zenoh.Sample) -> None:
-        if (msg := self._decode(sample, WorldEvent)) is not None and msg.kind == "run_end":
+        msg = self._decode(sample, WorldEvent)
+        if msg is None:
+            return
+        if msg.kind == "run_end":
             self._end = msg.detail
-            self._ticks.put(
-                WorldTick(step=msg.step, sim_time_s=msg.sim_time_s, allocation_step=-1, robots=())
-            )  # wake up
+        elif msg.kind == "robot_left" and msg.subject == self.config.robot_id:
+            self._removed = msg.detail  # e.g. its token lapsed while this process was stopped
+        else:
+            return
+        self._wake()
 
     def _on_simulator(self, sample: zenoh.Sample) -> None:
         self._simulator_alive = sample.kind == zenoh.SampleKind.PUT
         if not self._simulator_alive:
-            time.sleep(0.5)  # a clean end announces itself with run_end, which may come on another thread
-            self._ticks.put(WorldTick(step=0, sim_time_s=0.0, allocation_step=-1, robots=()))  # wake the loop
+            time.sleep(0.25)  # a clean end announces itself with run_end, which may come on another thread
+            self._wake()
+
+    def _on_node_alive(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE and (gate := self._gate) is not None:
+            gate.participant_left(self.keys.participant_of(str(sample.key_expr)))
+            self._wake()
+
+    def _wake(self) -> None:
+        """Wake the loop, wherever it waits: for a tick, a state or an allocation."""
+        with self._cond:
+            self._cond.notify_all()
+        self._ticks.put(None)
 
     # --- start-up -----------------------------------------------------------------------------------------
 
@@ -179,32 +209,44 @@ class AgentNode:
 
     # --- the loop -----------------------------------------------------------------------------------------
 
-    def _wait_state(
-        self, step: int, timeout_s: float = INPUT_TIMEOUT_S
-    ) -> tuple[RobotState, ObjectState] | None:
+    def _wait_state(self, step: int) -> tuple[RobotState, ObjectState] | None:
         """The robot's and the object's state of ``step`` (published just before its tick)."""
         with self._cond:
             ok = self._cond.wait_for(
                 lambda: (
-                    self._state is not None
-                    and self._object is not None
-                    and self._state.step >= step
-                    and self._object.step >= step
+                    (
+                        self._state is not None
+                        and self._object is not None
+                        and self._state.step >= step
+                        and self._object.step >= step
+                    )
+                    or self._interrupted()
                 ),
-                timeout=timeout_s,
+                timeout=self.config.input_timeout_s,
             )
-            if not ok or self._state is None or self._object is None:
+            if not ok or self._interrupted() or self._state is None or self._object is None:
                 return None
             return self._state, self._object
 
-    def _allocation_of(self, step: int, timeout_s: float = INPUT_TIMEOUT_S) -> Allocation | None:
-        """The allocation stamped ``step`` (the tick names it), waiting for it; None when step < 0."""
+    def _interrupted(self) -> bool:
+        """Whether the loop must stop waiting for an input: the run is over or cannot go on."""
+        return self._stop or self._end is not None or self._removed is not None or not self._simulator_alive
+
+    def _allocation_of(self, step: int) -> Allocation | None:
+        """The allocation stamped ``step`` (the tick names it), waiting for it; None when step < 0.
+
+        Allocations arrive in order from their one publisher: once a newer one is here, the named one was lost
+        and waiting for it is pointless.
+        """
         if step < 0:
             return None
         with self._cond:
             found = self._cond.wait_for(
-                lambda: any(a.step == step for a in self._allocations), timeout=timeout_s
+                lambda: any(a.step >= step for a in self._allocations) or self._interrupted(),
+                timeout=self.config.input_timeout_s,
             )
+            if found and not any(a.step == step for a in self._allocations):
+                found = False
             if not found:
                 self.counters["missing_allocations"] += 1
                 log.warning("allocation of step %d did not arrive; using the newest one", step)
@@ -220,15 +262,19 @@ class AgentNode:
             "spawned %s at step %d with joints %s", self.config.robot_id, reply.step, list(reply.joint_names)
         )
         behaviour = kind.behaviour(info, reply)
+        gate = self._gate = AllocationGate(self.config.safety, info.control_period_s)
         while not self._stop:
-            tick = self._ticks.get()
+            tick = self._newest_tick()
             if self._end is not None:
                 log.info("run ended: %s", self._end)
                 return
             if not self._simulator_alive:
                 raise AgentExit("the simulator went away without ending the run")
-            if tick.step < reply.step:
+            if self._removed is not None:
+                raise AgentExit(f"the simulator removed robot {self.config.robot_id!r}: {self._removed}")
+            if tick is None or tick.step < reply.step:
                 continue
+            self._robots_seen.update(tick.robots)
             if self.config.leave_at_s is not None and tick.sim_time_s >= self.config.leave_at_s - 1e-9:
                 log.info("leaving the team at %.3f s as scheduled", tick.sim_time_s)
                 return
@@ -239,10 +285,15 @@ class AgentNode:
                 continue
             state, obj = states
             if info.lockstep:
-                team_allocation = self._allocation_of(tick.allocation_step)
+                named = tick.allocation_step
             else:  # real time: the newest allocation wins
                 with self._cond:
-                    team_allocation = self._allocations[-1] if self._allocations else None
+                    named = self._allocations[-1].step if self._allocations else -1
+            team_allocation = None
+            if gate.usable(tick.step, named):
+                team_allocation = self._allocation_of(named)
+            if team_allocation is not None:
+                self._check_robots(team_allocation)
             allocation = team_allocation.for_robot(self.config.robot_id) if team_allocation else None
             decision = behaviour.update(state, obj, allocation, info.control_period_s)
             rid = self.config.robot_id
@@ -255,18 +306,47 @@ class AgentNode:
                 robot_id=rid, step=tick.step, command_token=reply.command_token, q=decision.q, dq=decision.dq,
                 kp=decision.kp, kd=decision.kd, tau=decision.tau)))  # fmt: skip
 
+    def _newest_tick(self) -> WorldTick | None:
+        """The newest queued tick, skipping older ones; None when woken up with no tick.
+
+        In lockstep only one tick is outstanding, unless this process was stopped and the barrier went on
+        without it: then answering the old ticks is useless, and the newest one re-admits it.
+        """
+        tick = self._ticks.get()
+        while True:
+            try:
+                newer = self._ticks.get_nowait()
+            except queue.Empty:
+                return tick
+            if newer is not None:
+                if tick is not None:
+                    self.counters["skipped_ticks"] += 1
+                tick = newer
+
+    def _check_robots(self, allocation: Allocation) -> None:
+        """Count and log (once per allocation) force for robots the world has never had."""
+        unknown = [r.robot_id for r in allocation.robots if r.robot_id not in self._robots_seen]
+        if unknown:
+            self.counters["unknown_robot_allocations"] += 1
+            log.warning("allocation of step %d names robots not in the world: %s", allocation.step, unknown)
+
     def stats(self) -> ProcessStats:
-        names = ("rejected_messages", "missing_states", "missing_allocations")
+        self.counters["safe_ticks"] = self._gate.safe_ticks if self._gate is not None else 0
+        names = ("rejected_messages", "missing_states", "missing_allocations", "skipped_ticks", "safe_ticks",
+                 "unknown_robot_allocations")  # fmt: skip
+        values = {n: float(self.counters[n]) for n in names}
+        if self._faults is not None:
+            values.update({n: float(v) for n, v in self._faults.counters.items()})
         return ProcessStats(
             participant_id=self.config.robot_id,
             step=0,
-            names=names,
-            values=tuple(float(self.counters[n]) for n in names),
+            names=tuple(values),
+            values=tuple(values.values()),
         )
 
     def stop(self) -> None:
         self._stop = True
-        self._ticks.put(WorldTick(step=0, sim_time_s=0.0, allocation_step=-1, robots=()))
+        self._ticks.put(None)
 
     def close(self) -> None:
         try:

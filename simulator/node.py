@@ -40,6 +40,8 @@ log = logging.getLogger("simulator")
 
 TICK_TIMES_KEPT = 1000
 LATENCIES_KEPT = 100_000
+READMIT_WINDOW_S = 0.1
+"""a participant dropped from the barrier comes back by answering a tick at most this old (simulated time)"""
 """command latency (tick published -> command received) is kept for the newest this many commands"""
 
 
@@ -190,12 +192,14 @@ class SimulatorNode:
                 self._reject(f"{payload.robot_id}: {exc}")
                 return
             if not self.config.realtime:
-                if not self.barrier.answer(payload.robot_id, payload.step) and payload.step < self.sim.step:
-                    self.counters["late_commands"] += 1
-                elif payload.robot_id not in self.barrier.members and payload.step == self.sim.step:
+                if self.barrier.answer(payload.robot_id, payload.step):
+                    pass
+                elif payload.robot_id not in self.barrier.members and self._readmissible(payload.step):
                     self.barrier.admit(payload.robot_id)  # a dropped robot that is answering again
                     self.barrier.answer(payload.robot_id, payload.step)
                     self._event("robot_joined", payload.robot_id, "re-admitted to the barrier")
+                elif payload.step < self.sim.step:
+                    self.counters["late_commands"] += 1
             elif payload.step < self.sim.step - 1:
                 self.counters["late_commands"] += 1
         elif kind == "step_done":
@@ -203,8 +207,8 @@ class SimulatorNode:
                 self._reject(f"step_done from {payload.participant_id!r}, which has no liveliness token")
             elif self.barrier.answer(payload.participant_id, payload.step):
                 self.allocation_step = max(self.allocation_step, payload.allocation_step)
-            elif payload.participant_id not in self.barrier.members and payload.step == self.sim.step:
-                # dropped for missing deadlines, answering in time again (it was stopped, or slow)
+            elif payload.participant_id not in self.barrier.members and self._readmissible(payload.step):
+                # dropped for missing deadlines, answering again (it was stopped, slow, or cut off)
                 self.barrier.admit(payload.participant_id)
                 self.barrier.answer(payload.participant_id, payload.step)
                 self.allocation_step = max(self.allocation_step, payload.allocation_step)
@@ -234,6 +238,15 @@ class SimulatorNode:
             else:
                 self.alive_nodes.discard(node)
                 self.barrier.drop(node, "liveliness token gone")
+
+    def _readmissible(self, step: int) -> bool:
+        """Whether an answer to ``step`` from a participant dropped from the barrier re-admits it.
+
+        Not only an answer to the current tick: once dropped, the barrier no longer waits for it, so over a
+        slow link (a partition healing) its answers always come a few ticks late; waiting for it again from
+        the next tick on is what lets it catch up.
+        """
+        return self.sim.step - round(READMIT_WINDOW_S / self.sim.control_period_s) <= step <= self.sim.step
 
     def _drain(self, timeout_s: float) -> None:
         """Handle queued messages, waiting up to ``timeout_s`` for the first one."""

@@ -84,7 +84,9 @@ class TeamRun:
 
 
 class Driver:
-    """A lockstep participant that publishes a fixed allocation at step 0 and records what the team says.
+    """A lockstep participant that publishes a fixed allocation at every tick and records what the team says.
+
+    Every tick, as the coordinator does every few: agents go safe on an allocation older than 0.1 s.
 
     ``on_tick`` (optional) runs on each tick before the driver answers it, with the driver's session.
     """
@@ -126,7 +128,7 @@ class Driver:
         tick = decode(sample.payload.to_bytes(), WorldTick)
         if self.on_tick is not None:
             self.on_tick(self, tick)
-        if self.allocation is not None and self._allocation_step < 0:
+        if self.allocation is not None:
             stamped = Allocation(step=tick.step, sim_time_s=tick.sim_time_s, robots=self.allocation.robots)
             self._pub_allocation.put(encode(stamped))
             self._allocation_step = tick.step

@@ -169,3 +169,45 @@ def test_team_in_three_namespaces_runs_through_the_router(hosts: Hosts, tmp_path
     assert metrics["missed_deadlines"] == 0
     router.send_signal(signal.SIGTERM)
     assert _wait(router, 5.0) == 0, hosts.logs()
+
+
+def test_a_partition_between_hosts_drops_the_agent_and_it_comes_back_when_the_link_does(
+    hosts: Hosts, tmp_path: Path
+) -> None:
+    router_ns = hosts.namespaces[0]
+    sim_ns, agent_ns = hosts.add("s"), hosts.add("a")
+    hosts.link(router_ns, SIM_LINK[0], sim_ns, SIM_LINK[1])
+    hosts.link(router_ns, AGENT_LINK[0], agent_ns, AGENT_LINK[1])
+    # long enough (about 8 s of wall time here) that the run does not end while the link is down
+    scenario = write_scenario(tmp_path / "wire.toml", duration=20.0)
+    namespace = ("--namespace", "qt_partition")
+    router = hosts.start(router_ns, "router", "quadteam.router", "--listen", "tcp/0.0.0.0:7447")
+    _wait_for_log(hosts.log_dir / "router.log", "listening on", router)
+    out = tmp_path / "results"
+    local = ("--mode", "client", "--connect", "tcp/127.0.0.1:7447", *namespace)
+    recorder = hosts.start(router_ns, "record", "quadteam.record", str(scenario), "--out", str(out), *local)
+    sim_flags = ("--mode", "client", "--connect", f"tcp/{SIM_LINK[0]}:7447", *namespace)
+    simulator = hosts.start(sim_ns, "simulator", "simulator", str(scenario), "--expect", "recorder",
+                            "--deadline", "0.25", "--max-misses", "2", *sim_flags)  # fmt: skip
+    agent_flags = ("--mode", "client", "--connect", f"tcp/{AGENT_LINK[0]}:7447", *namespace)
+    agent = hosts.start(
+        agent_ns, "agent", "robot_agent", "--id", "r1", "--scenario", str(scenario), *agent_flags
+    )
+    _wait_for_log(hosts.log_dir / "simulator.log", " started ", simulator, timeout_s=60.0)
+    time.sleep(1.0)
+    # the agent's host loses its only link for 2 s: less than Zenoh's 10 s lease, so its session survives
+    veth = f"{agent_ns}v2"
+    _check(_ip("-n", agent_ns, "link", "set", veth, "down"))
+    time.sleep(2.0)
+    _check(_ip("-n", agent_ns, "link", "set", veth, "up"))
+    assert _wait(simulator, 120.0) == 0, hosts.logs()
+    assert _wait(agent, 15.0) == 0, hosts.logs()
+    assert _wait(recorder, 15.0) == 0, hosts.logs()
+    log = (hosts.log_dir / "simulator.log").read_text()
+    assert "robot_dropped r1 missed 2 deadlines in a row" in log, log[-2000:]
+    assert "robot_joined r1 re-admitted to the barrier" in log, log[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["robots"] == [{"id": "r1", "kind": "pusher", "joined_at": 0.0, "left_at": None}]
+    assert metrics["sim_time_s"] == pytest.approx(20.0, abs=0.003)
+    router.send_signal(signal.SIGTERM)
+    assert _wait(router, 5.0) == 0, hosts.logs()

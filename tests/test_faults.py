@@ -1,0 +1,204 @@
+"""Faults injected into a running team of real processes over Zenoh, and what the team does about them.
+
+Each test starts every process itself on loopback, records the run as the recorder does, injects one fault
+(a signal to one process) and checks the outcome in the recorded log.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from protocol.faults import FAULTS_ENV
+from protocol.messages import (
+    AgentStatus,
+    Allocation,
+    Message,
+    ObjectState,
+    ProcessStats,
+    WorldEvent,
+    WorldTick,
+)
+from protocol.session import open_session
+from quadteam.launcher import Launched, ProcessSpec
+from quadteam.recorder import Recorder, read_records
+
+from driver import TeamRun
+from worlds import write_scenario
+
+CONTROL_PERIOD_S = 0.002
+
+
+class Observer:
+    """Records the team's traffic to an MCAP file like the recorder, calling ``on_message`` as it comes."""
+
+    def __init__(self, team: TeamRun, on_message: Callable[[str, Message], None]) -> None:
+        self.path = team.tmp / "run.mcap"
+        self.session = open_session(team.session_options())
+        keys = team.session_options().keys
+        self.recorder = Recorder(self.session, keys, self.path, on_message)
+        self.token = self.session.liveliness().declare_token(keys.observer_alive("recorder"))
+
+    def close(self) -> list[Message]:
+        self.token.undeclare()
+        self.recorder.close()
+        self.session.close()
+        return [r.message() for r in read_records(self.path)]
+
+
+@pytest.fixture
+def team(tmp_path: Path) -> Iterator[TeamRun]:
+    run = TeamRun(tmp_path)
+    yield run
+    for p in run.team.processes:  # a test that failed half-way may leave a process stopped
+        if p.popen.poll() is None:
+            p.popen.send_signal(signal.SIGCONT)
+    run.stop()
+    assert all(p.popen.poll() is not None for p in run.team.processes)
+
+
+def _coordinator(
+    team: TeamRun, scenario: Path, name: str = "coordinator", *extra: str, env: dict[str, str] | None = None
+) -> Launched:
+    args = (str(scenario), "--connect", team.endpoint, "--namespace", team.namespace, "--wait-timeout", "30")
+    return team.team.start(ProcessSpec(name, "coordinator", (*args, *extra)), env)
+
+
+def _at_time(sim_time_s: float, action: Callable[[], None]) -> Callable[[str, Message], None]:
+    """An ``on_message`` that runs ``action`` once, at the first tick at or after ``sim_time_s``."""
+    done = threading.Event()
+
+    def on_message(_key: str, message: Message) -> None:
+        if isinstance(message, WorldTick) and message.sim_time_s >= sim_time_s and not done.is_set():
+            done.set()
+            action()
+
+    return on_message
+
+
+def _statuses(messages: list[Message], robot_id: str) -> list[AgentStatus]:
+    return [m for m in messages if isinstance(m, AgentStatus) and m.robot_id == robot_id]
+
+
+def test_coordinator_killed_agent_goes_safe_within_0_1_s_and_resumes_when_it_restarts(team: TeamRun) -> None:
+    scenario = write_scenario(team.tmp / "wire.toml", duration=9.0)
+    team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder")
+    first = _coordinator(team, scenario)
+    agent = team.agent("r1", "--start=-1.3,0,0")
+    observer = Observer(team, _at_time(3.0, first.popen.kill))
+    try:
+        assert team.team.wait(first, 60.0) == -9, team.logs()
+        second = _coordinator(team, scenario, "coordinator-2")  # a fresh planner, mid-run
+        assert team.team.wait(team.team.processes[0], 120.0) == 0, team.logs()
+        assert team.team.wait(agent, 15.0) == 0 and team.team.wait(second, 15.0) == 0, team.logs()
+    finally:
+        messages = observer.close()
+    steps = sorted(m.step for m in messages if isinstance(m, Allocation))
+    gap = max(range(1, len(steps)), key=lambda i: steps[i] - steps[i - 1])
+    last_before, first_after = steps[gap - 1], steps[gap]
+    assert 1400 <= last_before <= 1510 and first_after - last_before > 50  # the kill at 3 s, the restart
+    statuses = _statuses(messages, "r1")
+    assert any(s.mode == "push" for s in statuses if s.step <= last_before)
+    safe = next(s.step for s in statuses if s.step > last_before and s.mode == "idle")
+    assert (safe - last_before) * CONTROL_PERIOD_S <= 0.1
+    between = [s for s in statuses if safe <= s.step < first_after]
+    assert between and all(s.mode == "idle" for s in between)  # no push on stale forces
+    assert any(s.mode == "push" for s in statuses if s.step > first_after)  # back to work
+    poses = {m.step: m for m in messages if isinstance(m, ObjectState)}
+    assert abs(poses[first_after - 1].velocity[0]) < 0.02  # nobody pushed it while the coordinator was away
+    assert poses[9 * 500 - 1].pose[0] > poses[first_after].pose[0] + 0.05  # pushed again once it was back
+
+
+def test_simulator_killed_agent_and_coordinator_exit_within_a_second_saying_so(team: TeamRun) -> None:
+    scenario = write_scenario(team.tmp / "wire.toml", duration=30.0)
+    simulator = team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder")
+    coordinator = _coordinator(team, scenario)
+    agent = team.agent("r1", "--start=-1.3,0,0")
+    killed_at: list[float] = []
+
+    def kill() -> None:
+        simulator.popen.kill()
+        killed_at.append(time.monotonic())
+
+    observer = Observer(team, _at_time(1.0, kill))
+    try:
+        assert team.team.wait(simulator, 60.0) == -9, team.logs()
+        exits = {}
+        for p in (agent, coordinator):
+            assert team.team.wait(p, 5.0) == 1, team.logs()
+            exits[p.spec.name] = time.monotonic() - killed_at[0]
+    finally:
+        observer.close()
+    # the liveliness token goes with the TCP link at once; 0.25 s is left for a clean run_end to arrive first
+    assert all(0.2 < t < 1.0 for t in exits.values()), exits
+    for p in (agent, coordinator):
+        assert "the simulator went away without ending the run" in p.tail(2), p.tail(2)
+
+
+def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes(team: TeamRun) -> None:
+    scenario = write_scenario(team.tmp / "wire.toml", duration=6.0, late_join_at=0.0)
+    team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder", "--deadline", "0.25",
+                   "--max-misses", "2")  # fmt: skip
+    _coordinator(team, scenario)
+    team.agent("r1", "--start=-1.3,0,0")
+    victim = team.agent("r2", "--start=-1.3,1.5,0", "--offset=0.2")
+    stopped = threading.Event()
+
+    def hang() -> None:
+        victim.popen.send_signal(signal.SIGSTOP)
+        stopped.set()
+
+    observer = Observer(team, _at_time(2.0, hang))
+    try:
+        assert stopped.wait(60.0), team.logs()
+        time.sleep(2.0)  # well past the deadline: the barrier goes on without it
+        victim.popen.send_signal(signal.SIGCONT)
+        codes = team.wait_all(timeout_s=120.0)
+        assert set(codes.values()) == {0}, team.logs()
+    finally:
+        messages = observer.close()
+    events = [m for m in messages if isinstance(m, WorldEvent) and m.subject == "r2"]
+    dropped = next(e for e in events if e.kind == "robot_dropped")
+    back = next(e for e in events if e.kind == "robot_joined" and "re-admitted" in e.detail)
+    assert dropped.sim_time_s >= 2.0 and "missed 2 deadlines" in dropped.detail
+    assert back.step > dropped.step + 100  # the run went on meanwhile: no frozen lockstep
+    ticks = {m.step: m for m in messages if isinstance(m, WorldTick)}
+    assert all("r2" not in ticks[s].robots for s in range(dropped.step + 1, back.step))
+    allocations = [m for m in messages if isinstance(m, Allocation)]
+    # a robot the tick no longer lists is planned for 0.1 s at most (50 ticks), on its last report
+    assert all(m.for_robot("r2") is None for m in allocations if dropped.step + 60 < m.step <= back.step)
+    assert any(
+        (r := m.for_robot("r2")) is not None and r.force_n > 0
+        for m in allocations
+        if m.step > back.step + 100
+    )
+    assert messages[-1] is not None and len([m for m in messages if isinstance(m, ObjectState)]) == 3000
+
+
+def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_met(team: TeamRun) -> None:
+    scenario = write_scenario(team.tmp / "wire.toml", duration=3.0)
+    faults = {FAULTS_ENV: "drop=0.02,delay=0.05,delay_s=0.005,seed=7"}
+    # short waits everywhere: a lost message costs one deadline, not the lockstep's patient default
+    team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder", "--deadline", "0.05")
+    _coordinator(team, scenario, "coordinator", "--report-timeout", "0.05", env=faults)
+    agent_args = ("--id", "r1", "--start=-1.3,0,0", "--connect", team.endpoint, "--namespace", team.namespace,
+                  "--input-timeout", "0.05")  # fmt: skip
+    team.team.start(ProcessSpec("agent-r1", "robot_agent", agent_args), faults)
+    observer = Observer(team, lambda _key, _message: None)
+    try:
+        codes = team.wait_all(timeout_s=120.0)
+        assert set(codes.values()) == {0}, team.logs()
+    finally:
+        messages = observer.close()
+    stats = {m.participant_id: m.as_dict() for m in messages if isinstance(m, ProcessStats)}  # the last ones
+    for participant in ("r1", "coordinator"):
+        assert stats[participant]["injected_dropped"] > 0 and stats[participant]["injected_delayed"] > 0
+    dropped = stats["r1"]["injected_dropped"] + stats["coordinator"]["injected_dropped"]
+    assert 0 < stats["simulator"]["missed_deadlines"] <= dropped * 3  # a lost answer costs one deadline
+    poses = [m.pose for m in messages if isinstance(m, ObjectState)]
+    assert len(poses) == 1500 and poses[-1][0] > 0.05  # the run finished and the team pushed
