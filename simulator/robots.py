@@ -19,6 +19,7 @@ import numpy as np
 
 from protocol.errors import FieldError
 from protocol.messages import RobotCommand
+from simulator.mjcf_guard import MjcfRefused, check_untrusted_mjcf
 from simulator.world import yaw_quat
 
 MAX_ROBOT_BODIES = 64
@@ -104,7 +105,14 @@ def motor_torque(command: np.ndarray | None, q: np.ndarray, dq: np.ndarray, limi
 
 
 def parse_robot(robot_id: str, kind: str, mjcf: str, step: int) -> tuple[mujoco.MjSpec, RobotSlot]:
-    """Parse and check a robot's MJCF against the contract above; raise SpawnError naming the problem."""
+    """Parse and check a robot's MJCF against the contract above; raise SpawnError naming the problem.
+
+    It is untrusted input: ``check_untrusted_mjcf`` refuses what would make MuJoCo read a file first.
+    """
+    try:
+        check_untrusted_mjcf(mjcf)
+    except MjcfRefused as exc:
+        raise SpawnError(exc.field, exc.problem) from None
     try:
         spec = mujoco.MjSpec.from_string(mjcf)
         model = spec.compile()
