@@ -9,6 +9,11 @@
 #   RESULTS    host folder that receives run.mcap and metrics.json (default: ./results)
 #   NAMESPACE  Zenoh key prefix of the team (default: quadteam)
 #   ROUTER_PORT host port the router is published on, so processes outside compose can join (default: 7447)
+#   ZENOH_SECRETS host folder with credentials.txt (the router's user:password dictionary) and team.password
+#              (the team's password); make it with scripts/make_secrets.sh (default: ./deploy/secrets)
+#
+# The router authenticates every client (Zenoh user/password) and its access control lets only the user "team"
+# publish, and only under the namespace: a client without the password cannot connect (README, "Security").
 #
 # The coordinator computes the team's push forces; the simulator waits for it and for the recorder.
 # Agents run `--id auto`: each replica drives the first robot of the scenario that no other agent holds.
@@ -23,6 +28,8 @@ x-client: &client
   <<: *quadteam
   environment:
     ZENOH_CONFIG: /opt/quadteam/deploy/zenoh-client.json5
+    QUADTEAM_ZENOH_USER: team
+    QUADTEAM_ZENOH_PASSWORD_FILE: /run/quadteam/team.password
   depends_on:
     - router
 
@@ -30,7 +37,10 @@ services:
   router:
     <<: *quadteam
     build: .
-    command: ["quadteam", "router", "--listen", "tcp/0.0.0.0:7447"]
+    command: ["quadteam", "router", "--listen", "tcp/0.0.0.0:7447", "--credentials", "/run/quadteam/credentials.txt",
+              "--member", "team", "--namespace", "${NAMESPACE:-quadteam}"]
+    volumes:
+      - "${ZENOH_SECRETS:-./deploy/secrets}/credentials.txt:/run/quadteam/credentials.txt:ro"
     ports:
       - "${ROUTER_PORT:-7447}:7447"
     healthcheck:           # for `docker compose ps`; the clients do not wait on it, they retry
@@ -47,6 +57,7 @@ services:
     volumes:
       - "${RESULTS:-./results}:/results"
       - "${SCENARIOS:-./scenarios}:/scenarios:ro"
+      - "${ZENOH_SECRETS:-./deploy/secrets}/team.password:/run/quadteam/team.password:ro"
     restart: on-failure:3
 
   simulator:
@@ -55,6 +66,7 @@ services:
               "--mode", "client", "--connect", "tcp/router:7447", "--namespace", "${NAMESPACE:-quadteam}"]
     volumes:
       - "${SCENARIOS:-./scenarios}:/scenarios:ro"
+      - "${ZENOH_SECRETS:-./deploy/secrets}/team.password:/run/quadteam/team.password:ro"
     # a run is done once: no restart
 
   coordinator:
@@ -63,6 +75,7 @@ services:
               "--mode", "client", "--connect", "tcp/router:7447", "--namespace", "${NAMESPACE:-quadteam}"]
     volumes:
       - "${SCENARIOS:-./scenarios}:/scenarios:ro"
+      - "${ZENOH_SECRETS:-./deploy/secrets}/team.password:/run/quadteam/team.password:ro"
     restart: on-failure:3
 
   agent:
@@ -71,5 +84,6 @@ services:
               "--mode", "client", "--connect", "tcp/router:7447", "--namespace", "${NAMESPACE:-quadteam}"]
     volumes:
       - "${SCENARIOS:-./scenarios}:/scenarios:ro"
+      - "${ZENOH_SECRETS:-./deploy/secrets}/team.password:/run/quadteam/team.password:ro"
     # a replica that finds no free robot exits 1: give up after a few tries
     restart: on-failure:3

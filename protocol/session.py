@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import zenoh
 
+from protocol.auth import Credentials
 from protocol.codec import decode
 from protocol.errors import FieldError
 from protocol.keys import DEFAULT_NAMESPACE, Keys
@@ -35,6 +36,8 @@ class SessionOptions:
     listen: tuple[str, ...] = ()
     namespace: str = DEFAULT_NAMESPACE
     config_file: str | None = None
+    credentials: Credentials | None = None
+    """user and password for a router that authenticates (``protocol/auth.py``)"""
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -90,6 +93,7 @@ def options_from_args(args: argparse.Namespace) -> SessionOptions:
         listen=tuple(args.listen),
         namespace=args.namespace,
         config_file=os.environ.get("ZENOH_CONFIG") or None,
+        credentials=Credentials.from_env(),
     )
 
 
@@ -119,6 +123,8 @@ def build_config(options: SessionOptions, hub: bool = False) -> zenoh.Config:
         listen = ["tcp/127.0.0.1:0" if loopback else "tcp/0.0.0.0:0"]
     if listen:
         config.insert_json5("listen/endpoints", json.dumps(listen))
+    if options.credentials is not None:
+        options.credentials.apply(config)
     return config
 
 

@@ -4,6 +4,9 @@ It is a Zenoh session in router mode: every other process connects to it (``--co
 it routes their traffic, so no process needs multicast or to know the others' addresses. It serves every
 namespace. Peers on one machine work without it (the simulator is their hub). It logs each node that
 connects or leaves, and exits 0 on SIGINT or SIGTERM after closing its session.
+
+With ``--credentials FILE`` (``user:password`` lines) it refuses clients without valid credentials, and
+its access control lets only ``--member`` users publish, only under ``--namespace`` (``protocol/auth.py``).
 """
 
 from __future__ import annotations
@@ -15,10 +18,13 @@ import os
 import sys
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 import zenoh
 
+from protocol.auth import RouterSecurity
 from protocol.errors import FieldError
+from protocol.keys import DEFAULT_NAMESPACE
 from protocol.process import add_logging_args, on_stop_signal, setup_logging
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
@@ -33,6 +39,7 @@ class RouterOptions:
     listen: tuple[str, ...] = (DEFAULT_LISTEN,)
     connect: tuple[str, ...] = ()
     config_file: str | None = None
+    security: RouterSecurity | None = None
 
     def __post_init__(self) -> None:
         if not self.listen:
@@ -56,6 +63,8 @@ class RouterOptions:
         config.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         if self.connect:
             config.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.security is not None:
+            self.security.apply(config)
         return config
 
 
@@ -74,6 +83,13 @@ def serve(options: RouterOptions) -> None:
     try:
         listener = session.info.declare_transport_events_listener(_on_transport)
         log.info("router %s listening on %s", session.info.zid(), ", ".join(options.listen))
+        if (security := options.security) is not None:
+            log.info(
+                "authentication on (%s); members %s may publish under %s/**, nobody else",
+                security.dictionary_file,
+                ", ".join(security.members),
+                security.namespace,
+            )
         # a timed wait, so the main thread runs the signal handlers promptly
         while not stop.wait(0.5):
             pass
@@ -99,6 +115,23 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ENDPOINT",
         help="another router to link to, repeatable (default: none)",
     )
+    parser.add_argument(
+        "--credentials",
+        metavar="FILE",
+        help="authenticate clients against FILE (user:password lines) and turn access control on",
+    )
+    parser.add_argument(
+        "--member",
+        action="append",
+        default=[],
+        metavar="USER",
+        help="with --credentials: a user who may publish (repeatable; the other users may only subscribe)",
+    )
+    parser.add_argument(
+        "--namespace",
+        default=DEFAULT_NAMESPACE,
+        help=f"with --credentials: the only key prefix members may use (default: {DEFAULT_NAMESPACE})",
+    )
     add_logging_args(parser)
     return parser
 
@@ -107,10 +140,16 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     setup_logging(args.log_level, "router")
     try:
+        if args.member and not args.credentials:
+            raise FieldError("--member", "needs --credentials: without authentication nobody has a name")
+        security = None
+        if args.credentials:
+            security = RouterSecurity(Path(args.credentials), tuple(args.member), args.namespace)
         options = RouterOptions(
             listen=tuple(args.listen) or (DEFAULT_LISTEN,),
             connect=tuple(args.connect),
             config_file=os.environ.get("ZENOH_CONFIG") or None,
+            security=security,
         )
         serve(options)
     except FieldError as exc:

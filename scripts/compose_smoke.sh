@@ -31,6 +31,8 @@ service_pid=$!
 export DOCKER_HOST="unix://$work/podman.sock"
 export COMPOSE_PROJECT_NAME=quadteam_smoke
 export SCENARIO=/scenarios/smoke.toml SCENARIOS="$work/scenarios" RESULTS="$work/results" NAMESPACE=smoke
+bash "$repo/scripts/make_secrets.sh" "$work/secrets"
+export ZENOH_SECRETS="$work/secrets"
 ROUTER_PORT=$(python3 -c "import socket; s = socket.socket(); s.bind(('127.0.0.1', 0)); print(s.getsockname()[1])")
 export ROUTER_PORT
 compose() { docker-compose --project-directory "$repo" -f "$repo/compose.yaml" "$@"; }

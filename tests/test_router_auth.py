@@ -1,0 +1,157 @@
+"""The router with authentication and access control: outsiders are refused, observers only look, members
+publish only in their namespace, and a whole team runs through it."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from protocol.auth import PASSWORD_FILE_ENV, USER_ENV, Credentials, RouterSecurity
+from protocol.errors import FieldError
+from protocol.geometry import face
+from protocol.messages import Allocation, RobotAllocation, WorldEvent
+from protocol.session import SessionOptions, open_session
+from quadteam.launcher import Launched, ProcessSpec, Team, free_tcp_port
+
+from driver import Driver
+from worlds import write_scenario
+
+NAMESPACE = "qt_auth"
+PASSWORDS = {"team": "correct-horse", "viewer": "battery-staple"}
+
+
+def _push_r1(force_n: float) -> Allocation:
+    f = face((-0.4, 0.4, -0.3, 0.3), "-x")
+    robot = RobotAllocation(robot_id="r1", active=True, face="-x", force_n=force_n, direction_body=f.normal,
+                            contact_point_body=f.point(0.0), contact_offset_m=0.0)  # fmt: skip
+    return Allocation(step=0, sim_time_s=0.0, robots=(robot,))
+
+
+def _wait_for_log(launched: Launched, text: str, timeout_s: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while text not in launched.log_path.read_text(errors="replace"):
+        assert launched.popen.poll() is None and time.monotonic() < deadline, launched.tail()
+        time.sleep(0.05)
+
+
+def _logs(team: Team) -> str:
+    return "\n".join(f"--- {p.spec.name}\n{p.tail(20)}" for p in team.processes)
+
+
+@pytest.fixture
+def secured(tmp_path: Path) -> Iterator[tuple[Team, str]]:
+    """A router that authenticates against a dictionary of ``team`` (a member) and ``viewer``."""
+    dictionary = tmp_path / "credentials.txt"
+    dictionary.write_text("".join(f"{u}:{p}\n" for u, p in PASSWORDS.items()))
+    for user, password in PASSWORDS.items():
+        (tmp_path / f"{user}.password").write_text(password + "\n")
+    team = Team(tmp_path / "logs")
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    args = (
+        "--listen",
+        endpoint,
+        "--credentials",
+        str(dictionary),
+        "--member",
+        "team",
+        "--namespace",
+        NAMESPACE,
+    )
+    router = team.start(ProcessSpec("router", "quadteam.router", args))
+    _wait_for_log(router, "authentication on")
+    yield team, endpoint
+    team.stop(grace_s=3.0)
+    assert all(p.popen.poll() is not None for p in team.processes)
+
+
+def _session(endpoint: str, user: str | None, password: str | None = None) -> zenoh.Session:
+    credentials = Credentials(user, password or PASSWORDS[user]) if user else None
+    options = SessionOptions(mode="client", connect=(endpoint,), namespace=NAMESPACE, credentials=credentials)
+    return open_session(options)
+
+
+class Inbox:
+    """What one session's subscriber on a key expression received."""
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self.payloads: list[bytes] = []
+        self._lock = threading.Lock()
+        self.sub = session.declare_subscriber(key, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            self.payloads.append(sample.payload.to_bytes())
+
+
+def test_outsiders_are_refused_observers_cannot_publish_members_only_in_their_namespace(
+    secured: tuple[Team, str],
+) -> None:
+    _, endpoint = secured
+    for user, password in ((None, None), ("team", "wrong"), ("mallory", "x")):
+        with pytest.raises(zenoh.ZError, match="Unable to connect"):
+            _session(endpoint, user, password).close()
+    # each message is published by a session other than the receivers': a session delivers its own locally
+    member, other, viewer, intruder = (_session(endpoint, u) for u in ("team", "team", "viewer", "viewer"))
+    try:
+        seen_by_member = Inbox(member, f"{NAMESPACE}/**")
+        seen_by_viewer = Inbox(viewer, f"{NAMESPACE}/**")
+        outside = Inbox(other, "other/**")
+        time.sleep(0.5)  # the declarations reach the router
+        member.put(f"{NAMESPACE}/robot/r1/cmd", b"from the team")
+        intruder.put(f"{NAMESPACE}/robot/r1/cmd", b"from a viewer")
+        member.put("other/x", b"outside the namespace")
+        time.sleep(0.5)
+        assert seen_by_member.payloads == [b"from the team"]
+        assert seen_by_viewer.payloads == [b"from the team"]  # observers see the team's traffic
+        assert outside.payloads == []
+    finally:
+        for session in (member, other, viewer, intruder):
+            session.close()
+
+
+def test_a_team_with_credentials_runs_through_the_secured_router(
+    secured: tuple[Team, str], tmp_path: Path
+) -> None:
+    team, endpoint = secured
+    env = {USER_ENV: "team", PASSWORD_FILE_ENV: str(tmp_path / "team.password")}
+    flags = ("--mode", "client", "--connect", endpoint, "--namespace", NAMESPACE)
+    scenario = write_scenario(tmp_path / "wire.toml", duration=1.0)
+    sim_args = (str(scenario), *flags, "--expect", "allocator", "--deadline", "5")
+    simulator: Launched = team.start(ProcessSpec("simulator", "simulator", sim_args), env)
+    agent_args = ("--id", "r1", "--start=-1.3,0,0", *flags, "--wait-timeout", "30")
+    agent = team.start(ProcessSpec("agent-r1", "robot_agent", agent_args), env)
+    credentials = Credentials("team", PASSWORDS["team"])
+    options = SessionOptions(mode="client", connect=(endpoint,), namespace=NAMESPACE, credentials=credentials)
+    driver = Driver(options, _push_r1(25.0))
+    try:
+        assert team.wait(simulator, 120.0) == 0, _logs(team)
+        assert team.wait(agent, 10.0) == 0, _logs(team)
+        assert driver.ended.wait(5.0)
+    finally:
+        driver.close()
+    assert len(driver.object_poses()) == 500
+    assert [e.subject for e in driver.of_type(WorldEvent) if e.kind == "robot_joined"] == ["r1"]
+
+
+def test_an_agent_without_credentials_exits_saying_it_cannot_connect(
+    secured: tuple[Team, str], tmp_path: Path
+) -> None:
+    team, endpoint = secured
+    flags = ("--mode", "client", "--connect", endpoint, "--namespace", NAMESPACE)
+    agent = team.start(ProcessSpec("agent-r1", "robot_agent", ("--id", "r1", *flags, "--wait-timeout", "5")))
+    assert team.wait(agent, 30.0) not in (None, 0), _logs(team)
+
+
+def test_security_settings_are_checked(tmp_path: Path) -> None:
+    dictionary = tmp_path / "credentials.txt"
+    dictionary.write_text("team:pw\n")
+    with pytest.raises(FieldError, match=r"\['admin'\] not in"):
+        RouterSecurity(dictionary, ("admin",), NAMESPACE)
+    dictionary.write_text("team\n")
+    with pytest.raises(FieldError, match="credentials:1: expected user:password"):
+        RouterSecurity(dictionary, ("team",), NAMESPACE)
