@@ -17,6 +17,7 @@ from protocol.scenario import load_scenario
 from quadteam.bench import format_results, run_bench
 from quadteam.bench_allocation import format_timings, time_allocation
 from quadteam.compare import Variation, run_comparison
+from quadteam.export import export_json
 from quadteam.report import ReportError, write_report
 from quadteam.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_names, builtin_path
@@ -82,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--duration", type=float, help="override the scenario's duration, s")
     compare.add_argument("--no-progress", action="store_true", help="do not show the progress line")
     add_logging_args(compare)
+    export = sub.add_parser("export", help="rewrite a run's log with JSON channels and schemas, for Foxglove")
+    export.add_argument("log", type=Path, help="a run's run.mcap")
+    export.add_argument("out", type=Path, help="the MCAP file to write")
     report = sub.add_parser("report", help="regenerate a run's report (metrics.json, summary.md, plots)")
     report.add_argument("run", type=Path, help="a run folder (from `quadteam run`) or its run.mcap")
     bench = sub.add_parser("bench", help="measure the lockstep tick rate of whole teams")
@@ -191,6 +195,17 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(log: Path, out: Path) -> int:
+    try:
+        summary = export_json(log, out)
+    except (OSError, ValueError) as exc:  # mcap raises ValueError subclasses for a file that is not MCAP
+        print(f"quadteam export: {log}: {exc}", file=sys.stderr)
+        return 1
+    print(f"{out}: {summary.messages} messages on {summary.channels} JSON channels"
+          f" ({summary.undecodable} undecodable records left out)")  # fmt: skip
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] in PROCESS_COMMANDS:
@@ -200,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
         return _list_scenarios()
     if args.command == "report":
         return _report(args.run)
+    if args.command == "export":
+        return _export(args.log, args.out)
     setup_logging(args.log_level, "quadteam")
     if args.command == "bench":
         return _bench(args)
