@@ -365,7 +365,11 @@ class SimulatorNode:
                         f"no answer to step {step} within {self.config.deadline_s} s",
                     )
                 for participant in dropped:
-                    self._event("robot_dropped", participant, self.barrier.dropped[participant])
+                    detail = self.barrier.dropped[participant]
+                    if participant in self.sim.robots:
+                        self.sim.damp_robot(participant)
+                        detail += "; its motors are in damping mode until it answers again"
+                    self._event("robot_dropped", participant, detail)
                 return
             self._drain(min(remaining, 0.05))
 

@@ -23,6 +23,8 @@ from simulator.mjcf_guard import MjcfRefused, check_untrusted_mjcf
 from simulator.world import yaw_quat
 
 MAX_ROBOT_BODIES = 64
+DAMPING_PER_LIMIT_S = 0.1
+"""a motor in damping mode applies ``-kd dq``, ``kd`` = its torque limit times this (A1: 3.35 N m s/rad)"""
 _FREE, _SLIDE, _HINGE = (
     int(t) for t in (mujoco.mjtJoint.mjJNT_FREE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE)
 )
@@ -91,6 +93,13 @@ class RobotSlot:
             )
         self.command = np.array([command.q, command.dq, command.kp, command.kd, command.tau])  # (5, n)
         self.last_command_step = command.step
+
+    def damp(self) -> None:
+        """Motors to damping mode, as a motor driver's watchdog does when commands stop coming: no position
+        target, no feed-forward, only ``-kd dq``; a robot whose controller hangs must not keep pushing."""
+        n = len(self.joint_names)
+        zeros = np.zeros(n)
+        self.command = np.array([zeros, zeros, zeros, DAMPING_PER_LIMIT_S * self.torque_limits, zeros])
 
 
 def motor_torque(command: np.ndarray | None, q: np.ndarray, dq: np.ndarray, limit: np.ndarray) -> np.ndarray:

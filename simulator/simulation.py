@@ -110,6 +110,10 @@ class Simulation:
         self.spec.delete(self.spec.body(slot.root_name(self.model)))
         self._recompile()
 
+    def damp_robot(self, robot_id: str) -> None:
+        """Put ``robot_id``'s motors in damping mode until its next command (its agent stopped answering)."""
+        self.robots[robot_id].damp()
+
     def apply_command(self, command: RobotCommand) -> None:
         """Hold ``command`` for its robot's motors; raise CommandRejected naming what is wrong."""
         slot = self.robots.get(command.robot_id)

@@ -21,6 +21,7 @@ from protocol.messages import (
     Message,
     ObjectState,
     ProcessStats,
+    RobotState,
     WorldEvent,
     WorldTick,
 )
@@ -165,8 +166,20 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
     events = [m for m in messages if isinstance(m, WorldEvent) and m.subject == "r2"]
     dropped = next(e for e in events if e.kind == "robot_dropped")
     back = next(e for e in events if e.kind == "robot_joined" and "re-admitted" in e.detail)
-    assert dropped.sim_time_s >= 2.0 and "missed 2 deadlines" in dropped.detail
+    assert (
+        dropped.sim_time_s >= 2.0 and "missed 2 deadlines" in dropped.detail and "damping" in dropped.detail
+    )
     assert back.step > dropped.step + 100  # the run went on meanwhile: no frozen lockstep
+    # once dropped, its motors only damp (the simulator's watchdog): -kd dq, no held push; 100 ticks take
+    # well under the 2 s it is stopped for, after which its late commands drive it again
+    damped = [m for m in messages if isinstance(m, RobotState) and m.robot_id == "r2"
+              and dropped.step + 2 <= m.step < dropped.step + 100]  # fmt: skip
+    limits = (40.0, 40.0, 15.0)  # the pusher's motors: x and y force, yaw torque
+    assert damped and all(  # tau is of the last physics step, dq of the state: 1 ms apart
+        abs(tau) <= 0.1 * limit * (abs(dq) + 0.05)
+        for m in damped
+        for tau, dq, limit in zip(m.joint_tau, m.joint_dq, limits, strict=True)
+    )
     ticks = {m.step: m for m in messages if isinstance(m, WorldTick)}
     assert all("r2" not in ticks[s].robots for s in range(dropped.step + 1, back.step))
     allocations = [m for m in messages if isinstance(m, Allocation)]
