@@ -54,6 +54,8 @@ class RunMetrics:
     """wall time from a tick's publication to a robot's command for it, as the simulator saw it"""
     command_latency_p99_ms: float = math.nan
     late_commands: int = 0
+    process_counters: dict[str, dict[str, float]] = field(default_factory=dict)
+    """each process's last ProcessStats (rejected messages, safe ticks, injected faults...) by participant"""
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -146,6 +148,7 @@ def compute_metrics(
         command_latency_median_ms=sim_stats.get("command_latency_median_ms", math.nan),
         command_latency_p99_ms=sim_stats.get("command_latency_p99_ms", math.nan),
         late_commands=int(sim_stats.get("late_commands", 0)),
+        process_counters={pid: s.as_dict() for pid, s in sorted(stats.items())},
     )
 
 

@@ -66,6 +66,9 @@ def test_an_agent_killed_mid_run_is_reported_and_the_run_completes(tmp_path: Pat
     assert robots["r1"]["left_at"] is None
     assert robots["r2"]["left_at"] is not None and 0.0 < robots["r2"]["left_at"] < 4.0
     assert metrics["departed_processes"] == [{"name": "agent-r2", "exit_code": -9}]
+    counters = metrics["process_counters"]
+    assert {"simulator", "coordinator", "r1"} <= set(counters)  # r2 was killed: it never said goodbye
+    assert counters["r1"]["rejected_messages"] == 0 and "safe_ticks" in counters["r1"]
     assert metrics["sim_time_s"] == 4.0
 
 
