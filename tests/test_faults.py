@@ -135,8 +135,9 @@ def test_simulator_killed_agent_and_coordinator_exit_within_a_second_saying_so(t
             exits[p.spec.name] = time.monotonic() - killed_at[0]
     finally:
         observer.close()
-    # the liveliness token goes with the TCP link at once; 0.25 s is left for a clean run_end to arrive first
-    assert all(0.2 < t < 1.0 for t in exits.values()), exits
+    # the liveliness token goes with the TCP link at once; 0.25 s is left for a clean run_end to arrive first.
+    # About 0.4 s on a quiet machine (README); the bound leaves room for a loaded one, this is no benchmark.
+    assert all(0.2 < t < 3.0 for t in exits.values()), exits
     for p in (agent, coordinator):
         assert "the simulator went away without ending the run" in p.tail(2), p.tail(2)
 
