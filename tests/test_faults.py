@@ -115,7 +115,7 @@ def test_coordinator_killed_agent_goes_safe_within_0_1_s_and_resumes_when_it_res
     assert poses[9 * 500 - 1].pose[0] > poses[first_after].pose[0] + 0.05  # pushed again once it was back
 
 
-def test_simulator_killed_agent_and_coordinator_exit_within_a_second_saying_so(team: TeamRun) -> None:
+def test_simulator_killed_agent_and_coordinator_exit_at_once_saying_so(team: TeamRun) -> None:
     scenario = write_scenario(team.tmp / "wire.toml", duration=30.0)
     simulator = team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder")
     coordinator = _coordinator(team, scenario)
