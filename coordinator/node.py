@@ -19,8 +19,8 @@ import numpy as np
 import zenoh
 
 from coordinator.planner import Planner, PlannerConfig, RobotReport
-from protocol.codec import decode, encode
-from protocol.errors import DecodeError, FieldError
+from protocol.codec import M, encode
+from protocol.errors import FieldError
 from protocol.faults import FaultInjector, faulty
 from protocol.messages import (
     AgentStatus,
@@ -32,7 +32,7 @@ from protocol.messages import (
     WorldTick,
 )
 from protocol.scenario import Task
-from protocol.session import SessionOptions, open_session, reliable_publisher, wait_for_world
+from protocol.session import SessionOptions, decode_sample, open_session, reliable_publisher, wait_for_world
 from protocol.trajectory import Trajectory
 
 log = logging.getLogger("coordinator")
@@ -99,13 +99,8 @@ class CoordinatorNode:
         ]
         self._token: Any = None
 
-    def _decode(self, sample: zenoh.Sample, kind: type) -> Any:
-        try:
-            return decode(sample.payload.to_bytes(), kind)
-        except DecodeError as exc:
-            self.counters["rejected_messages"] += 1
-            log.warning("rejected message on %s: %s", sample.key_expr, exc)
-            return None
+    def _decode(self, sample: zenoh.Sample, kind: type[M]) -> M | None:
+        return decode_sample(sample, kind, self.counters, log)
 
     def _on_tick(self, sample: zenoh.Sample) -> None:
         if (tick := self._decode(sample, WorldTick)) is not None:

@@ -12,14 +12,15 @@ import json
 import logging
 import os
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
 
 from protocol.auth import Credentials
-from protocol.codec import decode
-from protocol.errors import FieldError
+from protocol.codec import M, decode
+from protocol.errors import DecodeError, FieldError
 from protocol.keys import DEFAULT_NAMESPACE, Keys
 from protocol.messages import WorldInfo
 
@@ -51,15 +52,6 @@ class SessionOptions:
     @property
     def keys(self) -> Keys:
         return Keys(self.namespace)
-
-    def to_args(self) -> list[str]:
-        """The flags that reproduce these options in a child process."""
-        args = ["--mode", self.mode, "--namespace", self.namespace]
-        for endpoint in self.connect:
-            args += ["--connect", endpoint]
-        for endpoint in self.listen:
-            args += ["--listen", endpoint]
-        return args
 
 
 def add_session_args(parser: argparse.ArgumentParser) -> None:
@@ -161,3 +153,15 @@ def wait_for_world(
             announced = True
         time.sleep(0.2)
     return None
+
+
+def decode_sample(
+    sample: zenoh.Sample, kind: type[M], counters: Counter[str], logger: logging.Logger
+) -> M | None:
+    """The validated message in ``sample``, or None after counting and logging why it was refused."""
+    try:
+        return decode(sample.payload.to_bytes(), kind)
+    except DecodeError as exc:
+        counters["rejected_messages"] += 1
+        logger.warning("rejected message on %s: %s", sample.key_expr, exc)
+        return None

@@ -13,12 +13,11 @@ import threading
 import time
 from collections import Counter, deque
 from dataclasses import dataclass, field
-from typing import Any
 
 import zenoh
 
-from protocol.codec import decode, encode
-from protocol.errors import DecodeError, FieldError
+from protocol.codec import M, decode, encode
+from protocol.errors import FieldError
 from protocol.faults import FaultInjector, faulty
 from protocol.geometry import face
 from protocol.messages import (
@@ -34,7 +33,7 @@ from protocol.messages import (
     WorldInfo,
     WorldTick,
 )
-from protocol.session import SessionOptions, open_session, reliable_publisher, wait_for_world
+from protocol.session import SessionOptions, decode_sample, open_session, reliable_publisher, wait_for_world
 from robot_agent.kinds import robot_kind
 from robot_agent.safety import AllocationGate, SafetyConfig
 
@@ -113,13 +112,8 @@ class AgentNode:
 
     # --- callbacks ----------------------------------------------------------------------------------------
 
-    def _decode(self, sample: zenoh.Sample, kind: type) -> Any:
-        try:
-            return decode(sample.payload.to_bytes(), kind)
-        except DecodeError as exc:
-            self.counters["rejected_messages"] += 1
-            log.warning("rejected message on %s: %s", sample.key_expr, exc)
-            return None
+    def _decode(self, sample: zenoh.Sample, kind: type[M]) -> M | None:
+        return decode_sample(sample, kind, self.counters, log)
 
     def _on_tick(self, sample: zenoh.Sample) -> None:
         if (tick := self._decode(sample, WorldTick)) is not None:

@@ -13,8 +13,6 @@ from dataclasses import dataclass, field
 @dataclass(slots=True)
 class Member:
     consecutive_misses: int = 0
-    total_misses: int = 0
-    last_step: int = -1
 
 
 @dataclass(slots=True)
@@ -52,7 +50,6 @@ class Barrier:
         if member is None or step != self.step:
             return False
         member.consecutive_misses = 0
-        member.last_step = step
         self._waiting.discard(participant)
         return True
 
@@ -76,7 +73,6 @@ class Barrier:
         for participant in missed:
             member = self.members[participant]
             member.consecutive_misses += 1
-            member.total_misses += 1
             self.missed_deadlines += 1
             if member.consecutive_misses >= self.max_misses:
                 dropped.append(participant)

@@ -216,13 +216,3 @@ class Simulation:
             object_height_m=self.scenario.object.size[2],
             robots=tuple(self.robots),
         )
-
-    def object_truth(self) -> dict[str, float]:
-        """Ground truth of the object for the run's log (never published to the team)."""
-        body = self.data.body(self._object_body)
-        return {
-            "com_x": float(body.xipos[0]),
-            "com_y": float(body.xipos[1]),
-            "mass_kg": float(self.model.body_subtreemass[self._object_body]),
-            "loads": self._loads,
-        }
