@@ -10,6 +10,7 @@ from robot_agent.a1.kinematics import RobotModel
 from robot_agent.a1.mpc import (
     GRAVITY_MPS2,
     ConvexMpc,
+    ForceSelection,
     MpcParams,
     continuous_model,
     discretise,
@@ -62,7 +63,21 @@ def test_reaction_states_enter_the_horizontal_velocity_rows() -> None:
     np.testing.assert_allclose((a @ x)[9:11], [-1.5, 0.5])  # the robot is pushed back
 
 
-def test_condensed_qp_equals_the_explicit_prediction_matrices(standing) -> None:
+def _explicit_qp(mpc: ConvexMpc, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray):
+    """H and g of eq. 32 from the stacked prediction matrices A_qp (15N, 15) and B_qp (15N, 12N)."""
+    n = mpc.params.horizon
+    a_qp = np.vstack([np.linalg.matrix_power(a_d, i + 1) for i in range(n)])
+    b_qp = np.zeros((15 * n, 12 * n))
+    for i in range(n):
+        for j in range(i + 1):
+            b_qp[15 * i : 15 * i + 15, 12 * j : 12 * j + 12] = np.linalg.matrix_power(a_d, i - j) @ b_d
+    s = np.tile(np.r_[mpc.params.weights, 0.0, 0.0, 0.0], n)
+    h = 2 * (b_qp.T @ (s[:, None] * b_qp) + mpc.params.alpha * np.eye(12 * n))
+    return h, 2 * b_qp.T @ (s * (a_qp @ x0 - x_ref.reshape(-1)))
+
+
+@pytest.mark.parametrize("gait", [STAND, TROT])
+def test_condensed_qp_equals_the_explicit_prediction_matrices(standing, gait) -> None:
     body, mass = standing
     mpc = ConvexMpc()
     n = mpc.params.horizon
@@ -70,17 +85,22 @@ def test_condensed_qp_equals_the_explicit_prediction_matrices(standing) -> None:
     a_d, b_d = discretise(a, b, mpc.params.dt_s)
     rng = np.random.default_rng(0)
     x0, x_ref = rng.normal(size=15), rng.normal(size=(n, 15))
-    a_qp = np.vstack([np.linalg.matrix_power(a_d, i + 1) for i in range(n)])
-    b_qp = np.zeros((15 * n, 12 * n))
-    for i in range(n):
-        for j in range(i + 1):
-            b_qp[15 * i : 15 * i + 15, 12 * j : 12 * j + 12] = np.linalg.matrix_power(a_d, i - j) @ b_d
-    s = np.tile(np.r_[mpc.params.weights, 0.0, 0.0, 0.0], n)
-    h, g = mpc.condensed(a_d, b_d, x0, x_ref)
-    np.testing.assert_allclose(
-        h, 2 * (b_qp.T @ (s[:, None] * b_qp) + mpc.params.alpha * np.eye(12 * n)), atol=1e-12
-    )
-    np.testing.assert_allclose(g, 2 * b_qp.T @ (s * (a_qp @ x0 - x_ref.reshape(-1))), atol=1e-10)
+    contact = gait.horizon(0.17, mpc.params.dt_s, n)
+    kept = np.repeat(contact.reshape(-1), 3)  # the stance feet's forces
+    h_full, g_full = _explicit_qp(mpc, a_d, b_d, x0, x_ref)
+    h, g = mpc.condensed(a_d, b_d, x0, x_ref, ForceSelection.of(contact))
+    np.testing.assert_allclose(h, h_full[np.ix_(kept, kept)], atol=1e-12)
+    np.testing.assert_allclose(g, g_full[kept], atol=1e-10)
+
+
+def test_condensing_refuses_a_model_whose_powers_do_not_end() -> None:
+    mpc = ConvexMpc()
+    rotation = np.eye(15)
+    rotation[:2, :2] = ((0.0, -1.0), (1.0, 0.0))  # A_d - I is not nilpotent
+    n = mpc.params.horizon
+    with pytest.raises(ValueError, match="nilpotent"):
+        mpc.condensed(rotation, np.ones((15, 12)), np.zeros(15), np.zeros((n, 15)),
+                      ForceSelection.of(np.ones((n, 4), bool)))  # fmt: skip
 
 
 def test_standing_still_the_feet_carry_the_weight(standing) -> None:

@@ -11,14 +11,18 @@ with u = (f_1 .. f_4) the ground reaction forces (12,), r_i the foot positions r
 whole-body inertia in world axes. Zero-order hold: [[A_d, B_d], [0, I]] = expm([[A, B], [0, 0]] dt).
 
 Condensed over N steps (eq. 31-32): X = A_qp x0 + B_qp U, cost ||X - X_ref||_S^2 + alpha ||U||^2, so
-H = 2 (B_qp^T S B_qp + alpha I) and g = 2 B_qp^T S (A_qp x0 - X_ref), built from 12 x 12 blocks
-(``ConvexMpc.condensed``). Only stance feet's forces are QP
-variables (swing feet's forces are exactly zero); each has the friction pyramid |f_x|, |f_y| <= mu f_z and
-f_min <= f_z <= f_max. Solved with proxsuite's dense solver, warm-started from the previous solution.
+H = 2 (B_qp^T S B_qp + alpha I) and g = 2 B_qp^T S (A_qp x0 - X_ref), in closed form from three 15 x 12
+matrices because A_d - I is nilpotent (``ConvexMpc``), and only over the stance feet's forces: the swing
+feet's are not QP variables, so they are exactly zero. Each stance force has the friction pyramid
+|f_x|, |f_y| <= mu f_z and f_min <= f_z <= f_max. Solved with proxsuite's dense solver: one QP per number
+of stance forces (its constraints depend on nothing else), given only the new H and g each solve and
+warm-started from the previous solution.
 """
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -62,37 +66,35 @@ class MpcParams:
             raise ValueError(f"f_min_n must be in [0, f_max_n={self.f_max_n}), got {self.f_min_n}")
 
 
-class MpcSolution(NamedTuple):
-    """One MPC solve."""
+def _constant_dynamics() -> np.ndarray:
+    """The entries of A (15, 15) that do not depend on the state: p_dot, g and f_r/m drive p and p_dot."""
+    a = np.zeros((N_STATES, N_STATES))
+    a[3:6, 9:12] = np.eye(3)
+    a[11, 12] = 1.0
+    a[9, 13] = a[10, 14] = 1.0
+    return a
 
-    forces: np.ndarray
-    """(N, 4, 3) ground reaction forces on the feet FR, FL, RR, RL over the horizon, world frame, N"""
-    iterations: int
-    status: str
 
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """[v]_x such that [v]_x w = v x w. (3, 3)"""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+_A_CONSTANT = _constant_dynamics()
+_CROSS = np.array([[[0, 0, 0], [0, 0, -1], [0, 1, 0]], [[0, 0, 1], [0, 0, 0], [-1, 0, 0]],
+                   [[0, -1, 0], [1, 0, 0], [0, 0, 0]]], float)  # fmt: skip
+"""(3, 3, 3): [r]_x = sum_k r_k _CROSS[k]"""
+_SKEW_ROWS = np.einsum("kab,ij->ikajb", _CROSS, np.eye(4)).reshape(12, 36)
+"""(12, 36): r_feet (12,) @ _SKEW_ROWS = [[r_1]_x .. [r_4]_x] (3, 12), flattened"""
+_FORCE_TO_ACCEL = np.tile(np.eye(3), 4)  # (3, 12)
 
 
 def continuous_model(
     yaw: float, inertia_world: np.ndarray, r_feet: np.ndarray, mass_kg: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """A (15, 15) and B (15, 12) of eq. 30. r_feet: (4, 3) feet relative to the COM, world frame."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    a = np.zeros((N_STATES, N_STATES))
-    a[0:3, 6:9] = ((c, s, 0.0), (-s, c, 0.0), (0.0, 0.0, 1.0))  # R_z(yaw)^T
-    a[3:6, 9:12] = np.eye(3)
-    a[11, 12] = 1.0
-    a[9, 13] = a[10, 14] = 1.0
-    r = np.asarray(r_feet, float)
-    skews = np.zeros((4, 3, 3))  # [r_i]_x
-    skews[:, 0, 1], skews[:, 0, 2], skews[:, 1, 2] = -r[:, 2], r[:, 1], -r[:, 0]
-    skews[:, 1, 0], skews[:, 2, 0], skews[:, 2, 1] = r[:, 2], -r[:, 1], r[:, 0]
+    c, s = math.cos(yaw), math.sin(yaw)
+    a = _A_CONSTANT.copy()
+    a[0, 6], a[0, 7], a[1, 6], a[1, 7], a[2, 8] = c, s, -s, c, 1.0  # R_z(yaw)^T
     b = np.zeros((N_STATES, 12))
-    b[6:9] = (np.linalg.inv(inertia_world) @ skews).transpose(1, 0, 2).reshape(3, 12)
-    b[9:12] = np.tile(np.eye(3) / mass_kg, 4)
+    skews = (np.asarray(r_feet, float).reshape(12) @ _SKEW_ROWS).reshape(3, 12)
+    b[6:9] = np.linalg.inv(inertia_world) @ skews
+    b[9:12] = _FORCE_TO_ACCEL / mass_kg
     return a, b
 
 
@@ -102,13 +104,14 @@ def expm(m: np.ndarray) -> np.ndarray:
     The series stops as soon as a term vanishes, which makes it exact and cheap for the MPC's block
     [[A, B], [0, 0]]: that matrix is nilpotent (its cube is zero), so expm is I + M + M^2 / 2.
     """
-    norm = np.linalg.norm(m, 1)
-    squarings = max(0, int(np.ceil(np.log2(norm))) + 1) if norm > 0.5 else 0
-    scaled = m / 2.0**squarings
-    result = np.eye(len(m))
-    term = np.eye(len(m))
-    for k in range(1, 17):
-        term = term @ scaled / k
+    norm = float(np.abs(m).sum(axis=0).max())  # the 1-norm
+    squarings = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.5 else 0
+    scaled = m / 2.0**squarings if squarings else m
+    result = np.eye(len(m)) + scaled
+    term = scaled
+    for k in range(2, 17):
+        term = term @ scaled
+        term /= k
         if not term.any():
             break
         result += term
@@ -131,20 +134,97 @@ def reaction_state(force_on_object_w: np.ndarray, mass_kg: float) -> np.ndarray:
     return -np.asarray(force_on_object_w[:2], float) / mass_kg
 
 
+def binomials(n: int) -> np.ndarray:
+    """C(k, m) for m = 0, 1, 2 and k = 0 .. n: (3, n + 1)."""
+    k = np.arange(n + 1.0)
+    return np.stack([np.ones(n + 1), k, k * (k - 1.0) / 2.0])
+
+
+@dataclass(frozen=True, slots=True)
+class ForceSelection:
+    """The QP's variables for one contact table: the stance feet's forces, in (step, foot, axis) order."""
+
+    columns: np.ndarray
+    """(3k,) indices of the kept forces among the N*12 of the horizon"""
+    hessian_index: np.ndarray
+    """(3k, 3k) flat indices of H's kept entries in its (N, N, 12, 12) block layout [j, l, r, s]"""
+
+    @staticmethod
+    def of(contact: np.ndarray) -> ForceSelection:
+        """contact: (N, 4) stance flags."""
+        n = len(contact)
+        columns = np.flatnonzero(np.repeat(np.asarray(contact, bool).reshape(-1), 3))
+        step, axis = np.divmod(columns, 12)
+        index = (step[:, None] * n + step[None, :]) * 144 + axis[:, None] * 12 + axis[None, :]
+        return ForceSelection(columns, index)
+
+
+@dataclass(frozen=True, slots=True)
+class MpcTiming:
+    """Where one solve's time went, s."""
+
+    model_s: float
+    """the continuous model and its discretisation"""
+    condense_s: float
+    """the condensed QP's H and g for the stance feet"""
+    qp_s: float
+    """proxsuite's update and solve, with the warm start"""
+
+    @property
+    def total_s(self) -> float:
+        return self.model_s + self.condense_s + self.qp_s
+
+
+class MpcSolution(NamedTuple):
+    """One MPC solve."""
+
+    forces: np.ndarray
+    """(N, 4, 3) ground reaction forces on the feet FR, FL, RR, RL over the horizon, world frame, N"""
+    iterations: int
+    status: str
+    timing: MpcTiming
+
+
+class _Qp(NamedTuple):
+    solver: proxsuite.proxqp.dense.QP
+    c: np.ndarray
+    """(5k, 3k) friction pyramid and normal force rows, block-diagonal"""
+    lower: np.ndarray
+    upper: np.ndarray
+
+
 class ConvexMpc:
-    """Builds and solves the condensed QP; keeps one warm-started proxsuite QP per number of stance forces."""
+    """Builds and solves the condensed QP; keeps one warm-started proxsuite QP per number of stance forces.
+
+    A_d = I + D with D = A dt + A^2 dt^2 / 2 nilpotent, D^3 = 0: in A, angles and positions are driven only
+    by the rates, the linear rates only by g and f_r/m, and nothing drives omega, g or f_r/m (A^3 = 0). So
+    A_d^k = sum_{m <= 2} C(k, m) D^m, and every block of the condensed QP is a combination, with binomial
+    coefficients that depend only on the horizon, of the three matrices M_m = D^m B_d (15, 12):
+        H_jl / 2 = sum_{m, o} S[j, l, m, o] M_m^T Q M_o + alpha I [j == l],
+        S[j, l, m, o] = sum_{i >= max(j, l)} C(i - j, m) C(i - l, o),
+        g_j / 2 = sum_m M_m^T Q sum_{i >= j} C(i - j, m) e_i,   e_i = sum_m C(i + 1, m) D^m x0 - x_ref_i.
+    S is built once; a solve costs a (36, 15) Gram product and one (N^2, 9) x (9, 144) product, with no matrix
+    power and no multi-threaded BLAS call. This is exact, not an approximation of eq. 32.
+    """
+
+    _MAX_SELECTIONS = 256
+    """contact tables kept (a periodic gait has a few dozen); beyond that the cache starts over"""
 
     def __init__(self, params: MpcParams = MpcParams()) -> None:
         self.params = params
         n = params.horizon
-        self._q = np.zeros(N_STATES)
-        self._q[:12] = params.weights
-        lag = np.arange(n)[None, :] - np.arange(n)[:, None]  # (N, N): [j, i] -> i - j
-        self._upper = lag >= 0
-        self._lag_ji = np.where(self._upper, lag, 0)
-        self._col_i = np.broadcast_to(np.arange(n)[None, :], (n, n))
-        self._qps: dict[int, tuple[proxsuite.proxqp.dense.QP, np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._last_forces = np.zeros((n, 4, 3))
+        self._q2 = np.zeros(N_STATES)  # 2 Q: eq. 32's factor 2 applied once
+        self._q2[:12] = 2.0 * np.asarray(params.weights)
+        self._eye = np.eye(N_STATES)
+        binom = binomials(n)
+        lag = np.arange(n)[None, :] - np.arange(n)[:, None]  # [j, i] = i - j
+        c_lag = np.where(lag >= 0, binom[:, np.maximum(lag, 0)], 0.0)  # (3, N, N): [m, j, i] = C(i - j, m)
+        self._s = np.einsum("mji,oli->jlmo", c_lag, c_lag).reshape(n * n, 9)  # (N^2, 9)
+        self._c_lag = c_lag.reshape(3 * n, n)  # (3N, N)
+        self._c_step = binom[:, 1:].T.copy()  # (N, 3): [i, m] = C(i + 1, m)
+        self._selections: dict[bytes, ForceSelection] = {}
+        self._qps: dict[int, _Qp] = {}
+        self._last_forces = np.zeros(n * 12)
         mu = params.mu
         self._friction_rows = np.array(
             [[1.0, 0.0, -mu], [1.0, 0.0, mu], [0.0, 1.0, -mu], [0.0, 1.0, mu], [0.0, 0.0, 1.0]]
@@ -153,48 +233,49 @@ class ConvexMpc:
         self._friction_u = np.array([0.0, np.inf, 0.0, np.inf, params.f_max_n])
 
     def condensed(
-        self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray
+        self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray, selection: ForceSelection
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The full Hessian H (N*12, N*12) and gradient g (N*12,) of eq. 32, before removing swing feet.
+        """H (3k, 3k) and g (3k,) of eq. 32 over the ``selection``'s forces (see the class docstring).
 
-        With constant A_d, B_d over the horizon, B_qp is block lower-triangular Toeplitz: its block (i, j) is
-        A_d^(i-j) B_d. So with P[a, b] = (A_d^a B_d)^T Q (A_d^b B_d) (12, 12),
-        H_jl / 2 = sum_{i >= max(j, l)} P[i - j, i - l] + alpha I: sums along the diagonals of P, built by
-        the recursion K[a, b] = P[a, b] + K[a - 1, b - 1] on the reversed indices; and g_j / 2 =
-        sum_{i >= j} (A_d^(i-j) B_d)^T Q e_i with e_i = x_{i+1} predicted from x0 alone minus its reference.
-        Every product is a small batch (no big matrix product, so no multi-threaded BLAS).
+        a_d (15, 15), b_d (15, 12): the discretised model; x0 (15,); x_ref (N, 15): references of x_1 .. x_N.
         """
-        n, q = self.params.horizon, self._q
-        powers = np.empty((n + 1, N_STATES, N_STATES))
-        powers[0] = np.eye(N_STATES)
-        for k in range(n):
-            powers[k + 1] = a_d @ powers[k]
-        ab = powers[:n] @ b_d  # (N, 15, 12): A_d^k B_d
-        ab_cols = ab.transpose(0, 2, 1).reshape(n * 12, N_STATES)  # (N*12, 15): rows (a, input)
-        p_ab = (ab_cols * q) @ ab_cols.T  # (N*12, N*12), block (a, b) = P[a, b]
-        k_sum = p_ab.reshape(n, 12, n, 12).transpose(0, 2, 1, 3).copy()  # (N, N, 12, 12)
-        for a in range(1, n):
-            k_sum[a, 1:] += k_sum[a - 1, :-1]
-        h = 2.0 * k_sum[::-1, ::-1].transpose(0, 2, 1, 3).reshape(n * 12, n * 12)
-        h[np.diag_indices_from(h)] += 2.0 * self.params.alpha
-        err = powers[1:] @ x0 - x_ref  # (N, 15)
-        w = ab_cols @ (q * err).T  # (N*12, N): (A_d^a B_d)^T Q e_i
-        w = w.reshape(n, 12, n)[self._lag_ji, :, self._col_i]  # (N, N, 12): [j, i] -> lag i - j
-        g = 2.0 * (w * self._upper[..., None]).sum(axis=1).reshape(n * 12)
-        return h, g
+        n = self.params.horizon
+        d = a_d - self._eye
+        d2 = d @ d
+        if (d2 @ d).any():
+            raise ValueError("A_d - I must be nilpotent of index 3 (see ConvexMpc); the model's A is not")
+        m = np.stack((b_d, d @ b_d, d2 @ b_d))  # (3, 15, 12): M_m = D^m B_d
+        m_rows = m.transpose(0, 2, 1).reshape(36, N_STATES)  # [(m, r), x]
+        gram = ((m_rows * self._q2) @ m_rows.T).reshape(3, 12, 3, 12)  # 2 M_m^T Q M_o: [m, r, o, s]
+        blocks = self._s @ gram.transpose(0, 2, 1, 3).reshape(9, 144)  # (N^2, 144): H's [j, l, r, s]
+        h = blocks.take(selection.hessian_index)  # (3k, 3k)
+        h.flat[:: len(h) + 1] += 2.0 * self.params.alpha
+        err = self._c_step @ np.stack((x0, d @ x0, d2 @ x0)) - x_ref  # (N, 15): e_i
+        lagged = (self._c_lag @ (err * self._q2)).reshape(3, n, N_STATES)  # 2 Q sum_i C(i - j, m) e_i
+        g = np.matmul(lagged, m).sum(axis=0)  # (N, 12)
+        return h, g.take(selection.columns)
 
-    def _qp(self, n_forces: int):
+    def _selection(self, contact: np.ndarray) -> ForceSelection:
+        key = np.asarray(contact, bool).tobytes()
+        selection = self._selections.get(key)
+        if selection is None:
+            if len(self._selections) >= self._MAX_SELECTIONS:
+                self._selections.clear()
+            selection = self._selections[key] = ForceSelection.of(contact)
+        return selection
+
+    def _qp(self, n_forces: int) -> _Qp:
         if n_forces not in self._qps:
             p = self.params
-            qp = proxsuite.proxqp.dense.QP(3 * n_forces, 0, 5 * n_forces)
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
-            qp.settings.max_iter = p.max_iter
-            qp.settings.eps_abs = p.eps_abs
-            qp.settings.eps_rel = 0.0
-            qp.settings.verbose = False
-            c = np.kron(np.eye(n_forces), self._friction_rows)  # (5k, 3k)
-            lo, hi = np.tile(self._friction_l, n_forces), np.tile(self._friction_u, n_forces)
-            self._qps[n_forces] = (qp, c, lo, hi)
+            solver = proxsuite.proxqp.dense.QP(3 * n_forces, 0, 5 * n_forces)
+            solver.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+            solver.settings.max_iter = p.max_iter
+            solver.settings.eps_abs = p.eps_abs
+            solver.settings.eps_rel = 0.0
+            solver.settings.verbose = False
+            c = np.kron(np.eye(n_forces), self._friction_rows)
+            lower, upper = np.tile(self._friction_l, n_forces), np.tile(self._friction_u, n_forces)
+            self._qps[n_forces] = _Qp(solver, c, lower, upper)
         return self._qps[n_forces]
 
     def solve(
@@ -212,28 +293,34 @@ class ConvexMpc:
         r_feet: (4, 3) feet relative to the COM, world; inertia_world: (3, 3) about the COM.
         The model is linearised once, at x0's yaw and the current feet, for the whole horizon.
         """
+        start = time.perf_counter()
         p = self.params
         n = p.horizon
+        x0 = np.asarray(x0, float)
         a, b = continuous_model(float(x0[2]), inertia_world, r_feet, mass_kg)
         a_d, b_d = discretise(a, b, p.dt_s)
-        stance = np.repeat(np.asarray(contact, bool).reshape(n * 4), 3)  # (N*12,)
-        k = int(stance.sum()) // 3
-        forces = np.zeros((n, 4, 3))
+        modelled = time.perf_counter()
+        selection = self._selection(contact)
+        forces = np.zeros(n * 12)
+        k = len(selection.columns) // 3
         if k == 0:
             self._last_forces = forces
-            return MpcSolution(forces, 0, "no stance feet")
-        h_full, g_full = self.condensed(a_d, b_d, np.asarray(x0, float), np.asarray(x_ref, float))
-        h = h_full[np.ix_(stance, stance)]  # (3k, 3k)
-        g = g_full[stance]  # (3k,)
-        qp, c, lo, hi = self._qp(k)
-        warm = self._last_forces.reshape(-1)[stance].copy()
-        nominal = mass_kg * GRAVITY_MPS2 * n / k  # weight shared by the stance feet of each step
+            timing = MpcTiming(modelled - start, 0.0, 0.0)
+            return MpcSolution(forces.reshape(n, 4, 3), 0, "no stance feet", timing)
+        h, g = self.condensed(a_d, b_d, x0, np.asarray(x_ref, float), selection)
+        condensed = time.perf_counter()
+        qp = self._qp(k)
+        warm = self._last_forces.take(selection.columns)
+        # a foot that just touched down starts from its share of the weight, not from zero
+        nominal = mass_kg * GRAVITY_MPS2 * n / k
         warm[2::3] = np.where(warm[2::3] > 0, warm[2::3], nominal)
-        if qp.results.info.iter == 0 and qp.results.info.status.name == "PROXQP_NOT_RUN":
-            qp.init(h, g, None, None, c, lo, hi)
+        if qp.solver.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_NOT_RUN:
+            qp.solver.init(h, g, None, None, qp.c, qp.lower, qp.upper)
         else:
-            qp.update(H=h, g=g)
-        qp.solve(warm, None, None)
-        forces.reshape(-1)[stance] = qp.results.x
+            qp.solver.update(H=h, g=g)
+        qp.solver.solve(warm, None, None)
+        forces[selection.columns] = qp.solver.results.x
         self._last_forces = forces
-        return MpcSolution(forces, int(qp.results.info.iter), qp.results.info.status.name)
+        info = qp.solver.results.info
+        timing = MpcTiming(modelled - start, condensed - modelled, time.perf_counter() - condensed)
+        return MpcSolution(forces.reshape(n, 4, 3), int(info.iter), info.status.name, timing)
