@@ -20,7 +20,7 @@ from pathlib import Path
 from coordinator.planner import ALLOCATORS, CONTROLLERS
 from protocol.keys import Keys
 from protocol.messages import Message, ObjectState, WorldTick
-from protocol.scenario import Scenario
+from protocol.scenario import RobotSpec, Scenario
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
 from quadteam.launcher import ProcessSpec, Team, free_tcp_port
@@ -92,15 +92,20 @@ def team_processes(
         specs.append(ProcessSpec("coordinator", "coordinator", (
             source, f"--controller={options.controller}", f"--allocator={options.allocator}",
             f"--connect={endpoint}", *common)))  # fmt: skip
-    for robot in scenario.robots:
-        x, y, yaw = robot.start
-        agent = [f"--id={robot.id}", f"--robot={options.robots}", f"--face={robot.face}",
-                 f"--offset={robot.offset_m}", f"--start={x},{y},{yaw}", f"--join-at={robot.join_at_s}",
-                 f"--connect={endpoint}", *common]  # fmt: skip
-        if robot.leave_at_s is not None:
-            agent.append(f"--leave-at={robot.leave_at_s}")
-        specs.append(ProcessSpec(f"agent-{robot.id}", "robot_agent", tuple(agent)))
+    specs.extend(agent_process(robot, options, endpoint) for robot in scenario.robots)
     return specs
+
+
+def agent_process(robot: RobotSpec, options: RunOptions, endpoint: str) -> ProcessSpec:
+    """The agent process of one scenario robot, connecting to ``endpoint`` (also for robots added later)."""
+    common = f"--namespace={options.namespace} --log-level={options.log_level}".split()
+    x, y, yaw = robot.start
+    agent = [f"--id={robot.id}", f"--robot={options.robots}", f"--face={robot.face}",
+             f"--offset={robot.offset_m}", f"--start={x},{y},{yaw}", f"--join-at={robot.join_at_s}",
+             f"--connect={endpoint}", *common]  # fmt: skip
+    if robot.leave_at_s is not None:
+        agent.append(f"--leave-at={robot.leave_at_s}")
+    return ProcessSpec(f"agent-{robot.id}", "robot_agent", tuple(agent))
 
 
 class Progress:

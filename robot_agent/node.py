@@ -93,6 +93,7 @@ class AgentNode:
         self._stop = False
         self._gate: AllocationGate | None = None
         self._robots_seen: set[str] = set()
+        self._spawned_at: int | None = None  # the step its robot was spawned at
         self.session = open_session(options)
         k, rid = self.keys, config.robot_id
         self._token = self.session.liveliness().declare_token(k.robot_alive(rid))
@@ -255,6 +256,7 @@ class AgentNode:
         log.info(
             "spawned %s at step %d with joints %s", self.config.robot_id, reply.step, list(reply.joint_names)
         )
+        self._spawned_at = reply.step
         behaviour = kind.behaviour(info, reply)
         gate = self._gate = AllocationGate(self.config.safety, info.control_period_s)
         while not self._stop:
@@ -313,7 +315,8 @@ class AgentNode:
             except queue.Empty:
                 return tick
             if newer is not None:
-                if tick is not None:
+                # ticks from before its robot was spawned (an agent started ahead of its join) are not its own
+                if tick is not None and self._spawned_at is not None and tick.step >= self._spawned_at:
                     self.counters["skipped_ticks"] += 1
                 tick = newer
 

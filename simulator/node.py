@@ -186,6 +186,11 @@ class SimulatorNode:
             payload, received = payload
             if (published := self._tick_times.get(payload.step)) is not None:
                 self._latencies_s.append(received - published)
+            if payload.robot_id in self.sim.departed and payload.robot_id not in self.sim.robots:
+                # sent before its agent's token went, overtaken by that (a declaration): nothing to apply
+                self.counters["commands_after_leave"] += 1
+                log.debug("command of step %d from departed robot %s ignored", payload.step, payload.robot_id)
+                return
             try:
                 self.sim.apply_command(payload)
             except FieldError as exc:
