@@ -18,7 +18,9 @@ So the QP in x = [F (n), w (n), sigma (3)] is
          0 <= F_i <= F_max,i,  d_lo,i F_i <= w_i <= d_hi,i F_i,
 
 solved by proxsuite and warm-started from the previous solution. The heuristic baseline (eq. 28) uses the same
-QP with d fixed (d_lo = d_hi = d).
+QP with d fixed: substituting w = d F leaves a QP in x = [F (n), sigma (3)] with moment arms
+``r_i0 x n_i - d_i`` (pinning w between equal bounds instead makes the solver crawl: tens of thousands of
+iterations).
 """
 
 from __future__ import annotations
@@ -124,7 +126,7 @@ class Allocator:
     def __init__(self, weights: AllocationWeights | None = None) -> None:
         self.weights = weights or AllocationWeights()
         self._qp: proxsuite.proxqp.dense.QP | None = None
-        self._size = -1
+        self._shape = (-1, -1)
 
     def allocate(
         self,
@@ -172,49 +174,60 @@ class Allocator:
         d_fixed: np.ndarray | None,
     ) -> tuple[np.ndarray, np.ndarray, str]:
         n, w8 = len(sites), self.weights
-        nx = 2 * n + 3
-        iF, iw, isg = slice(0, n), slice(n, 2 * n), slice(2 * n, nx)
-        hess = np.zeros((nx, nx))
-        # 1/2 x^T H x + g^T x; the tiny diagonal keeps H positive definite when a gamma is 0
-        hess[iF, iF] = np.diag(2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * d_prev**2) + 1e-9)
-        hess[iw, iw] = np.diag(np.full(n, 2 * w8.gamma3 + 1e-9))
-        hess[iF, iw] = hess[iw, iF] = np.diag(-2 * w8.gamma3 * d_prev)
-        hess[isg, isg] = 2 * w8.slack * np.eye(3)
-        grad = np.zeros(nx)
-        grad[iF] = -2 * w8.gamma2 * f_prev
+        lifted = d_fixed is None
+        nw = n if lifted else 0
+        nx = 2 * n + 3 if lifted else n + 3
+        iF, iw, isg = slice(0, n), slice(n, n + nw), slice(n + nw, nx)
         normals = np.array([s.normal for s in sites])  # (n, 2)
         arms = np.array([s.nominal_point[0] * s.normal[1] - s.nominal_point[1] * s.normal[0] for s in sites])
+        limits = np.array([s.force_limit_n for s in sites])
+        hess = np.zeros((nx, nx))
+        grad = np.zeros(nx)
+        grad[iF] = -2 * w8.gamma2 * f_prev
+        hess[isg, isg] = 2 * w8.slack * np.eye(3)
         eq = np.zeros((3, nx))
         eq[0:2, iF] = normals.T
-        eq[2, iF] = arms
-        eq[2, iw] = -1.0
         eq[:, isg] = np.eye(3)
-        lo = np.array([s.offset_lo_m for s in sites]) if d_fixed is None else d_fixed
-        hi = np.array([s.offset_hi_m for s in sites]) if d_fixed is None else d_fixed
-        ineq = np.zeros((3 * n, nx))
-        ineq[:n, iF] = np.eye(n)
-        ineq[n : 2 * n, iw] = np.eye(n)
-        ineq[n : 2 * n, iF] = -np.diag(lo)  # w - d_lo F >= 0
-        ineq[2 * n :, iw] = np.eye(n)
-        ineq[2 * n :, iF] = -np.diag(hi)  # w - d_hi F <= 0
-        l_in = np.concatenate([np.zeros(n), np.zeros(n), np.full(n, -1e20)])
-        u_in = np.concatenate([[s.force_limit_n for s in sites], np.full(n, 1e20), np.zeros(n)])
-        if self._qp is None or self._size != n:
-            self._qp = proxsuite.proxqp.dense.QP(nx, 3, 3 * n)
+        # 1/2 x^T H x + g^T x; the tiny diagonal keeps H positive definite when a gamma is 0
+        if lifted:
+            lo = np.array([s.offset_lo_m for s in sites])
+            hi = np.array([s.offset_hi_m for s in sites])
+            hess[iF, iF] = np.diag(2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * d_prev**2) + 1e-9)
+            hess[iw, iw] = np.diag(np.full(n, 2 * w8.gamma3 + 1e-9))
+            hess[iF, iw] = hess[iw, iF] = np.diag(-2 * w8.gamma3 * d_prev)
+            eq[2, iF] = arms
+            eq[2, iw] = -1.0
+            ineq = np.zeros((3 * n, nx))
+            ineq[:n, iF] = np.eye(n)
+            ineq[n : 2 * n, iw] = np.eye(n)
+            ineq[n : 2 * n, iF] = -np.diag(lo)  # w - d_lo F >= 0
+            ineq[2 * n :, iw] = np.eye(n)
+            ineq[2 * n :, iF] = -np.diag(hi)  # w - d_hi F <= 0
+            l_in = np.concatenate([np.zeros(n), np.zeros(n), np.full(n, -1e20)])
+            u_in = np.concatenate([limits, np.full(n, 1e20), np.zeros(n)])
+        else:
+            lo = hi = d_fixed
+            hess[iF, iF] = np.diag(2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * (d_fixed - d_prev) ** 2) + 1e-9)
+            eq[2, iF] = arms - d_fixed
+            ineq = np.zeros((n, nx))
+            ineq[:, iF] = np.eye(n)
+            l_in, u_in = np.zeros(n), limits
+        shape = (nx, len(ineq))
+        if self._qp is None or self._shape != shape:
+            self._qp = proxsuite.proxqp.dense.QP(nx, 3, len(ineq))
             self._qp.settings.eps_abs = 1e-9
             self._qp.settings.max_iter = 200
             self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             self._qp.init(hess, grad, eq, wrench, ineq, l_in, u_in)
-            self._size = n
+            self._shape = shape
         else:
             self._qp.update(hess, grad, eq, wrench, ineq, l_in, u_in)
         self._qp.solve()
         x = self._qp.results.x
         status = str(self._qp.results.info.status).rsplit(".", 1)[-1]
-        force = np.clip(x[iF], 0.0, [s.force_limit_n for s in sites])
+        force = np.clip(x[iF], 0.0, limits)
+        if not lifted:
+            return force, d_fixed.copy(), status
         with np.errstate(divide="ignore", invalid="ignore"):
             offset = np.where(force > MIN_FORCE_FOR_OFFSET_N, x[iw] / np.maximum(force, 1e-12), d_prev)
-        if d_fixed is not None:
-            offset = d_fixed.copy()
-        offset = np.clip(offset, lo, hi)
-        return force, offset, status
+        return force, np.clip(offset, lo, hi), status
