@@ -33,6 +33,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="qp",
         help="level 2: qp (eq. 20) or heuristic (contact offsets from the yaw error, eq. 28)",
     )
+    parser.add_argument(
+        "--heuristic-gain",
+        type=float,
+        default=PlannerConfig().heuristic_gain_m_per_rad,
+        help="k_p^d of the heuristic allocator, m/rad (default: %(default)s)",
+    )
     parser.add_argument("--force-limit", type=float, default=40.0, help="per-robot push force limit, N")
     parser.add_argument("--rate", type=float, default=100.0, help="planning rate, Hz of simulated time")
     parser.add_argument(
@@ -70,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             controller=args.controller,
             allocator=args.allocator,
             force_limit_n=args.force_limit,
+            heuristic_gain_m_per_rad=args.heuristic_gain,
             gains=AdaptiveGains(lambda_per_s=args.lambda_per_s),
         )
         config = CoordinatorConfig(

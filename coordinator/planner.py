@@ -51,8 +51,9 @@ class PlannerConfig:
     """contact points of two robots on one face stay this far apart (a robot's width, plus room)"""
     offset_rate_mps: float = 0.25
     """how fast a robot can slide its contact point along the face: bounds d's change per tick"""
-    heuristic_gain_m_per_rad: float = 1.0
-    """k_p^d of the heuristic baseline, eq. 28"""
+    heuristic_gain_m_per_rad: float = 2.0
+    """k_p^d of the heuristic baseline, eq. 28; 2 tracked a slow turn best (pusher RMSE 0.066 m, vs 0.124 m
+    at 1 and 0.070 m at 3)"""
     contact_tolerance_m: float = 0.15
     """a reported contact point farther than this from its face is not believed"""
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)

@@ -10,7 +10,7 @@ from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.scenario import TrajectorySpec, load_scenario
 from protocol.trajectory import Trajectory
 
-from closed_loop import run_closed_loop
+from closed_loop import ClosedLoopRun, run_closed_loop
 
 FOOTPRINT = (0.0, 0.8, -0.3, 0.3)  # p at the middle of the -x face
 LINE = TrajectorySpec(kind="line", times_s=(0.0, 10.0), points=((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
@@ -88,7 +88,17 @@ def test_adaptive_reaches_the_target_with_loads_dropped_and_pd_does_not() -> Non
     assert pd[0] > 3 * adaptive[0]
 
 
-def test_qp_allocation_keeps_contact_along_a_turning_line() -> None:
-    run = run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="qp"))
-    assert run.contact_losses() == 0
-    assert run.final_errors()[0] < 0.05
+@pytest.fixture(scope="module")
+def qp_turn() -> ClosedLoopRun:
+    return run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="qp"))
+
+
+def test_qp_allocation_keeps_contact_along_a_turning_line(qp_turn: ClosedLoopRun) -> None:
+    assert qp_turn.contact_losses() == 0
+    assert qp_turn.final_errors()[0] < 0.05
+
+
+def test_heuristic_runs_off_the_face_loses_contact_and_tracks_worse(qp_turn: ClosedLoopRun) -> None:
+    heuristic = run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="heuristic"))
+    assert heuristic.contact_losses() >= 1
+    assert heuristic.position_rmse() > 2 * qp_turn.position_rmse()
