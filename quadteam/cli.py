@@ -97,7 +97,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="time the allocation QP and the coordinator tick for 2, 3, 6 and 12 robots instead",
     )
     bench.add_argument(
-        "--duration", type=float, default=10.0, help="simulated seconds per case (default: 10)"
+        "--mpc",
+        action="store_true",
+        help="one A1 in-process instead: stand, trot and turn, push; the MPC update and agent tick times",
+    )
+    bench.add_argument(
+        "--duration",
+        type=float,
+        default=10.0,
+        help="simulated seconds per case (default: 10; with --mpc the trot runs twice as long)",
     )
     bench.add_argument(
         "--out", type=Path, default=Path("runs/bench"), help="output folder (default: runs/bench)"
@@ -184,6 +192,11 @@ def _report(run: Path) -> int:
 def _bench(args: argparse.Namespace) -> int:
     if args.allocation:
         print(format_timings([time_allocation(n) for n in (2, 3, 6, 12)]))
+        return 0
+    if args.mpc:
+        from quadteam.bench_mpc import format_mpc_bench, run_mpc_bench  # MuJoCo: slow to import
+
+        print(format_mpc_bench(run_mpc_bench(args.duration)))
         return 0
     counts = tuple(int(n) for n in args.robots.split(","))
     try:

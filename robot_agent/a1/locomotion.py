@@ -14,7 +14,7 @@ import numpy as np
 from robot_agent.a1.gait import STAND, TROT, Gait
 from robot_agent.a1.kinematics import BodyState
 from robot_agent.a1.leg_control import LegCommand, LegGains, leg_command
-from robot_agent.a1.mpc import GRAVITY_MPS2, N_STATES, ConvexMpc, MpcParams
+from robot_agent.a1.mpc import GRAVITY_MPS2, N_STATES, ConvexMpc, MpcParams, MpcSolution
 from robot_agent.a1.swing import SwingParams, foothold, swing_point
 
 
@@ -97,6 +97,8 @@ class Locomotion:
         self._stance = np.ones(4, bool)
         self._lift_off = np.zeros((4, 3))
         self._forces = np.zeros((4, 3))
+        self.last_solution: MpcSolution | None = None
+        """the latest MPC solve (its forces, iterations, status and timing)"""
         self._nominal = np.asarray(params.nominal_feet_body, float)
 
     def _switch_gait(self, wanted: Gait) -> None:
@@ -144,10 +146,10 @@ class Locomotion:
             x0, x_ref = self._reference(body, cmd)
             contact = self.gait.horizon(self._t_s, p.mpc.dt_s, p.mpc.horizon)
             contact[0] = stance
-            solution = self.mpc.solve(
+            self.last_solution = self.mpc.solve(
                 x0, x_ref, contact, body.foot_pos - body.com, body.inertia, self.mass_kg
             )
-            self._forces = solution.forces[0]
+            self._forces = self.last_solution.forces[0]
         forces = np.where(stance[:, None], self._forces, 0.0)
         pos_des, vel_des = body.foot_pos.copy(), np.zeros((4, 3))
         progress = self.gait.swing_progress(self._t_s)
