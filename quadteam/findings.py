@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+from quadteam.phases import Phase
 from quadteam.report import Report
 
 
@@ -22,11 +23,23 @@ class Finding:
     holds: bool
 
 
-def _phase(report: Report, name: str) -> float:
+LIMITED_BEFORE_JOIN = 0.5
+"""heavy_join: the two robots count as force-limited before the join when they were allocated their force
+limit with the asked wrench still out of reach in at least this fraction of the coordinator's ticks of the 5 s
+before it (see :func:`quadteam.phases.force_limited_fraction`)"""
+RECOVERED_FRACTION = 0.5
+"""terrain_transition: recovered means the final error is at most this fraction of the peak error on grass"""
+
+
+def _find_phase(report: Report, name: str) -> Phase:
     match = next((p for p in report.phases if p.name == name), None)
     if match is None:
         raise KeyError(f"{report.out_dir}: no phase {name!r} (phases: {[p.name for p in report.phases]})")
-    return match.mean_position_error_m
+    return match
+
+
+def _phase(report: Report, name: str) -> float:
+    return _find_phase(report, name).mean_position_error_m
 
 
 def check_adaptive_drop(reports: Mapping[str, Report]) -> list[Finding]:
@@ -52,13 +65,17 @@ def check_qp_vs_heuristic(reports: Mapping[str, Report]) -> list[Finding]:
 def check_terrain_transition(reports: Mapping[str, Report]) -> list[Finding]:
     report = reports["adaptive"]
     hardwood = _phase(report, "object mu 0.3")
-    grass = max(p.mean_position_error_m for p in report.phases if p.name.startswith("object mu 0.8"))
+    on_grass = [p for p in report.phases if p.name.startswith("object mu 0.8")]
+    if not on_grass:
+        return [Finding("the object reaches the grass", "no phase with the object on mu 0.8", False)]
+    grass = max(p.mean_position_error_m for p in on_grass)
+    peak = max(p.max_position_error_m for p in on_grass)
     final = report.metrics.final_position_error_m
     return [
         Finding("error on grass larger than on hardwood (mean position error)",
                 f"{grass:.3f} m vs {hardwood:.3f} m", grass > hardwood),
-        Finding("recovered by the end: final error below the grass-phase mean",
-                f"{final:.3f} m vs {grass:.3f} m", final < grass),
+        Finding(f"recovered by the end: final error at most {RECOVERED_FRACTION:g} x the peak on grass",
+                f"{final:.3f} m vs peak {peak:.3f} m", final <= RECOVERED_FRACTION * peak),
     ]  # fmt: skip
 
 
@@ -68,8 +85,13 @@ def check_heavy_join(reports: Mapping[str, Report]) -> list[Finding]:
     if not joined:
         return [Finding("a robot joins at run time", "none joined", False)]
     rid = joined[0].id
-    before, after = _phase(report, f"5 s before {rid} joins"), _phase(report, f"last 5 s ({rid} in)")
+    window = _find_phase(report, f"5 s before {rid} joins")
+    before, after = window.mean_position_error_m, _phase(report, f"last 5 s ({rid} in)")
     return [
+        Finding(f"before {rid} joins the robots push at their force limit (asked wrench out of reach) in "
+                f"at least {LIMITED_BEFORE_JOIN:.0%} of the ticks of the 5 s before",
+                f"{window.force_limited_fraction:.0%} of the ticks",
+                window.force_limited_fraction >= LIMITED_BEFORE_JOIN),
         Finding(f"error in the last 5 s smaller than in the 5 s before {rid} joins",
                 f"{after:.3f} m vs {before:.3f} m", after < before),
     ]  # fmt: skip
@@ -82,13 +104,22 @@ def check_no_falls(reports: Mapping[str, Report], method: str) -> Finding:
 
 @dataclass(frozen=True, slots=True)
 class Experiment:
-    """A scenario, the option varied and its values; ``method`` is the paper's method among them."""
+    """A scenario, the option varied and its values; ``method`` is the paper's method among them.
+
+    ``kind_scenarios``: (robot kind, scenario) pairs for kinds that run a variant of the scenario (one tuned
+    to that kind's force limit); every other kind runs ``scenario``.
+    """
 
     scenario: str
     option: str
     values: tuple[str, ...]
     method: str
     check: Callable[[Mapping[str, Report]], list[Finding]]
+    kind_scenarios: tuple[tuple[str, str], ...] = ()
+
+    def scenario_for(self, robots: str) -> str:
+        """The scenario this experiment runs with robots of kind ``robots``."""
+        return dict(self.kind_scenarios).get(robots, self.scenario)
 
     def findings(self, reports: Mapping[str, Report]) -> list[Finding]:
         return [*self.check(reports), check_no_falls(reports, self.method)]
@@ -98,5 +129,12 @@ EXPERIMENTS = (
     Experiment("adaptive_drop", "controller", ("adaptive", "pd"), "adaptive", check_adaptive_drop),
     Experiment("qp_vs_heuristic", "allocator", ("qp", "heuristic"), "qp", check_qp_vs_heuristic),
     Experiment("terrain_transition", "controller", ("adaptive",), "adaptive", check_terrain_transition),
-    Experiment("heavy_join", "controller", ("adaptive",), "adaptive", check_heavy_join),
+    Experiment(
+        "heavy_join",
+        "controller",
+        ("adaptive",),
+        "adaptive",
+        check_heavy_join,
+        kind_scenarios=(("pusher", "heavy_join_pusher"),),
+    ),
 )

@@ -6,6 +6,10 @@ patches under the robots' bases do not change; it is named by their friction coe
 ``object mu 0.8, feet mu 0.3`` (the paper's transition, the object on grass while the feet are still on
 hardwood). Join phases are ``before r3 joins`` / ``after r3 joins``, plus the 5 s windows either side of the
 join, which is what the paper's heavy-load finding compares.
+
+Each phase also says how often the team pushed at its force limit: the fraction of the coordinator's ticks in
+it at which every robot in contact was allocated its full force and the asked wrench was still out of reach
+(the allocation's residual above the planner's tolerance).
 """
 
 from __future__ import annotations
@@ -17,11 +21,14 @@ from typing import Any
 
 import numpy as np
 
+from coordinator.planner import DELIVERED_TOLERANCE, PlannerConfig
 from protocol.scenario import Scenario
 from quadteam.metrics import TrackingSeries
 from quadteam.runlog import RunLog
 
 JOIN_WINDOW_S = 5.0
+FORCE_LIMIT_N = PlannerConfig().force_limit_n
+"""the per-robot force limit of the coordinator that ``quadteam run`` starts (its default), N"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,6 +44,10 @@ class Phase:
     mean_position_error_m: float
     max_position_error_m: float
     yaw_rmse_rad: float
+    force_limited_fraction: float = math.nan
+    """fraction of the coordinator's ticks in the phase at which every robot in contact was allocated its
+    force limit and the asked wrench was still out of reach (allocation residual > 10 % of it + 1 N, the
+    planner's test); NaN without coordinator ticks"""
 
     def __post_init__(self) -> None:
         if self.kind not in ("join", "terrain"):
@@ -48,8 +59,28 @@ class Phase:
         return asdict(self)
 
 
-def phase_of(name: str, kind: str, series: TrackingSeries, start_s: float, end_s: float) -> Phase:
-    """The figures of ``series`` over ``[start_s, end_s)`` (the last sample counts when end_s is the end)."""
+def force_limited_fraction(
+    run: RunLog, start_s: float, end_s: float, limit_n: float = FORCE_LIMIT_N
+) -> float:
+    """The fraction of coordinator ticks in ``[start_s, end_s)`` at which the robots in contact (at least one)
+    were all allocated ``limit_n`` (to within 1 %) and the asked wrench was still out of reach."""
+    flags = []
+    for log in run.coordinator:
+        if not start_s <= log.sim_time_s < end_s:
+            continue
+        pushing = [f for f, c in zip(log.force_n, log.in_contact, strict=True) if c > 0.5]
+        at_limit = bool(pushing) and min(pushing) >= 0.99 * limit_n
+        asked = float(np.linalg.norm(log.wrench))
+        out_of_reach = float(np.linalg.norm(log.residual)) > DELIVERED_TOLERANCE * asked + 1.0
+        flags.append(at_limit and out_of_reach)
+    return float(np.mean(flags)) if flags else math.nan
+
+
+def phase_of(
+    name: str, kind: str, series: TrackingSeries, start_s: float, end_s: float, run: RunLog | None = None
+) -> Phase:
+    """The figures of ``series`` over ``[start_s, end_s)`` (the last sample counts when end_s is the end);
+    with ``run``, also the fraction of its coordinator ticks there at the force limit."""
     last = (series.t == series.t[-1]) & (end_s >= series.t[-1])
     mask = (series.t >= start_s) & ((series.t < end_s) | last)
     pos, yaw = series.position_error[mask], series.yaw_error[mask]
@@ -64,6 +95,7 @@ def phase_of(name: str, kind: str, series: TrackingSeries, start_s: float, end_s
         mean_position_error_m=math.nan if empty else float(np.mean(pos)),
         max_position_error_m=math.nan if empty else float(pos.max()),
         yaw_rmse_rad=math.nan if empty else float(np.sqrt(np.mean(yaw**2))),
+        force_limited_fraction=math.nan if run is None else force_limited_fraction(run, start_s, end_s),
     )
 
 
@@ -81,10 +113,10 @@ def join_phases(series: TrackingSeries, run: RunLog) -> list[Phase]:
         t, rid = event.sim_time_s, event.subject
         window = JOIN_WINDOW_S
         phases += [
-            phase_of(f"before {rid} joins", "join", series, t0, t),
-            phase_of(f"after {rid} joins", "join", series, t, t_end),
-            phase_of(f"{window:g} s before {rid} joins", "join", series, max(t0, t - window), t),
-            phase_of(f"last {window:g} s ({rid} in)", "join", series, max(t, t_end - window), t_end),
+            phase_of(f"before {rid} joins", "join", series, t0, t, run),
+            phase_of(f"after {rid} joins", "join", series, t, t_end, run),
+            phase_of(f"{window:g} s before {rid} joins", "join", series, max(t0, t - window), t, run),
+            phase_of(f"last {window:g} s ({rid} in)", "join", series, max(t, t_end - window), t_end, run),
         ]
     return phases
 
@@ -133,7 +165,7 @@ def terrain_phases(scenario: Scenario, series: TrackingSeries, run: RunLog) -> l
     phases = []
     for a, b in itertools.pairwise(bounds):
         end = float(series.t[b]) if b < len(labels) else t_end
-        phases.append(phase_of(labels[a], "terrain", series, float(series.t[a]), end))
+        phases.append(phase_of(labels[a], "terrain", series, float(series.t[a]), end, run))
     return phases
 
 

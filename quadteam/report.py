@@ -121,6 +121,11 @@ def _f(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None or math.isnan(value) else f"{value:.{digits}f}"
 
 
+def _pct(fraction: float) -> str:
+    """A fraction as a percentage for a table; n/a for NaN."""
+    return "n/a" if math.isnan(fraction) else f"{100 * fraction:.0f} %"
+
+
 def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
     """The figures a person reads first, as (label, value) rows."""
     return [
@@ -144,13 +149,14 @@ def phases_table(phases: tuple[Phase, ...]) -> list[str]:
         return []
     lines = [
         "| phase | from (s) | to (s) | position RMSE (m) | mean position error (m) | max position error (m) "
-        "| yaw RMSE (rad) |",
-        "|---|---|---|---|---|---|---|",
+        "| yaw RMSE (rad) | robots at force limit |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for p in phases:
         lines.append(
             f"| {p.name} | {p.start_s:.1f} | {p.end_s:.1f} | {_f(p.position_rmse_m)} "
-            f"| {_f(p.mean_position_error_m)} | {_f(p.max_position_error_m)} | {_f(p.yaw_rmse_rad)} |"
+            f"| {_f(p.mean_position_error_m)} | {_f(p.max_position_error_m)} | {_f(p.yaw_rmse_rad)} "
+            f"| {_pct(p.force_limited_fraction)} |"
         )
     return lines
 

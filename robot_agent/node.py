@@ -42,6 +42,8 @@ log = logging.getLogger("robot_agent")
 # How long to wait for an input the tick promises (a state, the named allocation). Long: in lockstep the
 # simulator waits for us, and acting without the input would make the run depend on the machine's load.
 INPUT_TIMEOUT_S = 10.0
+SPAWN_QUERY_TIMEOUT_S = 7 * 24 * 3600.0
+"""how long the spawn query stays open: the agent itself stops waiting when the run stops making progress"""
 
 
 class AgentExit(Exception):
@@ -190,17 +192,36 @@ class AgentNode:
             initial_pose=self.config.start,
             at_step=round(self.config.join_at_s / info.control_period_s),
         )
-        timeout = (
-            self.config.join_at_s + self.config.wait_timeout_s + 10.0
-        )  # the simulator replies at at_step
-        for reply in self.session.get(self.keys.spawn, payload=encode(request), timeout=timeout):
+        # The simulator replies at at_step of simulated time, which a slow lockstep run (A1s run at a tenth of
+        # real time on a loaded machine) reaches any number of wall seconds later: wait while the run goes on
+        # (the object's state keeps coming), and give up after `patience` wall seconds without progress.
+        patience = self.config.wait_timeout_s + 10.0
+        replies = self.session.get(self.keys.spawn, payload=encode(request), timeout=SPAWN_QUERY_TIMEOUT_S)
+        last_step, deadline = -1, time.monotonic() + patience
+        while not (self._stop or self._end is not None):
+            try:
+                reply = replies.try_recv()
+            except zenoh.ZError:  # the query is over: no (more) answers
+                break
+            if reply is None:
+                step = self._object.step if self._object is not None else -1
+                if step != last_step:
+                    last_step, deadline = step, time.monotonic() + patience
+                elif time.monotonic() > deadline:
+                    break
+                time.sleep(0.01)
+                continue
             if reply.ok is None:
                 continue
             answer = decode(reply.ok.payload.to_bytes(), SpawnReply)
             if not answer.accepted:
                 raise AgentExit(f"the simulator refused to spawn {self.config.robot_id!r}: {answer.reason}")
             return answer
-        raise AgentExit(f"no answer to the spawn request on {self.keys.spawn} within {timeout:.0f} s")
+        if self._stop:
+            raise AgentExit("stopped while waiting to be spawned")
+        if self._end is not None:
+            raise AgentExit(f"the run ended before {self.config.robot_id!r} was spawned")
+        raise AgentExit(f"no answer to the spawn request: the run made no progress in {patience:.0f} s")
 
     # --- the loop -----------------------------------------------------------------------------------------
 

@@ -2,9 +2,10 @@
 
     python scripts/reproduce.py [--robots a1|pusher] [--out runs/reproduce] [--only NAME ...]
 
-Each experiment runs its variants with ``quadteam compare`` logic into ``OUT/<scenario>/<variant>/`` (a full
-report each) and writes ``OUT/<scenario>/summary.md``; ``OUT/findings.md`` lists every claim with the numbers
-measured. Exits 1 when any claim does not hold, 2 on bad arguments.
+Each experiment runs its variants with ``quadteam compare`` logic into ``OUT/<experiment>/<variant>/`` (a
+full report each; an experiment may run a variant of its scenario tuned to the robot kind, e.g.
+``heavy_join_pusher``) and writes ``OUT/<experiment>/summary.md``; ``OUT/findings.md`` lists every claim with
+the numbers measured. Exits 1 when any claim does not hold, 2 on bad arguments.
 """
 
 from __future__ import annotations
@@ -31,12 +32,11 @@ def main(argv: list[str] | None = None) -> int:
     lines = [f"# The paper's findings, reproduced with `{args.robots}` robots", ""]
     failed = 0
     for experiment in (e for e in EXPERIMENTS if e.scenario in args.only):
-        scenario = load_scenario(experiment.scenario)
+        source = experiment.scenario_for(args.robots)
+        scenario = load_scenario(source)
         variation = Variation(experiment.option, experiment.values)
         options = RunOptions(robots=args.robots, progress=False)
-        results = run_comparison(
-            scenario, experiment.scenario, options, [variation], args.out / scenario.name
-        )
+        results = run_comparison(scenario, source, options, [variation], args.out / experiment.scenario)
         reports = {variant.settings[0][1]: report for variant, report in results}
         findings: list[Finding] = experiment.findings(reports)
         lines += [f"## {scenario.name}", "", "| claim | measured | holds |", "|---|---|---|"]

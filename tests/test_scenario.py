@@ -319,9 +319,11 @@ def test_loading_by_path_equals_loading_by_name() -> None:
 
 
 def test_heavy_join_starts_with_two_robots_and_a_third_joins_later() -> None:
-    scenario = load_scenario("heavy_join")
-    assert scenario.object.mass_kg == 18.0
-    assert [r.join_at_s for r in scenario.robots] == [0.0, 0.0, 10.0]
+    for name in ("heavy_join", "heavy_join_pusher"):
+        scenario = load_scenario(name)
+        assert scenario.object.mass_kg == 18.0
+        first, second, third = (r.join_at_s for r in scenario.robots)
+        assert first == second == 0.0 < third
 
 
 def test_three_pushers_has_grippy_ground_past_x_0_6() -> None:
