@@ -44,7 +44,7 @@ def decode(payload: bytes | bytearray | memoryview, expected: type[M] | None = N
         if key not in raw:
             raise DecodeError(key, "missing field")
     if extra := [k for k in raw if k not in ("kind", "v", "body")]:
-        raise DecodeError(str(extra[0]), "unknown field")
+        raise DecodeError("payload", f"unknown field {extra[0]!r} (a message holds kind, v and body)")
     kind = raw["kind"]
     cls = _BY_KIND.get(kind) if isinstance(kind, str) else None
     if cls is None:

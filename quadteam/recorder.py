@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import BinaryIO
 
 import zenoh
-from mcap.reader import make_reader
+from mcap.exceptions import EndOfFile
+from mcap.reader import NonSeekingReader
 from mcap.writer import Writer
 
 from protocol.codec import decode
@@ -98,7 +99,16 @@ class Recorder:
 
 
 def read_records(path: Path) -> Iterator[Record]:
-    """Every record of a log written by :class:`Recorder`, in the order they were written."""
+    """Every record of a log written by :class:`Recorder`, in the order they were written.
+
+    Read as a stream, front to back: a log cut short by a kill has no summary at its end (which a seeking
+    reader looks for first) and may end in a partial record; it reads up to its last whole record.
+    """
     with path.open("rb") as stream:
-        for _schema, channel, message in make_reader(stream).iter_messages(log_time_order=False):
+        messages = NonSeekingReader(stream).iter_messages(log_time_order=False)
+        while True:
+            try:
+                _schema, channel, message = next(messages)
+            except (StopIteration, EndOfFile):
+                return
             yield Record(channel.topic, message.log_time, message.data)

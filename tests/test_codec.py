@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError, FieldError
 from protocol.messages import (
+    MAX_MJCF_CHARS,
     MESSAGE_TYPES,
     SCHEMA_VERSION,
     Allocation,
@@ -207,3 +208,28 @@ def test_mutated_valid_messages_decode_or_raise_decode_error(kind: str, data: st
         assert exc.field.startswith(f"{kind}.")  # a cross-field check may name the other field
     else:
         assert decode(encode(message)) == message
+
+
+@pytest.mark.parametrize(
+    ("field", "bad"), [("kp", math.nan), ("kd", math.inf), ("tau", -math.inf), ("q", math.nan)]
+)
+def test_a_command_with_a_non_finite_gain_or_torque_is_refused_naming_it(field: str, bad: float) -> None:
+    raw = _raw("robot_command")
+    raw["body"][field][2] = bad
+    with pytest.raises(DecodeError, match=re.escape(f"robot_command.{field}[2]: must be finite")):
+        decode(_pack(raw))
+
+
+def test_a_command_with_more_joints_than_any_robot_has_is_refused() -> None:
+    raw = _raw("robot_command")
+    for field in ("q", "dq", "kp", "kd", "tau"):
+        raw["body"][field] = [0.0] * 33
+    with pytest.raises(DecodeError, match=r"robot_command.q: expected 1 to 32 numbers, got 33"):
+        decode(_pack(raw))
+
+
+def test_a_spawn_request_with_an_mjcf_over_the_limit_is_refused() -> None:
+    raw = _raw("spawn_request")
+    raw["body"]["mjcf"] = "<mujoco>" + " " * MAX_MJCF_CHARS + "</mujoco>"
+    with pytest.raises(DecodeError, match=r"spawn_request.mjcf: .*2000000"):
+        decode(_pack(raw), SpawnRequest)

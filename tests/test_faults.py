@@ -25,10 +25,13 @@ from protocol.messages import (
     WorldEvent,
     WorldTick,
 )
+from protocol.scenario import load_scenario
 from protocol.session import open_session
 from quadteam.launcher import Launched, ProcessSpec
+from quadteam.metrics import compute_metrics
 from quadteam.recorder import Recorder, read_records
 
+from detection import record_detection
 from driver import TeamRun
 from worlds import write_scenario
 
@@ -106,10 +109,14 @@ def test_coordinator_killed_agent_goes_safe_within_0_1_s_and_resumes_when_it_res
     statuses = _statuses(messages, "r1")
     assert any(s.mode == "push" for s in statuses if s.step <= last_before)
     safe = next(s.step for s in statuses if s.step > last_before and s.mode == "idle")
+    record_detection("agent safe after the last allocation", (safe - last_before) * CONTROL_PERIOD_S,
+                     "s simulated")  # fmt: skip
     assert (safe - last_before) * CONTROL_PERIOD_S <= 0.1
     between = [s for s in statuses if safe <= s.step < first_after]
     assert between and all(s.mode == "idle" for s in between)  # no push on stale forces
-    assert any(s.mode == "push" for s in statuses if s.step > first_after)  # back to work
+    back = next(s.step for s in statuses if s.step > first_after and s.mode == "push")  # back to work
+    record_detection("agent pushing after the restarted coordinator's first allocation",
+                     (back - first_after) * CONTROL_PERIOD_S, "s simulated")  # fmt: skip
     poses = {m.step: m for m in messages if isinstance(m, ObjectState)}
     assert abs(poses[first_after - 1].velocity[0]) < 0.02  # nobody pushed it while the coordinator was away
     assert poses[9 * 500 - 1].pose[0] > poses[first_after].pose[0] + 0.05  # pushed again once it was back
@@ -137,6 +144,8 @@ def test_simulator_killed_agent_and_coordinator_exit_at_once_saying_so(team: Tea
         observer.close()
     # the liveliness token goes with the TCP link at once; 0.25 s is left for a clean run_end to arrive first.
     # About 0.4 s on a quiet machine (README); the bound leaves room for a loaded one, this is no benchmark.
+    for process, seconds in exits.items():
+        record_detection(f"{process} exited after the simulator's kill", seconds, "s wall")
     assert all(0.2 < t < 3.0 for t in exits.values()), exits
     for p in (agent, coordinator):
         assert "the simulator went away without ending the run" in p.tail(2), p.tail(2)
@@ -151,15 +160,31 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
     victim = team.agent("r2", "--start=-1.3,1.5,0", "--offset=0.2")
     stopped = threading.Event()
 
+    stopped_at: list[float] = []
+
     def hang() -> None:
         victim.popen.send_signal(signal.SIGSTOP)
+        stopped_at.append(time.monotonic())
         stopped.set()
 
-    observer = Observer(team, _at_time(2.0, hang))
+    dropped_wall: list[float] = []
+    readmitted_wall: list[float] = []
+    hang_at_2_s = _at_time(2.0, hang)
+
+    def on_message(key: str, message: Message) -> None:
+        hang_at_2_s(key, message)
+        if isinstance(message, WorldEvent) and message.subject == "r2":
+            if message.kind == "robot_dropped":
+                dropped_wall.append(time.monotonic())
+            elif message.kind == "robot_joined" and "re-admitted" in message.detail:
+                readmitted_wall.append(time.monotonic())
+
+    observer = Observer(team, on_message)
     try:
         assert stopped.wait(60.0), team.logs()
         time.sleep(2.0)  # well past the deadline: the barrier goes on without it
         victim.popen.send_signal(signal.SIGCONT)
+        resumed_at = time.monotonic()
         codes = team.wait_all(timeout_s=120.0)
         assert set(codes.values()) == {0}, team.logs()
     finally:
@@ -167,6 +192,9 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
     events = [m for m in messages if isinstance(m, WorldEvent) and m.subject == "r2"]
     dropped = next(e for e in events if e.kind == "robot_dropped")
     back = next(e for e in events if e.kind == "robot_joined" and "re-admitted" in e.detail)
+    record_detection("dropped from the barrier after SIGSTOP (2 x 0.25 s deadline)",
+                     dropped_wall[0] - stopped_at[0], "s wall")  # fmt: skip
+    record_detection("re-admitted after SIGCONT", readmitted_wall[0] - resumed_at, "s wall")
     assert (
         dropped.sim_time_s >= 2.0 and "missed 2 deadlines" in dropped.detail and "damping" in dropped.detail
     )
@@ -214,5 +242,109 @@ def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_
         assert stats[participant]["injected_dropped"] > 0 and stats[participant]["injected_delayed"] > 0
     dropped = stats["r1"]["injected_dropped"] + stats["coordinator"]["injected_dropped"]
     assert 0 < stats["simulator"]["missed_deadlines"] <= dropped * 3  # a lost answer costs one deadline
+    record_detection(f"missed deadlines (0.05 s each) for {dropped:g} dropped publications",
+                     stats["simulator"]["missed_deadlines"], "count")  # fmt: skip
     poses = [m.pose for m in messages if isinstance(m, ObjectState)]
     assert len(poses) == 1500 and poses[-1][0] > 0.05  # the run finished and the team pushed
+
+
+def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_again_after(
+    team: TeamRun,
+) -> None:
+    scenario = write_scenario(team.tmp / "wire.toml", duration=10.0)
+    team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder", "--deadline", "0.25",
+                   "--max-misses", "2")  # fmt: skip
+    coordinator = _coordinator(team, scenario)
+    team.agent("r1", "--start=-1.3,0,0")
+    stopped = threading.Event()
+    stopped_at: list[float] = []
+    safe_wall: list[float] = []
+
+    def hang() -> None:
+        coordinator.popen.send_signal(signal.SIGSTOP)
+        stopped_at.append(time.monotonic())
+        stopped.set()
+
+    hang_at_3_s = _at_time(3.0, hang)
+
+    def on_message(key: str, message: Message) -> None:
+        hang_at_3_s(key, message)
+        if stopped.is_set() and not safe_wall and isinstance(message, AgentStatus) and message.mode == "idle":
+            safe_wall.append(time.monotonic())
+
+    observer = Observer(team, on_message)
+    try:
+        assert stopped.wait(60.0), team.logs()
+        time.sleep(2.0)  # well past the deadline: the barrier goes on without it
+        coordinator.popen.send_signal(signal.SIGCONT)
+        codes = team.wait_all(timeout_s=120.0)
+        assert set(codes.values()) == {0}, team.logs()  # no frozen run, and the coordinator carried on
+    finally:
+        messages = observer.close()
+    steps = sorted(m.step for m in messages if isinstance(m, Allocation))
+    gap = max(range(1, len(steps)), key=lambda i: steps[i] - steps[i - 1])
+    last_before, first_after = steps[gap - 1], steps[gap]
+    # the hang at 3 s as the observer saw it (later in the run, on a loaded machine), then the resume
+    assert last_before >= 1490 and first_after - last_before > 50
+    events = [m for m in messages if isinstance(m, WorldEvent) and m.kind != "deadline_missed"]
+    dropped = [m for m in events if m.kind == "robot_dropped" and m.subject == "coordinator"]
+    assert any(last_before <= m.step < first_after and "missed 2 deadlines" in m.detail for m in dropped), (
+        last_before, first_after, events)  # fmt: skip
+    statuses = _statuses(messages, "r1")
+    assert any(s.mode == "push" for s in statuses if s.step <= last_before)
+    # the ticks name the newest allocation whose author answered the barrier: the agents act on that one
+    ticks = {m.step: m for m in messages if isinstance(m, WorldTick)}
+    named = ticks[first_after].allocation_step
+    assert named <= last_before
+    # that allocation is acted on up to 0.1 s old (--max-allocation-age), not one tick more: from then on
+    # until the coordinator is back the robot holds a safe stance, no push on stale forces
+    stale = named + round(0.1 / CONTROL_PERIOD_S) + 1
+    between = [s for s in statuses if stale <= s.step < first_after]
+    assert between and all(s.mode == "idle" for s in between)
+    safe = first_after  # where the run of safe ticks that lasts until the coordinator's return begins
+    for status in reversed([s for s in statuses if named < s.step < first_after]):
+        if status.mode != "idle":
+            break
+        safe = status.step
+    assert safe <= stale
+    record_detection("agent safe after the allocation its ticks name", (safe - named) * CONTROL_PERIOD_S,
+                     "s simulated")  # fmt: skip
+    # the next allocation was due a coordinator period (5 ticks) after it: safe within 0.1 s of going without
+    record_detection("agent safe after the allocation that never came was due",
+                     (safe - named - 5) * CONTROL_PERIOD_S, "s simulated")  # fmt: skip
+    record_detection("agent safe after the SIGSTOP", safe_wall[0] - stopped_at[0], "s wall")
+    back = next(s.step for s in statuses if s.step > first_after and s.mode == "push")
+    record_detection("agent pushing after the resumed coordinator's first allocation",
+                     (back - first_after) * CONTROL_PERIOD_S, "s simulated")  # fmt: skip
+    poses = {m.step: m for m in messages if isinstance(m, ObjectState)}
+    assert abs(poses[first_after - 1].velocity[0]) < 0.02  # nobody pushed it while the coordinator hung
+    assert poses[10 * 500 - 1].pose[0] > poses[first_after].pose[0] + 0.05  # pushed again once it was back
+    stats = {m.participant_id: m.as_dict() for m in messages if isinstance(m, ProcessStats)}
+    assert stats["simulator"]["readmitted_nodes"] >= 1
+
+
+def test_a_recorder_killed_mid_run_keeps_its_log_up_to_the_kill_and_the_run_goes_on(team: TeamRun) -> None:
+    scenario = write_scenario(team.tmp / "wire.toml", duration=4.0)
+    out = team.tmp / "results"
+    team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder")
+    _coordinator(team, scenario)
+    team.agent("r1", "--start=-1.3,0,0")
+    args = (str(scenario), "--out", str(out), "--connect", team.endpoint, "--namespace", team.namespace)
+    recorder = team.team.start(ProcessSpec("record", "quadteam.record", args))
+    log = out / "run.mcap"
+    deadline = time.monotonic() + 120.0
+    while not (log.exists() and log.stat().st_size > 200_000):  # well into the run
+        assert time.monotonic() < deadline and recorder.popen.poll() is None, team.logs()
+        time.sleep(0.05)
+    recorder.popen.kill()
+    size_at_kill = log.stat().st_size
+    assert team.team.wait(recorder, 10.0) == -9
+    codes = {p.spec.name: team.team.wait(p, 120.0) for p in team.team.processes if p is not recorder}
+    assert set(codes.values()) == {0}, team.logs()  # an observer's death does not stop the run
+    records = list(read_records(log))  # no summary section: read as a stream, up to the last whole record
+    steps = [m.step for m in (r.message() for r in records) if isinstance(m, WorldTick)]
+    assert steps == list(range(len(steps))) and len(steps) > 50  # every tick up to the kill, in order
+    assert log.stat().st_size == size_at_kill
+    record_detection("ticks kept in the killed recorder's log", len(steps), "count")
+    metrics = compute_metrics(load_scenario(scenario), records)  # the report, from the cut log alone
+    assert metrics.sim_time_s == pytest.approx((len(steps) - 1) * CONTROL_PERIOD_S)

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from detection import record_detection
 from worlds import write_scenario
 
 # subnets inside the test's own namespaces only; nothing outside them is reachable from there
@@ -125,6 +126,15 @@ def _wait_for_log(path: Path, text: str, popen: subprocess.Popen[bytes], timeout
         time.sleep(0.05)
 
 
+def _when_logged(path: Path, text: str, until: float) -> float | None:
+    """The monotonic time at which ``text`` is first seen in ``path`` (polled), or None by ``until``."""
+    while time.monotonic() < until:
+        if text in path.read_text(errors="replace"):
+            return time.monotonic()
+        time.sleep(0.02)
+    return None
+
+
 def _wait(popen: subprocess.Popen[bytes], timeout_s: float) -> int | None:
     try:
         return popen.wait(timeout=timeout_s)
@@ -197,9 +207,18 @@ def test_a_partition_between_hosts_drops_the_agent_and_it_comes_back_when_the_li
     time.sleep(1.0)
     # the agent's host loses its only link for 2 s: less than Zenoh's 10 s lease, so its session survives
     veth = f"{agent_ns}v2"
+    sim_log = hosts.log_dir / "simulator.log"
     _check(_ip("-n", agent_ns, "link", "set", veth, "down"))
-    time.sleep(2.0)
+    down_at = time.monotonic()
+    dropped = _when_logged(sim_log, "robot_dropped r1", until=down_at + 2.0)
+    time.sleep(max(0.0, down_at + 2.0 - time.monotonic()))
     _check(_ip("-n", agent_ns, "link", "set", veth, "up"))
+    up_at = time.monotonic()
+    back = _when_logged(sim_log, "robot_joined r1 re-admitted", until=up_at + 30.0)
+    if dropped is not None:
+        record_detection("agent dropped after its link went down", dropped - down_at, "s wall")
+    if back is not None:
+        record_detection("agent re-admitted after its link came back", back - up_at, "s wall")
     assert _wait(simulator, 120.0) == 0, hosts.logs()
     assert _wait(agent, 15.0) == 0, hosts.logs()
     assert _wait(recorder, 15.0) == 0, hosts.logs()

@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+from detection import record_detection
 from worlds import write_scenario
 
 
@@ -81,7 +82,11 @@ def test_the_simulator_killed_fails_the_run_naming_it_and_leaves_no_process(tmp_
         children = [_child(run.pid, arg) for arg in ("simulator", "coordinator", "--id=r1")]
         _wait_for_log(out / "logs" / "simulator.log", " started ")
         os.kill(children[0], signal.SIGKILL)
+        killed_at = time.monotonic()
         _, stderr = run.communicate(timeout=30)
+        record_detection(
+            "quadteam run exited after the simulator's kill", time.monotonic() - killed_at, "s wall"
+        )
     finally:
         if run.poll() is None:
             run.kill()

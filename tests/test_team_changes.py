@@ -15,6 +15,7 @@ from quadteam.launcher import ProcessSpec
 from quadteam.metrics import compute_metrics
 from quadteam.recorder import Recorder, read_records
 
+from detection import record_detection
 from driver import TeamRun
 from worlds import write_scenario
 
@@ -67,7 +68,9 @@ def test_robot_added_mid_run_and_one_killed_the_run_completes_and_tracks(tmp_pat
     assert set(robots) == {"r1", "r2", "r3"}
     assert robots["r1"].joined_at == 0.0 and robots["r1"].left_at is None
     assert robots["r3"].joined_at is not None and robots["r3"].joined_at > 0.0  # spawned mid-run
-    assert robots["r2"].left_at is not None and 6.0 <= robots["r2"].left_at < 6.1  # within 100 ms of the kill
+    assert robots["r2"].left_at is not None
+    record_detection("killed agent's robot left after the kill", robots["r2"].left_at - 6.0, "s simulated")
+    assert 6.0 <= robots["r2"].left_at < 6.1  # within 100 ms of the kill
     assert metrics.final_position_error_m < 0.1
     states = [r.message() for r in read_records(tmp_path / "run.mcap")]
     assert sum(isinstance(m, ObjectState) for m in states) == 5000

@@ -5,6 +5,7 @@ The test process stands in for the coordinator: it is a lockstep participant tha
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -20,6 +21,7 @@ from protocol.messages import Allocation, ObjectState, RobotAllocation, RobotCom
 from protocol.session import reliable_publisher
 from quadteam.recorder import read_records
 
+from detection import record_detection
 from driver import Driver, TeamRun
 from worlds import write_scenario
 
@@ -82,6 +84,19 @@ def test_allocated_push_moves_the_object_forward(team: TeamRun) -> None:
     assert poses[-1][0] > 0.2  # 25 N against 11.8 N of Coulomb friction, once the pusher has arrived
     assert abs(poses[-1][1]) < 0.05 and abs(poses[-1][2]) < 0.05
     assert driver.stats("simulator")["missed_deadlines"] == 0
+
+
+def test_an_allocation_for_a_robot_the_world_never_had_is_counted_and_the_team_pushes_on(
+    team: TeamRun,
+) -> None:
+    push = _push(25.0)
+    ghost = dataclasses.replace(push.robots[0], robot_id="r9", contact_offset_m=0.1)
+    driver = _run(team, duration=3.0, allocation=dataclasses.replace(push, robots=(*push.robots, ghost)))
+    unknown = driver.stats("r1")["unknown_robot_allocations"]
+    assert 1000 <= unknown <= 1500  # counted (and logged) once per allocation it acted on: every tick
+    assert driver.stats("r1")["rejected_messages"] == 0
+    poses = driver.object_poses()
+    assert len(poses) == 1500 and poses[-1][0] > 0.05  # its own share was still applied
 
 
 def test_without_allocation_the_object_stays_put(team: TeamRun) -> None:
@@ -198,6 +213,7 @@ def test_killed_agent_is_dropped_at_once_and_its_robot_leaves(team: TeamRun) -> 
         driver.close()
     left = [e for e in driver.of_type(WorldEvent) if e.kind == "robot_left"]
     assert [e.subject for e in left] == ["r2"]
+    record_detection("killed agent's robot left after the kill", left[0].sim_time_s - 1.0, "s simulated")
     assert 1.0 <= left[0].sim_time_s < 1.2  # liveliness, not the 30 s deadline
     assert driver.stats("simulator")["missed_deadlines"] == 0
 
