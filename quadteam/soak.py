@@ -62,7 +62,6 @@ LOSS_COUNTERS = frozenset(
         "missing_reports",  # coordinator: a robot report that never came for a tick
         "missing_object_states",
         "rejected_reports",
-        "older_reports_used",
         "missing_states",  # agents: a tick whose states never came
         "missing_allocations",
         "skipped_ticks",
@@ -73,7 +72,14 @@ LOSS_COUNTERS = frozenset(
 )
 """counters (of ``ProcessStats``) that count a message lost, late, refused or answered without"""
 
+DEPARTURE_COUNTERS = frozenset({"older_reports_used", "commands_after_leave"})
+"""counters that a robot leaving also moves: the coordinator planning on a robot's last report for a tick
+that no longer lists it (the tick came before the ``robot_left`` event; with no missing report and no robot
+dropped, only a departure does that), the simulator ignoring a command a departed robot sent before its token
+went. Each may count at most one per departure."""
+
 LOSS_EVENTS = ("robot_dropped", "deadline_missed")
+SHOWN_COUNTERS = ("safe_ticks", "ticks_per_s", "real_time_factor")
 """world events that only a missed deadline causes"""
 
 OBJECT_SPEED_M_S = 0.02
@@ -340,13 +346,12 @@ class SoakReport:
                 f"{m.max_mb:>9.1f}{m.growth_mb:>11.1f}{m.slope_mb_per_min:>9.3f}{m.late_slope_mb_per_min:>8.3f}"
                 f"  {'yes' if m.flat else 'NO'}"
             )
-        out += ["", "counters (last ProcessStats of each process; loss counters marked *):"]
+        out += ["", "counters (last ProcessStats of each process; loss counters marked *, departure ones +):"]
         for pid, values in self.counters.items():
             shown = ", ".join(
-                f"{'*' if n in LOSS_COUNTERS else ''}{n}={v:g}"
+                f"{'*' if n in LOSS_COUNTERS else '+' if n in DEPARTURE_COUNTERS else ''}{n}={v:g}"
                 for n, v in values.items()
-                if n in LOSS_COUNTERS
-                or n in ("safe_ticks", "commands_after_leave", "ticks_per_s", "real_time_factor")
+                if n in LOSS_COUNTERS or n in DEPARTURE_COUNTERS or n in SHOWN_COUNTERS
             )
             out.append(f"  {pid}: {shown}")
         reported = set(self.counters)
@@ -548,6 +553,11 @@ class Soak:
         problems += [f"{m.process}: memory not flat (growth {m.growth_mb:.1f} MB, "
                      f"{m.slope_mb_per_min:.3f} MB/min)" for m in memory if not m.flat]  # fmt: skip
         problems += [f"{pid}: loss counters {values}" for pid, values in found.items()]
+        departures = sum(v.leave_by != "end" for v in self.visits)
+        for pid, values in counters.items():
+            problems += [f"{pid}: {name} = {value:g}, more than the {departures} departures explain"
+                         for name, value in values.items()
+                         if name in DEPARTURE_COUNTERS and value > departures]  # fmt: skip
         problems += [f"{n} {kind} events" for kind, n in loss_events.items()]
         if observer.undecodable:
             problems.append(f"{observer.undecodable} undecodable messages seen")
@@ -615,6 +625,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: half the period)")  # fmt: skip
     parser.add_argument("--max-growth", type=float, default=16.0, help="MB after the warm-up (default: 16)")
     parser.add_argument("--max-slope", type=float, default=0.5, help="MB per simulated minute (default: 0.5)")
+    parser.add_argument("--deadline", type=float, default=2.0,
+                        help="the barrier's deadline, wall s (default: 2, as quadteam run)")  # fmt: skip
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
     return parser
 
@@ -632,6 +644,7 @@ def main(argv: list[str] | None = None) -> int:
         warmup_s=args.warmup if args.warmup is not None else args.period / 2,
         max_growth_mb=args.max_growth,
         max_slope_mb_per_min=args.max_slope,
+        deadline_s=args.deadline,
         log_level=args.log_level,
     )
     report = run_soak(options, stop_on_signal=True)

@@ -263,9 +263,10 @@ class AgentNode:
             )
             if found and not any(a.step == step for a in self._allocations):
                 found = False
-            if not found:
+            if not found and not self._interrupted():
                 self.counters["missing_allocations"] += 1
                 log.warning("allocation of step %d did not arrive; using the newest one", step)
+            if not found:
                 return self._allocations[-1] if self._allocations else None
             return next(a for a in self._allocations if a.step == step)
 
@@ -297,6 +298,8 @@ class AgentNode:
                 return
             states = self._wait_state(tick.step)
             if states is None:
+                if self._interrupted():
+                    continue  # stopping, or the run is over: not a lost state
                 self.counters["missing_states"] += 1
                 log.warning("no state for step %d", tick.step)
                 continue
