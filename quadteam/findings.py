@@ -59,6 +59,9 @@ def check_qp_vs_heuristic(reports: Mapping[str, Report]) -> list[Finding]:
         Finding("QP: no contact loss", f"{qp.contact_losses} losses", qp.contact_losses == 0),
         Finding("heuristic: at least one contact loss", f"{heuristic.contact_losses} losses",
                 heuristic.contact_losses >= 1),
+        Finding("heuristic tracks worse (position RMSE)",
+                f"{heuristic.position_rmse_m:.3f} m vs {qp.position_rmse_m:.3f} m",
+                heuristic.position_rmse_m > qp.position_rmse_m),
     ]  # fmt: skip
 
 
