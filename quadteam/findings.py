@@ -7,6 +7,7 @@ the paper's claim holds. ``scripts/reproduce.py`` runs them and asserts the find
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
@@ -29,6 +30,8 @@ limit with the asked wrench still out of reach in at least this fraction of the 
 before it (see :func:`quadteam.phases.force_limited_fraction`)"""
 RECOVERED_FRACTION = 0.5
 """terrain_transition: recovered means the final error is at most this fraction of the peak error on grass"""
+MIN_PHASE_S = 0.5
+"""terrain_transition: shorter phases (a moment at a patch's edge) do not count for the mean error on grass"""
 
 
 def _find_phase(report: Report, name: str) -> Phase:
@@ -71,7 +74,9 @@ def check_terrain_transition(reports: Mapping[str, Report]) -> list[Finding]:
     on_grass = [p for p in report.phases if p.name.startswith("object mu 0.8")]
     if not on_grass:
         return [Finding("the object reaches the grass", "no phase with the object on mu 0.8", False)]
-    grass = max(p.mean_position_error_m for p in on_grass)
+    grass = max(
+        (p.mean_position_error_m for p in on_grass if p.end_s - p.start_s >= MIN_PHASE_S), default=math.nan
+    )
     peak = max(p.max_position_error_m for p in on_grass)
     final = report.metrics.final_position_error_m
     return [
