@@ -38,6 +38,7 @@ from typing import Any
 
 import zenoh
 
+from coordinator.node import REPORT_MAX_AGE_S, CoordinatorConfig
 from protocol.codec import decode
 from protocol.errors import DecodeError
 from protocol.messages import Message, ObjectState, ProcessStats, WorldEvent, WorldTick
@@ -72,15 +73,20 @@ LOSS_COUNTERS = frozenset(
 )
 """counters (of ``ProcessStats``) that count a message lost, late, refused or answered without"""
 
-DEPARTURE_COUNTERS = frozenset({"older_reports_used", "commands_after_leave"})
-"""counters that a robot leaving also moves: the coordinator planning on a robot's last report for a tick
-that no longer lists it (the tick came before the ``robot_left`` event; with no missing report and no robot
-dropped, only a departure does that), the simulator ignoring a command a departed robot sent before its token
-went. Each may count at most one per departure."""
+DEPARTURE_COUNTERS = {
+    "older_reports_used": round(REPORT_MAX_AGE_S * CoordinatorConfig().rate_hz),
+    "commands_after_leave": 1,
+}
+"""counters that a robot leaving also moves, with how many each departure may explain: the coordinator plans
+on a robot's last report for up to 0.1 s of ticks that no longer list it, until the ``robot_left`` event
+reaches it (with no missing report and no robot dropped, only a departure does that: 10 plans at 100 Hz);
+the simulator ignores the one command a departed robot may have had in flight when its token went"""
 
 LOSS_EVENTS = ("robot_dropped", "deadline_missed")
-SHOWN_COUNTERS = ("safe_ticks", "ticks_per_s", "real_time_factor")
 """world events that only a missed deadline causes"""
+
+SHOWN_COUNTERS = ("safe_ticks", "ticks_per_s", "real_time_factor")
+"""other counters the table shows"""
 
 OBJECT_SPEED_M_S = 0.02
 PERMANENT_OFFSET_M = 0.2
@@ -557,7 +563,7 @@ class Soak:
         for pid, values in counters.items():
             problems += [f"{pid}: {name} = {value:g}, more than the {departures} departures explain"
                          for name, value in values.items()
-                         if name in DEPARTURE_COUNTERS and value > departures]  # fmt: skip
+                         if value > DEPARTURE_COUNTERS.get(name, math.inf) * departures]  # fmt: skip
         problems += [f"{n} {kind} events" for kind, n in loss_events.items()]
         if observer.undecodable:
             problems.append(f"{observer.undecodable} undecodable messages seen")

@@ -36,7 +36,10 @@ def test_robot_added_mid_run_and_one_killed_the_run_completes_and_tracks(tmp_pat
         late = (f"{sys.executable} -m robot_agent --id r3 --offset=-0.2 --start=-1.3,-1.5,0 "
                 f"--connect {team.endpoint} --namespace {team.namespace}")  # fmt: skip
         log = (tmp_path / "logs" / "agent-r3.log").open("wb")
-        third = subprocess.Popen(["sh", "-c", f"sleep 5; exec {late}"], stdout=log, stderr=subprocess.STDOUT,
+        # once the run has started (however loaded the machine), and a little later
+        sim_log = tmp_path / "logs" / "simulator.log"
+        wait = f"until grep -qs ' started ' {sim_log}; do sleep 0.1; done; sleep 2"
+        third = subprocess.Popen(["sh", "-c", f"{wait}; exec {late}"], stdout=log, stderr=subprocess.STDOUT,
                                  start_new_session=True)  # fmt: skip
         session = open_session(team.session_options())
         killed = threading.Event()
