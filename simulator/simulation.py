@@ -83,6 +83,7 @@ class Simulation:
         robot_spec, slot = parse_robot(request.robot_id, request.kind, request.mjcf, self.step)
         root = robot_spec.worldbody.first_body()
         frame = self.spec.worldbody.add_frame()
+        frame.name = _mount_name(request.robot_id)
         frame.attach_body(root, f"{request.robot_id}/", "")
         try:
             self._recompile()
@@ -108,6 +109,8 @@ class Simulation:
         slot = self.robots.pop(robot_id)
         self.departed[robot_id] = slot
         self.spec.delete(self.spec.body(slot.root_name(self.model)))
+        # the frame the robot was attached to outlives its body: left in, every departure would grow the spec
+        self.spec.delete(self.spec.frame(_mount_name(robot_id)))
         self._recompile()
 
     def damp_robot(self, robot_id: str) -> None:
@@ -216,3 +219,8 @@ class Simulation:
             object_height_m=self.scenario.object.size[2],
             robots=tuple(self.robots),
         )
+
+
+def _mount_name(robot_id: str) -> str:
+    """The name of the world frame a robot is attached to (no robot's own, prefixed, name has a colon)."""
+    return f"mount:{robot_id}"

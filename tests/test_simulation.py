@@ -186,6 +186,19 @@ def test_removed_robot_leaves_the_world_and_the_rest_keeps_its_state() -> None:
     np.testing.assert_allclose(sim.object_state().pose, undisturbed.object_state().pose, atol=1e-9)
 
 
+def test_robots_coming_and_going_leave_nothing_of_theirs_in_the_world_spec() -> None:
+    sim = Simulation(scenario())
+
+    def elements() -> list[int]:
+        return [len(getattr(sim.spec, k)) for k in ("bodies", "frames", "geoms", "actuators", "sensors")]
+
+    before = elements()
+    for i in range(3):
+        sim.add_robot(_request(robot_id=f"r{i}"))
+        sim.remove_robot(f"r{i}")
+    assert elements() == before
+
+
 def test_plate_force_reports_the_push_on_the_object() -> None:
     sim = Simulation(scenario(terrain=[{"friction": 2.0, "region": [-20.0, 20.0, -20.0, 20.0]}]))
     # plate front 0.27 m ahead of the centre: touching the -x face at x = -0.4
