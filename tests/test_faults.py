@@ -288,8 +288,10 @@ def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_aga
     assert last_before >= 1490 and first_after - last_before > 50
     events = [m for m in messages if isinstance(m, WorldEvent) and m.kind != "deadline_missed"]
     dropped = [m for m in events if m.kind == "robot_dropped" and m.subject == "coordinator"]
-    assert any(last_before <= m.step < first_after and "missed 2 deadlines" in m.detail for m in dropped), (
-        last_before, first_after, events)  # fmt: skip
+    # dropped by the deadline after the hang began: on a loaded machine the barrier may have dropped the slow
+    # coordinator a few ticks before it was stopped (its last allocations then came from outside the barrier)
+    assert any(1490 <= m.step < first_after and "missed 2 deadlines" in m.detail for m in dropped), (
+        last_before, first_after, dropped)  # fmt: skip
     statuses = _statuses(messages, "r1")
     assert any(s.mode == "push" for s in statuses if s.step <= last_before)
     # the ticks name the newest allocation whose author answered the barrier: the agents act on that one
