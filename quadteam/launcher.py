@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -22,11 +23,38 @@ log = logging.getLogger("quadteam")
 STOP_GRACE_S = 5.0
 
 
+PORT_FLOOR = 20000
+"""the lowest port :func:`free_tcp_port` picks, above the well-known and most registered services' ports"""
+
+
 def free_tcp_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+    """A TCP port on 127.0.0.1 that nothing listens on right now, outside the kernel's ephemeral range.
+
+    Every peer listens on ``tcp/127.0.0.1:0``, which the kernel answers from its ephemeral range: a port
+    picked there could be handed to one of them before the simulator binds it (seen in CI: the simulator
+    failed with "Address already in use" and the observer connected to itself).
+    """
+    low, _high = _ephemeral_range()
+    candidates = list(range(PORT_FLOOR, low)) if low - PORT_FLOOR >= 100 else []
+    random.shuffle(candidates)
+    for port in candidates[:200]:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:  # no room below the range: any port
         sock.bind(("127.0.0.1", 0))
         return int(sock.getsockname()[1])
+
+
+def _ephemeral_range() -> tuple[int, int]:
+    try:
+        low, high = Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()
+        return int(low), int(high)
+    except (OSError, ValueError):
+        return 32768, 60999  # Linux's default
 
 
 @dataclass(frozen=True, slots=True)

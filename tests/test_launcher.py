@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from quadteam.launcher import PORT_FLOOR, _ephemeral_range, free_tcp_port
+
 from worlds import write_scenario
 
 
@@ -78,3 +80,8 @@ def test_a_broken_scenario_is_refused_before_anything_starts(tmp_path: Path) -> 
     result = subprocess.run(command, capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
     assert "object.mass: must be in (0, 1000], got -4.0" in result.stderr
+
+
+def test_free_tcp_port_is_outside_the_ephemeral_range_that_listeners_on_port_0_get() -> None:
+    low, _high = _ephemeral_range()
+    assert all(PORT_FLOOR <= free_tcp_port() < low for _ in range(20))
