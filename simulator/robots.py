@@ -113,7 +113,7 @@ def motor_torque(command: np.ndarray | None, q: np.ndarray, dq: np.ndarray, limi
     return np.clip(tau_ff + kp * (q_des - q) + kd * (dq_des - dq), -limit, limit)  # (n,)
 
 
-def parse_robot(robot_id: str, kind: str, mjcf: str, step: int) -> tuple[mujoco.MjSpec, RobotSlot]:
+def parse_robot(robot_id: str, kind: str, mjcf: str, step: int) -> RobotSlot:
     """Parse and check a robot's MJCF against the contract above; raise SpawnError naming the problem.
 
     It is untrusted input: ``check_untrusted_mjcf`` refuses what would make MuJoCo read a file first.
@@ -184,7 +184,7 @@ def parse_robot(robot_id: str, kind: str, mjcf: str, step: int) -> tuple[mujoco.
         torque_limits=np.array(limits),
         root_free=free,
     )
-    return spec, slot
+    return slot
 
 
 def set_initial_pose(

@@ -7,12 +7,13 @@ spawn requests and publishes what it measures, so everything here is testable in
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from protocol.messages import ObjectState, RobotCommand, RobotState, SpawnReply, SpawnRequest, WorldInfo
-from protocol.scenario import Scenario
+from protocol.scenario import LoadDrop, Scenario
 from simulator.robots import (
     CommandRejected,
     RobotSlot,
@@ -25,6 +26,46 @@ from simulator.world import OBJECT_BODY, REFERENCE_SITE, add_load, build_world_s
 
 DEFAULT_PHYSICS_DT_S = 0.001
 DEFAULT_DECIMATION = 2  # physics steps per control tick: 500 Hz control on 1 kHz physics
+
+
+@dataclass(frozen=True, slots=True)
+class AttachedRobot:
+    """A robot in the world: its MJCF, attached under ``robot_id/`` to a world frame of its own."""
+
+    robot_id: str
+    mjcf: str
+
+    def add_to(self, spec: mujoco.MjSpec) -> mujoco.MjsFrame:
+        frame = spec.worldbody.add_frame()
+        frame.name = _mount_name(self.robot_id)
+        frame.attach_body(
+            mujoco.MjSpec.from_string(self.mjcf).worldbody.first_body(), f"{self.robot_id}/", ""
+        )
+        return frame
+
+
+@dataclass(frozen=True, slots=True)
+class DroppedLoad:
+    """A load dropped on the object: where it was released, in the world."""
+
+    index: int
+    drop: LoadDrop
+    object_xpos: tuple[float, ...]  # (3,) the object's position at the drop
+    object_xmat: tuple[float, ...]  # (9,) and its orientation
+    object_height_m: float
+
+    def add_to(self, spec: mujoco.MjSpec) -> str:
+        return add_load(
+            spec,
+            self.index,
+            self.drop,
+            np.array(self.object_xpos),
+            np.array(self.object_xmat),
+            self.object_height_m,
+        )
+
+
+Addition = AttachedRobot | DroppedLoad
 
 
 class Simulation:
@@ -50,6 +91,8 @@ class Simulation:
         self.step = 0
         self.robots: dict[str, RobotSlot] = {}
         self.departed: dict[str, RobotSlot] = {}
+        self.additions: tuple[Addition, ...] = ()
+        """what came into the world after its start, in order: the world is rebuilt from these"""
         self._pending_drops = list(scenario.events)
         self._loads = 0
         self._resolve()
@@ -69,9 +112,22 @@ class Simulation:
         for slot in self.robots.values():
             slot.resolve(m)
 
-    def _recompile(self) -> None:
-        # MjSpec.recompile maps the state of every body already in the world onto the new model
-        self.model, self.data = self.spec.recompile(self.model, self.data)
+    def _rebuild(self, additions: tuple[Addition, ...], gone_root: int = -1) -> None:
+        """Compile a fresh world of the scenario plus ``additions``; every body kept carries its state over.
+
+        A fresh spec each time, not one spec edited in place: MuJoCo keeps what was attached into a spec
+        until the spec itself is freed, deleted bodies included (about 60 kB per pusher or A1), so a
+        long-lived spec would grow with every robot that came and went. ``gone_root`` is the root body of a
+        robot left out. Raises what MuJoCo's compiler raises, with the world unchanged.
+        """
+        spec = build_world_spec(self.scenario, self.physics_dt_s)
+        for addition in additions:
+            addition.add_to(spec)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        carry_state(self.model, self.data, model, data, gone_root)
+        mujoco.mj_forward(model, data)
+        self.spec, self.model, self.data, self.additions = spec, model, data, additions
         self._resolve()
 
     # --- robots -------------------------------------------------------------------------------------------
@@ -80,15 +136,10 @@ class Simulation:
         """Attach the requested robot at its initial pose; raise SpawnError naming what is wrong."""
         if request.robot_id in self.robots:
             raise SpawnError("spawn_request.robot_id", f"robot id {request.robot_id!r} is already taken")
-        robot_spec, slot = parse_robot(request.robot_id, request.kind, request.mjcf, self.step)
-        root = robot_spec.worldbody.first_body()
-        frame = self.spec.worldbody.add_frame()
-        frame.name = _mount_name(request.robot_id)
-        frame.attach_body(root, f"{request.robot_id}/", "")
+        slot = parse_robot(request.robot_id, request.kind, request.mjcf, self.step)
         try:
-            self._recompile()
+            self._rebuild((*self.additions, AttachedRobot(request.robot_id, request.mjcf)))
         except Exception as exc:
-            self.spec.delete(frame)
             raise SpawnError("spawn_request.mjcf", f"does not compile into the world: {exc}") from None
         self.robots[request.robot_id] = slot
         slot.resolve(self.model)
@@ -108,10 +159,10 @@ class Simulation:
         """Take a departed robot's bodies out of the world (the rest keeps its state)."""
         slot = self.robots.pop(robot_id)
         self.departed[robot_id] = slot
-        self.spec.delete(self.spec.body(slot.root_name(self.model)))
-        # the frame the robot was attached to outlives its body: left in, every departure would grow the spec
-        self.spec.delete(self.spec.frame(_mount_name(robot_id)))
-        self._recompile()
+        kept = tuple(
+            a for a in self.additions if not (isinstance(a, AttachedRobot) and a.robot_id == robot_id)
+        )
+        self._rebuild(kept, gone_root=slot.root_body)
 
     def damp_robot(self, robot_id: str) -> None:
         """Put ``robot_id``'s motors in damping mode until its next command (its agent stopped answering)."""
@@ -132,12 +183,12 @@ class Simulation:
         while self._pending_drops and self._pending_drops[0].at_s <= self.sim_time_s + 1e-9:
             drop = self._pending_drops.pop(0)
             obj = self.data.body(self._object_body)
-            name = add_load(
-                self.spec, self._loads, drop, obj.xpos.copy(), obj.xmat.copy(), self.scenario.object.size[2]
+            load = DroppedLoad(
+                self._loads, drop, tuple(obj.xpos), tuple(obj.xmat), self.scenario.object.size[2]
             )
+            self._rebuild((*self.additions, load))
             self._loads += 1
-            self._recompile()
-            events.append(f"{name} dropped ({drop.mass_kg} kg)")
+            events.append(f"load_{load.index} dropped ({drop.mass_kg} kg)")
         for _ in range(self.decimation):
             for slot in self.robots.values():
                 q = self.data.qpos[slot.qpos_adr]
@@ -224,3 +275,61 @@ class Simulation:
 def _mount_name(robot_id: str) -> str:
     """The name of the world frame a robot is attached to (no robot's own, prefixed, name has a colon)."""
     return f"mount:{robot_id}"
+
+
+def carry_state(
+    old_model: mujoco.MjModel,
+    old_data: mujoco.MjData,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    gone_root: int = -1,
+) -> None:
+    """Copy time and the state of every body, joint and actuator from the old world into a rebuilt one.
+
+    The rebuilt world holds the old one's bodies in the same order, less the tree under ``gone_root``
+    (a departed robot), plus any new ones after them, which keep their initial state. Raises RuntimeError
+    if a body or joint does not line up with its namesake: that would be a bug here, not bad input.
+    """
+    data.time = old_data.time
+    bodies = [b for b in range(1, old_model.nbody) if old_model.body_rootid[b] != gone_root]
+    for new, old in enumerate(bodies, start=1):
+        _check_same(old_model, model, mujoco.mjtObj.mjOBJ_BODY, old, new)
+        data.xfrc_applied[new] = old_data.xfrc_applied[old]
+    joints = [j for j in range(old_model.njnt) if old_model.body_rootid[old_model.jnt_bodyid[j]] != gone_root]
+    for new, old in enumerate(joints):
+        _check_same(old_model, model, mujoco.mjtObj.mjOBJ_JOINT, old, new)
+        nq, nv = _JOINT_SIZES[int(model.jnt_type[new])]
+        qa, qb = old_model.jnt_qposadr[old], model.jnt_qposadr[new]
+        va, vb = old_model.jnt_dofadr[old], model.jnt_dofadr[new]
+        data.qpos[qb : qb + nq] = old_data.qpos[qa : qa + nq]
+        for field in ("qvel", "qacc_warmstart", "qfrc_applied"):
+            getattr(data, field)[vb : vb + nv] = getattr(old_data, field)[va : va + nv]
+    actuators = [
+        a
+        for a in range(old_model.nu)
+        if old_model.body_rootid[old_model.jnt_bodyid[old_model.actuator_trnid[a, 0]]] != gone_root
+    ]
+    for new, old in enumerate(actuators):
+        _check_same(old_model, model, mujoco.mjtObj.mjOBJ_ACTUATOR, old, new)
+        data.ctrl[new] = old_data.ctrl[old]
+        n, a, b = old_model.actuator_actnum[old], old_model.actuator_actadr[old], model.actuator_actadr[new]
+        data.act[b : b + n] = old_data.act[a : a + n]
+
+
+def _check_same(
+    old_model: mujoco.MjModel, model: mujoco.MjModel, kind: mujoco.mjtObj, old: int, new: int
+) -> None:
+    old_name, new_name = mujoco.mj_id2name(old_model, kind, old), mujoco.mj_id2name(model, kind, new)
+    if old_name != new_name:
+        raise RuntimeError(
+            f"the rebuilt world's {kind.name} {new} ({new_name}) is not the old {old} ({old_name})"
+        )
+
+
+_JOINT_SIZES = {
+    int(mujoco.mjtJoint.mjJNT_FREE): (7, 6),
+    int(mujoco.mjtJoint.mjJNT_BALL): (4, 3),
+    int(mujoco.mjtJoint.mjJNT_SLIDE): (1, 1),
+    int(mujoco.mjtJoint.mjJNT_HINGE): (1, 1),
+}
+"""(qpos, qvel) sizes of each joint type"""

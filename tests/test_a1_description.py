@@ -67,7 +67,7 @@ def test_home_pose_stands_the_trunk_about_0_27_m_above_the_feet(model: mujoco.Mj
 
 
 def test_the_simulator_accepts_it_and_it_spawns_standing() -> None:
-    _, slot = parse_robot("r1", "a1", a1_mjcf(), 0)
+    slot = parse_robot("r1", "a1", a1_mjcf(), 0)
     assert slot.joint_names == joint_names()
     np.testing.assert_allclose(slot.torque_limits, 33.5)
     sim = Simulation(scenario())
