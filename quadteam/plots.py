@@ -34,6 +34,7 @@ EVENT_STYLES = {
     "terrain": ("tab:brown", "-.", "terrain change"),
 }
 THETA_LABELS = ("m (kg)", "m r_x (kg m)", "m r_y (kg m)", "I_p (kg m²)")
+ERROR_LABELS = ("position error |p - p_d| (m)", "yaw error (rad)")
 PSI_LABELS = ("μ m g (N)", "viscous force (N s/m)", "Coulomb torque (N m)", "viscous torque (N m s)")
 
 
@@ -82,6 +83,28 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
+
+
+def _finish_stacked(
+    fig: plt.Figure,
+    top: Axes,
+    bottom: Axes,
+    markers: Sequence[Marker],
+    ylabels: tuple[str, str],
+    title: str,
+    path: Path,
+) -> Path:
+    """Two time axes, one above the other: the run's events on both, labels, grid; saved."""
+    _draw_markers(top, markers, legend=True)
+    _draw_markers(bottom, markers, legend=False)
+    top.set_ylabel(ylabels[0])
+    bottom.set_ylabel(ylabels[1])
+    bottom.set_xlabel("simulated time (s)")
+    top.set_title(title)
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
 
 
 def _top_view_size(series: TrackingSeries) -> tuple[float, float]:
@@ -136,16 +159,7 @@ def plot_errors(series: TrackingSeries, markers: Sequence[Marker], path: Path, t
     ax_p.plot(series.t, series.position_error, color="tab:blue", label="position error")
     ax_y.plot(series.t, series.yaw_error, color="tab:orange", label="yaw error")
     ax_y.axhline(0.0, color="0.5", linewidth=0.8)
-    _draw_markers(ax_p, markers, legend=True)
-    _draw_markers(ax_y, markers, legend=False)
-    ax_p.set_ylabel("position error |p - p_d| (m)")
-    ax_y.set_ylabel("yaw error (rad)")
-    ax_y.set_xlabel("simulated time (s)")
-    ax_p.set_title(title)
-    for ax in (ax_p, ax_y):
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
+    return _finish_stacked(fig, ax_p, ax_y, markers, ERROR_LABELS, title, path)
 
 
 def plot_allocation(run: RunLog, markers: Sequence[Marker], path: Path, title: str) -> Path:
@@ -157,16 +171,8 @@ def plot_allocation(run: RunLog, markers: Sequence[Marker], path: Path, title: s
         ax_f.plot(robot.alloc_t, robot.force_n, color=colors(j + 1), label=rid)
         offset = np.where(robot.in_contact, robot.offset_m, np.nan)  # no offset is applied without contact
         ax_d.plot(robot.alloc_t, offset, color=colors(j + 1), label=f"{rid} (in contact)")
-    _draw_markers(ax_f, markers, legend=True)
-    _draw_markers(ax_d, markers, legend=False)
-    ax_f.set_ylabel("allocated force F_i (N)")
-    ax_d.set_ylabel("contact offset d_i (m)")
-    ax_d.set_xlabel("simulated time (s)")
-    ax_f.set_title(title)
-    for ax in (ax_f, ax_d):
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
+    labels = ("allocated force F_i (N)", "contact offset d_i (m)")
+    return _finish_stacked(fig, ax_f, ax_d, markers, labels, title, path)
 
 
 def true_mass(scenario: Scenario, t: np.ndarray) -> np.ndarray:
@@ -214,17 +220,8 @@ def plot_compare_errors(
     for j, (name, series) in enumerate(variants):
         ax_p.plot(series.t, series.position_error, color=colors(j), label=name)
         ax_y.plot(series.t, series.yaw_error, color=colors(j), label=name)
-    _draw_markers(ax_p, markers, legend=True)
-    _draw_markers(ax_y, markers, legend=False)
     ax_y.axhline(0.0, color="0.5", linewidth=0.8)
-    ax_p.set_ylabel("position error |p - p_d| (m)")
-    ax_y.set_ylabel("yaw error (rad)")
-    ax_y.set_xlabel("simulated time (s)")
-    ax_p.set_title(title)
-    for ax in (ax_p, ax_y):
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8)
-    return _save(fig, path)
+    return _finish_stacked(fig, ax_p, ax_y, markers, ERROR_LABELS, title, path)
 
 
 def plot_compare_paths(

@@ -13,34 +13,14 @@ import zenoh
 
 from protocol.auth import PASSWORD_FILE_ENV, USER_ENV, Credentials, RouterSecurity
 from protocol.errors import FieldError
-from protocol.geometry import face
-from protocol.messages import Allocation, RobotAllocation, WorldEvent
+from protocol.messages import WorldEvent
 from protocol.session import SessionOptions, open_session
-from quadteam.launcher import Launched, ProcessSpec, Team, free_tcp_port
+from quadteam.launcher import ProcessSpec, Team, free_tcp_port
 
-from driver import Driver
-from worlds import write_scenario
+from routed import run_pusher_through, team_logs, wait_for_log
 
 NAMESPACE = "qt_auth"
 PASSWORDS = {"team": "correct-horse", "viewer": "battery-staple"}
-
-
-def _push_r1(force_n: float) -> Allocation:
-    f = face((-0.4, 0.4, -0.3, 0.3), "-x")
-    robot = RobotAllocation(robot_id="r1", active=True, face="-x", force_n=force_n, direction_body=f.normal,
-                            contact_point_body=f.point(0.0), contact_offset_m=0.0)  # fmt: skip
-    return Allocation(step=0, sim_time_s=0.0, robots=(robot,))
-
-
-def _wait_for_log(launched: Launched, text: str, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while text not in launched.log_path.read_text(errors="replace"):
-        assert launched.popen.poll() is None and time.monotonic() < deadline, launched.tail()
-        time.sleep(0.05)
-
-
-def _logs(team: Team) -> str:
-    return "\n".join(f"--- {p.spec.name}\n{p.tail(20)}" for p in team.processes)
 
 
 @pytest.fixture
@@ -63,7 +43,7 @@ def secured(tmp_path: Path) -> Iterator[tuple[Team, str]]:
         NAMESPACE,
     )
     router = team.start(ProcessSpec("router", "quadteam.router", args))
-    _wait_for_log(router, "authentication on")
+    wait_for_log(router, "authentication on")
     yield team, endpoint
     team.stop(grace_s=3.0)
     assert all(p.popen.poll() is not None for p in team.processes)
@@ -119,21 +99,9 @@ def test_a_team_with_credentials_runs_through_the_secured_router(
 ) -> None:
     team, endpoint = secured
     env = {USER_ENV: "team", PASSWORD_FILE_ENV: str(tmp_path / "team.password")}
-    flags = ("--mode", "client", "--connect", endpoint, "--namespace", NAMESPACE)
-    scenario = write_scenario(tmp_path / "wire.toml", duration=1.0)
-    sim_args = (str(scenario), *flags, "--expect", "allocator", "--deadline", "5")
-    simulator: Launched = team.start(ProcessSpec("simulator", "simulator", sim_args), env)
-    agent_args = ("--id", "r1", "--start=-1.3,0,0", *flags, "--wait-timeout", "30")
-    agent = team.start(ProcessSpec("agent-r1", "robot_agent", agent_args), env)
     credentials = Credentials("team", PASSWORDS["team"])
     options = SessionOptions(mode="client", connect=(endpoint,), namespace=NAMESPACE, credentials=credentials)
-    driver = Driver(options, _push_r1(25.0))
-    try:
-        assert team.wait(simulator, 120.0) == 0, _logs(team)
-        assert team.wait(agent, 10.0) == 0, _logs(team)
-        assert driver.ended.wait(5.0)
-    finally:
-        driver.close()
+    driver = run_pusher_through(team, tmp_path, options, duration_s=1.0, env=env)
     assert len(driver.object_poses()) == 500
     assert [e.subject for e in driver.of_type(WorldEvent) if e.kind == "robot_joined"] == ["r1"]
 
@@ -144,7 +112,7 @@ def test_an_agent_without_credentials_exits_saying_it_cannot_connect(
     team, endpoint = secured
     flags = ("--mode", "client", "--connect", endpoint, "--namespace", NAMESPACE)
     agent = team.start(ProcessSpec("agent-r1", "robot_agent", ("--id", "r1", *flags, "--wait-timeout", "5")))
-    assert team.wait(agent, 30.0) not in (None, 0), _logs(team)
+    assert team.wait(agent, 30.0) not in (None, 0), team_logs(team)
 
 
 def test_security_settings_are_checked(tmp_path: Path) -> None:
