@@ -60,6 +60,17 @@ class RunMetrics:
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
 
+    def lockstep_warning(self) -> str | None:
+        """What to tell the user when a lockstep run stepped without an answer it waited for: such a run
+        depended on the machine's load and may not repeat; None when it did not."""
+        if not (self.missed_deadlines or self.late_commands):
+            return None
+        return (
+            f"{self.missed_deadlines} missed deadlines and {self.late_commands} late commands: the simulator "
+            "stepped without answers it waited for, so this run depended on the machine's load and may not "
+            "repeat; a longer --deadline keeps a loaded machine in lockstep"
+        )
+
 
 @dataclass(slots=True)
 class TrackingSeries:

@@ -197,4 +197,6 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
         raise RunFailed(failure)
     report = write_report(out, scenario, time.monotonic() - wall0)
     supervisor.add_to_metrics(out / "metrics.json")
+    if not options.realtime and (warning := report.metrics.lockstep_warning()) is not None:
+        log.warning("%s", warning)
     return report.metrics, out

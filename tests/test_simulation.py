@@ -11,7 +11,7 @@ import pytest
 from protocol.messages import RobotCommand, SpawnRequest
 from robot_agent.pusher.description import pusher_mjcf
 from simulator.robots import CommandRejected, SpawnError, motor_torque
-from simulator.simulation import Simulation
+from simulator.simulation import Simulation, carry_state
 
 from worlds import scenario
 
@@ -197,6 +197,28 @@ def test_robots_coming_and_going_leave_nothing_of_theirs_in_the_world_spec() -> 
         sim.add_robot(_request(robot_id=f"r{i}"))
         sim.remove_robot(f"r{i}")
     assert elements() == before
+
+
+def test_a_robot_leaving_keeps_the_others_moving_exactly_as_they_were() -> None:
+    sim = _sliding_sim()
+    tokens = [sim.add_robot(_request(f"r{i}", pose=(-8.0, 3.0 * i, 0.0))).command_token for i in range(3)]
+    for step in range(50):
+        for i, token in enumerate(tokens):
+            sim.apply_command(_command(f"r{i}", token, (20.0, -10.0 * i, 0.3), step))
+        sim.advance()
+    before = {rid: sim.robot_state(rid) for rid in ("r0", "r2")}
+    sim.remove_robot("r1")
+    for rid, state in before.items():
+        after = sim.robot_state(rid)
+        assert after.joint_q == state.joint_q
+        assert after.joint_dq == state.joint_dq
+
+
+def test_carrying_state_into_a_world_that_does_not_line_up_is_refused() -> None:
+    with_robot, without = Simulation(scenario()), Simulation(scenario())
+    with_robot.add_robot(_request())
+    with pytest.raises(RuntimeError, match="is not the old"):
+        carry_state(with_robot.model, with_robot.data, without.model, without.data)
 
 
 def test_plate_force_reports_the_push_on_the_object() -> None:
