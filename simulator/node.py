@@ -12,7 +12,7 @@ import contextlib
 import logging
 import queue
 import time
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -35,6 +35,7 @@ from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from simulator.barrier import Barrier
 from simulator.simulation import Simulation
+from simulator.window import RecentSamples
 
 log = logging.getLogger("simulator")
 
@@ -84,7 +85,7 @@ class SimulatorNode:
         self._given_up: set[str] = set()
         self.allocation_step = -1
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
-        self._latencies_s: deque[float] = deque(maxlen=LATENCIES_KEPT)
+        self._latencies_s = RecentSamples(LATENCIES_KEPT)
         self.measures: dict[str, float] = {}
         self.on_tick: Callable[[Simulation], None] | None = None
         """called after every control tick (the video recorder)"""
@@ -185,7 +186,7 @@ class SimulatorNode:
         elif kind == "command":
             payload, received = payload
             if (published := self._tick_times.get(payload.step)) is not None:
-                self._latencies_s.append(received - published)
+                self._latencies_s.add(received - published)
             if payload.robot_id in self.sim.departed and payload.robot_id not in self.sim.robots:
                 # sent before its agent's token went, overtaken by that (a declaration): nothing to apply
                 self.counters["commands_after_leave"] += 1
@@ -317,10 +318,17 @@ class SimulatorNode:
             and r.id not in self._given_up
         ]
 
+    def _unrequested(self, step: int) -> list[str]:
+        """Robots the scenario schedules by ``step`` that are not in the world and have not asked yet."""
+        asked = {request.robot_id for _, request in self._pending_spawns}
+        return [r for r in self._expected_spawns(step) if r not in asked]
+
     def _wait_for_team(self) -> None:
         """Wait for the expected participants and observers, then for the initial robots to spawn.
 
-        Spawning waits for the expected ones so that a recorder sees every robot join.
+        Spawning waits for the expected ones so that a recorder sees every robot join, and for every initial
+        robot's request, so that they are spawned in id order, not in the order their requests came: the
+        world's body order decides its contacts' order, and so the numbers of the whole run.
         """
         start = time.monotonic()
         announced = 0.0
@@ -328,7 +336,7 @@ class SimulatorNode:
             self._drain(0.05)
             present = self.alive_nodes | self.alive_observers
             missing = [n for n in self.config.expect_nodes if n not in present]
-            if not missing:
+            if not missing and not self._unrequested(0):
                 self._spawn_due()
             missing += self._expected_spawns(0)
             if not missing:
@@ -379,12 +387,13 @@ class SimulatorNode:
             self._drain(min(remaining, 0.05))
 
     def _wait_scheduled_joins(self) -> None:
-        waiting_for = self._expected_spawns(self.sim.step)
+        """Wait for the request of every robot the scenario schedules by this step (spawned next, in id
+        order, whatever order the requests came in); give up on one after the join timeout."""
+        waiting_for = self._unrequested(self.sim.step)
         deadline = time.monotonic() + self.config.join_timeout_s
         while waiting_for and not self._stop and time.monotonic() < deadline:
             self._drain(0.02)
-            self._spawn_due()
-            waiting_for = self._expected_spawns(self.sim.step)
+            waiting_for = self._unrequested(self.sim.step)
         for robot_id in waiting_for:
             log.warning(
                 "robot %s was scheduled to join at step %d but did not ask in time", robot_id, self.sim.step
@@ -398,8 +407,8 @@ class SimulatorNode:
             **{k: float(v) for k, v in self.counters.items()},
             **self.measures,
         }
-        if self._latencies_s:
-            latencies = np.array(self._latencies_s) * 1e3
+        if len(self._latencies_s):
+            latencies = self._latencies_s.values() * 1e3
             values["command_latency_median_ms"] = float(np.median(latencies))
             values["command_latency_p99_ms"] = float(np.percentile(latencies, 99))
         return ProcessStats(

@@ -10,6 +10,7 @@ import json
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -23,6 +24,7 @@ from quadteam.recorder import read_records
 
 from detection import record_detection
 from driver import Driver, TeamRun
+from routed import wait_for_log
 from worlds import write_scenario
 
 FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
@@ -115,6 +117,24 @@ def test_lockstep_run_repeated_with_the_same_seed_is_bit_identical(tmp_path: Pat
     assert len(trajectories[0]) == 1500
     assert trajectories[0][-1][0] > 0.01  # something happened
     assert trajectories[0] == trajectories[1]
+
+
+def test_robots_starting_together_are_spawned_in_id_order_whatever_order_they_ask_in(team: TeamRun) -> None:
+    path = write_scenario(team.tmp / "wire.toml", duration=0.5, late_join_at=0.0)  # r1 and r2 at 0 s
+    team.simulator(path, "--expect", "allocator")
+    driver = Driver(team.session_options(), None)
+    try:
+        second = team.agent("r2", "--start=-1.3,1.5,0")
+        wait_for_log(second, "simulator found", timeout_s=60.0)
+        time.sleep(3.0)  # its spawn request is in: before the fix, r2 was spawned here, first
+        team.agent("r1", "--start=-1.3,0,0")
+        codes = team.wait_all(timeout_s=120.0)
+        assert set(codes.values()) == {0}, team.logs()
+        assert driver.ended.wait(5.0)
+    finally:
+        driver.close()
+    joined = [e.subject for e in driver.of_type(WorldEvent) if e.kind == "robot_joined"]
+    assert joined == ["r1", "r2"]
 
 
 def test_commands_from_a_session_that_did_not_spawn_the_robot_are_rejected(team: TeamRun) -> None:
