@@ -35,13 +35,12 @@ class AttachedRobot:
     robot_id: str
     mjcf: str
 
-    def add_to(self, spec: mujoco.MjSpec) -> mujoco.MjsFrame:
+    def add_to(self, spec: mujoco.MjSpec) -> None:
         frame = spec.worldbody.add_frame()
         frame.name = _mount_name(self.robot_id)
         frame.attach_body(
             mujoco.MjSpec.from_string(self.mjcf).worldbody.first_body(), f"{self.robot_id}/", ""
         )
-        return frame
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,8 +53,8 @@ class DroppedLoad:
     object_xmat: tuple[float, ...]  # (9,) and its orientation
     object_height_m: float
 
-    def add_to(self, spec: mujoco.MjSpec) -> str:
-        return add_load(
+    def add_to(self, spec: mujoco.MjSpec) -> None:
+        add_load(
             spec,
             self.index,
             self.drop,
@@ -118,7 +117,7 @@ class Simulation:
         A fresh spec each time, not one spec edited in place: MuJoCo keeps what was attached into a spec
         until the spec itself is freed, deleted bodies included (about 60 kB per pusher or A1), so a
         long-lived spec would grow with every robot that came and went. ``gone_root`` is the root body of a
-        robot left out. Raises what MuJoCo's compiler raises, with the world unchanged.
+        robot left out. Raises MuJoCo's ValueError if it does not compile, with the world unchanged.
         """
         spec = build_world_spec(self.scenario, self.physics_dt_s)
         for addition in additions:
@@ -139,7 +138,7 @@ class Simulation:
         slot = parse_robot(request.robot_id, request.kind, request.mjcf, self.step)
         try:
             self._rebuild((*self.additions, AttachedRobot(request.robot_id, request.mjcf)))
-        except Exception as exc:
+        except ValueError as exc:  # MuJoCo's parser and compiler
             raise SpawnError("spawn_request.mjcf", f"does not compile into the world: {exc}") from None
         self.robots[request.robot_id] = slot
         slot.resolve(self.model)
