@@ -323,6 +323,12 @@ class SimulatorNode:
         asked = {request.robot_id for _, request in self._pending_spawns}
         return [r for r in self._expected_spawns(step) if r not in asked]
 
+    def _contested(self) -> bool:
+        """Whether two pending requests ask for one robot id: replicas started with ``--id auto`` racing for
+        it. One is spawned and the others refused at once, so that they can take the next free robot."""
+        asked = [request.robot_id for _, request in self._pending_spawns]
+        return len(asked) != len(set(asked))
+
     def _wait_for_team(self) -> None:
         """Wait for the expected participants and observers, then for the initial robots to spawn.
 
@@ -336,7 +342,7 @@ class SimulatorNode:
             self._drain(0.05)
             present = self.alive_nodes | self.alive_observers
             missing = [n for n in self.config.expect_nodes if n not in present]
-            if not missing and not self._unrequested(0):
+            if not missing and (not self._unrequested(0) or self._contested()):
                 self._spawn_due()
             missing += self._expected_spawns(0)
             if not missing:
@@ -391,9 +397,11 @@ class SimulatorNode:
         order, whatever order the requests came in); give up on one after the join timeout."""
         waiting_for = self._unrequested(self.sim.step)
         deadline = time.monotonic() + self.config.join_timeout_s
-        while waiting_for and not self._stop and time.monotonic() < deadline:
+        while waiting_for and not self._contested() and not self._stop and time.monotonic() < deadline:
             self._drain(0.02)
             waiting_for = self._unrequested(self.sim.step)
+        if self._contested():
+            return  # the run loop spawns one and refuses the others, who then ask for their own
         for robot_id in waiting_for:
             log.warning(
                 "robot %s was scheduled to join at step %d but did not ask in time", robot_id, self.sim.step
