@@ -329,6 +329,11 @@ class SimulatorNode:
         asked = [request.robot_id for _, request in self._pending_spawns]
         return len(asked) != len(set(asked))
 
+    def _may_spawn(self, step: int) -> bool:
+        """Whether the requests due by ``step`` can be spawned now: every robot scheduled by then has asked
+        (so they go in id order), or replicas race for an id."""
+        return not self._unrequested(step) or self._contested()
+
     def _wait_for_team(self) -> None:
         """Wait for the expected participants and observers, then for the initial robots to spawn.
 
@@ -342,7 +347,7 @@ class SimulatorNode:
             self._drain(0.05)
             present = self.alive_nodes | self.alive_observers
             missing = [n for n in self.config.expect_nodes if n not in present]
-            if not missing and (not self._unrequested(0) or self._contested()):
+            if not missing and self._may_spawn(0):
                 self._spawn_due()
             missing += self._expected_spawns(0)
             if not missing:
@@ -395,14 +400,12 @@ class SimulatorNode:
     def _wait_scheduled_joins(self) -> None:
         """Wait for the request of every robot the scenario schedules by this step (spawned next, in id
         order, whatever order the requests came in); give up on one after the join timeout."""
-        waiting_for = self._unrequested(self.sim.step)
         deadline = time.monotonic() + self.config.join_timeout_s
-        while waiting_for and not self._contested() and not self._stop and time.monotonic() < deadline:
+        while not self._may_spawn(self.sim.step) and not self._stop and time.monotonic() < deadline:
             self._drain(0.02)
-            waiting_for = self._unrequested(self.sim.step)
         if self._contested():
             return  # the run loop spawns one and refuses the others, who then ask for their own
-        for robot_id in waiting_for:
+        for robot_id in self._unrequested(self.sim.step):
             log.warning(
                 "robot %s was scheduled to join at step %d but did not ask in time", robot_id, self.sim.step
             )

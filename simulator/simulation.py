@@ -22,7 +22,7 @@ from simulator.robots import (
     parse_robot,
     set_initial_pose,
 )
-from simulator.world import OBJECT_BODY, REFERENCE_SITE, add_load, build_world_spec
+from simulator.world import OBJECT_BODY, REFERENCE_SITE, add_load, build_world_spec, load_name
 
 DEFAULT_PHYSICS_DT_S = 0.001
 DEFAULT_DECIMATION = 2  # physics steps per control tick: 500 Hz control on 1 kHz physics
@@ -187,7 +187,7 @@ class Simulation:
             )
             self._rebuild((*self.additions, load))
             self._loads += 1
-            events.append(f"load_{load.index} dropped ({drop.mass_kg} kg)")
+            events.append(f"{load_name(load.index)} dropped ({drop.mass_kg} kg)")
         for _ in range(self.decimation):
             for slot in self.robots.values():
                 q = self.data.qpos[slot.qpos_adr]

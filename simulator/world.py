@@ -146,6 +146,11 @@ def build_world_spec(scenario: Scenario, physics_dt_s: float) -> mujoco.MjSpec:
     return spec
 
 
+def load_name(index: int) -> str:
+    """The body name of the ``index``-th load dropped (0 first)."""
+    return f"load_{index}"
+
+
 def add_load(
     spec: mujoco.MjSpec,
     index: int,
@@ -157,7 +162,7 @@ def add_load(
     """Attach load ``index`` 5 cm above the object's top at ``drop.position`` (object frame); its name."""
     local = np.array([drop.position[0], drop.position[1], object_height_m / 2 + drop.size[2] / 2 + 0.05])
     pos = object_xpos + object_xmat.reshape(3, 3) @ local
-    name = f"load_{index}"
+    name = load_name(index)
     body = spec.worldbody.add_body(name=name, pos=pos)
     body.add_freejoint(name=f"{name}_free")
     sx, sy, sz = drop.size
