@@ -39,7 +39,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=PlannerConfig().heuristic_gain_m_per_rad,
         help="k_p^d of the heuristic allocator, m/rad (default: %(default)s)",
     )
-    parser.add_argument("--force-limit", type=float, default=40.0, help="per-robot push force limit, N")
+    parser.add_argument(
+        "--force-limit",
+        type=float,
+        default=PlannerConfig().force_limit_n,
+        help="ceiling on any robot's push force, N; each robot reports its own limit (default: %(default)s)",
+    )
     parser.add_argument("--rate", type=float, default=100.0, help="planning rate, Hz of simulated time")
     parser.add_argument(
         "--lambda",

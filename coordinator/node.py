@@ -194,6 +194,7 @@ class CoordinatorNode:
                             status.nominal_offset_m,
                             status.in_contact and status.mode == "push",
                             (status.contact_point[0], status.contact_point[1]),
+                            status.force_limit_n,
                         )
                     )
             # what is older than this step is never needed again

@@ -35,6 +35,8 @@ class RobotReport:
     in_contact: bool
     contact_point: tuple[float, float]
     """world frame, m"""
+    force_limit_n: float
+    """the largest push force the robot says it can give now, N"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,8 +45,8 @@ class PlannerConfig:
 
     controller: str = "adaptive"
     allocator: str = "qp"
-    force_limit_n: float = 40.0
-    """per robot: what its feet's friction lets it push with"""
+    force_limit_n: float = 200.0
+    """per robot, a ceiling on what it is asked whatever it reports (each robot reports its own limit)"""
     edge_margin_m: float = 0.1
     """contact points stay this far from the ends of a face"""
     robot_spacing_m: float = 0.2
@@ -159,7 +161,7 @@ class Planner:
             tangent=f.tangent,
             offset_lo_m=max(lo, min(previous - rate, hi)),
             offset_hi_m=min(hi, max(previous + rate, lo)),
-            force_limit_n=self.config.force_limit_n,
+            force_limit_n=min(report.force_limit_n, self.config.force_limit_n),
             in_contact=in_contact,
         )
 
@@ -252,6 +254,7 @@ class Planner:
             robots=tuple(s.robot_id for s in sites),
             in_contact=tuple(float(s.in_contact) for s in sites),
             force_n=result.force_n,
+            force_limit_n=tuple(s.force_limit_n for s in sites),
             offset_m=result.offset_m,
             solve_time_s=result.solve_time_s,
             status=result.status,

@@ -217,6 +217,8 @@ class AgentStatus(Message):
     """the face this robot is assigned to"""
     nominal_offset_m: Annotated[float, Float(-100.0, 100.0)]
     """its nominal point r_i0 along that face, m from the face centre"""
+    force_limit_n: Annotated[float, Float(0.0, 1000.0)]
+    """the largest push force this robot can give now (what its drive or its feet's friction allow), N"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -337,12 +339,14 @@ class CoordinatorLog(Message):
     in_contact: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
     """1.0 for robots in contact, 0.0 otherwise (same order as robots)"""
     force_n: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
+    force_limit_n: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
+    """each robot's force limit this tick (what it reported, capped by the coordinator's ceiling)"""
     offset_m: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
     solve_time_s: Annotated[float, Float(0.0)]
     status: Annotated[str, Str(max_len=64)]
 
     def _check(self, path: str) -> None:
-        for name in ("in_contact", "force_n", "offset_m"):
+        for name in ("in_contact", "force_n", "force_limit_n", "offset_m"):
             if len(getattr(self, name)) != len(self.robots):
                 raise FieldError(f"{path}.{name}", f"expected {len(self.robots)} numbers like robots")
 

@@ -61,7 +61,7 @@ def time_allocation(n: int, ticks: int = 2000) -> AllocationTiming:
     reports = []
     for i, (name, off) in enumerate(team):
         x, y = face(FOOTPRINT, name).point(off)  # at rest with p at the origin: object frame = world
-        reports.append(RobotReport(f"r{i}", name, off, True, (float(x), float(y))))
+        reports.append(RobotReport(f"r{i}", name, off, True, (float(x), float(y)), 40.0))
     tick = []
     for k in range(ticks):
         q = np.array([0.001 * k, 0.0, 0.0])

@@ -21,14 +21,12 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.planner import DELIVERED_TOLERANCE, PlannerConfig
+from coordinator.planner import DELIVERED_TOLERANCE
 from protocol.scenario import Scenario
 from quadteam.metrics import TrackingSeries
 from quadteam.runlog import RunLog
 
 JOIN_WINDOW_S = 5.0
-FORCE_LIMIT_N = PlannerConfig().force_limit_n
-"""the per-robot force limit of the coordinator that ``quadteam run`` starts (its default), N"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,17 +57,19 @@ class Phase:
         return asdict(self)
 
 
-def force_limited_fraction(
-    run: RunLog, start_s: float, end_s: float, limit_n: float = FORCE_LIMIT_N
-) -> float:
+def force_limited_fraction(run: RunLog, start_s: float, end_s: float) -> float:
     """The fraction of coordinator ticks in ``[start_s, end_s)`` at which the robots in contact (at least one)
-    were all allocated ``limit_n`` (to within 1 %) and the asked wrench was still out of reach."""
+    were all allocated their force limit (to within 1 %) and the asked wrench was still out of reach."""
     flags = []
     for log in run.coordinator:
         if not start_s <= log.sim_time_s < end_s:
             continue
-        pushing = [f for f, c in zip(log.force_n, log.in_contact, strict=True) if c > 0.5]
-        at_limit = bool(pushing) and min(pushing) >= 0.99 * limit_n
+        pushing = [
+            f >= 0.99 * limit
+            for f, limit, c in zip(log.force_n, log.force_limit_n, log.in_contact, strict=True)
+            if c > 0.5
+        ]
+        at_limit = bool(pushing) and all(pushing)
         asked = float(np.linalg.norm(log.wrench))
         out_of_reach = float(np.linalg.norm(log.residual)) > DELIVERED_TOLERANCE * asked + 1.0
         flags.append(at_limit and out_of_reach)

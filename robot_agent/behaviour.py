@@ -35,6 +35,8 @@ class Decision:
     """(2,) world frame, m: the measured contact point (the plate's centre when not in contact)"""
     contact_normal: np.ndarray
     """(2,) world frame unit vector: the direction the robot pushes in"""
+    force_limit_n: float
+    """the largest push force the robot can give now, N (reported to the coordinator, which plans with it)"""
     fallen: bool = False
 
 

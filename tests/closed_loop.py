@@ -81,7 +81,9 @@ def run_closed_loop(
             run.modes[robot.id].append(decision.mode)
             pushing = decision.in_contact and decision.mode == "push"
             point = (float(decision.contact_point[0]), float(decision.contact_point[1]))
-            reports[robot.id] = RobotReport(robot.id, robot.face, robot.offset_m, pushing, point)
+            reports[robot.id] = RobotReport(
+                robot.id, robot.face, robot.offset_m, pushing, point, decision.force_limit_n
+            )
             d = decision
             sim.apply_command(RobotCommand(robot_id=robot.id, step=step, command_token=tokens[robot.id],
                                            q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau))  # fmt: skip

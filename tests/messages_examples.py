@@ -82,6 +82,7 @@ EXAMPLES: dict[str, Message] = {
         fallen=False,
         face="-x",
         nominal_offset_m=0.15,
+        force_limit_n=40.0,
     ),
     "spawn_request": SpawnRequest(
         robot_id="r3", kind="pusher", mjcf="<mujoco/>", initial_pose=(-2.0, 1.0, 0.0), at_step=0
@@ -123,6 +124,7 @@ EXAMPLES: dict[str, Message] = {
         robots=("r1", "r2"),
         in_contact=(1.0, 0.0),
         force_n=(10.0, 0.0),
+        force_limit_n=(40.0, 36.0),
         offset_m=(0.05, 0.0),
         solve_time_s=1e-4,
         status="PROXQP_SOLVED",

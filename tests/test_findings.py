@@ -10,19 +10,21 @@ import pytest
 from protocol.messages import CoordinatorLog
 from protocol.scenario import load_scenario
 from quadteam.findings import EXPERIMENTS
-from quadteam.phases import FORCE_LIMIT_N, force_limited_fraction
+from quadteam.phases import force_limited_fraction
 from quadteam.runlog import RunLog
 
 from messages_examples import EXAMPLES
 
 BASE: CoordinatorLog = EXAMPLES["coordinator_log"]  # type: ignore[assignment]
+LIMIT = 36.0
 
 
 def _tick(
     t: float, forces: tuple[float, float], contact: tuple[float, float], residual_x: float
 ) -> CoordinatorLog:
     return dataclasses.replace(
-        BASE, sim_time_s=t, wrench=(100.0, 0.0, 0.0), force_n=forces, in_contact=contact,
+        BASE, sim_time_s=t, wrench=(100.0, 0.0, 0.0), force_n=forces, force_limit_n=(LIMIT, LIMIT),
+        in_contact=contact,
         residual=(residual_x, 0.0, 0.0),
     )  # fmt: skip
 
@@ -30,7 +32,7 @@ def _tick(
 def test_a_tick_counts_as_force_limited_only_with_every_pusher_at_its_limit_and_the_wrench_out_of_reach() -> (
     None
 ):
-    limit = FORCE_LIMIT_N
+    limit = LIMIT
     run = RunLog(coordinator=[
         _tick(0.0, (limit, limit), (1.0, 1.0), 20.0),  # both at the limit, 20 N short: limited
         _tick(0.1, (limit, 0.0), (1.0, 0.0), 20.0),  # the one robot in contact at its limit: limited

@@ -18,9 +18,11 @@ STILL = Trajectory.from_spec(LINE)
 
 
 def _report(
-    robot_id: str, offset: float, in_contact: bool = True, point=None, name: str = "-x"
+    robot_id: str, offset: float, in_contact: bool = True, point=None, name: str = "-x", limit_n: float = 40.0
 ) -> RobotReport:
-    return RobotReport(robot_id, name, offset, in_contact, point if point is not None else (0.0, offset))
+    return RobotReport(
+        robot_id, name, offset, in_contact, point if point is not None else (0.0, offset), limit_n
+    )
 
 
 def _plan(reports: list[RobotReport], q=(0.0, 0.0, 0.0), config: PlannerConfig | None = None, t: float = 5.0):

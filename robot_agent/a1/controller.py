@@ -62,6 +62,8 @@ class A1Gains:
     admittance_mps_per_n: float = 0.01
     """push: closing speed along the normal per newton of plate-force shortfall (m/s per N)"""
     max_admittance_mps: float = 0.15
+    push_limit_n: float = 28.0
+    """the push force it offers the coordinator: what its feet held with the MPC's friction cone (measured)"""
     force_filter_s: float = 0.05
     """time constant of the low-pass filter on the plate force, s"""
     lost_after_s: float = 0.3
@@ -86,6 +88,8 @@ class A1Output(NamedTuple):
     contact_normal: np.ndarray
     """(2,) world: the plate's pushing direction (the trunk's heading)"""
     fallen: bool
+    force_limit_n: float
+    """the largest push force it can give now, N"""
 
 
 def _wrap(angle: float) -> float:
@@ -149,7 +153,7 @@ class A1Controller:
             limp = self.locomotion.params.legs.fallen_joint_kd
             z = np.zeros(12)
             command = LegCommand(np.asarray(joint_q, float), z, z, np.full(12, limp), z)
-            return A1Output(self.mode, command, in_contact, plate_point, heading, True)
+            return A1Output(self.mode, command, in_contact, plate_point, heading, True, 0.0)
         if allocation is None or self._t_s < g.settle_s:
             self.mode = "idle"
             if self._hold is None:
@@ -159,7 +163,7 @@ class A1Controller:
             self._hold = None
             cmd = self._manipulate(body, heading, in_contact, object_pose, object_vel, allocation, dt_s)
         command = self.locomotion.update(body, joint_q, joint_dq, cmd, dt_s)
-        return A1Output(self.mode, command, in_contact, plate_point, heading, False)
+        return A1Output(self.mode, command, in_contact, plate_point, heading, False, g.push_limit_n)
 
     def _manipulate(
         self,

@@ -23,7 +23,10 @@ class PusherBehaviour:
             np.array(obj.pose), np.array(obj.velocity), allocation, dt_s,
         )  # fmt: skip
         z = self._zeros
-        return Decision(out.mode, z, z, z, z, out.tau, out.in_contact, out.contact_point, out.contact_normal)
+        return Decision(
+            out.mode, z, z, z, z, out.tau, out.in_contact, out.contact_point, out.contact_normal,
+            self.controller.push_limit_n,
+        )  # fmt: skip
 
 
 PUSHER = RobotKind("pusher", pusher_mjcf, PusherBehaviour)

@@ -47,6 +47,8 @@ class PusherGains:
     preload_n: float = 1.5
     lost_after_s: float = 0.15
     reapproach_dist_m: float = 0.2
+    push_share: float = 0.9
+    """share of the drive's force limit offered for pushing; the rest is for tracking and its own inertia"""
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -83,6 +85,11 @@ class PusherController:
         self.mode = "idle"
         self._hold: np.ndarray | None = None
         self._no_contact_s = 0.0
+
+    @property
+    def push_limit_n(self) -> float:
+        """The largest push force it offers the coordinator, N: its drive's limit less a margin."""
+        return self.gains.push_share * self.params.force_limit_n
 
     def update(
         self,
