@@ -4,15 +4,53 @@ With ``e = q - q_d`` (yaw wrapped), the composite error and the reference motion
 
     s = ed + lambda e,     qd_r = qd - s = qd_d - lambda e,     qdd_r = qdd_d - lambda ed,
 
-the control law (eq. 14) ``tau = Y_Theta Theta_hat + Y_Psi Psi_hat - K_D s`` and the adaptation laws
-(eq. 15-16) ``Theta_hat' = -Gamma_Theta Y_Theta^T s``, ``Psi_hat' = -Gamma_Psi Y_Psi^T s``. Beyond the paper:
-the estimates are projected onto physical bounds after every step (clipping is the exact projection for a
-diagonal Gamma, so it keeps V' <= 0), and adaptation stops inside a dead zone ``|s| <= dead_zone`` and fades
-in continuously outside it, so measurement noise does not make the estimates drift.
+and the control law (eq. 14) is ``tau = Y_Theta Theta_hat + Y_Psi Psi_hat - K_D s``.
 
-The friction regressor is evaluated at the reference velocity qd_r (desired compensation, as in Sadegh and
-Horowitz) rather than at qd: V' = -s^T K_D s + s^T (Y_Psi(qd_r) - Y_Psi(qd)) Psi, which is still <= -s^T K_D s
-for viscous friction (the extra term is -s^T B s) and keeps a breakaway force at rest for Coulomb friction.
+Adaptation when the team cannot deliver what is asked (beyond the paper). The robots deliver
+``tau - delta``: delta is what the allocation could not give (a direction no face can push, every robot at its
+force limit, a robot ramped out). With the true object ``H qdd + C qd + f_k = tau - delta``, the error obeys
+
+    H s' + (C + K_D) s = Y Theta_tilde - delta      (Y = [Y_Theta, Y_Psi], Theta_tilde = estimate - truth)
+
+so the paper's ``V = 1/2 s^T H s + 1/2 Theta_tilde^T Gamma^-1 Theta_tilde`` gives ``V' = -s^T K_D s - s^T
+delta``: along a short direction s grows and the estimates wind up; pausing adaptation instead freezes them
+for good when delta never vanishes. Following the augmented error of Karason and Annaswamy (IEEE TAC 39(11),
+1994), split s into what the known deficit explains and the rest: ``s_delta`` obeys the same closed loop
+driven by delta alone,
+
+    H s_delta' + (C + K_D) s_delta = -delta,    eps = s - s_delta,    H eps' + (C + K_D) eps = Y Theta_tilde,
+
+and the estimates adapt on eps: ``Theta_hat' = -Gamma_Theta Y_Theta^T eps``, ``Psi_hat' = -Gamma_Psi Y_Psi^T
+eps``. Then ``V = 1/2 eps^T H eps + 1/2 Theta_tilde^T Gamma^-1 Theta_tilde`` has ``V' = -eps^T K_D eps <= 0``
+(H' - 2C skew) whatever delta is: the estimates stay bounded and keep learning from the directions the team
+acts in, and s = eps + s_delta stays bounded while delta does (s_delta is a stable filter of it). With delta =
+0 this is the paper's law. The filter runs on the estimates (H_hat, C_hat), so the mismatch (H - H_hat)
+s_delta' enters eps as a disturbance proportional to the deficit's rate; the projection and the dead zone keep
+it bounded.
+
+Also beyond the paper: the estimates are projected onto physical bounds after every step (clipping is the
+exact projection for a diagonal Gamma, so it keeps V' <= 0), and adaptation stops inside a dead zone
+``|eps| <= dead_zone`` and fades in continuously outside it, so measurement noise does not drift them.
+
+Directions the team cannot act in. A team on one face cannot push sideways; at rest, static friction holds
+the object whatever is missing there, so the filter above (stiff at rest) explains none of the sideways error
+and eps keeps it. The estimates learn only from ``P eps``, P the projector onto the wrench directions the
+pushing robots span (their normals, and the moment while any of them can slide its contact point): what the
+team cannot act on, it cannot learn from. With P = I (robots on faces that span the plane, which the
+scenario checks ask for) the argument above is exact; with P != I the cross term
+``Theta_tilde^T Y^T (I - P) eps`` is not cancelled, and boundedness rests on the projection onto the bounds.
+
+Friction. The Coulomb and viscous terms are evaluated at ``qd_b = friction_velocity(qd, qd_r)``: the measured
+velocity while the object slides, where ``Y_Psi(qd) Psi`` is the true friction and the argument above holds,
+and the reference velocity qd_r as it comes to rest, where ``Y_Psi(qd)`` vanishes exactly when static
+friction must be broken: there the estimate grows while the object is held against the push, a lower bound
+on mu m g. Along qd_r alone (desired compensation) the Coulomb force pointed at the target even while
+sliding: when the object lagged sideways that direction turned toward a side no face can push, and the share
+along the path fell below the sliding force (seen: 0.25 m behind at the end of push_line).
+
+Identifiability: the mass column is driven by the reference acceleration, the Coulomb column by the
+direction of motion. At constant velocity only the sliding force (mu m g, loads included) and its moment are
+excited; m_hat moves only while the path accelerates. Tracking does not need the estimates to converge.
 """
 
 from __future__ import annotations
@@ -22,7 +60,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from coordinator.object_model import N_PSI, N_THETA, friction_regressor, regressor
+from coordinator.object_model import (
+    N_PSI,
+    N_THETA,
+    coriolis_matrix,
+    friction_damping,
+    friction_regressor,
+    inertia_matrix,
+    regressor,
+)
 from protocol.errors import FieldError
 from protocol.trajectory import TrajectorySample
 
@@ -39,9 +85,9 @@ class AdaptiveGains:
     lambda_per_s: float = 1.0
     k_d: tuple[float, float, float] = (40.0, 40.0, 40.0)
     gamma_theta: tuple[float, float, float, float] = (4.0, 0.5, 0.5, 1.0)
-    gamma_psi: tuple[float, float, float, float] = (60.0, 10.0, 20.0, 5.0)
+    gamma_psi: tuple[float, ...] = (60.0, 10.0, 20.0, 5.0, 20.0, 20.0)
     dead_zone: float = 0.01
-    """|s| below which the estimates are frozen (m/s-like units of s)"""
+    """|eps| below which the estimates are frozen (m/s-like units of s)"""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lambda_per_s) and self.lambda_per_s > 0):
@@ -55,22 +101,28 @@ class AdaptiveGains:
 
 @dataclass(frozen=True, slots=True)
 class ParameterBounds:
-    """Physical bounds the estimates are projected onto: m > 0, I_p > 0, friction parameters >= 0."""
+    """Physical bounds the estimates are projected onto: m > 0, I_p > 0, dissipative friction parameters >= 0
+    (the friction moment's two parameters mu g m r_p are signed)."""
 
     theta_lo: tuple[float, float, float, float] = (0.5, -60.0, -60.0, 0.02)
     theta_hi: tuple[float, float, float, float] = (300.0, 60.0, 60.0, 400.0)
-    psi_hi: tuple[float, float, float, float] = (3000.0, 500.0, 300.0, 300.0)
+    psi_lo: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, -500.0, -500.0)
+    psi_hi: tuple[float, ...] = (3000.0, 500.0, 300.0, 300.0, 500.0, 500.0)
 
     def __post_init__(self) -> None:
         if not (self.theta_lo[0] > 0 and self.theta_lo[3] > 0):
             raise FieldError("theta_lo", f"mass and inertia bounds must be > 0, got {self.theta_lo}")
         if not all(lo < hi for lo, hi in zip(self.theta_lo, self.theta_hi, strict=True)):
             raise FieldError("theta_hi", "every upper bound must exceed its lower bound")
-        if not all(v > 0 for v in self.psi_hi):
-            raise FieldError("psi_hi", f"must all be > 0, got {self.psi_hi}")
+        if len(self.psi_lo) != N_PSI or len(self.psi_hi) != N_PSI:
+            raise FieldError("psi_hi", f"psi_lo and psi_hi need {N_PSI} numbers each")
+        if not all(lo < hi for lo, hi in zip(self.psi_lo, self.psi_hi, strict=True)):
+            raise FieldError("psi_hi", "every upper bound must exceed its lower bound")
+        if any(lo < 0 for lo in self.psi_lo[:4]):
+            raise FieldError("psi_lo", f"the dissipative parameters' bounds must be >= 0, got {self.psi_lo}")
 
     def project(self, theta: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return np.clip(theta, self.theta_lo, self.theta_hi), np.clip(psi, 0.0, self.psi_hi)
+        return np.clip(theta, self.theta_lo, self.theta_hi), np.clip(psi, self.psi_lo, self.psi_hi)
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,10 +133,12 @@ class ControlOutput:
     """(3,) tau = [F_x, F_y, M_p]: world-frame force (N) and moment about p (N m)"""
     composite_error: np.ndarray
     """(3,) s"""
+    adaptation_error: np.ndarray
+    """(3,) eps = s - s_delta: the part of s the deficit does not explain, which the estimates adapt on"""
     theta_hat: np.ndarray
     """(4,) [m, m r_x, m r_y, I_p] estimate (after this tick's adaptation)"""
     psi_hat: np.ndarray
-    """(4,) friction estimate"""
+    """(6,) friction estimate"""
 
 
 def tracking_error(q: np.ndarray, qd: np.ndarray, desired: TrajectorySample) -> tuple[np.ndarray, np.ndarray]:
@@ -103,14 +157,39 @@ def composite_error(
     return s, qd - s, desired.qdd - lambda_per_s * ed
 
 
+FRICTION_BLEND_MPS = 0.03
+"""the speed of p below which friction is compensated along qd_r rather than along qd (m/s)"""
+
+
+def friction_velocity(qd: np.ndarray, qd_r: np.ndarray, blend_mps: float = FRICTION_BLEND_MPS) -> np.ndarray:
+    """The velocity the friction regressor is evaluated at: ``qd + b / (|v| + b) qd_r``, v = qd[:2]. (3,)
+
+    Sliding (|v| >> b) it is the measured velocity, so ``Y_Psi Psi`` is the true friction and V' = -s^T K_D s
+    holds; at rest it is qd_r, which points toward the target and so asks for the breakaway force; in between
+    it blends continuously, so the compensation does not switch.
+    """
+    speed = float(np.hypot(qd[0], qd[1]))
+    return qd + (blend_mps / (speed + blend_mps)) * qd_r
+
+
+def nominal_inertia(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """H(q) of the estimate ``theta`` (4,), made positive definite: I_p >= m |rho|^2 (I_G >= 0) plus a margin.
+    (3, 3). The estimates are projected box-wise, which alone does not keep H_hat invertible."""
+    m = float(theta[0])
+    floor = float(theta[1] ** 2 + theta[2] ** 2) / m + 0.01 * m
+    return inertia_matrix(np.array([m, theta[1], theta[2], max(float(theta[3]), floor)]), q)
+
+
 @dataclass(slots=True)
 class AdaptiveController:
-    """The adaptive object controller; ``theta_hat``/``psi_hat`` are its state."""
+    """The adaptive object controller; ``theta_hat``/``psi_hat`` and ``s_delta`` are its state."""
 
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
     bounds: ParameterBounds = field(default_factory=ParameterBounds)
     theta_hat: np.ndarray = field(default_factory=lambda: np.array([2.0, 0.0, 0.0, 0.3]))
     psi_hat: np.ndarray = field(default_factory=lambda: np.zeros(N_PSI))
+    s_delta: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """(3,) the part of s that the deficits delivered so far explain"""
 
     def __post_init__(self) -> None:
         self.theta_hat, self.psi_hat = self.bounds.project(
@@ -118,27 +197,43 @@ class AdaptiveController:
         )
 
     def step(
-        self, q: np.ndarray, qd: np.ndarray, desired: TrajectorySample, dt_s: float, adapt: bool = True
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        desired: TrajectorySample,
+        dt_s: float,
+        deficit: np.ndarray | None = None,
+        reachable: np.ndarray | None = None,
     ) -> ControlOutput:
-        """The wrench for this tick (eq. 14), then one explicit Euler step of the adaptation (eq. 15-16).
+        """The wrench for this tick (eq. 14), then one explicit Euler step of the adaptation on P eps.
 
-        ``adapt=False`` freezes the estimates: the caller knows the wrench asked last was not delivered (the
-        team could not produce it), and the adaptation law is only valid when the asked wrench acts.
+        ``deficit`` (3,): delta over the last ``dt_s``, the wrench asked at the previous tick minus what the
+        team delivered of it, world frame (N, N, N m); None or zeros when all was delivered. s_delta takes one
+        implicit Euler step of ``H_hat s_delta' + (C_hat + K_D) s_delta = -delta`` (stable at any dt_s).
         """
         g = self.gains
         s, qd_r, qdd_r = composite_error(q, qd, desired, g.lambda_per_s)
         y_theta = regressor(q, qd, qd_r, qdd_r)  # (3, 4)
-        # friction is compensated along the reference velocity, which points at the target even at rest
-        # (along qd it vanishes exactly when static friction must be broken); see the module docstring
-        y_psi = friction_regressor(qd_r)  # (3, 4)
-        wrench = y_theta @ self.theta_hat + y_psi @ self.psi_hat - np.asarray(g.k_d) * s
-        norm = float(np.linalg.norm(s))
-        if adapt and norm > g.dead_zone:
+        k_d = np.asarray(g.k_d)
+        wrench = (
+            y_theta @ self.theta_hat
+            + friction_regressor(q, friction_velocity(qd, qd_r)) @ self.psi_hat
+            - k_d * s
+        )
+        y_psi = friction_regressor(q, friction_velocity(qd, qd_r))  # (3, 6)
+        h_hat = nominal_inertia(self.theta_hat, q)
+        delta = np.zeros(3) if deficit is None else np.asarray(deficit, float)
+        loop = coriolis_matrix(self.theta_hat, q, qd) + np.diag(k_d) + friction_damping(qd, self.psi_hat)
+        self.s_delta = np.linalg.solve(h_hat + dt_s * loop, h_hat @ self.s_delta - dt_s * delta)
+        eps = s - self.s_delta
+        learn = eps if reachable is None else np.asarray(reachable, float) @ eps
+        norm = float(np.linalg.norm(learn))
+        if norm > g.dead_zone:
             scale = dt_s * (1.0 - g.dead_zone / norm)  # continuous at the dead zone's edge
-            theta = self.theta_hat - scale * np.asarray(g.gamma_theta) * (y_theta.T @ s)
-            psi = self.psi_hat - scale * np.asarray(g.gamma_psi) * (y_psi.T @ s)
+            theta = self.theta_hat - scale * np.asarray(g.gamma_theta) * (y_theta.T @ learn)
+            psi = self.psi_hat - scale * np.asarray(g.gamma_psi) * (y_psi.T @ learn)
             self.theta_hat, self.psi_hat = self.bounds.project(theta, psi)
-        return ControlOutput(wrench, s, self.theta_hat.copy(), self.psi_hat.copy())
+        return ControlOutput(wrench, s, eps, self.theta_hat.copy(), self.psi_hat.copy())
 
 
 @dataclass(slots=True)
@@ -148,7 +243,13 @@ class PDController:
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
 
     def step(
-        self, q: np.ndarray, qd: np.ndarray, desired: TrajectorySample, dt_s: float, adapt: bool = True
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        desired: TrajectorySample,
+        dt_s: float,
+        deficit: np.ndarray | None = None,
+        reachable: np.ndarray | None = None,
     ) -> ControlOutput:
         s, _, _ = composite_error(q, qd, desired, self.gains.lambda_per_s)
-        return ControlOutput(-np.asarray(self.gains.k_d) * s, s, np.zeros(N_THETA), np.zeros(N_PSI))
+        return ControlOutput(-np.asarray(self.gains.k_d) * s, s, s, np.zeros(N_THETA), np.zeros(N_PSI))

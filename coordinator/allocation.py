@@ -15,12 +15,16 @@ So the QP in x = [F (n), w (n), sigma (3)] is
 
     min  gamma1 |F|^2 + gamma2 |F - F_prev|^2 + gamma3 sum (w_i - d_prev_i F_i)^2 + rho |sigma|^2
     s.t. sum F_i n_i + sigma_xy = F_body,  sum (r_i0 x n_i) F_i - sum w_i + sigma_M = M_p,
-         0 <= F_i <= F_max,i,  d_lo,i F_i <= w_i <= d_hi,i F_i,
+         F_lo,i <= F_i <= F_hi,i,  d_lo,i F_i <= w_i <= d_hi,i F_i,
 
-solved by proxsuite and warm-started from the previous solution. The heuristic baseline (eq. 28) uses the same
-QP with d fixed: substituting w = d F leaves a QP in x = [F (n), sigma (3)] with moment arms
-``r_i0 x n_i - d_i`` (pinning w between equal bounds instead makes the solver crawl: tens of thousands of
-iterations).
+solved by proxsuite and warm-started from the previous solution. The force window [F_lo, F_hi] is the
+caller's: each robot's own limit intersected with a rate limit around its last force, so an allocation cannot
+jump (``0 <= F_lo``). The tolerances are ones the problem can meet: the slack's weight (1e5) is eight orders
+above the force weights, enough for a wrench error well under a millinewton, without the conditioning that
+made 1e7 end at the iteration limit; a solve that does not converge is reported and its last answer held. The
+heuristic baseline (eq. 28) uses the same QP with d fixed: substituting w = d F leaves a QP in x = [F (n),
+sigma (3)] with moment arms ``r_i0 x n_i - d_i`` (pinning w between equal bounds instead makes the solver
+crawl: tens of thousands of iterations).
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ import proxsuite
 from protocol.errors import FieldError
 
 MIN_FORCE_FOR_OFFSET_N = 1e-3
+SOLVED = "PROXQP_SOLVED"
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,7 +57,11 @@ class ContactSite:
     offset_lo_m: float
     offset_hi_m: float
     force_limit_n: float
+    """F_hi: the most this robot may be asked this tick, N"""
     in_contact: bool
+    """whether the robot takes part in the QP (pushing, or being ramped out)"""
+    force_min_n: float = 0.0
+    """F_lo: the least it must be asked this tick (a rate limit around its last force), N; <= force_limit_n"""
 
     def __post_init__(self) -> None:
         for name in ("nominal_point", "normal", "tangent"):
@@ -70,6 +79,11 @@ class ContactSite:
             raise FieldError(
                 f"contact_site[{self.robot_id}].force_limit_n", f"must be >= 0, got {self.force_limit_n}"
             )
+        if not (math.isfinite(self.force_min_n) and 0 <= self.force_min_n <= self.force_limit_n):
+            raise FieldError(
+                f"contact_site[{self.robot_id}].force_min_n",
+                f"must be in [0, force_limit_n = {self.force_limit_n}], got {self.force_min_n}",
+            )
 
     def point(self, offset_m: float) -> np.ndarray:
         """r_i = r_i0 + d_i t_i. (2,)"""
@@ -83,7 +97,7 @@ class AllocationWeights:
     gamma1: float = 1e-3
     gamma2: float = 1e-2
     gamma3: float = 1e-2
-    slack: float = 1e7
+    slack: float = 1e5
 
     def __post_init__(self) -> None:
         for name in ("gamma1", "gamma2", "gamma3", "slack"):
@@ -108,6 +122,8 @@ class AllocationResult:
     """(3,) asked minus achieved"""
     status: str
     solve_time_s: float
+    solved: bool = True
+    """False when the solver did not converge: force_n and offset_m are then the previous answer, held"""
 
 
 def achieved_wrench(sites: list[ContactSite], force_n: np.ndarray, offset_m: np.ndarray) -> np.ndarray:
@@ -151,18 +167,23 @@ class Allocator:
         if not np.all(np.isfinite(wrench_body)):
             raise FieldError("wrench_body", f"must be finite, got {wrench_body}")
         active = [i for i, s in enumerate(sites) if s.in_contact and s.force_limit_n > 0]
-        status = "no robot in contact"
+        status, solved = "no robot in contact", True
         if active:
             a_sites = [sites[i] for i in active]
             f_prev = np.asarray(previous_force_n, float)[active]
             d_prev = np.asarray(previous_offset_m, float)[active]
             d_fixed = None if fixed_offset_m is None else np.asarray(fixed_offset_m, float)[active]
             f_a, d_a, status = self._solve(a_sites, wrench_body, f_prev, d_prev, d_fixed)
+            solved = status == SOLVED
+            if not solved:  # hold the last answer, within this tick's bounds
+                f_a = np.clip(f_prev, [s.force_min_n for s in a_sites], [s.force_limit_n for s in a_sites])
+                d_a = d_prev if d_fixed is None else d_fixed
+                self._qp = None  # its warm start came from a failed solve
             force[active] = f_a
             offset[active] = d_a
         achieved = achieved_wrench(sites, force, offset)
         return AllocationResult(
-            force, offset, achieved, wrench_body - achieved, status, time.perf_counter() - start
+            force, offset, achieved, wrench_body - achieved, status, time.perf_counter() - start, solved
         )
 
     def _solve(
@@ -181,6 +202,7 @@ class Allocator:
         normals = np.array([s.normal for s in sites])  # (n, 2)
         arms = np.array([s.nominal_point[0] * s.normal[1] - s.nominal_point[1] * s.normal[0] for s in sites])
         limits = np.array([s.force_limit_n for s in sites])
+        minima = np.array([s.force_min_n for s in sites])
         hess = np.zeros((nx, nx))
         grad = np.zeros(nx)
         grad[iF] = -2 * w8.gamma2 * f_prev
@@ -203,7 +225,7 @@ class Allocator:
             ineq[n : 2 * n, iF] = -np.diag(lo)  # w - d_lo F >= 0
             ineq[2 * n :, iw] = np.eye(n)
             ineq[2 * n :, iF] = -np.diag(hi)  # w - d_hi F <= 0
-            l_in = np.concatenate([np.zeros(n), np.zeros(n), np.full(n, -1e20)])
+            l_in = np.concatenate([minima, np.zeros(n), np.full(n, -1e20)])
             u_in = np.concatenate([limits, np.full(n, 1e20), np.zeros(n)])
         else:
             lo = hi = d_fixed
@@ -211,12 +233,13 @@ class Allocator:
             eq[2, iF] = arms - d_fixed
             ineq = np.zeros((n, nx))
             ineq[:, iF] = np.eye(n)
-            l_in, u_in = np.zeros(n), limits
+            l_in, u_in = minima, limits
         shape = (nx, len(ineq))
         if self._qp is None or self._shape != shape:
             self._qp = proxsuite.proxqp.dense.QP(nx, 3, len(ineq))
-            self._qp.settings.eps_abs = 1e-9
-            self._qp.settings.max_iter = 200
+            self._qp.settings.eps_abs = 1e-7
+            self._qp.settings.eps_rel = 0.0
+            self._qp.settings.max_iter = 1000
             self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             self._qp.init(hess, grad, eq, wrench, ineq, l_in, u_in)
             self._shape = shape
@@ -225,7 +248,7 @@ class Allocator:
         self._qp.solve()
         x = self._qp.results.x
         status = str(self._qp.results.info.status).rsplit(".", 1)[-1]
-        force = np.clip(x[iF], 0.0, limits)
+        force = np.clip(x[iF], minima, limits)
         if not lifted:
             return force, d_fixed.copy(), status
         with np.errstate(divide="ignore", invalid="ignore"):

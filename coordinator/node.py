@@ -192,7 +192,7 @@ class CoordinatorNode:
                             robot_id,
                             status.face,
                             status.nominal_offset_m,
-                            status.in_contact and status.mode == "push",
+                            status.mode == "push",
                             (status.contact_point[0], status.contact_point[1]),
                             status.force_limit_n,
                         )

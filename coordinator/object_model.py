@@ -6,10 +6,16 @@ Configuration ``q = [x_p, y_p, theta]``; ``r_p`` is the body-frame vector from t
     H(q) = [[m, 0, m rho_y], [0, m, -m rho_x], [m rho_y, -m rho_x, I_p]]
     C(q, qd) = m w [[0, 0, rho_x], [0, 0, rho_y], [0, 0, 0]]      (w = thetad; so C qd = m w^2 [rho; 0])
 
-This C makes Hdot - 2C skew-symmetric, which the stability proof (eq. 17-19) needs, and
-``H qdd_r + C qd_r = Y_Theta(q, qd, qd_r, qdd_r) Theta`` (eq. 12). The friction wrench ``f_k = Y_Psi Psi``
-(eq. 13) is linear in ``Psi = [mu m g, b_v, tau_c, b_w]`` >= 0: smoothed Coulomb and viscous force against
-the velocity of p, and Coulomb and viscous torque against the yaw rate.
+This C makes Hdot - 2C skew-symmetric, which the stability proof (eq. 17-19) needs, and ``H qdd_r + C qd_r =
+Y_Theta(q, qd, qd_r, qdd_r) Theta`` (eq. 12). The friction wrench ``f_k = Y_Psi Psi`` (eq. 13) is linear in
+``Psi = [mu m g, b_v, tau_c, b_w, mu g m r_x, mu g m r_y]``: smoothed Coulomb and viscous force against the
+velocity of p, Coulomb and viscous torque against the yaw rate (these four >= 0), and the moment about p of
+the sliding force. The ground pushes back under the COM, not at p: for a flat-bottomed rigid object the centre
+of pressure lies below the COM, so the force ``-mu m g u`` (u the unit velocity) acts at ``p - rho`` and its
+moment about p is ``mu g (m rho) x u``; the pushers must supply its opposite, ``mu g (u x m rho)``, linear in
+the two signed parameters ``mu g m r_p`` (body frame). Without these columns a reference point far from the
+COM leaves a moment that no parameter can explain, and the controller turns the object the wrong way while it
+slides.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import math
 import numpy as np
 
 N_THETA = 4
-N_PSI = 4
+N_PSI = 6
 
 
 def rho(theta: np.ndarray, yaw: float) -> np.ndarray:
@@ -59,21 +65,46 @@ def regressor(q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray, qdd_r: np.ndarray
     )
 
 
-def friction_regressor(qd: np.ndarray, eps_v: float = 0.02, eps_w: float = 0.05) -> np.ndarray:
-    """Y_Psi with ``f_k = Y_Psi Psi`` (eq. 13): the resisting wrench the pushers must overcome. (3, 4)
+def friction_regressor(q: np.ndarray, qd: np.ndarray, eps_v: float = 0.02, eps_w: float = 0.05) -> np.ndarray:
+    """Y_Psi with ``f_k = Y_Psi Psi`` (eq. 13): the resisting wrench the pushers must overcome at q. (3, 6)
 
-    Columns: Coulomb force along v/sqrt(|v|^2 + eps_v^2), viscous force along v, Coulomb torque
-    tanh(w / eps_w), viscous torque w; v is the velocity of p (m/s), w the yaw rate (rad/s).
+    Columns: Coulomb force along u = v/sqrt(|v|^2 + eps_v^2), viscous force along v, Coulomb torque
+    tanh(w / eps_w), viscous torque w, and the moment of the Coulomb force about p, ``u x R e_x`` and
+    ``u x R e_y`` (a x b = a_x b_y - a_y b_x); v is the velocity of p (m/s), w the yaw rate (rad/s).
     """
     v = qd[:2]
     unit = v / math.sqrt(float(v @ v) + eps_v**2)
+    c, s = math.cos(q[2]), math.sin(q[2])
     return np.array(
         [
-            [unit[0], v[0], 0.0, 0.0],
-            [unit[1], v[1], 0.0, 0.0],
-            [0.0, 0.0, math.tanh(qd[2] / eps_w), qd[2]],
+            [unit[0], v[0], 0.0, 0.0, 0.0, 0.0],
+            [unit[1], v[1], 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, math.tanh(qd[2] / eps_w), qd[2], unit[0] * s - unit[1] * c, unit[0] * c + unit[1] * s],
         ]
     )
+
+
+def friction_damping(qd: np.ndarray, psi: np.ndarray, eps_v: float = 0.02, eps_w: float = 0.05) -> np.ndarray:
+    """The dissipative part of d(Y_Psi(qd) Psi)/d qd: how much more the friction resists a small change of
+    velocity at qd. (3, 3), symmetric positive semi-definite for psi[:4] >= 0.
+
+    Coulomb: ``mu m g (I - v v^T / (|v|^2 + eps_v^2)) / sqrt(|v|^2 + eps_v^2)``: stiff at rest (static
+    friction holds a resting object against small forces), and while sliding stiff only across the motion (a
+    sideways force turns the velocity; along it, Coulomb friction does not grow with speed). Plus the viscous
+    terms and the Coulomb torque's slope. The moment columns (signed) are left out.
+    """
+    v = qd[:2]
+    root = math.sqrt(float(v @ v) + eps_v**2)
+    damping = np.zeros((3, 3))
+    damping[:2, :2] = psi[0] * (np.eye(2) - np.outer(v, v) / root**2) / root + psi[1] * np.eye(2)
+    damping[2, 2] = psi[2] / (eps_w * math.cosh(qd[2] / eps_w) ** 2) + psi[3]
+    return damping
+
+
+def sliding_parameters(sliding_force_n: float, theta: np.ndarray) -> np.ndarray:
+    """Psi of pure Coulomb friction with ``mu m g = sliding_force_n`` under the COM of ``theta``. (6,)"""
+    scale = sliding_force_n / theta[0]  # mu g
+    return np.array([sliding_force_n, 0.0, 0.0, 0.0, scale * theta[1], scale * theta[2]])
 
 
 def true_parameters(mass_kg: float, com_to_p: tuple[float, float], inertia_com: float) -> np.ndarray:

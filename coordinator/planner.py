@@ -1,8 +1,16 @@
 """One coordinator tick without any I/O: level 1 (object wrench) then level 2 (its distribution).
 
-The planner keeps what persists between ticks: the controller's estimates and each robot's last force and
-offset (for the QP's smoothness terms and warm start). It reads only what sensors and messages give: the
-object's measured state at p, its outline, and the robots' reports.
+The planner keeps what persists between ticks: the controller's estimates, each robot's last force and
+offset (for the QP's smoothness terms, rate limit and warm start), and the deficit of the last allocation
+(what the pushing robots were not asked to give of the wrench, which the adaptive law accounts for). It reads
+only what sensors and messages give: the object's measured state at p, its outline, and the robots' reports.
+
+Which robots share the wrench: those whose agent is in its push mode. That mode is the agent's debounced
+contact (it leaves push only after the plate has felt nothing for a while), where the plate's instantaneous
+contact flag dips below its threshold whenever the gait or the object bounces; planning on the flag made a
+robot drop out of the QP for one tick and its share jump to its partner. A robot that stops pushing is ramped
+out: its force may only fall at the force rate, as every robot's may only rise or fall at that rate, so no
+allocation jumps between ticks.
 """
 
 from __future__ import annotations
@@ -13,7 +21,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from coordinator.adaptive import AdaptiveController, AdaptiveGains, ControlOutput, PDController
-from coordinator.allocation import AllocationResult, AllocationWeights, Allocator, ContactSite
+from coordinator.allocation import (
+    AllocationResult,
+    AllocationWeights,
+    Allocator,
+    ContactSite,
+    achieved_wrench,
+)
+from coordinator.object_model import N_PSI, N_THETA
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
 from protocol.messages import Allocation, CoordinatorLog, RobotAllocation
@@ -21,8 +36,6 @@ from protocol.trajectory import Trajectory
 
 CONTROLLERS = ("adaptive", "pd")
 ALLOCATORS = ("qp", "heuristic")
-DELIVERED_TOLERANCE = 0.1
-"""adaptation pauses while the team cannot produce the asked wrench to within 10 % (+1 N)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,9 +45,10 @@ class RobotReport:
     robot_id: str
     face: str
     nominal_offset_m: float
-    in_contact: bool
+    pushing: bool
+    """its agent is in push mode (its own debounced contact state)"""
     contact_point: tuple[float, float]
-    """world frame, m"""
+    """world frame, m: where its plate touches (the plate's centre when it does not)"""
     force_limit_n: float
     """the largest push force the robot says it can give now, N"""
 
@@ -58,6 +72,8 @@ class PlannerConfig:
     at 1 and 0.070 m at 3)"""
     contact_tolerance_m: float = 0.15
     """a reported contact point farther than this from its face is not believed"""
+    force_rate_n_per_s: float = 400.0
+    """how fast any robot's allocated force may rise or fall (4 N per tick at 100 Hz): no jumps"""
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
     weights: AllocationWeights = field(default_factory=AllocationWeights)
 
@@ -73,10 +89,30 @@ class PlannerConfig:
             "offset_rate_mps",
             "heuristic_gain_m_per_rad",
             "contact_tolerance_m",
+            "force_rate_n_per_s",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise FieldError(name, f"must be a finite number >= 0, got {value}")
+
+
+def reachable_projector(sites: list[ContactSite], pushing: np.ndarray, yaw: float) -> np.ndarray:
+    """P: the orthogonal projector onto the wrench directions the pushing robots span, world frame. (3, 3)
+
+    Robot i pushes along ``[n_i; r_i0 x n_i]`` (object frame, about p) and, by sliding its contact point, adds
+    any moment; the moment is measured in N m per metre of lever, so the metric mixes N and N m at 1 m.
+    """
+    columns = [np.array([*s.normal, s.nominal_point[0] * s.normal[1] - s.nominal_point[1] * s.normal[0]])
+               for s, p in zip(sites, pushing, strict=True) if p]  # fmt: skip
+    if not columns:
+        return np.zeros((3, 3))
+    columns.append(np.array([0.0, 0.0, 1.0]))
+    u, sv, _ = np.linalg.svd(np.array(columns).T, full_matrices=False)
+    basis = u[:, sv > 1e-6 * sv[0]]
+    c, s_ = math.cos(yaw), math.sin(yaw)
+    to_world = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    basis = to_world @ basis
+    return basis @ basis.T
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,7 +137,9 @@ class Planner:
         self.allocator = Allocator(config.weights)
         self._force: dict[str, float] = {}
         self._offset: dict[str, float] = {}
-        self._delivered = True
+        self._deficit = np.zeros(3)
+        self.failed_solves = 0
+        """allocations the QP did not solve, so the last one was held"""
 
     def _slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:
         """Each robot's interval of positions along its face (from the face centre, m).
@@ -135,13 +173,14 @@ class Planner:
 
     def _site(
         self, report: RobotReport, slot: tuple[float, float], q: np.ndarray, dt_s: float, warnings: list[str]
-    ) -> ContactSite:
+    ) -> tuple[ContactSite, bool, float]:
+        """The robot's site for the QP, whether it is believed to push, and its force limit (N)."""
         f = face(self.footprint, report.face)
-        in_contact = report.in_contact
+        pushing = report.pushing
         # d stays in the robot's slot and moves at most offset_rate_mps * dt_s per tick
         lo, hi = slot[0] - report.nominal_offset_m, slot[1] - report.nominal_offset_m
         previous, rate = self._offset.get(report.robot_id, 0.0), self.config.offset_rate_mps * dt_s
-        if in_contact:
+        if pushing:
             # where the robot says it touches, in the object frame about p
             local = rotation(q[2]).T @ (np.asarray(report.contact_point) - q[:2])
             rel = local - f.centre
@@ -152,8 +191,17 @@ class Planner:
                     f"{report.robot_id} reports contact at {local.round(3).tolist()} (object frame), "
                     f"{max(off_face, past_end):.2f} m off face {report.face}: not believed"
                 )
-                in_contact = False
-        return ContactSite(
+                pushing = False
+        # the force window: the robot's own limit, and at most force_rate * dt_s from its last force;
+        # a robot that does not push is ramped out (its force only falls) and leaves the QP at zero
+        last, step = self._force.get(report.robot_id, 0.0), self.config.force_rate_n_per_s * dt_s
+        limit = min(report.force_limit_n, self.config.force_limit_n)
+        if pushing:
+            high = min(limit, last + step)
+            low = min(max(0.0, last - step), high)
+        else:
+            high, low = max(0.0, min(limit, last - step)), 0.0
+        site = ContactSite(
             robot_id=report.robot_id,
             face=report.face,
             nominal_point=f.point(report.nominal_offset_m),
@@ -161,9 +209,11 @@ class Planner:
             tangent=f.tangent,
             offset_lo_m=max(lo, min(previous - rate, hi)),
             offset_hi_m=min(hi, max(previous + rate, lo)),
-            force_limit_n=min(report.force_limit_n, self.config.force_limit_n),
-            in_contact=in_contact,
+            force_limit_n=high,
+            in_contact=pushing or high > 0.0,
+            force_min_n=low,
         )
+        return site, pushing, limit
 
     def plan(
         self,
@@ -179,15 +229,21 @@ class Planner:
         desired = self.trajectory.sample(sim_time_s)
         reports = sorted(reports, key=lambda r: r.robot_id)
         slots = self._slots(reports)
-        sites = [self._site(r, slots[r.robot_id], q, dt_s, warnings) for r in reports]
+        judged = [self._site(r, slots[r.robot_id], q, dt_s, warnings) for r in reports]
+        sites = [site for site, _, _ in judged]
+        pushing = np.array([p for _, p, _ in judged], bool)
+        limits = tuple(limit for _, _, limit in judged)
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             warnings.append(
                 f"object state is not finite (q={q.tolist()}, qd={qd.tolist()}): no force this tick"
             )
-            control = ControlOutput(np.zeros(3), np.zeros(3), np.zeros(4), np.zeros(4))
-            sites = [replace(s, in_contact=False) for s in sites]
+            zeros = np.zeros(3)
+            control = ControlOutput(zeros, zeros, zeros, np.zeros(N_THETA), np.zeros(N_PSI))
+            sites = [replace(s, in_contact=False, force_min_n=0.0) for s in sites]
+            pushing[:] = False
         else:
-            control = self.controller.step(q, qd, desired, dt_s, adapt=self._delivered)
+            reachable = reachable_projector(sites, pushing, float(q[2]))
+            control = self.controller.step(q, qd, desired, dt_s, self._deficit, reachable)
         rot = rotation(q[2]) if np.isfinite(q[2]) else np.eye(2)
         wrench_body = np.array([*(rot.T @ control.wrench[:2]), control.wrench[2]])
         ids = [r.robot_id for r in reports]
@@ -199,13 +255,18 @@ class Planner:
             # eq. 28, unbounded; the minus sign because a push at +d along t_i turns the object clockwise
             fixed = np.full(len(ids), -self.config.heuristic_gain_m_per_rad * yaw_error)
         result = self.allocator.allocate(sites, wrench_body, prev_f, prev_d, fixed)
-        for i, rid in enumerate(ids):
-            self._force[rid], self._offset[rid] = float(result.force_n[i]), float(result.offset_m[i])
-        asked = float(np.linalg.norm(wrench_body))
-        self._delivered = float(np.linalg.norm(result.residual)) <= DELIVERED_TOLERANCE * asked + 1.0
+        if not result.solved:
+            self.failed_solves += 1
+            warnings.append(f"allocation QP ended {result.status}: the last allocation is held")
+        # robots gone from the reports start again from nothing if they come back
+        self._force = {rid: float(f) for rid, f in zip(ids, result.force_n, strict=True)}
+        self._offset = {rid: float(d) for rid, d in zip(ids, result.offset_m, strict=True)}
+        # what the pushing robots deliver of the asked wrench; robots being ramped out do not push
+        delivered = achieved_wrench(sites, np.where(pushing, result.force_n, 0.0), result.offset_m)
+        self._deficit = np.array([*(rot @ (wrench_body[:2] - delivered[:2])), wrench_body[2] - delivered[2]])
         return Plan(
             self._allocation(step, sim_time_s, sites, result),
-            self._log(step, sim_time_s, desired.q, q, control, rot, sites, result),
+            self._log(step, sim_time_s, desired.q, q, control, rot, sites, pushing, limits, result),
             tuple(warnings),
         )
 
@@ -235,6 +296,8 @@ class Planner:
         control: ControlOutput,
         rot: np.ndarray,
         sites: list[ContactSite],
+        pushing: np.ndarray,
+        limits: tuple[float, ...],
         result: AllocationResult,
     ) -> CoordinatorLog:
         achieved = np.array([*(rot @ result.achieved_wrench[:2]), result.achieved_wrench[2]])
@@ -246,15 +309,16 @@ class Planner:
             desired_pose=q_d,
             measured_pose=np.nan_to_num(q),
             composite_error=control.composite_error,
+            adaptation_error=control.adaptation_error,
             wrench=control.wrench,
             wrench_achieved=achieved,
             residual=result.residual,
             theta_hat=control.theta_hat,
             psi_hat=control.psi_hat,
             robots=tuple(s.robot_id for s in sites),
-            in_contact=tuple(float(s.in_contact) for s in sites),
+            in_contact=tuple(float(p) for p in pushing),
             force_n=result.force_n,
-            force_limit_n=tuple(s.force_limit_n for s in sites),
+            force_limit_n=limits,
             offset_m=result.offset_m,
             solve_time_s=result.solve_time_s,
             status=result.status,

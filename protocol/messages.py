@@ -327,6 +327,9 @@ class CoordinatorLog(Message):
     desired_pose: Vec3
     measured_pose: Vec3
     composite_error: Vec3
+    """s of eq. 10"""
+    adaptation_error: Vec3
+    """eps = s - s_delta: the part of s that the allocation's deficit does not explain"""
     wrench: Vec3
     """asked by level 1: [F_x, F_y, M_p]"""
     wrench_achieved: Vec3
@@ -334,7 +337,8 @@ class CoordinatorLog(Message):
     residual: Vec3
     """slack of the allocation: asked minus achieved (object frame)"""
     theta_hat: Annotated[tuple[float, ...], Floats(4)]
-    psi_hat: Annotated[tuple[float, ...], Floats(4)]
+    psi_hat: Annotated[tuple[float, ...], Floats(6)]
+    """[mu m g, b_v, tau_c, b_w, mu g m r_x, mu g m r_y]"""
     robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
     in_contact: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
     """1.0 for robots in contact, 0.0 otherwise (same order as robots)"""

@@ -21,12 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.planner import DELIVERED_TOLERANCE
 from protocol.scenario import Scenario
 from quadteam.metrics import TrackingSeries
 from quadteam.runlog import RunLog
 
 JOIN_WINDOW_S = 5.0
+OUT_OF_REACH_TOLERANCE = 0.1
+"""the asked wrench is out of reach when the allocation's residual exceeds 10 % of it (+1 N)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +72,7 @@ def force_limited_fraction(run: RunLog, start_s: float, end_s: float) -> float:
         ]
         at_limit = bool(pushing) and all(pushing)
         asked = float(np.linalg.norm(log.wrench))
-        out_of_reach = float(np.linalg.norm(log.residual)) > DELIVERED_TOLERANCE * asked + 1.0
+        out_of_reach = float(np.linalg.norm(log.residual)) > OUT_OF_REACH_TOLERANCE * asked + 1.0
         flags.append(at_limit and out_of_reach)
     return float(np.mean(flags)) if flags else math.nan
 

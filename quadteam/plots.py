@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.patches import Polygon, Rectangle
 
+from coordinator.object_model import N_PSI, N_THETA
 from protocol.scenario import Scenario
 from quadteam.metrics import TrackingSeries
 from quadteam.phases import Phase
@@ -35,7 +36,8 @@ EVENT_STYLES = {
 }
 THETA_LABELS = ("m (kg)", "m r_x (kg m)", "m r_y (kg m)", "I_p (kg m²)")
 ERROR_LABELS = ("position error |p - p_d| (m)", "yaw error (rad)")
-PSI_LABELS = ("μ m g (N)", "viscous force (N s/m)", "Coulomb torque (N m)", "viscous torque (N m s)")
+PSI_LABELS = ("μ m g (N)", "viscous force (N s/m)", "Coulomb torque (N m)", "viscous torque (N m s)",
+              "μ g m r_x (N m)", "μ g m r_y (N m)")  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,13 +189,16 @@ def plot_estimates(
     scenario: Scenario, run: RunLog, markers: Sequence[Marker], path: Path, title: str
 ) -> Path:
     """The adaptive law's estimates Theta_hat and Psi_hat over time; true m and μ m g for reference."""
-    fig, axes = plt.subplots(2, 4, figsize=(13, 5.5), sharex=True)
+    fig, axes = plt.subplots(2, N_PSI, figsize=(18, 5.5), sharex=True)
     t = np.array([log.sim_time_s for log in run.coordinator])
-    theta = np.array([log.theta_hat for log in run.coordinator]).reshape(-1, 4)
-    psi = np.array([log.psi_hat for log in run.coordinator]).reshape(-1, 4)
-    for k in range(4):
-        axes[0, k].plot(t, theta[:, k], color="tab:blue", label="estimate")
-        axes[0, k].set_ylabel(f"Θ̂[{k}]: {THETA_LABELS[k]}")
+    theta = np.array([log.theta_hat for log in run.coordinator]).reshape(-1, N_THETA)
+    psi = np.array([log.psi_hat for log in run.coordinator]).reshape(-1, N_PSI)
+    for k in range(N_PSI):
+        if k < N_THETA:
+            axes[0, k].plot(t, theta[:, k], color="tab:blue", label="estimate")
+            axes[0, k].set_ylabel(f"Θ̂[{k}]: {THETA_LABELS[k]}")
+        else:
+            axes[0, k].set_visible(False)
         axes[1, k].plot(t, psi[:, k], color="tab:green", label="estimate")
         axes[1, k].set_ylabel(f"Ψ̂[{k}]: {PSI_LABELS[k]}")
         axes[1, k].set_xlabel("simulated time (s)")

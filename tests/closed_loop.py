@@ -79,7 +79,7 @@ def run_closed_loop(
             mine = allocation.for_robot(robot.id) if allocation else None
             decision = behaviours[robot.id].update(sim.robot_state(robot.id), obj, mine, sim.control_period_s)
             run.modes[robot.id].append(decision.mode)
-            pushing = decision.in_contact and decision.mode == "push"
+            pushing = decision.mode == "push"
             point = (float(decision.contact_point[0]), float(decision.contact_point[1]))
             reports[robot.id] = RobotReport(
                 robot.id, robot.face, robot.offset_m, pushing, point, decision.force_limit_n

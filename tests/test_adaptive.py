@@ -26,9 +26,9 @@ from protocol.scenario import TrajectorySpec
 from protocol.trajectory import Trajectory, TrajectorySample
 
 THETA = true_parameters(6.0, (0.2, -0.1), 0.8)
-VISCOUS = np.array([0.0, 4.0, 0.0, 1.5])  # Psi: viscous force and torque only (see below)
+VISCOUS = np.array([0.0, 4.0, 0.0, 1.5, 0.0, 0.0])  # Psi: viscous force and torque only (see below)
 GAINS = AdaptiveGains(lambda_per_s=1.5, k_d=(20.0, 20.0, 8.0), gamma_theta=(2.0, 0.5, 0.5, 0.5),
-                      gamma_psi=(1.0, 2.0, 1.0, 1.0), dead_zone=0.0)  # fmt: skip
+                      gamma_psi=(1.0, 2.0, 1.0, 1.0, 1.0, 1.0), dead_zone=0.0)  # fmt: skip
 TRAJECTORY = Trajectory.from_spec(TrajectorySpec(kind="figure8", times_s=(0.0, 12.0), center=(0.0, 0.0),
                                                  amplitude=(1.0, 0.5), yaw="tangent"))  # fmt: skip
 
@@ -36,15 +36,15 @@ TRAJECTORY = Trajectory.from_spec(TrajectorySpec(kind="figure8", times_s=(0.0, 1
 def _derivative(t: float, x: np.ndarray) -> np.ndarray:
     """The closed loop in continuous time: the true object (eq. 5), control law (eq. 14), adaptation (15-16).
 
-    x = [q (3), qd (3), Theta_hat (4), Psi_hat (4)]. The true friction is viscous, f_k = B qd, while the
+    x = [q (3), qd (3), Theta_hat (4), Psi_hat (6)]. The true friction is viscous, f_k = B qd, while the
     control uses Y_Psi(qd_r) Psi_hat; their difference adds -s^T B s to V', so V' <= -s^T K_D s holds.
     """
-    q, qd, theta_hat, psi_hat = x[:3], x[3:6], x[6:10], x[10:14]
+    q, qd, theta_hat, psi_hat = x[:3], x[3:6], x[6:10], x[10:16]
     desired = TRAJECTORY.sample(t)
     s, qd_r, qdd_r = composite_error(q, qd, desired, GAINS.lambda_per_s)
-    y_theta, y_psi = regressor(q, qd, qd_r, qdd_r), friction_regressor(qd_r)
+    y_theta, y_psi = regressor(q, qd, qd_r, qdd_r), friction_regressor(q, qd_r)
     tau = y_theta @ theta_hat + y_psi @ psi_hat - np.asarray(GAINS.k_d) * s
-    f_k = friction_regressor(qd) @ VISCOUS
+    f_k = friction_regressor(q, qd) @ VISCOUS
     qdd = np.linalg.solve(inertia_matrix(THETA, q), tau - coriolis_matrix(THETA, q, qd) @ qd - f_k)
     return np.concatenate([qd, qdd, -np.asarray(GAINS.gamma_theta) * (y_theta.T @ s),
                            -np.asarray(GAINS.gamma_psi) * (y_psi.T @ s)])  # fmt: skip
@@ -54,13 +54,13 @@ def _lyapunov(t: float, x: np.ndarray) -> float:
     """V of eq. 17."""
     q, qd = x[:3], x[3:6]
     s, _, _ = composite_error(q, qd, TRAJECTORY.sample(t), GAINS.lambda_per_s)
-    theta_err, psi_err = x[6:10] - THETA, x[10:14] - VISCOUS
+    theta_err, psi_err = x[6:10] - THETA, x[10:16] - VISCOUS
     return 0.5 * float(s @ inertia_matrix(THETA, q) @ s + theta_err @ (theta_err / GAINS.gamma_theta)
                        + psi_err @ (psi_err / GAINS.gamma_psi))  # fmt: skip
 
 
 def _simulate(seconds: float, dt: float = 2e-3) -> tuple[list[float], list[float]]:
-    x = np.concatenate([[0.3, -0.2, 0.4], np.zeros(3), [2.0, 0.0, 0.0, 0.2], np.zeros(4)])
+    x = np.concatenate([[0.3, -0.2, 0.4], np.zeros(3), [2.0, 0.0, 0.0, 0.2], np.zeros(6)])
     values, errors = [], []
     for k in range(round(seconds / dt)):
         t = k * dt
@@ -96,7 +96,7 @@ def _discrete_loop(controller, seconds: float, theta: np.ndarray, coulomb_n: flo
         if bounds_check is not None:
             bounds_check(out)
         for _ in range(sub):
-            friction = coulomb_n * friction_regressor(qd)[:, 0]
+            friction = coulomb_n * friction_regressor(q, qd)[:, 0]
             qdd = np.linalg.solve(
                 inertia_matrix(theta, q), out.wrench - coriolis_matrix(theta, q, qd) @ qd - friction
             )
@@ -108,13 +108,15 @@ def _discrete_loop(controller, seconds: float, theta: np.ndarray, coulomb_n: flo
 
 def test_estimates_stay_inside_their_bounds() -> None:
     bounds = ParameterBounds(theta_lo=(3.0, -0.5, -0.5, 0.3), theta_hi=(4.0, 0.5, 0.5, 0.6),
-                             psi_hi=(5.0, 1.0, 1.0, 1.0))  # fmt: skip
+                             psi_lo=(0.0, 0.0, 0.0, 0.0, -1.0, -1.0),
+                             psi_hi=(5.0, 1.0, 1.0, 1.0, 1.0, 1.0))  # fmt: skip
     controller = AdaptiveController(AdaptiveGains(gamma_theta=(50.0, 50.0, 50.0, 50.0)), bounds)
 
     def check(out) -> None:
         assert np.all(out.theta_hat >= np.array(bounds.theta_lo) - 1e-12)
         assert np.all(out.theta_hat <= np.array(bounds.theta_hi) + 1e-12)
-        assert np.all(out.psi_hat >= 0.0) and np.all(out.psi_hat <= np.array(bounds.psi_hi) + 1e-12)
+        assert np.all(out.psi_hat >= np.array(bounds.psi_lo) - 1e-12)
+        assert np.all(out.psi_hat <= np.array(bounds.psi_hi) + 1e-12)
 
     _discrete_loop(controller, 6.0, true_parameters(9.0, (0.3, 0.0), 1.0), coulomb_n=20.0, bounds_check=check)
 

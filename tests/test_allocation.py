@@ -45,8 +45,9 @@ def test_feasible_wrench_is_achieved_within_bounds(size: int, trial: int) -> Non
     offsets = np.array([RNG.uniform(s.offset_lo_m, s.offset_hi_m) for s in sites])
     wrench = achieved_wrench(sites, forces, offsets)
     result = Allocator().allocate(sites, wrench, np.zeros(size), np.zeros(size))
-    np.testing.assert_allclose(result.achieved_wrench, wrench, atol=1e-6)
-    np.testing.assert_allclose(result.residual, 0.0, atol=1e-6)
+    # the slack is weighted, not infinite: a feasible wrench comes out to well under a millinewton
+    np.testing.assert_allclose(result.achieved_wrench, wrench, atol=1e-4)
+    np.testing.assert_allclose(result.residual, 0.0, atol=1e-4)
     _check_bounds(sites, result)
 
 
@@ -107,7 +108,7 @@ def test_warm_started_solutions_follow_a_changing_wrench() -> None:
         wrench = np.array([30.0 + k * 0.2, 5.0, 0.5 * np.sin(k / 10)])
         result = allocator.allocate(sites, wrench, force, offset)
         force, offset = result.force_n, result.offset_m
-        np.testing.assert_allclose(result.residual, 0.0, atol=1e-6)
+        np.testing.assert_allclose(result.residual, 0.0, atol=1e-4)
 
 
 def test_non_finite_wrench_is_refused_naming_it() -> None:
