@@ -145,6 +145,9 @@ def _run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
         metrics, out = run_scenario(scenario, args.scenario, options)
+    except FieldError as exc:  # the team does not fit the scenario: nothing was started
+        log.error("%s", exc)
+        return 2
     except RunFailed as exc:
         log.error("run failed: %s", exc)
         return 1

@@ -20,9 +20,10 @@ from pathlib import Path
 from coordinator.planner import ALLOCATORS, CONTROLLERS
 from protocol.keys import Keys
 from protocol.messages import Message, ObjectState, WorldTick
-from protocol.scenario import RobotSpec, Scenario
+from protocol.scenario import RobotSpec, Scenario, check_team_fits, push_direction_warnings
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
+from quadteam.kinds import kind_spec
 from quadteam.launcher import ProcessSpec, Team, free_tcp_port
 from quadteam.metrics import RunMetrics
 from quadteam.recorder import Recorder
@@ -149,7 +150,13 @@ class Progress:
 
 
 def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[RunMetrics, Path]:
-    """Run ``scenario`` (loaded from ``source``, a path or built-in name) with its team; raise RunFailed."""
+    """Run ``scenario`` (loaded from ``source``, a path or built-in name) with its team; raise RunFailed.
+
+    ScenarioError (before any process starts) when the robots of ``options.robots`` cannot fit on their faces.
+    """
+    check_team_fits(scenario, kind_spec(options.robots).width_m)
+    for warning in push_direction_warnings(scenario):
+        log.warning("%s", warning)
     out = options.out_dir or default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
     src = Path(source)

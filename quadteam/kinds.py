@@ -1,0 +1,61 @@
+"""What the launcher, the scenario generator and the feasibility checks know of each robot kind.
+
+One table, so a robot's width and push limit are not repeated wherever a scenario is checked or drawn. The
+pusher's figures are read from its own description and controller; the A1's are the targets its controller is
+being brought to (its width is the body's, legs in).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+from robot_agent.pusher.control import PusherGains
+from robot_agent.pusher.description import DEFAULT_PARAMS
+
+
+class Kind(StrEnum):
+    """A robot kind, by the name ``--robots`` takes."""
+
+    PUSHER = "pusher"
+    A1 = "a1"
+
+
+@dataclass(frozen=True, slots=True)
+class KindSpec:
+    """The figures of one robot kind that decide where it fits and what it can push.
+
+    ``width_m``: across its push direction, m, > 0: two robots on one face need this much between their
+    contact points. ``push_limit_n``: the largest push force it offers the coordinator, N, > 0.
+    ``standoff_m``: how far behind the face its base starts, m, > 0 (clear of the object, room to engage).
+    """
+
+    width_m: float
+    push_limit_n: float
+    standoff_m: float
+
+    def __post_init__(self) -> None:
+        for name in ("width_m", "push_limit_n", "standoff_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be a finite number > 0, got {value}")
+
+
+KIND_SPECS: dict[Kind, KindSpec] = {
+    # PusherController.push_limit_n: its drive's limit less the margin it keeps
+    Kind.PUSHER: KindSpec(
+        width_m=2 * DEFAULT_PARAMS.half_width_m,
+        push_limit_n=PusherGains().push_share * DEFAULT_PARAMS.force_limit_n,
+        standoff_m=0.45,
+    ),
+    Kind.A1: KindSpec(width_m=0.30, push_limit_n=40.0, standoff_m=0.9),
+}
+
+
+def kind_spec(name: str) -> KindSpec:
+    """The figures of the kind called ``name``; ValueError listing the valid names otherwise."""
+    try:
+        return KIND_SPECS[Kind(name)]
+    except ValueError:
+        raise ValueError(f"robots: unknown robot kind {name!r} (valid: {', '.join(Kind)})") from None
