@@ -868,7 +868,7 @@ def push_shortfall(
     robot then has two columns, its slot's ends; without, contact points stay at their nominal offsets, so
     a team that needs to slide them counts as short (the generator wants that margin).
     """
-    from scipy.optimize import lsq_linear
+    from scipy.optimize import lsq_linear, nnls
 
     from protocol.trajectory import Trajectory  # see _check_starts
 
@@ -901,8 +901,10 @@ def push_shortfall(
                 for d in (_slot_ends(scenario, robot, present) if sliding else (robot.offset_m,))
             ]
             a = np.array(columns).T  # (3, n)
-            upper = np.inf if push_limit_n is None else push_limit_n
-            forces = lsq_linear(a, needed, bounds=(0.0, upper), method="bvls").x
+            forces = nnls(a, needed)[0]
+            # the bounded solver is slower by far: only when the unbounded one asks too much of a robot
+            if push_limit_n is not None and forces.max() > push_limit_n:
+                forces = lsq_linear(a, needed, bounds=(0.0, push_limit_n), method="bvls").x
             residual = needed - a @ forces
         else:
             residual = needed

@@ -1,0 +1,512 @@
+"""Random scenarios a team can do, drawn from one documented distribution (``quadteam scenarios random``).
+
+The distribution (:class:`Distribution` holds its ranges; every draw is uniform unless said otherwise):
+
+- object: a box (70 %) or a composite (the box with one block on top, 25-45 % of its length and width);
+  main box x and y 0.6-1.2 m, z 0.25-0.5 m; mass 3-20 kg; centre of mass offset along each axis up to 35 %
+  of the half-size; inertia a solid box's (the parser's default); reference point p anywhere on the footprint;
+  initial pose of p (0, 0, yaw0), yaw0 in [-pi/2, pi/2].
+- terrain: ground of mu 0.3-0.8; with probability 0.5 one or two square patches (side 1-3 m, mu 0.3-0.8)
+  centred on the path between 30 % and 90 % of its length.
+- trajectory: starts at the object's initial pose, holds it until t = 1 s, moves for 12-20 s at a mean
+  speed of 0.06-0.10 m/s (the quintic time scaling peaks at 1.875 times the mean: 0.11-0.19 m/s), then
+  holds 2-4 s more (durations 15-25 s). One of: a line (40 %) along the object's +x (60 %) or up to 0.5 rad
+  off it, turning the yaw by up to 0.8 rad (50 %); an arc with the yaw along the path (40 %) turning by
+  0.2-0.8 rad either way; an arc at constant yaw (20 %) leaving up to 0.4 rad off the object's +x and
+  turning 0.2-0.8 rad, at most 0.8 rad off +x at its end. A turn is cut so the peak yaw rate stays under
+  0.1 rad/s.
+- loads: with probability 0.5, one or two loads of 0.5-3 kg dropped between 20 % and 60 % of the motion,
+  at least 0.15 m inside the footprint's edges and off the composite's block.
+- robots: 2-4 of the kind, sized to the path: two behind the -x face (one if only one fits), at the ends
+  of its usable length (0.1 m, or half a robot's width, in from each end) for the moment arm; then, while
+  the team is short, the robot that helps most of: one more behind -x (re-spread), one on -y or +y (at
+  either end or the middle of that face). With probability 0.3, when the team has fewer than 4, one more
+  joins between 3 s and 40 % of the duration. Robots start ``standoff_m`` (per kind) behind their contact
+  point, facing it; a robot joining late starts 0.3 m farther, behind where the object is meant to be then.
+
+A draw is kept only if it is feasible, otherwise everything is drawn again from the same generator:
+- the robots fit on their faces and their starts are clear (:func:`protocol.scenario.check_team_fits`);
+- the push limits sum to at least 1.5 mu_max (m + all loads) g + (m + all loads) a_max;
+- at every instant the robots present can give, within their push limits and at their nominal contact
+  points, all but 5 % of the wrench the path needs with the friction scaled by 1.5
+  (:func:`protocol.scenario.push_shortfall`).
+So mass and friction are drawn as above but the kept scenarios lean to lighter objects on slippery ground
+for a kind that pushes less. The same seed and kind always give the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.geometry import face
+from protocol.scenario import (
+    GRAVITY_MPS2,
+    LoadDrop,
+    ObjectPart,
+    ObjectSpec,
+    RobotSpec,
+    Scenario,
+    ScenarioError,
+    TerrainPatch,
+    TrajectorySpec,
+    check_team_fits,
+    push_shortfall,
+    solid_box_inertia,
+)
+from protocol.trajectory import Trajectory
+from quadteam.kinds import KindSpec, kind_spec
+
+FORCE_MARGIN = 1.5
+"""the team must be able to push this many times the worst sliding force"""
+MAX_SHORTFALL = 0.05
+"""the part of the needed wrench (friction x FORCE_MARGIN) a kept team may leave out at its worst"""
+MAX_ROBOTS = 4
+SAMPLES = 21
+"""instants of the motion at which the team is checked"""
+MIN_ROBOTS = 2
+MAX_ATTEMPTS = 500
+LATE_STANDOFF_M = 0.3
+EDGE_MARGIN_M = 0.1
+"""contact points at least this far from a face's ends (the coordinator's edge margin)"""
+GROUND_REGION = (-50.0, 50.0, -50.0, 50.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Range:
+    """A closed interval [low, high] of a uniform draw."""
+
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low <= self.high):
+            raise ValueError(f"range: needs finite low <= high, got [{self.low}, {self.high}]")
+
+    def draw(self, rng: np.random.Generator) -> float:
+        return float(rng.uniform(self.low, self.high))
+
+
+@dataclass(frozen=True, slots=True)
+class Distribution:
+    """The ranges of the random scenarios (see the module's docstring for how each is used)."""
+
+    mass_kg: Range = Range(3.0, 20.0)
+    size_xy_m: Range = Range(0.6, 1.2)
+    size_z_m: Range = Range(0.25, 0.5)
+    composite_probability: float = 0.3
+    com_fraction_of_half_size: float = 0.35
+    friction: Range = Range(0.3, 0.8)
+    patch_probability: float = 0.5
+    patch_side_m: Range = Range(1.0, 3.0)
+    motion_s: Range = Range(12.0, 20.0)
+    start_s: float = 1.0
+    hold_after_s: Range = Range(2.0, 4.0)
+    mean_speed_mps: Range = Range(0.06, 0.10)
+    max_turn_rad: float = 0.8
+    max_yaw_rate_rps: float = 0.1
+    load_probability: float = 0.5
+    load_mass_kg: Range = Range(0.5, 3.0)
+    join_probability: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in ("composite_probability", "patch_probability", "load_probability", "join_probability"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name}: must be in [0, 1], got {getattr(self, name)}")
+        if not 0.0 <= self.com_fraction_of_half_size < 1.0:
+            raise ValueError(
+                f"com_fraction_of_half_size: must be in [0, 1), got {self.com_fraction_of_half_size}"
+            )
+        for name in ("start_s", "max_turn_rad", "max_yaw_rate_rps"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+
+
+DISTRIBUTION = Distribution()
+
+
+@dataclass(frozen=True, slots=True)
+class Generated:
+    """A drawn scenario and the TOML text that :func:`protocol.scenario.load_scenario` reads back as it."""
+
+    scenario: Scenario
+    text: str
+    attempts: int
+    """how many draws it took (the rejected ones were infeasible)"""
+
+
+def _r(x: float, digits: int = 3) -> float:
+    """Rounded, so the file reads well; + 0.0 turns -0.0 into 0.0."""
+    return round(float(x), digits) + 0.0
+
+
+def random_scenario(seed: int, kind: str = "pusher", distribution: Distribution = DISTRIBUTION) -> Generated:
+    """The feasible scenario of ``seed`` (int >= 0) for robots of ``kind``; ValueError for bad arguments."""
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
+    spec = kind_spec(kind)
+    rng = np.random.default_rng(seed)
+    for attempt in range(1, MAX_ATTEMPTS + 1):
+        scenario = _draw(rng, seed, kind, spec, distribution)
+        if scenario is not None:
+            return Generated(scenario, scenario_toml(scenario, _header(seed, kind)), attempt)
+    raise RuntimeError(f"no feasible scenario in {MAX_ATTEMPTS} draws for seed {seed}, robots {kind}")
+
+
+def _draw(
+    rng: np.random.Generator, seed: int, kind: str, spec: KindSpec, dist: Distribution
+) -> Scenario | None:
+    """One draw of everything; None when it is not feasible."""
+    obj = _draw_object(rng, dist)
+    trajectory, duration = _draw_trajectory(rng, obj, dist)
+    path = Trajectory.from_spec(trajectory)
+    terrain = _draw_terrain(rng, path, dist)
+    events = _draw_loads(rng, obj, path, dist)
+    mass = obj.mass_kg + sum(e.mass_kg for e in events)
+    mu_max = max(p.friction for p in terrain)
+    if MAX_ROBOTS * spec.push_limit_n < FORCE_MARGIN * mu_max * mass * GRAVITY_MPS2:
+        return None  # no team is strong enough: do not search for one
+    name = f"random_{kind}_{seed}"
+    team = _size_team(obj, path, spec, lambda robots: _scenario(name, duration, seed, obj, terrain,
+                                                                 trajectory, robots, events))  # fmt: skip
+    if team is None:
+        return None
+    if len(team) < MAX_ROBOTS and rng.uniform() < dist.join_probability:
+        join_at = _r(rng.uniform(3.0, 0.4 * duration), 2)
+        late = _late_robot(obj, path, spec, team, join_at)
+        if late is not None:
+            team = (*team, late)
+    scenario = _scenario(name, duration, seed, obj, terrain, trajectory, team, events)
+    return scenario if scenario is not None and _feasible(scenario, spec) else None
+
+
+def _draw_object(rng: np.random.Generator, dist: Distribution) -> ObjectSpec:
+    size = (_r(dist.size_xy_m.draw(rng), 2), _r(dist.size_xy_m.draw(rng), 2), _r(dist.size_z_m.draw(rng), 2))
+    mass = _r(dist.mass_kg.draw(rng), 2)
+    f = dist.com_fraction_of_half_size
+    com = (_r(rng.uniform(-f, f) * size[0] / 2), _r(rng.uniform(-f, f) * size[1] / 2))
+    reference = (_r(rng.uniform(-0.5, 0.5) * size[0], 2), _r(rng.uniform(-0.5, 0.5) * size[1], 2))
+    yaw0 = _r(rng.uniform(-math.pi / 2, math.pi / 2))
+    parts: tuple[ObjectPart, ...] = ()
+    if rng.uniform() < dist.composite_probability:
+        part = (_r(rng.uniform(0.25, 0.45) * size[0], 2), _r(rng.uniform(0.25, 0.45) * size[1], 2),
+                _r(rng.uniform(0.1, 0.2), 2))  # fmt: skip
+        x = _r(rng.uniform(-1, 1) * (size[0] - part[0]) / 2, 2)
+        y = _r(rng.uniform(-1, 1) * (size[1] - part[1]) / 2, 2)
+        parts = (ObjectPart(part, (x, y, _r(size[2] / 2 + part[2] / 2))),)
+    return ObjectSpec(
+        shape="composite" if parts else "box",
+        size=size,
+        mass_kg=mass,
+        com_offset=com,
+        inertia=solid_box_inertia(size, mass),
+        reference_point=reference,
+        initial_pose=(0.0, 0.0, yaw0),
+        parts=parts,
+    )
+
+
+def _draw_trajectory(
+    rng: np.random.Generator, obj: ObjectSpec, dist: Distribution
+) -> tuple[TrajectorySpec, float]:
+    motion = _r(dist.motion_s.draw(rng), 1)
+    t0, t1 = dist.start_s, _r(dist.start_s + motion, 1)
+    duration = _r(t1 + dist.hold_after_s.draw(rng), 1)
+    length = dist.mean_speed_mps.draw(rng) * motion
+    # the quintic time scaling peaks at 1.875 times the mean rate
+    max_turn = min(dist.max_turn_rad, dist.max_yaw_rate_rps * motion / 1.875)
+    x0, y0, yaw0 = obj.initial_pose
+    choice = rng.uniform()
+    if choice < 0.4:
+        off = 0.0 if rng.uniform() < 0.6 else rng.uniform(-0.5, 0.5)
+        turn = rng.uniform(-max_turn, max_turn) if rng.uniform() < 0.5 else 0.0
+        heading = yaw0 + off
+        end = (_r(x0 + length * math.cos(heading)), _r(y0 + length * math.sin(heading)), _r(yaw0 + turn))
+        spec = TrajectorySpec(kind="line", times_s=(t0, t1), yaw="given", points=((x0, y0, yaw0), end))
+        return spec, duration
+    sweep = rng.uniform(min(0.2, max_turn), max_turn) * (1 if rng.uniform() < 0.5 else -1)
+    if choice < 0.8:
+        heading, yaw_mode = yaw0, "tangent"
+    else:
+        off = rng.uniform(-0.4, 0.4)
+        if abs(off + sweep) > dist.max_turn_rad:
+            sweep = -sweep
+        heading, yaw_mode = yaw0 + off, "given"
+    sweep = _r(sweep)
+    radius = _r(length / abs(sweep), 6)
+    # the start point seen from the centre: a quarter turn behind the heading, on the side it turns to
+    start_angle = _r(heading - math.copysign(math.pi / 2, sweep), 6)
+    center = (_r(x0 - radius * math.cos(start_angle), 6), _r(y0 - radius * math.sin(start_angle), 6))
+    spec = TrajectorySpec(
+        kind="arc",
+        times_s=(t0, t1),
+        yaw=yaw_mode,
+        center=center,
+        radius_m=radius,
+        start_angle_rad=start_angle,
+        sweep_rad=sweep,
+        yaw0_rad=yaw0 if yaw_mode == "given" else 0.0,
+    )
+    return spec, duration
+
+
+def _draw_terrain(rng: np.random.Generator, path: Trajectory, dist: Distribution) -> tuple[TerrainPatch, ...]:
+    patches = [TerrainPatch(_r(dist.friction.draw(rng), 2), GROUND_REGION)]
+    if rng.uniform() < dist.patch_probability:
+        for _ in range(int(rng.integers(1, 3))):
+            where = path.sample(path.start_s + rng.uniform(0.3, 0.9) * path.duration_s).q
+            half = dist.patch_side_m.draw(rng) / 2
+            region = (
+                _r(where[0] - half, 2),
+                _r(where[0] + half, 2),
+                _r(where[1] - half, 2),
+                _r(where[1] + half, 2),
+            )
+            patches.append(TerrainPatch(_r(dist.friction.draw(rng), 2), region))
+    return tuple(patches)
+
+
+def _draw_loads(
+    rng: np.random.Generator, obj: ObjectSpec, path: Trajectory, dist: Distribution
+) -> tuple[LoadDrop, ...]:
+    if rng.uniform() >= dist.load_probability:
+        return ()
+    loads = []
+    margin = 0.15
+    for _ in range(int(rng.integers(1, 3))):
+        at = _r(path.start_s + rng.uniform(0.2, 0.6) * path.duration_s, 2)
+        mass = _r(dist.load_mass_kg.draw(rng), 2)
+        for _try in range(20):
+            x = _r(rng.uniform(-1, 1) * (obj.size[0] / 2 - margin), 2)
+            y = _r(rng.uniform(-1, 1) * (obj.size[1] / 2 - margin), 2)
+            # a load must land on the main box, not on the block on top (it would slide off)
+            on_part = any(
+                abs(x - p.position[0]) < p.size[0] / 2 + 0.1 and abs(y - p.position[1]) < p.size[1] / 2 + 0.1
+                for p in obj.parts
+            )
+            if not on_part:
+                loads.append(LoadDrop(at, mass, (x, y)))
+                break
+    return tuple(loads)
+
+
+def _face_offsets(obj: ObjectSpec, face_name: str, count: int, spec: KindSpec) -> list[float] | None:
+    """``count`` contact offsets spread over the usable length of a face, at least a width apart; None if
+    they do not fit."""
+    half = face(obj.footprint_about_p(), face_name).half_length_m
+    usable = half - max(EDGE_MARGIN_M, spec.width_m / 2)
+    if usable < 0:
+        return None
+    if count == 1:
+        return [0.0]
+    if 2 * usable / (count - 1) < spec.width_m:
+        return None
+    return [_r(-usable + 2 * usable * i / (count - 1)) for i in range(count)]
+
+
+def _robot(
+    obj: ObjectSpec,
+    path: Trajectory,
+    spec: KindSpec,
+    robot_id: str,
+    face_name: str,
+    offset: float,
+    join_at: float,
+) -> RobotSpec:
+    """A robot pushing on ``face_name`` at ``offset``, starting behind its contact point, facing it."""
+    f = face(obj.footprint_about_p(), face_name)
+    standoff = spec.standoff_m + (LATE_STANDOFF_M if join_at > 0 else 0.0)
+    body = f.point(offset) - standoff * f.normal  # (2,) object frame about p
+    x, y, yaw = path.sample(join_at).q
+    c, s = math.cos(yaw), math.sin(yaw)
+    start = (_r(x + c * body[0] - s * body[1]), _r(y + s * body[0] + c * body[1]),
+             _r(yaw + math.atan2(f.normal[1], f.normal[0]), 4))  # fmt: skip
+    return RobotSpec(id=robot_id, face=face_name, offset_m=offset, start=start, join_at_s=join_at)
+
+
+def _layout(
+    obj: ObjectSpec, path: Trajectory, spec: KindSpec, plan: dict[str, list[float]]
+) -> tuple[RobotSpec, ...]:
+    """Robots r1, r2, ... from face -> offsets, in a fixed face order."""
+    robots = []
+    for face_name in ("-x", "-y", "+y", "+x"):
+        for offset in plan.get(face_name, []):
+            robots.append(_robot(obj, path, spec, f"r{len(robots) + 1}", face_name, offset, 0.0))
+    return tuple(robots)
+
+
+def _size_team(obj: ObjectSpec, path: Trajectory, spec: KindSpec, build) -> tuple[RobotSpec, ...] | None:
+    """The smallest team (2-4 robots) the greedy search finds feasible; None if there is none."""
+    back = 2 if _face_offsets(obj, "-x", 2, spec) is not None else 1
+    plan: dict[str, list[float]] = {"-x": _face_offsets(obj, "-x", back, spec) or [0.0]}
+    while True:
+        team = _layout(obj, path, spec, plan)
+        scenario = build(team)
+        shortfall = math.inf if scenario is None else _shortfall(scenario, spec)
+        if shortfall <= MAX_SHORTFALL and len(team) >= MIN_ROBOTS and _enough_force(scenario, spec):
+            return team
+        if len(team) >= MAX_ROBOTS:
+            return None
+        candidates = []
+        more_back = _face_offsets(obj, "-x", len(plan["-x"]) + 1, spec)
+        if more_back is not None:
+            candidates.append({**plan, "-x": more_back})
+        for side in ("-y", "+y"):
+            if side not in plan:
+                half = face(obj.footprint_about_p(), side).half_length_m - max(
+                    EDGE_MARGIN_M, spec.width_m / 2
+                )
+                for offset in (-half, 0.0, half) if half > 0 else (0.0,):
+                    candidates.append({**plan, side: [_r(offset)]})
+        scored = []
+        for candidate in candidates:
+            trial = build(_layout(obj, path, spec, candidate))
+            if trial is not None:
+                scored.append((_shortfall(trial, spec), len(scored), candidate))
+        if not scored:
+            return None
+        plan = min(scored, key=lambda item: item[:2])[2]
+
+
+def _late_robot(
+    obj: ObjectSpec, path: Trajectory, spec: KindSpec, team: tuple[RobotSpec, ...], join_at: float
+) -> RobotSpec | None:
+    """One more robot, joining at ``join_at``: on -y or +y where there is none, else None."""
+    faces = {r.face for r in team}
+    for side in ("-y", "+y"):
+        if side not in faces:
+            return _robot(obj, path, spec, f"r{len(team) + 1}", side, 0.0, join_at)
+    return None
+
+
+def _scenario(name, duration, seed, obj, terrain, trajectory, robots, events) -> Scenario | None:
+    """The scenario, or None when its robots do not fit (their offsets or starts)."""
+    try:
+        scenario = Scenario(name, duration, seed, obj, terrain, trajectory, robots, events)
+    except ScenarioError:
+        return None
+    return scenario
+
+
+def _shortfall(scenario: Scenario, spec: KindSpec) -> float:
+    return push_shortfall(scenario, spec.push_limit_n, FORCE_MARGIN, samples=SAMPLES).fraction
+
+
+def _worst_mass_kg(scenario: Scenario) -> float:
+    return scenario.object.mass_kg + sum(e.mass_kg for e in scenario.events)
+
+
+def _enough_force(scenario: Scenario, spec: KindSpec) -> bool:
+    """Push limits summed >= 1.5 mu_max M g + M a_max (M: the object and all its loads)."""
+    path = Trajectory.from_spec(scenario.trajectory)
+    times = np.linspace(path.start_s, path.end_s, 41)
+    a_max = max(float(np.hypot(*path.sample(float(t)).qdd[:2])) for t in times)
+    mu_max = max(p.friction for p in scenario.terrain)
+    mass = _worst_mass_kg(scenario)
+    return (
+        len(scenario.robots) * spec.push_limit_n >= FORCE_MARGIN * mu_max * mass * GRAVITY_MPS2 + mass * a_max
+    )
+
+
+def _feasible(scenario: Scenario, spec: KindSpec) -> bool:
+    """Every check the module's docstring promises (the team's size is already 2-4)."""
+    try:
+        check_team_fits(scenario, spec.width_m)
+    except ScenarioError:
+        return False
+    q0 = Trajectory.from_spec(scenario.trajectory).sample(0.0).q
+    # the arc's centre and start angle are rounded to 1e-6
+    starts_at_pose = np.allclose(q0, scenario.object.initial_pose, atol=1e-4)
+    return (
+        starts_at_pose
+        and MIN_ROBOTS <= len(scenario.robots) <= MAX_ROBOTS
+        and _enough_force(scenario, spec)
+        and _shortfall(scenario, spec) <= MAX_SHORTFALL
+    )
+
+
+def check_generated(scenario: Scenario, kind: str) -> None:
+    """AssertionError naming the first promise of the module's docstring that ``scenario`` breaks."""
+    spec = kind_spec(kind)
+    check_team_fits(scenario, spec.width_m)
+    assert MIN_ROBOTS <= len(scenario.robots) <= MAX_ROBOTS, f"{len(scenario.robots)} robots"
+    assert _enough_force(scenario, spec), "push limits below 1.5 mu_max M g + M a_max"
+    shortfall = _shortfall(scenario, spec)
+    assert shortfall <= MAX_SHORTFALL, f"the team leaves out {shortfall:.0%} of the wrench"
+
+
+# ---------------------------------------------------------------------------------------------------------
+# TOML text
+
+
+def _header(seed: int, kind: str) -> str:
+    return "\n".join(
+        [
+            f"# Generated by `quadteam scenarios random --seed {seed} --robots {kind}`",
+            "# (scenarios/generator.py).",
+            "# Drawn from its documented distribution: box or composite 0.6-1.2 m, 3-20 kg, COM up to 35 %",
+            "# of the half-size off centre, p anywhere on it; ground and patches of mu 0.3-0.8; a line or an",
+            "# arc turning up to 0.8 rad at 0.06-0.10 m/s; loads dropped; 2-4 robots on the faces that can",
+            "# push it, one maybe joining late. Kept only when feasible (push limits >= 1.5 x the worst",
+            "# sliding force).",
+        ]
+    )
+
+
+def _value(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, tuple | list):
+        return "[" + ", ".join(_value(v) for v in value) + "]"
+    raise TypeError(f"no TOML for {type(value).__name__}")
+
+
+def _table(header: str, pairs: list[tuple[str, object]]) -> list[str]:
+    return ["", header, *(f"{key} = {_value(value)}" for key, value in pairs if value is not None)]
+
+
+def scenario_toml(scenario: Scenario, header: str = "") -> str:
+    """The TOML text of ``scenario`` (``header``: comment lines on top); the object's inertia is left out,
+    so it must be a solid box's (what the parser fills in)."""
+    obj = scenario.object
+    if obj.inertia != solid_box_inertia(obj.size, obj.mass_kg):
+        raise ValueError("scenario_toml: the object's inertia must be solid_box_inertia(size, mass)")
+    lines = [header] if header else []
+    lines += [f"name = {_value(scenario.name)}", f"duration = {_value(scenario.duration_s)}",
+              f"seed = {scenario.seed}"]  # fmt: skip
+    lines += _table("[object]", [("shape", obj.shape), ("size", obj.size), ("mass", obj.mass_kg),
+                                 ("com_offset", obj.com_offset), ("reference_point", obj.reference_point),
+                                 ("initial_pose", obj.initial_pose)])  # fmt: skip
+    for part in obj.parts:
+        lines += _table("[[object.part]]", [("size", part.size), ("position", part.position)])
+    for patch in scenario.terrain:
+        lines += _table("[[terrain]]", [("friction", patch.friction), ("region", patch.region)])
+    t = scenario.trajectory
+    pairs: list[tuple[str, object]] = [("kind", t.kind)]
+    if t.kind in ("line", "waypoints"):
+        pairs += [("points", t.points)]
+    else:
+        pairs += [("center", t.center), ("radius", t.radius_m), ("start_angle", t.start_angle_rad),
+                  ("sweep", t.sweep_rad), ("amplitude", t.amplitude)]  # fmt: skip
+        if t.kind == "figure8":
+            pairs.append(("laps", t.laps))
+        if t.yaw == "given":
+            pairs.append(("yaw0", t.yaw0_rad))
+    pairs += [("times", t.times_s), ("yaw", t.yaw)]
+    lines += _table("[trajectory]", pairs)
+    for robot in scenario.robots:
+        lines += _table("[[robot]]", [("id", robot.id), ("face", robot.face), ("offset", robot.offset_m),
+                                      ("start", robot.start), ("join_at", robot.join_at_s),
+                                      ("leave_at", robot.leave_at_s)])  # fmt: skip
+    for event in scenario.events:
+        lines += _table("[[event]]", [("at", event.at_s), ("kind", "drop_load"), ("mass", event.mass_kg),
+                                      ("position", event.position), ("size", event.size)])  # fmt: skip
+    return "\n".join(lines) + "\n"
