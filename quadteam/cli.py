@@ -63,7 +63,26 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_parser(
             name, help=f"start one {module} process (flags: quadteam {name} --help)", add_help=False
         )
-    sub.add_parser("scenarios", help="list the built-in scenarios")
+    listing = sub.add_parser("scenarios", help="list the built-in scenarios, or draw a random one")
+    scenario_sub = listing.add_subparsers(dest="scenarios_command")
+    random = scenario_sub.add_parser(
+        "random", help="write a feasible random scenario (distribution: scenarios/generator.py)"
+    )
+    random.add_argument("--seed", type=int, required=True, help="the seed: the same seed gives the same file")
+    random.add_argument("--robots", default="pusher", help="robot kind it is drawn for: pusher or a1")
+    random.add_argument("--out", type=Path, help="the file to write (default: standard output)")
+    sweep = sub.add_parser(
+        "sweep", help="run random scenarios one after the other and report the success rate"
+    )
+    sweep.add_argument("--random", type=int, required=True, metavar="N", help="how many random scenarios")
+    sweep.add_argument("--seed", type=int, default=1, help="the first seed (default: 1): seeds S to S+N-1")
+    sweep.add_argument("--robots", default="pusher", help="robot kind: pusher or a1 (default: pusher)")
+    sweep.add_argument("--controller", default="adaptive", help="level 1: adaptive or pd (default: adaptive)")
+    sweep.add_argument("--allocator", default="qp", help="level 2: qp or heuristic (default: qp)")
+    sweep.add_argument("--duration", type=float, help="override every scenario's duration, s")
+    sweep.add_argument("--out", type=Path, help="output folder (default: runs/sweep-<robots>-<timestamp>/)")
+    sweep.add_argument("--run-progress", action="store_true", help="also show each run's progress line")
+    add_logging_args(sweep)
     compare = sub.add_parser("compare", help="run variants of a scenario and report them side by side")
     compare.add_argument("scenario", help="a scenario file, or the name of a built-in scenario")
     compare.add_argument(
@@ -119,6 +138,50 @@ def _list_scenarios() -> int:
         scenario = load_scenario(builtin_path(name))
         robots = ", ".join(r.id for r in scenario.robots)
         print(f"{name:20s} {scenario.duration_s:6.1f} s  {scenario.object.mass_kg:5.1f} kg  robots: {robots}")
+    return 0
+
+
+def _random_scenario(args: argparse.Namespace) -> int:
+    from scenarios.generator import random_scenario  # numpy and scipy: only for this command
+
+    try:
+        generated = random_scenario(args.seed, args.robots)
+    except ValueError as exc:
+        print(f"quadteam scenarios random: {exc}", file=sys.stderr)
+        return 2
+    if args.out is None:
+        sys.stdout.write(generated.text)
+    else:
+        args.out.write_text(generated.text)
+        print(f"{args.out}: {generated.scenario.name}", file=sys.stderr)
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from quadteam.sweep import run_sweep, sweep_seeds
+
+    log = logging.getLogger("quadteam")
+    try:
+        seeds = sweep_seeds(args.seed, args.random)
+        options = RunOptions(
+            robots=args.robots,
+            controller=args.controller,
+            allocator=args.allocator,
+            log_level=args.log_level,
+            progress=args.run_progress,
+        )
+        if args.duration is not None and not args.duration > 0:
+            raise ValueError(f"--duration: must be > 0, got {args.duration}")
+        out = args.out or Path("runs") / f"sweep-{args.robots}-{datetime.now():%Y%m%d-%H%M%S}"
+        signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+        result = run_sweep(seeds, options, out, args.duration)
+    except (FieldError, ValueError) as exc:
+        log.error("%s", exc)
+        return 2
+    except KeyboardInterrupt:
+        log.error("interrupted: the team was stopped")
+        return 130
+    print(f"success rate {100 * result.success_rate:.0f} % of {len(result.entries)}: {out}/sweep.md")
     return 0
 
 
@@ -228,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
         os.execv(sys.executable, [sys.executable, "-m", PROCESS_COMMANDS[argv[0]], *argv[1:]])
     args = build_parser().parse_args(argv)
     if args.command == "scenarios":
-        return _list_scenarios()
+        return _random_scenario(args) if args.scenarios_command == "random" else _list_scenarios()
     if args.command == "report":
         return _report(args.run)
     if args.command == "export":
@@ -238,4 +301,6 @@ def main(argv: list[str] | None = None) -> int:
         return _bench(args)
     if args.command == "compare":
         return _compare(args)
+    if args.command == "sweep":
+        return _sweep(args)
     return _run(args)

@@ -1,0 +1,258 @@
+"""``quadteam sweep``: run the random scenarios of seeds S to S+N-1 and report how many the team got right.
+
+Each seed's scenario comes from :mod:`scenarios.generator` (``DIR/scenarios/seed-<N>.toml``) and runs with
+:func:`quadteam.run.run_scenario` into ``DIR/seed-<N>/`` (a full run report), one after the other. Then:
+
+- ``DIR/sweep.json``: ``success_rate``, ``median_final_position_error_m`` and ``scenarios``, one entry per
+  seed (see :class:`SweepEntry`); strict JSON, a missing number is null;
+- ``DIR/sweep.md``: the same as a table.
+
+A scenario succeeds when its final position error is within ``SUCCESS_ERROR_M`` of its kind (0.10 m for
+pushers, 0.15 m for A1s) and no robot fell. The estimate errors are relative, at the end of the run:
+(m_hat - m) / m with m the object's mass plus the loads dropped by then, and (Psi_hat[0] - mu m g) / (mu m g)
+with mu the friction of the patch under the object's centre of mass (the terrain's friction governs every
+contact on it: see simulator/world.py). The sweep reads the ground truth from the scenario: it is the judge,
+not a controller.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import statistics
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from protocol.scenario import GRAVITY_MPS2, Scenario
+from quadteam.kinds import Kind, kind_spec
+from quadteam.run import RunFailed, RunOptions, run_scenario
+from quadteam.runlog import RunLog, read_run_log
+from scenarios.generator import random_scenario
+
+SUCCESS_ERROR_M: dict[Kind, float] = {Kind.PUSHER: 0.10, Kind.A1: 0.15}
+"""the largest final position error of a successful run, m, by robot kind"""
+
+
+@dataclass(frozen=True, slots=True)
+class SweepEntry:
+    """One seed's scenario and how its run went. A None number is one the run did not produce."""
+
+    seed: int
+    mass_kg: float
+    """the object's mass, without loads"""
+    mu: float
+    """the largest friction coefficient of the terrain"""
+    robots: int
+    final_position_error_m: float | None
+    position_rmse_m: float | None
+    mass_estimate_error: float | None
+    """(m_hat - m) / m at the end, m with the loads dropped by then"""
+    friction_estimate_error: float | None
+    """(Psi_hat[0] - mu m g) / (mu m g) at the end"""
+    contact_losses: int
+    falls: int
+    success: bool
+    error: str | None = None
+    """why the run failed, when it did"""
+
+    def to_json(self) -> dict[str, Any]:
+        return {k: _strict(v) for k, v in dataclasses.asdict(self).items()}
+
+
+@dataclass(frozen=True, slots=True)
+class SweepResult:
+    """All the seeds' entries and where the files went."""
+
+    robots: str
+    controller: str
+    entries: tuple[SweepEntry, ...]
+    out_dir: Path
+
+    @property
+    def success_rate(self) -> float:
+        """The fraction of the scenarios that succeeded, in [0, 1]."""
+        return sum(e.success for e in self.entries) / len(self.entries) if self.entries else math.nan
+
+    @property
+    def median_final_position_error_m(self) -> float | None:
+        errors = [e.final_position_error_m for e in self.entries if e.final_position_error_m is not None]
+        return statistics.median(errors) if errors else None
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "robots": self.robots,
+            "controller": self.controller,
+            "success_error_m": SUCCESS_ERROR_M[Kind(self.robots)],
+            "success_rate": _strict(self.success_rate),
+            "median_final_position_error_m": _strict(self.median_final_position_error_m),
+            "scenarios": [e.to_json() for e in self.entries],
+        }
+
+
+def _strict(value: object) -> object:
+    """NaN and infinities as None: strict JSON has no such numbers."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def true_sliding(scenario: Scenario, run: RunLog) -> tuple[float, float] | None:
+    """(m, mu m g) at the end of ``run``, kg and N: the object's mass plus the loads dropped by then, and the
+    friction of the patch under its centre of mass (where it ended); None without a final state."""
+    if not run.states:
+        return None
+    final = run.states[-1]
+    mass = scenario.object.mass_kg + sum(e.mass_kg for e in scenario.events if e.at_s <= final.sim_time_s)
+    x, y, yaw = final.pose
+    cx = scenario.object.com_offset[0] - scenario.object.reference_point[0]
+    cy = scenario.object.com_offset[1] - scenario.object.reference_point[1]
+    com = (x + math.cos(yaw) * cx - math.sin(yaw) * cy, y + math.sin(yaw) * cx + math.cos(yaw) * cy)
+    mu = scenario.friction_at(*com) or max(p.friction for p in scenario.terrain)
+    return mass, mu * mass * GRAVITY_MPS2
+
+
+def _relative(estimate: float, truth: float) -> float | None:
+    return _finite((estimate - truth) / truth) if truth else None
+
+
+def evaluate(seed: int, scenario: Scenario, kind: str, run_dir: Path) -> SweepEntry:
+    """The entry of one finished run in ``run_dir`` (its ``metrics.json`` and ``run.mcap``)."""
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    run = read_run_log(run_dir / "run.mcap")
+    mass_error = friction_error = None
+    truth = true_sliding(scenario, run)
+    if truth is not None and run.coordinator and run.controller == "adaptive":
+        last = run.coordinator[-1]
+        mass_error = _relative(last.theta_hat[0], truth[0])
+        friction_error = _relative(last.psi_hat[0], truth[1])
+    final = _finite(float(metrics["final_position_error_m"] or math.nan))
+    falls = int(metrics["falls"])
+    return SweepEntry(
+        seed=seed,
+        mass_kg=scenario.object.mass_kg,
+        mu=max(p.friction for p in scenario.terrain),
+        robots=len(scenario.robots),
+        final_position_error_m=final,
+        position_rmse_m=_finite(float(metrics["position_rmse_m"] or math.nan)),
+        mass_estimate_error=mass_error,
+        friction_estimate_error=friction_error,
+        contact_losses=int(metrics["contact_losses"]),
+        falls=falls,
+        success=final is not None and final <= SUCCESS_ERROR_M[Kind(kind)] and falls == 0,
+    )
+
+
+class _Progress:
+    """``[####------] seed 7: 3 of 10 done, elapsed 2m05s, ETA 4m52s`` on stderr."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.wall0 = time.monotonic()
+
+    def show(self, done: int, seed: int) -> None:
+        elapsed = time.monotonic() - self.wall0
+        eta = f"{_clock(elapsed / done * (self.total - done))}" if done else "?"
+        bar = "#" * round(20 * done / self.total) + "-" * (20 - round(20 * done / self.total))
+        sys.stderr.write(
+            f"[{bar}] seed {seed}: {done} of {self.total} done, elapsed {_clock(elapsed)}, ETA {eta}\n"
+        )
+        sys.stderr.flush()
+
+
+def _clock(seconds: float) -> str:
+    minutes, rest = divmod(round(seconds), 60)
+    return f"{minutes}m{rest:02d}s"
+
+
+def sweep_seeds(first: int, count: int) -> list[int]:
+    """Seeds ``first`` to ``first + count - 1``; ValueError naming the flag for a bad count or seed."""
+    if count < 1:
+        raise ValueError(f"--random: needs at least 1 scenario, got {count}")
+    if first < 0:
+        raise ValueError(f"--seed: must be >= 0, got {first}")
+    return list(range(first, first + count))
+
+
+def run_sweep(
+    seeds: Sequence[int], options: RunOptions, out_dir: Path, duration_s: float | None = None
+) -> SweepResult:
+    """Run the random scenario of every seed (robots of ``options.robots``), then write the sweep's files.
+
+    ``duration_s``: overrides every scenario's duration (s of simulated time), e.g. for a short check.
+    A run that fails is an unsuccessful entry with its ``error``; the sweep goes on.
+    """
+    kind = options.robots
+    kind_spec(kind)
+    scenario_dir = out_dir / "scenarios"
+    scenario_dir.mkdir(parents=True, exist_ok=True)
+    # every scenario is drawn (and written) before the first one runs for minutes
+    drawn = []
+    for seed in seeds:
+        generated = random_scenario(seed, kind)
+        path = scenario_dir / f"seed-{seed}.toml"
+        path.write_text(generated.text)
+        drawn.append((seed, generated.scenario.with_overrides(duration_s=duration_s), path))
+    progress = _Progress(len(drawn))
+    entries = []
+    for done, (seed, scenario, path) in enumerate(drawn):
+        progress.show(done, seed)
+        run_dir = out_dir / f"seed-{seed}"
+        try:
+            run_scenario(scenario, str(path), dataclasses.replace(options, out_dir=run_dir))
+            entries.append(evaluate(seed, scenario, kind, run_dir))
+        except RunFailed as exc:
+            entries.append(_failed(seed, scenario, str(exc).splitlines()[0]))
+    progress.show(len(drawn), drawn[-1][0])
+    result = SweepResult(kind, options.controller, tuple(entries), out_dir)
+    write_sweep(result)
+    return result
+
+
+def _failed(seed: int, scenario: Scenario, error: str) -> SweepEntry:
+    mu = max(p.friction for p in scenario.terrain)
+    return SweepEntry(
+        seed, scenario.object.mass_kg, mu, len(scenario.robots), None, None, None, None, 0, 0, False, error
+    )
+
+
+def _f(value: float | None, digits: int = 3) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def _pct(value: float | None) -> str:
+    return "n/a" if value is None else f"{100 * value:+.0f} %"
+
+
+def write_sweep(result: SweepResult) -> Path:
+    """``sweep.json`` and ``sweep.md`` in the result's folder; returns the markdown's path."""
+    out = result.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
+    threshold = SUCCESS_ERROR_M[Kind(result.robots)]
+    lines = [
+        f"# Sweep: {len(result.entries)} random scenarios, robots `{result.robots}`, "
+        f"controller `{result.controller}`",
+        "",
+        f"Success rate {100 * result.success_rate:.0f} % (final error within {threshold:.2f} m, no fall); "
+        f"median final error {_f(result.median_final_position_error_m)} m.",
+        "",
+        "| seed | mass (kg) | mu max | robots | final error (m) | RMSE (m) | mass estimate | mu m g estimate "
+        "| contact losses | falls | success |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for e in result.entries:
+        lines.append(
+            f"| [{e.seed}](seed-{e.seed}/summary.md) | {e.mass_kg:.2f} | {e.mu:.2f} | {e.robots} "
+            f"| {_f(e.final_position_error_m)} | {_f(e.position_rmse_m)} | {_pct(e.mass_estimate_error)} "
+            f"| {_pct(e.friction_estimate_error)} | {e.contact_losses} | {e.falls} "
+            f"| {'yes' if e.success else 'no' + (f' ({e.error})' if e.error else '')} |"
+        )
+    (out / "sweep.md").write_text("\n".join(lines) + "\n")
+    return out / "sweep.md"
