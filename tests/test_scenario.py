@@ -455,3 +455,65 @@ def test_scenario_constructor_checks_robots_against_the_object() -> None:
     with pytest.raises(ScenarioError) as caught:
         dataclasses.replace(scenario, robots=(*scenario.robots, robot))
     assert caught.value.field == "robot[1].offset"
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Feasibility: the team's width and the push directions the path needs.
+
+
+def _with_robots(scenario, offsets, face_name="-x"):
+    from dataclasses import replace
+
+    from protocol.scenario import RobotSpec
+
+    robots = tuple(
+        RobotSpec(f"r{i + 1}", face_name, o, (-1.3, o * 3, 0.0), 0.0) for i, o in enumerate(offsets)
+    )
+    return replace(scenario, robots=robots)
+
+
+def test_a1s_too_wide_for_their_face_name_the_robots_and_the_face() -> None:
+    from protocol.scenario import check_team_fits
+
+    scenario = _with_robots(load_scenario("push_line"), (-0.25, 0.0, 0.25))
+    check_team_fits(scenario, 0.18)  # pushers fit
+    with pytest.raises(ScenarioError, match=r"robots r1 and r2 on face -x are 0\.25 m apart.*0\.30 m"):
+        check_team_fits(scenario, 0.30)
+
+
+def test_too_many_robots_for_a_face_name_them_all() -> None:
+    from protocol.scenario import check_team_fits
+
+    scenario = _with_robots(load_scenario("push_line"), (-0.29, -0.1, 0.1, 0.29))
+    with pytest.raises(ScenarioError, match="robots r1, r2, r3 and r4 on face -x do not fit"):
+        check_team_fits(scenario, 0.30)
+
+
+def test_a_start_inside_the_object_is_an_error() -> None:
+    from dataclasses import replace
+
+    from protocol.scenario import check_team_fits
+
+    scenario = load_scenario("push_line")
+    inside = replace(scenario.robots[0], start=(0.0, 0.0, 0.0))
+    with pytest.raises(ScenarioError, match=r"robot r1 starts 0\.00 m from the object.s footprint"):
+        check_team_fits(replace(scenario, robots=(inside, scenario.robots[1])), 0.18)
+
+
+def test_default_demo_asks_only_for_pushes_its_team_can_give() -> None:
+    from protocol.scenario import push_direction_warnings
+
+    assert push_direction_warnings(load_scenario("push_line")) == []
+
+
+def test_straight_path_turned_by_back_robots_warns_of_the_sideways_push() -> None:
+    from dataclasses import replace
+
+    from protocol.scenario import TrajectorySpec, push_direction_warnings
+
+    scenario = load_scenario("push_line")
+    old = TrajectorySpec(kind="line", times_s=(1.0, 21.0), points=((0, 0, 0), (1.5, 0, 0.2)))
+    (warning,) = push_direction_warnings(replace(scenario, trajectory=old))
+    assert "a push toward -y in the object's frame" in warning
+    assert "toward +x: r1 and r2" in warning
+    assert "closest wrench it can" in warning
