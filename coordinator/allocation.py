@@ -139,8 +139,9 @@ def achieved_wrench(sites: list[ContactSite], force_n: np.ndarray, offset_m: np.
 class Allocator:
     """Solves eq. 20 each tick, warm-starting proxsuite from the previous solution of the same team size."""
 
-    def __init__(self, weights: AllocationWeights | None = None) -> None:
+    def __init__(self, weights: AllocationWeights | None = None, max_iter: int = 1000) -> None:
         self.weights = weights or AllocationWeights()
+        self.max_iter = max_iter
         self._qp: proxsuite.proxqp.dense.QP | None = None
         self._shape = (-1, -1)
 
@@ -239,7 +240,7 @@ class Allocator:
             self._qp = proxsuite.proxqp.dense.QP(nx, 3, len(ineq))
             self._qp.settings.eps_abs = 1e-7
             self._qp.settings.eps_rel = 0.0
-            self._qp.settings.max_iter = 1000
+            self._qp.settings.max_iter = self.max_iter
             self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             self._qp.init(hess, grad, eq, wrench, ineq, l_in, u_in)
             self._shape = shape

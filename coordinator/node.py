@@ -187,16 +187,7 @@ class CoordinatorNode:
                     status = history[max(history)]
                     self.counters["older_reports_used"] += 1
                 if status is not None:
-                    reports.append(
-                        RobotReport(
-                            robot_id,
-                            status.face,
-                            status.nominal_offset_m,
-                            status.mode == "push",
-                            (status.contact_point[0], status.contact_point[1]),
-                            status.force_limit_n,
-                        )
-                    )
+                    reports.append(RobotReport.from_status(status))
             # what is older than this step is never needed again
             self._object = {s: o for s, o in self._object.items() if s > step}
             for history in self._reports.values():
@@ -247,6 +238,10 @@ class CoordinatorNode:
                     for warning in plan.warnings:
                         self.counters["rejected_reports"] += 1
                         log.warning("step %d: %s", tick.step, warning)
+                    if plan.held:
+                        self.counters["held_allocations"] += 1
+                        log.warning("step %d: the QP ended %s; the last allocation is held", tick.step,
+                                    plan.log.status)  # fmt: skip
                     self._pub_allocation.put(encode(plan.allocation))
                     self._pub_log.put(encode(plan.log))
                     allocation_step = tick.step
@@ -287,7 +282,7 @@ class CoordinatorNode:
 
     def stats(self) -> ProcessStats:
         names = ("rejected_messages", "missing_reports", "missing_object_states", "rejected_reports",
-                 "older_reports_used")  # fmt: skip
+                 "older_reports_used", "held_allocations")  # fmt: skip
         values = {n: float(self.counters[n]) for n in names}
         if self._faults is not None:
             values.update({n: float(v) for n, v in self._faults.counters.items()})

@@ -31,7 +31,7 @@ from coordinator.allocation import (
 from coordinator.object_model import N_PSI, N_THETA
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
-from protocol.messages import Allocation, CoordinatorLog, RobotAllocation
+from protocol.messages import AgentStatus, Allocation, CoordinatorLog, RobotAllocation
 from protocol.trajectory import Trajectory
 
 CONTROLLERS = ("adaptive", "pd")
@@ -51,6 +51,19 @@ class RobotReport:
     """world frame, m: where its plate touches (the plate's centre when it does not)"""
     force_limit_n: float
     """the largest push force the robot says it can give now, N"""
+
+    @classmethod
+    def from_status(cls, status: AgentStatus) -> RobotReport:
+        """What the planner takes from an agent's report: push mode, not the plate's instantaneous flag, is
+        whether it pushes (see the module docstring)."""
+        return cls(
+            status.robot_id,
+            status.face,
+            status.nominal_offset_m,
+            status.mode == "push",
+            (status.contact_point[0], status.contact_point[1]),
+            status.force_limit_n,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +133,9 @@ class Plan:
     allocation: Allocation
     log: CoordinatorLog
     warnings: tuple[str, ...]
+    """reports not believed, a state that is not finite"""
+    held: bool = False
+    """the QP did not solve (log.status says how it ended): the last allocation was held"""
 
 
 class Planner:
@@ -138,8 +154,6 @@ class Planner:
         self._force: dict[str, float] = {}
         self._offset: dict[str, float] = {}
         self._deficit = np.zeros(3)
-        self.failed_solves = 0
-        """allocations the QP did not solve, so the last one was held"""
 
     def _slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:
         """Each robot's interval of positions along its face (from the face centre, m).
@@ -255,9 +269,6 @@ class Planner:
             # eq. 28, unbounded; the minus sign because a push at +d along t_i turns the object clockwise
             fixed = np.full(len(ids), -self.config.heuristic_gain_m_per_rad * yaw_error)
         result = self.allocator.allocate(sites, wrench_body, prev_f, prev_d, fixed)
-        if not result.solved:
-            self.failed_solves += 1
-            warnings.append(f"allocation QP ended {result.status}: the last allocation is held")
         # robots gone from the reports start again from nothing if they come back
         self._force = {rid: float(f) for rid, f in zip(ids, result.force_n, strict=True)}
         self._offset = {rid: float(d) for rid, d in zip(ids, result.offset_m, strict=True)}
@@ -268,6 +279,7 @@ class Planner:
             self._allocation(step, sim_time_s, sites, result),
             self._log(step, sim_time_s, desired.q, q, control, rot, sites, pushing, limits, result),
             tuple(warnings),
+            held=not result.solved,
         )
 
     def _allocation(

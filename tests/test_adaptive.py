@@ -152,3 +152,61 @@ def test_invalid_gains_are_refused_naming_the_field(kwargs: dict, field: str) ->
     with pytest.raises(FieldError) as caught:
         AdaptiveGains(**kwargs)
     assert caught.value.field == field
+
+
+def _step_loop(
+    controller: AdaptiveController, seconds: float, deficit=None, told: bool = True, dt: float = 1e-3
+):
+    """The true friction-free object (eq. 5) driven by ``AdaptiveController.step`` itself at ``dt``.
+
+    ``deficit(wrench)`` (optional) returns delta, the part of the asked wrench the team does not deliver;
+    the plant gets ``wrench - delta`` and the controller hears of delta at its next step, as from the planner
+    (``told=False``: it never hears, as when the law ignored the deficit).
+    Returns V of eq. 17 on eps (with the controller's own s_delta) at every step, and the final state.
+    """
+    q, qd = np.array([0.3, -0.2, 0.4]), np.zeros(3)
+    psi_true = np.zeros(6)
+    delta = np.zeros(3)
+    values = []
+    for k in range(round(seconds / dt)):
+        desired = TRAJECTORY.sample(k * dt)
+        out = controller.step(q, qd, desired, dt, delta if told else None)
+        theta_err, psi_err = out.theta_hat - THETA, out.psi_hat - psi_true
+        eps = out.adaptation_error
+        values.append(0.5 * float(eps @ inertia_matrix(THETA, q) @ eps
+                                  + theta_err @ (theta_err / GAINS.gamma_theta)
+                                  + psi_err @ (psi_err / GAINS.gamma_psi)))  # fmt: skip
+        delta = np.zeros(3) if deficit is None else deficit(out.wrench)
+        qdd = np.linalg.solve(
+            inertia_matrix(THETA, q), out.wrench - delta - coriolis_matrix(THETA, q, qd) @ qd
+        )
+        qd = qd + dt * qdd
+        q = q + dt * qd
+    return np.array(values), q, controller
+
+
+def test_lyapunov_function_of_the_controllers_own_step_never_increases() -> None:
+    values, q, _ = _step_loop(AdaptiveController(GAINS), 8.0)
+    # explicit Euler at 1 ms: V may rise by rounding of the discretisation only
+    assert np.diff(values).max() <= 1e-4 * values[0]
+    assert values[-1] < 0.5 * values[0]
+    assert np.linalg.norm(q[:2] - TRAJECTORY.sample(8.0).q[:2]) < 0.1
+
+
+def test_lyapunov_function_on_the_augmented_error_never_increases_when_forces_fall_short() -> None:
+    """Half of every force along world y never arrives: V on eps still never increases, V on s does."""
+
+    def half_y(wrench: np.ndarray) -> np.ndarray:
+        return np.array([0.0, 0.5 * wrench[1], 0.0])
+
+    told, _, _ = _step_loop(AdaptiveController(GAINS), 8.0, deficit=half_y)
+    blind, _, _ = _step_loop(AdaptiveController(GAINS), 8.0, deficit=half_y, told=False)
+    assert np.diff(told).max() <= 1e-4 * told[0]  # V' = -eps^T K_D eps, whatever delta is
+    assert np.diff(blind).max() > 1e-4 * blind[0]  # unaware of delta, V' = -s^T K_D s - s^T delta rises
+
+
+def test_mass_estimate_moves_toward_the_truth_on_an_accelerating_path() -> None:
+    controller = AdaptiveController(GAINS)
+    start = float(controller.theta_hat[0])
+    _step_loop(controller, 8.0)
+    assert abs(controller.theta_hat[0] - THETA[0]) < 0.5 * abs(start - THETA[0])

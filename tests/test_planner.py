@@ -3,14 +3,18 @@ comparisons in closed loop (pushers, in-process)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from coordinator.allocation import Allocator
 from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.scenario import TrajectorySpec, load_scenario
 from protocol.trajectory import Trajectory
 
 from closed_loop import ClosedLoopRun, run_closed_loop
+from messages_examples import EXAMPLES
 
 FOOTPRINT = (0.0, 0.8, -0.3, 0.3)  # p at the middle of the -x face
 LINE = TrajectorySpec(kind="line", times_s=(0.0, 10.0), points=((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
@@ -18,7 +22,7 @@ STILL = Trajectory.from_spec(LINE)
 
 
 def _report(
-    robot_id: str, offset: float, in_contact: bool = True, point=None, name: str = "-x", limit_n: float = 40.0
+    robot_id: str, offset: float, in_contact: bool = True, point=None, name: str = "-x", limit_n: float = 36.0
 ) -> RobotReport:
     return RobotReport(
         robot_id, name, offset, in_contact, point if point is not None else (0.0, offset), limit_n
@@ -104,3 +108,56 @@ def test_heuristic_runs_off_the_face_loses_contact_and_tracks_worse(qp_turn: Clo
     heuristic = run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="heuristic"))
     assert heuristic.contact_losses() >= 1
     assert heuristic.position_rmse() > 2 * qp_turn.position_rmse()
+
+
+def test_a_robot_whose_contact_flickers_is_ramped_not_dropped_and_no_force_jumps() -> None:
+    """One robot's push mode drops every third tick (a bouncing contact): no allocation may jump > 5 N."""
+    planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
+    previous: dict[str, float] = {"r1": 0.0, "r2": 0.0}
+    for k in range(120):
+        reports = [_report("r1", -0.15), _report("r2", 0.15, in_contact=k % 3 != 0)]
+        plan = planner.plan(k, 7.0, np.zeros(3), np.zeros(3), reports, 0.01)  # 0.7 m behind
+        for robot in plan.allocation.robots:
+            assert abs(robot.force_n - previous[robot.robot_id]) <= 4.0 + 1e-9
+            previous[robot.robot_id] = robot.force_n
+    assert previous["r1"] > 10.0 and previous["r2"] > 10.0  # both still share a large push
+
+
+def test_a_robot_that_stops_pushing_is_ramped_out_at_the_force_rate() -> None:
+    planner = Planner(PlannerConfig(force_rate_n_per_s=400.0), FOOTPRINT, STILL)
+    q, t = np.zeros(3), 9.0  # 0.9 m behind: both robots are asked their limit
+    for k in range(30):
+        planner.plan(k, t, q, np.zeros(3), [_report("r1", -0.15), _report("r2", 0.15)], 0.01)
+    forces = []
+    for k in range(30, 50):
+        plan = planner.plan(k, t, q, np.zeros(3), [_report("r1", -0.15), _report("r2", 0.15, False)], 0.01)
+        forces.append(plan.allocation.for_robot("r2").force_n)
+    assert forces[0] > 20.0 and forces[-1] == 0.0
+    assert np.all(np.diff(forces) >= -4.0 - 1e-9) and np.all(np.diff(forces) <= 1e-9)
+
+
+def test_each_robot_is_asked_no_more_than_the_force_it_reports() -> None:
+    planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
+    for k in range(40):
+        reports = [_report("r1", -0.15, limit_n=12.0), _report("r2", 0.15, limit_n=30.0)]
+        plan = planner.plan(k, 9.0, np.zeros(3), np.zeros(3), reports, 0.01)
+    assert plan.allocation.for_robot("r1").force_n == pytest.approx(12.0)
+    assert plan.allocation.for_robot("r2").force_n == pytest.approx(30.0)
+    assert plan.log.force_limit_n == (12.0, 30.0)
+
+
+def test_a_robot_in_push_mode_is_planned_as_pushing_while_its_plate_force_dips() -> None:
+    status = dataclasses.replace(EXAMPLES["agent_status"], mode="push", in_contact=False)
+    assert RobotReport.from_status(status).pushing
+    assert not RobotReport.from_status(dataclasses.replace(status, mode="engage", in_contact=True)).pushing
+
+
+def test_a_qp_that_does_not_solve_holds_the_last_allocation() -> None:
+    planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
+    reports = [_report("r1", -0.15), _report("r2", 0.15)]
+    for k in range(10):
+        before = planner.plan(k, 7.0, np.zeros(3), np.zeros(3), reports, 0.01)
+    planner.allocator = Allocator(max_iter=1)  # cannot converge in one iteration
+    held = planner.plan(10, 7.0, np.zeros(3), np.zeros(3), reports, 0.01)
+    assert held.held and held.log.status != "PROXQP_SOLVED"
+    assert [r.force_n for r in held.allocation.robots] == [r.force_n for r in before.allocation.robots]
