@@ -7,7 +7,8 @@ import pytest
 
 from protocol.geometry import face
 from protocol.messages import RobotAllocation
-from robot_agent.a1.controller import A1Controller, A1Gains
+from robot_agent.a1.controller import A1Controller, A1Gains, push_reaction_n
+from robot_agent.a1.mpc import GRAVITY_MPS2
 
 FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
 UPRIGHT = np.array([1.0, 0.0, 0.0, 0.0])
@@ -49,7 +50,9 @@ def test_contact_starts_the_push_losing_it_re_engages_and_a_moved_object_is_re_a
     assert out.mode == "push" and out.in_contact
     np.testing.assert_allclose(out.contact_point, [-0.4, 0.0])
     np.testing.assert_allclose(out.contact_normal, [1.0, 0.0])
-    out = _run(controller, controller.gains.lost_after_s + 0.02, touching, 0.0, allocation=_allocation())
+    # the filtered press falls under the off threshold (0.12 s), stays there 0.1 s, then lost_after_s
+    out = _run(controller, 0.12 + 0.1 + controller.gains.lost_after_s + 0.02, touching, 0.0,
+               allocation=_allocation())  # fmt: skip
     assert out.mode == "engage" and not out.in_contact
     out = _tick(controller, touching, 0.0, object_pose=(0.0, 0.6, 0.0), allocation=_allocation())
     assert out.mode == "approach"
@@ -68,12 +71,51 @@ def test_a_fall_is_detected_and_reported() -> None:
     tilted = np.array([np.cos(0.6), np.sin(0.6), 0.0, 0.0])  # rolled 1.2 rad
     out = controller.update(np.array([0.0, 0.0, 0.2]), tilted, np.zeros(3), np.zeros(3), model.home_q,
                             np.zeros(12), np.zeros(3), np.zeros(3), np.zeros(3), None, 0.002)  # fmt: skip
-    assert out.fallen and out.mode == "fallen"
+    assert out.fallen and out.mode == "fallen" and out.force_limit_n == 0.0
     np.testing.assert_allclose(out.command.tau, 0.0)
     # it stays fallen even when the state looks fine again
     out = controller.update(np.array([0.0, 0.0, 0.27]), UPRIGHT, np.zeros(3), np.zeros(3), model.home_q,
                             np.zeros(12), np.zeros(3), np.zeros(3), np.zeros(3), None, 0.002)  # fmt: skip
     assert out.fallen
+
+
+def test_a_plate_force_dithering_around_the_threshold_does_not_toggle_the_contact_or_the_push() -> None:
+    controller = A1Controller(FOOTPRINT)
+    touching = (-0.4 - controller.plate_reach_m, 0.0)
+    out = _run(controller, 0.4, touching, -10.0, allocation=_allocation())
+    assert out.mode == "push"
+    flags, modes = [], []
+    for tick in range(500):  # 1 s of the raw press at 0.5 N / 3.5 N, 10 ms each: around the 2 N threshold
+        out = _tick(controller, touching, -(0.5 if (tick // 5) % 2 else 3.5), allocation=_allocation())
+        flags.append(out.in_contact)
+        modes.append(out.mode)
+    assert all(flags) and set(modes) == {"push"}
+
+
+def test_the_push_force_feedback_and_integral_make_up_a_shortfall() -> None:
+    g = A1Gains()
+    reaction, integral = push_reaction_n(30.0, 20.0, 0.0, True, g, 0.002)
+    assert reaction == pytest.approx(30.0 + g.force_feedback * 10.0 + integral)
+    assert integral == pytest.approx(g.force_integral_per_s * 10.0 * 0.002)
+    for _ in range(2000):  # the shortfall persists: the integral grows to its bound
+        reaction, integral = push_reaction_n(30.0, 20.0, integral, True, g, 0.002)
+    assert integral == pytest.approx(g.max_force_integral_n)
+    assert reaction == pytest.approx(30.0 + g.force_feedback * 10.0 + g.max_force_integral_n)
+    # pressing too hard, it asks for less; out of contact, the integral does not wind up
+    assert push_reaction_n(30.0, 40.0, 0.0, True, g, 0.002)[0] < 30.0 - 9.0
+    assert push_reaction_n(30.0, 0.0, 5.0, False, g, 0.002)[1] == 5.0
+
+
+def test_the_reported_force_limit_and_the_mpcs_friction_follow_the_friction_belief() -> None:
+    controller = A1Controller(FOOTPRINT)
+    weight_n = controller.model.mass_kg * GRAVITY_MPS2
+    out = _tick(controller, (-2.0, 0.0), 0.0)
+    default = controller.friction.params.mu_default
+    assert out.force_limit_n == pytest.approx(controller.gains.push_share * default * weight_n)
+    controller.friction.mu = 0.55  # as if learnt
+    out = _tick(controller, (-2.0, 0.0), 0.0)
+    assert out.force_limit_n == pytest.approx(controller.gains.push_share * 0.55 * weight_n, rel=1e-3)
+    assert controller.locomotion.mpc.mu == pytest.approx(0.55, abs=0.011)
 
 
 def test_gains_are_validated_with_the_fields_name() -> None:

@@ -137,24 +137,50 @@ def test_swing_feet_get_exactly_zero_force(standing) -> None:
     assert np.all(forces[contact][:, 2] > 0.0)
 
 
-def test_every_solution_satisfies_the_friction_pyramid_and_force_bounds(standing) -> None:
+def _in_yaw_frame(forces: np.ndarray, yaw: float) -> np.ndarray:
+    """(k, 3) world forces as (forward, lateral, up) in the frame turned by ``yaw``."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack(
+        [c * forces[:, 0] + s * forces[:, 1], -s * forces[:, 0] + c * forces[:, 1], forces[:, 2]], 1
+    )
+
+
+@pytest.mark.parametrize("mu", [0.3, 0.6])
+def test_every_solution_stays_inside_the_friction_cone_and_force_bounds(standing, mu: float) -> None:
     body, mass = standing
-    params = MpcParams(mu=0.3)
+    params = MpcParams()
     mpc = ConvexMpc(params)
+    mpc.set_friction(mu)
     rng = np.random.default_rng(7)
     tol = 1e-3
+    share, lateral = params.forward_share, np.sqrt(1.0 - params.forward_share**2)
     for trial in range(30):
         x0, x_ref = _hold(body, reaction_state(rng.normal(scale=20.0, size=2), mass))
         x0[0:3] += rng.normal(scale=0.1, size=3)
         x0[6:12] += rng.normal(scale=0.5, size=6)
-        x_ref[:, 9:11] = rng.normal(scale=1.0, size=2)  # demanding: the pyramid must bind
+        x_ref[:, 9:11] = rng.normal(scale=1.0, size=2)  # demanding: the rectangle must bind
         gait = TROT if trial % 2 else STAND
         contact = gait.horizon(rng.uniform(0, 1), 0.04, 10)
         forces = mpc.solve(x0, x_ref, contact, body.foot_pos - body.com, body.inertia, mass).forces
-        f = forces[contact]  # (k, 3)
-        assert np.all(np.abs(f[:, 0]) <= params.mu * f[:, 2] + tol)
-        assert np.all(np.abs(f[:, 1]) <= params.mu * f[:, 2] + tol)
+        f = _in_yaw_frame(forces[contact], x0[2])  # (k, 3)
+        assert np.all(np.abs(f[:, 0]) <= share * mu * f[:, 2] + tol)
+        assert np.all(np.abs(f[:, 1]) <= lateral * mu * f[:, 2] + tol)
+        assert np.all(np.hypot(f[:, 0], f[:, 1]) <= mu * f[:, 2] + tol)  # the cone itself, in any frame
         assert np.all((f[:, 2] >= params.f_min_n - tol) & (f[:, 2] <= params.f_max_n + tol))
+
+
+def test_a_higher_friction_lets_the_feet_balance_a_larger_push(standing) -> None:
+    body, mass = standing
+    mpc = ConvexMpc(MpcParams(mu=0.3))
+    x0, x_ref = _hold(body, reaction_state(np.array([60.0, 0.0]), mass))  # more than 0.27 m g
+    contact = STAND.horizon(0.0, 0.04, 10)
+    low = mpc.solve(x0, x_ref, contact, body.foot_pos - body.com, body.inertia, mass).forces[0].sum(axis=0)
+    mpc.set_friction(0.6)
+    high = mpc.solve(x0, x_ref, contact, body.foot_pos - body.com, body.inertia, mass).forces[0].sum(axis=0)
+    assert low[0] == pytest.approx(0.9 * 0.3 * low[2], rel=1e-3)  # the forward bound binds
+    assert high[0] == pytest.approx(60.0, abs=0.5)
+    with pytest.raises(ValueError, match="mu"):
+        mpc.set_friction(0.0)
 
 
 def test_mpc_parameters_are_validated_with_the_fields_name() -> None:
@@ -162,5 +188,7 @@ def test_mpc_parameters_are_validated_with_the_fields_name() -> None:
         MpcParams(horizon=0)
     with pytest.raises(ValueError, match="weights"):
         MpcParams(weights=(1.0,) * 11)
+    with pytest.raises(ValueError, match="forward_share"):
+        MpcParams(forward_share=1.0)
     with pytest.raises(ValueError, match="f_min_n"):
         MpcParams(f_min_n=200.0)

@@ -65,8 +65,8 @@ def test_in_contact_it_presses_with_the_allocated_force() -> None:
     reach = PusherParams().plate_reach_m
     controller = PusherController(FOOTPRINT)
     q = (-0.4 - reach, 0.0, 0.0)
-    _update(controller, q, _allocation(10.0), plate=(-10.0, 0.0, 0.0))
-    out = _update(controller, q, _allocation(10.0), plate=(-10.0, 0.0, 0.0))
+    for _ in range(30):  # 0.06 s: the contact flag is on the filtered press
+        out = _update(controller, q, _allocation(10.0), plate=(-10.0, 0.0, 0.0))
     assert out.mode == "push" and out.in_contact
     assert out.tau[0] == pytest.approx(10.0)
 
@@ -75,9 +75,26 @@ def test_inactive_allocation_keeps_only_the_contact_preload() -> None:
     reach = PusherParams().plate_reach_m
     controller = PusherController(FOOTPRINT)
     q = (-0.4 - reach, 0.0, 0.0)
-    _update(controller, q, _allocation(0.0, active=False), plate=(-1.5, 0.0, 0.0))
-    out = _update(controller, q, _allocation(0.0, active=False), plate=(-1.5, 0.0, 0.0))
+    for _ in range(30):
+        out = _update(controller, q, _allocation(0.0, active=False), plate=(-1.5, 0.0, 0.0))
     assert out.tau[0] == pytest.approx(controller.gains.preload_n)
+
+
+def test_a_press_dithering_around_the_threshold_does_not_toggle_the_contact() -> None:
+    reach = PusherParams().plate_reach_m
+    controller = PusherController(FOOTPRINT)
+    q = (-0.4 - reach, 0.0, 0.0)
+    for _ in range(30):
+        _update(controller, q, _allocation(10.0), plate=(-1.5, 0.0, 0.0))
+    flags, modes = [], []
+    for tick in range(500):  # 1 s of the raw press dithering 0.2 N / 1.8 N around the 1 N threshold
+        out = _update(controller, q, _allocation(10.0), plate=(-(0.2 if (tick // 5) % 2 else 1.8), 0.0, 0.0))
+        flags.append(out.in_contact)
+        modes.append(out.mode)
+    assert all(flags) and set(modes) == {"push"}
+    for _ in range(100):  # the object gone: contact ends within 0.2 s
+        out = _update(controller, q, _allocation(10.0))
+    assert not out.in_contact and out.mode == "engage"
 
 
 def _closed_loop(force_n: float, offset_m: float, seconds: float, mass: float = 4.0, mu: float = 0.3):

@@ -23,6 +23,7 @@ class A1Behaviour:
             np.array(state.base_position), np.array(state.base_quat), np.array(state.base_lin_vel),
             np.array(state.base_ang_vel), np.array(state.joint_q), np.array(state.joint_dq),
             np.array(state.plate_force), np.array(obj.pose), np.array(obj.velocity), allocation, dt_s,
+            np.array(state.foot_force),
         )  # fmt: skip
         c = out.command
         return Decision(

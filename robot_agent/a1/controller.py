@@ -5,17 +5,23 @@ Modes:
 - ``approach``: trot to the pre-contact pose, ``standoff_m`` out from its contact point along the face normal,
   facing the face;
 - ``engage``: trot in along the normal at ``engage_speed_mps`` relative to the object until the push plate
-  senses contact (``contact_force_n``);
+  senses contact (the debounced flag of ``robot_agent.contact`` on the filtered plate force);
 - ``push``: the allocated force enters the MPC as the reaction f_r^w / m = -F n / m (eq. 30); along the face
   the desired position follows the contact point as the allocation moves it, along the normal the desired
   velocity is the contact point's plus an admittance term on the (filtered) plate-force error, so the plate
   presses with F on average despite the trot's bounce; the desired yaw follows the object's. Back to
-  ``engage`` when contact is lost for ``lost_after_s``, and to ``approach`` when far from the contact point;
+  ``engage`` when the debounced contact is lost for ``lost_after_s``, and to ``approach`` when far from the
+  contact point;
 - ``fallen``: the trunk is below ``fall_height_m`` or tilted past ``fall_tilt_rad``; the motors go limp
   (damping only) and it stays there.
 
 The robot spawns in its home pose (the joints' ``ref``), so standing up is the stand gait settling for
 ``settle_s``.
+
+Force limit: the robot reports F_lim = push_share mu_b m g, with mu_b its belief of the ground's friction
+(``friction.py``, learnt from its own feet) and m g its weight: the MPC keeps each foot force in mu_b's cone
+(given to it each tick), and the trot's balance needs the rest of the feet's friction mu_b m g (measured
+pushing a fixed box). Fallen, it reports 0.
 """
 
 from __future__ import annotations
@@ -29,11 +35,16 @@ import numpy as np
 from protocol.geometry import face, rotation
 from protocol.messages import RobotAllocation
 from robot_agent.a1.description import DEFAULT_PARAMS
+from robot_agent.a1.friction import DEFAULT_FRICTION, FrictionBelief, FrictionParams
 from robot_agent.a1.gait import TROT
 from robot_agent.a1.kinematics import BodyState, RobotModel
 from robot_agent.a1.leg_control import LegCommand
 from robot_agent.a1.locomotion import BaseCommand, Locomotion, LocomotionParams, stand_command
-from robot_agent.a1.mpc import reaction_state
+from robot_agent.a1.mpc import GRAVITY_MPS2, reaction_state
+from robot_agent.contact import ContactDebounce, ContactState
+
+A1_CONTACT = ContactDebounce(on_n=2.0, off_n=1.0, off_after_s=0.1, filter_s=0.05)
+"""the plate's debounced contact: on above 2 N filtered (0.05 s), off under 1 N for 0.1 s"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,7 +61,7 @@ class A1Gains:
     yaw_gain: float = 1.5
     max_yaw_rate: float = 0.6
     engage_speed_mps: float = 0.2
-    contact_force_n: float = 2.0
+    contact: ContactDebounce = A1_CONTACT
     preload_n: float = 4.0
     force_feedback: float = 1.0
     """gain on the plate-force error added to the MPC's reaction (legs and joint friction lose some force)"""
@@ -62,18 +73,17 @@ class A1Gains:
     admittance_mps_per_n: float = 0.01
     """push: closing speed along the normal per newton of plate-force shortfall (m/s per N)"""
     max_admittance_mps: float = 0.15
-    push_limit_n: float = 28.0
-    """the push force it offers the coordinator: what its feet held with the MPC's friction cone (measured)"""
-    force_filter_s: float = 0.05
-    """time constant of the low-pass filter on the plate force, s"""
-    lost_after_s: float = 0.3
+    push_share: float = 0.6
+    """F_lim = push_share mu_b m g: the share of the feet's friction the push gets (measured, see above)"""
+    lost_after_s: float = 0.2
+    """push falls back to engage when the debounced contact has been off this long (after its own 0.1 s)"""
     reapproach_dist_m: float = 0.25
     fall_height_m: float = 0.14
     fall_tilt_rad: float = 0.8
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            if not getattr(self, name) >= 0:
+            if name != "contact" and not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
 
@@ -92,6 +102,23 @@ class A1Output(NamedTuple):
     """the largest push force it can give now, N"""
 
 
+def push_reaction_n(
+    force_n: float, press_n: float, integral_n: float, in_contact: bool, gains: A1Gains, dt_s: float
+) -> tuple[float, float]:
+    """The push force the MPC balances (its reaction state is -F_r n / m, eq. 30) and the new integral, N.
+
+        e = F - p_f,   I <- clip(I + k_i e dt, +-I_max) while in contact,   F_r = max(0, F + k_f e + I)
+
+    F the allocated force, p_f the filtered plate force: the legs, their joints' friction and the trot's
+    bounce lose some of the force the MPC asks, which the feedback k_f e and the integral I make up.
+    """
+    error_n = force_n - press_n
+    if in_contact:  # no wind-up while the object is out of reach
+        integral_n = float(np.clip(integral_n + gains.force_integral_per_s * error_n * dt_s,
+                                   -gains.max_force_integral_n, gains.max_force_integral_n))  # fmt: skip
+    return max(0.0, force_n + gains.force_feedback * error_n + integral_n), integral_n
+
+
 def _wrap(angle: float) -> float:
     return math.remainder(angle, 2 * math.pi)
 
@@ -106,6 +133,7 @@ class A1Controller:
         gains: A1Gains = A1Gains(),
         locomotion: LocomotionParams | None = None,
         plate_reach_m: float = DEFAULT_PARAMS.plate_reach_m,
+        friction: FrictionParams = DEFAULT_FRICTION,
     ) -> None:
         self.footprint = footprint_about_p
         self.model = model if model is not None else RobotModel()
@@ -119,8 +147,28 @@ class A1Controller:
         self._t_s = 0.0
         self._hold: tuple[np.ndarray, float] | None = None
         self._no_contact_s = 0.0
-        self._press_n = 0.0
+        self.contact = ContactState(gains.contact)
+        self.friction = FrictionBelief(friction)
         self._force_integral_n = 0.0
+
+    @property
+    def force_limit_n(self) -> float:
+        """F_lim = push_share mu_b m g, N (0 once fallen)."""
+        if self.fallen:
+            return 0.0
+        return self.gains.push_share * self.friction.mu * self.model.mass_kg * GRAVITY_MPS2
+
+    def _learn_friction(self, body: BodyState, foot_force_n: np.ndarray | None, dt_s: float) -> None:
+        """Update mu_b from the feet the last command stood on, and hand it to the MPC (in 0.01 steps, so the
+        QP's friction rows are rebuilt a few times while it changes, not every solve)."""
+        loco = self.locomotion
+        f = loco.applied_forces  # (4, 3)
+        ratio = np.hypot(f[:, 0], f[:, 1]) / np.maximum(f[:, 2], 1e-9)  # (4,)
+        # without the feet's sensors, a foot carries what it was told to
+        load = f[:, 2] if foot_force_n is None else np.asarray(foot_force_n, float)
+        speed = np.hypot(body.foot_vel[:, 0], body.foot_vel[:, 1])  # (4,)
+        self.friction.update(loco.stance_age_s, loco.stance_left_s, load, speed, ratio, dt_s)
+        loco.mpc.set_friction(math.floor(self.friction.mu * 100.0 + 1e-9) / 100.0)
 
     def update(
         self,
@@ -135,17 +183,18 @@ class A1Controller:
         object_vel: np.ndarray,
         allocation: RobotAllocation | None,
         dt_s: float,
+        foot_force_n: np.ndarray | None = None,
     ) -> A1Output:
         """One tick from the measured state (RobotState's fields), the object's state at p (3,), (3,) and the
-        allocation; plate_force_w (3,) is the contact force on the plate, world frame."""
+        allocation; plate_force_w (3,) is the contact force on the plate, world frame; foot_force_n (4,) the
+        feet's normal forces, N (RobotState.foot_force)."""
         g = self.gains
         body = self.model.update(base_position, base_quat, base_lin_vel, base_ang_vel, joint_q, joint_dq)
         yaw = float(body.rpy[2])
         heading = np.array([math.cos(yaw), math.sin(yaw)])
         plate_point = body.position[:2] + self.plate_reach_m * heading
         press_n = max(0.0, -float(np.asarray(plate_force_w)[:2] @ heading))  # the object pushes back
-        in_contact = press_n > g.contact_force_n
-        self._press_n += min(1.0, dt_s / max(g.force_filter_s, dt_s)) * (press_n - self._press_n)
+        in_contact = self.contact.update(press_n, dt_s)
         self._t_s += dt_s
         tilt = math.acos(float(np.clip(body.rotation[2, 2], -1.0, 1.0)))
         if self.fallen or body.position[2] < g.fall_height_m or tilt > g.fall_tilt_rad:
@@ -154,6 +203,7 @@ class A1Controller:
             z = np.zeros(12)
             command = LegCommand(np.asarray(joint_q, float), z, z, np.full(12, limp), z)
             return A1Output(self.mode, command, in_contact, plate_point, heading, True, 0.0)
+        self._learn_friction(body, foot_force_n, dt_s)
         if allocation is None or self._t_s < g.settle_s:
             self.mode = "idle"
             if self._hold is None:
@@ -163,7 +213,7 @@ class A1Controller:
             self._hold = None
             cmd = self._manipulate(body, heading, in_contact, object_pose, object_vel, allocation, dt_s)
         command = self.locomotion.update(body, joint_q, joint_dq, cmd, dt_s)
-        return A1Output(self.mode, command, in_contact, plate_point, heading, False, g.push_limit_n)
+        return A1Output(self.mode, command, in_contact, plate_point, heading, False, self.force_limit_n)
 
     def _manipulate(
         self,
@@ -220,15 +270,12 @@ class A1Controller:
             position = p - lateral * t_w
         else:
             force_n = max(allocation.force_n if allocation.active else 0.0, g.preload_n)
-            error_n = force_n - self._press_n
-            if in_contact:  # no wind-up while the object is out of reach
-                self._force_integral_n = float(np.clip(
-                    self._force_integral_n + g.force_integral_per_s * error_n * dt_s,
-                    -g.max_force_integral_n, g.max_force_integral_n,
-                ))  # fmt: skip
-            reaction_n = max(0.0, force_n + g.force_feedback * error_n + self._force_integral_n)
+            press_n = self.contact.press_n
+            reaction_n, self._force_integral_n = push_reaction_n(
+                force_n, press_n, self._force_integral_n, in_contact, g, dt_s
+            )
             reaction = reaction_state(reaction_n * n_w, self.model.mass_kg)
-            shortfall = g.admittance_mps_per_n * (force_n - self._press_n)
+            shortfall = g.admittance_mps_per_n * (force_n - press_n)
             velocity = c_vel + float(np.clip(shortfall, -g.max_admittance_mps, g.max_admittance_mps)) * n_w
             speed = float(np.linalg.norm(velocity))
             if speed > g.max_push_speed_mps:

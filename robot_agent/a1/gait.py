@@ -53,6 +53,20 @@ class Gait:
         """The contact table over the MPC horizon: stance flags at t_s + k dt_s, k = 0..n_steps-1. (N, 4)"""
         return self.contact(t_s + dt_s * np.arange(n_steps))
 
+    def stance_times(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Each leg's time since touchdown and to lift-off, s: two (4,) arrays, both 0 for a swinging leg.
+
+        A gait of duty 1 never lifts a foot: its age is t_s (the time since the gait started), its time to
+        lift-off infinite.
+        """
+        if self.duty >= 1.0:
+            return np.full(4, float(t_s)), np.full(4, np.inf)
+        phi = self.phases(t_s)
+        stance = phi < self.duty
+        return np.where(stance, phi * self.period_s, 0.0), np.where(
+            stance, (self.duty - phi) * self.period_s, 0.0
+        )
+
     def swing_progress(self, t_s: float) -> np.ndarray:
         """How far each leg is through its swing, in [0, 1] (0 for legs in stance). (4,)"""
         if self.duty >= 1.0:

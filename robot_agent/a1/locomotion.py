@@ -97,6 +97,10 @@ class Locomotion:
         self._stance = np.ones(4, bool)
         self._lift_off = np.zeros((4, 3))
         self._forces = np.zeros((4, 3))
+        self.applied_forces = np.zeros((4, 3))
+        """(4, 3) the ground reaction forces the stance legs were last told to apply (0 in swing), world, N"""
+        self.stance_age_s, self.stance_left_s = np.zeros(4), np.zeros(4)
+        """(4,) each leg's time since touchdown and to lift-off at the last tick (Gait.stance_times), s"""
         self.last_solution: MpcSolution | None = None
         """the latest MPC solve (its forces, iterations, status and timing)"""
         self._nominal = np.asarray(params.nominal_feet_body, float)
@@ -139,6 +143,7 @@ class Locomotion:
         p = self.params
         self._switch_gait(cmd.gait)
         stance = self.gait.contact(self._t_s)  # (4,)
+        self.stance_age_s, self.stance_left_s = self.gait.stance_times(self._t_s)
         lifted = self._stance & ~stance
         self._lift_off[lifted] = body.foot_pos[lifted]
         self._stance = stance
@@ -151,6 +156,7 @@ class Locomotion:
             )
             self._forces = self.last_solution.forces[0]
         forces = np.where(stance[:, None], self._forces, 0.0)
+        self.applied_forces = forces
         pos_des, vel_des = body.foot_pos.copy(), np.zeros((4, 3))
         progress = self.gait.swing_progress(self._t_s)
         swing_s, stance_s = self.gait.swing_s, self.gait.stance_s

@@ -13,10 +13,19 @@ whole-body inertia in world axes. Zero-order hold: [[A_d, B_d], [0, I]] = expm([
 Condensed over N steps (eq. 31-32): X = A_qp x0 + B_qp U, cost ||X - X_ref||_S^2 + alpha ||U||^2, so
 H = 2 (B_qp^T S B_qp + alpha I) and g = 2 B_qp^T S (A_qp x0 - X_ref), in closed form from three 15 x 12
 matrices because A_d - I is nilpotent (``ConvexMpc``), and only over the stance feet's forces: the swing
-feet's are not QP variables, so they are exactly zero. Each stance force has the friction pyramid
-|f_x|, |f_y| <= mu f_z and f_min <= f_z <= f_max. Solved with proxsuite's dense solver: one QP per number
-of stance forces (its constraints depend on nothing else), given only the new H and g each solve and
-warm-started from the previous solution.
+feet's are not QP variables, so they are exactly zero. The QP's forces are in the trunk's yaw frame
+(h = forward, lateral, up; f_world = R_z(yaw) f_h, so B_d's force columns are turned by R_z(yaw)), where each
+stance force has the friction rectangle
+
+    |f_fwd| <= s mu f_z,   |f_lat| <= sqrt(1 - s^2) mu f_z,   f_min <= f_z <= f_max,
+
+inscribed in the cone ||f_xy|| <= mu f_z (s = ``forward_share``): a world-axis pyramid |f_x|, |f_y| <= mu
+f_z lets ||f_xy|| reach sqrt(2) mu f_z, and a trotting A1 pushing against a fixed box used up to 1.41 mu
+(measured), so its feet slipped on ground of friction mu. Pushing is along the heading, so most of the
+cone goes forward.
+Solved with proxsuite's dense solver: one QP per number of stance forces (its constraints depend on nothing
+else), given only the new H and g each solve (and C when ``set_friction`` changed mu) and warm-started from
+the previous solution.
 """
 
 from __future__ import annotations
@@ -44,8 +53,10 @@ class MpcParams:
     """diagonal of Q on (roll, pitch, yaw, p, omega, p_dot); g and f_r/m are not weighted"""
     alpha: float = 2e-5
     """weight on the forces, 1/N^2"""
-    mu: float = 0.3
-    """friction coefficient the forces respect (the ground's is not known; a low guess is safe)"""
+    mu: float = 0.35
+    """friction coefficient the forces respect at the start (``ConvexMpc.set_friction`` changes it)"""
+    forward_share: float = 0.9
+    """share s of the cone's radius mu f_z allowed along the heading; sqrt(1 - s^2) of it goes sideways"""
     f_min_n: float = 2.0
     f_max_n: float = 150.0
     max_iter: int = 200
@@ -62,6 +73,8 @@ class MpcParams:
             raise ValueError(f"alpha must be > 0, got {self.alpha}")
         if not 0 < self.mu <= 2:
             raise ValueError(f"mu must be in (0, 2], got {self.mu}")
+        if not 0 < self.forward_share < 1:
+            raise ValueError(f"forward_share must be in (0, 1), got {self.forward_share}")
         if not 0 <= self.f_min_n < self.f_max_n:
             raise ValueError(f"f_min_n must be in [0, f_max_n={self.f_max_n}), got {self.f_min_n}")
 
@@ -188,9 +201,11 @@ class MpcSolution(NamedTuple):
 class _Qp(NamedTuple):
     solver: proxsuite.proxqp.dense.QP
     c: np.ndarray
-    """(5k, 3k) friction pyramid and normal force rows, block-diagonal"""
+    """(5k, 3k) friction rectangle and normal force rows, block-diagonal"""
     lower: np.ndarray
     upper: np.ndarray
+    mu: float
+    """the friction coefficient its C was built with"""
 
 
 class ConvexMpc:
@@ -224,13 +239,24 @@ class ConvexMpc:
         self._c_step = binom[:, 1:].T.copy()  # (N, 3): [i, m] = C(i + 1, m)
         self._selections: dict[bytes, ForceSelection] = {}
         self._qps: dict[int, _Qp] = {}
-        self._last_forces = np.zeros(n * 12)
-        mu = params.mu
-        self._friction_rows = np.array(
-            [[1.0, 0.0, -mu], [1.0, 0.0, mu], [0.0, 1.0, -mu], [0.0, 1.0, mu], [0.0, 0.0, 1.0]]
-        )  # (5, 3)
+        self._last_forces = np.zeros(n * 12)  # yaw frame
+        self.mu = params.mu
         self._friction_l = np.array([-np.inf, 0.0, -np.inf, 0.0, params.f_min_n])
         self._friction_u = np.array([0.0, np.inf, 0.0, np.inf, params.f_max_n])
+
+    def set_friction(self, mu: float) -> None:
+        """The friction coefficient the next solves respect (each QP's C is rebuilt once, when it changes)."""
+        if not 0 < mu <= 2:
+            raise ValueError(f"mu must be in (0, 2], got {mu}")
+        self.mu = float(mu)
+
+    def _friction_rows(self, mu: float) -> np.ndarray:
+        """(5, 3) rows on (f_fwd, f_lat, f_z): the rectangle inscribed in the cone, then f_z's bounds."""
+        fwd = self.params.forward_share * mu
+        lat = math.sqrt(1.0 - self.params.forward_share**2) * mu
+        return np.array(
+            [[1.0, 0.0, -fwd], [1.0, 0.0, fwd], [0.0, 1.0, -lat], [0.0, 1.0, lat], [0.0, 0.0, 1.0]]
+        )
 
     def condensed(
         self, a_d: np.ndarray, b_d: np.ndarray, x0: np.ndarray, x_ref: np.ndarray, selection: ForceSelection
@@ -273,9 +299,9 @@ class ConvexMpc:
             solver.settings.eps_abs = p.eps_abs
             solver.settings.eps_rel = 0.0
             solver.settings.verbose = False
-            c = np.kron(np.eye(n_forces), self._friction_rows)
+            c = np.kron(np.eye(n_forces), self._friction_rows(self.mu))
             lower, upper = np.tile(self._friction_l, n_forces), np.tile(self._friction_u, n_forces)
-            self._qps[n_forces] = _Qp(solver, c, lower, upper)
+            self._qps[n_forces] = _Qp(solver, c, lower, upper, self.mu)
         return self._qps[n_forces]
 
     def solve(
@@ -291,7 +317,8 @@ class ConvexMpc:
 
         x0: (15,) measured state; x_ref: (N, 15) reference of x_1 .. x_N; contact: (N, 4) stance flags;
         r_feet: (4, 3) feet relative to the COM, world; inertia_world: (3, 3) about the COM.
-        The model is linearised once, at x0's yaw and the current feet, for the whole horizon.
+        The model is linearised once, at x0's yaw and the current feet, for the whole horizon; the QP's forces
+        are in that yaw's frame and are turned back to world axes.
         """
         start = time.perf_counter()
         p = self.params
@@ -299,6 +326,11 @@ class ConvexMpc:
         x0 = np.asarray(x0, float)
         a, b = continuous_model(float(x0[2]), inertia_world, r_feet, mass_kg)
         a_d, b_d = discretise(a, b, p.dt_s)
+        cos_yaw, sin_yaw = math.cos(float(x0[2])), math.sin(float(x0[2]))
+        turn = np.array([[cos_yaw, -sin_yaw], [sin_yaw, cos_yaw]])  # R_z(yaw) on (x, y)
+        b_d = b_d.reshape(N_STATES, 4, 3).copy()
+        b_d[..., :2] = b_d[..., :2] @ turn  # B_d R: the columns take yaw-frame forces
+        b_d = b_d.reshape(N_STATES, 12)
         modelled = time.perf_counter()
         selection = self._selection(contact)
         forces = np.zeros(n * 12)
@@ -316,11 +348,16 @@ class ConvexMpc:
         warm[2::3] = np.where(warm[2::3] > 0, warm[2::3], nominal)
         if qp.solver.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_NOT_RUN:
             qp.solver.init(h, g, None, None, qp.c, qp.lower, qp.upper)
+        elif qp.mu != self.mu:  # the belief in the ground's friction moved: new rows, same structure
+            qp = self._qps[k] = qp._replace(c=np.kron(np.eye(k), self._friction_rows(self.mu)), mu=self.mu)
+            qp.solver.update(H=h, g=g, C=qp.c)
         else:
             qp.solver.update(H=h, g=g)
         qp.solver.solve(warm, None, None)
         forces[selection.columns] = qp.solver.results.x
-        self._last_forces = forces
+        self._last_forces = forces.copy()
+        world = forces.reshape(n, 4, 3)
+        world[..., :2] = world[..., :2] @ turn.T  # f_world = R f_h
         info = qp.solver.results.info
         timing = MpcTiming(modelled - start, condensed - modelled, time.perf_counter() - condensed)
-        return MpcSolution(forces.reshape(n, 4, 3), int(info.iter), info.status.name, timing)
+        return MpcSolution(world, int(info.iter), info.status.name, timing)

@@ -8,11 +8,12 @@ Modes:
 - ``idle``: no allocation for this robot: hold where it is, with zero push force;
 - ``approach``: drive to the pre-contact pose, ``standoff_m`` out from the contact point along the face
   normal, facing the face;
-- ``engage``: close in along the normal at ``engage_speed_mps`` relative to the object until the plate force
-  exceeds ``contact_force_n``;
+- ``engage``: close in along the normal at ``engage_speed_mps`` relative to the object until the plate
+  touches (the debounced flag of ``robot_agent.contact``: the raw press, > 1 N against a 1.5 N preload,
+  chattered);
 - ``push``: press with the allocated force (at least ``preload_n`` to keep contact), follow the contact
-  point as the allocation moves it along the face, turn with the object; fall back to ``engage`` when contact
-  is lost.
+  point as the allocation moves it along the face, turn with the object; fall back to ``engage`` when the
+  debounced contact has been lost for ``lost_after_s``.
 """
 
 from __future__ import annotations
@@ -24,7 +25,11 @@ import numpy as np
 
 from protocol.geometry import face, rotation
 from protocol.messages import RobotAllocation
+from robot_agent.contact import ContactDebounce, ContactState
 from robot_agent.pusher.description import DEFAULT_PARAMS, PusherParams
+
+PUSHER_CONTACT = ContactDebounce(on_n=1.0, off_n=0.5, off_after_s=0.05, filter_s=0.02)
+"""the plate's debounced contact: on above 1 N filtered (0.02 s), off under 0.5 N for 0.05 s"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,16 +48,16 @@ class PusherGains:
     arrive_tol_m: float = 0.03
     arrive_tol_rad: float = 0.08
     engage_speed_mps: float = 0.12
-    contact_force_n: float = 1.0
+    contact: ContactDebounce = PUSHER_CONTACT
     preload_n: float = 1.5
-    lost_after_s: float = 0.15
+    lost_after_s: float = 0.1
     reapproach_dist_m: float = 0.2
     push_share: float = 0.9
     """share of the drive's force limit offered for pushing; the rest is for tracking and its own inertia"""
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            if not getattr(self, name) >= 0:
+            if name != "contact" and not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
 
@@ -85,6 +90,7 @@ class PusherController:
         self.mode = "idle"
         self._hold: np.ndarray | None = None
         self._no_contact_s = 0.0
+        self.contact = ContactState(gains.contact)
 
     @property
     def push_limit_n(self) -> float:
@@ -107,7 +113,7 @@ class PusherController:
         heading = np.array([math.cos(q[2]), math.sin(q[2])])
         plate_point = q[:2] + reach * heading
         press_n = max(0.0, -float(plate_force_w[:2] @ heading))  # the object pushes back on the plate
-        in_contact = press_n > g.contact_force_n
+        in_contact = self.contact.update(press_n, dt_s)
         if allocation is None:
             self.mode = "idle"
             if self._hold is None:

@@ -1,0 +1,69 @@
+"""leg_command: each leg's torques come from that leg's Jacobian and force, on that leg's joint indices."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from robot_agent.a1.leg_control import LegGains, leg_command
+
+RNG = np.random.default_rng(3)
+
+
+def _legs():
+    """Four distinct, well-conditioned leg Jacobians and distinct per-leg states."""
+    jac = np.stack(
+        [np.eye(3) * (1.0 + 0.3 * i) + 0.1 * RNG.normal(size=(3, 3)) for i in range(4)]
+    )  # (4, 3, 3)
+    return dict(
+        foot_pos=RNG.normal(size=(4, 3)),
+        foot_vel=0.1 * RNG.normal(size=(4, 3)),
+        leg_jac=jac,
+        leg_bias=RNG.normal(size=(4, 3)),
+        joint_q=RNG.normal(size=12),
+        joint_dq=RNG.normal(size=12),
+        joint_damping=np.full(12, 2.0),
+    )
+
+
+def test_each_stance_leg_applies_its_own_force_through_its_own_jacobian() -> None:
+    legs = _legs()
+    forces = np.array([[1.0, 2.0, 30.0], [-3.0, 0.5, 40.0], [4.0, -1.0, 50.0], [0.0, 2.5, 60.0]])
+    stance = np.ones(4, bool)
+    cmd = leg_command(stance, forces, legs["foot_pos"], legs["foot_vel"], legs["foot_pos"],
+                      np.zeros((4, 3)), legs["leg_jac"], legs["leg_bias"], legs["joint_q"], legs["joint_dq"],
+                      legs["joint_damping"], LegGains())  # fmt: skip
+    for leg in range(4):
+        joints = slice(3 * leg, 3 * leg + 3)  # FR 0-2, FL 3-5, RR 6-8, RL 9-11
+        expected = (legs["leg_jac"][leg].T @ -forces[leg] + legs["leg_bias"][leg]
+                    + legs["joint_damping"][joints] * legs["joint_dq"][joints])  # fmt: skip
+        np.testing.assert_allclose(cmd.tau[joints], expected, atol=1e-12)
+    np.testing.assert_array_equal(cmd.q, legs["joint_q"])
+    np.testing.assert_array_equal(cmd.dq, 0.0)
+    np.testing.assert_array_equal(cmd.kp, 0.0)
+
+
+def test_a_swing_leg_is_pulled_to_its_target_by_the_cartesian_pd_and_a_stance_leg_is_not() -> None:
+    legs = _legs()
+    gains = LegGains()
+    stance = np.array([True, False, True, False])
+    target = legs["foot_pos"] + np.array([0.01, -0.02, 0.03])  # 1-3 cm off
+    vel_des = np.array([0.2, 0.0, -0.1])
+    cmd = leg_command(stance, np.zeros((4, 3)), legs["foot_pos"], legs["foot_vel"], target,
+                      np.tile(vel_des, (4, 1)), legs["leg_jac"], legs["leg_bias"], legs["joint_q"],
+                      legs["joint_dq"], legs["joint_damping"], gains)  # fmt: skip
+    for leg in range(4):
+        joints = slice(3 * leg, 3 * leg + 3)
+        passive = legs["leg_bias"][leg] + legs["joint_damping"][joints] * legs["joint_dq"][joints]
+        if stance[leg]:
+            np.testing.assert_allclose(cmd.tau[joints], passive, atol=1e-12)
+            continue
+        f = np.array(gains.swing_kp) * (target[leg] - legs["foot_pos"][leg]) + np.array(gains.swing_kd) * (
+            vel_des - legs["foot_vel"][leg]
+        )
+        np.testing.assert_allclose(cmd.tau[joints], legs["leg_jac"][leg].T @ f + passive, atol=1e-12)
+        # the swing gains are a stiff spring: 3 cm up is more than 10 N up, whatever the Jacobian
+        assert f[2] > 10.0
+        # the motor's damping tracks the joint velocity that moves this foot at v_des
+        v_base = legs["foot_vel"][leg] - legs["leg_jac"][leg] @ legs["joint_dq"][joints]
+        np.testing.assert_allclose(legs["leg_jac"][leg] @ cmd.dq[joints] + v_base, vel_des, atol=1e-9)
+        assert np.all(cmd.kd[joints] == gains.swing_joint_kd)
