@@ -121,6 +121,12 @@ class PushRun:
     """the behaviour's mode at each control tick"""
     tick_s: tuple[float, ...]
     """each agent tick's wall time (A1Behaviour.update), s"""
+    press_n: tuple[float, ...]
+    """the agent's filtered plate force at each control tick, N"""
+    force_limit_n: tuple[float, ...]
+    """the push force the agent reported it can give, at each control tick, N"""
+    min_height_m: float
+    """the trunk's lowest height over the run, m"""
 
 
 def push(
@@ -130,16 +136,19 @@ def push(
     sim = flat_world(mass_kg, mu)
     reply = _spawn(sim)
     behaviour = A1Behaviour(sim.world_info(), reply)
-    modes, ticks = [], []
+    modes, ticks, press, limits, height = [], [], [], [], np.inf
     for step in range(round(seconds / sim.control_period_s)):
         state, obj = sim.robot_state("r1"), sim.object_state()
+        height = min(height, state.base_position[2])
         start = time.perf_counter()
         d = behaviour.update(state, obj, allocation, sim.control_period_s)
         ticks.append(time.perf_counter() - start)
         modes.append(d.mode)
+        press.append(behaviour.controller.contact.press_n)
+        limits.append(d.force_limit_n)
         _send(sim, reply.command_token, step, LegCommand(d.q, d.dq, d.kp, d.kd, d.tau))
         sim.advance()
-    return PushRun(sim, tuple(modes), tuple(ticks))
+    return PushRun(sim, tuple(modes), tuple(ticks), tuple(press), tuple(limits), float(height))
 
 
 def trot_turn(t: float) -> BaseCommand:

@@ -70,6 +70,18 @@ def test_an_off_centre_push_turns_the_object_and_the_robot_turns_with_it() -> No
     assert robot_yaw == pytest.approx(obj_yaw, abs=0.15)
 
 
+def test_on_mu_0_5_ground_it_learns_the_friction_and_pushes_a_fixed_box_with_at_least_40_n() -> None:
+    # a 200 kg box on mu 0.5 needs 981 N: it stays put; the feet's ceiling is mu m g = 61 N, and with the
+    # MPC's friction fixed at its old 0.3 the plate gave 28 N
+    run = push(10.0, push_allocation(60.0), mass_kg=200.0, mu=0.5)
+    last = np.array(run.press_n[-1000:])  # the filtered plate force over the last 2 s
+    assert last.mean() >= 40.0
+    assert "fallen" not in run.modes and run.min_height_m > 0.2
+    assert set(run.modes[-1000:]) == {"push"}  # the contact held throughout
+    # what it reports it can give follows what it learnt and is no more than it gave
+    assert run.force_limit_n[0] < run.force_limit_n[-1] <= last.mean() + 2.0
+
+
 def test_quadteam_bench_mpc_runs_and_reports_every_figure(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "--mpc", "--duration", "0.3"]) == 0  # machinery only: timings are never asserted
     table = capsys.readouterr().out

@@ -36,11 +36,11 @@ class FrictionParams:
     mu_default: float = 0.35
     mu_min: float = 0.2
     mu_max: float = 0.8
-    headroom: float = 0.15
+    headroom: float = 0.2
     """a held ratio r supports a belief of (1 + headroom) r"""
-    hold_s: float = 0.5
+    hold_s: float = 0.25
     """time constant of the held ratio's low-pass filter"""
-    rise_per_s: float = 0.1
+    rise_per_s: float = 0.2
     """fastest rise of the belief, 1/s"""
     quiet_s: float = 1.0
     """no rise for this long after a slip"""
