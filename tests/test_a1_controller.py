@@ -106,6 +106,17 @@ def test_the_push_force_feedback_and_integral_make_up_a_shortfall() -> None:
     assert push_reaction_n(30.0, 0.0, 5.0, False, g, 0.002)[1] == 5.0
 
 
+def test_a_plate_force_short_of_the_allocation_makes_the_push_ask_the_mpc_for_more() -> None:
+    controller = A1Controller(FOOTPRINT)
+    touching = (-0.4 - controller.plate_reach_m, 0.0)
+    mass = controller.model.mass_kg
+    _run(controller, 0.4, touching, -20.0, allocation=_allocation(30.0))  # 10 N short for 0.1 s of push
+    asked_n = -controller.last_base_command.reaction[0] * mass  # reaction state f_r / m = -F_r n / m
+    assert controller.mode == "push" and asked_n > 30.0 + controller.gains.force_feedback * 10.0
+    _run(controller, 0.4, touching, -40.0, allocation=_allocation(30.0))  # 10 N too much
+    assert -controller.last_base_command.reaction[0] * mass < 30.0
+
+
 def test_the_reported_force_limit_and_the_mpcs_friction_follow_the_friction_belief() -> None:
     controller = A1Controller(FOOTPRINT)
     weight_n = controller.model.mass_kg * GRAVITY_MPS2

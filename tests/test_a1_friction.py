@@ -24,16 +24,19 @@ def test_it_starts_at_the_conservative_default() -> None:
     assert FrictionBelief().mu == FrictionParams().mu_default
 
 
-def test_a_ratio_held_at_the_belief_without_slipping_raises_it_at_a_bounded_rate() -> None:
+def test_a_ratio_held_at_the_belief_without_slipping_raises_it_at_a_bounded_rate_up_to_its_cap() -> None:
     belief = FrictionBelief()
     p = belief.params
-    _hold(belief, belief.mu, 1.5)  # the MPC's cone binds: the feet use all the belief allows
-    mu = belief.mu
-    assert mu > p.mu_default
-    for _ in range(5):
-        _hold(belief, belief.mu, 0.5)
-        assert mu < belief.mu <= mu + p.rise_per_s * 0.5 + 1e-12
+    _hold(belief, belief.mu, 0.5)  # the MPC's cone binds: the feet use all the belief allows
+    assert belief.mu > p.mu_default
+    cap = p.ceiling_share * p.mu_max
+    for _ in range(100):
+        if belief.mu >= cap - 1e-9:
+            break
         mu = belief.mu
+        _hold(belief, belief.mu, 0.1)
+        assert mu < belief.mu <= mu + p.rise_per_s * 0.1 + 1e-12
+    assert belief.mu == pytest.approx(cap)
 
 
 def test_a_low_ratio_held_does_not_raise_it() -> None:
@@ -51,9 +54,12 @@ def test_it_never_rises_past_mu_max() -> None:
 
 def test_a_slip_lowers_it_and_it_settles_below_what_slipped() -> None:
     belief = FrictionBelief()
-    for _ in range(10):
-        _hold(belief, belief.mu, 0.5)
+    for _ in range(100):
+        if belief.mu >= 0.6:
+            break
+        _hold(belief, belief.mu, 0.1)
     slipped_at = belief.mu
+    assert slipped_at >= 0.6
     assert _hold(belief, belief.mu, 3 * DT, speed=0.3) == 1  # three ticks in a row
     p = belief.params
     assert belief.mu == pytest.approx(p.slip_factor * slipped_at, rel=1e-2)

@@ -150,6 +150,8 @@ class A1Controller:
         self.contact = ContactState(gains.contact)
         self.friction = FrictionBelief(friction)
         self._force_integral_n = 0.0
+        self.last_base_command: BaseCommand | None = None
+        """what the behaviour last asked of the locomotion (for inspection)"""
 
     @property
     def force_limit_n(self) -> float:
@@ -212,6 +214,7 @@ class A1Controller:
         else:
             self._hold = None
             cmd = self._manipulate(body, heading, in_contact, object_pose, object_vel, allocation, dt_s)
+        self.last_base_command = cmd
         command = self.locomotion.update(body, joint_q, joint_dq, cmd, dt_s)
         return A1Output(self.mode, command, in_contact, plate_point, heading, False, self.force_limit_n)
 
