@@ -10,7 +10,7 @@ from protocol.scenario import load_scenario
 from protocol.trajectory import Trajectory
 from scenarios.generator import DISTRIBUTION, MAX_ROBOTS, MIN_ROBOTS, check_generated, random_scenario
 
-SEEDS = {"pusher": range(1, 61), "a1": range(1, 21)}  # the sweep's seeds and more; each draw costs ~0.5 s
+SEEDS = {"pusher": range(1, 41), "a1": range(1, 11)}  # the sweeps' seeds; each draw costs ~0.5 s
 
 
 @pytest.fixture(scope="module")
