@@ -209,18 +209,15 @@ class AdaptiveController:
 
         ``deficit`` (3,): delta over the last ``dt_s``, the wrench asked at the previous tick minus what the
         team delivered of it, world frame (N, N, N m); None or zeros when all was delivered. s_delta takes one
-        implicit Euler step of ``H_hat s_delta' + (C_hat + K_D) s_delta = -delta`` (stable at any dt_s).
+        implicit Euler step of ``H_hat s_delta' + (C_hat + K_D + D_hat) s_delta = -delta`` (stable at
+        any dt_s).
         """
         g = self.gains
         s, qd_r, qdd_r = composite_error(q, qd, desired, g.lambda_per_s)
         y_theta = regressor(q, qd, qd_r, qdd_r)  # (3, 4)
+        y_psi = friction_regressor(q, friction_velocity(qd, qd_r))  # (3, 6): compensation and adaptation
         k_d = np.asarray(g.k_d)
-        wrench = (
-            y_theta @ self.theta_hat
-            + friction_regressor(q, friction_velocity(qd, qd_r)) @ self.psi_hat
-            - k_d * s
-        )
-        y_psi = friction_regressor(q, friction_velocity(qd, qd_r))  # (3, 6)
+        wrench = y_theta @ self.theta_hat + y_psi @ self.psi_hat - k_d * s
         h_hat = nominal_inertia(self.theta_hat, q)
         delta = np.zeros(3) if deficit is None else np.asarray(deficit, float)
         loop = coriolis_matrix(self.theta_hat, q, qd) + np.diag(k_d) + friction_damping(qd, self.psi_hat)
