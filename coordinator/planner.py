@@ -122,8 +122,8 @@ def reachable_projector(sites: list[ContactSite], pushing: np.ndarray, yaw: floa
     columns.append(np.array([0.0, 0.0, 1.0]))
     u, sv, _ = np.linalg.svd(np.array(columns).T, full_matrices=False)
     basis = u[:, sv > 1e-6 * sv[0]]
-    c, s_ = math.cos(yaw), math.sin(yaw)
-    to_world = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    to_world = np.eye(3)
+    to_world[:2, :2] = rotation(yaw)
     basis = to_world @ basis
     return basis @ basis.T
 
