@@ -21,10 +21,11 @@ solved by proxsuite and warm-started from the previous solution. The force windo
 caller's: each robot's own limit intersected with a rate limit around its last force, so an allocation cannot
 jump (``0 <= F_lo``). The tolerances are ones the problem can meet: the slack's weight (1e5) is eight orders
 above the force weights, enough for a wrench error well under a millinewton, without the conditioning that
-made 1e7 end at the iteration limit; a solve that does not converge is reported and its last answer held. The
-heuristic baseline (eq. 28) uses the same QP with d fixed: substituting w = d F leaves a QP in x = [F (n),
-sigma (3)] with moment arms ``r_i0 x n_i - d_i`` (pinning w between equal bounds instead makes the solver
-crawl: tens of thousands of iterations).
+made 1e7 end at the iteration limit; the objective is scaled by the asked wrench's size, so a wrench far out
+of reach converges as fast as a small one; a solve that does not converge is reported and its last answer
+held. The heuristic baseline (eq. 28) uses the same QP with d fixed: substituting w = d F leaves a QP in
+x = [F (n), sigma (3)] with moment arms ``r_i0 x n_i - d_i`` (pinning w between equal bounds instead makes
+the solver crawl: tens of thousands of iterations).
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ from protocol.errors import FieldError
 
 MIN_FORCE_FOR_OFFSET_N = 1e-3
 SOLVED = "PROXQP_SOLVED"
+OBJECTIVE_SCALE_N = 100.0
+"""above this wrench (its largest entry, N or N m) the QP's objective is scaled down by its square"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -235,6 +238,10 @@ class Allocator:
             ineq = np.zeros((n, nx))
             ineq[:, iF] = np.eye(n)
             l_in, u_in = minima, limits
+        # the same minimizer at any scale of the wrench, but multipliers the tolerance can meet: unscaled,
+        # a wrench hundreds of newtons out of reach (slack weight x residual ~ 1e8) ended solves at max_iter
+        scale = 1.0 / max(1.0, float(np.max(np.abs(wrench))) / OBJECTIVE_SCALE_N) ** 2
+        hess, grad = scale * hess, scale * grad
         shape = (nx, len(ineq))
         if self._qp is None or self._shape != shape:
             self._qp = proxsuite.proxqp.dense.QP(nx, 3, len(ineq))

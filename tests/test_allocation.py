@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -109,6 +111,21 @@ def test_warm_started_solutions_follow_a_changing_wrench() -> None:
         result = allocator.allocate(sites, wrench, force, offset)
         force, offset = result.force_n, result.offset_m
         np.testing.assert_allclose(result.residual, 0.0, atol=1e-4)
+
+
+@pytest.mark.parametrize("asked_n", [500.0, 2000.0, 1e4])
+def test_a_wrench_far_out_of_reach_still_solves_and_gives_every_robot_its_most(asked_n: float) -> None:
+    # a team of two at their limit and one just joined (its rate window still [0, 4] N), asked far more than
+    # they can give: every robot gets the top of its window, warm-started or not
+    at_limit = [
+        replace(_site(rid, "-x", at, limit=36.0), force_min_n=32.0) for rid, at in (("r1", -0.3), ("r2", 0.3))
+    ]
+    sites = [*at_limit, _site("r3", "-x", 0.0, limit=4.0)]
+    allocator, previous = Allocator(), np.array([36.0, 36.0, 0.0])
+    for _ in range(3):
+        result = allocator.allocate(sites, np.array([asked_n, 0.0, 0.0]), previous, np.zeros(3))
+        assert result.solved, result.status
+        np.testing.assert_allclose(result.force_n, [36.0, 36.0, 4.0], atol=1e-4)
 
 
 def test_non_finite_wrench_is_refused_naming_it() -> None:
