@@ -32,12 +32,11 @@ Also beyond the paper: the estimates are projected onto physical bounds after ev
 exact projection for a diagonal Gamma, so it keeps V' <= 0), and adaptation stops inside a dead zone
 ``|eps| <= dead_zone`` and fades in continuously outside it, so measurement noise does not drift them.
 
-Directions the team cannot act in. A team on one face cannot push sideways; at rest, static friction holds
-the object whatever is missing there, so the filter above (stiff at rest) explains none of the sideways error
-and eps keeps it. The estimates learn only from ``P eps``, P the projector onto the wrench directions the
-pushing robots span (their normals, and the moment while any of them can slide its contact point): what the
-team cannot act on, it cannot learn from. With P = I (robots on faces that span the plane, which the
-scenario checks ask for) the argument above is exact; with P != I the cross term
+Directions the team cannot act in. A team on one face cannot push sideways, and static friction holds the
+object whatever is missing there. The estimates learn only from ``P eps``, P the projector onto the wrench
+directions the pushing robots span (their normals, and the moment while any of them can slide its contact
+point): what the team cannot act on, it cannot learn from. With P = I (robots on faces that span the plane,
+which the scenario checks ask for) the argument above is exact; with P != I the cross term
 ``Theta_tilde^T Y^T (I - P) eps`` is not cancelled, and boundedness rests on the projection onto the bounds.
 
 Friction. The Coulomb and viscous terms are evaluated at ``qd_b = friction_velocity(qd, qd_r)``: the measured
@@ -47,6 +46,17 @@ friction must be broken: there the estimate grows while the object is held again
 on mu m g. Along qd_r alone (desired compensation) the Coulomb force pointed at the target even while
 sliding: when the object lagged sideways that direction turned toward a side no face can push, and the share
 along the path fell below the sliding force (seen: 0.25 m behind at the end of push_line).
+
+Static friction (beyond the paper's model, which has only sliding friction). At rest, friction is whatever
+holds the object, up to mu m g: a resting object says only that mu m g is at least what it is given. So the
+filter has no friction stiffness in it, only the viscous terms D_v (``C_hat + K_D + D_v`` above): when the
+team cannot give what it asks and the object stays put, the deficit explains the lag, and the Coulomb
+estimate rises to the force that is held, not beyond. With the static friction's stiffness in the filter the
+deficit explained nothing at rest and the estimate wound up without bound (heavy_join: 940 N against 88 N,
+the QP asked 600 N of two 36 N robots, and the error still grew after a third joined). And at rest the
+friction estimates do not fall (a falling step is scaled by ``1 - b / (|v| + b)``): an object stopped past
+its target and asked to be pulled back would otherwise teach the law that its friction had vanished. That
+asymmetry departs from the argument above, which holds while the object slides.
 
 Identifiability: the mass column is driven by the reference acceleration, the Coulomb column by the
 direction of motion. At constant velocity only the sliding force (mu m g, loads included) and its moment are
@@ -64,7 +74,6 @@ from coordinator.object_model import (
     N_PSI,
     N_THETA,
     coriolis_matrix,
-    friction_damping,
     friction_regressor,
     inertia_matrix,
     regressor,
@@ -161,6 +170,11 @@ FRICTION_BLEND_MPS = 0.03
 """the speed of p below which friction is compensated along qd_r rather than along qd (m/s)"""
 
 
+def rest_weight(qd: np.ndarray, blend_mps: float = FRICTION_BLEND_MPS) -> float:
+    """``b / (|v| + b)``, v = qd[:2]: 1 at rest, toward 0 as the object slides faster than b (m/s)."""
+    return blend_mps / (float(np.hypot(qd[0], qd[1])) + blend_mps)
+
+
 def friction_velocity(qd: np.ndarray, qd_r: np.ndarray, blend_mps: float = FRICTION_BLEND_MPS) -> np.ndarray:
     """The velocity the friction regressor is evaluated at: ``qd + b / (|v| + b) qd_r``, v = qd[:2]. (3,)
 
@@ -168,8 +182,7 @@ def friction_velocity(qd: np.ndarray, qd_r: np.ndarray, blend_mps: float = FRICT
     holds; at rest it is qd_r, which points toward the target and so asks for the breakaway force; in between
     it blends continuously, so the compensation does not switch.
     """
-    speed = float(np.hypot(qd[0], qd[1]))
-    return qd + (blend_mps / (speed + blend_mps)) * qd_r
+    return qd + rest_weight(qd, blend_mps) * qd_r
 
 
 def nominal_inertia(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -209,7 +222,7 @@ class AdaptiveController:
 
         ``deficit`` (3,): delta over the last ``dt_s``, the wrench asked at the previous tick minus what the
         team delivered of it, world frame (N, N, N m); None or zeros when all was delivered. s_delta takes one
-        implicit Euler step of ``H_hat s_delta' + (C_hat + K_D + D_hat) s_delta = -delta`` (stable at
+        implicit Euler step of ``H_hat s_delta' + (C_hat + K_D + D_v) s_delta = -delta`` (stable at
         any dt_s).
         """
         g = self.gains
@@ -220,7 +233,8 @@ class AdaptiveController:
         wrench = y_theta @ self.theta_hat + y_psi @ self.psi_hat - k_d * s
         h_hat = nominal_inertia(self.theta_hat, q)
         delta = np.zeros(3) if deficit is None else np.asarray(deficit, float)
-        loop = coriolis_matrix(self.theta_hat, q, qd) + np.diag(k_d) + friction_damping(qd, self.psi_hat)
+        viscous = np.array([self.psi_hat[1], self.psi_hat[1], self.psi_hat[3]])
+        loop = coriolis_matrix(self.theta_hat, q, qd) + np.diag(k_d + viscous)
         self.s_delta = np.linalg.solve(h_hat + dt_s * loop, h_hat @ self.s_delta - dt_s * delta)
         eps = s - self.s_delta
         learn = eps if reachable is None else np.asarray(reachable, float) @ eps
@@ -228,8 +242,11 @@ class AdaptiveController:
         if norm > g.dead_zone:
             scale = dt_s * (1.0 - g.dead_zone / norm)  # continuous at the dead zone's edge
             theta = self.theta_hat - scale * np.asarray(g.gamma_theta) * (y_theta.T @ learn)
-            psi = self.psi_hat - scale * np.asarray(g.gamma_psi) * (y_psi.T @ learn)
-            self.theta_hat, self.psi_hat = self.bounds.project(theta, psi)
+            psi_step = -scale * np.asarray(g.gamma_psi) * (y_psi.T @ learn)
+            # at rest an object says only that friction holds what it is given: its estimates do not fall
+            rest = rest_weight(qd)
+            psi_step[:4] = np.where(psi_step[:4] < 0, (1.0 - rest) * psi_step[:4], psi_step[:4])
+            self.theta_hat, self.psi_hat = self.bounds.project(theta, self.psi_hat + psi_step)
         return ControlOutput(wrench, s, eps, self.theta_hat.copy(), self.psi_hat.copy())
 
 

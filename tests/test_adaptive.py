@@ -210,3 +210,40 @@ def test_mass_estimate_moves_toward_the_truth_on_an_accelerating_path() -> None:
     start = float(controller.theta_hat[0])
     _step_loop(controller, 8.0)
     assert abs(controller.theta_hat[0] - THETA[0]) < 0.5 * abs(start - THETA[0])
+
+
+def _held_at_rest(controller: AdaptiveController, desired_at, delivered, seconds: float, dt: float = 0.01):
+    """The object held still by static friction at the origin while the law asks for ``desired_at(t)``; the
+    team gives ``delivered(wrench)`` and the law hears of the rest as the deficit. Returns the final Psi."""
+    q, qd, delta = np.zeros(3), np.zeros(3), np.zeros(3)
+    for k in range(round(seconds / dt)):
+        out = controller.step(q, qd, desired_at(k * dt), dt, delta)
+        delta = out.wrench - delivered(out.wrench)
+    return controller.psi_hat
+
+
+def test_a_stalled_object_teaches_the_friction_that_holds_it_and_no_more() -> None:
+    # heavy_join before a third robot joins: two robots give at most 72 N, friction holds up to 88 N, and the
+    # path runs away at 0.1 m/s; the object never moves, so all the law may learn is mu m g >= 72 N
+    def away(t: float) -> TrajectorySample:
+        return TrajectorySample(np.array([0.1 * t, 0.0, 0.0]), np.array([0.1, 0.0, 0.0]), np.zeros(3))
+
+    def two_robots(wrench: np.ndarray) -> np.ndarray:
+        return np.array([min(max(wrench[0], 0.0), 72.0), 0.0, 0.0])
+
+    psi = _held_at_rest(AdaptiveController(), away, two_robots, 20.0)
+    assert psi[0] == pytest.approx(72.0, rel=0.1)  # with the stiffness in the filter: 1,286 N
+
+
+def test_friction_estimates_do_not_fall_while_the_object_rests_past_its_target() -> None:
+    # stopped 0.3 m past the target: the law asks for a pull no robot can give; the object rests, which says
+    # nothing against the friction learnt while it slid
+    def target(t: float) -> TrajectorySample:
+        return TrajectorySample(np.array([-0.3, 0.0, 0.0]), np.zeros(3), np.zeros(3))
+
+    def pushers(wrench: np.ndarray) -> np.ndarray:
+        return np.array([max(wrench[0], 0.0), 0.0, 0.0])
+
+    learnt = np.array([50.0, 5.0, 0.0, 0.0, 0.0, 0.0])
+    psi = _held_at_rest(AdaptiveController(psi_hat=learnt.copy()), target, pushers, 10.0)
+    assert psi[0] >= learnt[0] - 1e-9 and psi[1] >= learnt[1] - 1e-9
