@@ -1,9 +1,12 @@
 """One coordinator tick without any I/O: level 1 (object wrench) then level 2 (its distribution).
 
 The planner keeps what persists between ticks: the controller's estimates, each robot's last force and
-offset (for the QP's smoothness terms, rate limit and warm start), and the deficit of the last allocation
-(what the pushing robots were not asked to give of the wrench, which the adaptive law accounts for). It reads
-only what sensors and messages give: the object's measured state at p, its outline, and the robots' reports.
+offset (for the QP's smoothness terms, rate limit and warm start), and the last tick's asked wrench and sites,
+from which the next tick's deficit follows: the asked wrench minus what the robots' plates measured they gave
+(the allocated force for a robot that measures none), which the adaptive law accounts for. A robot that gives
+less than it was allocated (an A1 whose gait lags its share) thus shows as a deficit, not as friction. It
+reads only what sensors and messages give: the object's measured state at p, its outline, and the robots'
+reports.
 
 Which robots share the wrench: those whose agent is in its push mode. That mode is the agent's debounced
 contact (it leaves push only after the plate has felt nothing for a while), where the plate's instantaneous
@@ -51,6 +54,8 @@ class RobotReport:
     """world frame, m: where its plate touches (the plate's centre when it does not)"""
     force_limit_n: float
     """the largest push force the robot says it can give now, N"""
+    push_force_n: float | None = None
+    """the press its plate measures, N (None: not measured, and what it was allocated is taken as given)"""
 
     @classmethod
     def from_status(cls, status: AgentStatus) -> RobotReport:
@@ -63,6 +68,7 @@ class RobotReport:
             status.mode == "push",
             (status.contact_point[0], status.contact_point[1]),
             status.force_limit_n,
+            status.push_force_n,
         )
 
 
@@ -129,6 +135,33 @@ def reachable_projector(sites: list[ContactSite], pushing: np.ndarray, yaw: floa
 
 
 @dataclass(frozen=True, slots=True)
+class _Asked:
+    """One tick's asked wrench and where it was allocated, to measure the next tick's deficit against."""
+
+    wrench_body: np.ndarray
+    """(3,) asked, object frame"""
+    rot: np.ndarray
+    """(2, 2) object to world, at that tick"""
+    sites: list[ContactSite]
+    allocated_n: np.ndarray
+    """(n,) the forces the pushing robots were allocated (0 for the others)"""
+    offset_m: np.ndarray
+    """(n,) their contact offsets"""
+
+    def deficit(self, reports: list[RobotReport]) -> np.ndarray:
+        """delta, world frame (3,): the asked wrench minus what the robots measured they gave since, at their
+        allocated contact points; a robot gone since gives nothing."""
+        measured = {r.robot_id: r.push_force_n for r in reports}
+        given = np.zeros(len(self.sites))
+        for i, (site, allocated) in enumerate(zip(self.sites, self.allocated_n, strict=True)):
+            if site.robot_id in measured:
+                press = measured[site.robot_id]
+                given[i] = allocated if press is None else press
+        short = self.wrench_body - achieved_wrench(self.sites, given, self.offset_m)
+        return np.array([*(self.rot @ short[:2]), short[2]])
+
+
+@dataclass(frozen=True, slots=True)
 class Plan:
     allocation: Allocation
     log: CoordinatorLog
@@ -153,7 +186,7 @@ class Planner:
         self.allocator = Allocator(config.weights)
         self._force: dict[str, float] = {}
         self._offset: dict[str, float] = {}
-        self._deficit = np.zeros(3)
+        self._last: _Asked | None = None
 
     def _slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:
         """Each robot's interval of positions along its face (from the face centre, m).
@@ -257,7 +290,8 @@ class Planner:
             pushing[:] = False
         else:
             reachable = reachable_projector(sites, pushing, float(q[2]))
-            control = self.controller.step(q, qd, desired, dt_s, self._deficit, reachable)
+            deficit = self._last.deficit(reports) if self._last is not None else None
+            control = self.controller.step(q, qd, desired, dt_s, deficit, reachable)
         rot = rotation(q[2]) if np.isfinite(q[2]) else np.eye(2)
         wrench_body = np.array([*(rot.T @ control.wrench[:2]), control.wrench[2]])
         ids = [r.robot_id for r in reports]
@@ -272,9 +306,8 @@ class Planner:
         # robots gone from the reports start again from nothing if they come back
         self._force = {rid: float(f) for rid, f in zip(ids, result.force_n, strict=True)}
         self._offset = {rid: float(d) for rid, d in zip(ids, result.offset_m, strict=True)}
-        # what the pushing robots deliver of the asked wrench; robots being ramped out do not push
-        delivered = achieved_wrench(sites, np.where(pushing, result.force_n, 0.0), result.offset_m)
-        self._deficit = np.array([*(rot @ (wrench_body[:2] - delivered[:2])), wrench_body[2] - delivered[2]])
+        # robots being ramped out are not taken to give their allocation unless their plates say so
+        self._last = _Asked(wrench_body, rot, sites, np.where(pushing, result.force_n, 0.0), result.offset_m)
         return Plan(
             self._allocation(step, sim_time_s, sites, result),
             self._log(step, sim_time_s, desired.q, q, control, rot, sites, pushing, limits, result),

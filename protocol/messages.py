@@ -219,6 +219,8 @@ class AgentStatus(Message):
     """its nominal point r_i0 along that face, m from the face centre"""
     force_limit_n: Annotated[float, Float(0.0, 1000.0)]
     """the largest push force this robot can give now (what its drive or its feet's friction allow), N"""
+    push_force_n: Annotated[float, Float(0.0, 1000.0)]
+    """the press its plate measures along its normal, low-passed (the contact filter's), N: what it gives"""
 
 
 @dataclass(frozen=True, slots=True)

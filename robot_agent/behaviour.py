@@ -38,6 +38,8 @@ class Decision:
     force_limit_n: float
     """the largest push force the robot can give now, N (reported to the coordinator, which plans with it)"""
     fallen: bool = False
+    push_force_n: float = 0.0
+    """the plate's low-passed press along its normal, N: the force the robot gives the object"""
 
 
 class Behaviour(Protocol):

@@ -321,7 +321,8 @@ class AgentNode:
                 robot_id=rid, step=tick.step, mode=decision.mode, in_contact=decision.in_contact,
                 contact_point=decision.contact_point, contact_normal=decision.contact_normal,
                 fallen=decision.fallen, face=self.config.face,
-                nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n)))  # fmt: skip
+                nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n,
+                push_force_n=decision.push_force_n)))  # fmt: skip
             self._pub_cmd.put(encode(RobotCommand(
                 robot_id=rid, step=tick.step, command_token=reply.command_token, q=decision.q, dq=decision.dq,
                 kp=decision.kp, kd=decision.kd, tau=decision.tau)))  # fmt: skip

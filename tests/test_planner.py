@@ -161,3 +161,26 @@ def test_a_qp_that_does_not_solve_holds_the_last_allocation() -> None:
     held = planner.plan(10, 7.0, np.zeros(3), np.zeros(3), reports, 0.01)
     assert held.held and held.log.status != "PROXQP_SOLVED"
     assert [r.force_n for r in held.allocation.robots] == [r.force_n for r in before.allocation.robots]
+
+
+def test_a_robot_that_gives_less_than_it_was_allocated_shows_as_a_deficit() -> None:
+    """The deficit is what was asked less what the plates measured: robots pressing half of their shares
+    leave the other half to s_delta (eps apart from s); robots that measure nothing are taken to give
+    theirs."""
+
+    def adaptation_gap(measured_share: float | None) -> float:
+        planner, given = Planner(PlannerConfig(), FOOTPRINT, STILL), 0.0
+        for k in range(20):  # 0.5 m behind, within every limit: all is allocated
+            press = None if measured_share is None else measured_share * given
+            reports = [
+                dataclasses.replace(_report(r, off), push_force_n=press)
+                for r, off in (("r1", -0.15), ("r2", 0.15))
+            ]
+            plan = planner.plan(k, 5.0, np.zeros(3), np.zeros(3), reports, 0.01)
+            given = plan.allocation.for_robot("r1").force_n
+        assert given > 5.0
+        return float(np.linalg.norm(np.subtract(plan.log.composite_error, plan.log.adaptation_error)))
+
+    as_allocated = adaptation_gap(None)  # only the rate limit's lag while the forces rise
+    assert adaptation_gap(1.0) == pytest.approx(as_allocated, abs=1e-12)
+    assert adaptation_gap(0.5) > 10 * as_allocated

@@ -28,7 +28,7 @@ class A1Behaviour:
         c = out.command
         return Decision(
             out.mode, c.q, c.dq, c.kp, c.kd, c.tau, out.in_contact, out.contact_point, out.contact_normal,
-            out.force_limit_n, out.fallen,
+            out.force_limit_n, out.fallen, self.controller.contact.press_n,
         )  # fmt: skip
 
 

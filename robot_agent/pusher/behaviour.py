@@ -25,7 +25,7 @@ class PusherBehaviour:
         z = self._zeros
         return Decision(
             out.mode, z, z, z, z, out.tau, out.in_contact, out.contact_point, out.contact_normal,
-            self.controller.push_limit_n,
+            self.controller.push_limit_n, push_force_n=self.controller.contact.press_n,
         )  # fmt: skip
 
 
