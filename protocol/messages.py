@@ -114,14 +114,16 @@ class RobotState(Message):
 class RobotCommand(Message):
     """A motor command like Unitree's LowCmd; the motor applies tau + kp (q - q_meas) + kd (dq - dq_meas).
 
-    ``step`` is the control tick it answers (the lockstep barrier waits for it); ``command_token`` is the
-    secret the simulator handed to the session that spawned the robot.
+    ``step`` is the control tick it answers (the lockstep barrier waits for it); ``mac`` authenticates it:
+    HMAC-SHA256 over the other fields, keyed by the secret the simulator handed to the session that spawned
+    the robot (``protocol/command_mac.py``). The secret itself never travels in a command.
     """
 
     KIND = "robot_command"
     robot_id: RobotId
     step: Step
-    command_token: Annotated[str, Str(max_len=64)]
+    mac: Annotated[str, Str(max_len=64, pattern=r"[0-9a-f]{64}")]
+    """HMAC-SHA256 of ``protocol.command_mac.signed_bytes``, 64 lower-case hex digits"""
     q: JointVec
     dq: JointVec
     kp: JointVec
@@ -238,14 +240,19 @@ class SpawnRequest(Message):
 
 @dataclass(frozen=True, slots=True)
 class SpawnReply(Message):
-    """The simulator's answer; on success it carries the command token only the requester receives."""
+    """The simulator's answer; on success it carries the command key, which only the requester receives.
+
+    A query's reply goes to the querier alone, so no subscriber (the recorder included) sees the key; a
+    refusal carries an empty key.
+    """
 
     KIND = "spawn_reply"
     robot_id: RobotId
     accepted: Annotated[bool, Bool()]
     reason: Annotated[str, Str(max_len=2000)]
     step: Step
-    command_token: Annotated[str, Str(max_len=64)]
+    command_key: Annotated[str, Str(max_len=64, pattern=r"(?:[0-9a-f]{64})?")]
+    """the secret that keys the robot's command MACs, 64 hex digits (32 bytes); empty on a refusal"""
     joint_names: Annotated[tuple[str, ...], Strs(Str(max_len=128), max_n=32)]
     torque_limits: Annotated[tuple[float, ...], Floats(min_n=0, max_n=32)]
 

@@ -22,8 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.command_mac import CommandKey
 from protocol.geometry import face
-from protocol.messages import RobotAllocation, RobotCommand, SpawnReply, SpawnRequest
+from protocol.messages import RobotAllocation, SpawnReply, SpawnRequest
 from protocol.scenario import parse_scenario
 from robot_agent.a1.behaviour import A1Behaviour
 from robot_agent.a1.controller import A1Gains
@@ -58,10 +59,10 @@ def flat_world(mass_kg: float = 4.0, mu: float = 0.3) -> Simulation:
     }))  # fmt: skip
 
 
-def _send(sim: Simulation, token: str, step: int, c: LegCommand) -> None:
-    sim.apply_command(RobotCommand(
-        robot_id="r1", step=step, command_token=token, q=tuple(c.q), dq=tuple(c.dq), kp=tuple(c.kp),
-        kd=tuple(c.kd), tau=tuple(c.tau),
+def _send(sim: Simulation, key: CommandKey, step: int, c: LegCommand) -> None:
+    sim.apply_command(key.sign(
+        robot_id="r1", step=step, q=tuple(c.q), dq=tuple(c.dq), kp=tuple(c.kp), kd=tuple(c.kd),
+        tau=tuple(c.tau),
     ))  # fmt: skip
 
 
@@ -84,7 +85,7 @@ class WalkRun:
 def walk(seconds: float, command: Callable[[float], BaseCommand], mu: float = 0.4) -> WalkRun:
     """Run the locomotion layer alone under ``command(t)`` for ``seconds`` of simulated time."""
     sim = flat_world(mu=mu)
-    token = _spawn(sim).command_token
+    key = CommandKey.from_hex(_spawn(sim).command_key)
     model = RobotModel()
     loco = Locomotion(model.mass_kg, model.model.dof_damping[6:])
     rows, timings, seen = [], [], None
@@ -94,7 +95,7 @@ def walk(seconds: float, command: Callable[[float], BaseCommand], mu: float = 0.
         body = model.update(np.array(s.base_position), np.array(s.base_quat), np.array(s.base_lin_vel),
                             np.array(s.base_ang_vel), q, dq)  # fmt: skip
         t = step * sim.control_period_s
-        _send(sim, token, step, loco.update(body, q, dq, command(t), sim.control_period_s))
+        _send(sim, key, step, loco.update(body, q, dq, command(t), sim.control_period_s))
         if loco.last_solution is not seen:  # the MPC ran this tick
             seen = loco.last_solution
             timings.append(seen.timing)
@@ -135,6 +136,7 @@ def push(
     """Run the registered A1 behaviour against a box of ``mass_kg`` under a fixed ``allocation``."""
     sim = flat_world(mass_kg, mu)
     reply = _spawn(sim)
+    key = CommandKey.from_hex(reply.command_key)
     behaviour = A1Behaviour(sim.world_info(), reply)
     modes, ticks, press, limits, height = [], [], [], [], np.inf
     for step in range(round(seconds / sim.control_period_s)):
@@ -146,7 +148,7 @@ def push(
         modes.append(d.mode)
         press.append(behaviour.controller.contact.press_n)
         limits.append(d.force_limit_n)
-        _send(sim, reply.command_token, step, LegCommand(d.q, d.dq, d.kp, d.kd, d.tau))
+        _send(sim, key, step, LegCommand(d.q, d.dq, d.kp, d.kd, d.tau))
         sim.advance()
     return PushRun(sim, tuple(modes), tuple(ticks), tuple(press), tuple(limits), float(height))
 

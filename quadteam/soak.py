@@ -59,7 +59,8 @@ LOSS_COUNTERS = frozenset(
         "missed_deadlines",  # simulator: a barrier answer later than the deadline
         "late_commands",  # simulator: a command for a tick already stepped
         "readmitted_nodes",  # simulator: a participant dropped from the barrier came back
-        "rejected_messages",  # any process: a message refused by the decoder or the token check
+        "rejected_messages",  # any process: a message refused by the decoder or the MAC check
+        "replayed_commands",  # simulator: a command for a step at or before its robot's last accepted one
         "missing_reports",  # coordinator: a robot report that never came for a tick
         "missing_object_states",
         "rejected_reports",

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import zenoh
 
 from protocol.codec import M, decode, encode
+from protocol.command_mac import CommandKey
 from protocol.errors import FieldError
 from protocol.faults import FaultInjector, faulty
 from protocol.geometry import face
@@ -25,7 +26,6 @@ from protocol.messages import (
     Allocation,
     ObjectState,
     ProcessStats,
-    RobotCommand,
     RobotState,
     SpawnReply,
     SpawnRequest,
@@ -279,6 +279,7 @@ class AgentNode:
             "spawned %s at step %d with joints %s", self.config.robot_id, reply.step, list(reply.joint_names)
         )
         self._spawned_at = reply.step
+        key = CommandKey.from_hex(reply.command_key)  # kept in memory only: never logged, never sent again
         behaviour = kind.behaviour(info, reply)
         gate = self._gate = AllocationGate(self.config.safety, info.control_period_s)
         while not self._stop:
@@ -322,9 +323,9 @@ class AgentNode:
                 contact_point=decision.contact_point, contact_normal=decision.contact_normal,
                 fallen=decision.fallen, face=self.config.face,
                 nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n)))  # fmt: skip
-            self._pub_cmd.put(encode(RobotCommand(
-                robot_id=rid, step=tick.step, command_token=reply.command_token, q=decision.q, dq=decision.dq,
-                kp=decision.kp, kd=decision.kd, tau=decision.tau)))  # fmt: skip
+            self._pub_cmd.put(encode(key.sign(
+                robot_id=rid, step=tick.step, q=decision.q, dq=decision.dq, kp=decision.kp, kd=decision.kd,
+                tau=decision.tau)))  # fmt: skip
 
     def _newest_tick(self) -> WorldTick | None:
         """The newest queued tick, skipping older ones; None when woken up with no tick.

@@ -34,6 +34,7 @@ from protocol.messages import (
 from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from simulator.barrier import Barrier
+from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
 from simulator.window import RecentSamples
 
@@ -194,6 +195,11 @@ class SimulatorNode:
                 return
             try:
                 self.sim.apply_command(payload)
+            except CommandReplayed as exc:
+                # a genuine command again: a replay, or (with delays) one overtaken by its successor
+                self.counters["replayed_commands"] += 1
+                self._reject(f"{payload.robot_id}: {exc}")
+                return
             except FieldError as exc:
                 self._reject(f"{payload.robot_id}: {exc}")
                 return
@@ -480,7 +486,7 @@ def _refusal(robot_id: str, reason: str, step: int) -> SpawnReply:
         accepted=False,
         reason=reason,
         step=step,
-        command_token="",
+        command_key="",
         joint_names=(),
         torque_limits=(),
     )

@@ -11,12 +11,12 @@ The contract a robot's MJCF meets (checked here, with an error naming what is wr
 from __future__ import annotations
 
 import math
-import secrets
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
+from protocol.command_mac import CommandKey
 from protocol.errors import FieldError
 from protocol.messages import RobotCommand
 from simulator.mjcf_guard import MjcfRefused, check_untrusted_mjcf
@@ -35,16 +35,20 @@ class SpawnError(FieldError):
 
 
 class CommandRejected(FieldError):
-    """A robot command was refused (unknown robot, wrong token, wrong joint count)."""
+    """A robot command was refused (unknown robot, wrong MAC, a replay, wrong joint count)."""
+
+
+class CommandReplayed(CommandRejected):
+    """A command, with a valid MAC, for a step at or before the last one accepted for its robot."""
 
 
 @dataclass(slots=True)
 class RobotSlot:
-    """Indices of one attached robot in the compiled model, its command token and its held command."""
+    """Indices of one attached robot in the compiled model, its command key and its held command."""
 
     robot_id: str
     kind: str
-    token: str
+    key: CommandKey
     spawned_step: int
     joint_names: tuple[str, ...]
     torque_limits: np.ndarray  # (n,)
@@ -81,10 +85,20 @@ class RobotSlot:
         raise KeyError(self.robot_id)
 
     def hold(self, command: RobotCommand) -> None:
-        """Check ``command`` against this robot and keep it as the one its motors apply."""
-        if not secrets.compare_digest(command.command_token, self.token):
+        """Check ``command`` against this robot and keep it as the one its motors apply.
+
+        Its MAC must be the spawner's key's; its step must be newer than the last accepted one, so a command
+        seen on the wire (by any subscriber, or in a log) cannot be sent again to drive the robot.
+        """
+        if not self.key.verifies(command):
             raise CommandRejected(
-                "robot_command.command_token", f"not the token granted to {self.robot_id!r}'s spawner"
+                "robot_command.mac", f"not signed with the key granted to {self.robot_id!r}'s spawner"
+            )
+        if command.step <= self.last_command_step:
+            raise CommandReplayed(
+                "robot_command.step",
+                f"step {command.step} is not after {self.robot_id!r}'s last accepted command "
+                f"(step {self.last_command_step}): a replay",
             )
         n = len(self.joint_names)
         if len(command.q) != n:
@@ -178,7 +192,7 @@ def parse_robot(robot_id: str, kind: str, mjcf: str, step: int) -> RobotSlot:
     slot = RobotSlot(
         robot_id=robot_id,
         kind=kind,
-        token=secrets.token_hex(16),
+        key=CommandKey.generate(),
         spawned_step=step,
         joint_names=tuple(names),
         torque_limits=np.array(limits),

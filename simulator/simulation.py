@@ -149,7 +149,7 @@ class Simulation:
             accepted=True,
             reason="",
             step=self.step,
-            command_token=slot.token,
+            command_key=slot.key.hex(),
             joint_names=slot.joint_names,
             torque_limits=tuple(slot.torque_limits),
         )

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coordinator.planner import Planner, PlannerConfig, RobotReport
-from protocol.messages import CoordinatorLog, RobotCommand, SpawnRequest
+from protocol.command_mac import CommandKey
+from protocol.messages import CoordinatorLog, SpawnRequest
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from robot_agent.pusher.behaviour import PUSHER
@@ -53,13 +54,13 @@ def run_closed_loop(
 ) -> ClosedLoopRun:
     sim = Simulation(scenario)
     info = sim.world_info()
-    behaviours, tokens = {}, {}
+    behaviours, keys = {}, {}
     for robot in scenario.robots:
         request = SpawnRequest(robot_id=robot.id, kind="pusher", mjcf=PUSHER.mjcf(), initial_pose=robot.start,
                                at_step=0)  # fmt: skip
         reply = sim.add_robot(request)
         behaviours[robot.id] = PUSHER.behaviour(info, reply)
-        tokens[robot.id] = reply.command_token
+        keys[robot.id] = CommandKey.from_hex(reply.command_key)
     trajectory = Trajectory.from_spec(scenario.trajectory)
     planner = Planner(config, info.footprint_about_p, trajectory)
     run = ClosedLoopRun(trajectory, modes={r.id: [] for r in scenario.robots})
@@ -85,7 +86,7 @@ def run_closed_loop(
                 robot.id, robot.face, robot.offset_m, pushing, point, decision.force_limit_n
             )
             d = decision
-            sim.apply_command(RobotCommand(robot_id=robot.id, step=step, command_token=tokens[robot.id],
-                                           q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau))  # fmt: skip
+            sim.apply_command(keys[robot.id].sign(robot_id=robot.id, step=step, q=d.q, dq=d.dq, kp=d.kp,
+                                                  kd=d.kd, tau=d.tau))  # fmt: skip
         sim.advance()
     return run

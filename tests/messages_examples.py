@@ -40,7 +40,7 @@ EXAMPLES: dict[str, Message] = {
     "robot_command": RobotCommand(
         robot_id="r1",
         step=12,
-        command_token="ab" * 16,
+        mac="ab" * 32,
         q=(0.0, 0.9, -1.8),
         dq=(0.0, 0.0, 0.0),
         kp=(20.0, 20.0, 20.0),
@@ -92,7 +92,7 @@ EXAMPLES: dict[str, Message] = {
         accepted=True,
         reason="",
         step=3,
-        command_token="cd" * 16,
+        command_key="cd" * 32,
         joint_names=("x", "y", "yaw"),
         torque_limits=(40.0, 40.0, 15.0),
     ),

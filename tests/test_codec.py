@@ -175,7 +175,7 @@ def test_duplicate_robot_in_allocation_is_refused() -> None:
 def test_construction_validates_like_decoding() -> None:
     with pytest.raises(FieldError, match=re.escape("robot_command.kp[0]: gain must be >= 0")):
         RobotCommand(
-            robot_id="r1", step=0, command_token="", q=(0.0,), dq=(0.0,), kp=(-1.0,), kd=(0.0,), tau=(0.0,)
+            robot_id="r1", step=0, mac="0" * 64, q=(0.0,), dq=(0.0,), kp=(-1.0,), kd=(0.0,), tau=(0.0,)
         )
 
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from protocol.command_mac import CommandKey
 from protocol.geometry import face
-from protocol.messages import RobotAllocation, RobotCommand, SpawnRequest
+from protocol.messages import RobotAllocation, SpawnRequest
 from robot_agent.pusher.control import PusherController
 from robot_agent.pusher.description import PusherParams, pusher_mjcf
 from simulator.simulation import Simulation
@@ -101,11 +102,11 @@ def _closed_loop(force_n: float, offset_m: float, seconds: float, mass: float = 
     sim = Simulation(
         scenario(object={"mass": mass}, terrain=[{"friction": mu, "region": [-20, 20, -20, 20]}])
     )
-    token = sim.add_robot(
+    key = CommandKey.from_hex(sim.add_robot(
         SpawnRequest(
             robot_id="r1", kind="pusher", mjcf=pusher_mjcf(), at_step=0, initial_pose=(-1.5, 0.4, 0.0)
         )
-    ).command_token
+    ).command_key)
     controller = PusherController(sim.world_info().footprint_about_p)
     allocation = _allocation(force_n, offset_m)
     modes = []
@@ -123,16 +124,7 @@ def _closed_loop(force_n: float, offset_m: float, seconds: float, mass: float = 
         modes.append(out.mode)
         zeros = (0.0,) * 3
         sim.apply_command(
-            RobotCommand(
-                robot_id="r1",
-                step=step,
-                command_token=token,
-                q=zeros,
-                dq=zeros,
-                kp=zeros,
-                kd=zeros,
-                tau=tuple(out.tau),
-            )
+            key.sign(robot_id="r1", step=step, q=zeros, dq=zeros, kp=zeros, kd=zeros, tau=tuple(out.tau))
         )
         sim.advance()
     return sim, modes

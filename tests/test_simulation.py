@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import mujoco
 import numpy as np
 import pytest
 
+from protocol.command_mac import CommandKey
 from protocol.messages import RobotCommand, SpawnRequest
 from robot_agent.pusher.description import pusher_mjcf
-from simulator.robots import CommandRejected, SpawnError, motor_torque
+from simulator.robots import CommandRejected, CommandReplayed, SpawnError, motor_torque
 from simulator.simulation import Simulation, carry_state
 
 from worlds import scenario
@@ -25,11 +27,10 @@ def _request(
     return SpawnRequest(robot_id=robot_id, kind="pusher", mjcf=mjcf, initial_pose=pose, at_step=0)
 
 
-def _command(robot_id: str, token: str, tau: tuple[float, ...], step: int = 0) -> RobotCommand:
+def _command(robot_id: str, key: str, tau: tuple[float, ...], step: int = 0) -> RobotCommand:
+    """A command signed with ``key`` (a spawn reply's ``command_key``)."""
     zeros = (0.0,) * len(tau)
-    return RobotCommand(
-        robot_id=robot_id, step=step, command_token=token, q=zeros, dq=zeros, kp=zeros, kd=zeros, tau=tau
-    )
+    return CommandKey.from_hex(key).sign(robot_id, step, q=zeros, dq=zeros, kp=zeros, kd=zeros, tau=tau)
 
 
 def _sliding_sim() -> Simulation:
@@ -68,7 +69,7 @@ def test_spawn_reply_lists_joints_and_limits() -> None:
     reply = Simulation(scenario()).add_robot(_request())
     assert reply.accepted and reply.joint_names == ("x", "y", "yaw")
     assert reply.torque_limits == (40.0, 40.0, 15.0)
-    assert len(reply.command_token) == 32
+    assert len(reply.command_key) == 64
 
 
 def test_robot_spawned_mid_run_does_not_disturb_the_object() -> None:
@@ -88,7 +89,7 @@ def test_same_commands_give_bit_identical_trajectories() -> None:
     runs = []
     for _ in range(2):
         sim = _sliding_sim()
-        token = sim.add_robot(_request(pose=(-1.0, 0.0, 0.0))).command_token
+        token = sim.add_robot(_request(pose=(-1.0, 0.0, 0.0))).command_key
         for step in range(300):
             sim.apply_command(_command("r1", token, (30.0, np.sin(step / 30.0), 0.5), step))
             sim.advance()
@@ -142,30 +143,57 @@ def test_refused_spawn_leaves_the_world_as_it_was() -> None:
     np.testing.assert_array_equal(sim.data.qpos, before)
 
 
-def test_command_with_another_sessions_token_is_rejected() -> None:
+def test_command_signed_with_another_key_is_rejected() -> None:
     sim = Simulation(scenario())
     sim.add_robot(_request())
-    with pytest.raises(CommandRejected, match="not the token granted to 'r1'"):
-        sim.apply_command(_command("r1", "0" * 32, (40.0, 0.0, 0.0)))
+    with pytest.raises(CommandRejected, match="not signed with the key granted to 'r1'"):
+        sim.apply_command(_command("r1", CommandKey.generate().hex(), (40.0, 0.0, 0.0)))
     sim.advance()
     assert sim.robot_state("r1").joint_tau == (0.0, 0.0, 0.0)
 
 
+def test_command_with_a_changed_payload_under_its_old_mac_is_rejected() -> None:
+    sim = Simulation(scenario())
+    key = sim.add_robot(_request()).command_key
+    genuine = _command("r1", key, (0.0, 0.0, 0.0), step=0)
+    changed = dataclasses.replace(genuine, tau=(40.0, 0.0, 0.0))  # the MAC is the genuine one's
+    with pytest.raises(CommandRejected, match="not signed with the key"):
+        sim.apply_command(changed)
+    sim.advance()
+    assert sim.robot_state("r1").joint_tau == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("replayed_step", [3, 1])
+def test_a_genuine_command_sent_again_for_its_step_or_an_older_one_is_refused_as_a_replay(
+    replayed_step: int,
+) -> None:
+    sim = Simulation(scenario())
+    key = sim.add_robot(_request()).command_key
+    sent = {step: _command("r1", key, (40.0 if step == 1 else 0.0, 0.0, 0.0), step) for step in range(4)}
+    for step in range(4):
+        sim.apply_command(sent[step])
+        sim.advance()
+    with pytest.raises(CommandReplayed, match=f"step {replayed_step} is not after 'r1'.*step 3.*a replay"):
+        sim.apply_command(sent[replayed_step])
+    sim.advance()
+    assert sim.robot_state("r1").joint_tau == (0.0, 0.0, 0.0)  # still the step-3 command
+
+
 def test_command_for_an_unknown_robot_is_rejected() -> None:
     with pytest.raises(CommandRejected, match="no robot 'r9' in the world"):
-        Simulation(scenario()).apply_command(_command("r9", "x", (0.0,)))
+        Simulation(scenario()).apply_command(_command("r9", CommandKey.generate().hex(), (0.0,)))
 
 
 def test_command_with_the_wrong_joint_count_is_rejected() -> None:
     sim = Simulation(scenario())
-    token = sim.add_robot(_request()).command_token
+    token = sim.add_robot(_request()).command_key
     with pytest.raises(CommandRejected, match="'r1' has 3 joints, command has 2"):
         sim.apply_command(_command("r1", token, (1.0, 1.0)))
 
 
 def test_motor_force_is_clipped_to_the_pushers_limit() -> None:
     sim = Simulation(scenario())
-    token = sim.add_robot(_request()).command_token
+    token = sim.add_robot(_request()).command_key
     sim.apply_command(_command("r1", token, (500.0, -500.0, 0.0)))
     sim.advance()
     np.testing.assert_allclose(sim.robot_state("r1").joint_tau, [40.0, -40.0, 0.0])
@@ -201,7 +229,7 @@ def test_robots_coming_and_going_leave_nothing_of_theirs_in_the_world_spec() -> 
 
 def test_a_robot_leaving_keeps_the_others_moving_exactly_as_they_were() -> None:
     sim = _sliding_sim()
-    tokens = [sim.add_robot(_request(f"r{i}", pose=(-8.0, 3.0 * i, 0.0))).command_token for i in range(3)]
+    tokens = [sim.add_robot(_request(f"r{i}", pose=(-8.0, 3.0 * i, 0.0))).command_key for i in range(3)]
     for step in range(50):
         for i, token in enumerate(tokens):
             sim.apply_command(_command(f"r{i}", token, (20.0, -10.0 * i, 0.3), step))
@@ -224,7 +252,7 @@ def test_carrying_state_into_a_world_that_does_not_line_up_is_refused() -> None:
 def test_plate_force_reports_the_push_on_the_object() -> None:
     sim = Simulation(scenario(terrain=[{"friction": 2.0, "region": [-20.0, 20.0, -20.0, 20.0]}]))
     # plate front 0.27 m ahead of the centre: touching the -x face at x = -0.4
-    token = sim.add_robot(_request(pose=(-0.4 - 0.27 - 0.002, 0.0, 0.0))).command_token
+    token = sim.add_robot(_request(pose=(-0.4 - 0.27 - 0.002, 0.0, 0.0))).command_key
     for step in range(300):
         sim.apply_command(_command("r1", token, (20.0, 0.0, 0.0), step))
         sim.advance()

@@ -17,8 +17,9 @@ from pathlib import Path
 import pytest
 
 from protocol.codec import encode
+from protocol.command_mac import CommandKey
 from protocol.geometry import face
-from protocol.messages import Allocation, ObjectState, RobotAllocation, RobotCommand, WorldEvent
+from protocol.messages import Allocation, ObjectState, RobotAllocation, WorldEvent
 from protocol.session import reliable_publisher
 from quadteam.recorder import read_records
 
@@ -144,20 +145,10 @@ def test_commands_from_a_session_that_did_not_spawn_the_robot_are_rejected(team:
         if not hasattr(driver, "hijacker"):
             driver.hijacker = reliable_publisher(driver.session, driver.keys.robot_command("r1"))
         if tick.step % 50 == 10:
-            driver.hijacker.put(
-                encode(
-                    RobotCommand(
-                        robot_id="r1",
-                        step=tick.step,
-                        command_token="f" * 32,
-                        q=(0.0,) * 3,
-                        dq=(0.0,) * 3,
-                        kp=(0.0,) * 3,
-                        kd=(0.0,) * 3,
-                        tau=(40.0, 40.0, 15.0),
-                    )
-                )
-            )
+            zeros = (0.0,) * 3
+            wrong_key = CommandKey.generate()
+            forged = wrong_key.sign("r1", tick.step, zeros, zeros, zeros, zeros, (40.0, 40.0, 15.0))
+            driver.hijacker.put(encode(forged))
             sent.append(tick.step)
 
     driver = _run(team, duration=1.0, allocation=None, on_tick=hijack)
