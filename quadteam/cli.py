@@ -277,8 +277,11 @@ def _bench(args: argparse.Namespace) -> int:
 def _export(log: Path, out: Path) -> int:
     try:
         summary = export_json(log, out)
-    except (OSError, ValueError) as exc:  # mcap raises ValueError subclasses for a file that is not MCAP
-        print(f"quadteam export: {log}: {exc}", file=sys.stderr)
+    except ValueError as exc:  # LogError (not a run log) or an output that is the input: the user's mistake
+        print(f"quadteam export: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the output cannot be written
+        print(f"quadteam export: {out}: {exc.strerror}", file=sys.stderr)
         return 1
     print(f"{out}: {summary.messages} messages on {summary.channels} JSON channels"
           f" ({summary.undecodable} undecodable records left out)")  # fmt: skip

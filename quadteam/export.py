@@ -29,16 +29,20 @@ class ExportSummary:
 
 
 def export_json(log: Path, out: Path) -> ExportSummary:
-    """Write ``log`` (a recorder's MCAP) to ``out`` as JSON channels with a JSON Schema per message type."""
+    """Write ``log`` (a recorder's MCAP) to ``out`` as JSON channels with a JSON Schema per message type.
+
+    Raises LogError when ``log`` is not a run log, before ``out`` is touched.
+    """
     if log.resolve() == out.resolve():
         raise ValueError(f"export would overwrite its input {log}")
+    records = read_records(log)
     schemas: dict[str, int] = {}
     channels: dict[tuple[str, str], int] = {}
     messages = undecodable = 0
     with out.open("wb") as stream:
         writer = Writer(stream)
         writer.start(profile="", library="quadteam export")
-        for record in read_records(log):
+        for record in records:
             try:
                 message = record.message()
             except DecodeError:

@@ -27,7 +27,7 @@ from protocol.process import add_logging_args, on_stop_signal, setup_logging
 from protocol.scenario import Scenario, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
 from quadteam.metrics import compute_metrics
-from quadteam.recorder import Recorder, read_records
+from quadteam.recorder import LogError, Recorder, read_records
 
 log = logging.getLogger("record")
 
@@ -98,7 +98,11 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
         recorder.close()
     finally:
         session.close()
-    metrics = compute_metrics(scenario, read_records(out / "run.mcap"), time.monotonic() - wall0)
+    try:
+        metrics = compute_metrics(scenario, read_records(out / "run.mcap"), time.monotonic() - wall0)
+    except LogError as exc:  # nothing of the run came: a report would be all n/a
+        log.error("%s; no report written", exc)
+        return 1
     (out / "metrics.json").write_text(json.dumps(metrics.to_json(), indent=2) + "\n")
     log.info("%d messages recorded; report: %s", recorder.count, out / "metrics.json")
     if watch.ended is not None:

@@ -15,16 +15,23 @@ from pathlib import Path
 from typing import BinaryIO
 
 import zenoh
-from mcap.exceptions import EndOfFile
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader
 from mcap.writer import Writer
 
 from protocol.codec import decode
-from protocol.errors import DecodeError
+from protocol.errors import DecodeError, FieldError
 from protocol.keys import Keys
 from protocol.messages import Message
 
 FLUSH_PERIOD_S = 0.5
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+TEAM_CHANNELS = ("world/tick", "object/state", "world/events")
+"""keys (after the namespace) of which a run log holds at least one: the simulator publishes them all"""
+
+
+class LogError(FieldError):
+    """A file is not a run log that can be read; ``field`` is its path, ``problem`` says what is wrong."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,17 +105,55 @@ class Recorder:
             self._file.close()
 
 
+def check_run_log(path: Path) -> None:
+    """Raise LogError, one line naming the file and what is wrong, unless ``path`` is a run log: an MCAP file
+    with at least one record on one of the team's channels (``TEAM_CHANNELS``, in any namespace).
+
+    Every reader of a log goes through here (``read_records``), so that a wrong file gives that line and not
+    a traceback or a report of nothing. It stops at the first team record, so it costs little on a real log.
+    """
+    if not path.exists():
+        raise LogError(str(path), "no such file")
+    if not path.is_file():
+        raise LogError(str(path), "not a file")
+    try:
+        with path.open("rb") as stream:
+            head = stream.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        raise LogError(str(path), f"cannot read it: {exc.strerror}") from None
+    if not head:
+        raise LogError(str(path), "empty file, not a run log")
+    if head != MCAP_MAGIC:
+        raise LogError(str(path), "not an MCAP file (it does not start with MCAP's magic bytes)")
+    for record in _stream(path):
+        if record.key.endswith(tuple(f"/{c}" for c in TEAM_CHANNELS)):
+            return
+    raise LogError(
+        str(path), f"an MCAP file with none of a run's channels ({', '.join(TEAM_CHANNELS)}): not a run log"
+    )
+
+
 def read_records(path: Path) -> Iterator[Record]:
     """Every record of a log written by :class:`Recorder`, in the order they were written.
 
-    Read as a stream, front to back: a log cut short by a kill has no summary at its end (which a seeking
-    reader looks for first) and may end in a partial record; it reads up to its last whole record.
+    Raises LogError at once if ``path`` is not a run log (``check_run_log``). Read as a stream, front to
+    back: a log cut short by a kill has no summary at its end (which a seeking reader looks for first) and
+    may end in a partial record; it reads up to its last whole record.
     """
+    check_run_log(path)
+    return _stream(path)
+
+
+def _stream(path: Path) -> Iterator[Record]:
     with path.open("rb") as stream:
         messages = NonSeekingReader(stream).iter_messages(log_time_order=False)
+        count = 0
         while True:
             try:
                 _schema, channel, message = next(messages)
             except (StopIteration, EndOfFile):
                 return
+            except McapError as exc:  # not a cut: a record that is there but broken
+                raise LogError(str(path), f"broken after {count} records: {exc}") from None
+            count += 1
             yield Record(channel.topic, message.log_time, message.data)

@@ -67,7 +67,7 @@ def run_paths(log_or_dir: Path) -> tuple[Path, Path]:
     """(log, folder) for a run folder or a ``run.mcap`` path; ReportError when the log is not there."""
     log = log_or_dir / LOG_NAME if log_or_dir.is_dir() else log_or_dir
     if not log.is_file():
-        raise ReportError(f"{log}: no such run log (expected a run folder or its {LOG_NAME})")
+        raise ReportError(f"{log}: no such file (expected a run folder or its {LOG_NAME})")
     return log, log.parent
 
 

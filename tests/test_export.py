@@ -39,8 +39,11 @@ def _record_examples(path: Path, copies: int) -> list[tuple[str, bytes]]:
     session = open_session(
         SessionOptions(listen=(f"tcp/127.0.0.1:{free_tcp_port()}",), namespace=keys.namespace)
     )
+    # the tick on its own key, so that readers take the file for a run log
     sent = [
-        (f"{keys.namespace}/log/{kind}", encode(m)) for _ in range(copies) for kind, m in EXAMPLES.items()
+        (keys.tick if kind == "world_tick" else f"{keys.namespace}/log/{kind}", encode(m))
+        for _ in range(copies)
+        for kind, m in EXAMPLES.items()
     ]
     try:
         recorder = Recorder(session, keys, path)
@@ -85,4 +88,4 @@ def test_quadteam_export_command_says_what_it_wrote(tmp_path: Path) -> None:
     )
     bad = subprocess.run([*command[:4], str(tmp_path / "missing.mcap"), str(tmp_path / "o.mcap")],
                          capture_output=True, text=True, timeout=60)  # fmt: skip
-    assert bad.returncode == 1 and "missing.mcap" in bad.stderr
+    assert bad.returncode == 2 and "missing.mcap: no such file" in bad.stderr

@@ -88,4 +88,4 @@ def test_a_run_writes_its_report_and_quadteam_report_regenerates_it(tmp_path: Pa
     assert again["phases"] == written["phases"]
     assert again["position_rmse_m"] == written["position_rmse_m"]
     assert main(["report", str(tmp_path / "nowhere")]) == 2
-    assert "no such run log" in capsys.readouterr().err
+    assert "nowhere: no such file" in capsys.readouterr().err
