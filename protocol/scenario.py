@@ -666,6 +666,36 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     return parse_scenario(_read_toml(path), source=str(path))
 
 
+_TOP_LEVEL_OVERRIDES = (("duration", "duration_s"), ("seed", "seed"))
+"""the TOML keys ``with_overrides`` changes, and their fields"""
+
+
+def effective_scenario_text(text: str, scenario: Scenario) -> str:
+    """The TOML ``text`` of a scenario file rewritten to say ``scenario``: the file with the overrides of
+    ``Scenario.with_overrides`` (duration, seed) in place of its own values, each marked by a comment.
+
+    The run folder keeps this, not the file as it was, so that it says what ran. Everything else of the text
+    (comments, layout) is kept. Raises ValueError if ``scenario`` differs from the text beyond those keys.
+    """
+    written = parse_scenario(tomllib.loads(text))
+    if replace(written, duration_s=scenario.duration_s, seed=scenario.seed) != scenario:
+        raise ValueError("the scenario differs from its file beyond duration and seed")
+    lines = text.splitlines()
+    # top-level keys come before the first table header
+    end = next((i for i, line in enumerate(lines) if line.lstrip().startswith("[")), len(lines))
+    for key, name in _TOP_LEVEL_OVERRIDES:
+        value, was = getattr(scenario, name), getattr(written, name)
+        if value == was:
+            continue
+        line = f"{key} = {value!r}  # overridden for this run (the file says {was!r})"
+        pattern = re.compile(rf"\s*{key}\s*=")
+        lines = [line if i < end and pattern.match(old) else old for i, old in enumerate(lines)]
+    result = "\n".join(lines) + "\n"
+    if parse_scenario(tomllib.loads(result)) != scenario:  # a key written in a way the rewrite missed
+        raise ValueError("could not rewrite the scenario's duration and seed in its text")
+    return result
+
+
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
         with path.open("rb") as file:

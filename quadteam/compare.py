@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from protocol.scenario import Scenario
+from quadteam.metrics import write_json
 from quadteam.plots import plot_compare_errors, plot_compare_paths
 from quadteam.report import Report, metrics_rows, write_report
 from quadteam.run import RunOptions, run_scenario
@@ -135,7 +135,5 @@ def write_comparison(scenario: Scenario, results: Sequence[tuple[Variant, Report
     lines += ["", "Each variant's own report: " + ", ".join(f"[{n}]({n}/summary.md)" for n in names), ""]
     lines += ["![errors.png](errors.png)", "![paths.png](paths.png)", ""]
     (out_dir / "summary.md").write_text("\n".join(lines))
-    (out_dir / "comparison.json").write_text(
-        json.dumps({variant.name: report.to_json() for variant, report in results}, indent=2) + "\n"
-    )
+    write_json(out_dir / "comparison.json", {variant.name: report.to_json() for variant, report in results})
     return out_dir / "summary.md"

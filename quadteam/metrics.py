@@ -5,9 +5,11 @@ Tracking errors compare the measured pose of p with the desired trajectory at th
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -17,6 +19,23 @@ from protocol.messages import AgentStatus, ObjectState, ProcessStats, WorldEvent
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.recorder import Record
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` with every NaN or infinity, however deep in dicts, lists and tuples, as None (JSON's null):
+    strict JSON has no such numbers, and a reader other than Python's ``json`` refuses them."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: strict_json(v) for key, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    return value
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write ``data`` to ``path`` as strict JSON (non-finite numbers as null; ``allow_nan=False`` checks)."""
+    path.write_text(json.dumps(strict_json(data), indent=2, allow_nan=False) + "\n")
 
 
 @dataclass(frozen=True, slots=True)

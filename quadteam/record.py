@@ -10,9 +10,7 @@ signal comes first, it still writes the metrics of what it recorded, and exits 1
 from __future__ import annotations
 
 import argparse
-import json
 import logging
-import shutil
 import sys
 import threading
 import time
@@ -24,9 +22,9 @@ import zenoh
 from protocol.errors import FieldError
 from protocol.messages import Message, WorldEvent
 from protocol.process import add_logging_args, on_stop_signal, setup_logging
-from protocol.scenario import Scenario, load_scenario
+from protocol.scenario import Scenario, effective_scenario_text, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
-from quadteam.metrics import compute_metrics
+from quadteam.metrics import compute_metrics, write_json
 from quadteam.recorder import LogError, Recorder, read_records
 
 log = logging.getLogger("record")
@@ -75,8 +73,9 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
     """Record until the run is over, write the report; the exit code (0, or 1 if the simulator vanished)."""
     out = options.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    if Path(source).is_file():
-        shutil.copyfile(source, out / "scenario.toml")
+    if Path(source).is_file():  # the scenario as recorded, with the --seed and --duration it was given
+        text = effective_scenario_text(Path(source).read_text(), scenario)
+        (out / "scenario.toml").write_text(text)
     watch = RunWatch()
     on_stop_signal(watch.done.set)
     keys = session_options.keys
@@ -103,7 +102,7 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
     except LogError as exc:  # nothing of the run came: a report would be all n/a
         log.error("%s; no report written", exc)
         return 1
-    (out / "metrics.json").write_text(json.dumps(metrics.to_json(), indent=2) + "\n")
+    write_json(out / "metrics.json", metrics.to_json())
     log.info("%d messages recorded; report: %s", recorder.count, out / "metrics.json")
     if watch.ended is not None:
         log.info("run ended: %s", watch.ended)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from protocol.scenario import Scenario, load_scenario
-from quadteam.metrics import RunMetrics, TrackingSeries, compute_metrics
+from protocol.scenario import Scenario, effective_scenario_text, load_scenario
+from quadteam.metrics import RunMetrics, TrackingSeries, compute_metrics, write_json
 from quadteam.phases import Phase, run_phases
 from quadteam.plots import (
     Marker,
@@ -58,9 +58,14 @@ class Report:
         }
 
 
-def save_scenario_text(out_dir: Path, source: Path) -> None:
-    """Keep the scenario a run used (its TOML text) in the run folder, so the report can be redone later."""
-    (out_dir / SCENARIO_NAME).write_text(source.read_text())
+def save_scenario_text(out_dir: Path, source: Path, scenario: Scenario | None = None) -> None:
+    """Keep the scenario a run used in the run folder, so the report can be redone later: the TOML text of
+    ``source``, with the overrides of ``scenario`` (``--seed``, ``--duration``) written in, so that it says
+    what ran."""
+    text = source.read_text()
+    if scenario is not None:
+        text = effective_scenario_text(text, scenario)
+    (out_dir / SCENARIO_NAME).write_text(text)
 
 
 def run_paths(log_or_dir: Path) -> tuple[Path, Path]:
@@ -79,6 +84,20 @@ def load_run_scenario(out_dir: Path, scenario: Scenario | None = None) -> Scenar
     if not path.is_file():
         raise ReportError(f"{path}: missing; the report needs the scenario the run used")
     return load_scenario(path)
+
+
+def _written_metrics(out_dir: Path) -> dict[str, Any]:
+    """The run folder's ``metrics.json`` as it is (an empty dict when there is none yet)."""
+    path = out_dir / "metrics.json"
+    if not path.is_file():
+        return {}
+    try:
+        written = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ReportError(f"{path}: cannot read the report it would replace ({exc}); remove it") from None
+    if not isinstance(written, dict):
+        raise ReportError(f"{path}: not a JSON object; remove it")
+    return written
 
 
 def variant_of(run: RunLog) -> dict[str, str]:
@@ -104,7 +123,8 @@ def write_report(
     phases = tuple(run_phases(scenario, series, run))
     markers = tuple(event_markers(run, phases))
     report = Report(metrics, phases, variant_of(run), out, series, markers)
-    (out / "metrics.json").write_text(json.dumps(report.to_json(), indent=2) + "\n")
+    # what only the process that ran the team knew (departed_processes) is kept
+    write_json(out / "metrics.json", {**_written_metrics(out), **report.to_json()})
     title = f"{scenario.name}: {report.variant['controller']} / {report.variant['allocator']}"
     if len(series.t):
         plot_path(scenario, run, series, out / "path.png", f"{title}: path seen from above")

@@ -160,7 +160,7 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     out = options.out_dir or default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
     src = Path(source)
-    save_scenario_text(out, src if src.is_file() else builtin_path(source))
+    save_scenario_text(out, src if src.is_file() else builtin_path(source), scenario)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     team = Team(out / "logs")
     video = out / "video.mp4" if options.video else None

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quadteam.launcher import Launched, Team
+from quadteam.metrics import write_json
 
 log = logging.getLogger("quadteam")
 
@@ -60,4 +61,4 @@ class Supervisor:
         """Add the departures to ``metrics.json`` as ``departed_processes`` (only the launcher knows them)."""
         data = json.loads(metrics_path.read_text())
         data["departed_processes"] = [{"name": d.name, "exit_code": d.exit_code} for d in self.departures]
-        metrics_path.write_text(json.dumps(data, indent=2) + "\n")
+        write_json(metrics_path, data)

@@ -7,35 +7,15 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from mcap.writer import Writer
 
-from protocol.codec import encode
 from protocol.messages import WorldTick
 from quadteam.cli import main
 from quadteam.recorder import LogError, read_records
 from quadteam.runlog import read_run_log
 
-from worlds import write_scenario
+from worlds import ticks, write_log, write_scenario
 
 TICKS = 200
-
-
-def _write_log(path: Path, records: list[tuple[str, bytes]]) -> None:
-    """A log as the recorder writes it: unchunked, one channel per key."""
-    with path.open("wb") as stream:
-        writer = Writer(stream, use_chunking=False)
-        writer.start(profile="", library="quadteam")
-        channels: dict[str, int] = {}
-        for i, (key, payload) in enumerate(records):
-            if key not in channels:
-                channels[key] = writer.register_channel(topic=key, message_encoding="msgpack", schema_id=0)
-            writer.add_message(channels[key], log_time=i, data=payload, publish_time=i, sequence=i)
-        writer.finish()
-
-
-def _ticks(n: int) -> list[tuple[str, bytes]]:
-    ticks = (WorldTick(step=i, sim_time_s=0.002 * i, allocation_step=-1, robots=()) for i in range(n))
-    return [("qt/world/tick", encode(t)) for t in ticks]
 
 
 def _not_mcap(path: Path) -> None:
@@ -47,7 +27,7 @@ def _empty(path: Path) -> None:
 
 
 def _no_team_channel(path: Path) -> None:
-    _write_log(path, [("camera/image", b"\x00" * 16), ("other/world/tock", b"\x01")])
+    write_log(path, [("camera/image", b"\x00" * 16), ("other/world/tock", b"\x01")])
 
 
 def _missing(path: Path) -> None:
@@ -98,7 +78,7 @@ def test_every_reader_raises_log_error_naming_the_file(
 
 
 def test_a_log_cut_off_mid_record_reads_up_to_the_cut_and_still_exports(tmp_path: Path) -> None:
-    log = _run_folder(tmp_path, lambda path: _write_log(path, _ticks(TICKS)))
+    log = _run_folder(tmp_path, lambda path: write_log(path, ticks(TICKS)))
     whole = log.read_bytes()
     log.write_bytes(whole[: len(whole) // 2 + 7])  # a kill: no summary, and half a record at the end
     steps = [WorldTick.from_wire(r.message().to_wire()).step for r in read_records(log)]
@@ -109,7 +89,7 @@ def test_a_log_cut_off_mid_record_reads_up_to_the_cut_and_still_exports(tmp_path
 
 def test_a_broken_record_after_good_ones_is_refused_naming_where(tmp_path: Path) -> None:
     log = tmp_path / "run.mcap"
-    _write_log(log, _ticks(10))
+    write_log(log, ticks(10))
     data = log.read_bytes()
     log.write_bytes(data[:-200] + b"\xff" * 200)  # the end overwritten: a record length no file has
     with pytest.raises(LogError, match=r"broken after \d+ records"):

@@ -18,7 +18,16 @@ from quadteam.report import PLOTS
 from quadteam.run import RunOptions, run_scenario
 from quadteam.runlog import RunLog
 
-from worlds import write_scenario
+from worlds import ticks, write_log, write_scenario
+
+
+def strict_json_loads(text: str) -> dict:
+    """``json.loads`` that refuses NaN and Infinity, as every JSON reader but Python's does."""
+
+    def refuse(constant: str) -> None:
+        raise ValueError(f"not strict JSON: {constant}")
+
+    return json.loads(text, parse_constant=refuse)
 
 
 def _series(error_before: float, error_after: float, t_switch: float) -> TrackingSeries:
@@ -72,20 +81,39 @@ def test_variants_are_every_combination() -> None:
 
 def test_a_run_writes_its_report_and_quadteam_report_regenerates_it(tmp_path: Path, capsys) -> None:
     source = write_scenario(tmp_path / "join.toml", duration=3.0, late_join_at=1.5)
-    scenario = load_scenario(source)
+    scenario = load_scenario(source).with_overrides(duration_s=2.5, seed=4)  # as --duration 2.5 --seed 4
     out = tmp_path / "run"
     metrics, _ = run_scenario(scenario, str(source), RunOptions(robots="pusher", out_dir=out, progress=False))
     for name in ("metrics.json", "summary.md", "scenario.toml", *PLOTS):
         assert (out / name).is_file(), name
-    written = json.loads((out / "metrics.json").read_text())
+    assert load_scenario(out / "scenario.toml") == scenario  # the scenario that ran, not the file's
+    written = strict_json_loads((out / "metrics.json").read_text())
+    assert written["departed_processes"] == [] and written["sim_time_s"] == pytest.approx(2.5)
     assert written["variant"] == {"controller": "adaptive", "allocator": "qp", "robots": "pusher"}
     phases = {p["name"]: p for p in written["phases"]}
     assert phases["before r2 joins"]["end_s"] == pytest.approx(1.5, abs=0.01)
     assert "| position RMSE (m) | " + f"{metrics.position_rmse_m:.3f} |" in (out / "summary.md").read_text()
     (out / "metrics.json").unlink()
     assert main(["report", str(out / "run.mcap")]) == 0
-    again = json.loads((out / "metrics.json").read_text())
+    departed = [{"name": "agent-r2", "exit_code": -9}]
+    (out / "metrics.json").write_text(json.dumps({**written, "departed_processes": departed}))
+    assert main(["report", str(out / "run.mcap")]) == 0
+    again = strict_json_loads((out / "metrics.json").read_text())
+    assert again["departed_processes"] == departed  # only the launcher knew it
+    assert set(again) == set(written)
     assert again["phases"] == written["phases"]
     assert again["position_rmse_m"] == written["position_rmse_m"]
     assert main(["report", str(tmp_path / "nowhere")]) == 2
     assert "nowhere: no such file" in capsys.readouterr().err
+
+
+def test_metrics_json_is_strict_json_with_null_for_what_a_run_could_not_measure(tmp_path: Path) -> None:
+    folder = tmp_path / "run"
+    folder.mkdir()
+    write_scenario(folder / "scenario.toml", duration=1.0)
+    write_log(folder / "run.mcap", ticks(50))  # ticks, but no object state: no tracking error to compute
+    assert main(["report", str(folder)]) == 0
+    text = (folder / "metrics.json").read_text()
+    metrics = strict_json_loads(text)
+    assert metrics["position_rmse_m"] is None and metrics["command_latency_median_ms"] is None
+    assert all(p["position_rmse_m"] is None for p in metrics["phases"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -517,3 +518,24 @@ def test_straight_path_turned_by_back_robots_warns_of_the_sideways_push() -> Non
     assert "a push toward -y in the object's frame" in warning
     assert "toward +x: r1 and r2" in warning
     assert "closest wrench it can" in warning
+
+
+def test_the_effective_text_says_the_overridden_duration_and_seed_and_keeps_the_rest() -> None:
+    from protocol.scenario import effective_scenario_text, parse_scenario
+
+    text = scenarios.builtin_path("push_line").read_text()
+    ran = load_scenario("push_line").with_overrides(duration_s=3.0, seed=7)
+    effective = effective_scenario_text(text, ran)
+    assert parse_scenario(tomllib.loads(effective)) == ran
+    assert "duration = 3.0  # overridden for this run (the file says 22.0)" in effective
+    changed = [line for line in effective.splitlines() if line not in text.splitlines()]
+    assert len(changed) == 2  # the two overridden lines, every comment and table kept
+    assert effective_scenario_text(text, load_scenario("push_line")) == text
+
+
+def test_the_effective_text_refuses_a_scenario_that_is_not_its_file_with_overrides() -> None:
+    from protocol.scenario import effective_scenario_text
+
+    other = dataclasses.replace(load_scenario("push_line"), name="another")
+    with pytest.raises(ValueError, match="differs from its file beyond duration and seed"):
+        effective_scenario_text(scenarios.builtin_path("push_line").read_text(), other)

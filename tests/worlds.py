@@ -1,4 +1,4 @@
-"""Small scenarios built in code for the simulator's tests."""
+"""Small scenarios built in code for the simulator's tests, and run logs written without a run."""
 
 from __future__ import annotations
 
@@ -6,6 +6,10 @@ import copy
 from pathlib import Path
 from typing import Any
 
+from mcap.writer import Writer
+
+from protocol.codec import encode
+from protocol.messages import WorldTick
 from protocol.scenario import Scenario, parse_scenario
 
 BASE: dict[str, Any] = {
@@ -80,3 +84,22 @@ def write_scenario(path: Path, duration: float, late_join_at: float | None = Non
         text += LATE_ROBOT.format(join_at=late_join_at)
     path.write_text(text)
     return path
+
+
+def write_log(path: Path, records: list[tuple[str, bytes]]) -> None:
+    """A log as the recorder writes it: unchunked, one channel per key."""
+    with path.open("wb") as stream:
+        writer = Writer(stream, use_chunking=False)
+        writer.start(profile="", library="quadteam")
+        channels: dict[str, int] = {}
+        for i, (key, payload) in enumerate(records):
+            if key not in channels:
+                channels[key] = writer.register_channel(topic=key, message_encoding="msgpack", schema_id=0)
+            writer.add_message(channels[key], log_time=i, data=payload, publish_time=i, sequence=i)
+        writer.finish()
+
+
+def ticks(n: int) -> list[tuple[str, bytes]]:
+    """(key, payload) of ``n`` world ticks from step 0, for ``write_log``."""
+    made = (WorldTick(step=i, sim_time_s=0.002 * i, allocation_step=-1, robots=()) for i in range(n))
+    return [("qt/world/tick", encode(t)) for t in made]
