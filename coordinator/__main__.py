@@ -13,13 +13,13 @@ from coordinator.adaptive import AdaptiveGains
 from coordinator.node import CoordinatorConfig, CoordinatorExit, CoordinatorNode
 from coordinator.planner import ALLOCATORS, CONTROLLERS, PlannerConfig
 from protocol.errors import FieldError
-from protocol.process import add_logging_args, on_stop_signal, setup_logging
+from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_task
 from protocol.session import add_session_args, options_from_args
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadteam coordinator", description=__doc__)
+    parser = Parser(prog="quadteam coordinator", description=__doc__)
     parser.add_argument("scenario", help="a scenario file, or the name of a built-in scenario")
     parser.add_argument(
         "--controller",
@@ -35,34 +35,36 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--heuristic-gain",
-        type=float,
+        type=number(float, 0),
         default=PlannerConfig().heuristic_gain_m_per_rad,
         help="k_p^d of the heuristic allocator, m/rad (default: %(default)s)",
     )
     parser.add_argument(
         "--force-limit",
-        type=float,
+        type=number(float, 0, above=True),
         default=PlannerConfig().force_limit_n,
         help="ceiling on any robot's push force, N; each robot reports its own limit (default: %(default)s)",
     )
-    parser.add_argument("--rate", type=float, default=100.0, help="planning rate, Hz of simulated time")
+    parser.add_argument(
+        "--rate", type=number(float, 0, above=True), default=100.0, help="planning rate, Hz of simulated time"
+    )
     parser.add_argument(
         "--lambda",
         dest="lambda_per_s",
-        type=float,
+        type=number(float, 0, above=True),
         default=AdaptiveGains().lambda_per_s,
         help="composite error gain lambda, 1/s",
     )
     parser.add_argument(
         "--report-timeout",
-        type=float,
+        type=number(float, 0, above=True),
         default=CoordinatorConfig().report_timeout_s,
         help="seconds to wait for a robot's report the tick promises before planning without it (default: "
         f"{CoordinatorConfig().report_timeout_s}: long, so that load never changes a lockstep run)",
     )
     parser.add_argument(
         "--wait-timeout",
-        type=float,
+        type=number(float, 0),
         default=60.0,
         help="seconds to wait for the simulator before giving up (default: 60)",
     )

@@ -1,4 +1,5 @@
-"""What every quadteam process does the same way: logging to stderr with a level flag, and clean stops.
+"""What every quadteam process does the same way: logging to stderr with a level flag, clean stops, and
+command-line numbers checked with a one-line error naming the option.
 
 SIGINT and SIGTERM call the process's ``stop`` (it then closes its Zenoh session and exits 0).
 """
@@ -7,9 +8,12 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
+import re
 import signal
 from collections.abc import Callable
 from types import FrameType
+from typing import Any, NoReturn
 
 LEVELS = ("debug", "info", "warning", "error")
 
@@ -37,3 +41,67 @@ def on_stop_signal(stop: Callable[[], None]) -> None:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line naming the option, and that takes a value such as
+    ``-1.3,0,0`` (a comma list starting with a negative number) as a value, not as an unknown option."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # argparse takes an argument starting with "-" for an option unless it looks like a negative number,
+        # and its own test knows only single numbers: widen it to comma lists (``--start -1.3,0,0``)
+        self._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-[\d.]+(,[-+\d.eE]*)+$")
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def _parsed(text: str, kind: type[int] | type[float]) -> float:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected {'an integer' if kind is int else 'a number'}, got {text!r}"
+        ) from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def number(
+    kind: type[int] | type[float] = float, low: float | None = None, *, above: bool = False
+) -> Callable[[str], Any]:
+    """An argparse ``type=``: a finite number of ``kind``, >= ``low`` (> ``low`` when ``above``) if given;
+    a bad value gives ``argument --opt: expected a number, got 'x'`` or ``... must be > 0, got -1``."""
+
+    def parse(text: str) -> Any:
+        value = _parsed(text, kind)
+        if low is not None and (value <= low if above else value < low):
+            raise argparse.ArgumentTypeError(f"must be {'>' if above else '>='} {low:g}, got {text!r}")
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def number_list(
+    item: Callable[[str], Any], count: int | None = None, what: str = "numbers"
+) -> Callable[[str], tuple[Any, ...]]:
+    """An argparse ``type=``: comma-separated values each read by ``item`` (a ``number``), exactly ``count``
+    of them if given; ``what`` names the form in errors, e.g. ``x,y,yaw``."""
+
+    def parse(text: str) -> tuple[Any, ...]:
+        parts = text.split(",")
+        if count is not None and len(parts) != count:
+            raise argparse.ArgumentTypeError(f"expected {what} ({count} numbers), got {text!r}")
+        values = []
+        for i, part in enumerate(parts):
+            try:
+                values.append(item(part.strip()))
+            except argparse.ArgumentTypeError as exc:
+                raise argparse.ArgumentTypeError(f"item {i + 1} of {text!r}: {exc}") from None
+        return tuple(values)
+
+    parse.__name__ = "list"
+    return parse

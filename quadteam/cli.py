@@ -12,7 +12,7 @@ from datetime import datetime
 from pathlib import Path
 
 from protocol.errors import FieldError
-from protocol.process import add_logging_args, setup_logging
+from protocol.process import Parser, add_logging_args, number, number_list, setup_logging
 from protocol.scenario import load_scenario
 from quadteam.bench import format_results, run_bench
 from quadteam.bench_allocation import format_timings, time_allocation
@@ -33,7 +33,7 @@ PROCESS_COMMANDS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadteam", description=__doc__)
+    parser = Parser(prog="quadteam", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario with its whole team and write a report")
     run.add_argument(
@@ -43,13 +43,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--robots", choices=ROBOT_KINDS, default="a1", help="robot kind of every agent (default: a1)"
     )
     run.add_argument("--out", type=Path, help="output folder (default: runs/<scenario>-<timestamp>/)")
-    run.add_argument("--seed", type=int, help="override the scenario's seed")
-    run.add_argument("--duration", type=float, help="override the scenario's duration, s of simulated time")
+    run.add_argument("--seed", type=number(int, 0), help="override the scenario's seed")
+    run.add_argument(
+        "--duration",
+        type=number(float, 0, above=True),
+        help="override the scenario's duration, s of simulated time",
+    )
     run.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
     run.add_argument(
         "--namespace", default="quadteam", help="Zenoh key prefix of the team (default: quadteam)"
     )
-    run.add_argument("--deadline", type=float, default=2.0, help="lockstep deadline per tick, wall-clock s")
+    run.add_argument(
+        "--deadline",
+        type=number(float, 0, above=True),
+        default=2.0,
+        help="lockstep deadline per tick, wall-clock s",
+    )
     run.add_argument(
         "--controller", choices=CONTROLLERS, default="adaptive", help="level 1 (default: adaptive)"
     )
@@ -68,18 +77,26 @@ def build_parser() -> argparse.ArgumentParser:
     random = scenario_sub.add_parser(
         "random", help="write a feasible random scenario (distribution: scenarios/generator.py)"
     )
-    random.add_argument("--seed", type=int, required=True, help="the seed: the same seed gives the same file")
+    random.add_argument(
+        "--seed", type=number(int, 0), required=True, help="the seed: the same seed gives the same file"
+    )
     random.add_argument("--robots", default="pusher", help="robot kind it is drawn for: pusher or a1")
     random.add_argument("--out", type=Path, help="the file to write (default: standard output)")
     sweep = sub.add_parser(
         "sweep", help="run random scenarios one after the other and report the success rate"
     )
-    sweep.add_argument("--random", type=int, required=True, metavar="N", help="how many random scenarios")
-    sweep.add_argument("--seed", type=int, default=1, help="the first seed (default: 1): seeds S to S+N-1")
+    sweep.add_argument(
+        "--random", type=number(int, 1), required=True, metavar="N", help="how many random scenarios"
+    )
+    sweep.add_argument(
+        "--seed", type=number(int, 0), default=1, help="the first seed (default: 1): seeds S to S+N-1"
+    )
     sweep.add_argument("--robots", default="pusher", help="robot kind: pusher or a1 (default: pusher)")
     sweep.add_argument("--controller", default="adaptive", help="level 1: adaptive or pd (default: adaptive)")
     sweep.add_argument("--allocator", default="qp", help="level 2: qp or heuristic (default: qp)")
-    sweep.add_argument("--duration", type=float, help="override every scenario's duration, s")
+    sweep.add_argument(
+        "--duration", type=number(float, 0, above=True), help="override every scenario's duration, s"
+    )
     sweep.add_argument("--out", type=Path, help="output folder (default: runs/sweep-<robots>-<timestamp>/)")
     sweep.add_argument("--run-progress", action="store_true", help="also show each run's progress line")
     add_logging_args(sweep)
@@ -98,8 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument(
         "--out", type=Path, help="output folder (default: runs/<scenario>-compare-<timestamp>/)"
     )
-    compare.add_argument("--seed", type=int, help="override the scenario's seed")
-    compare.add_argument("--duration", type=float, help="override the scenario's duration, s")
+    compare.add_argument("--seed", type=number(int, 0), help="override the scenario's seed")
+    compare.add_argument(
+        "--duration", type=number(float, 0, above=True), help="override the scenario's duration, s"
+    )
     compare.add_argument("--no-progress", action="store_true", help="do not show the progress line")
     add_logging_args(compare)
     export = sub.add_parser("export", help="rewrite a run's log with JSON channels and schemas, for Foxglove")
@@ -108,7 +127,12 @@ def build_parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="regenerate a run's report (metrics.json, summary.md, plots)")
     report.add_argument("run", type=Path, help="a run folder (from `quadteam run`) or its run.mcap")
     bench = sub.add_parser("bench", help="measure the lockstep tick rate of whole teams")
-    bench.add_argument("--robots", default="1,3", help="comma-separated team sizes (default: 1,3)")
+    bench.add_argument(
+        "--robots",
+        type=number_list(number(int, 1), what="team sizes"),
+        default="1,3",
+        help="comma-separated team sizes (default: 1,3)",
+    )
     bench.add_argument("--kind", choices=ROBOT_KINDS, default="pusher", help="robot kind (default: pusher)")
     bench.add_argument(
         "--allocation",
@@ -122,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--duration",
-        type=float,
+        type=number(float, 0, above=True),
         default=10.0,
         help="simulated seconds per case (default: 10; with --mpc the trot runs twice as long)",
     )
@@ -264,9 +288,8 @@ def _bench(args: argparse.Namespace) -> int:
 
         print(format_mpc_bench(run_mpc_bench(args.duration)))
         return 0
-    counts = tuple(int(n) for n in args.robots.split(","))
     try:
-        results = run_bench(counts, args.duration, args.out, args.kind)
+        results = run_bench(args.robots, args.duration, args.out, args.kind)
     except RunFailed as exc:
         logging.getLogger("quadteam").error("bench failed: %s", exc)
         return 1

@@ -21,7 +21,7 @@ import zenoh
 
 from protocol.errors import FieldError
 from protocol.messages import Message, WorldEvent
-from protocol.process import add_logging_args, on_stop_signal, setup_logging
+from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import Scenario, effective_scenario_text, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
 from quadteam.metrics import compute_metrics, write_json
@@ -115,15 +115,19 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadteam record", description=__doc__)
+    parser = Parser(prog="quadteam record", description=__doc__)
     parser.add_argument(
         "scenario", help="the scenario the team runs (file or built-in name), for the metrics"
     )
     parser.add_argument("--out", type=Path, required=True, help="folder for run.mcap and metrics.json")
     parser.add_argument(
-        "--seed", type=int, help="the seed the simulator was given, if it overrides the file's"
+        "--seed", type=number(int, 0), help="the seed the simulator was given, if it overrides the file's"
     )
-    parser.add_argument("--duration", type=float, help="the duration the simulator was given, if overridden")
+    parser.add_argument(
+        "--duration",
+        type=number(float, 0, above=True),
+        help="the duration the simulator was given, if overridden",
+    )
     parser.add_argument(
         "--id", default="recorder", help="observer id, as in the simulator's --expect (default: recorder)"
     )

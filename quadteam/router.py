@@ -25,7 +25,7 @@ import zenoh
 from protocol.auth import RouterSecurity
 from protocol.errors import FieldError
 from protocol.keys import DEFAULT_NAMESPACE
-from protocol.process import add_logging_args, on_stop_signal, setup_logging
+from protocol.process import Parser, add_logging_args, on_stop_signal, setup_logging
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 
@@ -100,7 +100,7 @@ def serve(options: RouterOptions) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadteam router", description=__doc__)
+    parser = Parser(prog="quadteam router", description=__doc__)
     parser.add_argument(
         "--listen",
         action="append",

@@ -13,7 +13,7 @@ import sys
 import threading
 
 from protocol.errors import FieldError
-from protocol.process import add_logging_args, on_stop_signal, setup_logging
+from protocol.process import Parser, add_logging_args, number, number_list, on_stop_signal, setup_logging
 from protocol.scenario import RobotSpec, Scenario, load_scenario
 from protocol.session import SessionOptions, add_session_args, options_from_args
 from robot_agent.claim import AUTO_ID, first_free, ids_in_use
@@ -25,15 +25,8 @@ from robot_agent.safety import SafetyConfig
 PLACEMENT = {"face": "-x", "offset": 0.0, "start": (0.0, 0.0, 0.0), "join_at": 0.0, "leave_at": None}
 
 
-def _pose(text: str) -> tuple[float, float, float]:
-    parts = [float(v) for v in text.split(",")]
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError(f"expected x,y,yaw, got {text!r}")
-    return (parts[0], parts[1], parts[2])
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadteam agent", description=__doc__)
+    parser = Parser(prog="quadteam agent", description=__doc__)
     parser.add_argument(
         "--id",
         required=True,
@@ -48,30 +41,37 @@ def build_parser() -> argparse.ArgumentParser:
         "--robot", default="pusher", choices=sorted(KINDS), help="robot kind (default: pusher)"
     )
     parser.add_argument("--face", choices=("-x", "+x", "-y", "+y"), help="assigned face (default: -x)")
-    parser.add_argument("--offset", type=float, help="assigned offset along the face, m (default: 0)")
-    parser.add_argument("--start", type=_pose, help="start pose x,y,yaw (m, m, rad; default: 0,0,0)")
+    parser.add_argument("--offset", type=number(), help="assigned offset along the face, m (default: 0)")
     parser.add_argument(
-        "--join-at", type=float, help="simulated time to join the world at, s (default: 0, at once)"
+        "--start",
+        type=number_list(number(), 3, "x,y,yaw"),
+        help="start pose x,y,yaw (m, m, rad; default: 0,0,0); a negative x as --start -1.3,0,0 or "
+        "--start=-1.3,0,0",
     )
     parser.add_argument(
-        "--leave-at", type=float, help="simulated time to leave the team at, s (default: never)"
+        "--join-at",
+        type=number(float, 0),
+        help="simulated time to join the world at, s (default: 0, at once)",
+    )
+    parser.add_argument(
+        "--leave-at", type=number(float, 0), help="simulated time to leave the team at, s (default: never)"
     )
     parser.add_argument(
         "--wait-timeout",
-        type=float,
+        type=number(float, 0),
         default=60.0,
         help="seconds to wait for the simulator before giving up (default: 60)",
     )
     parser.add_argument(
         "--input-timeout",
-        type=float,
+        type=number(float, 0, above=True),
         default=INPUT_TIMEOUT_S,
         help="seconds to wait for a state or the allocation a tick names before acting without it "
         f"(default: {INPUT_TIMEOUT_S}: long, so that load never changes a lockstep run)",
     )
     parser.add_argument(
         "--max-allocation-age",
-        type=float,
+        type=number(float, 0, above=True),
         default=SafetyConfig().max_allocation_age_s,
         help="simulated seconds after which an allocation is stale and the robot holds a safe stance "
         f"instead (default: {SafetyConfig().max_allocation_age_s})",

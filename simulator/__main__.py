@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from protocol.errors import FieldError
-from protocol.process import add_logging_args, on_stop_signal, setup_logging
+from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_scenario
 from protocol.session import add_session_args, options_from_args
 from simulator.node import SimulatorConfig, SimulatorNode
@@ -16,34 +16,36 @@ from simulator.video import open_video
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadteam sim", description=__doc__)
+    parser = Parser(prog="quadteam sim", description=__doc__)
     parser.add_argument("scenario", help="a scenario file, or the name of a built-in scenario")
-    parser.add_argument("--seed", type=int, help="override the scenario's seed")
+    parser.add_argument("--seed", type=number(int, 0), help="override the scenario's seed")
     parser.add_argument(
-        "--duration", type=float, help="override the scenario's duration, s of simulated time"
+        "--duration",
+        type=number(float, 0, above=True),
+        help="override the scenario's duration, s of simulated time",
     )
     parser.add_argument("--realtime", action="store_true", help="pace to the wall clock, no lockstep barrier")
     parser.add_argument(
         "--deadline",
-        type=float,
+        type=number(float, 0, above=True),
         default=2.0,
         help="lockstep: wall-clock seconds a participant has to answer a tick (default: 2)",
     )
     parser.add_argument(
         "--max-misses",
-        type=int,
+        type=number(int, 1),
         default=3,
         help="lockstep: consecutive missed deadlines before a participant is dropped (default: 3)",
     )
     parser.add_argument(
         "--startup-timeout",
-        type=float,
+        type=number(float, 0),
         default=120.0,
         help="seconds to wait for the scenario's initial robots before starting (default: 120)",
     )
     parser.add_argument(
         "--join-timeout",
-        type=float,
+        type=number(float, 0),
         default=30.0,
         help="seconds to wait for a robot the scenario schedules to join later (default: 30)",
     )
