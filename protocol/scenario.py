@@ -637,13 +637,31 @@ def _parse(data: Mapping[str, Any]) -> Scenario:
     )
 
 
-def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
-    """Validate a decoded TOML document. An error gets the note ``in <source>`` (shown in tracebacks)."""
+def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>", cut_short: bool = False) -> Scenario:
+    """Validate a decoded TOML document. An error gets the note ``in <source>`` (shown in tracebacks).
+
+    A file's trajectory must end by its duration (else the run would stop before the path does: a mistake
+    in the file). ``cut_short`` lifts that for a run folder's ``scenario.toml``, whose duration is the one
+    that ran, which ``--duration`` may have made shorter on purpose.
+    """
     try:
-        return _parse(data)
+        scenario = _parse(data)
+        if not cut_short:
+            _check_trajectory_ends_in_time(scenario)
+        return scenario
     except ScenarioError as exc:
         exc.add_note(f"in {source}")
         raise
+
+
+def _check_trajectory_ends_in_time(scenario: Scenario) -> None:
+    times = scenario.trajectory.times_s
+    if times and times[-1] > scenario.duration_s:
+        raise ScenarioError(
+            f"trajectory.times[{len(times) - 1}]",
+            f"the trajectory ends at {times[-1]:g} s, after the scenario's duration "
+            f"({scenario.duration_s:g} s)",
+        )
 
 
 def _resolve(path_or_name: str | Path) -> Path:
@@ -656,14 +674,14 @@ def _resolve(path_or_name: str | Path) -> Path:
     return scenarios.builtin_path(path_or_name)
 
 
-def load_scenario(path_or_name: str | Path) -> Scenario:
+def load_scenario(path_or_name: str | Path, cut_short: bool = False) -> Scenario:
     """Read and validate a scenario file, or the built-in scenario of that name (see ``scenarios``).
 
     A missing or unreadable file, bytes that are not UTF-8 and a TOML syntax error all raise ScenarioError
     with the file's path as the field.
     """
     path = _resolve(path_or_name)
-    return parse_scenario(_read_toml(path), source=str(path))
+    return parse_scenario(_read_toml(path), source=str(path), cut_short=cut_short)
 
 
 _TOP_LEVEL_OVERRIDES = (("duration", "duration_s"), ("seed", "seed"))
@@ -677,7 +695,7 @@ def effective_scenario_text(text: str, scenario: Scenario) -> str:
     The run folder keeps this, not the file as it was, so that it says what ran. Everything else of the text
     (comments, layout) is kept. Raises ValueError if ``scenario`` differs from the text beyond those keys.
     """
-    written = parse_scenario(tomllib.loads(text))
+    written = parse_scenario(tomllib.loads(text), cut_short=True)
     if replace(written, duration_s=scenario.duration_s, seed=scenario.seed) != scenario:
         raise ValueError("the scenario differs from its file beyond duration and seed")
     lines = text.splitlines()
@@ -691,7 +709,8 @@ def effective_scenario_text(text: str, scenario: Scenario) -> str:
         pattern = re.compile(rf"\s*{key}\s*=")
         lines = [line if i < end and pattern.match(old) else old for i, old in enumerate(lines)]
     result = "\n".join(lines) + "\n"
-    if parse_scenario(tomllib.loads(result)) != scenario:  # a key written in a way the rewrite missed
+    # a key written in a way the rewrite missed
+    if parse_scenario(tomllib.loads(result), cut_short=True) != scenario:
         raise ValueError("could not rewrite the scenario's duration and seed in its text")
     return result
 
@@ -746,14 +765,17 @@ _GRID = (9, 7)
 _REST_SPEED_MPS = 1e-4
 
 
-def check_team_fits(scenario: Scenario, robot_width_m: float) -> None:
+def check_team_fits(scenario: Scenario, robot_width_m: float, robot_length_m: float | None = None) -> None:
     """Raise ScenarioError if the robots, each ``robot_width_m`` (m, > 0) wide, cannot take their places.
 
     On each face, a robot needs a slot of its width centred on its contact point (its offset): the slots
     must fit in the face's length together (each end may overhang by half a width, as a contact point may
     be at the end), and neighbouring offsets must be at least a width apart. A
     robot's start (its base, a disc of the robot's width) must be clear of the object's footprint where the
-    object is meant to be when the robot joins, and clear of the starts of robots joining at the same time.
+    object is meant to be when the robot joins (at t = 0: its initial pose), and clear of the starts of
+    robots joining at the same time. With ``robot_length_m`` (m, along its heading, the push plate
+    included), each robot is also a ``length x width`` rectangle at its start pose, which must not overlap
+    the object's footprint nor another robot's rectangle.
     """
     width = _positive("robot_width", robot_width_m)
     footprint = scenario.object.footprint_about_p()
@@ -781,16 +803,69 @@ def check_team_fits(scenario: Scenario, robot_width_m: float) -> None:
                     f"({width:.2f} m): their slots overlap",
                 )
     _check_starts(scenario, width)
+    if robot_length_m is not None:
+        _check_footprints(scenario, width, _positive("robot_length", robot_length_m))
+
+
+def _object_pose_at(scenario: Scenario, t_s: float) -> tuple[float, float, float]:
+    """Where the object is at ``t_s``: at t = 0 its initial pose, later where its trajectory wants it."""
+    # protocol.trajectory imports this module: import it here, where a check needs it
+    from protocol.trajectory import Trajectory
+
+    if t_s <= 0.0:
+        x, y, yaw = scenario.object.initial_pose
+        return (x, y, yaw)
+    q = Trajectory.from_spec(scenario.trajectory).sample(t_s).q
+    return (float(q[0]), float(q[1]), float(q[2]))
+
+
+def _rectangle(center: tuple[float, float], yaw: float, half: tuple[float, float]) -> np.ndarray:
+    """The 4 corners (4, 2) of a ``2 half[0] x 2 half[1]`` rectangle at ``center`` turned by ``yaw``."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * np.array(half)  # (4, 2)
+    return local @ np.array([[c, s], [-s, c]]) + np.array(center)  # (4, 2)
+
+
+def _overlap_m(a: np.ndarray, b: np.ndarray) -> float:
+    """How deep two convex polygons (corners (k, 2)) overlap, m: > 0 when they do (separating axes)."""
+    depth = math.inf
+    for poly in (a, b):
+        for edge in np.diff(np.vstack([poly, poly[:1]]), axis=0):
+            axis = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)
+            pa, pb = a @ axis, b @ axis
+            depth = min(depth, min(pa.max(), pb.max()) - max(pa.min(), pb.min()))
+    return depth
+
+
+def _check_footprints(scenario: Scenario, width: float, length: float) -> None:
+    x0, x1, y0, y1 = scenario.object.footprint_about_p()
+    half = (length / 2, width / 2)
+    robots = [(i, r, _rectangle(r.start[:2], r.start[2], half)) for i, r in enumerate(scenario.robots)]
+    for i, robot, body in robots:
+        px, py, yaw = _object_pose_at(scenario, robot.join_at_s)
+        c, s = math.cos(yaw), math.sin(yaw)
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2  # the footprint's centre, object frame about p
+        centre = (px + c * cx - s * cy, py + s * cx + c * cy)
+        obj = _rectangle(centre, yaw, ((x1 - x0) / 2, (y1 - y0) / 2))
+        if _overlap_m(body, obj) > _FIT_SLACK_M:
+            raise ScenarioError(
+                f"robot[{i}].start",
+                f"robot {robot.id} ({length:.2f} x {width:.2f} m) at {list(robot.start)} overlaps the "
+                f"object's footprint where the object is at t = {robot.join_at_s:g} s",
+            )
+    for (_, a, body_a), (j, b, body_b) in itertools.combinations(robots, 2):
+        if a.join_at_s == b.join_at_s and _overlap_m(body_a, body_b) > _FIT_SLACK_M:
+            raise ScenarioError(
+                f"robot[{j}].start",
+                f"robots {a.id} and {b.id} ({length:.2f} x {width:.2f} m each) overlap at their starts "
+                f"{list(a.start)} and {list(b.start)}",
+            )
 
 
 def _check_starts(scenario: Scenario, width: float) -> None:
-    # protocol.trajectory imports this module: import it here, where the first check needs it
-    from protocol.trajectory import Trajectory
-
-    trajectory = Trajectory.from_spec(scenario.trajectory)
     x0, x1, y0, y1 = scenario.object.footprint_about_p()
     for i, robot in enumerate(scenario.robots):
-        pose = trajectory.sample(robot.join_at_s).q
+        pose = _object_pose_at(scenario, robot.join_at_s)
         c, s = math.cos(pose[2]), math.sin(pose[2])
         dx, dy = robot.start[0] - pose[0], robot.start[1] - pose[1]
         bx, by = c * dx + s * dy, -s * dx + c * dy  # the start in the object's frame about p

@@ -29,14 +29,17 @@ class KindSpec:
     ``width_m``: across its push direction, m, > 0: two robots on one face need this much between their
     contact points. ``push_limit_n``: the largest push force it offers the coordinator, N, > 0.
     ``standoff_m``: how far behind the face its base starts, m, > 0 (clear of the object, room to engage).
+    ``length_m``: along its heading, m, > 0: twice the reach from its base to the push plate's front, so
+    that a rectangle this long centred on its start covers the whole robot (the scenario checks' footprint).
     """
 
     width_m: float
     push_limit_n: float
     standoff_m: float
+    length_m: float
 
     def __post_init__(self) -> None:
-        for name in ("width_m", "push_limit_n", "standoff_m"):
+        for name in ("width_m", "push_limit_n", "standoff_m", "length_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: must be a finite number > 0, got {value}")
@@ -48,8 +51,10 @@ KIND_SPECS: dict[Kind, KindSpec] = {
         width_m=2 * DEFAULT_PARAMS.half_width_m,
         push_limit_n=PusherGains().push_share * DEFAULT_PARAMS.force_limit_n,
         standoff_m=0.45,
+        length_m=2 * DEFAULT_PARAMS.plate_reach_m,
     ),
-    Kind.A1: KindSpec(width_m=0.30, push_limit_n=40.0, standoff_m=0.9),
+    # the A1: its plate reaches 0.30 m ahead of the trunk centre (A1Params.plate_reach_m), beyond its feet
+    Kind.A1: KindSpec(width_m=0.30, push_limit_n=40.0, standoff_m=0.9, length_m=0.60),
 }
 
 

@@ -154,7 +154,8 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
 
     ScenarioError (before any process starts) when the robots of ``options.robots`` cannot fit on their faces.
     """
-    check_team_fits(scenario, kind_spec(options.robots).width_m)
+    spec = kind_spec(options.robots)
+    check_team_fits(scenario, spec.width_m, spec.length_m)
     for warning in push_direction_warnings(scenario):
         log.warning("%s", warning)
     out = options.out_dir or default_out_dir(scenario)

@@ -7,6 +7,7 @@ import dataclasses
 import math
 import tomllib
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -526,7 +527,7 @@ def test_the_effective_text_says_the_overridden_duration_and_seed_and_keeps_the_
     text = scenarios.builtin_path("push_line").read_text()
     ran = load_scenario("push_line").with_overrides(duration_s=3.0, seed=7)
     effective = effective_scenario_text(text, ran)
-    assert parse_scenario(tomllib.loads(effective)) == ran
+    assert parse_scenario(tomllib.loads(effective), cut_short=True) == ran  # 3 s of a 21 s path
     assert "duration = 3.0  # overridden for this run (the file says 22.0)" in effective
     changed = [line for line in effective.splitlines() if line not in text.splitlines()]
     assert len(changed) == 2  # the two overridden lines, every comment and table kept
@@ -539,3 +540,67 @@ def test_the_effective_text_refuses_a_scenario_that_is_not_its_file_with_overrid
     other = dataclasses.replace(load_scenario("push_line"), name="another")
     with pytest.raises(ValueError, match="differs from its file beyond duration and seed"):
         effective_scenario_text(scenarios.builtin_path("push_line").read_text(), other)
+
+
+PUSHER_WIDTH_M, PUSHER_LENGTH_M = 0.18, 0.54
+
+
+def test_a_trajectory_ending_after_the_duration_is_an_error_naming_its_last_time() -> None:
+    doc = heavy_join()
+    doc["duration"] = 20.0  # the path's last waypoint is at 25 s
+    with pytest.raises(
+        ScenarioError, match=r"trajectory\.times\[1\]: the trajectory ends at 25 s, after the "
+    ):
+        parse_scenario(doc)
+    assert parse_scenario(doc, cut_short=True).duration_s == 20.0  # a run folder's: cut by --duration
+
+
+def test_a_robot_inside_the_object_at_its_initial_pose_is_an_error_even_where_the_path_starts_elsewhere() -> (
+    None
+):
+    from protocol.scenario import check_team_fits
+
+    scenario = load_scenario("push_line")  # its path starts at the origin
+    r1 = scenario.robots[0]
+    moved = replace(scenario, object=replace(scenario.object, initial_pose=(r1.start[0], r1.start[1], 0.0)))
+    with pytest.raises(ScenarioError, match=r"robot\[0\]\.start: robot r1 starts 0\.00 m from the object"):
+        check_team_fits(moved, PUSHER_WIDTH_M)
+
+
+def test_a_robot_whose_body_reaches_into_the_object_is_an_error_with_its_kinds_length() -> None:
+    from protocol.scenario import check_team_fits
+
+    scenario = load_scenario("push_line")
+    face_x = scenario.object.footprint_about_p()[0]
+    close = replace(scenario.robots[0], start=(face_x - 0.2, -0.35, 0.0))  # 0.2 m: clear of a 0.18 m disc
+    team = replace(scenario, robots=(close, scenario.robots[1]))
+    check_team_fits(team, PUSHER_WIDTH_M)  # as a disc of its width it is clear
+    with pytest.raises(
+        ScenarioError, match=r"robot\[0\]\.start: robot r1 \(0\.54 x 0\.18 m\).*overlaps the obj"
+    ):
+        check_team_fits(team, PUSHER_WIDTH_M, PUSHER_LENGTH_M)
+
+
+def test_two_robots_whose_bodies_overlap_at_their_starts_are_an_error_naming_the_second() -> None:
+    from protocol.scenario import check_team_fits
+
+    scenario = load_scenario("push_line")
+    r1, r2 = scenario.robots
+    across = replace(r2, start=(r1.start[0], r1.start[1] + 0.2, math.pi / 2))  # 0.2 m apart, turned across
+    team = replace(scenario, robots=(r1, across))
+    check_team_fits(team, PUSHER_WIDTH_M)
+    with pytest.raises(
+        ScenarioError, match=r"robot\[1\]\.start: robots r1 and r2 \(0\.54 x 0\.18 m each\) overlap"
+    ):
+        check_team_fits(team, PUSHER_WIDTH_M, PUSHER_LENGTH_M)
+
+
+def test_every_built_in_scenario_passes_the_checks_for_the_kinds_it_is_run_with() -> None:
+    from protocol.scenario import check_team_fits
+    from quadteam.kinds import KIND_SPECS, Kind
+
+    for path in sorted(Path(scenarios.__file__).parent.rglob("*.toml")):
+        scenario = load_scenario(path)
+        kinds = [Kind.PUSHER] if path.stem == "three_pushers" else list(Kind)  # three abreast: pushers only
+        for kind in kinds:
+            check_team_fits(scenario, KIND_SPECS[kind].width_m, KIND_SPECS[kind].length_m)
