@@ -637,24 +637,23 @@ def _parse(data: Mapping[str, Any]) -> Scenario:
     )
 
 
-def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>", cut_short: bool = False) -> Scenario:
-    """Validate a decoded TOML document. An error gets the note ``in <source>`` (shown in tracebacks).
-
-    A file's trajectory must end by its duration (else the run would stop before the path does: a mistake
-    in the file). ``cut_short`` lifts that for a run folder's ``scenario.toml``, whose duration is the one
-    that ran, which ``--duration`` may have made shorter on purpose.
-    """
+def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
+    """Validate a decoded TOML document. An error gets the note ``in <source>`` (shown in tracebacks)."""
     try:
-        scenario = _parse(data)
-        if not cut_short:
-            _check_trajectory_ends_in_time(scenario)
-        return scenario
+        return _parse(data)
     except ScenarioError as exc:
         exc.add_note(f"in {source}")
         raise
 
 
-def _check_trajectory_ends_in_time(scenario: Scenario) -> None:
+def check_trajectory_ends_in_time(scenario: Scenario) -> None:
+    """Raise ScenarioError naming ``trajectory.times[k]`` if the trajectory ends after the duration: the run
+    would stop before the path does, a mistake in a scenario file.
+
+    Not part of loading: a run cut short on purpose (``--duration``, the tests' short runs of a long path,
+    a run folder's ``scenario.toml`` that says the duration that ran) is a valid scenario. ``quadteam run``
+    and ``quadteam compare`` check the file as written, before their overrides.
+    """
     times = scenario.trajectory.times_s
     if times and times[-1] > scenario.duration_s:
         raise ScenarioError(
@@ -674,14 +673,14 @@ def _resolve(path_or_name: str | Path) -> Path:
     return scenarios.builtin_path(path_or_name)
 
 
-def load_scenario(path_or_name: str | Path, cut_short: bool = False) -> Scenario:
+def load_scenario(path_or_name: str | Path) -> Scenario:
     """Read and validate a scenario file, or the built-in scenario of that name (see ``scenarios``).
 
     A missing or unreadable file, bytes that are not UTF-8 and a TOML syntax error all raise ScenarioError
     with the file's path as the field.
     """
     path = _resolve(path_or_name)
-    return parse_scenario(_read_toml(path), source=str(path), cut_short=cut_short)
+    return parse_scenario(_read_toml(path), source=str(path))
 
 
 _TOP_LEVEL_OVERRIDES = (("duration", "duration_s"), ("seed", "seed"))
@@ -695,7 +694,7 @@ def effective_scenario_text(text: str, scenario: Scenario) -> str:
     The run folder keeps this, not the file as it was, so that it says what ran. Everything else of the text
     (comments, layout) is kept. Raises ValueError if ``scenario`` differs from the text beyond those keys.
     """
-    written = parse_scenario(tomllib.loads(text), cut_short=True)
+    written = parse_scenario(tomllib.loads(text))
     if replace(written, duration_s=scenario.duration_s, seed=scenario.seed) != scenario:
         raise ValueError("the scenario differs from its file beyond duration and seed")
     lines = text.splitlines()
@@ -710,7 +709,7 @@ def effective_scenario_text(text: str, scenario: Scenario) -> str:
         lines = [line if i < end and pattern.match(old) else old for i, old in enumerate(lines)]
     result = "\n".join(lines) + "\n"
     # a key written in a way the rewrite missed
-    if parse_scenario(tomllib.loads(result), cut_short=True) != scenario:
+    if parse_scenario(tomllib.loads(result)) != scenario:
         raise ValueError("could not rewrite the scenario's duration and seed in its text")
     return result
 

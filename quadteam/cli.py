@@ -13,7 +13,7 @@ from pathlib import Path
 
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, number_list, setup_logging
-from protocol.scenario import load_scenario
+from protocol.scenario import check_trajectory_ends_in_time, load_scenario
 from quadteam.bench import format_results, run_bench
 from quadteam.bench_allocation import format_timings, time_allocation
 from quadteam.compare import Variation, run_comparison
@@ -212,7 +212,9 @@ def _sweep(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     log = logging.getLogger("quadteam")
     try:
-        scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
+        written = load_scenario(args.scenario)
+        check_trajectory_ends_in_time(written)  # the file as written: --duration may cut a run short
+        scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         options = RunOptions(
             robots=args.robots,
             out_dir=args.out,
@@ -250,7 +252,9 @@ def _run(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     log = logging.getLogger("quadteam")
     try:
-        scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
+        written = load_scenario(args.scenario)
+        check_trajectory_ends_in_time(written)
+        scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         variations = [Variation.parse(text) for text in args.vary]
         options = RunOptions(robots=args.robots, log_level=args.log_level, progress=not args.no_progress)
         out = args.out or Path("runs") / f"{scenario.name}-compare-{datetime.now():%Y%m%d-%H%M%S}"

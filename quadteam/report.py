@@ -83,7 +83,7 @@ def load_run_scenario(out_dir: Path, scenario: Scenario | None = None) -> Scenar
     path = out_dir / SCENARIO_NAME
     if not path.is_file():
         raise ReportError(f"{path}: missing; the report needs the scenario the run used")
-    return load_scenario(path, cut_short=True)  # its duration is the one that ran: maybe cut by --duration
+    return load_scenario(path)
 
 
 def _written_metrics(out_dir: Path) -> dict[str, Any]:

@@ -527,7 +527,7 @@ def test_the_effective_text_says_the_overridden_duration_and_seed_and_keeps_the_
     text = scenarios.builtin_path("push_line").read_text()
     ran = load_scenario("push_line").with_overrides(duration_s=3.0, seed=7)
     effective = effective_scenario_text(text, ran)
-    assert parse_scenario(tomllib.loads(effective), cut_short=True) == ran  # 3 s of a 21 s path
+    assert parse_scenario(tomllib.loads(effective)) == ran  # 3 s of a 21 s path
     assert "duration = 3.0  # overridden for this run (the file says 22.0)" in effective
     changed = [line for line in effective.splitlines() if line not in text.splitlines()]
     assert len(changed) == 2  # the two overridden lines, every comment and table kept
@@ -548,11 +548,13 @@ PUSHER_WIDTH_M, PUSHER_LENGTH_M = 0.18, 0.54
 def test_a_trajectory_ending_after_the_duration_is_an_error_naming_its_last_time() -> None:
     doc = heavy_join()
     doc["duration"] = 20.0  # the path's last waypoint is at 25 s
+    from protocol.scenario import check_trajectory_ends_in_time
+
+    scenario = parse_scenario(doc)  # loads: a run may be cut short on purpose
     with pytest.raises(
         ScenarioError, match=r"trajectory\.times\[1\]: the trajectory ends at 25 s, after the "
     ):
-        parse_scenario(doc)
-    assert parse_scenario(doc, cut_short=True).duration_s == 20.0  # a run folder's: cut by --duration
+        check_trajectory_ends_in_time(scenario)
 
 
 def test_a_robot_inside_the_object_at_its_initial_pose_is_an_error_even_where_the_path_starts_elsewhere() -> (
@@ -604,3 +606,18 @@ def test_every_built_in_scenario_passes_the_checks_for_the_kinds_it_is_run_with(
         kinds = [Kind.PUSHER] if path.stem == "three_pushers" else list(Kind)  # three abreast: pushers only
         for kind in kinds:
             check_team_fits(scenario, KIND_SPECS[kind].width_m, KIND_SPECS[kind].length_m)
+
+
+def test_quadteam_run_refuses_a_file_whose_trajectory_ends_after_its_duration_before_starting_anything(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    from quadteam.cli import main
+
+    from worlds import write_scenario
+
+    path = write_scenario(tmp_path / "short.toml", duration=2.0)  # its line ends at 4 s
+    assert main(["run", str(path), "--robots", "pusher", "--out", str(tmp_path / "run")]) == 2
+    assert (
+        "trajectory.times[1]: the trajectory ends at 4 s, after the scenario's duration (2 s)" in caplog.text
+    )
+    assert not (tmp_path / "run").exists()
