@@ -10,9 +10,7 @@ signal comes first, it still writes the metrics of what it recorded, and exits 1
 from __future__ import annotations
 
 import argparse
-import json
 import logging
-import shutil
 import sys
 import threading
 import time
@@ -23,11 +21,11 @@ import zenoh
 
 from protocol.errors import FieldError
 from protocol.messages import Message, WorldEvent
-from protocol.process import add_logging_args, on_stop_signal, setup_logging
-from protocol.scenario import Scenario, load_scenario
+from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
+from protocol.scenario import Scenario, effective_scenario_text, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
-from quadteam.metrics import compute_metrics
-from quadteam.recorder import Recorder, read_records
+from quadteam.metrics import compute_metrics, write_json
+from quadteam.recorder import LogError, Recorder, read_records
 
 log = logging.getLogger("record")
 
@@ -75,8 +73,9 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
     """Record until the run is over, write the report; the exit code (0, or 1 if the simulator vanished)."""
     out = options.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    if Path(source).is_file():
-        shutil.copyfile(source, out / "scenario.toml")
+    if Path(source).is_file():  # the scenario as recorded, with the --seed and --duration it was given
+        text = effective_scenario_text(Path(source).read_text(), scenario)
+        (out / "scenario.toml").write_text(text)
     watch = RunWatch()
     on_stop_signal(watch.done.set)
     keys = session_options.keys
@@ -98,8 +97,12 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
         recorder.close()
     finally:
         session.close()
-    metrics = compute_metrics(scenario, read_records(out / "run.mcap"), time.monotonic() - wall0)
-    (out / "metrics.json").write_text(json.dumps(metrics.to_json(), indent=2) + "\n")
+    try:
+        metrics = compute_metrics(scenario, read_records(out / "run.mcap"), time.monotonic() - wall0)
+    except LogError as exc:  # nothing of the run came: a report would be all n/a
+        log.error("%s; no report written", exc)
+        return 1
+    write_json(out / "metrics.json", metrics.to_json())
     log.info("%d messages recorded; report: %s", recorder.count, out / "metrics.json")
     if watch.ended is not None:
         log.info("run ended: %s", watch.ended)
@@ -112,15 +115,19 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadteam record", description=__doc__)
+    parser = Parser(prog="quadteam record", description=__doc__)
     parser.add_argument(
         "scenario", help="the scenario the team runs (file or built-in name), for the metrics"
     )
     parser.add_argument("--out", type=Path, required=True, help="folder for run.mcap and metrics.json")
     parser.add_argument(
-        "--seed", type=int, help="the seed the simulator was given, if it overrides the file's"
+        "--seed", type=number(int, 0), help="the seed the simulator was given, if it overrides the file's"
     )
-    parser.add_argument("--duration", type=float, help="the duration the simulator was given, if overridden")
+    parser.add_argument(
+        "--duration",
+        type=number(float, 0, above=True),
+        help="the duration the simulator was given, if overridden",
+    )
     parser.add_argument(
         "--id", default="recorder", help="observer id, as in the simulator's --expect (default: recorder)"
     )
