@@ -22,10 +22,10 @@ caller's: each robot's own limit intersected with a rate limit around its last f
 jump (``0 <= F_lo``). The tolerances are ones the problem can meet: the slack's weight (1e5) is eight orders
 above the force weights, enough for a wrench error well under a millinewton, without the conditioning that
 made 1e7 end at the iteration limit; the objective is scaled by the asked wrench's size, so a wrench far out
-of reach converges as fast as a small one; a solve that does not converge is reported and its last answer
-held. The heuristic baseline (eq. 28) uses the same QP with d fixed: substituting w = d F leaves a QP in
-x = [F (n), sigma (3)] with moment arms ``r_i0 x n_i - d_i`` (pinning w between equal bounds instead makes
-the solver crawl: tens of thousands of iterations).
+of reach converges as fast as a small one. A solve that does not converge is tried once more from a cold
+start, then reported and its last answer held. The heuristic baseline (eq. 28) uses the same QP with d
+fixed: substituting w = d F leaves a QP in x = [F (n), sigma (3)] with moment arms ``r_i0 x n_i - d_i``
+(pinning w between equal bounds instead makes the solver crawl: tens of thousands of iterations).
 """
 
 from __future__ import annotations
@@ -178,6 +178,11 @@ class Allocator:
             d_prev = np.asarray(previous_offset_m, float)[active]
             d_fixed = None if fixed_offset_m is None else np.asarray(fixed_offset_m, float)[active]
             f_a, d_a, status = self._solve(a_sites, wrench_body, f_prev, d_prev, d_fixed)
+            if status != SOLVED:
+                # warm-started from the last answer, proxsuite now and then ends "primal infeasible" on this
+                # always-feasible problem (a contact window a few millimetres wide); a cold start solves it
+                self._qp = None
+                f_a, d_a, status = self._solve(a_sites, wrench_body, f_prev, d_prev, d_fixed)
             solved = status == SOLVED
             if not solved:  # hold the last answer, within this tick's bounds
                 f_a = np.clip(f_prev, [s.force_min_n for s in a_sites], [s.force_limit_n for s in a_sites])

@@ -136,3 +136,21 @@ def test_non_finite_wrench_is_refused_naming_it() -> None:
 def test_negative_weight_is_refused() -> None:
     with pytest.raises(ValueError, match="gamma2: must be a finite number >= 0"):
         AllocationWeights(gamma2=-1.0)
+
+
+def test_a_warm_start_that_fails_is_retried_cold_before_anything_is_held(monkeypatch) -> None:
+    # proxsuite, warm-started, now and then calls this always-feasible QP primal infeasible (seen on random
+    # scenario 3: 13 allocations held); the cold retry must answer instead
+    sites, allocator = TEAMS[3], Allocator()
+    first = allocator.allocate(sites, np.array([30.0, 5.0, 0.5]), np.zeros(3), np.zeros(3))
+    solve, warm = Allocator._solve, []
+
+    def warm_starts_fail(self, *args):
+        warm.append(self._qp is not None)
+        force, offset, status = solve(self, *args)
+        return force, offset, "PROXQP_PRIMAL_INFEASIBLE" if warm[-1] else status
+
+    monkeypatch.setattr(Allocator, "_solve", warm_starts_fail)
+    result = allocator.allocate(sites, np.array([31.0, 5.0, 0.5]), first.force_n, first.offset_m)
+    assert warm == [True, False] and result.solved
+    np.testing.assert_allclose(result.residual, 0.0, atol=1e-4)
