@@ -34,9 +34,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
 
 from protocol.errors import FieldError
+from protocol.qp import proxqp  # the scalar build: answers independent of the heap layout (issue 16)
 
 MIN_FORCE_FOR_OFFSET_N = 1e-3
 SOLVED = "PROXQP_SOLVED"
@@ -142,7 +142,7 @@ class Allocator:
     def __init__(self, weights: AllocationWeights | None = None, max_iter: int = 1000) -> None:
         self.weights = weights or AllocationWeights()
         self.max_iter = max_iter
-        self._qp: proxsuite.proxqp.dense.QP | None = None
+        self._qp: proxqp.dense.QP | None = None
         self._shape = (-1, -1)
 
     def allocate(
@@ -237,11 +237,11 @@ class Allocator:
             l_in, u_in = minima, limits
         shape = (nx, len(ineq))
         if self._qp is None or self._shape != shape:
-            self._qp = proxsuite.proxqp.dense.QP(nx, 3, len(ineq))
+            self._qp = proxqp.dense.QP(nx, 3, len(ineq))
             self._qp.settings.eps_abs = 1e-7
             self._qp.settings.eps_rel = 0.0
             self._qp.settings.max_iter = self.max_iter
-            self._qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            self._qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             self._qp.init(hess, grad, eq, wrench, ineq, l_in, u_in)
             self._shape = shape
         else:

@@ -36,7 +36,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-import proxsuite
+
+from protocol.qp import proxqp  # the scalar build: answers independent of the heap layout (issue 16)
 
 N_STATES = 15
 GRAVITY_MPS2 = 9.81
@@ -199,7 +200,7 @@ class MpcSolution(NamedTuple):
 
 
 class _Qp(NamedTuple):
-    solver: proxsuite.proxqp.dense.QP
+    solver: proxqp.dense.QP
     c: np.ndarray
     """(5k, 3k) friction rectangle and normal force rows, block-diagonal"""
     lower: np.ndarray
@@ -293,8 +294,8 @@ class ConvexMpc:
     def _qp(self, n_forces: int) -> _Qp:
         if n_forces not in self._qps:
             p = self.params
-            solver = proxsuite.proxqp.dense.QP(3 * n_forces, 0, 5 * n_forces)
-            solver.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START
+            solver = proxqp.dense.QP(3 * n_forces, 0, 5 * n_forces)
+            solver.settings.initial_guess = proxqp.InitialGuess.WARM_START
             solver.settings.max_iter = p.max_iter
             solver.settings.eps_abs = p.eps_abs
             solver.settings.eps_rel = 0.0
@@ -346,7 +347,7 @@ class ConvexMpc:
         # a foot that just touched down starts from its share of the weight, not from zero
         nominal = mass_kg * GRAVITY_MPS2 * n / k
         warm[2::3] = np.where(warm[2::3] > 0, warm[2::3], nominal)
-        if qp.solver.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_NOT_RUN:
+        if qp.solver.results.info.status == proxqp.QPSolverOutput.PROXQP_NOT_RUN:
             qp.solver.init(h, g, None, None, qp.c, qp.lower, qp.upper)
         elif qp.mu != self.mu:  # the belief in the ground's friction moved: new rows, same structure
             qp = self._qps[k] = qp._replace(c=np.kron(np.eye(k), self._friction_rows(self.mu)), mu=self.mu)
