@@ -203,6 +203,21 @@ class AdaptiveController:
     psi_hat: np.ndarray = field(default_factory=lambda: np.zeros(N_PSI))
     s_delta: np.ndarray = field(default_factory=lambda: np.zeros(3))
     """(3,) the part of s that the deficits delivered so far explain"""
+    r_prior: tuple[float, float] = (0.0, 0.0)
+    """r_p assumed for the centre of pressure before any learning: p minus the footprint's centroid, body
+    frame, m (see object_model); known from the outline, not the truth"""
+
+    @classmethod
+    def with_centroid_prior(
+        cls, gains: AdaptiveGains, footprint_about_p: tuple[float, ...]
+    ) -> AdaptiveController:
+        """A controller that assumes the COM under the centroid of ``footprint_about_p`` (x0, x1, y0, y1):
+        in Theta_hat's initial moments and in the friction's centre of pressure."""
+        x0, x1, y0, y1 = footprint_about_p
+        r_x, r_y = -0.5 * (x0 + x1), -0.5 * (y0 + y1)
+        m, inertia = 2.0, 0.3
+        theta = np.array([m, m * r_x, m * r_y, inertia + m * (r_x * r_x + r_y * r_y)])
+        return cls(gains, theta_hat=theta, r_prior=(r_x, r_y))
 
     def __post_init__(self) -> None:
         self.theta_hat, self.psi_hat = self.bounds.project(
@@ -228,7 +243,7 @@ class AdaptiveController:
         g = self.gains
         s, qd_r, qdd_r = composite_error(q, qd, desired, g.lambda_per_s)
         y_theta = regressor(q, qd, qd_r, qdd_r)  # (3, 4)
-        y_psi = friction_regressor(q, friction_velocity(qd, qd_r))  # (3, 6): compensation and adaptation
+        y_psi = friction_regressor(q, friction_velocity(qd, qd_r), self.r_prior)  # (3, 6): both uses
         k_d = np.asarray(g.k_d)
         wrench = y_theta @ self.theta_hat + y_psi @ self.psi_hat - k_d * s
         h_hat = nominal_inertia(self.theta_hat, q)

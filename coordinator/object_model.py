@@ -15,7 +15,11 @@ of pressure lies below the COM, so the force ``-mu m g u`` (u the unit velocity)
 moment about p is ``mu g (m rho) x u``; the pushers must supply its opposite, ``mu g (u x m rho)``, linear in
 the two signed parameters ``mu g m r_p`` (body frame). Without these columns a reference point far from the
 COM leaves a moment that no parameter can explain, and the controller turns the object the wrong way while it
-slides.
+slides. Before any learning the COM is assumed under the footprint's centroid (``r_prior``, what the outline
+says): the Coulomb column carries that moment, and the two signed parameters learn only how far the COM lies
+off the centroid (at most 35 % of the half-size in the random scenarios, where p may lie anywhere on the
+object). Learning the whole lever from zero, a reference point 0.5 m off the centroid turned the object
+0.36 rad off its path while the moment estimate caught up (random pusher scenario 20).
 """
 
 from __future__ import annotations
@@ -65,29 +69,42 @@ def regressor(q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray, qdd_r: np.ndarray
     )
 
 
-def friction_regressor(q: np.ndarray, qd: np.ndarray, eps_v: float = 0.02, eps_w: float = 0.05) -> np.ndarray:
+def friction_regressor(
+    q: np.ndarray,
+    qd: np.ndarray,
+    r_prior: tuple[float, float] = (0.0, 0.0),
+    eps_v: float = 0.02,
+    eps_w: float = 0.05,
+) -> np.ndarray:
     """Y_Psi with ``f_k = Y_Psi Psi`` (eq. 13): the resisting wrench the pushers must overcome at q. (3, 6)
 
-    Columns: Coulomb force along u = v/sqrt(|v|^2 + eps_v^2), viscous force along v, Coulomb torque
-    tanh(w / eps_w), viscous torque w, and the moment of the Coulomb force about p, ``u x R e_x`` and
-    ``u x R e_y`` (a x b = a_x b_y - a_y b_x); v is the velocity of p (m/s), w the yaw rate (rad/s).
+    Columns: Coulomb force along u = v/sqrt(|v|^2 + eps_v^2), with its moment about p were it to act at the
+    assumed centre of pressure ``p - R r_prior``; viscous force along v; Coulomb torque tanh(w / eps_w);
+    viscous torque w; and the moment of the Coulomb force about p from where the COM lies off that assumed
+    point, ``u x R e_x`` and ``u x R e_y`` (a x b = a_x b_y - a_y b_x), so Psi[4:6] = mu g m (r_p - r_prior).
+    v is the velocity of p (m/s), w the yaw rate (rad/s); r_prior (body frame, m) is known, not learnt.
     """
     v = qd[:2]
     unit = v / math.sqrt(float(v @ v) + eps_v**2)
     c, s = math.cos(q[2]), math.sin(q[2])
+    arm_x, arm_y = unit[0] * s - unit[1] * c, unit[0] * c + unit[1] * s
     return np.array(
         [
             [unit[0], v[0], 0.0, 0.0, 0.0, 0.0],
             [unit[1], v[1], 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, math.tanh(qd[2] / eps_w), qd[2], unit[0] * s - unit[1] * c, unit[0] * c + unit[1] * s],
+            [r_prior[0] * arm_x + r_prior[1] * arm_y, 0.0, math.tanh(qd[2] / eps_w), qd[2], arm_x, arm_y],
         ]
     )
 
 
-def sliding_parameters(sliding_force_n: float, theta: np.ndarray) -> np.ndarray:
-    """Psi of pure Coulomb friction with ``mu m g = sliding_force_n`` under the COM of ``theta``. (6,)"""
+def sliding_parameters(
+    sliding_force_n: float, theta: np.ndarray, r_prior: tuple[float, float] = (0.0, 0.0)
+) -> np.ndarray:
+    """Psi of pure Coulomb friction with ``mu m g = sliding_force_n`` under the COM of ``theta``, for the
+    regressor with the assumed centre of pressure ``r_prior``. (6,)"""
     scale = sliding_force_n / theta[0]  # mu g
-    return np.array([sliding_force_n, 0.0, 0.0, 0.0, scale * theta[1], scale * theta[2]])
+    return np.array([sliding_force_n, 0.0, 0.0, 0.0, scale * (theta[1] - theta[0] * r_prior[0]),
+                     scale * (theta[2] - theta[0] * r_prior[1])])  # fmt: skip
 
 
 def true_parameters(mass_kg: float, com_to_p: tuple[float, float], inertia_com: float) -> np.ndarray:

@@ -179,7 +179,7 @@ class Planner:
         self.footprint = footprint_about_p
         self.trajectory = trajectory
         self.controller = (
-            AdaptiveController(config.gains)
+            AdaptiveController.with_centroid_prior(config.gains, footprint_about_p)
             if config.controller == "adaptive"
             else PDController(config.gains)
         )

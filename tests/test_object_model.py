@@ -6,7 +6,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from coordinator.object_model import coriolis_matrix, inertia_matrix, regressor, true_parameters
+from coordinator.adaptive import AdaptiveController, AdaptiveGains
+from coordinator.object_model import (
+    coriolis_matrix,
+    friction_regressor,
+    inertia_matrix,
+    regressor,
+    sliding_parameters,
+    true_parameters,
+)
 
 RNG = np.random.default_rng(7)
 
@@ -70,3 +78,27 @@ def test_model_matches_mujoco_for_a_known_wrench_at_p(trial: int) -> None:
     q, qd, qdd = data.qpos.copy(), data.qvel.copy(), data.qacc.copy()
     modelled = inertia_matrix(theta, q) @ qdd + coriolis_matrix(theta, q, qd) @ qd
     np.testing.assert_allclose(modelled, wrench, atol=1e-8)
+
+
+@pytest.mark.parametrize("trial", range(10))
+def test_the_sliding_wrench_is_the_same_whatever_centre_of_pressure_is_assumed(trial: int) -> None:
+    theta, prior = _random_theta(), tuple(RNG.uniform(-0.6, 0.6, 2))
+    q, qd = RNG.uniform(-3, 3, 3), RNG.uniform(-1, 1, 3)
+    sliding_n = RNG.uniform(5.0, 100.0)
+    plain = friction_regressor(q, qd) @ sliding_parameters(sliding_n, theta)
+    assumed = friction_regressor(q, qd, prior) @ sliding_parameters(sliding_n, theta, prior)
+    np.testing.assert_allclose(assumed, plain, atol=1e-9)
+
+
+def test_a_controller_assuming_the_centroid_needs_no_moment_parameter_for_a_centred_object() -> None:
+    # p at a corner of a 0.8 x 1.2 m box whose COM lies under its centroid: once mu m g is known, the
+    # friction's moment about p is compensated with the two moment parameters still at zero
+    footprint = (0.0, 0.8, 0.0, 1.2)
+    controller = AdaptiveController.with_centroid_prior(AdaptiveGains(), footprint)
+    theta = true_parameters(10.0, (-0.4, -0.6), 1.5)
+    q, qd = np.array([0.3, -0.2, 0.5]), np.array([0.2, 0.1, 0.0])
+    truth = friction_regressor(q, qd) @ sliding_parameters(49.0, theta)
+    assumed = friction_regressor(q, qd, controller.r_prior) @ np.array([49.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(assumed, truth, atol=1e-9)
+    assert abs(truth[2]) > 10.0  # the moment is large: without the prior it would be left to learn
+    np.testing.assert_allclose(controller.theta_hat[1:3] / controller.theta_hat[0], (-0.4, -0.6))
