@@ -47,16 +47,19 @@ on mu m g. Along qd_r alone (desired compensation) the Coulomb force pointed at 
 sliding: when the object lagged sideways that direction turned toward a side no face can push, and the share
 along the path fell below the sliding force (seen: 0.25 m behind at the end of push_line).
 
-Static friction (beyond the paper's model, which has only sliding friction). At rest, friction is whatever
-holds the object, up to mu m g: a resting object says only that mu m g is at least what it is given. So the
-filter has no friction stiffness in it, only the viscous terms D_v (``C_hat + K_D + D_v`` above): when the
-team cannot give what it asks and the object stays put, the deficit explains the lag, and the Coulomb
-estimate rises to the force that is held, not beyond. With the static friction's stiffness in the filter the
-deficit explained nothing at rest and the estimate wound up without bound (heavy_join: 940 N against 88 N,
-the QP asked 600 N of two 36 N robots, and the error still grew after a third joined). And at rest the
-friction estimates do not fall (a falling step is scaled by ``1 - b / (|v| + b)``): an object stopped past
-its target and asked to be pulled back would otherwise teach the law that its friction had vanished. That
-asymmetry departs from the argument above, which holds while the object slides.
+Static friction (beyond the paper's model, which has only sliding friction). At rest friction holds whatever
+it is given, up to mu m g. The filter carries its stiffness D_hat (``object_model.friction_damping``: stiff at
+rest, and while sliding stiff only across the motion), so a resting object explains none of a deficit, eps
+keeps the error, and the friction estimates rise until the push breaks the object away. At rest they stop
+rising once the friction force they ask for (Coulomb and viscous, along the direction it is compensated in)
+reaches the largest force the pushing robots can give together along it (``capacity``): beyond that no push
+can test them. Without that bound two 36 N robots stalled against an 18 kg box wound the Coulomb estimate up
+to 940 N (true 88 N), the QP was asked 600 N, and the error still grew after a third robot joined
+(heavy_join); bounding the Coulomb term alone moved the wind-up to the viscous one. Without the stiffness (the
+deficit explaining the stall), the estimates stopped at the force given even where the team could push
+harder. And at rest the friction estimates do not fall (a falling step is scaled by ``1 - b / (|v| + b)``):
+an object stopped past its target and asked to be pulled back would otherwise teach the law that its friction
+had vanished. The bound and the asymmetry depart from the argument above, which holds while the object slides.
 
 Identifiability: the mass column is driven by the reference acceleration, the Coulomb column by the
 direction of motion. At constant velocity only the sliding force (mu m g, loads included) and its moment are
@@ -74,6 +77,7 @@ from coordinator.object_model import (
     N_PSI,
     N_THETA,
     coriolis_matrix,
+    friction_damping,
     friction_regressor,
     inertia_matrix,
     regressor,
@@ -175,6 +179,22 @@ def rest_weight(qd: np.ndarray, blend_mps: float = FRICTION_BLEND_MPS) -> float:
     return blend_mps / (float(np.hypot(qd[0], qd[1])) + blend_mps)
 
 
+def compensated_n(y_psi: np.ndarray, psi: np.ndarray, direction: np.ndarray) -> float:
+    """The friction force ``Y_Psi psi`` asks for along ``direction`` (its first two entries), N."""
+    v = np.asarray(direction, float)[:2]
+    norm = float(np.hypot(v[0], v[1]))
+    return float((y_psi[:2] @ psi) @ (v / norm)) if norm > 1e-12 else 0.0
+
+
+def team_capacity(capacity: np.ndarray, direction: np.ndarray) -> float:
+    """The largest force the robots can give together along ``direction`` (its first two entries, world),
+    N: ``sum_i max(0, f_i . u)`` for their largest forces f_i (k, 2); 0 for no robot or no direction."""
+    v = np.asarray(direction, float)[:2]
+    norm = float(np.hypot(v[0], v[1]))
+    forces = np.asarray(capacity, float).reshape(-1, 2)
+    return float(np.maximum(forces @ (v / norm), 0.0).sum()) if norm > 1e-12 else 0.0
+
+
 def friction_velocity(qd: np.ndarray, qd_r: np.ndarray, blend_mps: float = FRICTION_BLEND_MPS) -> np.ndarray:
     """The velocity the friction regressor is evaluated at: ``qd + b / (|v| + b) qd_r``, v = qd[:2]. (3,)
 
@@ -232,24 +252,26 @@ class AdaptiveController:
         dt_s: float,
         deficit: np.ndarray | None = None,
         reachable: np.ndarray | None = None,
+        capacity: np.ndarray | None = None,
     ) -> ControlOutput:
         """The wrench for this tick (eq. 14), then one explicit Euler step of the adaptation on P eps.
 
         ``deficit`` (3,): delta over the last ``dt_s``, the wrench asked at the previous tick minus what the
         team delivered of it, world frame (N, N, N m); None or zeros when all was delivered. s_delta takes one
-        implicit Euler step of ``H_hat s_delta' + (C_hat + K_D + D_v) s_delta = -delta`` (stable at
-        any dt_s).
+        implicit Euler step of ``H_hat s_delta' + (C_hat + K_D + D_hat) s_delta = -delta`` (stable at
+        any dt_s). ``reachable`` (3, 3): P. ``capacity`` (k, 2): each pushing robot's largest force, world
+        frame (N; its push direction times its limit), which bounds the Coulomb estimate's growth at rest.
         """
         g = self.gains
         s, qd_r, qdd_r = composite_error(q, qd, desired, g.lambda_per_s)
         y_theta = regressor(q, qd, qd_r, qdd_r)  # (3, 4)
-        y_psi = friction_regressor(q, friction_velocity(qd, qd_r), self.r_prior)  # (3, 6): both uses
+        friction_at = friction_velocity(qd, qd_r)
+        y_psi = friction_regressor(q, friction_at, self.r_prior)  # (3, 6): compensation and adaptation
         k_d = np.asarray(g.k_d)
         wrench = y_theta @ self.theta_hat + y_psi @ self.psi_hat - k_d * s
         h_hat = nominal_inertia(self.theta_hat, q)
         delta = np.zeros(3) if deficit is None else np.asarray(deficit, float)
-        viscous = np.array([self.psi_hat[1], self.psi_hat[1], self.psi_hat[3]])
-        loop = coriolis_matrix(self.theta_hat, q, qd) + np.diag(k_d + viscous)
+        loop = coriolis_matrix(self.theta_hat, q, qd) + np.diag(k_d) + friction_damping(qd, self.psi_hat)
         self.s_delta = np.linalg.solve(h_hat + dt_s * loop, h_hat @ self.s_delta - dt_s * delta)
         eps = s - self.s_delta
         learn = eps if reachable is None else np.asarray(reachable, float) @ eps
@@ -261,6 +283,10 @@ class AdaptiveController:
             # at rest an object says only that friction holds what it is given: its estimates do not fall
             rest = rest_weight(qd)
             psi_step[:4] = np.where(psi_step[:4] < 0, (1.0 - rest) * psi_step[:4], psi_step[:4])
+            if capacity is not None and compensated_n(y_psi, self.psi_hat, friction_at) >= team_capacity(
+                capacity, friction_at
+            ):  # nor rise once they ask for more than the team can push
+                psi_step[:2] = np.where(psi_step[:2] > 0, (1.0 - rest) * psi_step[:2], psi_step[:2])
             self.theta_hat, self.psi_hat = self.bounds.project(theta, self.psi_hat + psi_step)
         return ControlOutput(wrench, s, eps, self.theta_hat.copy(), self.psi_hat.copy())
 
@@ -279,6 +305,7 @@ class PDController:
         dt_s: float,
         deficit: np.ndarray | None = None,
         reachable: np.ndarray | None = None,
+        capacity: np.ndarray | None = None,
     ) -> ControlOutput:
         s, _, _ = composite_error(q, qd, desired, self.gains.lambda_per_s)
         return ControlOutput(-np.asarray(self.gains.k_d) * s, s, s, np.zeros(N_THETA), np.zeros(N_PSI))

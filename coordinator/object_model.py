@@ -97,6 +97,23 @@ def friction_regressor(
     )
 
 
+def friction_damping(qd: np.ndarray, psi: np.ndarray, eps_v: float = 0.02, eps_w: float = 0.05) -> np.ndarray:
+    """The dissipative part of d(Y_Psi(qd) Psi)/d qd: how much more the friction resists a small change of
+    velocity at qd. (3, 3), symmetric positive semi-definite for psi[:4] >= 0.
+
+    Coulomb: ``mu m g (I - v v^T / (|v|^2 + eps_v^2)) / sqrt(|v|^2 + eps_v^2)``: stiff at rest (static
+    friction holds a resting object against small forces), and while sliding stiff only across the motion (a
+    sideways force turns the velocity; along it, Coulomb friction does not grow with speed). Plus the viscous
+    terms and the Coulomb torque's slope. The moment columns (signed) are left out.
+    """
+    v = qd[:2]
+    root = math.sqrt(float(v @ v) + eps_v**2)
+    damping = np.zeros((3, 3))
+    damping[:2, :2] = psi[0] * (np.eye(2) - np.outer(v, v) / root**2) / root + psi[1] * np.eye(2)
+    damping[2, 2] = psi[2] / (eps_w * math.cosh(qd[2] / eps_w) ** 2) + psi[3]
+    return damping
+
+
 def sliding_parameters(
     sliding_force_n: float, theta: np.ndarray, r_prior: tuple[float, float] = (0.0, 0.0)
 ) -> np.ndarray:

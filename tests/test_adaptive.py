@@ -13,6 +13,7 @@ from coordinator.adaptive import (
     ParameterBounds,
     PDController,
     composite_error,
+    friction_velocity,
 )
 from coordinator.object_model import (
     coriolis_matrix,
@@ -212,27 +213,37 @@ def test_mass_estimate_moves_toward_the_truth_on_an_accelerating_path() -> None:
     assert abs(controller.theta_hat[0] - THETA[0]) < 0.5 * abs(start - THETA[0])
 
 
-def _held_at_rest(controller: AdaptiveController, desired_at, delivered, seconds: float, dt: float = 0.01):
+def _held_at_rest(
+    controller: AdaptiveController, desired_at, delivered, seconds: float, capacity=None, dt: float = 0.01
+):
     """The object held still by static friction at the origin while the law asks for ``desired_at(t)``; the
-    team gives ``delivered(wrench)`` and the law hears of the rest as the deficit. Returns the final Psi."""
+    team gives ``delivered(wrench)`` and the law hears of the rest as the deficit. Returns the final Psi and
+    the friction force (N, along x) the estimates then ask for."""
     q, qd, delta = np.zeros(3), np.zeros(3), np.zeros(3)
     for k in range(round(seconds / dt)):
-        out = controller.step(q, qd, desired_at(k * dt), dt, delta)
+        out = controller.step(q, qd, desired_at(k * dt), dt, delta, None, capacity)
         delta = out.wrench - delivered(out.wrench)
-    return controller.psi_hat
+    _, qd_r, _ = composite_error(q, qd, desired_at(seconds), controller.gains.lambda_per_s)
+    asked = friction_regressor(q, friction_velocity(qd, qd_r)) @ controller.psi_hat
+    return controller.psi_hat, float(asked[0])
 
 
-def test_a_stalled_object_teaches_the_friction_that_holds_it_and_no_more() -> None:
+def test_a_stalled_object_raises_the_friction_estimate_no_higher_than_the_team_can_push() -> None:
     # heavy_join before a third robot joins: two robots give at most 72 N, friction holds up to 88 N, and the
-    # path runs away at 0.1 m/s; the object never moves, so all the law may learn is mu m g >= 72 N
+    # path runs away at 0.1 m/s; the object never moves: beyond 72 N no push of theirs can test the estimates
     def away(t: float) -> TrajectorySample:
         return TrajectorySample(np.array([0.1 * t, 0.0, 0.0]), np.array([0.1, 0.0, 0.0]), np.zeros(3))
 
     def two_robots(wrench: np.ndarray) -> np.ndarray:
         return np.array([min(max(wrench[0], 0.0), 72.0), 0.0, 0.0])
 
-    psi = _held_at_rest(AdaptiveController(), away, two_robots, 20.0)
-    assert psi[0] == pytest.approx(72.0, rel=0.1)  # with the stiffness in the filter: 1,286 N
+    strongest = np.array([[36.0, 0.0]] * 2)
+    _, friction_n = _held_at_rest(AdaptiveController(), away, two_robots, 20.0, strongest)
+    # the estimates stop there (the viscous term's share still grows with the reference velocity)
+    assert friction_n == pytest.approx(72.0, rel=0.15)  # unbounded: 1,286 N of Coulomb term alone
+    # a team that could push harder than it does learns on: the estimates climb past what it gives
+    _, friction_n = _held_at_rest(AdaptiveController(), away, two_robots, 20.0, 2 * strongest)
+    assert friction_n > 100.0
 
 
 def test_friction_estimates_do_not_fall_while_the_object_rests_past_its_target() -> None:
@@ -245,5 +256,5 @@ def test_friction_estimates_do_not_fall_while_the_object_rests_past_its_target()
         return np.array([max(wrench[0], 0.0), 0.0, 0.0])
 
     learnt = np.array([50.0, 5.0, 0.0, 0.0, 0.0, 0.0])
-    psi = _held_at_rest(AdaptiveController(psi_hat=learnt.copy()), target, pushers, 10.0)
+    psi, _ = _held_at_rest(AdaptiveController(psi_hat=learnt.copy()), target, pushers, 10.0)
     assert psi[0] >= learnt[0] - 1e-9 and psi[1] >= learnt[1] - 1e-9
