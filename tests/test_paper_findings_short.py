@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
-
 import scenarios
 from protocol.scenario import load_scenario
 from quadteam.compare import Variation, run_comparison
@@ -51,11 +49,6 @@ def test_error_grows_when_the_object_reaches_grass_and_recovers_by_the_end(tmp_p
     assert len(findings) == 3 and not _failed(findings, lockstep), _failed(findings, lockstep)
 
 
-@pytest.mark.xfail(
-    reason="since the rate-limited, debounced allocation and the 36 N pusher limit the error keeps growing "
-    "after r3 joins (measured 1.196 m in the last 5 s against 0.694 m before the join); not yet explained",
-    strict=False,
-)
 def test_error_falls_after_a_third_robot_joins_two_at_their_force_limit(tmp_path: Path) -> None:
     findings, lockstep = _findings("heavy_join", tmp_path)
     assert len(findings) == 3 and not _failed(findings, lockstep), _failed(findings, lockstep)

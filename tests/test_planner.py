@@ -1,5 +1,6 @@
-"""One coordinator tick: robots' slots on the faces, bad input, the heuristic baseline; and the paper's two
-comparisons in closed loop (pushers, in-process)."""
+"""One coordinator tick: robots' slots on the faces, bad input, the heuristic baseline; and the paper's QP
+against heuristic comparison in closed loop (pushers, in-process; adaptive against PD runs over Zenoh in
+tests/test_paper_findings_short.py)."""
 
 from __future__ import annotations
 
@@ -84,14 +85,6 @@ def test_heuristic_moves_the_contact_point_against_the_yaw_error() -> None:
     config = PlannerConfig(allocator="heuristic", heuristic_gain_m_per_rad=1.0)
     _, plan = _plan([_report("r1", 0.0)], q=(0.0, 0.0, -0.1), config=config)
     assert plan.allocation.for_robot("r1").contact_offset_m == pytest.approx(-0.1)
-
-
-def test_adaptive_reaches_the_target_with_loads_dropped_and_pd_does_not() -> None:
-    scenario = load_scenario("adaptive_drop")
-    adaptive = run_closed_loop(scenario, PlannerConfig(controller="adaptive")).final_errors()
-    pd = run_closed_loop(scenario, PlannerConfig(controller="pd")).final_errors()
-    assert adaptive[0] < 0.05 and adaptive[1] < 0.05
-    assert pd[0] > 3 * adaptive[0]
 
 
 @pytest.fixture(scope="module")

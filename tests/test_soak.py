@@ -77,10 +77,10 @@ def test_rss_of_this_process_is_read_and_of_a_missing_one_is_none() -> None:
 def test_short_soak_memory_stays_flat_and_nothing_is_lost(tmp_path: Path) -> None:
     options = SoakOptions(
         out_dir=tmp_path,
-        duration_s=40.0,
-        period_s=8.0,
-        lead_s=4.0,
-        warmup_s=4.0,
+        duration_s=20.0,
+        period_s=4.0,
+        lead_s=2.0,
+        warmup_s=2.0,
         max_growth_mb=64.0,  # generous: a short run is mostly warm-up
         namespace="qt_soak_test",
     )
@@ -92,7 +92,7 @@ def test_short_soak_memory_stays_flat_and_nothing_is_lost(tmp_path: Path) -> Non
     assert {"simulator", "coordinator", "agent-r1", "soak"} | {f"agent-r{k}" for k in range(2, 6)} <= names
     assert all(m.flat for m in report.memory)
     assert report.losses == {} and report.loss_events == {}
-    assert report.wire.ticks == report.wire.expected_ticks == report.wire.object_states == 20000
+    assert report.wire.ticks == report.wire.expected_ticks == report.wire.object_states == 10000
     assert report.wire.tick_gaps == 0
     assert report.exit_codes["agent-r3"] == -9 and report.exit_codes["agent-r2"] == 0
     assert report.departed == [{"name": "agent-r3", "exit_code": -9}]

@@ -44,9 +44,10 @@ def test_success_rate_is_the_fraction_of_successes_and_json_is_strict(tmp_path: 
     assert "Success rate 50 %" in (tmp_path / "sweep.md").read_text()
 
 
-def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
-    assert main(["sweep", "--random", "0", "--out", str(tmp_path)]) == 2
+def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, caplog: pytest.LogCaptureFixture, capsys) -> None:
+    with pytest.raises(SystemExit) as bad_count:  # the parser's one-line refusal (tests/test_cli_numbers.py)
+        main(["sweep", "--random", "0", "--out", str(tmp_path)])
+    assert bad_count.value.code == 2 and "--random" in capsys.readouterr().err
     assert main(["sweep", "--random", "2", "--robots", "tank", "--out", str(tmp_path)]) == 2
     errors = [r.getMessage() for r in caplog.records if r.levelname == "ERROR"]
-    assert len(errors) == 2 and "--random" in errors[0] and "tank" in errors[1]
-    assert all("\n" not in e for e in errors)
+    assert len(errors) == 1 and "tank" in errors[0] and "\n" not in errors[0]

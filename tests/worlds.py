@@ -57,8 +57,8 @@ friction = 0.3
 region = [-20.0, 20.0, -20.0, 20.0]
 [trajectory]
 kind = "line"
-points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
-times = [0.0, 4.0]
+points = [[0.0, 0.0, 0.0], [{end_x}, 0.0, 0.0]]
+times = [0.0, {end_s}]
 [[robot]]
 id = "r1"
 face = "-x"
@@ -78,8 +78,10 @@ join_at = {join_at}
 
 
 def write_scenario(path: Path, duration: float, late_join_at: float | None = None) -> Path:
-    """A 4 kg box on mu 0.3 with robot r1 behind its -x face (and r2 joining at ``late_join_at``)."""
-    text = SCENARIO.format(duration=duration)
+    """A 4 kg box on mu 0.3 with robot r1 behind its -x face (and r2 joining at ``late_join_at``); its path
+    goes 0.25 m/s along x for up to 4 s, ending by ``duration`` (a path that outlasts the run is refused)."""
+    end_s = min(4.0, duration)
+    text = SCENARIO.format(duration=duration, end_x=0.25 * end_s, end_s=end_s)
     if late_join_at is not None:
         text += LATE_ROBOT.format(join_at=late_join_at)
     path.write_text(text)
