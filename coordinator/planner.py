@@ -56,6 +56,8 @@ class RobotReport:
     """the largest push force the robot says it can give now, N"""
     push_force_n: float | None = None
     """the press its plate measures, N (None: not measured, and what it was allocated is taken as given)"""
+    width_m: float = 0.0
+    """its width across the push direction, m (0: unknown; then robot_spacing_m alone keeps others away)"""
 
     @classmethod
     def from_status(cls, status: AgentStatus) -> RobotReport:
@@ -69,6 +71,7 @@ class RobotReport:
             (status.contact_point[0], status.contact_point[1]),
             status.force_limit_n,
             status.push_force_n,
+            status.width_m,
         )
 
 
@@ -83,7 +86,10 @@ class PlannerConfig:
     edge_margin_m: float = 0.1
     """contact points stay this far from the ends of a face"""
     robot_spacing_m: float = 0.2
-    """contact points of two robots on one face stay this far apart (a robot's width, plus room)"""
+    """contact points of two robots on one face stay at least this far apart, and at least their mean width
+    plus ``side_clearance_m`` (a pusher is 0.18 m wide, an A1 0.30 m)"""
+    side_clearance_m: float = 0.02
+    """room left between the bodies of two robots side by side on a face"""
     offset_rate_mps: float = 0.25
     """how fast a robot can slide its contact point along the face: bounds d's change per tick"""
     heuristic_gain_m_per_rad: float = 2.0
@@ -105,6 +111,7 @@ class PlannerConfig:
             "force_limit_n",
             "edge_margin_m",
             "robot_spacing_m",
+            "side_clearance_m",
             "offset_rate_mps",
             "heuristic_gain_m_per_rad",
             "contact_tolerance_m",
@@ -191,9 +198,16 @@ class Planner:
     def _slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:
         """Each robot's interval of positions along its face (from the face centre, m).
 
-        Robots sharing a face get disjoint intervals split halfway between their nominal points and
-        ``robot_spacing_m`` apart, so the QP can never ask two robots to pass through each other.
+        Robots sharing a face get disjoint intervals split halfway between their nominal points and a gap
+        apart (``robot_spacing_m``, or their mean width and the clearance when that is more), so the QP can
+        never ask two robots to pass through each other.
         """
+
+        def gap(a: RobotReport, b: RobotReport) -> float:
+            return max(
+                self.config.robot_spacing_m, 0.5 * (a.width_m + b.width_m) + self.config.side_clearance_m
+            )
+
         slots: dict[str, tuple[float, float]] = {}
         for name in {r.face for r in reports}:
             room = face(self.footprint, name).half_length_m - self.config.edge_margin_m
@@ -206,13 +220,13 @@ class Planner:
                     lo = max(
                         lo,
                         0.5 * (on_face[i - 1].nominal_offset_m + r.nominal_offset_m)
-                        + 0.5 * self.config.robot_spacing_m,
+                        + 0.5 * gap(on_face[i - 1], r),
                     )
                 if i + 1 < len(on_face):
                     hi = min(
                         hi,
                         0.5 * (r.nominal_offset_m + on_face[i + 1].nominal_offset_m)
-                        - 0.5 * self.config.robot_spacing_m,
+                        - 0.5 * gap(r, on_face[i + 1]),
                     )
                 # the nominal point itself stays allowed, even when robots are closer than the spacing
                 slots[r.robot_id] = (min(lo, r.nominal_offset_m), max(hi, r.nominal_offset_m))

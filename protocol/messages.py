@@ -223,6 +223,8 @@ class AgentStatus(Message):
     """the largest push force this robot can give now (what its drive or its feet's friction allow), N"""
     push_force_n: Annotated[float, Float(0.0, 1000.0)]
     """the press its plate measures along its normal, low-passed (the contact filter's), N: what it gives"""
+    width_m: Annotated[float, Float(0.0, 10.0)]
+    """its width across the push direction, m: how far its neighbours on the face must keep"""
 
 
 @dataclass(frozen=True, slots=True)

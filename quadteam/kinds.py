@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+from robot_agent.a1.behaviour import A1
+from robot_agent.pusher.behaviour import PUSHER
 from robot_agent.pusher.control import PusherGains
 from robot_agent.pusher.description import DEFAULT_PARAMS
 
@@ -48,13 +50,13 @@ class KindSpec:
 KIND_SPECS: dict[Kind, KindSpec] = {
     # PusherController.push_limit_n: its drive's limit less the margin it keeps
     Kind.PUSHER: KindSpec(
-        width_m=2 * DEFAULT_PARAMS.half_width_m,
+        width_m=PUSHER.width_m,
         push_limit_n=PusherGains().push_share * DEFAULT_PARAMS.force_limit_n,
         standoff_m=0.45,
         length_m=2 * DEFAULT_PARAMS.plate_reach_m,
     ),
     # the A1: its plate reaches 0.30 m ahead of the trunk centre (A1Params.plate_reach_m), beyond its feet
-    Kind.A1: KindSpec(width_m=0.30, push_limit_n=40.0, standoff_m=0.9, length_m=0.60),
+    Kind.A1: KindSpec(width_m=A1.width_m, push_limit_n=40.0, standoff_m=0.9, length_m=0.60),
 }
 
 

@@ -55,3 +55,5 @@ class RobotKind:
     name: str
     mjcf: Callable[[], str]
     behaviour: Callable[[WorldInfo, SpawnReply], Behaviour]
+    width_m: float
+    """across its push direction, m: robots side by side on a face need this much room"""

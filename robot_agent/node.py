@@ -323,7 +323,7 @@ class AgentNode:
                 contact_point=decision.contact_point, contact_normal=decision.contact_normal,
                 fallen=decision.fallen, face=self.config.face,
                 nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n,
-                push_force_n=decision.push_force_n)))  # fmt: skip
+                push_force_n=decision.push_force_n, width_m=kind.width_m)))  # fmt: skip
             self._pub_cmd.put(encode(key.sign(
                 robot_id=rid, step=tick.step, q=decision.q, dq=decision.dq, kp=decision.kp, kd=decision.kd,
                 tau=decision.tau)))  # fmt: skip

@@ -84,6 +84,7 @@ EXAMPLES: dict[str, Message] = {
         nominal_offset_m=0.15,
         force_limit_n=40.0,
         push_force_n=12.5,
+        width_m=0.3,
     ),
     "spawn_request": SpawnRequest(
         robot_id="r3", kind="pusher", mjcf="<mujoco/>", initial_pose=(-2.0, 1.0, 0.0), at_step=0

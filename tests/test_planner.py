@@ -50,6 +50,19 @@ def test_two_robots_on_one_face_get_disjoint_slots() -> None:
     assert slots["r1"][1] + 0.2 <= slots["r2"][0] + 1e-12
 
 
+def test_two_a1s_on_one_face_keep_their_bodies_apart() -> None:
+    # A1s are 0.30 m wide: their contact points keep 0.32 m apart; pushers (0.18 m) keep the 0.2 m spacing
+    planner = Planner(PlannerConfig(robot_spacing_m=0.2), FOOTPRINT, STILL)
+    a1s = [
+        dataclasses.replace(_report(r, off, limit_n=40.0), width_m=0.3)
+        for r, off in (("r1", -0.2), ("r2", 0.2))
+    ]
+    slots = planner._slots(a1s)
+    assert slots["r2"][0] - slots["r1"][1] == pytest.approx(0.32)
+    pushers = [dataclasses.replace(r, width_m=0.18) for r in a1s]
+    assert planner._slots(pushers)["r2"][0] - planner._slots(pushers)["r1"][1] == pytest.approx(0.2)
+
+
 def test_offsets_change_at_most_at_the_configured_rate() -> None:
     planner = Planner(PlannerConfig(offset_rate_mps=0.2), FOOTPRINT, STILL)
     reports = [_report("r1", 0.0)]

@@ -32,4 +32,6 @@ class A1Behaviour:
         )  # fmt: skip
 
 
-A1 = RobotKind("a1", a1_mjcf, A1Behaviour)
+A1_WIDTH_M = 0.30
+"""the A1's trunk with its legs in, across its push direction"""
+A1 = RobotKind("a1", a1_mjcf, A1Behaviour, A1_WIDTH_M)

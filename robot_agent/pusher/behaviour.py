@@ -7,7 +7,7 @@ import numpy as np
 from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
 from robot_agent.behaviour import Decision, RobotKind
 from robot_agent.pusher.control import PusherController
-from robot_agent.pusher.description import pusher_mjcf
+from robot_agent.pusher.description import DEFAULT_PARAMS, pusher_mjcf
 
 
 class PusherBehaviour:
@@ -29,4 +29,4 @@ class PusherBehaviour:
         )  # fmt: skip
 
 
-PUSHER = RobotKind("pusher", pusher_mjcf, PusherBehaviour)
+PUSHER = RobotKind("pusher", pusher_mjcf, PusherBehaviour, 2 * DEFAULT_PARAMS.half_width_m)
