@@ -615,7 +615,8 @@ def test_quadteam_run_refuses_a_file_whose_trajectory_ends_after_its_duration_be
 
     from worlds import write_scenario
 
-    path = write_scenario(tmp_path / "short.toml", duration=2.0)  # its line ends at 4 s
+    path = write_scenario(tmp_path / "short.toml", duration=5.0)  # its line ends at 4 s
+    path.write_text(path.read_text().replace("duration = 5.0", "duration = 2.0"))
     assert main(["run", str(path), "--robots", "pusher", "--out", str(tmp_path / "run")]) == 2
     assert (
         "trajectory.times[1]: the trajectory ends at 4 s, after the scenario's duration (2 s)" in caplog.text
