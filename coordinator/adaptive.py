@@ -174,25 +174,32 @@ FRICTION_BLEND_MPS = 0.03
 """the speed of p below which friction is compensated along qd_r rather than along qd (m/s)"""
 
 
+INITIAL_MASS_KG, INITIAL_INERTIA = 2.0, 0.3
+"""Theta_hat's mass (kg) and yaw inertia about the COM (kg m^2) before any learning"""
+
+
 def rest_weight(qd: np.ndarray, blend_mps: float = FRICTION_BLEND_MPS) -> float:
     """``b / (|v| + b)``, v = qd[:2]: 1 at rest, toward 0 as the object slides faster than b (m/s)."""
     return blend_mps / (float(np.hypot(qd[0], qd[1])) + blend_mps)
 
 
-def compensated_n(y_psi: np.ndarray, psi: np.ndarray, direction: np.ndarray) -> float:
-    """The friction force ``Y_Psi psi`` asks for along ``direction`` (its first two entries), N."""
+def _planar_unit(direction: np.ndarray) -> np.ndarray:
+    """The unit vector along ``direction``'s first two entries; zeros when it has none. (2,)"""
     v = np.asarray(direction, float)[:2]
     norm = float(np.hypot(v[0], v[1]))
-    return float((y_psi[:2] @ psi) @ (v / norm)) if norm > 1e-12 else 0.0
+    return v / norm if norm > 1e-12 else np.zeros(2)
+
+
+def compensated_n(y_psi: np.ndarray, psi: np.ndarray, direction: np.ndarray) -> float:
+    """The friction force ``Y_Psi psi`` asks for along ``direction`` (its first two entries), N."""
+    return float((y_psi[:2] @ psi) @ _planar_unit(direction))
 
 
 def team_capacity(capacity: np.ndarray, direction: np.ndarray) -> float:
     """The largest force the robots can give together along ``direction`` (its first two entries, world),
     N: ``sum_i max(0, f_i . u)`` for their largest forces f_i (k, 2); 0 for no robot or no direction."""
-    v = np.asarray(direction, float)[:2]
-    norm = float(np.hypot(v[0], v[1]))
     forces = np.asarray(capacity, float).reshape(-1, 2)
-    return float(np.maximum(forces @ (v / norm), 0.0).sum()) if norm > 1e-12 else 0.0
+    return float(np.maximum(forces @ _planar_unit(direction), 0.0).sum())
 
 
 def friction_velocity(qd: np.ndarray, qd_r: np.ndarray, blend_mps: float = FRICTION_BLEND_MPS) -> np.ndarray:
@@ -219,7 +226,9 @@ class AdaptiveController:
 
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
     bounds: ParameterBounds = field(default_factory=ParameterBounds)
-    theta_hat: np.ndarray = field(default_factory=lambda: np.array([2.0, 0.0, 0.0, 0.3]))
+    theta_hat: np.ndarray = field(
+        default_factory=lambda: np.array([INITIAL_MASS_KG, 0.0, 0.0, INITIAL_INERTIA])
+    )
     psi_hat: np.ndarray = field(default_factory=lambda: np.zeros(N_PSI))
     s_delta: np.ndarray = field(default_factory=lambda: np.zeros(3))
     """(3,) the part of s that the deficits delivered so far explain"""
@@ -235,8 +244,8 @@ class AdaptiveController:
         in Theta_hat's initial moments and in the friction's centre of pressure."""
         x0, x1, y0, y1 = footprint_about_p
         r_x, r_y = -0.5 * (x0 + x1), -0.5 * (y0 + y1)
-        m, inertia = 2.0, 0.3
-        theta = np.array([m, m * r_x, m * r_y, inertia + m * (r_x * r_x + r_y * r_y)])
+        m = INITIAL_MASS_KG
+        theta = np.array([m, m * r_x, m * r_y, INITIAL_INERTIA + m * (r_x * r_x + r_y * r_y)])
         return cls(gains, theta_hat=theta, r_prior=(r_x, r_y))
 
     def __post_init__(self) -> None:
@@ -260,7 +269,7 @@ class AdaptiveController:
         team delivered of it, world frame (N, N, N m); None or zeros when all was delivered. s_delta takes one
         implicit Euler step of ``H_hat s_delta' + (C_hat + K_D + D_hat) s_delta = -delta`` (stable at
         any dt_s). ``reachable`` (3, 3): P. ``capacity`` (k, 2): each pushing robot's largest force, world
-        frame (N; its push direction times its limit), which bounds the Coulomb estimate's growth at rest.
+        frame (N; its push direction times its limit), which bounds the friction estimates' growth at rest.
         """
         g = self.gains
         s, qd_r, qdd_r = composite_error(q, qd, desired, g.lambda_per_s)
