@@ -1,8 +1,9 @@
 """The coordinator process: a lockstep participant that runs the planner at 100 Hz of simulated time.
 
-Every control tick it answers the simulator's barrier (StepDone); every ``decimation`` ticks it first plans:
-it takes the object's state of that step and the reports (AgentStatus) the robots in the barrier gave at the
-previous step, waiting for them so the run stays deterministic, then publishes the allocation and its log.
+Every ``decimation`` control ticks it plans, then answers the simulator's barrier (StepDone), naming the tick
+it answers next so that the barrier does not wait for it in between. To plan it takes the object's state of
+that step and the reports (AgentStatus) the robots in the barrier gave at the previous step, waiting for them
+so the run stays deterministic, then publishes the allocation and its log.
 """
 
 from __future__ import annotations
@@ -213,9 +214,10 @@ class CoordinatorNode:
         )
         self._token = self.session.liveliness().declare_token(self.keys.node_alive(PARTICIPANT_ID))
         allocation_step = -1
+        answer_from = 0  # the next tick to answer: the first one seen, then only the planning ticks
         previous_robots: tuple[str, ...] = ()
         while not self._stop:
-            tick = self._newest_tick()
+            tick = self._next_tick(backlog=2 * decimation)
             if self._end is not None:
                 log.info("run ended: %s", self._end)
                 return
@@ -248,18 +250,24 @@ class CoordinatorNode:
             previous_robots = tick.robots
             with self._cond:
                 self._last_listed.update(dict.fromkeys(tick.robots, tick.step))
-            self._pub_done.put(
-                encode(
-                    StepDone(participant_id=PARTICIPANT_ID, step=tick.step, allocation_step=allocation_step)
-                )
-            )
+            if tick.step >= answer_from:
+                # the barrier waits for it only at its planning ticks: between them it has nothing to say
+                answer_from = (tick.step // decimation + 1) * decimation
+                done = StepDone(participant_id=PARTICIPANT_ID, step=tick.step,
+                                allocation_step=allocation_step, next_step=answer_from)  # fmt: skip
+                self._pub_done.put(encode(done))
 
-    def _newest_tick(self) -> WorldTick | None:
-        """The newest queued tick (None: woken up to stop); older ones are answered by answering it.
+    def _next_tick(self, backlog: int) -> WorldTick | None:
+        """The next queued tick, in order (None: woken up to stop).
 
-        In lockstep only one tick is outstanding, unless this process was stopped or has just started mid-run.
+        Every tick is looked at, in order, because each says which robots report at the next one. In lockstep
+        at most ``backlog`` ticks can wait here (the barrier waits for this process at each planning tick);
+        more means it was stopped or has just started mid-run: it skips to the newest, whose answer
+        re-admits it to the barrier.
         """
         tick = self._ticks.get()
+        if self._ticks.qsize() <= backlog:
+            return tick
         while tick is not None:
             try:
                 newer = self._ticks.get_nowait()

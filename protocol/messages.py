@@ -148,12 +148,19 @@ class StepDone(Message):
     """A barrier answer from a participant that is not a robot (coordinator, test drivers).
 
     ``allocation_step``: the step stamp of the newest allocation this participant has published (-1: none).
+    ``next_step``: the next tick it will answer; the barrier does not wait for it before then (the
+    coordinator answers only the ticks it plans at).
     """
 
     KIND = "step_done"
     participant_id: Annotated[str, PARTICIPANT_ID]
     step: Step
     allocation_step: Annotated[int, Int(-1)]
+    next_step: Step
+
+    def _check(self, path: str) -> None:
+        if self.next_step <= self.step:
+            raise FieldError(f"{path}.next_step", f"must be after step {self.step}, got {self.next_step}")
 
 
 @dataclass(frozen=True, slots=True)

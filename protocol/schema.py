@@ -27,6 +27,9 @@ class Spec:
         return value
 
 
+_PLAIN_FLOAT = frozenset({float})
+
+
 def _finite(value: Any, path: str) -> float:
     # bool is an int subclass: reject it explicitly so True never passes as 1.0
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
@@ -104,17 +107,22 @@ class Floats(Spec):
     max_n: int = 64
 
     def check(self, value: Any, path: str) -> tuple[float, ...]:
-        if isinstance(value, np.ndarray):
-            if value.ndim != 1:
-                raise FieldError(path, f"expected a 1-D array, got shape {value.shape}")
-            value = value.tolist()
-        if isinstance(value, str | bytes) or not isinstance(value, Sequence):
-            raise FieldError(path, f"expected a list of numbers, got {type(value).__name__}")
+        if type(value) is not tuple and type(value) is not list:  # the usual two, without the ABC checks
+            if isinstance(value, np.ndarray):
+                if value.ndim != 1:
+                    raise FieldError(path, f"expected a 1-D array, got shape {value.shape}")
+                value = value.tolist()
+            elif isinstance(value, str | bytes) or not isinstance(value, Sequence):
+                raise FieldError(path, f"expected a list of numbers, got {type(value).__name__}")
         if self.n is not None and len(value) != self.n:
             raise FieldError(path, f"expected {self.n} numbers, got {len(value)}")
         if not self.min_n <= len(value) <= self.max_n:
             raise FieldError(path, f"expected {self.min_n} to {self.max_n} numbers, got {len(value)}")
-        return tuple(_finite(v, f"{path}[{i}]") for i, v in enumerate(value))
+        items = tuple(value)
+        # the common case, checked in C: plain finite floats (what msgpack decodes and numpy's tolist gives)
+        if set(map(type, items)) <= _PLAIN_FLOAT and all(map(math.isfinite, items)):
+            return items
+        return tuple(_finite(v, f"{path}[{i}]") for i, v in enumerate(items))
 
     def to_wire(self, value: tuple[float, ...]) -> list[float]:
         return list(value)

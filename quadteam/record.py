@@ -82,7 +82,7 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
     session = open_session(session_options)
     wall0 = time.monotonic()
     try:
-        recorder = Recorder(session, keys, out / "run.mcap", watch.on_message)
+        recorder = Recorder(session, keys, out / "run.mcap", watch.on_message, watched=("world/events",))
         simulator = session.liveliness().declare_subscriber(
             keys.simulator_alive, watch.on_simulator, history=True
         )

@@ -49,7 +49,9 @@ class Record:
 class Recorder:
     """Subscribes to ``keys.everything`` and appends every sample to ``path``.
 
-    ``on_message`` (optional) sees each decoded message on the Zenoh thread: keep it short.
+    ``on_message`` (optional) sees each decoded message on the Zenoh thread: keep it short. ``watched``
+    (key suffixes, e.g. ``("world/events",)``) limits it to those keys; None: every key. Everything else is
+    written as it came, undecoded: decoding a team's whole traffic took a quarter of a core.
     """
 
     def __init__(
@@ -58,6 +60,7 @@ class Recorder:
         keys: Keys,
         path: Path,
         on_message: Callable[[str, Message], None] | None = None,
+        watched: tuple[str, ...] | None = None,
     ) -> None:
         self._file: BinaryIO = path.open("wb")
         self._writer = Writer(self._file, use_chunking=False)
@@ -66,6 +69,7 @@ class Recorder:
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()
         self._on_message = on_message
+        self._watched = None if watched is None else tuple(f"/{suffix}" for suffix in watched)
         self.count = 0
         self.undecodable = 0
         self._closed = False
@@ -89,7 +93,7 @@ class Recorder:
             if time.monotonic() - self._last_flush > FLUSH_PERIOD_S:
                 self._file.flush()
                 self._last_flush = time.monotonic()
-        if self._on_message is not None:
+        if self._on_message is not None and (self._watched is None or key.endswith(self._watched)):
             try:
                 message = decode(payload)
             except DecodeError:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from coordinator.planner import ALLOCATORS, CONTROLLERS
 from protocol.keys import Keys
-from protocol.messages import Message, ObjectState, WorldTick
+from protocol.messages import Message, ObjectState
 from protocol.scenario import RobotSpec, Scenario, check_team_fits, push_direction_warnings
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
@@ -121,21 +121,23 @@ class Progress:
         self.error_m = math.nan
         self._wall0: float | None = None
         self._last = 0.0
+        self._newest: ObjectState | None = None
 
     def on_message(self, _key: str, message: Message) -> None:
-        if isinstance(message, WorldTick):
+        if isinstance(message, ObjectState):
             if self._wall0 is None:
                 self._wall0 = time.monotonic()
-            self.sim_time_s = message.sim_time_s
-        elif isinstance(message, ObjectState):
-            q_d = self.trajectory.sample(message.sim_time_s).q
-            self.error_m = math.hypot(message.pose[0] - q_d[0], message.pose[1] - q_d[1])
+            self._newest = message  # the error is worked out when shown, not at every tick
 
     def show(self, final: bool = False) -> None:
         now = time.monotonic()
         if not self.enabled or (now - self._last < (0.5 if self.tty else 5.0) and not final):
             return
         self._last = now
+        if (state := self._newest) is not None:
+            self.sim_time_s = state.sim_time_s
+            q_d = self.trajectory.sample(state.sim_time_s).q
+            self.error_m = math.hypot(state.pose[0] - q_d[0], state.pose[1] - q_d[1])
         wall = now - self._wall0 if self._wall0 is not None else 0.0
         rtf = self.sim_time_s / wall if wall > 0 else 0.0
         frac = min(1.0, self.sim_time_s / self.duration_s)
@@ -176,7 +178,7 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     session = open_session(SessionOptions(connect=(endpoint,), namespace=options.namespace))
     progress = Progress(scenario, options.progress)
     keys = Keys(options.namespace)
-    recorder = Recorder(session, keys, out / "run.mcap", progress.on_message)
+    recorder = Recorder(session, keys, out / "run.mcap", progress.on_message, watched=("object/state",))
     token = session.liveliness().declare_token(keys.observer_alive(RECORDER_ID))
     wall0 = time.monotonic()
     failure: str | None = None

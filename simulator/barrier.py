@@ -13,6 +13,10 @@ from dataclasses import dataclass, field
 @dataclass(slots=True)
 class Member:
     consecutive_misses: int = 0
+    next_step: int = 0
+    """the first tick this member must answer: a participant that acts every few ticks (the coordinator
+    plans at 100 Hz of a 500 Hz clock) says in each answer when it answers next, and is not waited for
+    in between"""
 
 
 @dataclass(slots=True)
@@ -40,16 +44,20 @@ class Barrier:
         self._waiting.discard(participant)
 
     def open(self, step: int) -> None:
-        """Start waiting for every member's answer to ``step``."""
+        """Start waiting for the answer to ``step`` of every member due to answer it."""
         self.step = step
-        self._waiting = set(self.members)
+        self._waiting = {p for p, m in self.members.items() if m.next_step <= step}
 
-    def answer(self, participant: str, step: int) -> bool:
-        """Record an answer; False if it is stale, from the future, or from a non-member."""
+    def answer(self, participant: str, step: int, next_step: int | None = None) -> bool:
+        """Record an answer; False if it is stale, from the future, or from a non-member.
+
+        ``next_step``: the next tick the participant will answer (None: the next one, ``step + 1``).
+        """
         member = self.members.get(participant)
         if member is None or step != self.step:
             return False
         member.consecutive_misses = 0
+        member.next_step = max(step + 1, next_step if next_step is not None else step + 1)
         self._waiting.discard(participant)
         return True
 

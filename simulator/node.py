@@ -217,12 +217,12 @@ class SimulatorNode:
         elif kind == "step_done":
             if payload.participant_id not in self.alive_nodes:
                 self._reject(f"step_done from {payload.participant_id!r}, which has no liveliness token")
-            elif self.barrier.answer(payload.participant_id, payload.step):
+            elif self.barrier.answer(payload.participant_id, payload.step, payload.next_step):
                 self.allocation_step = max(self.allocation_step, payload.allocation_step)
             elif payload.participant_id not in self.barrier.members and self._readmissible(payload.step):
                 # dropped for missing deadlines, answering again (it was stopped, slow, or cut off)
                 self.barrier.admit(payload.participant_id)
-                self.barrier.answer(payload.participant_id, payload.step)
+                self.barrier.answer(payload.participant_id, payload.step, payload.next_step)
                 self.allocation_step = max(self.allocation_step, payload.allocation_step)
                 self.counters["readmitted_nodes"] += 1
                 log.info("%s re-admitted to the barrier at step %d", payload.participant_id, payload.step)

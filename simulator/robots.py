@@ -58,6 +58,7 @@ class RobotSlot:
     actuator_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (n,)
     plate_geoms: frozenset[int] = frozenset()
     foot_geoms: tuple[int, ...] = ()
+    contact_geom: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (ngeom,): plate or foot
     command: np.ndarray | None = None  # (5, n): q, dq, kp, kd, tau; None until the first command
     last_command_step: int = -1
     root_free: bool = False
@@ -76,6 +77,8 @@ class RobotSlot:
         mine = [(g, n[len(prefix) :]) for g, n in names if n.startswith(prefix)]
         self.plate_geoms = frozenset(g for g, n in mine if n.startswith("push_plate"))
         self.foot_geoms = tuple(g for g, n in mine if n.startswith("foot"))
+        self.contact_geom = np.zeros(model.ngeom, bool)
+        self.contact_geom[[*self.plate_geoms, *self.foot_geoms]] = True
 
     def root_name(self, model: mujoco.MjModel) -> str:
         for b in range(1, model.nbody):

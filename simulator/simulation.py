@@ -188,11 +188,18 @@ class Simulation:
             self._rebuild((*self.additions, load))
             self._loads += 1
             events.append(f"{load_name(load.index)} dropped ({drop.mass_kg} kg)")
+        # the whole team's motors at once: one gather and one law per physics step, not one per robot
+        slots = list(self.robots.values())
+        if slots:
+            qpos_adr = np.concatenate([s.qpos_adr for s in slots])
+            dof_adr = np.concatenate([s.dof_adr for s in slots])
+            actuators = np.concatenate([s.actuator_ids for s in slots])
+            limits = np.concatenate([s.torque_limits for s in slots])
+            command = np.concatenate([_command_or_off(s) for s in slots], axis=1)  # (5, n_team)
         for _ in range(self.decimation):
-            for slot in self.robots.values():
-                q = self.data.qpos[slot.qpos_adr]
-                dq = self.data.qvel[slot.dof_adr]
-                self.data.ctrl[slot.actuator_ids] = motor_torque(slot.command, q, dq, slot.torque_limits)
+            if slots:
+                q, dq = self.data.qpos[qpos_adr], self.data.qvel[dof_adr]
+                self.data.ctrl[actuators] = motor_torque(command, q, dq, limits)
             mujoco.mj_step(self.model, self.data)
         self.step += 1
         return events
@@ -217,9 +224,11 @@ class Simulation:
         plate = np.zeros(3)
         feet = np.zeros(len(slot.foot_geoms))
         local = np.empty(6)
-        for i in range(self.data.ncon):
+        pairs = self.data.contact.geom  # (ncon, 2): only this robot's contacts are looked at one by one
+        mine = slot.contact_geom[pairs].any(axis=1)
+        for i in np.flatnonzero(mine).tolist():
             contact = self.data.contact[i]
-            g1, g2 = contact.geom1, contact.geom2
+            g1, g2 = int(pairs[i, 0]), int(pairs[i, 1])
             on_plate = g1 in slot.plate_geoms or g2 in slot.plate_geoms
             foot = (
                 slot.foot_geoms.index(g1)
@@ -269,6 +278,11 @@ class Simulation:
             object_height_m=self.scenario.object.size[2],
             robots=tuple(self.robots),
         )
+
+
+def _command_or_off(slot: RobotSlot) -> np.ndarray:
+    """(5, n) rows q, dq, kp, kd, tau of ``slot``'s held command; all zero (no torque) before its first."""
+    return slot.command if slot.command is not None else np.zeros((5, len(slot.joint_names)))
 
 
 def _mount_name(robot_id: str) -> str:

@@ -135,7 +135,10 @@ class Driver:
         self._pub_done.put(
             encode(
                 StepDone(
-                    participant_id=self.participant, step=tick.step, allocation_step=self._allocation_step
+                    participant_id=self.participant,
+                    step=tick.step,
+                    allocation_step=self._allocation_step,
+                    next_step=tick.step + 1,
                 )
             )
         )

@@ -47,7 +47,7 @@ EXAMPLES: dict[str, Message] = {
         kd=(0.5, 0.5, 0.5),
         tau=(0.0, 1.0, -1.0),
     ),
-    "step_done": StepDone(participant_id="coordinator", step=12, allocation_step=10),
+    "step_done": StepDone(participant_id="coordinator", step=12, allocation_step=10, next_step=15),
     "allocation": Allocation(
         step=10,
         sim_time_s=0.02,

@@ -71,3 +71,26 @@ def test_dropping_mid_tick_can_complete_it() -> None:
     barrier.answer("r2", 0)
     barrier.drop("r1", "killed")
     assert barrier.complete
+
+
+def test_member_that_names_its_next_tick_is_not_waited_for_before_it() -> None:
+    barrier = _barrier("r1", "coordinator")
+    barrier.open(10)
+    barrier.answer("r1", 10)
+    barrier.answer("coordinator", 10, next_step=15)
+    for step in range(11, 15):
+        barrier.open(step)
+        assert barrier.waiting == {"r1"}
+        barrier.answer("r1", step)
+    barrier.open(15)
+    assert barrier.waiting == {"r1", "coordinator"}
+
+
+def test_member_readmitted_is_waited_for_at_once() -> None:
+    barrier = _barrier("coordinator")
+    barrier.open(10)
+    barrier.answer("coordinator", 10, next_step=15)
+    barrier.drop("coordinator", "liveliness token gone")
+    barrier.admit("coordinator")
+    barrier.open(11)
+    assert barrier.waiting == {"coordinator"}

@@ -21,6 +21,7 @@ from protocol.messages import (
     RobotCommand,
     RobotState,
     SpawnRequest,
+    StepDone,
 )
 
 from messages_examples import EXAMPLES
@@ -233,3 +234,8 @@ def test_a_spawn_request_with_an_mjcf_over_the_limit_is_refused() -> None:
     raw["body"]["mjcf"] = "<mujoco>" + " " * MAX_MJCF_CHARS + "</mujoco>"
     with pytest.raises(DecodeError, match=r"spawn_request.mjcf: .*2000000"):
         decode(_pack(raw), SpawnRequest)
+
+
+def test_step_done_refuses_a_next_step_that_is_not_after_its_step() -> None:
+    with pytest.raises(FieldError, match=r"step_done\.next_step"):
+        StepDone(participant_id="coordinator", step=10, allocation_step=10, next_step=10)
