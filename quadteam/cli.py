@@ -12,10 +12,8 @@ from datetime import datetime
 from pathlib import Path
 
 from protocol.errors import FieldError
-from protocol.process import Parser, add_logging_args, number, number_list, setup_logging
+from protocol.process import Parser, add_logging_args, number, setup_logging
 from protocol.scenario import check_trajectory_ends_in_time, load_scenario
-from quadteam.bench import format_results, run_bench
-from quadteam.bench_allocation import format_timings, time_allocation
 from quadteam.compare import Variation, run_comparison
 from quadteam.export import export_json
 from quadteam.report import ReportError, write_report
@@ -126,29 +124,12 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("out", type=Path, help="the MCAP file to write")
     report = sub.add_parser("report", help="regenerate a run's report (metrics.json, summary.md, plots)")
     report.add_argument("run", type=Path, help="a run folder (from `quadteam run`) or its run.mcap")
-    bench = sub.add_parser("bench", help="measure the lockstep tick rate of whole teams")
-    bench.add_argument(
-        "--robots",
-        type=number_list(number(int, 1), what="team sizes"),
-        default="1,3",
-        help="comma-separated team sizes (default: 1,3)",
-    )
-    bench.add_argument("--kind", choices=ROBOT_KINDS, default="pusher", help="robot kind (default: pusher)")
-    bench.add_argument(
-        "--allocation",
-        action="store_true",
-        help="time the allocation QP and the coordinator tick for 2, 3, 6 and 12 robots instead",
+    bench = sub.add_parser(
+        "bench",
+        help="every speed figure (MPC, allocation, physics, messaging, teams) into bench.json and bench.md",
     )
     bench.add_argument(
-        "--mpc",
-        action="store_true",
-        help="one A1 in-process instead: stand, trot and turn, push; the MPC update and agent tick times",
-    )
-    bench.add_argument(
-        "--duration",
-        type=number(float, 0, above=True),
-        default=10.0,
-        help="simulated seconds per case (default: 10; with --mpc the trot runs twice as long)",
+        "--quick", action="store_true", help="short cases: checks that the benchmark works (as CI does)"
     )
     bench.add_argument(
         "--out", type=Path, default=Path("runs/bench"), help="output folder (default: runs/bench)"
@@ -284,20 +265,17 @@ def _report(run: Path) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    if args.allocation:
-        print(format_timings([time_allocation(n) for n in (2, 3, 6, 12)]))
-        return 0
-    if args.mpc:
-        from quadteam.bench_mpc import format_mpc_bench, run_mpc_bench  # MuJoCo: slow to import
+    from quadteam.bench.suite import run_suite, write_outputs  # MuJoCo and the A1: slow to import
 
-        print(format_mpc_bench(run_mpc_bench(args.duration)))
-        return 0
+    log = logging.getLogger("quadteam")
     try:
-        results = run_bench(args.robots, args.duration, args.out, args.kind)
+        result = run_suite(args.quick, args.out, progress=lambda case: log.info("bench: %s", case))
     except RunFailed as exc:
-        logging.getLogger("quadteam").error("bench failed: %s", exc)
+        log.error("bench failed: %s", exc)
         return 1
-    print(format_results(results))
+    json_path, md_path = write_outputs(result, args.out)
+    print(md_path.read_text(), end="")
+    log.info("bench: wrote %s and %s", json_path, md_path)
     return 0
 
 

@@ -1,6 +1,6 @@
 """The A1 in closed loop with the simulated world (in-process): stand, trot, turn, approach and push.
 
-The longer runs are ``quadteam bench --mpc`` (``quadteam/bench_mpc.py``, whose harness these tests share).
+Longer runs: ``quadteam bench``'s MPC case (``quadteam/bench/mpc.py``), whose harness these tests share.
 """
 
 from __future__ import annotations
@@ -8,8 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadteam.bench_mpc import START, push, push_allocation, walk
-from quadteam.cli import main
+from quadteam.bench.mpc import START, push, push_allocation, walk
 from robot_agent.a1.locomotion import stand_command, walk_command
 
 
@@ -82,9 +81,10 @@ def test_on_mu_0_5_ground_it_learns_the_friction_and_pushes_a_fixed_box_with_at_
     assert run.force_limit_n[0] < run.force_limit_n[-1] <= last.mean() + 2.0
 
 
-def test_quadteam_bench_mpc_runs_and_reports_every_figure(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["bench", "--mpc", "--duration", "0.3"]) == 0  # machinery only: timings are never asserted
-    table = capsys.readouterr().out
+def test_the_mpc_bench_runs_and_reports_every_figure() -> None:
+    from quadteam.bench.mpc import format_mpc_bench, run_mpc_bench
+
+    table = format_mpc_bench(run_mpc_bench(0.3))  # machinery only: timings are never asserted
     rows = ("| standing 0.3 s |", "| trot 0.6 s at 0.5 m/s turning 0.3 rad/s |", "no fall",
             "| MPC update, trot (100 updates) |", "| MPC update, standing (50 updates) |",  # every 3rd tick
             "| agent tick", "| load average")  # fmt: skip

@@ -13,9 +13,7 @@ from quadteam import record
 from quadteam.cli import main as quadteam_main
 
 BAD = [
-    (quadteam_main, ["bench", "--robots", "1,x"], "argument --robots: item 2 of '1,x': expected an integer"),
-    (quadteam_main, ["bench", "--robots", "2,0"], "argument --robots: item 2 of '2,0': must be >= 1"),
-    (quadteam_main, ["bench", "--duration", "nan"], "argument --duration: expected a finite number"),
+    (quadteam_main, ["sweep", "--random", "2", "--duration", "nan"], "argument --duration: expected a"),
     (quadteam_main, ["run", "push_line", "--duration", "-3"], "argument --duration: must be > 0, got '-3'"),
     (quadteam_main, ["run", "push_line", "--seed", "1.5"], "argument --seed: expected an integer, got '1.5'"),
     (quadteam_main, ["run", "push_line", "--deadline", "0"], "argument --deadline: must be > 0"),
@@ -50,10 +48,3 @@ def test_a_bad_number_gives_one_line_naming_the_option_and_exit_2(
 def test_a_start_with_a_negative_x_is_a_value_not_an_option(argv: list[str]) -> None:
     args = agent_main.build_parser().parse_args(["--id", "r1", *argv])
     assert args.start[0] == -1.3 and len(args.start) == 3
-
-
-def test_bench_team_sizes_are_read_as_integers() -> None:
-    from quadteam.cli import build_parser
-
-    assert build_parser().parse_args(["bench", "--robots", "1, 3,6"]).robots == (1, 3, 6)
-    assert build_parser().parse_args(["bench"]).robots == (1, 3)

@@ -1,4 +1,4 @@
-"""``quadteam bench --mpc``: one A1 in closed loop with the simulated world, in-process (no Zenoh).
+"""The MPC benchmark of ``quadteam bench``: one A1 in closed loop with the simulated world, in-process.
 
 Three runs of issue 4's benchmark, ``duration`` s of simulated time each (the trot twice as long):
 - standing: the largest horizontal drift of the trunk and its final height;
@@ -26,6 +26,7 @@ from protocol.command_mac import CommandKey
 from protocol.geometry import face
 from protocol.messages import RobotAllocation, SpawnReply, SpawnRequest
 from protocol.scenario import parse_scenario
+from quadteam.bench.stats import Percentiles
 from robot_agent.a1.behaviour import A1Behaviour
 from robot_agent.a1.controller import A1Gains
 from robot_agent.a1.description import a1_mjcf
@@ -160,22 +161,6 @@ def trot_turn(t: float) -> BaseCommand:
     position = np.array(START[:2]) + radius * np.array([np.sin(yaw), 1.0 - np.cos(yaw)])
     velocity = TROT_SPEED_MPS * np.array([np.cos(yaw), np.sin(yaw)])
     return walk_command(position, yaw, velocity, TURN_RATE_RADPS)
-
-
-@dataclass(frozen=True, slots=True)
-class Percentiles:
-    """Median and 99th percentile of a timing, ms."""
-
-    median_ms: float
-    p99_ms: float
-
-    @staticmethod
-    def of(seconds: np.ndarray) -> Percentiles:
-        ms = np.asarray(seconds) * 1e3
-        return Percentiles(float(np.median(ms)), float(np.percentile(ms, 99)))
-
-    def __str__(self) -> str:
-        return f"median {self.median_ms:.3f} ms, p99 {self.p99_ms:.3f} ms"
 
 
 @dataclass(frozen=True, slots=True)

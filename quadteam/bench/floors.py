@@ -1,0 +1,99 @@
+"""What a lockstep team could reach at best on this machine: the physics alone, and the team's compute alone.
+
+- ``physics_step``: MuJoCo's ``mj_step`` on the bench world with n A1s standing, nothing else;
+- ``inprocess_team``: the same team as a lockstep run (the world, level 1 and 2 every ``decimation`` ticks,
+  each robot's behaviour, the signed commands), in one process with no messaging: the floor a distributed run
+  is compared with (``distributed_over_inprocess``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from coordinator.planner import Planner, PlannerConfig, RobotReport
+from protocol.command_mac import CommandKey
+from protocol.messages import SpawnRequest
+from protocol.scenario import Scenario
+from protocol.trajectory import Trajectory
+from quadteam.bench.stats import Percentiles
+from robot_agent.behaviour import Behaviour
+from robot_agent.kinds import robot_kind
+from simulator.simulation import Simulation
+
+PLANNING_DECIMATION = 5
+"""control ticks per coordinator plan: 100 Hz on the 500 Hz clock, as the coordinator runs it"""
+
+
+@dataclass(frozen=True, slots=True)
+class InProcessRun:
+    """The team's compute over ``ticks`` control ticks in one process."""
+
+    ticks: int
+    sim_time_s: float
+    wall_time_s: float
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time_s / max(self.wall_time_s, 1e-9)
+
+
+def _spawned(scenario: Scenario, kind: str) -> tuple[Simulation, dict[str, Behaviour], dict[str, CommandKey]]:
+    sim = Simulation(scenario)
+    spec = robot_kind(kind)
+    behaviours, keys = {}, {}
+    for robot in scenario.robots:
+        request = SpawnRequest(robot_id=robot.id, kind=kind, mjcf=spec.mjcf(), initial_pose=robot.start,
+                               at_step=0)  # fmt: skip
+        reply = sim.add_robot(request)
+        keys[robot.id] = CommandKey.from_hex(reply.command_key)
+        behaviours[robot.id] = reply
+    info = sim.world_info()
+    return sim, {r: spec.behaviour(info, reply) for r, reply in behaviours.items()}, keys
+
+
+def physics_step(scenario: Scenario, kind: str, steps: int) -> Percentiles:
+    """The time of one ``mj_step`` of ``scenario``'s world with its robots spawned, motors off."""
+    sim, _, _ = _spawned(scenario, kind)
+    model, data = sim.model, sim.data
+    times = np.empty(steps)
+    for i in range(steps):
+        start = time.perf_counter()
+        mujoco.mj_step(model, data)
+        times[i] = time.perf_counter() - start
+    return Percentiles.of(times)
+
+
+def inprocess_team(scenario: Scenario, kind: str, duration_s: float) -> InProcessRun:
+    """Run ``scenario``'s team for ``duration_s`` of simulated time in this process; its wall time."""
+    sim, behaviours, keys = _spawned(scenario, kind)
+    info = sim.world_info()
+    planner = Planner(PlannerConfig(), info.footprint_about_p, Trajectory.from_spec(scenario.trajectory))
+    faces = {r.id: (r.face, r.offset_m) for r in scenario.robots}
+    width = robot_kind(kind).width_m
+    reports: dict[str, RobotReport] = {}
+    allocation = None
+    ticks = round(duration_s / sim.control_period_s)
+    plan_dt_s = PLANNING_DECIMATION * sim.control_period_s
+    start = time.perf_counter()
+    for step in range(ticks):
+        obj = sim.object_state()
+        if step % PLANNING_DECIMATION == 0:
+            q, qd = np.array(obj.pose), np.array(obj.velocity)
+            plan = planner.plan(step, obj.sim_time_s, q, qd, list(reports.values()), plan_dt_s)
+            allocation = plan.allocation
+        for robot_id, behaviour in behaviours.items():
+            mine = allocation.for_robot(robot_id) if allocation is not None else None
+            d = behaviour.update(sim.robot_state(robot_id), obj, mine, sim.control_period_s)
+            face_name, offset = faces[robot_id]
+            point = (float(d.contact_point[0]), float(d.contact_point[1]))
+            reports[robot_id] = RobotReport(
+                robot_id, face_name, offset, d.mode == "push", point, d.force_limit_n, d.push_force_n, width
+            )
+            sim.apply_command(keys[robot_id].sign(robot_id=robot_id, step=step, q=d.q, dq=d.dq, kp=d.kp,
+                                                  kd=d.kd, tau=d.tau))  # fmt: skip
+        sim.advance()
+    return InProcessRun(ticks, ticks * sim.control_period_s, time.perf_counter() - start)

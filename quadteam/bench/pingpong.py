@@ -1,0 +1,229 @@
+"""The lockstep round trip against a raw Zenoh ping-pong of the same bytes, between two processes.
+
+One round trip of each kind, in turn, so that both meet the same machine:
+- *lockstep*: what the simulator and an agent exchange each tick, through the project's own code: the
+  simulator's side encodes an ObjectState, a RobotState and a WorldTick; the agent's side decodes and checks
+  them (on Zenoh's threads, handed to its main thread through a queue, as the agent does), builds an
+  AgentStatus and a signed RobotCommand and publishes both; the simulator's side decodes the command and
+  checks its MAC. No physics and no control: messaging alone.
+- *raw*: one message of the first direction's bytes and one of the second's, echoed untouched.
+
+``python -m quadteam.bench.pingpong --listen ENDPOINT`` is the echoing process; :func:`measure` starts it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from protocol.codec import decode, encode
+from protocol.command_mac import CommandKey
+from protocol.messages import AgentStatus, Message, ObjectState, RobotCommand, RobotState, WorldTick
+from protocol.process import on_stop_signal
+from protocol.session import SessionOptions, open_session, reliable_publisher
+from quadteam.bench.stats import Percentiles
+from quadteam.launcher import free_tcp_port
+
+NAMESPACE = "quadteam_bench"
+ROBOT = "r1"
+KEY = CommandKey.from_hex("5a" * 32)  # a bench's own key: nothing secret crosses here
+JOINTS = 12
+WARM_UP = 50
+"""round trips left out of the figures: the first ones meet cold caches and links"""
+
+
+@dataclass(frozen=True, slots=True)
+class RoundTrips:
+    lockstep: Percentiles
+    raw: Percentiles
+    bytes_out: int
+    """what one lockstep tick sends to the agent (three messages), and the raw ping's size"""
+    bytes_back: int
+    lost: int
+    """round trips that got no answer within 2 s (the first ones, before the echo's subscriptions are live)"""
+
+    @property
+    def ratio(self) -> float:
+        """lockstep over raw, medians"""
+        return self.lockstep.median_ms / max(self.raw.median_ms, 1e-9)
+
+
+def _tick_messages(step: int) -> tuple[bytes, bytes, bytes]:
+    z = tuple(0.01 * i for i in range(JOINTS))
+    obj = ObjectState(step=step, sim_time_s=0.002 * step, pose=(0.1, 0.2, 0.3), velocity=(0.0, 0.0, 0.0))
+    state = RobotState(robot_id=ROBOT, step=step, sim_time_s=0.002 * step, base_position=(0.0, 0.0, 0.3),
+                       base_quat=(1.0, 0.0, 0.0, 0.0), base_lin_vel=(0.0, 0.0, 0.0),
+                       base_ang_vel=(0.0, 0.0, 0.0), joint_q=z, joint_dq=z, joint_tau=z,
+                       foot_force=(1.0, 2.0, 3.0, 4.0), plate_force=(0.0, 0.0, 0.0))  # fmt: skip
+    tick = WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=(ROBOT,))
+    return encode(obj), encode(state), encode(tick)
+
+
+def _answer(state: RobotState) -> tuple[bytes, bytes]:
+    status = AgentStatus(robot_id=ROBOT, step=state.step, mode="push", in_contact=True,
+                         contact_point=(0.0, 0.0), contact_normal=(1.0, 0.0), fallen=False, face="-x",
+                         nominal_offset_m=0.0,
+                         force_limit_n=40.0, push_force_n=10.0, width_m=0.3)  # fmt: skip
+    command = KEY.sign(robot_id=ROBOT, step=state.step, q=state.joint_q, dq=state.joint_dq,
+                       kp=(20.0,) * JOINTS, kd=(0.5,) * JOINTS, tau=state.joint_tau)  # fmt: skip
+    return encode(status), encode(command)
+
+
+def _key(*chunks: str) -> str:
+    return "/".join((NAMESPACE, *chunks))
+
+
+def echo(listen: str) -> int:
+    """The agent's side: answer every lockstep tick, echo every raw ping, until SIGTERM or SIGINT."""
+    stopped = threading.Event()
+    on_stop_signal(stopped.set)
+    session = open_session(SessionOptions(listen=(listen,), namespace=NAMESPACE), hub=True)
+    inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+    pub_status = reliable_publisher(session, _key("status"))
+    pub_cmd = reliable_publisher(session, _key("cmd"))
+    pub_pong = reliable_publisher(session, _key("pong"))
+
+    def handler(name: str, kind: type[Message]) -> Callable[[zenoh.Sample], None]:
+        return lambda sample: inbox.put((name, decode(sample.payload.to_bytes(), kind)))
+
+    inputs = (("object", ObjectState), ("state", RobotState), ("tick", WorldTick))
+    subscribers = [session.declare_subscriber(_key(name), handler(name, kind)) for name, kind in inputs]
+    subscribers.append(session.declare_subscriber(_key("ping"), lambda s: pub_pong.put(s.payload.to_bytes())))
+    try:
+        state: RobotState | None = None
+        tick: WorldTick | None = None
+        while not stopped.is_set():
+            try:
+                name, message = inbox.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            if name == "state":
+                state = message
+            elif name == "tick":
+                tick = message
+            # each subscription has its own thread: the tick may come in before the state it follows
+            if tick is not None and state is not None and state.step >= tick.step:
+                status, command = _answer(state)
+                pub_status.put(status)
+                pub_cmd.put(command)
+                tick = None
+    finally:
+        for subscriber in subscribers:
+            subscriber.undeclare()
+        session.close()
+    return 0
+
+
+def _wait_listening(port: int, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with socket.socket() as sock:
+            if sock.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise RuntimeError(f"the ping-pong echo did not listen on port {port} within {timeout_s:.0f} s")
+
+
+def measure(round_trips: int) -> RoundTrips:
+    """``round_trips`` of each kind, interleaved, after a warm-up; the echo runs in a process of its own."""
+    port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    child = subprocess.Popen([sys.executable, "-m", "quadteam.bench.pingpong", "--listen", endpoint])
+    try:
+        _wait_listening(port, 30.0)
+        session = open_session(SessionOptions(connect=(endpoint,), namespace=NAMESPACE))  # after the child
+        try:
+            return _measure(session, round_trips)
+        finally:
+            session.close()
+    finally:
+        child.terminate()
+        try:
+            child.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+
+
+def _measure(session: zenoh.Session, round_trips: int) -> RoundTrips:
+    answers: queue.Queue[tuple[str, bytes]] = queue.Queue()
+    pubs = {name: reliable_publisher(session, _key(name)) for name in ("object", "state", "tick", "ping")}
+
+    def handler(name: str) -> Callable[[zenoh.Sample], None]:
+        return lambda sample: answers.put((name, sample.payload.to_bytes()))
+
+    subscribers = [session.declare_subscriber(_key(name), handler(name)) for name in ("cmd", "pong")]
+    try:
+        out_len = sum(len(m) for m in _tick_messages(0))
+        ping_back_len = sum(len(m) for m in _answer(decode(_tick_messages(0)[1], RobotState)))
+        lockstep: list[float] = []
+        raw: list[float] = []
+        lost = 0
+        give_up = time.monotonic() + 60.0 + 0.05 * round_trips
+        step = 0
+        while len(lockstep) < round_trips and time.monotonic() < give_up:
+            step += 1
+            start = time.perf_counter()
+            for name, payload in zip(("object", "state", "tick"), _tick_messages(step), strict=True):
+                pubs[name].put(payload)
+            if not _await(answers, "cmd", step, timeout_s=2.0):
+                lost += 1  # before the echo's subscriptions are live, or lost on the way
+                continue
+            lockstep_s = time.perf_counter() - start
+            start = time.perf_counter()
+            pubs["ping"].put(step.to_bytes(8, "little") + bytes(out_len - 8))
+            if not _await(answers, "pong", step, timeout_s=2.0):
+                lost += 1
+                continue
+            raw_s = time.perf_counter() - start
+            if step > WARM_UP:
+                lockstep.append(lockstep_s)
+                raw.append(raw_s)
+        if len(lockstep) < min(10, round_trips):
+            raise RuntimeError(f"the ping-pong echo answered {len(lockstep)} of {step} round trips")
+        return RoundTrips(Percentiles.of(lockstep), Percentiles.of(raw), out_len, ping_back_len, lost)
+    finally:
+        for subscriber in subscribers:
+            subscriber.undeclare()
+        for pub in pubs.values():
+            pub.undeclare()
+
+
+def _await(answers: queue.Queue[tuple[str, bytes]], name: str, step: int, timeout_s: float) -> bool:
+    """Wait for the answer ``name``; a lockstep answer must be the command of ``step`` and pass its MAC."""
+    deadline = time.monotonic() + timeout_s
+    while (remaining := deadline - time.monotonic()) > 0:
+        try:
+            got, payload = answers.get(timeout=remaining)
+        except queue.Empty:
+            return False
+        if got != name:
+            continue
+        if name == "pong":
+            if payload[:8] == step.to_bytes(8, "little"):
+                return True
+            continue
+        command = decode(payload, RobotCommand)
+        if command.step == step and KEY.verifies(command):
+            return True
+    return False
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m quadteam.bench.pingpong", description=__doc__)
+    parser.add_argument("--listen", required=True, help="the endpoint to listen on, e.g. tcp/127.0.0.1:7500")
+    return echo(parser.parse_args(argv).listen)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

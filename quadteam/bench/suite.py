@@ -1,0 +1,180 @@
+"""``quadteam bench [--quick] [--out DIR]``: every speed figure of the project, into bench.json and bench.md.
+
+In order, each on the machine as it is (the load average is recorded before and after):
+1. one A1's MPC update (condensing and QP) and whole agent tick, in-process (``mpc.py``);
+2. the allocation QP for 2, 3, 6 and 12 robots and the coordinator's whole tick for 3 (``allocation.py``);
+3. MuJoCo's physics step alone for 1, 3 and 6 A1s: the floor of the simulator (``floors.py``);
+4. the lockstep round trip against a raw Zenoh ping-pong of the same bytes (``pingpong.py``);
+5. whole lockstep runs (every process, over Zenoh) of 1, 3 and 6 A1s and 12 pushers, and the same teams'
+   compute in one process without messaging (``lockstep.py``, ``floors.py``).
+
+Times are in ms, as ``{"p50": median, "p99": 99th percentile}``. ``--quick`` shortens every case (to check
+that the benchmark works, as CI does: its figures are not worth quoting).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from quadteam.bench.allocation import time_allocation
+from quadteam.bench.floors import inprocess_team, physics_step
+from quadteam.bench.lockstep import BenchResult, bench_scenario, format_results, run_lockstep
+from quadteam.bench.pingpong import measure
+from quadteam.bench.stats import Percentiles
+
+TEAMS = (("a1", 1), ("a1", 3), ("a1", 6), ("pusher", 12))
+"""the lockstep runs: (kind, robots)"""
+IN_PROCESS = (("a1", 1), ("a1", 3))
+"""the teams also run in one process, for ``distributed_over_inprocess``"""
+
+
+@dataclass(frozen=True, slots=True)
+class Lengths:
+    """How long each case runs."""
+
+    mpc_s: float
+    allocation_ticks: int
+    physics_steps: int
+    round_trips: int
+    team_s: float
+    """simulated seconds of each lockstep run and of its in-process twin"""
+
+
+FULL = Lengths(mpc_s=10.0, allocation_ticks=2000, physics_steps=2000, round_trips=2000, team_s=10.0)
+QUICK = Lengths(mpc_s=0.3, allocation_ticks=200, physics_steps=200, round_trips=200, team_s=0.5)
+
+
+def machine() -> dict[str, Any]:
+    """What the figures were measured on."""
+    model = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": model or platform.processor(), "cores": os.cpu_count(), "system": platform.platform(),
+            "python": platform.python_version()}  # fmt: skip
+
+
+def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _: None) -> dict[str, Any]:
+    """Run every case; returns bench.json's content (and writes the lockstep runs' folders under ``out``)."""
+    from quadteam.bench.mpc import run_mpc_bench  # MuJoCo and the A1: slow to import
+
+    lengths = QUICK if quick else FULL
+    load_before = os.getloadavg()
+    started = time.monotonic()
+    progress("MPC and agent tick (one A1, in-process)")
+    mpc = run_mpc_bench(lengths.mpc_s)
+    progress("allocation QP and coordinator tick")
+    allocation = {n: time_allocation(n, lengths.allocation_ticks) for n in (2, 3, 6, 12)}
+    progress("physics step")
+    physics = {n: physics_step(bench_scenario("a1", n, 1.0), "a1", lengths.physics_steps) for n in (1, 3, 6)}
+    progress("lockstep round trip against a raw Zenoh ping-pong")
+    trips = measure(lengths.round_trips)
+    runs: dict[str, BenchResult] = {}
+    for kind, n in TEAMS:
+        progress(f"lockstep run: {n} {kind}")
+        runs[f"{kind}_{n}"] = run_lockstep(kind, n, lengths.team_s, out / f"{kind}_{n}")
+    floors = {}
+    for kind, n in IN_PROCESS:
+        progress(f"in-process run: {n} {kind}")
+        floors[f"{kind}_{n}"] = inprocess_team(bench_scenario(kind, n, lengths.team_s), kind, lengths.team_s)
+    return {
+        "quick": quick,
+        "mpc_update_ms": mpc.mpc_trot.total.to_json(),
+        "mpc_solve_ms": mpc.mpc_trot.qp.to_json(),
+        "agent_tick_ms": mpc.tick.to_json(),
+        "coordinator_tick_ms": _ms(allocation[3].tick_median_ms, allocation[3].tick_p99_ms),
+        "allocation_ms": {
+            f"n{n}": _ms(t.allocation_median_ms, t.allocation_p99_ms) for n, t in allocation.items()
+        },
+        "physics_step_ms": {f"r{n}": p.to_json() for n, p in physics.items()},
+        "lockstep_rtt_ms": trips.lockstep.to_json(),
+        "raw_zenoh_rtt_ms": trips.raw.to_json(),
+        "lockstep_rtt_ratio": round(trips.ratio, 3),
+        "real_time_factor": {name: round(r.real_time_factor, 3) for name, r in runs.items()},
+        "missed_deadlines": {name: r.missed_deadlines for name, r in runs.items()},
+        "inprocess_real_time_factor": {name: round(f.real_time_factor, 3) for name, f in floors.items()},
+        "distributed_over_inprocess": {
+            name: round(f.real_time_factor / max(runs[name].real_time_factor, 1e-9), 3)
+            for name, f in floors.items()
+        },
+        "machine": {
+            **machine(),
+            "load_before": [round(x, 2) for x in load_before],
+            "load_after": [round(x, 2) for x in os.getloadavg()],
+            "wall_time_s": round(time.monotonic() - started, 1),
+        },
+        "_lockstep_runs": [runs[name] for name in runs],
+        "_mpc": mpc,
+    }
+
+
+def _ms(p50: float, p99: float) -> dict[str, float]:
+    return Percentiles(p50, p99).to_json()
+
+
+def write_outputs(result: dict[str, Any], out: Path) -> tuple[Path, Path]:
+    """bench.json (the figures) and bench.md (the same as tables, with the machine) in ``out``."""
+    from quadteam.bench.mpc import format_mpc_bench
+
+    out.mkdir(parents=True, exist_ok=True)
+    figures = {k: v for k, v in result.items() if not k.startswith("_")}
+    json_path, md_path = out / "bench.json", out / "bench.md"
+    json_path.write_text(json.dumps(figures, indent=2) + "\n")
+    mpc = "## One A1 in-process (`mpc.py`)\n\n" + format_mpc_bench(result["_mpc"])
+    md_path.write_text(format_markdown(figures, result["_lockstep_runs"]) + "\n\n" + mpc + "\n")
+    return json_path, md_path
+
+
+def _cell(p: dict[str, float]) -> str:
+    return f"{p['p50']:.3f} / {p['p99']:.3f}"
+
+
+def format_markdown(f: dict[str, Any], runs: list[BenchResult]) -> str:
+    m = f["machine"]
+    title = "# quadteam bench" + (" (--quick: short cases, figures not worth quoting)" if f["quick"] else "")
+    rows = [
+        ("MPC update (model, condensing, QP), trotting", _cell(f["mpc_update_ms"])),
+        ("MPC QP solve alone, trotting", _cell(f["mpc_solve_ms"])),
+        ("whole A1 agent tick", _cell(f["agent_tick_ms"])),
+        ("whole coordinator tick, 3 robots", _cell(f["coordinator_tick_ms"])),
+        *((f"allocation QP, {k[1:]} robots", _cell(v)) for k, v in f["allocation_ms"].items()),
+        *((f"physics step, {k[1:]} A1s", _cell(v)) for k, v in f["physics_step_ms"].items()),
+        ("lockstep round trip (simulator, agent, simulator: messaging only)", _cell(f["lockstep_rtt_ms"])),
+        ("raw Zenoh ping-pong, same bytes", _cell(f["raw_zenoh_rtt_ms"])),
+        ("lockstep round trip over raw (medians)", f"{f['lockstep_rtt_ratio']:.2f}"),
+        *(
+            (f"in-process real-time factor, {k}", f"{v:.2f}")
+            for k, v in f["inprocess_real_time_factor"].items()
+        ),
+        *(
+            (f"distributed over in-process, {k} (ratio of real-time factors)", f"{v:.2f}")
+            for k, v in f["distributed_over_inprocess"].items()
+        ),
+    ]
+    lines = [
+        title,
+        "",
+        f"Machine: {m['cpu']}, {m['cores']} cores, {m['system']}, Python {m['python']}; load average "
+        f"{' '.join(map(str, m['load_before']))} before, {' '.join(map(str, m['load_after']))} after; "
+        f"{m['wall_time_s']:.0f} s in all. Times in ms, median / p99.",
+        "",
+        "| figure | value |",
+        "|---|---|",
+        *(f"| {name} | {value} |" for name, value in rows),
+        "",
+        "## Lockstep runs (every process over Zenoh, with the coordinator and the recorder)",
+        "",
+        format_results(runs),
+    ]
+    return "\n".join(lines)

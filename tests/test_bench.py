@@ -1,0 +1,99 @@
+"""``quadteam bench``'s machinery (CI runs the whole ``--quick`` suite; no test asserts a timing)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from protocol.scenario import check_team_fits
+from quadteam.bench.floors import inprocess_team, physics_step
+from quadteam.bench.lockstep import BenchResult, bench_scenario
+from quadteam.bench.pingpong import measure
+from quadteam.bench.stats import Percentiles
+from quadteam.bench.suite import format_markdown, write_outputs
+from quadteam.kinds import kind_spec
+
+
+@pytest.mark.parametrize(("kind", "robots"), [("a1", 1), ("a1", 6), ("pusher", 12)])
+def test_the_bench_world_has_room_for_its_team(kind: str, robots: int) -> None:
+    scenario = bench_scenario(kind, robots, 1.0)
+    assert len(scenario.robots) == robots
+    check_team_fits(scenario, kind_spec(kind).width_m, kind_spec(kind).length_m)  # raises if not
+
+
+def test_percentiles_need_samples_and_give_ms() -> None:
+    assert Percentiles.of([0.001, 0.002, 0.003]).to_json()["p50"] == 2.0
+    with pytest.raises(ValueError, match="no samples"):
+        Percentiles.of([])
+
+
+def test_the_floors_run_the_team_in_one_process() -> None:
+    scenario = bench_scenario("a1", 1, 0.1)
+    assert physics_step(scenario, "a1", 20).median_ms > 0
+    run = inprocess_team(scenario, "a1", 0.1)
+    assert run.ticks == 50 and run.sim_time_s == pytest.approx(0.1) and run.real_time_factor > 0
+
+
+def _children() -> set[int]:
+    return {
+        int(pid)
+        for task in Path("/proc/self/task").iterdir()
+        for pid in (task / "children").read_text().split()
+    }
+
+
+def test_the_ping_pong_measures_both_round_trips_and_leaves_no_process() -> None:
+    before = _children()
+    trips = measure(20)
+    assert trips.lockstep.median_ms > 0 and trips.raw.median_ms > 0 and trips.ratio > 0
+    assert trips.bytes_out > 500 and trips.bytes_back > 500  # three states out, a status and a command back
+    assert _children() == before
+
+
+def test_the_ping_pong_echo_is_a_process_that_stops_on_sigterm(tmp_path: Path) -> None:
+    child = subprocess.Popen([sys.executable, "-m", "quadteam.bench.pingpong", "--listen", "tcp/127.0.0.1:0"])
+    try:
+        with pytest.raises(subprocess.TimeoutExpired):
+            child.wait(timeout=2.0)  # it serves until told to stop
+    finally:
+        child.terminate()
+    assert child.wait(timeout=10.0) == 0
+
+
+def _figures() -> dict:
+    p = {"p50": 0.2, "p99": 0.5}
+    return {
+        "quick": True,
+        "mpc_update_ms": p, "mpc_solve_ms": p, "agent_tick_ms": p, "coordinator_tick_ms": p,
+        "allocation_ms": {"n2": p, "n3": p, "n6": p, "n12": p},
+        "physics_step_ms": {"r1": p, "r3": p, "r6": p},
+        "lockstep_rtt_ms": p, "raw_zenoh_rtt_ms": p, "lockstep_rtt_ratio": 1.0,
+        "real_time_factor": {"a1_1": 0.5, "a1_3": 0.2, "a1_6": 0.1, "pusher_12": 0.1},
+        "missed_deadlines": {"a1_1": 0, "a1_3": 0, "a1_6": 0, "pusher_12": 0},
+        "inprocess_real_time_factor": {"a1_1": 1.0, "a1_3": 0.4},
+        "distributed_over_inprocess": {"a1_1": 2.0, "a1_3": 2.0},
+        "machine": {"cpu": "test", "cores": 2, "system": "Linux", "python": "3.11", "load_before": [1.0],
+                    "load_after": [1.0], "wall_time_s": 1.0},
+    }  # fmt: skip
+
+
+def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -> None:
+    from quadteam.bench.mpc import run_mpc_bench
+
+    runs = [BenchResult("a1", 1, 0.5, 1.0, 250.0, 0.5, 0)]
+    write_outputs({**_figures(), "_lockstep_runs": runs, "_mpc": run_mpc_bench(0.1)}, tmp_path)
+    figures = json.loads((tmp_path / "bench.json").read_text())
+    assert set(figures) == set(_figures())
+    md = (tmp_path / "bench.md").read_text()
+    assert "| allocation QP, 12 robots | 0.200 / 0.500 |" in md
+    assert "| 1 a1 | 0.5 | 1.00 | 250 | 0.50 | 0 |" in md
+    assert "MPC update, trot" in md
+
+
+def test_bench_md_says_when_its_figures_come_from_the_quick_cases() -> None:
+    assert "--quick" in format_markdown(_figures(), [])
+    assert "--quick" not in format_markdown({**_figures(), "quick": False}, [])
