@@ -1,0 +1,1 @@
+"""``quadteam bench``: the speed figures (``suite.py`` runs them all, the other modules one each)."""
