@@ -1,4 +1,4 @@
-"""``quadteam bench --allocation``: how long level 2 (the QP) and a whole coordinator tick take per team size.
+"""The allocation case of ``quadteam bench``: level 2 (the QP) and a whole coordinator tick, per team size.
 
 In-process and warm-started as in a run: a smoothly changing wrench over ``ticks`` ticks, every robot in
 contact, robots spread over the four faces of a 1.2 m x 0.8 m footprint.

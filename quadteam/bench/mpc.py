@@ -181,7 +181,7 @@ class MpcTimings:
 
 @dataclass(frozen=True, slots=True)
 class MpcBench:
-    """What ``quadteam bench --mpc`` measured."""
+    """What the MPC case of ``quadteam bench`` measured."""
 
     stand_s: float
     stand_drift_m: float
