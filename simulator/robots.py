@@ -80,6 +80,11 @@ class RobotSlot:
         self.contact_geom = np.zeros(model.ngeom, bool)
         self.contact_geom[[*self.plate_geoms, *self.foot_geoms]] = True
 
+    def motor_command(self) -> np.ndarray:
+        """(5, n) rows q, dq, kp, kd, tau its motors apply: the held command, all zero (no torque) before
+        its first."""
+        return self.command if self.command is not None else np.zeros((5, len(self.joint_names)))
+
     def root_name(self, model: mujoco.MjModel) -> str:
         for b in range(1, model.nbody):
             name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) or ""

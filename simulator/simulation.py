@@ -195,7 +195,7 @@ class Simulation:
             dof_adr = np.concatenate([s.dof_adr for s in slots])
             actuators = np.concatenate([s.actuator_ids for s in slots])
             limits = np.concatenate([s.torque_limits for s in slots])
-            command = np.concatenate([_command_or_off(s) for s in slots], axis=1)  # (5, n_team)
+            command = np.concatenate([s.motor_command() for s in slots], axis=1)  # (5, n_team)
         for _ in range(self.decimation):
             if slots:
                 q, dq = self.data.qpos[qpos_adr], self.data.qvel[dof_adr]
@@ -278,11 +278,6 @@ class Simulation:
             object_height_m=self.scenario.object.size[2],
             robots=tuple(self.robots),
         )
-
-
-def _command_or_off(slot: RobotSlot) -> np.ndarray:
-    """(5, n) rows q, dq, kp, kd, tau of ``slot``'s held command; all zero (no torque) before its first."""
-    return slot.command if slot.command is not None else np.zeros((5, len(slot.joint_names)))
 
 
 def _mount_name(robot_id: str) -> str:

@@ -14,7 +14,7 @@ from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, bench_scenario
 from quadteam.bench.pingpong import measure
 from quadteam.bench.stats import Percentiles
-from quadteam.bench.suite import format_markdown, write_outputs
+from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
 from quadteam.kinds import kind_spec
 
 
@@ -84,8 +84,8 @@ def _figures() -> dict:
 def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -> None:
     from quadteam.bench.mpc import run_mpc_bench
 
-    runs = [BenchResult("a1", 1, 0.5, 1.0, 250.0, 0.5, 0)]
-    write_outputs({**_figures(), "_lockstep_runs": runs, "_mpc": run_mpc_bench(0.1)}, tmp_path)
+    runs = (BenchResult("a1", 1, 0.5, 1.0, 250.0, 0.5, 0),)
+    write_outputs(SuiteResult(_figures(), runs, run_mpc_bench(0.1)), tmp_path)
     figures = json.loads((tmp_path / "bench.json").read_text())
     assert set(figures) == set(_figures())
     md = (tmp_path / "bench.md").read_text()

@@ -16,6 +16,7 @@ from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.geometry import face
 from protocol.scenario import TrajectorySpec
 from protocol.trajectory import Trajectory
+from quadteam.bench.stats import Percentiles
 
 FOOTPRINT = (0.0, 1.2, -0.4, 0.4)
 FACES = ("-x", "-y", "+y", "+x")
@@ -24,10 +25,10 @@ FACES = ("-x", "-y", "+y", "+x")
 @dataclass(frozen=True, slots=True)
 class AllocationTiming:
     robots: int
-    allocation_median_ms: float
-    allocation_p99_ms: float
-    tick_median_ms: float
-    tick_p99_ms: float
+    allocation: Percentiles
+    """the allocation QP alone"""
+    tick: Percentiles
+    """the whole coordinator tick (Planner.plan)"""
 
 
 def _team(n: int) -> list[tuple[str, float]]:
@@ -68,16 +69,4 @@ def time_allocation(n: int, ticks: int = 2000) -> AllocationTiming:
         start = time.perf_counter()
         planner.plan(k, 0.01 * k, q, np.array([0.1, 0.0, 0.0]), reports, 0.01)
         tick.append(time.perf_counter() - start)
-    ms = 1e3
-    return AllocationTiming(n, float(np.median(solve)) * ms, float(np.percentile(solve, 99)) * ms,
-                            float(np.median(tick)) * ms, float(np.percentile(tick, 99)) * ms)  # fmt: skip
-
-
-def format_timings(timings: list[AllocationTiming]) -> str:
-    header = "| robots | allocation median (ms) | allocation p99 (ms) | tick median (ms) | tick p99 (ms) |"
-    rows = [
-        f"| {t.robots} | {t.allocation_median_ms:.3f} | {t.allocation_p99_ms:.3f} | "
-        f"{t.tick_median_ms:.3f} | {t.tick_p99_ms:.3f} |"
-        for t in timings
-    ]
-    return "\n".join([header, "|---|---|---|---|---|", *rows])
+    return AllocationTiming(n, Percentiles.of(solve), Percentiles.of(tick))

@@ -42,17 +42,17 @@ class InProcessRun:
 
 
 def _spawned(scenario: Scenario, kind: str) -> tuple[Simulation, dict[str, Behaviour], dict[str, CommandKey]]:
+    """``scenario``'s world with every robot spawned, each robot's behaviour and command key."""
     sim = Simulation(scenario)
     spec = robot_kind(kind)
-    behaviours, keys = {}, {}
+    replies = {}
     for robot in scenario.robots:
         request = SpawnRequest(robot_id=robot.id, kind=kind, mjcf=spec.mjcf(), initial_pose=robot.start,
                                at_step=0)  # fmt: skip
-        reply = sim.add_robot(request)
-        keys[robot.id] = CommandKey.from_hex(reply.command_key)
-        behaviours[robot.id] = reply
+        replies[robot.id] = sim.add_robot(request)
     info = sim.world_info()
-    return sim, {r: spec.behaviour(info, reply) for r, reply in behaviours.items()}, keys
+    behaviours = {r: spec.behaviour(info, reply) for r, reply in replies.items()}
+    return sim, behaviours, {r: CommandKey.from_hex(reply.command_key) for r, reply in replies.items()}
 
 
 def physics_step(scenario: Scenario, kind: str, steps: int) -> Percentiles:

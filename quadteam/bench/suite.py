@@ -18,16 +18,18 @@ import json
 import os
 import platform
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadteam.bench.allocation import time_allocation
 from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, bench_scenario, format_results, run_lockstep
 from quadteam.bench.pingpong import measure
-from quadteam.bench.stats import Percentiles
+
+if TYPE_CHECKING:
+    from quadteam.bench.mpc import MpcBench  # MuJoCo and the A1: imported by run_suite when it runs
 
 TEAMS = (("a1", 1), ("a1", 3), ("a1", 6), ("pusher", 12))
 """the lockstep runs: (kind, robots)"""
@@ -65,8 +67,18 @@ def machine() -> dict[str, Any]:
             "python": platform.python_version()}  # fmt: skip
 
 
-def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _: None) -> dict[str, Any]:
-    """Run every case; returns bench.json's content (and writes the lockstep runs' folders under ``out``)."""
+@dataclass(frozen=True, slots=True)
+class SuiteResult:
+    """What ``run_suite`` measured: bench.json's content, and what bench.md shows beside it."""
+
+    figures: dict[str, Any]
+    """bench.json: times in ms as {p50, p99}, ratios, real-time factors, the machine"""
+    lockstep_runs: tuple[BenchResult, ...]
+    mpc: MpcBench
+
+
+def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _: None) -> SuiteResult:
+    """Run every case (the lockstep runs' folders go under ``out``)."""
     from quadteam.bench.mpc import run_mpc_bench  # MuJoCo and the A1: slow to import
 
     lengths = QUICK if quick else FULL
@@ -88,15 +100,13 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
     for kind, n in IN_PROCESS:
         progress(f"in-process run: {n} {kind}")
         floors[f"{kind}_{n}"] = inprocess_team(bench_scenario(kind, n, lengths.team_s), kind, lengths.team_s)
-    return {
+    figures = {
         "quick": quick,
         "mpc_update_ms": mpc.mpc_trot.total.to_json(),
         "mpc_solve_ms": mpc.mpc_trot.qp.to_json(),
         "agent_tick_ms": mpc.tick.to_json(),
-        "coordinator_tick_ms": _ms(allocation[3].tick_median_ms, allocation[3].tick_p99_ms),
-        "allocation_ms": {
-            f"n{n}": _ms(t.allocation_median_ms, t.allocation_p99_ms) for n, t in allocation.items()
-        },
+        "coordinator_tick_ms": allocation[3].tick.to_json(),
+        "allocation_ms": {f"n{n}": t.allocation.to_json() for n, t in allocation.items()},
         "physics_step_ms": {f"r{n}": p.to_json() for n, p in physics.items()},
         "lockstep_rtt_ms": trips.lockstep.to_json(),
         "raw_zenoh_rtt_ms": trips.raw.to_json(),
@@ -114,25 +124,19 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
             "load_after": [round(x, 2) for x in os.getloadavg()],
             "wall_time_s": round(time.monotonic() - started, 1),
         },
-        "_lockstep_runs": [runs[name] for name in runs],
-        "_mpc": mpc,
     }
+    return SuiteResult(figures, tuple(runs.values()), mpc)
 
 
-def _ms(p50: float, p99: float) -> dict[str, float]:
-    return Percentiles(p50, p99).to_json()
-
-
-def write_outputs(result: dict[str, Any], out: Path) -> tuple[Path, Path]:
+def write_outputs(result: SuiteResult, out: Path) -> tuple[Path, Path]:
     """bench.json (the figures) and bench.md (the same as tables, with the machine) in ``out``."""
     from quadteam.bench.mpc import format_mpc_bench
 
     out.mkdir(parents=True, exist_ok=True)
-    figures = {k: v for k, v in result.items() if not k.startswith("_")}
     json_path, md_path = out / "bench.json", out / "bench.md"
-    json_path.write_text(json.dumps(figures, indent=2) + "\n")
-    mpc = "## One A1 in-process (`mpc.py`)\n\n" + format_mpc_bench(result["_mpc"])
-    md_path.write_text(format_markdown(figures, result["_lockstep_runs"]) + "\n\n" + mpc + "\n")
+    json_path.write_text(json.dumps(result.figures, indent=2) + "\n")
+    mpc = "## One A1 in-process (`mpc.py`)\n\n" + format_mpc_bench(result.mpc)
+    md_path.write_text(format_markdown(result.figures, result.lockstep_runs) + "\n\n" + mpc + "\n")
     return json_path, md_path
 
 
@@ -140,7 +144,7 @@ def _cell(p: dict[str, float]) -> str:
     return f"{p['p50']:.3f} / {p['p99']:.3f}"
 
 
-def format_markdown(f: dict[str, Any], runs: list[BenchResult]) -> str:
+def format_markdown(f: dict[str, Any], runs: Sequence[BenchResult]) -> str:
     m = f["machine"]
     title = "# quadteam bench" + (" (--quick: short cases, figures not worth quoting)" if f["quick"] else "")
     rows = [
