@@ -1,4 +1,4 @@
-"""``python -m coordinator SCENARIO``: levels 1 and 2, the object controller and the force allocation.
+"""``quadteam coordinator SCENARIO``: levels 1 and 2, the object controller and the force allocation.
 
 It reads only the scenario's task (name, duration, desired trajectory), never the object's truth.
 """

@@ -48,6 +48,8 @@ class Parser(argparse.ArgumentParser):
     ``-1.3,0,0`` (a comma list starting with a negative number) as a value, not as an unknown option."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
+        if kwargs.get("description"):  # module docstrings serve as help: drop their reStructuredText markup
+            kwargs["description"] = plain_text(kwargs["description"])
         super().__init__(*args, **kwargs)
         # argparse takes an argument starting with "-" for an option unless it looks like a negative number,
         # and its own test knows only single numbers: widen it to comma lists (``--start -1.3,0,0``)
@@ -55,6 +57,12 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def plain_text(text: str) -> str:
+    """``text`` without reStructuredText markup: ``code`` and :role:`target` become their plain words."""
+    text = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", text)
+    return re.sub(r"``([^`]+)``", r"\1", text)
 
 
 def _parsed(text: str, kind: type[int] | type[float]) -> float:

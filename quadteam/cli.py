@@ -9,16 +9,17 @@ import os
 import signal
 import sys
 from datetime import datetime
+from importlib.metadata import version
 from pathlib import Path
 
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, setup_logging
 from protocol.scenario import check_trajectory_ends_in_time, load_scenario
 from quadteam.compare import Variation, run_comparison
-from quadteam.export import export_json
+from quadteam.export import SCENE_RATE_HZ, export_log
 from quadteam.report import ReportError, write_report
 from quadteam.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
-from scenarios import builtin_names, builtin_path
+from scenarios import builtin_description, builtin_names, builtin_path, builtin_robot_kind
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
 PROCESS_COMMANDS = {
@@ -27,11 +28,13 @@ PROCESS_COMMANDS = {
     "coordinator": "coordinator",
     "router": "quadteam.router",
     "record": "quadteam.record",
+    "view": "quadteam.view.live",
 }
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="quadteam", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"quadteam {version('quadteam')}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario with its whole team and write a report")
     run.add_argument(
@@ -64,6 +67,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="do not show the progress line")
     run.add_argument(
         "--video", action="store_true", help="render DIR/video.mp4 (needs EGL and 'quadteam[video]')"
+    )
+    run.add_argument(
+        "--view",
+        nargs="?",
+        const=8765,
+        type=number(int, 0),
+        metavar="PORT",
+        help="watch it live in Foxglove at ws://127.0.0.1:PORT (default 8765; needs 'quadteam[view]')",
     )
     add_logging_args(run)
     for name, module in PROCESS_COMMANDS.items():
@@ -119,9 +130,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--no-progress", action="store_true", help="do not show the progress line")
     add_logging_args(compare)
-    export = sub.add_parser("export", help="rewrite a run's log with JSON channels and schemas, for Foxglove")
+    export = sub.add_parser("export", help="rewrite a run's log as a file Foxglove opens: scene, plots, JSON")
     export.add_argument("log", type=Path, help="a run's run.mcap")
     export.add_argument("out", type=Path, help="the MCAP file to write")
+    export.add_argument(
+        "--scenario",
+        help="the run's scenario, for the 3D scene (default: scenario.toml beside the log, if there is one)",
+    )
     report = sub.add_parser("report", help="regenerate a run's report (metrics.json, summary.md, plots)")
     report.add_argument("run", type=Path, help="a run folder (from `quadteam run`) or its run.mcap")
     bench = sub.add_parser(
@@ -141,8 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _list_scenarios() -> int:
     for name in builtin_names():
         scenario = load_scenario(builtin_path(name))
-        robots = ", ".join(r.id for r in scenario.robots)
-        print(f"{name:20s} {scenario.duration_s:6.1f} s  {scenario.object.mass_kg:5.1f} kg  robots: {robots}")
+        robots = f"{len(scenario.robots)} x {builtin_robot_kind(name)}"
+        print(f"{name:20s} {scenario.duration_s:5.1f} s  {scenario.object.mass_kg:5.1f} kg  {robots:10s}"
+              f"  {builtin_description(name)}")  # fmt: skip
     return 0
 
 
@@ -207,6 +223,7 @@ def _run(args: argparse.Namespace) -> int:
             allocator=args.allocator,
             progress=not args.no_progress,
             video=args.video,
+            view_port=args.view,
         )
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
@@ -279,17 +296,29 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _export(log: Path, out: Path) -> int:
+def _export(log: Path, out: Path, scenario_source: str | None) -> int:
+    beside = log.parent / "scenario.toml"
     try:
-        summary = export_json(log, out)
+        if scenario_source is None and beside.is_file():
+            scenario_source = str(beside)
+        scenario = load_scenario(scenario_source) if scenario_source is not None else None
+        summary = export_log(log, out, scenario)
     except ValueError as exc:  # LogError (not a run log) or an output that is the input: the user's mistake
         print(f"quadteam export: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # the output cannot be written
         print(f"quadteam export: {out}: {exc.strerror}", file=sys.stderr)
         return 1
+    except ImportError as exc:  # the scene needs foxglove-sdk
+        print(f"quadteam export: the 3D scene needs foxglove-sdk (pip install 'quadteam[view]'): {exc}",
+              file=sys.stderr)  # fmt: skip
+        return 2
     print(f"{out}: {summary.messages} messages on {summary.channels} JSON channels"
           f" ({summary.undecodable} undecodable records left out)")  # fmt: skip
+    if scenario is None:
+        print("no scenario (no scenario.toml beside the log, no --scenario): no 3D scene written")
+    else:
+        print(f"3D scene: {summary.scene_frames} frames at {SCENE_RATE_HZ:g} Hz of simulated time")
     return 0
 
 
@@ -303,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "report":
         return _report(args.run)
     if args.command == "export":
-        return _export(args.log, args.out)
+        return _export(args.log, args.out, args.scenario)
     setup_logging(args.log_level, "quadteam")
     if args.command == "bench":
         return _bench(args)

@@ -203,6 +203,8 @@ def summary_markdown(scenario: Scenario, report: Report) -> str:
     if shown:
         lines += ["", "## Events", "", "| t (s) | event | subject | detail |", "|---|---|---|---|"]
         lines += [f"| {e['t']:.2f} | {e['kind']} | {e['subject']} | {e['detail']} |" for e in shown]
+    if (report.out_dir / "video.mp4").is_file():
+        lines += ["", "## Video", "", "[video.mp4](video.mp4): the run as the simulator rendered it"]
     lines += ["", "## Plots", ""]
     lines += [f"![{name}]({name})" for name in PLOTS if (report.out_dir / name).is_file()]
     return "\n".join(lines) + "\n"

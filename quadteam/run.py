@@ -35,6 +35,7 @@ log = logging.getLogger("quadteam")
 
 RECORDER_ID = "recorder"
 COORDINATOR_ID = "coordinator"
+VIEWER_ID = "viewer"
 ROBOT_KINDS = ("pusher", "a1")
 
 
@@ -59,6 +60,8 @@ class RunOptions:
     progress: bool = True
     video: bool = False
     """the simulator renders ``DIR/video.mp4`` (see simulator/video.py)"""
+    view_port: int | None = None
+    """serve the live Foxglove view (``quadteam view``) on this port of 127.0.0.1 beside the team"""
 
     def __post_init__(self) -> None:
         if self.robots not in ROBOT_KINDS:
@@ -67,6 +70,8 @@ class RunOptions:
             raise ValueError(f"controller: must be one of {list(CONTROLLERS)}, got {self.controller!r}")
         if self.allocator not in ALLOCATORS:
             raise ValueError(f"allocator: must be one of {list(ALLOCATORS)}, got {self.allocator!r}")
+        if self.view_port is not None and not 0 <= self.view_port <= 65535:
+            raise ValueError(f"view: the port must be in 0..65535, got {self.view_port}")
         Keys(self.namespace)
 
 
@@ -93,6 +98,11 @@ def team_processes(
         specs.append(ProcessSpec("coordinator", "coordinator", (
             source, f"--controller={options.controller}", f"--allocator={options.allocator}",
             f"--connect={endpoint}", *common)))  # fmt: skip
+    if options.view_port is not None:  # waited for at start like the recorder, so it sees the whole run
+        sim.append(f"--expect={VIEWER_ID}")
+        specs[0] = ProcessSpec("simulator", "simulator", tuple(sim))
+        view = (source, f"--port={options.view_port}", f"--id={VIEWER_ID}", f"--connect={endpoint}", *common)
+        specs.append(ProcessSpec("view", "quadteam.view.live", view))
     specs.extend(agent_process(robot, options, endpoint) for robot in scenario.robots)
     return specs
 
@@ -121,6 +131,7 @@ class Progress:
         self.error_m = math.nan
         self._wall0: float | None = None
         self._last = 0.0
+        self._printed: tuple[ObjectState, float] | None = None
         self._newest: ObjectState | None = None
 
     def on_message(self, _key: str, message: Message) -> None:
@@ -142,10 +153,19 @@ class Progress:
         rtf = self.sim_time_s / wall if wall > 0 else 0.0
         frac = min(1.0, self.sim_time_s / self.duration_s)
         bar = "#" * round(20 * frac) + "-" * (20 - round(20 * frac))
-        line = (
-            f"[{bar}] {self.sim_time_s:6.2f}/{self.duration_s:.1f} s  RTF {rtf:4.2f}  "
-            f"position error {self.error_m:6.3f} m"
-        )
+        if self._newest is None:  # the simulator waits for the team: say so rather than print a NaN
+            line = (
+                f"[{bar}] waiting for the simulator to start the run (robots spawning, coordinator joining)"
+            )
+        else:
+            line = (
+                f"[{bar}] {self.sim_time_s:6.2f}/{self.duration_s:.1f} s  RTF {rtf:4.2f}  "
+                f"position error {self.error_m:6.3f} m"
+            )
+        shown = (self._newest, round(self.error_m, 3)) if self._newest is not None else None
+        if final and not self.tty and shown is not None and shown == self._printed:
+            return  # the same state is already out (only the RTF would differ): do not print it twice
+        self._printed = shown
         end = "\n" if final or not self.tty else ""
         sys.stderr.write(("\r" if self.tty else "") + line + end)
         sys.stderr.flush()
@@ -193,8 +213,9 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
         if failure is None and simulator.popen.returncode != 0:
             failure = supervisor.failure(simulator)  # the others exit because it went: not news
         if failure is None:
-            for p in team.processes[1:]:  # agents end on their own when the run ends
-                team.wait(p, timeout_s=10.0)
+            for p in team.processes[1:]:  # agents end on their own when the run ends; the view is stopped
+                if p.spec.name != "view":
+                    team.wait(p, timeout_s=10.0)
             if (bad := supervisor.fatal()) is not None:
                 failure = supervisor.failure(bad)
         progress.show(final=True)

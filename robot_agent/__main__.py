@@ -1,4 +1,4 @@
-"""``python -m robot_agent --id r1``: one robot's agent; it spawns its robot and controls it.
+"""``quadteam agent --id r1``: one robot's agent; it spawns its robot and controls it.
 
 With ``--scenario``, the robot's face, offset, start and join and leave times come from that scenario's robot
 of the same id. ``--id auto --scenario S`` drives the first robot of S that no other agent holds

@@ -162,6 +162,8 @@ class AgentNode:
             self._wake()
 
     def _on_node_alive(self, sample: zenoh.Sample) -> None:
+        if self._end is not None:  # after run_end the others leave as they should: nothing to void or warn of
+            return
         if sample.kind == zenoh.SampleKind.DELETE and (gate := self._gate) is not None:
             gate.participant_left(self.keys.participant_of(str(sample.key_expr)))
             self._wake()

@@ -1,4 +1,4 @@
-"""``python -m simulator SCENARIO``: the MuJoCo world of a scenario, the only holder of ground truth."""
+"""``quadteam sim SCENARIO``: the MuJoCo world of a scenario, the only holder of ground truth."""
 
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
 """``video.mp4`` of a run, rendered offscreen by MuJoCo in the simulator process.
 
-A camera tracks the object from behind and above; the desired pose of the object is drawn as a
+A camera frames the team from behind and above: it looks at the centre of the object and the robots, from
+far enough to keep them all in view, moving smoothly as they do; the desired pose of the object is drawn as a
 translucent light-blue box (a user geom added to the scene); a text line at the top gives the simulated time
 and the position error of p. Frames are encoded with imageio's ffmpeg plugin.
 
@@ -33,17 +34,22 @@ INSTALL_HINT = (
     "and the Python packages imageio imageio-ffmpeg (pip install 'quadteam[video]')"
 )
 GHOST_RGBA = np.array([0.3, 0.8, 1.0, 0.35], dtype=np.float32)  # light blue: stands out on the floor
+FRAMING_PER_M = 1.8
+"""camera distance added per metre between the team's centre and its farthest member"""
+SMOOTHING = 0.15
+"""fraction of the way to the new framing the camera moves each frame: no jumps when a robot joins"""
 
 
 @dataclass(frozen=True, slots=True)
 class VideoConfig:
     """Frame size (px), frame rate (frames per s of simulated time) and camera placement (m, deg)."""
 
-    width: int = 640
-    height: int = 480
+    width: int = 1280
+    height: int = 720
     fps: int = 25
-    distance_m: float = 3.5
-    elevation_deg: float = -35.0
+    distance_m: float = 2.5
+    """the closest the camera comes; it backs off to keep every robot in view (``FRAMING_PER_M``)"""
+    elevation_deg: float = -30.0
     azimuth_deg: float = 225.0
 
     def __post_init__(self) -> None:
@@ -71,10 +77,11 @@ class Video:
         self._renderer: Any = None
         self._model: Any = None
         self._camera = mujoco.MjvCamera()
-        self._camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self._camera.distance = config.distance_m
         self._camera.elevation = config.elevation_deg
         self._camera.azimuth = config.azimuth_deg
+        self._framed = False
         self.frames = 0
 
     def _ensure_renderer(self) -> None:
@@ -87,14 +94,31 @@ class Video:
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.config.width)
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.config.height)
         self._renderer = self._mujoco.Renderer(model, self.config.height, self.config.width)
-        self._camera.trackbodyid = model.body(OBJECT_BODY).id
         self._model = model
+
+    def _frame_team(self) -> None:
+        """Aim the camera at the object and the robots' bases, backing off to keep them all in view."""
+        sim = self.sim
+        points = [sim.data.body(OBJECT_BODY).xpos[:2]]
+        points += [sim.data.xpos[slot.root_body][:2] for slot in sim.robots.values()]
+        members = np.array(points)
+        centre = members.mean(axis=0)
+        spread = float(np.max(np.linalg.norm(members - centre, axis=1)))
+        distance = self.config.distance_m + FRAMING_PER_M * spread
+        lookat = np.array([centre[0], centre[1], 0.2])
+        if self._framed:  # glide, so that a joining robot does not make the picture jump
+            lookat = self._camera.lookat + SMOOTHING * (lookat - self._camera.lookat)
+            distance = self._camera.distance + SMOOTHING * (distance - self._camera.distance)
+        self._camera.lookat[:] = lookat
+        self._camera.distance = distance
+        self._framed = True
 
     def on_tick(self, sim: Simulation) -> None:
         """Called after every control tick; renders one frame every ``1 / fps`` s."""
         if sim.step % self._every:
             return
         self._ensure_renderer()
+        self._frame_team()
         self._renderer.update_scene(sim.data, self._camera)
         self._add_ghost()
         frame = self._renderer.render()

@@ -28,7 +28,7 @@ from protocol.messages import (
     WorldTick,
 )
 from protocol.session import open_session, reliable_publisher, wait_for_world
-from quadteam.export import export_json
+from quadteam.export import export_log
 from quadteam.recorder import Recorder, read_records
 from robot_agent.pusher.description import pusher_mjcf
 
@@ -119,7 +119,7 @@ def test_an_observer_of_every_command_can_neither_forge_nor_replay_one_and_no_lo
     states = [m for _, m in messages if isinstance(m, RobotState) and m.robot_id == "r1"]
     assert max(abs(s.joint_q[0] - START[0]) + abs(s.joint_q[1]) for s in states) < 1e-3  # never pushed
 
-    export_json(tmp_path / "run.mcap", tmp_path / "run.json.mcap")
+    export_log(tmp_path / "run.mcap", tmp_path / "run.json.mcap")
     logs = [tmp_path / "run.mcap", tmp_path / "run.json.mcap", *sorted((tmp_path / "logs").iterdir())]
     # named, not shown: a failing assertion must not print the key either
     secrets = (key.secret, key.hex().encode())

@@ -4,23 +4,28 @@ message type (what Foxglove decodes), losing nothing."""
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import pytest
+from foxglove.messages import SceneUpdate
 from mcap.reader import make_reader
 
 from protocol.codec import decode, encode
 from protocol.json_schema import json_schema
 from protocol.keys import Keys
-from protocol.messages import MESSAGE_TYPES
+from protocol.messages import MESSAGE_TYPES, ObjectState
 from protocol.session import SessionOptions, open_session
-from quadteam.export import export_json
+from quadteam.export import export_log
 from quadteam.launcher import free_tcp_port
 from quadteam.recorder import Recorder, read_records
 
+from foxglove_decode import as_dict, decoder
 from messages_examples import EXAMPLES
+from worlds import scenario, write_log
 
 
 def test_every_message_type_has_a_schema_that_names_its_wire_fields() -> None:
@@ -64,17 +69,49 @@ def test_a_recorded_log_reads_back_whole_and_exports_to_json_channels(tmp_path: 
     sent = _record_examples(log, copies=20)
     records = list(read_records(log))
     assert [(r.key, r.payload) for r in records[:-1]] == sent and records[-1].payload == b"\x93\x01"
-    summary = export_json(log, out)
+    summary = export_log(log, out)
     assert (summary.messages, summary.channels, summary.undecodable) == (len(sent), len(EXAMPLES), 1)
     with out.open("rb") as stream:
         exported = list(make_reader(stream).iter_messages(log_time_order=False))
     assert len(exported) == len(sent)
-    for (schema, channel, message), (key, payload), record in zip(exported, sent, records, strict=False):
+    newest_ns = 0
+    for (schema, channel, message), (key, payload) in zip(exported, sent, strict=False):
         original = decode(payload)
         assert channel.topic == key and channel.message_encoding == "json"
         assert schema.encoding == "jsonschema" and json.loads(schema.data)["title"] == original.KIND
         assert type(original).from_wire(json.loads(message.data)) == original
-        assert message.log_time == record.log_time_ns
+        # simulated time: the message's own, or for one without, the newest before it
+        sim_time_s = getattr(original, "sim_time_s", None)
+        expected_ns = newest_ns if sim_time_s is None else round(sim_time_s * 1e9)
+        newest_ns = max(newest_ns, expected_ns)
+        assert message.log_time == expected_ns
+
+
+def test_an_export_with_its_scenario_has_foxglove_scene_channels_in_simulated_time(tmp_path: Path) -> None:
+    log, out = tmp_path / "run.mcap", tmp_path / "foxglove.mcap"
+    states = [
+        ObjectState(step=i, sim_time_s=0.002 * i, pose=(0.001 * i, 0.0, 0.0), velocity=(0.5, 0.0, 0.0))
+        for i in range(500)
+    ]
+    write_log(log, [("qt/object/state", encode(s)) for s in states])
+    summary = export_log(log, out, scenario())
+    assert summary.scene_frames == 30  # 1 s of simulated time at 30 Hz
+    with out.open("rb") as stream:
+        messages = list(make_reader(stream).iter_messages(topics=["/scene"]))
+    assert len(messages) == 30
+    shipped = SceneUpdate.get_schema()
+    scene_class = decoder(shipped.name, shipped.data)
+    shipped_as = (shipped.name, "protobuf", "protobuf")
+    xs = []
+    for schema, channel, message in messages:
+        assert (schema.name, schema.encoding, channel.message_encoding) == shipped_as
+        assert schema.data == shipped.data  # the schema foxglove-sdk ships, byte for byte
+        (obj,) = (e for e in as_dict(scene_class, message.data)["entities"] if e["id"] == "object")
+        xs.append(obj["cubes"][0]["pose"]["position"]["x"])
+    # a frame at the first state at or after each 1/30 s of simulated time, stamped with its time
+    steps = [math.ceil(k / 30 / 0.002 - 1e-6) for k in range(30)]
+    assert [m.log_time for _, _, m in messages] == [2_000_000 * step for step in steps]
+    assert xs == pytest.approx([0.001 * step for step in steps])
 
 
 def test_quadteam_export_command_says_what_it_wrote(tmp_path: Path) -> None:

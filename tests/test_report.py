@@ -8,14 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from protocol.messages import WorldEvent
+from protocol.messages import ObjectState, WorldEvent
 from protocol.scenario import load_scenario
 from quadteam.cli import main
 from quadteam.compare import Variation, variants
 from quadteam.metrics import TrackingSeries
 from quadteam.phases import join_phases, terrain_phases
 from quadteam.report import PLOTS
-from quadteam.run import RunOptions, run_scenario
+from quadteam.run import Progress, RunOptions, run_scenario
 from quadteam.runlog import RunLog
 
 from worlds import ticks, write_log, write_scenario
@@ -103,6 +103,10 @@ def test_a_run_writes_its_report_and_quadteam_report_regenerates_it(tmp_path: Pa
     assert set(again) == set(written)
     assert again["phases"] == written["phases"]
     assert again["position_rmse_m"] == written["position_rmse_m"]
+    assert "video.mp4" not in (out / "summary.md").read_text()  # no video, no link
+    (out / "video.mp4").write_bytes(b"")  # as `--video` leaves it
+    assert main(["report", str(out)]) == 0
+    assert "[video.mp4](video.mp4)" in (out / "summary.md").read_text()
     assert main(["report", str(tmp_path / "nowhere")]) == 2
     assert "nowhere: no such file" in capsys.readouterr().err
 
@@ -117,3 +121,16 @@ def test_metrics_json_is_strict_json_with_null_for_what_a_run_could_not_measure(
     metrics = strict_json_loads(text)
     assert metrics["position_rmse_m"] is None and metrics["command_latency_median_ms"] is None
     assert all(p["position_rmse_m"] is None for p in metrics["phases"])
+
+
+def test_the_progress_line_says_what_it_waits_for_and_prints_the_end_once(capsys) -> None:
+    progress = Progress(load_scenario("push_line"), enabled=True)
+    progress.show()
+    assert "waiting for the simulator to start" in capsys.readouterr().err
+    state = ObjectState(step=500, sim_time_s=1.0, pose=(0.1, 0.0, 0.0), velocity=(0.0, 0.0, 0.0))
+    progress.on_message("quadteam/object/state", state)
+    progress._last = 0.0  # past the period between lines
+    progress.show()
+    progress.show(final=True)
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and "1.00/22.0 s" in lines[0] and "nan" not in lines[0]

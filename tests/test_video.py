@@ -49,7 +49,9 @@ def test_a_video_of_a_simulation_has_frames_at_the_frame_rate(tmp_path: Path) ->
     assert done.returncode == 0, done.stderr.decode()
     frames = imageio_ffmpeg.read_frames(str(path))
     meta = next(frames)
-    assert tuple(meta["size"]) == (640, 480)
-    pictures = [np.frombuffer(f, dtype=np.uint8).reshape(480, 640, 3) for f in frames]
+    assert tuple(meta["size"]) == (1280, 720)
+    pictures = [np.frombuffer(f, dtype=np.uint8).reshape(720, 1280, 3) for f in frames]
     assert len(pictures) == 5  # 100 ticks of 2 ms at 25 frames per second
     assert pictures[-1][40:].std() > 5  # a rendered scene, not a blank picture
+    rows = pictures[-1][40:].mean(axis=(1, 2))
+    assert rows.min() > 25, rows.min()  # the whole frame is rendered: no black band below the picture

@@ -1,0 +1,1 @@
+"""Watching a team: its messages drawn as Foxglove scenes, live (``quadteam view``) or from a log."""
