@@ -81,7 +81,7 @@ services:
   agent:
     <<: *client
     command: ["quadteam", "agent", "--id", "auto", "--scenario", "${SCENARIO:-push_line}",
-              "--mode", "client", "--connect", "tcp/router:7447", "--namespace", "${NAMESPACE:-quadteam}"]
+              "--robot", "${ROBOT:-pusher}", "--mode", "client", "--connect", "tcp/router:7447", "--namespace", "${NAMESPACE:-quadteam}"]
     volumes:
       - "${SCENARIOS:-./scenarios}:/scenarios:ro"
       - "${ZENOH_SECRETS:-./deploy/secrets}/team.password:/run/quadteam/team.password:ro"

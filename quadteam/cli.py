@@ -19,6 +19,7 @@ from quadteam.compare import Variation, run_comparison
 from quadteam.export import SCENE_RATE_HZ, export_log
 from quadteam.report import ReportError, write_report
 from quadteam.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
+from quadteam.runs import list_runs
 from scenarios import builtin_description, builtin_names, builtin_path, builtin_robot_kind
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
@@ -41,7 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
         "scenario", help="a scenario file, or the name of a built-in scenario (see `quadteam scenarios`)"
     )
     run.add_argument(
-        "--robots", choices=ROBOT_KINDS, default="a1", help="robot kind of every agent (default: a1)"
+        "--robot",
+        "--robots",
+        dest="robots",
+        choices=ROBOT_KINDS,
+        default="a1",
+        help="robot kind of every agent (default: a1)",
     )
     run.add_argument("--out", type=Path, help="output folder (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--seed", type=number(int, 0), help="override the scenario's seed")
@@ -81,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_parser(
             name, help=f"start one {module} process (flags: quadteam {name} --help)", add_help=False
         )
+    runs = sub.add_parser("runs", help="list the runs in runs/, newest first, with their headline figures")
+    runs.add_argument("--dir", type=Path, default=Path("runs"), help="the folder of runs (default: runs)")
     listing = sub.add_parser("scenarios", help="list the built-in scenarios, or draw a random one")
     scenario_sub = listing.add_subparsers(dest="scenarios_command")
     random = scenario_sub.add_parser(
@@ -89,7 +97,13 @@ def build_parser() -> argparse.ArgumentParser:
     random.add_argument(
         "--seed", type=number(int, 0), required=True, help="the seed: the same seed gives the same file"
     )
-    random.add_argument("--robots", default="pusher", help="robot kind it is drawn for: pusher or a1")
+    random.add_argument(
+        "--robot",
+        "--robots",
+        dest="robots",
+        default="pusher",
+        help="robot kind it is drawn for: pusher or a1",
+    )
     random.add_argument("--out", type=Path, help="the file to write (default: standard output)")
     sweep = sub.add_parser(
         "sweep", help="run random scenarios one after the other and report the success rate"
@@ -100,7 +114,13 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--seed", type=number(int, 0), default=1, help="the first seed (default: 1): seeds S to S+N-1"
     )
-    sweep.add_argument("--robots", default="pusher", help="robot kind: pusher or a1 (default: pusher)")
+    sweep.add_argument(
+        "--robot",
+        "--robots",
+        dest="robots",
+        default="pusher",
+        help="robot kind: pusher or a1 (default: pusher)",
+    )
     sweep.add_argument("--controller", default="adaptive", help="level 1: adaptive or pd (default: adaptive)")
     sweep.add_argument("--allocator", default="qp", help="level 2: qp or heuristic (default: qp)")
     sweep.add_argument(
@@ -119,7 +139,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="a run option and its values (controller, allocator, robots, seed, duration); repeatable",
     )
     compare.add_argument(
-        "--robots", choices=ROBOT_KINDS, default="a1", help="robot kind unless varied (default: a1)"
+        "--robot",
+        "--robots",
+        dest="robots",
+        choices=ROBOT_KINDS,
+        default="a1",
+        help="robot kind unless varied (default: a1)",
     )
     compare.add_argument(
         "--out", type=Path, help="output folder (default: runs/<scenario>-compare-<timestamp>/)"
@@ -271,6 +296,16 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _list_runs(root: Path) -> int:
+    entries = list_runs(root)
+    if not entries:
+        print(f"no runs in {root}/ yet: try `quadteam run push_line --robot pusher --duration 8`")
+        return 0
+    for entry in entries:
+        print(f"{entry.path}  {entry.summary}")
+    return 0
+
+
 def _report(run: Path) -> int:
     try:
         report = write_report(run)
@@ -329,6 +364,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "scenarios":
         return _random_scenario(args) if args.scenarios_command == "random" else _list_scenarios()
+    if args.command == "runs":
+        return _list_runs(args.dir)
     if args.command == "report":
         return _report(args.run)
     if args.command == "export":

@@ -28,6 +28,7 @@ from quadteam.launcher import ProcessSpec, Team, free_tcp_port
 from quadteam.metrics import RunMetrics
 from quadteam.recorder import Recorder
 from quadteam.report import save_scenario_text, write_report
+from quadteam.runs import point_latest
 from quadteam.supervision import Supervisor
 from scenarios import builtin_path
 
@@ -182,6 +183,8 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
         log.warning("%s", warning)
     out = options.out_dir or default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
+    if options.out_dir is None:
+        point_latest(out)
     src = Path(source)
     save_scenario_text(out, src if src.is_file() else builtin_path(source), scenario)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"

@@ -626,7 +626,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--duration", type=float, default=600.0, help="simulated s (default: 600)")
     parser.add_argument("--period", type=float, default=30.0, help="a robot joins and leaves every this s")
     parser.add_argument(
-        "--robots", choices=ROBOT_KINDS, default="pusher", help="robot kind (default: pusher)"
+        "--robot",
+        "--robots",
+        dest="robots",
+        choices=ROBOT_KINDS,
+        default="pusher",
+        help="robot kind (default: pusher)",
     )
     parser.add_argument("--warmup", type=float, help="simulated s left out of each process's slope "
                         "(default: half the period)")  # fmt: skip

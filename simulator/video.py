@@ -50,7 +50,8 @@ class VideoConfig:
     distance_m: float = 2.5
     """the closest the camera comes; it backs off to keep every robot in view (``FRAMING_PER_M``)"""
     elevation_deg: float = -30.0
-    azimuth_deg: float = 225.0
+    azimuth_deg: float = 45.0
+    """the camera looks along this heading: 45 degrees, from behind a team that pushes towards +x"""
 
     def __post_init__(self) -> None:
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
@@ -97,21 +98,10 @@ class Video:
         self._model = model
 
     def _frame_team(self) -> None:
-        """Aim the camera at the object and the robots' bases, backing off to keep them all in view."""
         sim = self.sim
-        points = [sim.data.body(OBJECT_BODY).xpos[:2]]
-        points += [sim.data.xpos[slot.root_body][:2] for slot in sim.robots.values()]
-        members = np.array(points)
-        centre = members.mean(axis=0)
-        spread = float(np.max(np.linalg.norm(members - centre, axis=1)))
-        distance = self.config.distance_m + FRAMING_PER_M * spread
-        lookat = np.array([centre[0], centre[1], 0.2])
-        if self._framed:  # glide, so that a joining robot does not make the picture jump
-            lookat = self._camera.lookat + SMOOTHING * (lookat - self._camera.lookat)
-            distance = self._camera.distance + SMOOTHING * (distance - self._camera.distance)
-        self._camera.lookat[:] = lookat
-        self._camera.distance = distance
-        self._framed = True
+        roots = [slot.root_body for slot in sim.robots.values()]
+        frame_team(self._camera, sim.model, sim.data, roots, self.config, smooth=self._framed)
+        self._framed = True  # glide from now on, so that a joining robot does not make the picture jump
 
     def on_tick(self, sim: Simulation) -> None:
         """Called after every control tick; renders one frame every ``1 / fps`` s."""
@@ -120,7 +110,7 @@ class Video:
         self._ensure_renderer()
         self._frame_team()
         self._renderer.update_scene(sim.data, self._camera)
-        self._add_ghost()
+        add_ghost(self._renderer.scene, self.sim.scenario, self._trajectory.sample(sim.sim_time_s).q)
         frame = self._renderer.render()
         state = sim.object_state()
         q_d = self._trajectory.sample(state.sim_time_s).q
@@ -129,32 +119,50 @@ class Video:
         self._writer.append_data(draw_text(frame, text))
         self.frames += 1
 
-    def _add_ghost(self) -> None:
-        """The object's main box at the desired pose of p, translucent."""
-        scene = self._renderer.scene
-        if scene.ngeom >= scene.maxgeom:
-            return
-        obj = self.sim.scenario.object
-        x, y, yaw = self._trajectory.sample(self.sim.sim_time_s).q
-        rx, ry = obj.reference_point
-        c, s = math.cos(yaw), math.sin(yaw)
-        centre = np.array([x - (c * rx - s * ry), y - (s * rx + c * ry), obj.size[2] / 2])
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        self._mujoco.mjv_initGeom(
-            scene.geoms[scene.ngeom],
-            self._mujoco.mjtGeom.mjGEOM_BOX,
-            np.array(obj.size) / 2,
-            centre,
-            rot.flatten(),
-            GHOST_RGBA,
-        )
-        scene.ngeom += 1
-
     def close(self) -> None:
         self._writer.close()
         if self._renderer is not None:
             self._renderer.close()
         log.info("video: %d frames written to %s", self.frames, self.path)
+
+
+def frame_team(
+    camera: Any, model: Any, data: Any, robot_roots: list[int], config: VideoConfig, smooth: bool
+) -> None:
+    """Aim ``camera`` (a free MjvCamera) at the object and the robots' root bodies, backing off to keep them
+    all in view; with ``smooth`` it moves only ``SMOOTHING`` of the way there."""
+    import mujoco
+
+    obj = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+    members = np.array([data.xpos[obj][:2], *(data.xpos[root][:2] for root in robot_roots)])
+    centre = members.mean(axis=0)
+    spread = float(np.max(np.linalg.norm(members - centre, axis=1)))
+    distance = config.distance_m + FRAMING_PER_M * spread
+    lookat = np.array([centre[0], centre[1], 0.2])
+    if smooth:
+        lookat = camera.lookat + SMOOTHING * (lookat - camera.lookat)
+        distance = camera.distance + SMOOTHING * (distance - camera.distance)
+    camera.lookat[:] = lookat
+    camera.distance = distance
+
+
+def add_ghost(scene: Any, scenario: Any, desired_pose: np.ndarray) -> None:
+    """The object's main box at ``desired_pose`` (x, y, yaw of p), translucent, into an MjvScene."""
+    import mujoco
+
+    if scene.ngeom >= scene.maxgeom:
+        return
+    obj = scenario.object
+    x, y, yaw = desired_pose
+    rx, ry = obj.reference_point
+    c, s = math.cos(yaw), math.sin(yaw)
+    centre = np.array([x - (c * rx - s * ry), y - (s * rx + c * ry), obj.size[2] / 2])
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    mujoco.mjv_initGeom(
+        scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_BOX, np.array(obj.size) / 2, centre, rot.flatten(),
+        GHOST_RGBA,
+    )  # fmt: skip
+    scene.ngeom += 1
 
 
 def draw_text(frame: np.ndarray, text: str) -> np.ndarray:

@@ -9,15 +9,20 @@ is missed. Bad payloads are logged once per key, counted and skipped.
 
 Open the Foxglove app, "Open connection", Foxglove WebSocket, ``ws://HOST:8765``; import
 ``docs/foxglove/layout.json`` for the 3D panel and the plots.
+
+With ``--mujoco``, where a display exists, MuJoCo's own viewer shows the team instead
+(:mod:`quadteam.view.mirror`); it is reopened on the recompiled world when a robot joins or leaves.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import foxglove
@@ -27,6 +32,7 @@ from foxglove.channels import FrameTransformsChannel, PoseInFrameChannel, SceneU
 from protocol.codec import decode
 from protocol.errors import DecodeError, FieldError
 from protocol.keys import Keys
+from protocol.messages import Message
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import Scenario, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
@@ -86,11 +92,12 @@ class FoxgloveChannels:
 
 
 class Inbox:
-    """The newest payload of every drawn key, filled on Zenoh's threads, emptied by the frame thread."""
+    """The newest payload of every drawn key, filled on Zenoh's threads, emptied by the frame thread into
+    ``on_message`` (a scene's or a mirror's)."""
 
-    def __init__(self, keys: Keys, scene: TeamScene) -> None:
+    def __init__(self, keys: Keys, on_message: Callable[[Message], None]) -> None:
         self._keys = keys
-        self._scene = scene
+        self._on_message = on_message
         self._lock = threading.Lock()
         self._newest: dict[str, bytes] = {}
         self._events: list[bytes] = []
@@ -119,7 +126,7 @@ class Inbox:
             newest, self._newest = self._newest, {}
         for key, payload in [*(("world/events", p) for p in events), *newest.items()]:
             try:
-                self._scene.on_message(decode(payload))
+                self._on_message(decode(payload))
             except DecodeError as exc:
                 self.undecodable += 1
                 if key not in self._reported:  # once per key: a broken publisher would flood the log
@@ -143,7 +150,7 @@ def view(scenario: Scenario, session_options: SessionOptions, options: ViewOptio
         return 1
     keys = session_options.keys
     session = open_session(session_options)
-    inbox = Inbox(keys, scene)
+    inbox = Inbox(keys, scene.on_message)
     frames = 0
     try:
         subscriber = session.declare_subscriber(keys.everything, inbox.on_sample)
@@ -174,6 +181,43 @@ def view(scenario: Scenario, session_options: SessionOptions, options: ViewOptio
     return 0
 
 
+def view_in_mujoco(scenario: Scenario, session_options: SessionOptions, options: ViewOptions) -> int:
+    """MuJoCo's viewer on a mirror of the team until its window is closed or a stop signal; the exit code."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        log.error("--mujoco needs a display (DISPLAY and WAYLAND_DISPLAY are unset): use the Foxglove view")
+        return 2
+    import mujoco.viewer
+
+    from quadteam.view.mirror import MujocoMirror
+
+    stop = threading.Event()
+    on_stop_signal(stop.set)
+    mirror = MujocoMirror(scenario, {name: kind.mjcf() for name, kind in KINDS.items()})
+    keys = session_options.keys
+    session = open_session(session_options)
+    inbox = Inbox(keys, mirror.on_message)
+    try:
+        subscriber = session.declare_subscriber(keys.everything, inbox.on_sample)
+        token = session.liveliness().declare_token(keys.observer_alive(options.observer_id))
+        model = mirror.model
+        handle = mujoco.viewer.launch_passive(model, mirror.data)
+        while not stop.wait(1.0 / options.rate_hz) and handle.is_running():
+            inbox.drain()
+            if mirror.model is not model:  # a robot joined or left: the world was recompiled
+                handle.close()
+                model = mirror.model
+                handle = mujoco.viewer.launch_passive(model, mirror.data)
+            with handle.lock():
+                mirror.pose()
+            handle.sync()
+        handle.close()
+        token.undeclare()
+        subscriber.undeclare()
+    finally:
+        session.close()
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="quadteam view", description=__doc__)
     parser.add_argument("scenario", help="the scenario the team runs (file or built-in name): shapes, path")
@@ -185,6 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--rate", type=number(float, 0, above=True), default=30.0, help="frames a second (default: 30)"
     )
     parser.add_argument("--id", default="viewer", help="observer id, as in the simulator's --expect")
+    parser.add_argument(
+        "--mujoco", action="store_true", help="open MuJoCo's own viewer instead (needs a display)"
+    )
     add_session_args(parser)
     add_logging_args(parser)
     return parser
@@ -200,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     except FieldError as exc:
         log.error("%s", exc)
         return 2
-    return view(scenario, session_options, options)
+    return (view_in_mujoco if args.mujoco else view)(scenario, session_options, options)
 
 
 if __name__ == "__main__":
