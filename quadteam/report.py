@@ -109,11 +109,12 @@ def variant_of(run: RunLog) -> dict[str, str]:
 
 
 def write_report(
-    log_or_dir: Path, scenario: Scenario | None = None, wall_time_s: float | None = None
+    log_or_dir: Path, scenario: Scenario | None = None, wall_time_s: float | None = None, plots: bool = True
 ) -> Report:
     """Regenerate the report of a run folder (or of the folder holding the given ``run.mcap``).
 
     ``scenario``: the scenario as run (with its overrides); by default the folder's ``scenario.toml``.
+    ``plots``: False leaves out the PNG plots (a third of the report's time; the benchmark needs none).
     """
     log_path, out = run_paths(log_or_dir)
     scenario = load_run_scenario(out, scenario)
@@ -126,10 +127,10 @@ def write_report(
     # what only the process that ran the team knew (departed_processes) is kept
     write_json(out / "metrics.json", {**_written_metrics(out), **report.to_json()})
     title = f"{scenario.name}: {report.variant['controller']} / {report.variant['allocator']}"
-    if len(series.t):
+    if plots and len(series.t):
         plot_path(scenario, run, series, out / "path.png", f"{title}: path seen from above")
         plot_errors(series, markers, out / "errors.png", f"{title}: tracking error of p")
-    if run.coordinator:
+    if plots and run.coordinator:
         plot_allocation(run, markers, out / "allocation.png", f"{title}: allocation per robot")
         plot_estimates(scenario, run, markers, out / "estimates.png", f"{title}: parameter estimates")
     (out / "summary.md").write_text(summary_markdown(scenario, report))

@@ -61,6 +61,8 @@ class RunOptions:
     progress: bool = True
     video: bool = False
     """the simulator renders ``DIR/video.mp4`` (see simulator/video.py)"""
+    plots: bool = True
+    """the report's PNG plots (False: metrics and summary only)"""
     view_port: int | None = None
     """serve the live Foxglove view (``quadteam view``) on this port of 127.0.0.1 beside the team"""
 
@@ -229,7 +231,7 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
         session.close()
     if failure is not None:
         raise RunFailed(failure)
-    report = write_report(out, scenario, time.monotonic() - wall0)
+    report = write_report(out, scenario, time.monotonic() - wall0, plots=options.plots)
     supervisor.add_to_metrics(out / "metrics.json")
     if not options.realtime and (warning := report.metrics.lockstep_warning()) is not None:
         log.warning("%s", warning)

@@ -14,7 +14,7 @@ from quadteam.cli import main
 from quadteam.compare import Variation, variants
 from quadteam.metrics import TrackingSeries
 from quadteam.phases import join_phases, terrain_phases
-from quadteam.report import PLOTS
+from quadteam.report import PLOTS, write_report
 from quadteam.run import Progress, RunOptions, run_scenario
 from quadteam.runlog import RunLog
 
@@ -103,6 +103,11 @@ def test_a_run_writes_its_report_and_quadteam_report_regenerates_it(tmp_path: Pa
     assert set(again) == set(written)
     assert again["phases"] == written["phases"]
     assert again["position_rmse_m"] == written["position_rmse_m"]
+    for name in PLOTS:
+        (out / name).unlink()
+    write_report(out, plots=False)  # as the benchmark's runs: metrics and summary, no plots
+    assert not any((out / name).exists() for name in PLOTS) and "![" not in (out / "summary.md").read_text()
+    assert main(["report", str(out)]) == 0 and all((out / name).is_file() for name in PLOTS)
     assert "video.mp4" not in (out / "summary.md").read_text()  # no video, no link
     (out / "video.mp4").write_bytes(b"")  # as `--video` leaves it
     assert main(["report", str(out)]) == 0

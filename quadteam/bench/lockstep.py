@@ -80,7 +80,7 @@ def run_lockstep(kind: str, robots: int, duration_s: float, out: Path) -> BenchR
         metrics, _ = run_scenario(
             load_scenario(path),
             str(path),
-            RunOptions(robots=kind, out_dir=out, progress=False, log_level="warning"),
+            RunOptions(robots=kind, out_dir=out, progress=False, log_level="warning", plots=False),
         )
     return BenchResult(kind, robots, metrics.sim_time_s, metrics.wall_time_s, metrics.ticks_per_s,
                        metrics.real_time_factor, metrics.missed_deadlines)  # fmt: skip
