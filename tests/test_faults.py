@@ -267,8 +267,12 @@ def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_aga
 
     hang_at_3_s = _at_time(3.0, hang)
 
+    newest_tick: list[float] = [0.0]
+
     def on_message(key: str, message: Message) -> None:
         hang_at_3_s(key, message)
+        if isinstance(message, WorldTick):
+            newest_tick[0] = message.sim_time_s
         if stopped.is_set() and not safe_wall and isinstance(message, AgentStatus) and message.mode == "idle":
             safe_wall.append(time.monotonic())
 
@@ -276,6 +280,10 @@ def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_aga
     try:
         assert stopped.wait(60.0), team.logs()
         time.sleep(2.0)  # well past the deadline: the barrier goes on without it
+        # and long enough in simulated time for the object to come to rest, however slowly the machine runs
+        deadline = time.monotonic() + 60.0
+        while newest_tick[0] < 4.0 and time.monotonic() < deadline:
+            time.sleep(0.1)
         coordinator.popen.send_signal(signal.SIGCONT)
         codes = team.wait_all(timeout_s=120.0)
         assert set(codes.values()) == {0}, team.logs()  # no frozen run, and the coordinator carried on
