@@ -101,8 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--robot",
         "--robots",
         dest="robots",
-        default="pusher",
-        help="robot kind it is drawn for: pusher or a1",
+        default="a1",
+        help="robot kind it is drawn for: a1 or pusher (default: a1)",
     )
     random.add_argument("--out", type=Path, help="the file to write (default: standard output)")
     sweep = sub.add_parser(
@@ -118,8 +118,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--robot",
         "--robots",
         dest="robots",
-        default="pusher",
-        help="robot kind: pusher or a1 (default: pusher)",
+        default="a1",
+        help="robot kind: a1 or pusher (default: a1; pusher runs about twice as fast)",
     )
     sweep.add_argument("--controller", default="adaptive", help="level 1: adaptive or pd (default: adaptive)")
     sweep.add_argument("--allocator", default="qp", help="level 2: qp or heuristic (default: qp)")

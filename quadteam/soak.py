@@ -630,8 +630,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--robots",
         dest="robots",
         choices=ROBOT_KINDS,
-        default="pusher",
-        help="robot kind (default: pusher)",
+        default="a1",
+        help="robot kind (default: a1)",
     )
     parser.add_argument("--warmup", type=float, help="simulated s left out of each process's slope "
                         "(default: half the period)")  # fmt: skip

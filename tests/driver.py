@@ -65,6 +65,8 @@ class TeamRun:
                     self.namespace,
                     "--wait-timeout",
                     "30",
+                    "--robot",
+                    "pusher",
                     *extra,
                 ),
             )

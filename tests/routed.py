@@ -51,7 +51,7 @@ def run_pusher_through(
     scenario = write_scenario(tmp_path / "wire.toml", duration=duration_s)
     sim_args = (str(scenario), *flags, "--expect", "allocator", "--deadline", "5")
     simulator = team.start(ProcessSpec("simulator", "simulator", sim_args), env)
-    agent_args = ("--id", "r1", "--start=-1.3,0,0", *flags, "--wait-timeout", "30")
+    agent_args = ("--id", "r1", "--robot", "pusher", "--start=-1.3,0,0", *flags, "--wait-timeout", "30")
     agent = team.start(ProcessSpec("agent-r1", "robot_agent", agent_args), env)
     driver = Driver(options, push_r1(25.0))
     try:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 import pytest
 
 from quadteam.cli import main
@@ -29,3 +31,15 @@ def test_scenarios_lists_each_with_its_robot_kind_and_what_it_is_for(capsys) -> 
     assert "3 x a1" in rows["adaptive_drop"] and "The paper's first comparison" in rows["adaptive_drop"]
     assert "3 x pusher" in rows["three_pushers"] and "Three robots push a box 1 m;" in rows["three_pushers"]
     assert "Default demo" in rows["push_line"]
+
+
+def test_the_robot_kind_is_one_flag_with_one_default_everywhere() -> None:
+    from quadteam.cli import build_parser
+    from quadteam.soak import build_parser as soak_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices
+    random = next(a for a in sub["scenarios"]._actions if isinstance(a, argparse._SubParsersAction))
+    commands = [sub["run"], sub["compare"], sub["sweep"], random.choices["random"]]
+    for parser in [*commands, agent_parser(), soak_parser()]:
+        (robot,) = (a for a in parser._actions if "--robot" in a.option_strings)
+        assert robot.default == "a1", parser.prog

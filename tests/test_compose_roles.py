@@ -41,7 +41,9 @@ def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     agents = [
         team.start(
             ProcessSpec(
-                f"agent-{i}", "robot_agent", ("--id", "auto", "--scenario", str(scenario), *zenoh_flags)
+                f"agent-{i}",
+                "robot_agent",
+                ("--id", "auto", "--robot", "pusher", "--scenario", str(scenario), *zenoh_flags),
             )
         )
         for i in range(3)

@@ -228,8 +228,8 @@ def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_
     # short waits everywhere: a lost message costs one deadline, not the lockstep's patient default
     team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder", "--deadline", "0.05")
     _coordinator(team, scenario, "coordinator", "--report-timeout", "0.05", env=faults)
-    agent_args = ("--id", "r1", "--start=-1.3,0,0", "--connect", team.endpoint, "--namespace", team.namespace,
-                  "--input-timeout", "0.05")  # fmt: skip
+    agent_args = ("--id", "r1", "--robot", "pusher", "--start=-1.3,0,0", "--connect", team.endpoint,
+                  "--namespace", team.namespace, "--input-timeout", "0.05")  # fmt: skip
     team.team.start(ProcessSpec("agent-r1", "robot_agent", agent_args), faults)
     observer = Observer(team, lambda _key, _message: None)
     try:

@@ -168,7 +168,16 @@ def test_team_in_three_namespaces_runs_through_the_router(hosts: Hosts, tmp_path
     )
     agent_flags = ("--mode", "client", "--connect", f"tcp/{AGENT_LINK[0]}:7447", *namespace)
     agent = hosts.start(
-        agent_ns, "agent", "robot_agent", "--id", "r1", "--scenario", str(scenario), *agent_flags
+        agent_ns,
+        "agent",
+        "robot_agent",
+        "--id",
+        "r1",
+        "--robot",
+        "pusher",
+        "--scenario",
+        str(scenario),
+        *agent_flags,
     )
     assert _wait(simulator, 120.0) == 0, hosts.logs()
     assert _wait(agent, 15.0) == 0, hosts.logs()
@@ -201,7 +210,16 @@ def test_a_partition_between_hosts_drops_the_agent_and_it_comes_back_when_the_li
                             "--deadline", "0.25", "--max-misses", "2", *sim_flags)  # fmt: skip
     agent_flags = ("--mode", "client", "--connect", f"tcp/{AGENT_LINK[0]}:7447", *namespace)
     agent = hosts.start(
-        agent_ns, "agent", "robot_agent", "--id", "r1", "--scenario", str(scenario), *agent_flags
+        agent_ns,
+        "agent",
+        "robot_agent",
+        "--id",
+        "r1",
+        "--robot",
+        "pusher",
+        "--scenario",
+        str(scenario),
+        *agent_flags,
     )
     _wait_for_log(hosts.log_dir / "simulator.log", " started ", simulator, timeout_s=60.0)
     time.sleep(1.0)

@@ -111,7 +111,11 @@ def test_an_agent_without_credentials_exits_saying_it_cannot_connect(
 ) -> None:
     team, endpoint = secured
     flags = ("--mode", "client", "--connect", endpoint, "--namespace", NAMESPACE)
-    agent = team.start(ProcessSpec("agent-r1", "robot_agent", ("--id", "r1", *flags, "--wait-timeout", "5")))
+    agent = team.start(
+        ProcessSpec(
+            "agent-r1", "robot_agent", ("--id", "r1", "--robot", "pusher", *flags, "--wait-timeout", "5")
+        )
+    )
     assert team.wait(agent, 30.0) not in (None, 0), team_logs(team)
 
 

@@ -33,7 +33,7 @@ def test_robot_added_mid_run_and_one_killed_the_run_completes_and_tracks(tmp_pat
         victim = team.agent("r2", "--start=-1.3,1.5,0", "--offset=0.2")
         # the third agent's process itself starts mid-run: a shell waits, then execs it (started before this
         # test opens its Zenoh session, so nothing forks a process that holds one)
-        late = (f"{sys.executable} -m robot_agent --id r3 --offset=-0.2 --start=-1.3,-1.5,0 "
+        late = (f"{sys.executable} -m robot_agent --id r3 --robot pusher --offset=-0.2 --start=-1.3,-1.5,0 "
                 f"--connect {team.endpoint} --namespace {team.namespace}")  # fmt: skip
         log = (tmp_path / "logs" / "agent-r3.log").open("wb")
         # once the run has started (however loaded the machine), and a little later

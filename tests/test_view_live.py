@@ -86,7 +86,9 @@ def test_a_foxglove_client_from_npm_receives_scenes_in_which_the_object_moves_an
         for robot in ("r1", "r2"):
             team.start(
                 ProcessSpec(
-                    f"agent-{robot}", "robot_agent", ("--id", robot, "--scenario", str(scenario), *flags)
+                    f"agent-{robot}",
+                    "robot_agent",
+                    ("--id", robot, "--robot", "pusher", "--scenario", str(scenario), *flags),
                 )
             )
         assert team.wait(simulator, 120.0) == 0, team_logs(team)
