@@ -42,7 +42,7 @@ from coordinator.node import REPORT_MAX_AGE_S, CoordinatorConfig
 from protocol.codec import decode
 from protocol.errors import DecodeError
 from protocol.messages import Message, ObjectState, ProcessStats, WorldEvent, WorldTick
-from protocol.process import on_stop_signal, setup_logging
+from protocol.process import on_stop_signal, plain_text, setup_logging
 from protocol.scenario import RobotSpec, Scenario, load_scenario
 from protocol.session import SessionOptions, open_session
 from quadteam.launcher import Launched, Team, free_tcp_port
@@ -620,7 +620,7 @@ def run_soak(options: SoakOptions, stop_on_signal: bool = False) -> SoakReport:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="scripts/soak.py", description=__doc__,
+    parser = argparse.ArgumentParser(prog="scripts/soak.py", description=plain_text(__doc__),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     parser.add_argument("--out", type=Path, required=True, help="folder for soak.json, soak.txt and logs/")
     parser.add_argument("--duration", type=float, default=600.0, help="simulated s (default: 600)")

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Soak benchmark: a 10-minute (simulated) lockstep run with robots joining and leaving every 30 s.
 
-    scripts/soak.py --out runs/soak [--robots pusher|a1] [--duration 600] [--period 30]
+    scripts/soak.py --out runs/soak [--robot a1|pusher] [--duration 600] [--period 30]
 
 Writes soak.json and soak.txt (memory of every process, counters, loss checks) to --out; exits 1 if memory
 did not stay flat or a message was lost. The logic is in quadteam/soak.py.
