@@ -78,6 +78,9 @@ def test_a_robot_appears_when_it_reports_and_is_deleted_when_it_leaves() -> None
     entities, deletions = _entities(scene)
     assert "robot/r1" in entities and deletions == []
     assert len(entities["robot/r1"]["cubes"]) == 2  # the pusher's MJCF: a body and its plate
+    dropped = WorldEvent(step=2, sim_time_s=0.004, kind="robot_dropped", subject="r1", detail="missed 2")
+    scene.on_message(dropped)  # out of the barrier, still in the world
+    assert "robot/r1" in _entities(scene)[0]
     scene.on_message(WorldEvent(step=2, sim_time_s=0.004, kind="robot_left", subject="r1", detail="left"))
     entities, deletions = _entities(scene)
     assert "robot/r1" not in entities and deletions == ["robot/r1"]

@@ -69,7 +69,8 @@ class MujocoMirror:
                 kind = message.detail.split(" ", 1)[0]
                 if kind in self._mjcf_by_kind:
                     self._attach(message.subject, kind)
-            elif message.kind in ("robot_left", "robot_dropped") and message.subject in self._sim.robots:
+            # robot_dropped is not a departure: the robot is out of the barrier but its body stays (damped)
+            elif message.kind == "robot_left" and message.subject in self._sim.robots:
                 self._sim.remove_robot(message.subject)
                 self._states.pop(message.subject, None)
 

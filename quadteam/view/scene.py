@@ -185,7 +185,7 @@ class TeamScene:
     def _on_event(self, event: WorldEvent) -> None:
         if event.kind == "robot_joined":
             self._kinds[event.subject] = event.detail.split(" ", 1)[0]
-        elif event.kind in ("robot_left", "robot_dropped"):
+        elif event.kind == "robot_left":  # robot_dropped: out of the barrier, still in the world (damped)
             for table in (self._robots, self._kinds, self._statuses):
                 table.pop(event.subject, None)
         elif event.kind == "load_dropped":
