@@ -96,6 +96,10 @@ def test_a_robot_that_joined_before_the_view_started_is_told_by_its_joint_count(
     scene.on_message(_robot("r8", 1, (0.0,) * 5))  # no kind has 5 joints: counted, not drawn
     entities, _ = _entities(scene)
     assert "robot/r8" not in entities and scene.unknown_kind == 1
+    scene.on_message(_joined("r9", "pusher"))
+    scene.on_message(_robot("r9", 1, (0.0,) * 12))  # says pusher, has an A1's joints: counted, not drawn
+    entities, _ = _entities(scene)
+    assert "robot/r9" not in entities and "robot/r7" in entities and scene.unknown_kind == 3
 
 
 def test_the_a1_is_drawn_at_its_measured_joint_angles_and_base_pose() -> None:

@@ -96,7 +96,6 @@ class Inbox:
     ``on_message`` (a scene's or a mirror's)."""
 
     def __init__(self, keys: Keys, on_message: Callable[[Message], None]) -> None:
-        self._keys = keys
         self._on_message = on_message
         self._lock = threading.Lock()
         self._newest: dict[str, bytes] = {}
@@ -117,7 +116,8 @@ class Inbox:
         ):
             with self._lock:
                 self._newest[key] = sample.payload.to_bytes()
-        self.received += 1
+        with self._lock:
+            self.received += 1
 
     def drain(self) -> None:
         """Decode what came since the last call, events first in their order, into the scene."""

@@ -95,6 +95,9 @@ class MujocoMirror:
             data.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         for robot_id, state in self._states.items():
             slot = self._sim.robots[robot_id]
+            if len(state.joint_q) != len(slot.qpos_adr):  # not its kind's joints: counted, not drawn
+                self.unknown_kind += 1
+                continue
             data.qpos[slot.qpos_adr] = state.joint_q
             if slot.root_free:
                 adr = model.jnt_qposadr[model.body_jntadr[slot.root_body]]

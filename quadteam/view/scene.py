@@ -163,7 +163,8 @@ class TeamScene:
         self._log: CoordinatorLog | None = None
         self._drawn: set[str] = set()
         self.unknown_kind = 0
-        """states of robots whose kind could not be told (no join event, no kind with their joint count)"""
+        """robot states not drawn: their kind could not be told (no join event, no kind with their joint
+        count), or their joint count is not their kind's"""
 
     # --- input -------------------------------------------------------------------------------------------
 
@@ -356,7 +357,11 @@ class TeamScene:
             return None
         status = self._statuses.get(state.robot_id)
         fallen = status is not None and status.fallen
-        primitives = shapes.primitives(state, tint=_FALLEN_RGBA if fallen else None)
+        try:
+            primitives = shapes.primitives(state, tint=_FALLEN_RGBA if fallen else None)
+        except ValueError:  # a state whose joints are not its kind's: counted, not drawn, the view goes on
+            self.unknown_kind += 1
+            return None
         x, y, z = state.base_position
         label = TextPrimitive(
             pose=Pose(position=Vector3(x=x, y=y, z=z + 0.25), orientation=Quaternion(x=0, y=0, z=0, w=1)),
