@@ -49,28 +49,18 @@ class _SceneWriter:
 
     def __init__(self, writer: Writer, scenario: Scenario) -> None:
         # foxglove-sdk is the optional 'view' extra: imported only when a scene is asked for
-        from foxglove.messages import FrameTransforms, PoseInFrame, SceneUpdate
-
-        from quadteam.view.scene import ESTIMATES_SCHEMA, FORCES_SCHEMA, TRACKING_SCHEMA, TeamScene
-        from robot_agent.kinds import KINDS
+        from quadteam.view.scene import JSON_TOPICS, PROTOBUF_TOPICS, STATIC_TOPIC, TeamScene
+        from robot_agent.kinds import mjcf_by_kind
 
         self._writer = writer
-        self.scene = TeamScene(scenario, {name: kind.mjcf() for name, kind in KINDS.items()})
+        self._static_topic = STATIC_TOPIC
+        self.scene = TeamScene(scenario, mjcf_by_kind())
         self._channels: dict[str, int] = {}
-        for topic, kind in (
-            ("/scene", SceneUpdate),
-            ("/scene/static", SceneUpdate),
-            ("/tf", FrameTransforms),
-            ("/object/pose", PoseInFrame),
-        ):
+        for topic, kind in PROTOBUF_TOPICS:
             schema = kind.get_schema()
             schema_id = writer.register_schema(name=schema.name, encoding=schema.encoding, data=schema.data)
             self._channels[topic] = writer.register_channel(topic, "protobuf", schema_id)
-        for topic, json_schema_ in (
-            ("/plots/tracking", TRACKING_SCHEMA),
-            ("/plots/estimates", ESTIMATES_SCHEMA),
-            ("/plots/forces", FORCES_SCHEMA),
-        ):
+        for topic, json_schema_ in JSON_TOPICS:
             schema_id = writer.register_schema(
                 name=json_schema_["title"], encoding="jsonschema", data=json.dumps(json_schema_).encode()
             )
@@ -87,20 +77,13 @@ class _SceneWriter:
             return
         stamp_ns = round(sim_time_s * 1e9)
         if not self._static_written:
-            self._add("/scene/static", self.scene.static(stamp_ns).encode(), stamp_ns)
+            self._add(self._static_topic, self.scene.static(stamp_ns).encode(), stamp_ns)
             self._static_written = True
-        frame = self.scene.frame(stamp_ns)
-        self._add("/scene", frame.scene.encode(), stamp_ns)
-        self._add("/tf", frame.transforms.encode(), stamp_ns)
-        if frame.object_pose is not None:
-            self._add("/object/pose", frame.object_pose.encode(), stamp_ns)
-        for topic, plot in (
-            ("/plots/tracking", frame.tracking),
-            ("/plots/estimates", frame.estimates),
-            ("/plots/forces", frame.forces),
-        ):
-            if plot is not None:
-                self._add(topic, json.dumps(plot, allow_nan=False).encode(), stamp_ns)
+        for topic, message in self.scene.frame(stamp_ns).messages():
+            plot = isinstance(message, dict)
+            self._add(
+                topic, json.dumps(message, allow_nan=False).encode() if plot else message.encode(), stamp_ns
+            )
         self.frames += 1
         # on a fixed grid of simulated time, so frames do not drift by a tick each
         self._next_frame_s = (math.floor(sim_time_s * SCENE_RATE_HZ + 1e-6) + 1) / SCENE_RATE_HZ - 1e-9

@@ -37,9 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a scenario file or built-in name: the robot's face, offset, start, join and leave times come "
         "from its robot of this id (needed by --id auto)",
     )
-    parser.add_argument(
-        "--robot", default="a1", choices=sorted(KINDS), help="robot kind (default: a1)"
-    )
+    parser.add_argument("--robot", default="a1", choices=sorted(KINDS), help="robot kind (default: a1)")
     parser.add_argument("--face", choices=("-x", "+x", "-y", "+y"), help="assigned face (default: -x)")
     parser.add_argument("--offset", type=number(), help="assigned offset along the face, m (default: 0)")
     parser.add_argument(

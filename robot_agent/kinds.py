@@ -10,6 +10,11 @@ from robot_agent.pusher.behaviour import PUSHER
 KINDS: dict[str, RobotKind] = {kind.name: kind for kind in (PUSHER, A1)}
 
 
+def mjcf_by_kind() -> dict[str, str]:
+    """Every kind's MJCF text, by kind name: what a viewer needs to draw the robots of any team."""
+    return {name: kind.mjcf() for name, kind in KINDS.items()}
+
+
 def robot_kind(name: str) -> RobotKind:
     """The kind called ``name``; FieldError listing the valid names otherwise."""
     if name not in KINDS:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -15,14 +14,6 @@ from quadteam.launcher import ProcessSpec, Team, free_tcp_port
 from robot_agent.claim import first_free
 
 from worlds import write_scenario
-
-
-@pytest.fixture
-def team(tmp_path: Path) -> Iterator[Team]:
-    team = Team(tmp_path / "logs")
-    yield team
-    team.stop(grace_s=3.0)
-    assert all(p.popen.poll() is not None for p in team.processes)
 
 
 def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import signal
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -15,14 +14,6 @@ from quadteam.launcher import Launched, ProcessSpec, Team, free_tcp_port
 from routed import run_pusher_through, wait_for_log
 
 NAMESPACE = "qt_router"
-
-
-@pytest.fixture
-def team(tmp_path: Path) -> Iterator[Team]:
-    team = Team(tmp_path / "logs")
-    yield team
-    team.stop(grace_s=3.0)
-    assert all(p.popen.poll() is not None for p in team.processes)
 
 
 def _start_router(team: Team) -> tuple[Launched, str]:

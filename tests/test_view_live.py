@@ -12,7 +12,6 @@ import shutil
 import signal
 import subprocess
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -29,14 +28,6 @@ FRAMES = 30
 """scene messages at least (a second of the view's 30 Hz); the client reads until the view stops"""
 
 pytestmark = pytest.mark.skipif(shutil.which("node") is None, reason="needs node (see .ci/run)")
-
-
-@pytest.fixture
-def team(tmp_path: Path) -> Iterator[Team]:
-    team = Team(tmp_path / "logs")
-    yield team
-    team.stop(grace_s=3.0)
-    assert all(p.popen.poll() is not None for p in team.processes)
 
 
 def _lines(path: Path) -> list[dict]:

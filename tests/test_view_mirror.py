@@ -16,12 +16,12 @@ import pytest
 from protocol.codec import encode
 from protocol.messages import ObjectState, RobotState, WorldEvent
 from quadteam.view.mirror import MujocoMirror
-from robot_agent.kinds import KINDS
+from robot_agent.kinds import mjcf_by_kind
 from simulator.world import OBJECT_BODY
 
 from worlds import scenario, write_log, write_scenario
 
-MJCF = {name: kind.mjcf() for name, kind in KINDS.items()}
+MJCF = mjcf_by_kind()
 
 
 def _state(robot_id: str, joint_q: tuple[float, ...], position=(0.0, 0.0, 0.3), quat=(1.0, 0.0, 0.0, 0.0)):

@@ -17,7 +17,7 @@ from quadteam.view.layout import layout_json
 from quadteam.view.scene import ARROW_M_PER_N, ESTIMATES_SCHEMA, FORCES_SCHEMA, TRACKING_SCHEMA, TeamScene
 from quadteam.view.shapes import RobotShapes
 from robot_agent.a1.description import a1_mjcf, joint_names
-from robot_agent.kinds import KINDS
+from robot_agent.kinds import mjcf_by_kind
 from robot_agent.pusher.description import pusher_mjcf
 
 from foxglove_decode import as_dict, decoder
@@ -25,7 +25,7 @@ from worlds import scenario
 
 SCENE = decoder(SceneUpdate.get_schema().name, SceneUpdate.get_schema().data)
 TRANSFORMS = decoder(FrameTransforms.get_schema().name, FrameTransforms.get_schema().data)
-MJCF = {name: kind.mjcf() for name, kind in KINDS.items()}
+MJCF = mjcf_by_kind()
 
 
 def _object(step: int, pose: tuple[float, float, float]) -> ObjectState:

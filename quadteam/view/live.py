@@ -24,10 +24,12 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import foxglove
 import zenoh
 from foxglove.channels import FrameTransformsChannel, PoseInFrameChannel, SceneUpdateChannel
+from foxglove.messages import FrameTransforms, PoseInFrame, SceneUpdate
 
 from protocol.codec import decode
 from protocol.errors import DecodeError, FieldError
@@ -36,8 +38,8 @@ from protocol.messages import Message
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import Scenario, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
-from quadteam.view.scene import ESTIMATES_SCHEMA, FORCES_SCHEMA, TRACKING_SCHEMA, SceneFrame, TeamScene
-from robot_agent.kinds import KINDS
+from quadteam.view.scene import JSON_TOPICS, PROTOBUF_TOPICS, STATIC_TOPIC, SceneFrame, TeamScene
+from robot_agent.kinds import mjcf_by_kind
 
 log = logging.getLogger("view")
 
@@ -65,30 +67,26 @@ class ViewOptions:
             raise FieldError("--id", f"must be one key chunk without '/' or '*', got {self.observer_id!r}")
 
 
+_CHANNEL_TYPES = {SceneUpdate: SceneUpdateChannel, FrameTransforms: FrameTransformsChannel,
+                  PoseInFrame: PoseInFrameChannel}  # fmt: skip
+
+
 class FoxgloveChannels:
     """The view's channels in one foxglove-sdk context; :meth:`publish` logs one frame to all of them."""
 
     def __init__(self, context: foxglove.Context) -> None:
-        self.scene = SceneUpdateChannel("/scene", context=context)
-        self.static = SceneUpdateChannel("/scene/static", context=context)
-        self.transforms = FrameTransformsChannel("/tf", context=context)
-        self.object_pose = PoseInFrameChannel("/object/pose", context=context)
-        self.tracking = foxglove.Channel("/plots/tracking", schema=TRACKING_SCHEMA, context=context)
-        self.estimates = foxglove.Channel("/plots/estimates", schema=ESTIMATES_SCHEMA, context=context)
-        self.forces = foxglove.Channel("/plots/forces", schema=FORCES_SCHEMA, context=context)
+        self._channels: dict[str, Any] = {
+            topic: _CHANNEL_TYPES[kind](topic, context=context) for topic, kind in PROTOBUF_TOPICS
+        }
+        for topic, schema in JSON_TOPICS:
+            self._channels[topic] = foxglove.Channel(topic, schema=schema, context=context)
 
-    def publish(self, frame: SceneFrame, log_time_ns: int | None = None) -> None:
-        self.scene.log(frame.scene, log_time=log_time_ns)
-        self.transforms.log(frame.transforms, log_time=log_time_ns)
-        if frame.object_pose is not None:
-            self.object_pose.log(frame.object_pose, log_time=log_time_ns)
-        for channel, plot in (
-            (self.tracking, frame.tracking),
-            (self.estimates, frame.estimates),
-            (self.forces, frame.forces),
-        ):
-            if plot is not None:
-                channel.log(plot, log_time=log_time_ns)
+    def publish_static(self, static: SceneUpdate) -> None:
+        self._channels[STATIC_TOPIC].log(static)
+
+    def publish(self, frame: SceneFrame) -> None:
+        for topic, message in frame.messages():
+            self._channels[topic].log(message)
 
 
 class Inbox:
@@ -138,7 +136,7 @@ def view(scenario: Scenario, session_options: SessionOptions, options: ViewOptio
     """Serve the team's scene until a stop signal; the exit code."""
     stop = threading.Event()
     on_stop_signal(stop.set)
-    scene = TeamScene(scenario, {name: kind.mjcf() for name, kind in KINDS.items()})
+    scene = TeamScene(scenario, mjcf_by_kind())
     context = foxglove.Context()
     channels = FoxgloveChannels(context)
     try:
@@ -164,7 +162,7 @@ def view(scenario: Scenario, session_options: SessionOptions, options: ViewOptio
             inbox.drain()
             now_ns = time.time_ns()
             if time.monotonic() >= next_static:
-                channels.static.log(scene.static(now_ns))
+                channels.publish_static(scene.static(now_ns))
                 next_static = time.monotonic() + STATIC_PERIOD_S
             if scene.sim_time_s is not None:
                 channels.publish(scene.frame(now_ns))
@@ -192,7 +190,7 @@ def view_in_mujoco(scenario: Scenario, session_options: SessionOptions, options:
 
     stop = threading.Event()
     on_stop_signal(stop.set)
-    mirror = MujocoMirror(scenario, {name: kind.mjcf() for name, kind in KINDS.items()})
+    mirror = MujocoMirror(scenario, mjcf_by_kind())
     keys = session_options.keys
     session = open_session(session_options)
     inbox = Inbox(keys, mirror.on_message)

@@ -134,6 +134,22 @@ def _wrap(angle_rad: float) -> float:
     return math.atan2(math.sin(angle_rad), math.cos(angle_rad))
 
 
+STATIC_TOPIC = "/scene/static"
+PROTOBUF_TOPICS: tuple[tuple[str, Any], ...] = (
+    ("/scene", SceneUpdate),
+    (STATIC_TOPIC, SceneUpdate),
+    ("/tf", FrameTransforms),
+    ("/object/pose", PoseInFrame),
+)
+"""every topic with a Foxglove schema and its message type, for the live channels and the export alike"""
+JSON_TOPICS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("/plots/tracking", TRACKING_SCHEMA),
+    ("/plots/estimates", ESTIMATES_SCHEMA),
+    ("/plots/forces", FORCES_SCHEMA),
+)
+"""every plot topic and its JSON Schema"""
+
+
 @dataclass(frozen=True, slots=True)
 class SceneFrame:
     """One frame's messages; a plot is None until its source has spoken."""
@@ -144,6 +160,13 @@ class SceneFrame:
     tracking: dict[str, Any] | None
     estimates: dict[str, Any] | None
     forces: dict[str, Any] | None
+
+    def messages(self) -> list[tuple[str, Any]]:
+        """(topic, message) for every message the frame has: Foxglove messages, and dicts for the plots."""
+        found = [("/scene", self.scene), ("/tf", self.transforms), ("/object/pose", self.object_pose),
+                 ("/plots/tracking", self.tracking), ("/plots/estimates", self.estimates),
+                 ("/plots/forces", self.forces)]  # fmt: skip
+        return [(topic, message) for topic, message in found if message is not None]
 
 
 class TeamScene:

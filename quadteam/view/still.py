@@ -23,7 +23,7 @@ from protocol.scenario import load_scenario
 from protocol.trajectory import Trajectory
 from quadteam.recorder import LogError, read_records
 from quadteam.view.mirror import MujocoMirror
-from robot_agent.kinds import KINDS
+from robot_agent.kinds import mjcf_by_kind
 from simulator.video import VideoConfig, add_ghost, frame_team
 
 
@@ -34,7 +34,7 @@ def render_still(run_dir: Path, at_s: float, config: VideoConfig | None = None) 
     """
     config = config or VideoConfig()
     scenario = load_scenario(run_dir / "scenario.toml")
-    mirror = MujocoMirror(scenario, {name: kind.mjcf() for name, kind in KINDS.items()})
+    mirror = MujocoMirror(scenario, mjcf_by_kind())
     for record in read_records(run_dir / "run.mcap"):
         try:
             message = record.message()
