@@ -51,6 +51,9 @@ from quadteam.supervision import Supervisor
 
 log = logging.getLogger("soak")
 
+HARNESS = "soak"
+"""the soak's own process in the memory table"""
+
 LEAVE_MODES = ("stop", "kill", "leave_at")
 """how the robots in the changing slot leave, in turn: SIGTERM, SIGKILL, their own scheduled leave"""
 
@@ -276,6 +279,16 @@ def memory_figures(name: str, samples: list[MemorySample], options: SoakOptions)
     )
 
 
+def memory_problems(memory: list[MemoryFigures]) -> list[str]:
+    """One line per team process whose memory is not flat. The soak's own process (its launcher and
+    observer, which keep every sample) is measured and shown, not judged: it is not part of the team."""
+    return [
+        f"{m.process}: memory not flat (growth {m.growth_mb:.1f} MB, {m.slope_mb_per_min:.3f} MB/min)"
+        for m in memory
+        if not m.flat and m.process != HARNESS
+    ]
+
+
 def _slope(samples: list[MemorySample]) -> float:
     if len(samples) < 3:
         return math.nan
@@ -348,10 +361,11 @@ class SoakReport:
             f"{'growth MB':>11}{'MB/min':>9}{'late':>8}  flat",
         ]
         for m in self.memory:
+            judged = " (the soak itself: not judged)" if m.process == HARNESS else ""
             out.append(
                 f"{m.process:<14}{m.first_s:>8.1f}{m.last_s:>8.1f}{m.start_mb:>10.1f}{m.end_mb:>9.1f}"
                 f"{m.max_mb:>9.1f}{m.growth_mb:>11.1f}{m.slope_mb_per_min:>9.3f}{m.late_slope_mb_per_min:>8.3f}"
-                f"  {'yes' if m.flat else 'NO'}"
+                f"  {'yes' if m.flat else 'NO'}{judged}"
             )
         out += ["", "counters (last ProcessStats of each process; loss counters marked *, departure ones +):"]
         for pid, values in self.counters.items():
@@ -490,7 +504,7 @@ class Soak:
 
     def _sample(self, now_s: float) -> None:
         processes = [(p.spec.name, p.popen.pid) for p in self.team.processes if p.popen.poll() is None]
-        for name, pid in [*processes, ("soak", os.getpid())]:
+        for name, pid in [*processes, (HARNESS, os.getpid())]:
             rss = read_rss_mb(pid)
             if rss is not None:
                 self.samples.setdefault(name, []).append(MemorySample(now_s, rss))
@@ -557,8 +571,7 @@ class Soak:
         exit_codes = {p.spec.name: p.popen.returncode for p in self.team.processes}
         found = losses(counters)
         problems = [] if failure is None else [failure]
-        problems += [f"{m.process}: memory not flat (growth {m.growth_mb:.1f} MB, "
-                     f"{m.slope_mb_per_min:.3f} MB/min)" for m in memory if not m.flat]  # fmt: skip
+        problems += memory_problems(memory)
         problems += [f"{pid}: loss counters {values}" for pid, values in found.items()]
         departures = sum(v.leave_by != "end" for v in self.visits)
         for pid, values in counters.items():

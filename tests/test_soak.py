@@ -14,10 +14,12 @@ from pathlib import Path
 
 from protocol.scenario import load_scenario
 from quadteam.soak import (
+    HARNESS,
     MemorySample,
     SoakOptions,
     losses,
     memory_figures,
+    memory_problems,
     plan_visits,
     read_rss_mb,
     run_soak,
@@ -58,6 +60,16 @@ def test_memory_figures_tell_a_leak_from_a_buffer_that_fills_then_stays() -> Non
     leak = memory_figures("agent", leaking, options)
     assert not leak.flat and math.isclose(leak.slope_mb_per_min, 1.0, rel_tol=1e-9)
     assert memory_figures("short", [MemorySample(1.0, 50.0)], options).flat  # one sample: nothing to judge
+
+
+def test_a_leak_in_a_team_process_is_a_problem_and_the_soaks_own_growth_is_not() -> None:
+    options = SoakOptions(out_dir=Path("unused"), warmup_s=15.0, max_growth_mb=16.0, max_slope_mb_per_min=0.5)
+    leaking = [MemorySample(t, 100.0 + t / 60.0) for t in range(0, 601, 5)]
+    flat = [MemorySample(t, 100.0) for t in range(0, 601, 5)]
+    memory = [memory_figures(name, leaking, options) for name in ("simulator", HARNESS)]
+    memory.append(memory_figures("coordinator", flat, options))
+    problems = memory_problems(memory)
+    assert len(problems) == 1 and problems[0].startswith("simulator: memory not flat")
 
 
 def test_only_loss_counters_that_are_not_zero_are_losses() -> None:
