@@ -4,6 +4,10 @@ Authentication is Zenoh's user/password (``transport/auth/usrpwd``): the router 
 ``user:password`` lines, and refuses at connection time a client without credentials or with wrong ones.
 Access control is Zenoh's ACL on the router, denying by default:
 - members (the team's processes) may do everything under the team's namespace, and nothing else;
+- an agent user is bound to one robot: it may listen to the whole namespace and ask the simulator (spawn,
+  world info), but publish only that robot's command, status and stats and hold only its liveliness token,
+  so an agent taken over cannot command another robot or pose as the coordinator (commands are also signed,
+  ``protocol/command_mac.py``: this keeps a stolen agent account from even putting them on the wire);
 - any other user of the dictionary is an observer: it may subscribe and query the namespace, never publish,
   answer queries or declare liveliness tokens.
 
@@ -35,6 +39,7 @@ ALL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryab
                 "liveliness_token", "declare_liveliness_subscriber", "liveliness_query")  # fmt: skip
 OBSERVER_ASKS = ("declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query")
 OBSERVER_RECEIVES = ("put", "delete", "reply", "liveliness_token")
+_ROBOT_ID = re.compile(r"[a-z][a-z0-9_]{0,31}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,6 +98,18 @@ def read_dictionary(path: Path) -> tuple[str, ...]:
     return tuple(users)
 
 
+def _rule(
+    rule_id: str, flows: list[str], messages: tuple[str, ...], key_exprs: list[str]
+) -> dict[str, object]:
+    return {
+        "id": rule_id,
+        "permission": "allow",
+        "flows": flows,
+        "messages": list(messages),
+        "key_exprs": key_exprs,
+    }
+
+
 @dataclass(frozen=True, slots=True)
 class RouterSecurity:
     """The router's side: its dictionary file, which of its users are team members, and the namespace."""
@@ -100,6 +117,8 @@ class RouterSecurity:
     dictionary_file: Path
     members: tuple[str, ...]
     namespace: str
+    agents: tuple[tuple[str, str], ...] = ()
+    """(user, robot id): users who may act only as that robot's agent"""
 
     def __post_init__(self) -> None:
         users = read_dictionary(self.dictionary_file)
@@ -107,27 +126,44 @@ class RouterSecurity:
             raise FieldError("members", "name at least one user who may publish")
         if missing := [m for m in self.members if m not in users]:
             raise FieldError("members", f"{missing} not in {self.dictionary_file} (users: {list(users)})")
+        agent_users = [user for user, _ in self.agents]
+        if missing := [u for u in agent_users if u not in users]:
+            raise FieldError("agents", f"{missing} not in {self.dictionary_file} (users: {list(users)})")
+        if both := [u for u in agent_users if u in self.members]:
+            raise FieldError("agents", f"{both} are members already: a member may publish anything")
+        if len(set(agent_users)) != len(agent_users):
+            raise FieldError("agents", f"a user is bound to two robots in {list(self.agents)}")
+        if bad := [r for _, r in self.agents if not _ROBOT_ID.fullmatch(r)]:
+            raise FieldError("agents", f"robot ids must match [a-z][a-z0-9_]{{0,31}}, got {bad}")
         Keys(self.namespace)
 
     def access_control(self) -> dict[str, object]:
-        """Zenoh's ``access_control`` section: members do anything in the namespace, observers only look."""
-        scope = [Keys(self.namespace).everything]
-        observers = [u for u in read_dictionary(self.dictionary_file) if u not in self.members]
-        rules: list[dict[str, object]] = [
-            {"id": "team", "permission": "allow", "flows": ["ingress", "egress"],
-             "messages": list(ALL_MESSAGES), "key_exprs": scope},
-            {"id": "observe_ask", "permission": "allow", "flows": ["ingress"],
-             "messages": list(OBSERVER_ASKS), "key_exprs": scope},
-            {"id": "observe_receive", "permission": "allow", "flows": ["egress"],
-             "messages": list(OBSERVER_RECEIVES), "key_exprs": scope},
-        ]  # fmt: skip
+        """Zenoh's ``access_control`` section: members do anything in the namespace, agents publish only as
+        their robot, observers only look. Every rule allows; what no rule allows is denied."""
+        keys = Keys(self.namespace)
+        scope = [keys.everything]
+        bound = {user for user, _ in self.agents}
+        observers = [
+            u for u in read_dictionary(self.dictionary_file) if u not in self.members and u not in bound
+        ]
+        rules: list[dict[str, object]] = [_rule("team", ["ingress", "egress"], ALL_MESSAGES, scope)]
         subjects: list[dict[str, object]] = [{"id": "members", "usernames": list(self.members)}]
         policies: list[dict[str, object]] = [{"rules": ["team"], "subjects": ["members"]}]
+        if observers or self.agents:  # both listen and ask without publishing
+            rules += [_rule("ask", ["ingress"], OBSERVER_ASKS, scope),
+                      _rule("receive", ["egress"], OBSERVER_RECEIVES, scope)]  # fmt: skip
         if observers:
             subjects.append({"id": "observers", "usernames": observers})
-            policies.append({"rules": ["observe_ask", "observe_receive"], "subjects": ["observers"]})
-        else:
-            rules = rules[:1]
+            policies.append({"rules": ["ask", "receive"], "subjects": ["observers"]})
+        for robot_id in sorted({r for _, r in self.agents}):
+            own = [keys.robot_command(robot_id), keys.agent_status(robot_id), keys.stats(robot_id)]
+            token = [keys.robot_alive(robot_id)]
+            rules += [_rule(f"publish_{robot_id}", ["ingress"], ("put",), own),
+                      _rule(f"alive_{robot_id}", ["ingress"], ("liveliness_token",), token)]  # fmt: skip
+        for user, robot_id in self.agents:
+            subjects.append({"id": f"agent_{user}", "usernames": [user]})
+            policies.append({"rules": ["ask", "receive", f"publish_{robot_id}", f"alive_{robot_id}"],
+                             "subjects": [f"agent_{user}"]})  # fmt: skip
         return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
                 "policies": policies}  # fmt: skip
 

@@ -6,7 +6,8 @@ namespace. Peers on one machine work without it (the simulator is their hub). It
 connects or leaves, and exits 0 on SIGINT or SIGTERM after closing its session.
 
 With ``--credentials FILE`` (``user:password`` lines) it refuses clients without valid credentials, and
-its access control lets only ``--member`` users publish, only under ``--namespace`` (``protocol/auth.py``).
+its access control lets only ``--member`` users publish, only under ``--namespace``; an ``--agent
+USER=ROBOT`` user may publish only as that robot's agent (``protocol/auth.py``).
 """
 
 from __future__ import annotations
@@ -90,6 +91,8 @@ def serve(options: RouterOptions) -> None:
                 ", ".join(security.members),
                 security.namespace,
             )
+            for user, robot_id in security.agents:
+                log.info("%s may publish only as %s's agent", user, robot_id)
         # a timed wait, so the main thread runs the signal handlers promptly
         while not stop.wait(0.5):
             pass
@@ -128,6 +131,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --credentials: a user who may publish (repeatable; the other users may only subscribe)",
     )
     parser.add_argument(
+        "--agent",
+        action="append",
+        default=[],
+        metavar="USER=ROBOT",
+        help="with --credentials: a user who may publish only as ROBOT's agent (repeatable)",
+    )
+    parser.add_argument(
         "--namespace",
         default=DEFAULT_NAMESPACE,
         help=f"with --credentials: the only key prefix members may use (default: {DEFAULT_NAMESPACE})",
@@ -136,15 +146,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _agent(text: str) -> tuple[str, str]:
+    user, sep, robot_id = text.partition("=")
+    if not sep or not user or not robot_id:
+        raise FieldError("--agent", f"expected USER=ROBOT, got {text!r}")
+    return user, robot_id
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     setup_logging(args.log_level, "router")
     try:
-        if args.member and not args.credentials:
-            raise FieldError("--member", "needs --credentials: without authentication nobody has a name")
+        for flag in ("member", "agent"):
+            if getattr(args, flag) and not args.credentials:
+                raise FieldError(f"--{flag}", "needs --credentials: without authentication nobody has a name")
         security = None
         if args.credentials:
-            security = RouterSecurity(Path(args.credentials), tuple(args.member), args.namespace)
+            agents = tuple(_agent(text) for text in args.agent)
+            security = RouterSecurity(Path(args.credentials), tuple(args.member), args.namespace, agents)
         options = RouterOptions(
             listen=tuple(args.listen) or (DEFAULT_LISTEN,),
             connect=tuple(args.connect),

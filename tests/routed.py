@@ -44,15 +44,17 @@ def run_pusher_through(
     options: SessionOptions,
     duration_s: float,
     env: Mapping[str, str] | None = None,
+    agent_env: Mapping[str, str] | None = None,
 ) -> Driver:
     """A simulator and pusher r1, flagged with ``options``' endpoint, run ``duration_s`` while a driver
-    pushes r1 with 25 N; returns the closed driver with what it saw."""
+    pushes r1 with 25 N; returns the closed driver with what it saw. ``env`` is the processes' environment,
+    ``agent_env`` the agent's when it differs."""
     flags = ("--mode", options.mode, "--connect", *options.connect, "--namespace", options.namespace)
     scenario = write_scenario(tmp_path / "wire.toml", duration=duration_s)
     sim_args = (str(scenario), *flags, "--expect", "allocator", "--deadline", "5")
     simulator = team.start(ProcessSpec("simulator", "simulator", sim_args), env)
     agent_args = ("--id", "r1", "--robot", "pusher", "--start=-1.3,0,0", *flags, "--wait-timeout", "30")
-    agent = team.start(ProcessSpec("agent-r1", "robot_agent", agent_args), env)
+    agent = team.start(ProcessSpec("agent-r1", "robot_agent", agent_args), agent_env or env)
     driver = Driver(options, push_r1(25.0))
     try:
         assert team.wait(simulator, 120.0) == 0, team_logs(team)

@@ -20,12 +20,13 @@ from quadteam.launcher import ProcessSpec, Team, free_tcp_port
 from routed import run_pusher_through, team_logs, wait_for_log
 
 NAMESPACE = "qt_auth"
-PASSWORDS = {"team": "correct-horse", "viewer": "battery-staple"}
+PASSWORDS = {"team": "correct-horse", "viewer": "battery-staple", "agent_r1": "staple-horse"}
 
 
 @pytest.fixture
 def secured(tmp_path: Path) -> Iterator[tuple[Team, str]]:
-    """A router that authenticates against a dictionary of ``team`` (a member) and ``viewer``."""
+    """A router that authenticates against a dictionary of ``team`` (a member), ``viewer`` (an observer) and
+    ``agent_r1`` (r1's agent)."""
     dictionary = tmp_path / "credentials.txt"
     dictionary.write_text("".join(f"{u}:{p}\n" for u, p in PASSWORDS.items()))
     for user, password in PASSWORDS.items():
@@ -39,6 +40,8 @@ def secured(tmp_path: Path) -> Iterator[tuple[Team, str]]:
         str(dictionary),
         "--member",
         "team",
+        "--agent",
+        "agent_r1=r1",
         "--namespace",
         NAMESPACE,
     )
@@ -94,6 +97,37 @@ def test_outsiders_are_refused_observers_cannot_publish_members_only_in_their_na
             session.close()
 
 
+def test_an_agent_user_publishes_only_as_its_own_robot(secured: tuple[Team, str]) -> None:
+    _, endpoint = secured
+    # each message is published by a session other than the receivers': a session delivers its own locally
+    member, other_member, agent = (_session(endpoint, u) for u in ("team", "team", "agent_r1"))
+    tokens: list[str] = []
+    try:
+        seen = Inbox(member, f"{NAMESPACE}/**")
+        heard = Inbox(agent, f"{NAMESPACE}/**")
+        watcher = member.liveliness().declare_subscriber(
+            f"{NAMESPACE}/alive/**", lambda sample: tokens.append(str(sample.key_expr))
+        )
+        time.sleep(0.5)
+        for key in ("robot/r1/cmd", "robot/r1/status", "stats/r1", "robot/r2/cmd", "team/allocation",
+                    "world/tick", "robot/r1/state"):  # fmt: skip
+            agent.put(f"{NAMESPACE}/{key}", key.encode())
+        own = agent.liveliness().declare_token(f"{NAMESPACE}/alive/robot/r1")
+        other = agent.liveliness().declare_token(f"{NAMESPACE}/alive/robot/r2")
+        other_member.put(f"{NAMESPACE}/world/tick", b"from the team")
+        time.sleep(0.5)
+        # what crosses the router from two sessions has no order between them
+        assert sorted(seen.payloads) == [b"from the team", b"robot/r1/cmd", b"robot/r1/status", b"stats/r1"]
+        assert b"from the team" in heard.payloads  # it hears the team (and itself, locally)
+        assert tokens == [f"{NAMESPACE}/alive/robot/r1"]
+        own.undeclare()
+        other.undeclare()
+        watcher.undeclare()
+    finally:
+        for session in (member, other_member, agent):
+            session.close()
+
+
 def test_a_team_with_credentials_runs_through_the_secured_router(
     secured: tuple[Team, str], tmp_path: Path
 ) -> None:
@@ -101,7 +135,8 @@ def test_a_team_with_credentials_runs_through_the_secured_router(
     env = {USER_ENV: "team", PASSWORD_FILE_ENV: str(tmp_path / "team.password")}
     credentials = Credentials("team", PASSWORDS["team"])
     options = SessionOptions(mode="client", connect=(endpoint,), namespace=NAMESPACE, credentials=credentials)
-    driver = run_pusher_through(team, tmp_path, options, duration_s=1.0, env=env)
+    agent_env = {USER_ENV: "agent_r1", PASSWORD_FILE_ENV: str(tmp_path / "agent_r1.password")}
+    driver = run_pusher_through(team, tmp_path, options, duration_s=1.0, env=env, agent_env=agent_env)
     assert len(driver.object_poses()) == 500
     assert [e.subject for e in driver.of_type(WorldEvent) if e.kind == "robot_joined"] == ["r1"]
 
@@ -124,6 +159,13 @@ def test_security_settings_are_checked(tmp_path: Path) -> None:
     dictionary.write_text("team:pw\n")
     with pytest.raises(FieldError, match=r"\['admin'\] not in"):
         RouterSecurity(dictionary, ("admin",), NAMESPACE)
+    with pytest.raises(FieldError, match=r"agents: \['team'\] are members already"):
+        RouterSecurity(dictionary, ("team",), NAMESPACE, (("team", "r1"),))
+    dictionary.write_text("team:pw\nbot:pw\n")
+    with pytest.raises(FieldError, match="a user is bound to two robots"):
+        RouterSecurity(dictionary, ("team",), NAMESPACE, (("bot", "r1"), ("bot", "r2")))
+    with pytest.raises(FieldError, match="robot ids must match"):
+        RouterSecurity(dictionary, ("team",), NAMESPACE, (("bot", "R1"),))
     dictionary.write_text("team\n")
     with pytest.raises(FieldError, match="credentials:1: expected user:password"):
         RouterSecurity(dictionary, ("team",), NAMESPACE)
