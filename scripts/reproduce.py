@@ -1,11 +1,14 @@
 """Run the paper's four experiments (section IV) and check its findings on their metrics.
 
-    python scripts/reproduce.py [--robots a1|pusher] [--out runs/reproduce] [--only NAME ...]
+    python scripts/reproduce.py [--robots a1|pusher] [--seeds K ...] [--out runs/reproduce] [--only NAME ...]
 
-Each experiment runs its variants with ``quadteam compare`` logic into ``OUT/<experiment>/<variant>/`` (a
-full report each; an experiment may run a variant of its scenario tuned to the robot kind, e.g.
-``heavy_join_pusher``) and writes ``OUT/<experiment>/summary.md``; ``OUT/findings.md`` lists every claim with
-the numbers measured. Exits 1 when any claim does not hold, 2 on bad arguments.
+Each experiment runs its variants with ``quadteam compare`` logic into
+``OUT/<experiment>/seed-<k>/<variant>/`` (a full report each; an experiment may run a variant of its scenario
+tuned to the robot kind, e.g. ``heavy_join_pusher``) and writes ``OUT/<experiment>/seed-<k>/summary.md``.
+``--seeds`` (default 0) runs each on variants of its scenario (``scenarios.variants``: seed 0 is the scenario
+as written, seed k > 0 the same task with the object's mass, COM, friction, loads and the robots' starts
+drawn again; the variant's file is ``OUT/<experiment>/seed-<k>.toml``). ``OUT/findings.md`` lists every claim
+with the numbers measured on each seed. Exits 1 when any claim does not hold on any seed, 2 on bad arguments.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ from protocol.scenario import load_scenario
 from quadteam.compare import Variation, run_comparison
 from quadteam.findings import EXPERIMENTS, Finding
 from quadteam.run import ROBOT_KINDS, RunOptions
+from scenarios.generator import scenario_toml
+from scenarios.variants import variant
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,26 +30,48 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--robots", choices=ROBOT_KINDS, default="a1", help="robot kind (default: a1)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="scenario variants (default: 0)")
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
     names = [e.scenario for e in EXPERIMENTS]
     parser.add_argument("--only", nargs="+", choices=names, default=names, help="run only these experiments")
     args = parser.parse_args(argv)
-    lines = [f"# The paper's findings, reproduced with `{args.robots}` robots", ""]
+    if any(k < 0 for k in args.seeds) or len(set(args.seeds)) != len(args.seeds):
+        parser.error(f"--seeds: distinct integers >= 0, got {args.seeds}")
+    seeds = ", ".join(map(str, args.seeds))
+    lines = [f"# The paper's findings, reproduced with `{args.robots}` robots on seeds {seeds}", ""]
     failed = 0
     for experiment in (e for e in EXPERIMENTS if e.scenario in args.only):
         source = experiment.scenario_for(args.robots)
-        scenario = load_scenario(source)
-        variation = Variation(experiment.option, experiment.values)
-        options = RunOptions(robots=args.robots, progress=False)
-        results = run_comparison(scenario, source, options, [variation], args.out / experiment.scenario)
-        reports = {variant.settings[0][1]: report for variant, report in results}
-        findings: list[Finding] = experiment.findings(reports)
-        lines += [f"## {scenario.name}", "", "| claim | measured | holds |", "|---|---|---|"]
-        lines += [f"| {f.claim} | {f.measured} | {'yes' if f.holds else '**no**'} |" for f in findings]
+        written = load_scenario(source)
+        out = args.out / experiment.scenario
+        by_seed: list[list[Finding]] = []
+        for k in args.seeds:
+            scenario, variant_source = variant(written, k), source
+            if k > 0:
+                out.mkdir(parents=True, exist_ok=True)
+                variant_source = str(out / f"seed-{k}.toml")
+                header = f"# variant {k} of {source} (scenarios/variants.py)"
+                Path(variant_source).write_text(scenario_toml(scenario, header))
+            options = RunOptions(robots=args.robots, progress=False)
+            variation = Variation(experiment.option, experiment.values)
+            results = run_comparison(scenario, variant_source, options, [variation], out / f"seed-{k}")
+            reports = {v.settings[0][1]: report for v, report in results}
+            by_seed.append(experiment.findings(reports))
+        header = " | ".join(f"seed {k}" for k in args.seeds)
+        lines += [
+            f"## {written.name}",
+            "",
+            f"| claim | {header} | holds |",
+            "|---|" + "---|" * (len(args.seeds) + 1),
+        ]
+        for i, claim in enumerate(f.claim for f in by_seed[0]):
+            cells = [f"{found[i].measured}{'' if found[i].holds else ' (**no**)'}" for found in by_seed]
+            holds = all(found[i].holds for found in by_seed)
+            lines.append(f"| {claim} | {' | '.join(cells)} | {'yes' if holds else '**no**'} |")
+            failed += not holds
         lines.append("")
-        failed += sum(not f.holds for f in findings)
         (args.out / "findings.md").write_text("\n".join(lines))
-        print("\n".join(lines[-len(findings) - 4 :]), flush=True)
+        print("\n".join(lines[-len(by_seed[0]) - 4 :]), flush=True)
     return 1 if failed else 0
 
 
