@@ -1,3 +1,4 @@
+import subprocess
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -8,6 +9,21 @@ from quadteam.launcher import Team
 
 # the shared test helpers (messages_examples, driver) live next to the tests
 sys.path.insert(0, str(Path(__file__).parent))
+
+
+class _NoProcess:
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        raise RuntimeError(
+            "this test starts a process: mark it @pytest.mark.system (or its module with pytestmark), so "
+            "that the quick run (pytest -m 'not system') stays a run of unit tests"
+        )
+
+
+@pytest.fixture(autouse=True)
+def _processes_only_in_system_tests(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A test not marked ``system`` may not start a process: the marker stays true as tests are added."""
+    if request.node.get_closest_marker("system") is None:
+        monkeypatch.setattr(subprocess, "Popen", _NoProcess)
 
 
 @pytest.fixture

@@ -132,3 +132,16 @@ def test_the_reported_force_limit_and_the_mpcs_friction_follow_the_friction_beli
 def test_gains_are_validated_with_the_fields_name() -> None:
     with pytest.raises(ValueError, match="standoff_m"):
         A1Gains(standoff_m=-0.1)
+
+
+def test_a_plate_that_comes_off_in_push_closes_the_gap_at_the_regain_speed_not_the_admittance_crawl() -> None:
+    controller = A1Controller(FOOTPRINT)
+    g = controller.gains
+    touching = (-0.4 - controller.plate_reach_m, 0.0)
+    out = _run(controller, 0.4, touching, -10.0, allocation=_allocation(0.0))  # asked nothing: the preload
+    assert out.mode == "push"
+    _run(controller, 0.3, touching, -g.preload_n, allocation=_allocation(0.0))
+    assert controller.last_base_command.velocity[0] < g.regain_speed_mps / 2  # pressing its preload: no rush
+    out = _run(controller, 0.1, touching, 0.0, allocation=_allocation(0.0))  # the plate comes off
+    assert out.mode == "push"
+    assert controller.last_base_command.velocity[0] == pytest.approx(g.regain_speed_mps)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 import zenoh
 
 from protocol.codec import decode
@@ -12,6 +13,8 @@ from protocol.messages import AgentStatus, Allocation, RobotAllocation
 
 from driver import Driver, TeamRun
 from worlds import write_scenario
+
+pytestmark = pytest.mark.system
 
 
 def test_an_a1_agent_walks_up_to_the_box_and_pushes_it_over_the_wire(tmp_path: Path) -> None:

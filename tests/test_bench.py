@@ -46,6 +46,7 @@ def _children() -> set[int]:
     }
 
 
+@pytest.mark.system
 def test_the_ping_pong_measures_both_round_trips_and_leaves_no_process() -> None:
     before = _children()
     trips = measure(20)
@@ -54,6 +55,7 @@ def test_the_ping_pong_measures_both_round_trips_and_leaves_no_process() -> None
     assert _children() == before
 
 
+@pytest.mark.system
 def test_the_ping_pong_echo_is_a_process_that_stops_on_sigterm(tmp_path: Path) -> None:
     child = subprocess.Popen([sys.executable, "-m", "quadteam.bench.pingpong", "--listen", "tcp/127.0.0.1:0"])
     try:

@@ -13,6 +13,7 @@ import dataclasses
 import threading
 from pathlib import Path
 
+import pytest
 import zenoh
 
 from protocol.codec import decode, encode
@@ -34,6 +35,8 @@ from robot_agent.pusher.description import pusher_mjcf
 
 from driver import TeamRun
 from worlds import write_scenario
+
+pytestmark = pytest.mark.system
 
 START = (-1.3, 0.0, 0.0)
 ZEROS = (0.0, 0.0, 0.0)

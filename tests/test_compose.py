@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.system
+
 REPO = Path(__file__).resolve().parent.parent
 SMOKE_TOOLS = ("podman", "runc", "debootstrap", "docker-compose")
 

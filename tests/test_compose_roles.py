@@ -16,6 +16,7 @@ from robot_agent.claim import first_free
 from worlds import write_scenario
 
 
+@pytest.mark.system
 def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     team: Team, tmp_path: Path
 ) -> None:
@@ -70,6 +71,7 @@ def test_first_free_takes_scenario_order_and_skips_taken_ids(tmp_path: Path) -> 
         (["--id", "r7", "--scenario", "push_line"], "scenario 'push_line' has no robot 'r7' (has r1, r2)"),
     ],
 )
+@pytest.mark.system
 def test_agent_refuses_inconsistent_id_flags(flags: list[str], message: str) -> None:
     result = subprocess.run(
         [sys.executable, "-m", "robot_agent", *flags], capture_output=True, text=True, timeout=30

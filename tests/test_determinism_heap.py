@@ -28,6 +28,8 @@ kept = [bytearray(8 * shift + 1), np.empty(shift % 61 + 1), [np.empty(i % 5 + 1)
 from closed_loop import run_closed_loop
 from coordinator.planner import PlannerConfig
 from protocol.scenario import load_scenario
+
+pytestmark = pytest.mark.system
 scenario = load_scenario(scenario_path)
 for rep in range(repetitions):
     kept.append([np.empty((shift * (rep + 3)) % 37 + 1) for _ in range(rep + 1)])

@@ -114,6 +114,7 @@ def test_an_export_with_its_scenario_has_foxglove_scene_channels_in_simulated_ti
     assert xs == pytest.approx([0.001 * step for step in steps])
 
 
+@pytest.mark.system
 def test_quadteam_export_command_says_what_it_wrote(tmp_path: Path) -> None:
     log = tmp_path / "run.mcap"
     _record_examples(log, copies=1)

@@ -35,6 +35,8 @@ from detection import record_detection
 from driver import TeamRun
 from worlds import write_scenario
 
+pytestmark = pytest.mark.system
+
 CONTROL_PERIOD_S = 0.002
 
 

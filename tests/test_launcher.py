@@ -49,6 +49,7 @@ def _wait_for_children(namespace: str, count: int, timeout_s: float = 30.0) -> l
     pytest.fail(f"the team of {namespace} did not start")
 
 
+@pytest.mark.system
 def test_ctrl_c_stops_the_whole_team_and_exits_130(tmp_path: Path) -> None:
     run = _start_run(tmp_path, "qt_ctrlc", duration=60.0)
     _wait_for_children("qt_ctrlc", count=2)
@@ -60,6 +61,7 @@ def test_ctrl_c_stops_the_whole_team_and_exits_130(tmp_path: Path) -> None:
     assert _processes_with("--namespace=qt_ctrlc") == []
 
 
+@pytest.mark.system
 def test_a_failing_process_fails_the_run_naming_it(tmp_path: Path) -> None:
     run = _start_run(tmp_path, "qt_fail", duration=60.0)
     children = _wait_for_children("qt_fail", count=2)
@@ -72,6 +74,7 @@ def test_a_failing_process_fails_the_run_naming_it(tmp_path: Path) -> None:
     assert _processes_with("--namespace=qt_fail") == []
 
 
+@pytest.mark.system
 def test_a_broken_scenario_is_refused_before_anything_starts(tmp_path: Path) -> None:
     path = tmp_path / "broken.toml"
     valid = write_scenario(tmp_path / "ok.toml", duration=1.0).read_text()

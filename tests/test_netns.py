@@ -23,6 +23,8 @@ import pytest
 from detection import record_detection
 from worlds import write_scenario
 
+pytestmark = pytest.mark.system
+
 # subnets inside the test's own namespaces only; nothing outside them is reachable from there
 SIM_LINK = ("10.231.1.1", "10.231.1.2")  # router side, simulator side
 AGENT_LINK = ("10.231.2.1", "10.231.2.2")  # router side, agent side

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 import scenarios
 from protocol.scenario import load_scenario
 from quadteam.compare import Variation, run_comparison
 from quadteam.findings import EXPERIMENTS, Finding
 from quadteam.run import RunOptions
+
+pytestmark = pytest.mark.system
 
 CI_SCENARIOS = Path(scenarios.__file__).parent / "ci"
 

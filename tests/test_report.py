@@ -79,6 +79,7 @@ def test_variants_are_every_combination() -> None:
     assert names == [f"controller-{c}_seed-{s}" for c in ("adaptive", "pd") for s in (0, 1)]
 
 
+@pytest.mark.system
 def test_a_run_writes_its_report_and_quadteam_report_regenerates_it(tmp_path: Path, capsys) -> None:
     source = write_scenario(tmp_path / "join.toml", duration=3.0, late_join_at=1.5)
     scenario = load_scenario(source).with_overrides(duration_s=2.5, seed=4)  # as --duration 2.5 --seed 4

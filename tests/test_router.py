@@ -13,6 +13,8 @@ from quadteam.launcher import Launched, ProcessSpec, Team, free_tcp_port
 
 from routed import run_pusher_through, wait_for_log
 
+pytestmark = pytest.mark.system
+
 NAMESPACE = "qt_router"
 
 

@@ -71,6 +71,7 @@ class Inbox:
             self.payloads.append(sample.payload.to_bytes())
 
 
+@pytest.mark.system
 def test_outsiders_are_refused_observers_cannot_publish_members_only_in_their_namespace(
     secured: tuple[Team, str],
 ) -> None:
@@ -97,6 +98,7 @@ def test_outsiders_are_refused_observers_cannot_publish_members_only_in_their_na
             session.close()
 
 
+@pytest.mark.system
 def test_an_agent_user_publishes_only_as_its_own_robot(secured: tuple[Team, str]) -> None:
     _, endpoint = secured
     # each message is published by a session other than the receivers': a session delivers its own locally
@@ -128,6 +130,7 @@ def test_an_agent_user_publishes_only_as_its_own_robot(secured: tuple[Team, str]
             session.close()
 
 
+@pytest.mark.system
 def test_a_team_with_credentials_runs_through_the_secured_router(
     secured: tuple[Team, str], tmp_path: Path
 ) -> None:
@@ -141,6 +144,7 @@ def test_a_team_with_credentials_runs_through_the_secured_router(
     assert [e.subject for e in driver.of_type(WorldEvent) if e.kind == "robot_joined"] == ["r1"]
 
 
+@pytest.mark.system
 def test_an_agent_without_credentials_exits_saying_it_cannot_connect(
     secured: tuple[Team, str], tmp_path: Path
 ) -> None:

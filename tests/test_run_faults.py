@@ -11,8 +11,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from detection import record_detection
 from worlds import write_scenario
+
+pytestmark = pytest.mark.system
 
 
 def _child(parent: int, argument: str, timeout_s: float = 60.0) -> int:

@@ -12,6 +12,8 @@ import math
 import os
 from pathlib import Path
 
+import pytest
+
 from protocol.scenario import load_scenario
 from quadteam.soak import (
     HARNESS,
@@ -86,6 +88,7 @@ def test_rss_of_this_process_is_read_and_of_a_missing_one_is_none() -> None:
     assert read_rss_mb(2**22 + 12345) is None
 
 
+@pytest.mark.system
 def test_short_soak_memory_stays_flat_and_nothing_is_lost(tmp_path: Path) -> None:
     options = SoakOptions(
         out_dir=tmp_path,

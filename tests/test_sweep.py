@@ -19,6 +19,7 @@ def _entry(seed: int, success: bool, final: float | None) -> SweepEntry:
     return SweepEntry(seed, 5.0, 0.5, 2, final, final, math.nan, None, 0, 0, success)
 
 
+@pytest.mark.system
 def test_short_pusher_sweep_writes_its_files_and_succeeds(tmp_path: Path) -> None:
     out = tmp_path / "sweep"
     argv = ["sweep", *CI_SEEDS, "--robots", "pusher", "--duration", CI_DURATION_S, "--out", str(out)]

@@ -8,6 +8,8 @@ import sys
 import threading
 from pathlib import Path
 
+import pytest
+
 from protocol.messages import ObjectState, WorldTick
 from protocol.scenario import load_scenario
 from protocol.session import open_session
@@ -18,6 +20,8 @@ from quadteam.recorder import Recorder, read_records
 from detection import record_detection
 from driver import TeamRun
 from worlds import write_scenario
+
+pytestmark = pytest.mark.system
 
 
 def test_robot_added_mid_run_and_one_killed_the_run_completes_and_tracks(tmp_path: Path) -> None:

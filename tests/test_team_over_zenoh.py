@@ -28,6 +28,8 @@ from driver import Driver, TeamRun
 from routed import wait_for_log
 from worlds import write_scenario
 
+pytestmark = pytest.mark.system
+
 FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
 
 

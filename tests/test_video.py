@@ -37,6 +37,7 @@ def test_draw_text_writes_white_text_on_a_dark_band() -> None:
     assert (out[30:] == 128).all()  # the picture below is untouched
 
 
+@pytest.mark.system
 def test_a_video_of_a_simulation_has_frames_at_the_frame_rate(tmp_path: Path) -> None:
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
     path = tmp_path / "video.mp4"

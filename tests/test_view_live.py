@@ -27,7 +27,10 @@ NAMESPACE = "qt_view"
 FRAMES = 30
 """scene messages at least (a second of the view's 30 Hz); the client reads until the view stops"""
 
-pytestmark = pytest.mark.skipif(shutil.which("node") is None, reason="needs node (see .ci/run)")
+pytestmark = [
+    pytest.mark.system,
+    pytest.mark.skipif(shutil.which("node") is None, reason="needs node (see .ci/run)"),
+]
 
 
 def _lines(path: Path) -> list[dict]:

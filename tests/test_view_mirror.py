@@ -67,6 +67,7 @@ def test_the_object_and_the_robots_are_posed_from_their_measured_states() -> Non
     assert qpos.tolist() == list(legs)
 
 
+@pytest.mark.system
 def test_a_still_of_a_recorded_run_is_rendered_offscreen_from_its_log(tmp_path: Path) -> None:
     write_scenario(tmp_path / "scenario.toml", duration=2.0)
     joined = WorldEvent(
