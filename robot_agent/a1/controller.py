@@ -43,8 +43,8 @@ from robot_agent.a1.locomotion import BaseCommand, Locomotion, LocomotionParams,
 from robot_agent.a1.mpc import GRAVITY_MPS2, reaction_state
 from robot_agent.contact import ContactDebounce, ContactState
 
-A1_CONTACT = ContactDebounce(on_n=2.0, off_n=1.0, off_after_s=0.1, filter_s=0.05)
-"""the plate's debounced contact: on above 2 N filtered (0.05 s), off under 1 N for 0.1 s"""
+A1_CONTACT = ContactDebounce(on_n=1.2, off_n=0.6, off_after_s=0.1, filter_s=0.05)
+"""the plate's debounced contact: on above 1.2 N filtered (0.05 s), off under 0.6 N for 0.1 s"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,7 +62,10 @@ class A1Gains:
     max_yaw_rate: float = 0.6
     engage_speed_mps: float = 0.2
     contact: ContactDebounce = A1_CONTACT
-    preload_n: float = 4.0
+    preload_n: float = 2.0
+    """the least it presses while pushing, to keep contact: an unasked push the coordinator cannot cancel
+    (at 4 N, a robot on the side of adaptive_drop allocated nothing turned the object's path and ended it
+    0.40 m off; at 2 N, 0.06 m)"""
     force_feedback: float = 1.0
     """gain on the plate-force error added to the MPC's reaction (legs and joint friction lose some force)"""
     force_integral_per_s: float = 3.0
@@ -73,6 +76,10 @@ class A1Gains:
     admittance_mps_per_n: float = 0.01
     """push: closing speed along the normal per newton of plate-force shortfall (m/s per N)"""
     max_admittance_mps: float = 0.15
+    regain_speed_mps: float = 0.08
+    """push: the least closing speed while the plate has come off the object (filtered press under the
+    contact's off_n): at 0.01 m/s per N, a 2 N preload alone closed a gap of millimetres at 0.02 m/s, slower
+    than the loss timer (a contact loss in qp_vs_heuristic)"""
     push_share: float = 0.6
     """F_lim = push_share mu_b m g: the share of the feet's friction the push gets (measured, see above)"""
     lost_after_s: float = 0.2
@@ -279,6 +286,8 @@ class A1Controller:
             )
             reaction = reaction_state(reaction_n * n_w, self.model.mass_kg)
             shortfall = g.admittance_mps_per_n * (force_n - press_n)
+            if press_n < g.contact.off_n:
+                shortfall = max(shortfall, g.regain_speed_mps)
             velocity = c_vel + float(np.clip(shortfall, -g.max_admittance_mps, g.max_admittance_mps)) * n_w
             speed = float(np.linalg.norm(velocity))
             if speed > g.max_push_speed_mps:
