@@ -25,6 +25,7 @@ from protocol.errors import FieldError
 from protocol.faults import FaultInjector, faulty
 from protocol.messages import (
     AgentStatus,
+    EventKind,
     ObjectState,
     ProcessStats,
     StepDone,
@@ -129,10 +130,10 @@ class CoordinatorNode:
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample, WorldEvent)
-        if msg is not None and msg.kind == "robot_left":
+        if msg is not None and msg.kind == EventKind.ROBOT_LEFT:
             with self._cond:
                 self._last_listed.pop(msg.subject, None)  # gone from the world: never plan for it again
-        if msg is not None and msg.kind == "run_end":
+        if msg is not None and msg.kind == EventKind.RUN_END:
             self._end = msg.detail
             self._ticks.put(None)
 

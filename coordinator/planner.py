@@ -34,11 +34,20 @@ from coordinator.allocation import (
 from coordinator.object_model import N_PSI, N_THETA
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
-from protocol.messages import AgentStatus, Allocation, CoordinatorLog, RobotAllocation
+from protocol.messages import (
+    AgentMode,
+    AgentStatus,
+    Allocation,
+    AllocatorKind,
+    ControllerKind,
+    CoordinatorLog,
+    RobotAllocation,
+)
+from protocol.schema import Choice
 from protocol.trajectory import Trajectory
 
-CONTROLLERS = ("adaptive", "pd")
-ALLOCATORS = ("qp", "heuristic")
+CONTROLLERS = tuple(k.value for k in ControllerKind)
+ALLOCATORS = tuple(k.value for k in AllocatorKind)
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,7 +76,7 @@ class RobotReport:
             status.robot_id,
             status.face,
             status.nominal_offset_m,
-            status.mode == "push",
+            status.mode == AgentMode.PUSH,
             (status.contact_point[0], status.contact_point[1]),
             status.force_limit_n,
             status.push_force_n,
@@ -79,8 +88,8 @@ class RobotReport:
 class PlannerConfig:
     """Which level-1 and level-2 laws run, and their limits."""
 
-    controller: str = "adaptive"
-    allocator: str = "qp"
+    controller: ControllerKind = ControllerKind.ADAPTIVE
+    allocator: AllocatorKind = AllocatorKind.QP
     force_limit_n: float = 200.0
     """per robot, a ceiling on what it is asked whatever it reports (each robot reports its own limit)"""
     edge_margin_m: float = 0.1
@@ -103,10 +112,8 @@ class PlannerConfig:
     weights: AllocationWeights = field(default_factory=AllocationWeights)
 
     def __post_init__(self) -> None:
-        if self.controller not in CONTROLLERS:
-            raise FieldError("controller", f"must be one of {list(CONTROLLERS)}, got {self.controller!r}")
-        if self.allocator not in ALLOCATORS:
-            raise FieldError("allocator", f"must be one of {list(ALLOCATORS)}, got {self.allocator!r}")
+        object.__setattr__(self, "controller", Choice(ControllerKind).check(self.controller, "controller"))
+        object.__setattr__(self, "allocator", Choice(AllocatorKind).check(self.allocator, "allocator"))
         for name in (
             "force_limit_n",
             "edge_margin_m",
@@ -187,7 +194,7 @@ class Planner:
         self.trajectory = trajectory
         self.controller = (
             AdaptiveController.with_centroid_prior(config.gains, footprint_about_p)
-            if config.controller == "adaptive"
+            if config.controller == ControllerKind.ADAPTIVE
             else PDController(config.gains)
         )
         self.allocator = Allocator(config.weights)
@@ -315,7 +322,7 @@ class Planner:
         prev_f = np.array([self._force.get(i, 0.0) for i in ids])
         prev_d = np.array([self._offset.get(i, 0.0) for i in ids])
         fixed = None
-        if self.config.allocator == "heuristic":
+        if self.config.allocator == AllocatorKind.HEURISTIC:
             yaw_error = math.remainder(float(desired.q[2] - q[2]), 2 * math.pi) if np.isfinite(q[2]) else 0.0
             # eq. 28, unbounded; the minus sign because a push at +d along t_i turns the object clockwise
             fixed = np.full(len(ids), -self.config.heuristic_gain_m_per_rad * yaw_error)

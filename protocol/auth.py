@@ -28,6 +28,7 @@ import zenoh
 
 from protocol.errors import FieldError
 from protocol.keys import Keys
+from protocol.schema import ROBOT_ID_PATTERN
 
 USER_ENV = "QUADTEAM_ZENOH_USER"
 PASSWORD_FILE_ENV = "QUADTEAM_ZENOH_PASSWORD_FILE"
@@ -39,7 +40,7 @@ ALL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryab
                 "liveliness_token", "declare_liveliness_subscriber", "liveliness_query")  # fmt: skip
 OBSERVER_ASKS = ("declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query")
 OBSERVER_RECEIVES = ("put", "delete", "reply", "liveliness_token")
-_ROBOT_ID = re.compile(r"[a-z][a-z0-9_]{0,31}")
+_ROBOT_ID = re.compile(ROBOT_ID_PATTERN)
 
 
 @dataclass(frozen=True, slots=True)

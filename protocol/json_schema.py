@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from protocol.schema import Bool, Float, Floats, Int, Items, Record, Spec, Str, Strs
+from protocol.schema import Bool, Choice, Float, Floats, Int, Items, Record, Spec, Str, Strs
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
@@ -26,6 +26,8 @@ def _field(spec: Spec) -> dict[str, Any]:
         return {"type": "integer", "minimum": spec.lo, "maximum": spec.hi}
     if isinstance(spec, Bool):
         return {"type": "boolean"}
+    if isinstance(spec, Choice):
+        return {"type": "string", "enum": [m.value for m in spec.kind]}
     if isinstance(spec, Str):
         out = {"type": "string", "maxLength": spec.max_len}
         if spec.choices is not None:

@@ -7,7 +7,9 @@ with p as origin. Joint vectors follow the order of the robot's hinge/slide join
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Annotated, ClassVar
 
 from protocol.errors import FieldError
@@ -16,6 +18,7 @@ from protocol.schema import (
     PARTICIPANT_ID,
     ROBOT_ID,
     Bool,
+    Choice,
     Float,
     Floats,
     Int,
@@ -180,7 +183,7 @@ class RobotAllocation(Record):
     """d_i: offset along the face from the robot's nominal point r_i0, m"""
 
     def _check(self, path: str) -> None:
-        norm = (self.direction_body[0] ** 2 + self.direction_body[1] ** 2) ** 0.5
+        norm = math.hypot(*self.direction_body)  # no overflow on a huge component: it is refused below
         if abs(norm - 1.0) > 1e-6:
             raise FieldError(f"{path}.direction_body", f"must be a unit vector, norm is {norm:.6g}")
         if not self.active and self.force_n != 0.0:
@@ -206,6 +209,52 @@ class Allocation(Message):
         return next((r for r in self.robots if r.robot_id == robot_id), None)
 
 
+class AgentMode(StrEnum):
+    """What a robot agent is doing (the mode machine of ``robot_agent.modes``, paper section III-D)."""
+
+    IDLE = "idle"
+    """no allocation yet, or settling after the spawn: stand still"""
+    APPROACH = "approach"
+    """going to the pre-contact pose, standoff out from its contact point"""
+    ENGAGE = "engage"
+    """closing in along the face normal until the plate touches"""
+    PUSH = "push"
+    """pressing with its allocated force"""
+    FALLEN = "fallen"
+    """down: motors limp, for good"""
+
+
+class ControllerKind(StrEnum):
+    """Level 1: the object wrench."""
+
+    ADAPTIVE = "adaptive"
+    """Slotine and Li's adaptive law (paper eq. 10-16)"""
+    PD = "pd"
+    """the paper's baseline: -K_D s, no model"""
+
+
+class AllocatorKind(StrEnum):
+    """Level 2: the wrench's split into push forces and contact offsets."""
+
+    QP = "qp"
+    """the paper's allocation QP (eq. 17-27)"""
+    HEURISTIC = "heuristic"
+    """the paper's baseline: offsets from the yaw error (eq. 28)"""
+
+
+class EventKind(StrEnum):
+    """What a WorldEvent reports."""
+
+    STARTED = "started"
+    ROBOT_JOINED = "robot_joined"
+    ROBOT_LEFT = "robot_left"
+    ROBOT_DROPPED = "robot_dropped"
+    """a participant taken out of the barrier after missed deadlines (a robot stays, its motors damped)"""
+    LOAD_DROPPED = "load_dropped"
+    DEADLINE_MISSED = "deadline_missed"
+    RUN_END = "run_end"
+
+
 @dataclass(frozen=True, slots=True)
 class AgentStatus(Message):
     """A robot agent's report to the coordinator: its behaviour mode and what its push plate senses."""
@@ -213,9 +262,7 @@ class AgentStatus(Message):
     KIND = "agent_status"
     robot_id: RobotId
     step: Step
-    mode: Annotated[
-        str, Str(max_len=16, choices=("spawning", "idle", "approach", "engage", "push", "fallen"))
-    ]
+    mode: Annotated[AgentMode, Choice(AgentMode)]
     in_contact: Annotated[bool, Bool()]
     contact_point: Vec2
     """measured contact point, world frame, m (the plate centre when not in contact)"""
@@ -293,21 +340,7 @@ class WorldEvent(Message):
     KIND = "world_event"
     step: Step
     sim_time_s: TimeS
-    kind: Annotated[
-        str,
-        Str(
-            max_len=24,
-            choices=(
-                "started",
-                "robot_joined",
-                "robot_left",
-                "robot_dropped",
-                "load_dropped",
-                "deadline_missed",
-                "run_end",
-            ),
-        ),
-    ]
+    kind: Annotated[EventKind, Choice(EventKind)]
     subject: Annotated[str, Str(max_len=64)]
     """the robot or participant id, or the load's name; empty when none applies"""
     detail: Annotated[str, Str(max_len=2000)]
@@ -340,8 +373,8 @@ class CoordinatorLog(Message):
     KIND = "coordinator_log"
     step: Step
     sim_time_s: TimeS
-    controller: Annotated[str, Str(max_len=16)]
-    allocator: Annotated[str, Str(max_len=16)]
+    controller: Annotated[ControllerKind, Choice(ControllerKind)]
+    allocator: Annotated[AllocatorKind, Choice(AllocatorKind)]
     desired_pose: Vec3
     measured_pose: Vec3
     composite_error: Vec3

@@ -31,16 +31,16 @@ import numpy as np
 import scenarios
 from protocol.errors import ScenarioError
 from protocol.geometry import face
+from protocol.schema import FACES, ROBOT_ID_PATTERN
 
 SHAPES = ("box", "composite")
-FACES = ("-x", "+x", "-y", "+y")
 TRAJECTORY_KINDS = ("waypoints", "line", "arc", "figure8")
 YAW_MODES = ("given", "tangent")
 EVENT_KINDS = ("drop_load",)
 MAX_DURATION_S = 3600.0
 DEFAULT_LOAD_SIZE = (0.2, 0.2, 0.2)
 
-_ROBOT_ID = re.compile(r"[a-z][a-z0-9_]{0,31}")
+_ROBOT_ID = re.compile(ROBOT_ID_PATTERN)
 # Relative slack for the inertia triangle inequality: a flat plate has Izz = Ixx + Iyy exactly, which
 # rounding must not turn into a rejection.
 _TRIANGLE_SLACK = 1e-12

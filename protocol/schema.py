@@ -10,6 +10,7 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
+from enum import StrEnum
 from typing import Any, get_type_hints
 
 import numpy as np
@@ -99,6 +100,24 @@ class Str(Spec):
 
 
 @dataclass(frozen=True, slots=True)
+class Choice(Spec):
+    """One member of a string enum (``StrEnum``): the member in the value, its string on the wire."""
+
+    kind: type[StrEnum]
+
+    def check(self, value: Any, path: str) -> StrEnum:
+        if isinstance(value, str):
+            try:
+                return self.kind(value)
+            except ValueError:
+                pass
+        raise FieldError(path, f"must be one of {[m.value for m in self.kind]}, got {value!r}")
+
+    def to_wire(self, value: StrEnum) -> str:
+        return str(value.value)
+
+
+@dataclass(frozen=True, slots=True)
 class Floats(Spec):
     """A vector of finite floats, stored as a tuple; length exactly ``n`` or within ``[min_n, max_n]``."""
 
@@ -175,7 +194,10 @@ class Items(Spec):
 
 
 FACES = ("-x", "+x", "-y", "+y")
-ROBOT_ID = Str(max_len=32, pattern=r"[a-z][a-z0-9_]{0,31}")
+"""the footprint's faces, named by their outward normal"""
+ROBOT_ID_PATTERN = r"[a-z][a-z0-9_]{0,31}"
+"""a robot id: in messages, scenarios, key expressions and the router's agent users"""
+ROBOT_ID = Str(max_len=32, pattern=ROBOT_ID_PATTERN)
 PARTICIPANT_ID = Str(max_len=40, pattern=r"[a-z][a-z0-9_\-]{0,39}")
 
 

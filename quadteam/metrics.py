@@ -15,7 +15,15 @@ from typing import Any
 import numpy as np
 
 from protocol.errors import DecodeError
-from protocol.messages import AgentStatus, ObjectState, ProcessStats, WorldEvent, WorldTick
+from protocol.messages import (
+    AgentMode,
+    AgentStatus,
+    EventKind,
+    ObjectState,
+    ProcessStats,
+    WorldEvent,
+    WorldTick,
+)
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.recorder import Record
@@ -36,6 +44,10 @@ def strict_json(value: Any) -> Any:
 def write_json(path: Path, data: Any) -> None:
     """Write ``data`` to ``path`` as strict JSON (non-finite numbers as null; ``allow_nan=False`` checks)."""
     path.write_text(json.dumps(strict_json(data), indent=2, allow_nan=False) + "\n")
+
+
+_LOST = (AgentMode.ENGAGE, AgentMode.APPROACH)
+"""push to one of these is a contact loss"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,7 +152,7 @@ def compute_metrics(
         elif isinstance(message, WorldEvent):
             events.append(message)
         elif isinstance(message, AgentStatus):
-            if modes.get(message.robot_id) == "push" and message.mode in ("engage", "approach"):
+            if modes.get(message.robot_id) == AgentMode.PUSH and message.mode in _LOST:
                 contact_losses += 1
             if message.fallen and not fallen.get(message.robot_id, False):
                 falls += 1
@@ -149,7 +161,7 @@ def compute_metrics(
     series = tracking_series(states, Trajectory.from_spec(scenario.trajectory))
     pos, yaw = series.position_error, series.yaw_error
     sim_stats = stats["simulator"].as_dict() if "simulator" in stats else {}
-    ends = [e.sim_time_s for e in events if e.kind == "run_end"]
+    ends = [e.sim_time_s for e in events if e.kind == EventKind.RUN_END]
     # the run ends one control period after its last tick; a run that was cut short has no run_end
     sim_time = ends[-1] if ends else (last_tick.sim_time_s if last_tick else 0.0)
     wall = sim_stats.get("wall_time_s", wall_time_s or 0.0)
@@ -172,7 +184,7 @@ def compute_metrics(
         events=[
             {"t": e.sim_time_s, "kind": e.kind, "subject": e.subject, "detail": e.detail}
             for e in events
-            if e.kind not in ("deadline_missed",)
+            if e.kind not in (EventKind.DEADLINE_MISSED,)
         ],
         ticks_per_s=sim_stats.get("ticks_per_s", 0.0),
         command_latency_median_ms=sim_stats.get("command_latency_median_ms", math.nan),
@@ -190,8 +202,8 @@ def _robots(events: list[WorldEvent]) -> list[RobotRecord]:
     joined: dict[str, tuple[str, float]] = {}
     left: dict[str, float] = {}
     for e in events:
-        if e.kind == "robot_joined" and e.subject not in joined:
+        if e.kind == EventKind.ROBOT_JOINED and e.subject not in joined:
             joined[e.subject] = (e.detail.split(" ", 1)[0], e.sim_time_s)
-        elif e.kind == "robot_left":
+        elif e.kind == EventKind.ROBOT_LEFT:
             left[e.subject] = e.sim_time_s
     return [RobotRecord(rid, kind, t, left.get(rid)) for rid, (kind, t) in joined.items()]

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from protocol.messages import EventKind
 from protocol.scenario import Scenario
 from quadteam.metrics import TrackingSeries
 from quadteam.runlog import RunLog
@@ -108,7 +109,7 @@ def join_phases(series: TrackingSeries, run: RunLog) -> list[Phase]:
     phases: list[Phase] = []
     seen: set[str] = set()
     for event in run.events:
-        if event.kind != "robot_joined" or event.subject in seen or event.sim_time_s <= t0:
+        if event.kind != EventKind.ROBOT_JOINED or event.subject in seen or event.sim_time_s <= t0:
             continue
         seen.add(event.subject)
         t, rid = event.sim_time_s, event.subject

@@ -20,6 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.patches import Polygon, Rectangle
 
 from coordinator.object_model import N_PSI, N_THETA
+from protocol.messages import EventKind
 from protocol.scenario import Scenario
 from quadteam.metrics import TrackingSeries
 from quadteam.phases import Phase
@@ -28,10 +29,10 @@ from quadteam.runlog import RunLog
 DPI = 110
 GRAVITY = 9.81
 EVENT_STYLES = {
-    "load_dropped": ("tab:red", "-", "load dropped"),
-    "robot_joined": ("tab:green", "--", "robot joins"),
-    "robot_left": ("tab:purple", "--", "robot leaves"),
-    "robot_dropped": ("tab:purple", ":", "robot dropped"),
+    EventKind.LOAD_DROPPED: ("tab:red", "-", "load dropped"),
+    EventKind.ROBOT_JOINED: ("tab:green", "--", "robot joins"),
+    EventKind.ROBOT_LEFT: ("tab:purple", "--", "robot leaves"),
+    EventKind.ROBOT_DROPPED: ("tab:purple", ":", "robot dropped"),
     "terrain": ("tab:brown", "-.", "terrain change"),
 }
 THETA_LABELS = ("m (kg)", "m r_x (kg m)", "m r_y (kg m)", "I_p (kg m²)")
@@ -54,7 +55,7 @@ def event_markers(run: RunLog, phases: Sequence[Phase]) -> list[Marker]:
     t0 = run.states[0].sim_time_s if run.states else 0.0
     markers = []
     for e in run.events:
-        if e.kind == "robot_joined" and e.sim_time_s <= t0:
+        if e.kind == EventKind.ROBOT_JOINED and e.sim_time_s <= t0:
             continue
         if e.kind in EVENT_STYLES:
             markers.append(Marker(e.sim_time_s, e.kind, f"{e.subject}" if e.subject else e.kind))

@@ -20,7 +20,7 @@ from pathlib import Path
 import zenoh
 
 from protocol.errors import FieldError
-from protocol.messages import Message, WorldEvent
+from protocol.messages import EventKind, Message, WorldEvent
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import Scenario, effective_scenario_text, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
@@ -57,7 +57,7 @@ class RunWatch:
         self.simulator_gone = False
 
     def on_message(self, _key: str, message: Message) -> None:
-        if isinstance(message, WorldEvent) and message.kind == "run_end":
+        if isinstance(message, WorldEvent) and message.kind == EventKind.RUN_END:
             self.ended = message.detail
             self.done.set()
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from protocol.messages import EventKind
 from protocol.scenario import Scenario, effective_scenario_text, load_scenario
 from quadteam.metrics import RunMetrics, TrackingSeries, compute_metrics, write_json
 from quadteam.phases import Phase, run_phases
@@ -200,7 +201,7 @@ def summary_markdown(scenario: Scenario, report: Report) -> str:
         lines += ["## Phases", "", *phases_table(report.phases), ""]
     lines += ["## Robots", "", "| robot | kind | joined (s) | left (s) |", "|---|---|---|---|"]
     lines += [f"| {r.id} | {r.kind} | {_f(r.joined_at, 2)} | {_f(r.left_at, 2)} |" for r in m.robots]
-    shown = [e for e in m.events if e["kind"] not in ("started", "run_end")]
+    shown = [e for e in m.events if e["kind"] not in (EventKind.STARTED, EventKind.RUN_END)]
     if shown:
         lines += ["", "## Events", "", "| t (s) | event | subject | detail |", "|---|---|---|---|"]
         lines += [f"| {e['t']:.2f} | {e['kind']} | {e['subject']} | {e['detail']} |" for e in shown]

@@ -14,7 +14,15 @@ from pathlib import Path
 import numpy as np
 
 from protocol.errors import DecodeError
-from protocol.messages import AgentStatus, CoordinatorLog, ObjectState, RobotState, WorldEvent
+from protocol.messages import (
+    AgentMode,
+    AgentStatus,
+    CoordinatorLog,
+    EventKind,
+    ObjectState,
+    RobotState,
+    WorldEvent,
+)
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.metrics import TrackingSeries, tracking_series
@@ -72,11 +80,11 @@ class RunLog:
     @property
     def robot_kinds(self) -> list[str]:
         """The kinds of the robots that joined, in order of first appearance."""
-        kinds = [e.detail.split(" ", 1)[0] for e in self.events if e.kind == "robot_joined"]
+        kinds = [e.detail.split(" ", 1)[0] for e in self.events if e.kind == EventKind.ROBOT_JOINED]
         return list(dict.fromkeys(kinds))
 
     def robot_ids(self) -> list[str]:
-        ids = [e.subject for e in self.events if e.kind == "robot_joined"]
+        ids = [e.subject for e in self.events if e.kind == EventKind.ROBOT_JOINED]
         ids += [rid for log in self.coordinator for rid in log.robots]
         return list(dict.fromkeys(ids))
 
@@ -92,7 +100,7 @@ class RunLog:
         contacts = [
             (step_time[s.step], *s.contact_point)
             for s in self.statuses
-            if s.robot_id == robot_id and s.in_contact and s.mode == "push" and s.step in step_time
+            if s.robot_id == robot_id and s.in_contact and s.mode == AgentMode.PUSH and s.step in step_time
         ]
         contact = np.array(contacts, dtype=float).reshape(-1, 3)
         bases = [

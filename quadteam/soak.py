@@ -41,7 +41,7 @@ import zenoh
 from coordinator.node import REPORT_MAX_AGE_S, CoordinatorConfig
 from protocol.codec import decode
 from protocol.errors import DecodeError
-from protocol.messages import Message, ObjectState, ProcessStats, WorldEvent, WorldTick
+from protocol.messages import EventKind, Message, ObjectState, ProcessStats, WorldEvent, WorldTick
 from protocol.process import on_stop_signal, plain_text, setup_logging
 from protocol.scenario import RobotSpec, Scenario, load_scenario
 from protocol.session import SessionOptions, open_session
@@ -86,7 +86,7 @@ on a robot's last report for up to 0.1 s of ticks that no longer list it, until 
 reaches it (with no missing report and no robot dropped, only a departure does that: 10 plans at 100 Hz);
 the simulator ignores the one command a departed robot may have had in flight when its token went"""
 
-LOSS_EVENTS = ("robot_dropped", "deadline_missed")
+LOSS_EVENTS = (EventKind.ROBOT_DROPPED, EventKind.DEADLINE_MISSED)
 """world events that only a missed deadline causes"""
 
 SHOWN_COUNTERS = ("safe_ticks", "ticks_per_s", "real_time_factor")
@@ -584,8 +584,8 @@ class Soak:
         if wire.tick_gaps or wire.ticks != expected or wire.object_states != expected:
             problems.append(f"wire: {wire}")
         problems += self._exit_problems(exit_codes)
-        joined = {e.subject: e for e in observer.events if e.kind == "robot_joined"}
-        left = {e.subject for e in observer.events if e.kind == "robot_left"}
+        joined = {e.subject: e for e in observer.events if e.kind == EventKind.ROBOT_JOINED}
+        left = {e.subject for e in observer.events if e.kind == EventKind.ROBOT_LEFT}
         for visit in self.visits:
             event = joined.get(visit.robot_id)
             if event is None or abs(event.sim_time_s - visit.join_at_s) > 0.0021:

@@ -24,6 +24,7 @@ from protocol.geometry import face
 from protocol.messages import (
     AgentStatus,
     Allocation,
+    EventKind,
     ObjectState,
     ProcessStats,
     RobotState,
@@ -147,9 +148,9 @@ class AgentNode:
         msg = self._decode(sample, WorldEvent)
         if msg is None:
             return
-        if msg.kind == "run_end":
+        if msg.kind == EventKind.RUN_END:
             self._end = msg.detail
-        elif msg.kind == "robot_left" and msg.subject == self.config.robot_id:
+        elif msg.kind == EventKind.ROBOT_LEFT and msg.subject == self.config.robot_id:
             self._removed = msg.detail  # e.g. its token lapsed while this process was stopped
         else:
             return

@@ -23,6 +23,7 @@ import zenoh
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError, FieldError
 from protocol.messages import (
+    EventKind,
     ProcessStats,
     RobotCommand,
     SpawnReply,
@@ -163,7 +164,7 @@ class SimulatorNode:
 
     # --- main thread ---------------------------------------------------------------------------------------
 
-    def _event(self, kind: str, subject: str = "", detail: str = "") -> None:
+    def _event(self, kind: EventKind, subject: str = "", detail: str = "") -> None:
         log.info("%s %s %s", kind, subject, detail)
         self._pub_events.put(
             encode(
@@ -209,7 +210,7 @@ class SimulatorNode:
                 elif payload.robot_id not in self.barrier.members and self._readmissible(payload.step):
                     self.barrier.admit(payload.robot_id)  # a dropped robot that is answering again
                     self.barrier.answer(payload.robot_id, payload.step)
-                    self._event("robot_joined", payload.robot_id, "re-admitted to the barrier")
+                    self._event(EventKind.ROBOT_JOINED, payload.robot_id, "re-admitted to the barrier")
                 elif payload.step < self.sim.step:
                     self.counters["late_commands"] += 1
             elif payload.step < self.sim.step - 1:
@@ -237,7 +238,9 @@ class SimulatorNode:
                     self.sim.remove_robot(robot_id)
                     self._pub_robot.pop(robot_id).undeclare()
                     self._event(
-                        "robot_left", robot_id, "its agent's liveliness token disappeared; body removed"
+                        EventKind.ROBOT_LEFT,
+                        robot_id,
+                        "its agent's liveliness token disappeared; body removed",
                     )
         elif kind == "observer_alive":
             observer, alive = payload
@@ -309,7 +312,9 @@ class SimulatorNode:
             self.barrier.admit(request.robot_id)
             query.reply(self.keys.spawn, encode(reply))
             self._event(
-                "robot_joined", request.robot_id, f"{request.kind} spawned at {list(request.initial_pose)}"
+                EventKind.ROBOT_JOINED,
+                request.robot_id,
+                f"{request.kind} spawned at {list(request.initial_pose)}",
             )
 
     def _expected_spawns(self, step: int) -> list[str]:
@@ -390,7 +395,7 @@ class SimulatorNode:
                 missed, dropped = self.barrier.expire()
                 for participant in missed:
                     self._event(
-                        "deadline_missed",
+                        EventKind.DEADLINE_MISSED,
                         participant,
                         f"no answer to step {step} within {self.config.deadline_s} s",
                     )
@@ -399,7 +404,7 @@ class SimulatorNode:
                     if participant in self.sim.robots:
                         self.sim.damp_robot(participant)
                         detail += "; its motors are in damping mode until it answers again"
-                    self._event("robot_dropped", participant, detail)
+                    self._event(EventKind.ROBOT_DROPPED, participant, detail)
                 return
             self._drain(min(remaining, 0.05))
 
@@ -437,7 +442,9 @@ class SimulatorNode:
         self._wait_for_team()
         n_steps = round(duration_s / self.sim.control_period_s)
         stats_every = max(1, round(self.config.stats_period_s / self.sim.control_period_s))
-        self._event("started", "", f"{'realtime' if self.config.realtime else 'lockstep'}, {n_steps} steps")
+        self._event(
+            EventKind.STARTED, "", f"{'realtime' if self.config.realtime else 'lockstep'}, {n_steps} steps"
+        )
         wall_start = time.monotonic()
         while self.sim.step < n_steps and not self._stop:
             self._drain(0.0)
@@ -451,7 +458,7 @@ class SimulatorNode:
             else:
                 self._wait_barrier()
             for event in self.sim.advance():
-                self._event("load_dropped", event.split()[0], event)
+                self._event(EventKind.LOAD_DROPPED, event.split()[0], event)
             if self.on_tick is not None:
                 self.on_tick(self.sim)
             if self.sim.step % stats_every == 0:
@@ -463,7 +470,7 @@ class SimulatorNode:
         final = self.stats()
         self._pub_stats.put(encode(final))
         self._event(
-            "run_end",
+            EventKind.RUN_END,
             "",
             f"{self.sim.step} steps, {self.sim.sim_time_s:.3f} s simulated in {wall:.2f} s wall",
         )

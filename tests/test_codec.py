@@ -131,6 +131,13 @@ def test_nested_field_error_names_the_path() -> None:
         decode(_pack(raw))
 
 
+def test_a_push_direction_too_large_to_square_is_refused_naming_it() -> None:
+    raw = _raw("allocation")  # found by the fuzz test: squaring 1.3e154 overflowed instead of being refused
+    raw["body"]["robots"][1]["direction_body"] = [1.3407807929942597e154, -1.0]
+    with pytest.raises(DecodeError, match=r"allocation.robots\[1\].direction_body: must be a unit vector"):
+        decode(_pack(raw))
+
+
 def test_oversized_payload_is_refused_before_parsing() -> None:
     big = b"\x00" * (RobotState.MAX_BYTES + 1)
     with pytest.raises(DecodeError, match=r"payload: \d+ bytes exceeds the limit"):

@@ -14,6 +14,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.system
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "ci" / "adaptive_drop.toml"
 DURATION_S = 8.0  # the runs first parted at 5.1 s
@@ -28,8 +32,6 @@ kept = [bytearray(8 * shift + 1), np.empty(shift % 61 + 1), [np.empty(i % 5 + 1)
 from closed_loop import run_closed_loop
 from coordinator.planner import PlannerConfig
 from protocol.scenario import load_scenario
-
-pytestmark = pytest.mark.system
 scenario = load_scenario(scenario_path)
 for rep in range(repetitions):
     kept.append([np.empty((shift * (rep + 3)) % 37 + 1) for _ in range(rep + 1)])

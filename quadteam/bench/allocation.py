@@ -19,7 +19,8 @@ from protocol.trajectory import Trajectory
 from quadteam.bench.stats import Percentiles
 
 FOOTPRINT = (0.0, 1.2, -0.4, 0.4)
-FACES = ("-x", "-y", "+y", "+x")
+FILL_ORDER = ("-x", "-y", "+y", "+x")
+"""the faces robots are put on, round and round: behind first, then the sides, then the front"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,8 +37,8 @@ def _team(n: int) -> list[tuple[str, float]]:
     per_face = [sum(1 for i in range(n) if i % 4 == k) for k in range(4)]
     team = []
     for k, count in enumerate(per_face):
-        half = face(FOOTPRINT, FACES[k]).half_length_m - 0.1
-        team += [(FACES[k], -half + 2 * half * (j + 0.5) / count) for j in range(count)]
+        half = face(FOOTPRINT, FILL_ORDER[k]).half_length_m - 0.1
+        team += [(FILL_ORDER[k], -half + 2 * half * (j + 0.5) / count) for j in range(count)]
     return team
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.command_mac import CommandKey
-from protocol.messages import SpawnRequest
+from protocol.messages import AgentMode, SpawnRequest
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.bench.stats import Percentiles
@@ -91,7 +91,14 @@ def inprocess_team(scenario: Scenario, kind: str, duration_s: float) -> InProces
             face_name, offset = faces[robot_id]
             point = (float(d.contact_point[0]), float(d.contact_point[1]))
             reports[robot_id] = RobotReport(
-                robot_id, face_name, offset, d.mode == "push", point, d.force_limit_n, d.push_force_n, width
+                robot_id,
+                face_name,
+                offset,
+                d.mode == AgentMode.PUSH,
+                point,
+                d.force_limit_n,
+                d.push_force_n,
+                width,
             )
             sim.apply_command(keys[robot_id].sign(robot_id=robot_id, step=step, q=d.q, dq=d.dq, kp=d.kp,
                                                   kd=d.kd, tau=d.tau))  # fmt: skip

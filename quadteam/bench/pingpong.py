@@ -28,7 +28,15 @@ import zenoh
 
 from protocol.codec import decode, encode
 from protocol.command_mac import CommandKey
-from protocol.messages import AgentStatus, Message, ObjectState, RobotCommand, RobotState, WorldTick
+from protocol.messages import (
+    AgentMode,
+    AgentStatus,
+    Message,
+    ObjectState,
+    RobotCommand,
+    RobotState,
+    WorldTick,
+)
 from protocol.process import on_stop_signal
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from quadteam.bench.stats import Percentiles
@@ -70,7 +78,7 @@ def _tick_messages(step: int) -> tuple[bytes, bytes, bytes]:
 
 
 def _answer(state: RobotState) -> tuple[bytes, bytes]:
-    status = AgentStatus(robot_id=ROBOT, step=state.step, mode="push", in_contact=True,
+    status = AgentStatus(robot_id=ROBOT, step=state.step, mode=AgentMode.PUSH, in_contact=True,
                          contact_point=(0.0, 0.0), contact_normal=(1.0, 0.0), fallen=False, face="-x",
                          nominal_offset_m=0.0,
                          force_limit_n=40.0, push_force_n=10.0, width_m=0.3)  # fmt: skip

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 import mujoco
 import numpy as np
 
-from protocol.messages import Message, ObjectState, RobotState, SpawnRequest, WorldEvent
+from protocol.messages import EventKind, Message, ObjectState, RobotState, SpawnRequest, WorldEvent
 from protocol.scenario import Scenario
 from simulator.robots import RobotSlot
 from simulator.simulation import Simulation
@@ -65,12 +65,12 @@ class MujocoMirror:
                 self._attach(message.robot_id, kind)
             self._states[message.robot_id] = message
         elif isinstance(message, WorldEvent):
-            if message.kind == "robot_joined" and message.subject not in self._sim.robots:
+            if message.kind == EventKind.ROBOT_JOINED and message.subject not in self._sim.robots:
                 kind = message.detail.split(" ", 1)[0]
                 if kind in self._mjcf_by_kind:
                     self._attach(message.subject, kind)
             # robot_dropped is not a departure: the robot is out of the barrier but its body stays (damped)
-            elif message.kind == "robot_left" and message.subject in self._sim.robots:
+            elif message.kind == EventKind.ROBOT_LEFT and message.subject in self._sim.robots:
                 self._sim.remove_robot(message.subject)
                 self._states.pop(message.subject, None)
 

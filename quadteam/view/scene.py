@@ -52,6 +52,7 @@ from protocol.messages import (
     AgentStatus,
     Allocation,
     CoordinatorLog,
+    EventKind,
     Message,
     ObjectState,
     RobotState,
@@ -207,12 +208,12 @@ class TeamScene:
             self._on_event(message)
 
     def _on_event(self, event: WorldEvent) -> None:
-        if event.kind == "robot_joined":
+        if event.kind == EventKind.ROBOT_JOINED:
             self._kinds[event.subject] = event.detail.split(" ", 1)[0]
-        elif event.kind == "robot_left":  # robot_dropped: out of the barrier, still in the world (damped)
+        elif event.kind == EventKind.ROBOT_LEFT:  # a dropped robot stays in the world, damped
             for table in (self._robots, self._kinds, self._statuses):
                 table.pop(event.subject, None)
-        elif event.kind == "load_dropped":
+        elif event.kind == EventKind.LOAD_DROPPED:
             self._loads_dropped = min(self._loads_dropped + 1, len(self._loads))
 
     @property

@@ -32,8 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from protocol.geometry import face, rotation
-from protocol.messages import RobotAllocation
+from protocol.messages import AgentMode, RobotAllocation
 from robot_agent.a1.description import DEFAULT_PARAMS
 from robot_agent.a1.friction import DEFAULT_FRICTION, FrictionBelief, FrictionParams
 from robot_agent.a1.gait import TROT
@@ -42,6 +41,7 @@ from robot_agent.a1.leg_control import LegCommand
 from robot_agent.a1.locomotion import BaseCommand, Locomotion, LocomotionParams, stand_command
 from robot_agent.a1.mpc import GRAVITY_MPS2, reaction_state
 from robot_agent.contact import ContactDebounce, ContactState
+from robot_agent.modes import contact_target, next_mode
 
 A1_CONTACT = ContactDebounce(on_n=1.2, off_n=0.6, off_after_s=0.1, filter_s=0.05)
 """the plate's debounced contact: on above 1.2 N filtered (0.05 s), off under 0.6 N for 0.1 s"""
@@ -97,7 +97,7 @@ class A1Gains:
 class A1Output(NamedTuple):
     """What the controller decides in one tick."""
 
-    mode: str
+    mode: AgentMode
     command: LegCommand
     in_contact: bool
     contact_point: np.ndarray
@@ -149,7 +149,7 @@ class A1Controller:
             self.model.mass_kg, self.model.model.dof_damping[6:], locomotion or LocomotionParams()
         )
         self.plate_reach_m = plate_reach_m
-        self.mode = "idle"
+        self.mode = AgentMode.IDLE
         self.fallen = False
         self._t_s = 0.0
         self._hold: tuple[np.ndarray, float] | None = None
@@ -207,14 +207,14 @@ class A1Controller:
         self._t_s += dt_s
         tilt = math.acos(float(np.clip(body.rotation[2, 2], -1.0, 1.0)))
         if self.fallen or body.position[2] < g.fall_height_m or tilt > g.fall_tilt_rad:
-            self.fallen, self.mode = True, "fallen"
+            self.fallen, self.mode = True, AgentMode.FALLEN
             limp = self.locomotion.params.legs.fallen_joint_kd
             z = np.zeros(12)
             command = LegCommand(np.asarray(joint_q, float), z, z, np.full(12, limp), z)
             return A1Output(self.mode, command, in_contact, plate_point, heading, True, 0.0)
         self._learn_friction(body, foot_force_n, dt_s)
         if allocation is None or self._t_s < g.settle_s:
-            self.mode = "idle"
+            self.mode = AgentMode.IDLE
             if self._hold is None:
                 self._hold = (body.position[:2].copy(), yaw)
             cmd = stand_command(*self._hold)
@@ -235,47 +235,29 @@ class A1Controller:
         allocation: RobotAllocation,
         dt_s: float,
     ) -> BaseCommand:
-        """The mode machine of approach, engage and push, and its base command."""
+        """The mode machine of approach, engage and push (``robot_agent.modes``), and its base command."""
         g = self.gains
         p, yaw = body.position[:2], float(body.rpy[2])
-        rot = rotation(float(object_pose[2]))
-        n_w = rot @ np.asarray(allocation.direction_body)  # (2,)
-        t_w = rot @ face(self.footprint, allocation.face).tangent
-        c_w = np.asarray(object_pose[:2]) + rot @ np.asarray(allocation.contact_point_body)  # (2,)
-        rel = c_w - np.asarray(object_pose[:2])
-        c_vel = np.asarray(object_vel[:2]) + object_vel[2] * np.array([-rel[1], rel[0]])
-        yaw_des = math.atan2(n_w[1], n_w[0])
+        target = contact_target(self.footprint, allocation, object_pose, object_vel, self.plate_reach_m,
+                                g.standoff_m)  # fmt: skip
+        n_w, t_w, c_vel, yaw_des = target.normal, target.tangent, target.contact_velocity, target.yaw_rad
         yaw_err = _wrap(yaw_des - yaw)
-        touching = c_w - self.plate_reach_m * n_w  # trunk position with the plate on the contact point
-        pre = touching - g.standoff_m * n_w
         self._no_contact_s = 0.0 if in_contact else self._no_contact_s + dt_s
-        along = float((p - touching) @ n_w)  # < 0 when short of the face
-        lateral = float((p - touching) @ t_w)
+        lateral = float((p - target.touching) @ t_w)
+        self.mode = next_mode(self.mode, target, p, yaw, in_contact, self._no_contact_s, g)
 
-        if self.mode in ("idle", "approach"):
-            far = np.linalg.norm(p - pre) > g.arrive_tol_m or abs(yaw_err) > g.arrive_tol_rad
-            self.mode = "approach" if far and not in_contact else "engage"
-        if self.mode == "engage" and in_contact:
-            self.mode = "push"
-        if self.mode == "push" and self._no_contact_s > g.lost_after_s:
-            self.mode = "engage"
-        if self.mode == "engage" and (
-            abs(lateral) > g.reapproach_dist_m or along < -2 * g.standoff_m or abs(yaw_err) > 0.5
-        ):
-            self.mode = "approach"
-
-        if self.mode != "push":
+        if self.mode != AgentMode.PUSH:
             self._force_integral_n = 0.0
         yaw_rate = float(np.clip(g.yaw_gain * yaw_err, -g.max_yaw_rate, g.max_yaw_rate)) + float(
             object_vel[2]
         )
         reaction = np.zeros(2)
-        if self.mode == "approach":
-            step = pre - p
+        if self.mode == AgentMode.APPROACH:
+            step = target.pre - p
             speed = min(g.max_speed_mps, g.approach_gain * float(np.linalg.norm(step)))
             velocity = c_vel + speed * step / max(float(np.linalg.norm(step)), 1e-9)
-            position = pre
-        elif self.mode == "engage":
+            position = target.pre
+        elif self.mode == AgentMode.ENGAGE:
             velocity = c_vel + g.engage_speed_mps * n_w
             position = p - lateral * t_w
         else:

@@ -4,7 +4,7 @@ A small state machine over numpy arrays, no Zenoh or MuJoCo. Each control tick i
 (its planar pose and velocity, its plate force), the object's measured state at p and its allocation to the
 motor command (world-frame force on the x/y slides and torque on the yaw hinge).
 
-Modes:
+Modes (the machine is ``robot_agent.modes``'s, shared with every kind):
 - ``idle``: no allocation for this robot: hold where it is, with zero push force;
 - ``approach``: drive to the pre-contact pose, ``standoff_m`` out from the contact point along the face
   normal, facing the face;
@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.geometry import face, rotation
-from protocol.messages import RobotAllocation
+from protocol.messages import AgentMode, RobotAllocation
 from robot_agent.contact import ContactDebounce, ContactState
+from robot_agent.modes import contact_target, next_mode
 from robot_agent.pusher.description import DEFAULT_PARAMS, PusherParams
 
 PUSHER_CONTACT = ContactDebounce(on_n=1.0, off_n=0.5, off_after_s=0.05, filter_s=0.02)
@@ -65,7 +65,7 @@ class PusherGains:
 class PusherOutput:
     """What the controller decides in one tick."""
 
-    mode: str
+    mode: AgentMode
     tau: np.ndarray
     """(3,) feed-forward force x, force y (world, N) and yaw torque (N m)"""
     in_contact: bool
@@ -87,7 +87,7 @@ class PusherController:
         self.footprint = footprint_about_p
         self.params = params
         self.gains = gains
-        self.mode = "idle"
+        self.mode = AgentMode.IDLE
         self._hold: np.ndarray | None = None
         self._no_contact_s = 0.0
         self.contact = ContactState(gains.contact)
@@ -115,44 +115,21 @@ class PusherController:
         press_n = max(0.0, -float(plate_force_w[:2] @ heading))  # the object pushes back on the plate
         in_contact = self.contact.update(press_n, dt_s)
         if allocation is None:
-            self.mode = "idle"
+            self.mode = AgentMode.IDLE
             if self._hold is None:
                 self._hold = q.copy()
             tau = self._track(q, dq, self._hold, np.zeros(3))
             return PusherOutput(self.mode, tau, in_contact, plate_point, heading)
         self._hold = None
-        rot = rotation(object_pose[2])
-        f = face(self.footprint, allocation.face)
-        n_w = rot @ np.asarray(allocation.direction_body)  # (2,)
-        t_w = rot @ f.tangent
-        c_w = object_pose[:2] + rot @ np.asarray(allocation.contact_point_body)  # (2,)
-        rel = c_w - object_pose[:2]
-        c_vel = object_vel[:2] + object_vel[2] * np.array([-rel[1], rel[0]])  # velocity of the contact point
-        yaw_des = math.atan2(n_w[1], n_w[0])
-        yaw_err = math.remainder(yaw_des - q[2], 2 * math.pi)
-        touching = c_w - reach * n_w  # base position with the plate on the contact point
-        pre = touching - g.standoff_m * n_w
-        if in_contact:
-            self._no_contact_s = 0.0
-        else:
-            self._no_contact_s += dt_s
-        along = float((q[:2] - touching) @ n_w)  # < 0 when short of the face
-        lateral = float((q[:2] - touching) @ t_w)
-
-        if self.mode in ("idle", "approach"):
-            far = np.linalg.norm(q[:2] - pre) > g.arrive_tol_m or abs(yaw_err) > g.arrive_tol_rad
-            self.mode = "approach" if far and not in_contact else "engage"
-        if self.mode == "engage" and in_contact:
-            self.mode = "push"
-        if self.mode == "push" and self._no_contact_s > g.lost_after_s:
-            self.mode = "engage"
-        if self.mode == "engage" and (
-            abs(lateral) > g.reapproach_dist_m or along < -2 * g.standoff_m or abs(yaw_err) > 0.5
-        ):
-            self.mode = "approach"
+        target = contact_target(self.footprint, allocation, object_pose, object_vel, reach, g.standoff_m)
+        n_w, t_w, c_vel, pre = target.normal, target.tangent, target.contact_velocity, target.pre
+        yaw_err = math.remainder(target.yaw_rad - q[2], 2 * math.pi)
+        self._no_contact_s = 0.0 if in_contact else self._no_contact_s + dt_s
+        lateral = float((q[:2] - target.touching) @ t_w)
+        self.mode = next_mode(self.mode, target, q[:2], float(q[2]), in_contact, self._no_contact_s, g)
 
         yaw_vel_des = object_vel[2]
-        if self.mode == "approach":
+        if self.mode == AgentMode.APPROACH:
             tau = self._track(
                 q, dq, np.array([pre[0], pre[1], q[2] + yaw_err]), np.array([*c_vel, yaw_vel_des])
             )
@@ -160,7 +137,7 @@ class PusherController:
             # tangential and yaw tracking of the contact point; along the normal, velocity or force control
             v_rel = dq[:2] - c_vel
             f_t = g.kp_pos * (-lateral) - g.kd_pos * float(v_rel @ t_w)
-            if self.mode == "engage":
+            if self.mode == AgentMode.ENGAGE:
                 f_n = g.kd_pos * (g.engage_speed_mps - float(v_rel @ n_w))
             else:
                 target = max(allocation.force_n if allocation.active else 0.0, g.preload_n)

@@ -1,0 +1,126 @@
+"""The approach / engage / push machine every robot kind runs (paper section III-D), and where it aims.
+
+Given the allocation's contact point on the object, the robot aims its base at ``touching`` (the plate on the
+contact point) and first at ``pre``, ``standoff_m`` out from it along the face normal. The transitions:
+
+- ``idle``/``approach`` -> ``approach`` while far from ``pre`` (position or yaw) and not touching, else
+  ``engage``;
+- ``engage`` -> ``push`` when the (debounced) contact is on;
+- ``push`` -> ``engage`` when contact has been off for longer than ``lost_after_s``;
+- ``engage`` -> ``approach`` when it is astray: more than ``reapproach_dist_m`` to the side of its contact
+  point, more than two standoffs behind it, or turned more than ``REENGAGE_YAW_RAD`` from the normal.
+
+A kind's own controller decides ``idle`` (no allocation, settling) and ``fallen``, and what each mode
+commands.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from protocol.geometry import face, rotation
+from protocol.messages import AgentMode, RobotAllocation
+
+REENGAGE_YAW_RAD = 0.5
+"""engage gives up and approaches again when turned this far from the push direction, rad"""
+
+
+class ModeLimits(Protocol):
+    """The thresholds of the machine, which each kind's gains carry (m, rad, s)."""
+
+    @property
+    def standoff_m(self) -> float: ...
+    @property
+    def arrive_tol_m(self) -> float: ...
+    @property
+    def arrive_tol_rad(self) -> float: ...
+    @property
+    def lost_after_s(self) -> float: ...
+    @property
+    def reapproach_dist_m(self) -> float: ...
+
+
+@dataclass(frozen=True, slots=True)
+class ContactTarget:
+    """Where a robot's allocation asks it to be, world frame (vectors (2,), m and m/s)."""
+
+    normal: np.ndarray
+    """the push direction"""
+    tangent: np.ndarray
+    """along the face"""
+    contact_point: np.ndarray
+    contact_velocity: np.ndarray
+    """of the contact point, as the object moves"""
+    yaw_rad: float
+    """the base's heading along the normal"""
+    touching: np.ndarray
+    """the base position with the plate on the contact point"""
+    pre: np.ndarray
+    """the pre-contact base position, standoff out along the normal"""
+
+
+def contact_target(
+    footprint: tuple[float, ...],
+    allocation: RobotAllocation,
+    object_pose: np.ndarray,
+    object_vel: np.ndarray,
+    reach_m: float,
+    standoff_m: float,
+) -> ContactTarget:
+    """The target of ``allocation`` on the object at ``object_pose``/``object_vel`` (3,) (x, y, yaw of p),
+    for a plate ``reach_m`` ahead of the base."""
+    pose = np.asarray(object_pose, float)
+    rot = rotation(float(pose[2]))
+    normal = rot @ np.asarray(allocation.direction_body)
+    tangent = rot @ face(footprint, allocation.face).tangent
+    point = pose[:2] + rot @ np.asarray(allocation.contact_point_body)
+    rel = point - pose[:2]
+    velocity = np.asarray(object_vel[:2], float) + object_vel[2] * np.array([-rel[1], rel[0]])
+    touching = point - reach_m * normal
+    return ContactTarget(
+        normal=normal,
+        tangent=tangent,
+        contact_point=point,
+        contact_velocity=velocity,
+        yaw_rad=math.atan2(normal[1], normal[0]),
+        touching=touching,
+        pre=touching - standoff_m * normal,
+    )
+
+
+def next_mode(
+    mode: AgentMode,
+    target: ContactTarget,
+    position: np.ndarray,
+    yaw_rad: float,
+    in_contact: bool,
+    no_contact_s: float,
+    limits: ModeLimits,
+) -> AgentMode:
+    """The mode after this tick (module docstring), from the base's ``position`` (2,) and ``yaw_rad``."""
+    yaw_err = math.remainder(target.yaw_rad - yaw_rad, 2 * math.pi)
+    rel = np.asarray(position, float) - target.touching
+    along = float(rel @ target.normal)  # < 0 when short of the face
+    lateral = float(rel @ target.tangent)
+    if mode in (AgentMode.IDLE, AgentMode.APPROACH):
+        far = (
+            np.linalg.norm(np.asarray(position) - target.pre) > limits.arrive_tol_m
+            or abs(yaw_err) > limits.arrive_tol_rad
+        )
+        mode = AgentMode.APPROACH if far and not in_contact else AgentMode.ENGAGE
+    if mode == AgentMode.ENGAGE and in_contact:
+        mode = AgentMode.PUSH
+    if mode == AgentMode.PUSH and no_contact_s > limits.lost_after_s:
+        mode = AgentMode.ENGAGE
+    astray = (
+        abs(lateral) > limits.reapproach_dist_m
+        or along < -2 * limits.standoff_m
+        or abs(yaw_err) > REENGAGE_YAW_RAD
+    )
+    if mode == AgentMode.ENGAGE and astray:
+        mode = AgentMode.APPROACH
+    return mode

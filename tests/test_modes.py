@@ -1,0 +1,78 @@
+"""robot_agent.modes: the approach / engage / push machine every kind runs, on hand-made geometry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from protocol.geometry import face
+from protocol.messages import AgentMode, RobotAllocation
+from robot_agent.modes import REENGAGE_YAW_RAD, contact_target, next_mode
+from robot_agent.pusher.control import PusherGains
+
+FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
+LIMITS = PusherGains()
+REACH = 0.1
+
+
+def _allocation(face_name: str = "-x", offset: float = 0.0) -> RobotAllocation:
+    f = face(FOOTPRINT, face_name)
+    return RobotAllocation(robot_id="r1", active=True, face=face_name, force_n=10.0,
+                           direction_body=tuple(f.normal), contact_point_body=tuple(f.point(offset)),
+                           contact_offset_m=offset)  # fmt: skip
+
+
+def _target(pose=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0), face_name: str = "-x"):
+    return contact_target(
+        FOOTPRINT, _allocation(face_name), np.array(pose), np.array(vel), REACH, LIMITS.standoff_m
+    )
+
+
+def test_the_target_puts_the_plate_on_the_contact_point_and_pre_a_standoff_behind_it() -> None:
+    target = _target(pose=(1.0, 2.0, math.pi / 2))  # the -x face now faces -y
+    np.testing.assert_allclose(target.normal, [0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(target.contact_point, [1.0, 1.6], atol=1e-12)
+    np.testing.assert_allclose(target.touching, [1.0, 1.5], atol=1e-12)
+    np.testing.assert_allclose(target.pre, [1.0, 1.5 - LIMITS.standoff_m], atol=1e-12)
+    assert target.yaw_rad == pytest.approx(math.pi / 2)
+
+
+def test_the_contact_point_moves_with_the_objects_turn() -> None:
+    target = _target(vel=(0.1, 0.0, 1.0))  # contact point at (-0.4, 0): the turn adds (0, -0.4) m/s
+    np.testing.assert_allclose(target.contact_velocity, [0.1, -0.4], atol=1e-12)
+
+
+def test_it_approaches_while_far_engages_at_pre_and_pushes_on_contact() -> None:
+    target = _target()
+    far = np.array([-1.5, 0.3])
+    assert next_mode(AgentMode.IDLE, target, far, 0.0, False, 0.0, LIMITS) == AgentMode.APPROACH
+    assert next_mode(AgentMode.APPROACH, target, target.pre, 0.0, False, 0.0, LIMITS) == AgentMode.ENGAGE
+    turned = LIMITS.arrive_tol_rad * 1.5
+    assert next_mode(AgentMode.APPROACH, target, target.pre, turned, False, 0.0, LIMITS) == AgentMode.APPROACH
+    assert next_mode(AgentMode.ENGAGE, target, target.touching, 0.0, True, 0.0, LIMITS) == AgentMode.PUSH
+    # touching while still far from pre (it was pushed into the object): engage, then push
+    assert next_mode(AgentMode.APPROACH, target, far, 0.0, True, 0.0, LIMITS) == AgentMode.PUSH
+
+
+def test_a_push_survives_a_short_loss_and_re_engages_after_lost_after_s() -> None:
+    target = _target()
+    short, long = 0.5 * LIMITS.lost_after_s, 1.5 * LIMITS.lost_after_s
+    assert next_mode(AgentMode.PUSH, target, target.touching, 0.0, False, short, LIMITS) == AgentMode.PUSH
+    assert next_mode(AgentMode.PUSH, target, target.touching, 0.0, False, long, LIMITS) == AgentMode.ENGAGE
+
+
+@pytest.mark.parametrize(
+    ("offset", "yaw"),
+    [
+        ((0.0, LIMITS.reapproach_dist_m * 1.2), 0.0),  # to the side of its contact point
+        ((-2.5 * LIMITS.standoff_m, 0.0), 0.0),  # far behind it
+        ((0.0, 0.0), REENGAGE_YAW_RAD * 1.2),  # turned away
+    ],
+)
+def test_an_engage_gone_astray_approaches_again(offset: tuple[float, float], yaw: float) -> None:
+    target = _target()
+    where = target.touching + np.array(offset)
+    assert next_mode(AgentMode.ENGAGE, target, where, yaw, False, 0.0, LIMITS) == AgentMode.APPROACH
+    assert next_mode(AgentMode.ENGAGE, target, target.touching, 0.0, False, 0.0, LIMITS) == AgentMode.ENGAGE
