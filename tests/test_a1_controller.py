@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -50,8 +52,10 @@ def test_contact_starts_the_push_losing_it_re_engages_and_a_moved_object_is_re_a
     assert out.mode == "push" and out.in_contact
     np.testing.assert_allclose(out.contact_point, [-0.4, 0.0])
     np.testing.assert_allclose(out.contact_normal, [1.0, 0.0])
-    # the filtered press falls under the off threshold (0.12 s), stays there 0.1 s, then lost_after_s
-    out = _run(controller, 0.12 + 0.1 + controller.gains.lost_after_s + 0.02, touching, 0.0,
+    # the filtered press falls from 10 N under the off threshold, stays there off_after_s, then lost_after_s
+    c = controller.gains.contact
+    falls_s = c.filter_s * math.log(10.0 / c.off_n)
+    out = _run(controller, falls_s + c.off_after_s + controller.gains.lost_after_s + 0.02, touching, 0.0,
                allocation=_allocation())  # fmt: skip
     assert out.mode == "engage" and not out.in_contact
     out = _tick(controller, touching, 0.0, object_pose=(0.0, 0.6, 0.0), allocation=_allocation())
@@ -85,8 +89,8 @@ def test_a_plate_force_dithering_around_the_threshold_does_not_toggle_the_contac
     out = _run(controller, 0.4, touching, -10.0, allocation=_allocation())
     assert out.mode == "push"
     flags, modes = [], []
-    for tick in range(500):  # 1 s of the raw press at 0.5 N / 3.5 N, 10 ms each: around the 2 N threshold
-        out = _tick(controller, touching, -(0.5 if (tick // 5) % 2 else 3.5), allocation=_allocation())
+    for tick in range(500):  # 1 s of the raw press at 0.1 N / 1.1 N, 10 ms each: around the 0.6 N threshold
+        out = _tick(controller, touching, -(0.1 if (tick // 5) % 2 else 1.1), allocation=_allocation())
         flags.append(out.in_contact)
         modes.append(out.mode)
     assert all(flags) and set(modes) == {"push"}

@@ -43,8 +43,8 @@ from robot_agent.a1.mpc import GRAVITY_MPS2, reaction_state
 from robot_agent.contact import ContactDebounce, ContactState
 from robot_agent.modes import contact_target, next_mode
 
-A1_CONTACT = ContactDebounce(on_n=1.2, off_n=0.6, off_after_s=0.1, filter_s=0.05)
-"""the plate's debounced contact: on above 1.2 N filtered (0.05 s), off under 0.6 N for 0.1 s"""
+A1_CONTACT = ContactDebounce(on_n=0.6, off_n=0.3, off_after_s=0.1, filter_s=0.05)
+"""the plate's debounced contact: on above 0.6 N filtered (0.05 s), off under 0.3 N for 0.1 s"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,10 +62,11 @@ class A1Gains:
     max_yaw_rate: float = 0.6
     engage_speed_mps: float = 0.2
     contact: ContactDebounce = A1_CONTACT
-    preload_n: float = 2.0
+    preload_n: float = 1.0
     """the least it presses while pushing, to keep contact: an unasked push the coordinator cannot cancel
-    (at 4 N, a robot on the side of adaptive_drop allocated nothing turned the object's path and ended it
-    0.40 m off; at 2 N, 0.06 m)"""
+    (a robot on the side of adaptive_drop, allocated nothing, turned the object's path: it ended 0.40 m off
+    at 4 N; at 2 N 0.07 m, and 0.107 m on a variant; at 1 N, 0.064 m on that variant). The regain speed
+    keeps so light a touch in contact"""
     force_feedback: float = 1.0
     """gain on the plate-force error added to the MPC's reaction (legs and joint friction lose some force)"""
     force_integral_per_s: float = 3.0
