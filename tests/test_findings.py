@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from types import SimpleNamespace
 
 import pytest
 
 from protocol.messages import CoordinatorLog
 from protocol.scenario import load_scenario
-from quadteam.findings import EXPERIMENTS
-from quadteam.phases import force_limited_fraction
+from quadteam.findings import EXPERIMENTS, check_terrain_transition
+from quadteam.phases import Phase, force_limited_fraction
 from quadteam.runlog import RunLog
 
 from messages_examples import EXAMPLES
@@ -56,3 +57,21 @@ def test_heavy_join_runs_its_pusher_variant_with_pushers_and_itself_with_a1s() -
     assert pusher.object == a1.object
     assert [r.face for r in pusher.robots] == [r.face for r in a1.robots]
     assert a1.terrain[0].friction < pusher.terrain[0].friction
+
+
+def _terrain(name: str, start_s: float, end_s: float, mean_m: float, max_m: float) -> Phase:
+    return Phase(name, "terrain", start_s, end_s, 100, mean_m, mean_m, max_m, 0.0)
+
+
+def test_terrain_transition_finds_hardwood_and_grass_whatever_friction_a_variant_drew() -> None:
+    phases = (
+        _terrain("object mu 0.341149", 0.0, 9.0, 0.05, 0.08),
+        _terrain("object mu 0.782366, feet mu 0.341149", 9.0, 15.0, 0.40, 0.90),
+        _terrain("object mu 0.782366", 15.0, 28.0, 0.20, 0.60),
+    )
+    report = SimpleNamespace(phases=phases, metrics=SimpleNamespace(final_position_error_m=0.1))
+    grass, recovered = check_terrain_transition({"adaptive": report})  # type: ignore[dict-item]
+    assert grass.holds and grass.measured == "0.400 m vs 0.050 m"
+    assert recovered.holds and recovered.measured == "0.100 m vs peak 0.900 m"
+    late = SimpleNamespace(phases=phases, metrics=SimpleNamespace(final_position_error_m=0.5))
+    assert not check_terrain_transition({"adaptive": late})[1].holds  # type: ignore[dict-item]
