@@ -14,6 +14,7 @@ with the numbers measured on each seed. Exits 1 when any claim does not hold on 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -23,6 +24,10 @@ from quadteam.findings import EXPERIMENTS, Finding
 from quadteam.run import ROBOT_KINDS, RunOptions
 from scenarios.generator import scenario_toml
 from scenarios.variants import variant
+
+
+def _interrupt(*_: object) -> None:
+    raise KeyboardInterrupt  # so SIGTERM stops the running team as Ctrl-C does
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,6 +42,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if any(k < 0 for k in args.seeds) or len(set(args.seeds)) != len(args.seeds):
         parser.error(f"--seeds: distinct integers >= 0, got {args.seeds}")
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return _reproduce(args)
+    except KeyboardInterrupt:
+        print("interrupted: the team was stopped", file=sys.stderr)
+        return 130
+
+
+def _reproduce(args: argparse.Namespace) -> int:
     seeds = ", ".join(map(str, args.seeds))
     lines = [f"# The paper's findings, reproduced with `{args.robots}` robots on seeds {seeds}", ""]
     failed = 0
