@@ -751,6 +751,37 @@ def load_task(path_or_name: str | Path) -> Task:
     return Task(name=name, duration_s=duration, trajectory=trajectory)
 
 
+@dataclass(frozen=True, slots=True)
+class Roster:
+    """What a scenario tells a robot agent: its name and its robots (faces, offsets, starts, join and leave).
+
+    Built by :func:`load_roster`, which, like :func:`load_task`, never parses the object's table or the
+    terrain: an agent does not read the ground truth. The robots' offsets are checked against the object's
+    faces by the simulator, which loads the whole scenario.
+    """
+
+    name: str
+    robots: tuple[RobotSpec, ...]
+
+
+def load_roster(path_or_name: str | Path) -> Roster:
+    """The robots of a scenario file (or built-in name), each validated as :func:`load_scenario` does."""
+    data = _read_toml(_resolve(path_or_name))
+    for key in ("name", "robot"):
+        if key not in data:
+            raise ScenarioError(key, "missing required key")
+    name = _string("name", data["name"])
+    robots = tuple(
+        _parse_robot(f"robot[{i}]", table) for i, table in enumerate(_array_of_tables("robot", data["robot"]))
+    )
+    if not robots:
+        raise ScenarioError("robot", "needs at least one [[robot]]")
+    ids = [r.id for r in robots]
+    if len(set(ids)) != len(ids):
+        raise ScenarioError("robot", f"duplicate ids in {ids}")
+    return Roster(name=name, robots=robots)
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Feasibility: whether a team of robots can do what a scenario asks. The robots' kind (so their width and
 # push limit) is known only when the run starts, so these take it as arguments.

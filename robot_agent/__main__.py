@@ -14,7 +14,7 @@ import threading
 
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, number_list, on_stop_signal, setup_logging
-from protocol.scenario import RobotSpec, Scenario, load_scenario
+from protocol.scenario import RobotSpec, Roster, load_roster
 from protocol.session import SessionOptions, add_session_args, options_from_args
 from robot_agent.claim import AUTO_ID, first_free, ids_in_use
 from robot_agent.kinds import KINDS
@@ -116,7 +116,7 @@ def _drive(config: AgentConfig, options: SessionOptions, stopped: threading.Even
         node.close()
 
 
-def _drive_first_free(scenario: Scenario, args: argparse.Namespace, options: SessionOptions) -> None:
+def _drive_first_free(scenario: Roster, args: argparse.Namespace, options: SessionOptions) -> None:
     """Claim the first free robot of ``scenario`` and drive it; on losing a race for it, take the next."""
     log = logging.getLogger("robot_agent")
     lost: set[str] = set()
@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
             raise FieldError("--id", f"'{AUTO_ID}' needs --scenario, to know the robots to choose from")
         if args.scenario is not None and given:
             raise FieldError(", ".join(given), "given with --scenario, which sets them: give either")
-        scenario = load_scenario(args.scenario) if args.scenario is not None else None
+        scenario = load_roster(args.scenario) if args.scenario is not None else None
         robot = None
         if scenario is not None and args.id != AUTO_ID:
             robot = next((r for r in scenario.robots if r.id == args.id), None)

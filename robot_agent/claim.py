@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from protocol.codec import decode
 from protocol.messages import WorldInfo
-from protocol.scenario import RobotSpec, Scenario
+from protocol.scenario import RobotSpec, Roster
 from protocol.session import SessionOptions, open_session
 
 AUTO_ID = "auto"
@@ -41,6 +41,6 @@ def ids_in_use(options: SessionOptions) -> tuple[set[str], set[str]]:
     return held, in_world
 
 
-def first_free(scenario: Scenario, taken: set[str]) -> RobotSpec | None:
+def first_free(scenario: Roster, taken: set[str]) -> RobotSpec | None:
     """The first robot of ``scenario`` (in file order) whose id is not in ``taken``."""
     return next((robot for robot in scenario.robots if robot.id not in taken), None)
