@@ -457,8 +457,8 @@ class SimulatorNode:
                     self._drain(remaining)
             else:
                 self._wait_barrier()
-            for event in self.sim.advance():
-                self._event(EventKind.LOAD_DROPPED, event.split()[0], event)
+            for load in self.sim.advance():
+                self._event(EventKind.LOAD_DROPPED, load.name, load.describe())
             if self.on_tick is not None:
                 self.on_tick(self.sim)
             if self.sim.step % stats_every == 0:

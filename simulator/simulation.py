@@ -53,6 +53,14 @@ class DroppedLoad:
     object_xmat: tuple[float, ...]  # (9,) and its orientation
     object_height_m: float
 
+    @property
+    def name(self) -> str:
+        """its body's name, ``load_<index>``"""
+        return load_name(self.index)
+
+    def describe(self) -> str:
+        return f"{self.name} dropped ({self.drop.mass_kg} kg)"
+
     def add_to(self, spec: mujoco.MjSpec) -> None:
         add_load(
             spec,
@@ -176,9 +184,9 @@ class Simulation:
 
     # --- time ---------------------------------------------------------------------------------------------
 
-    def advance(self) -> list[str]:
-        """One control tick: due load drops, then ``decimation`` physics steps; returns what it dropped."""
-        events = []
+    def advance(self) -> list[DroppedLoad]:
+        """One control tick: due load drops, then ``decimation`` physics steps; returns the loads dropped."""
+        dropped = []
         while self._pending_drops and self._pending_drops[0].at_s <= self.sim_time_s + 1e-9:
             drop = self._pending_drops.pop(0)
             obj = self.data.body(self._object_body)
@@ -187,7 +195,7 @@ class Simulation:
             )
             self._rebuild((*self.additions, load))
             self._loads += 1
-            events.append(f"{load_name(load.index)} dropped ({drop.mass_kg} kg)")
+            dropped.append(load)
         # the whole team's motors at once: one gather and one law per physics step, not one per robot
         slots = list(self.robots.values())
         if slots:
@@ -202,7 +210,7 @@ class Simulation:
                 self.data.ctrl[actuators] = motor_torque(command, q, dq, limits)
             mujoco.mj_step(self.model, self.data)
         self.step += 1
-        return events
+        return dropped
 
     # --- measurements -------------------------------------------------------------------------------------
 

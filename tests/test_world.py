@@ -82,6 +82,6 @@ def test_dropped_load_lands_on_the_object() -> None:
     events = []
     for _ in range(500):
         events += sim.advance()
-    assert events == ["load_0 dropped (2.0 kg)"]
+    assert [(load.name, load.describe()) for load in events] == [("load_0", "load_0 dropped (2.0 kg)")]
     load = sim.data.body("load_0")
     np.testing.assert_allclose(load.xpos, [0.1, 0.1, 0.4 + 0.1], atol=0.01)
