@@ -87,3 +87,14 @@ class Barrier:
                 self.drop(participant, f"missed {member.consecutive_misses} deadlines in a row")
         self._waiting.clear()
         return missed, dropped
+
+
+def readmissible(answer_step: int, current_step: int, window_steps: int) -> bool:
+    """Whether an answer to ``answer_step`` from a participant dropped from the barrier re-admits it, at
+    ``current_step``: any tick of the last ``window_steps``.
+
+    Not only an answer to the current tick: once dropped, the barrier no longer waits for it, so over a slow
+    link (a partition healing) its answers always come a few ticks late; waiting for it again from the next
+    tick on is what lets it catch up. An answer from the future is not believed.
+    """
+    return current_step - window_steps <= answer_step <= current_step

@@ -15,6 +15,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,7 @@ from protocol.messages import (
 )
 from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session, reliable_publisher
-from simulator.barrier import Barrier
+from simulator.barrier import Barrier, readmissible
 from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
 from simulator.window import RecentSamples
@@ -43,9 +44,21 @@ log = logging.getLogger("simulator")
 
 TICK_TIMES_KEPT = 1000
 LATENCIES_KEPT = 100_000
+"""command latency (tick published -> command received) is kept for the newest this many commands"""
 READMIT_WINDOW_S = 0.1
 """a participant dropped from the barrier comes back by answering a tick at most this old (simulated time)"""
-"""command latency (tick published -> command received) is kept for the newest this many commands"""
+
+
+class Inbound(StrEnum):
+    """What the Zenoh callbacks queue for the main thread."""
+
+    REJECTED = "rejected"
+    """a message that did not decode, or came on the wrong key: its reason"""
+    COMMAND = "command"
+    STEP_DONE = "step_done"
+    ROBOT_ALIVE = "robot_alive"
+    OBSERVER_ALIVE = "observer_alive"
+    NODE_ALIVE = "node_alive"
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,17 +112,24 @@ class SimulatorNode:
         self._pub_events = reliable_publisher(self.session, k.world_events)
         self._pub_stats = reliable_publisher(self.session, k.stats("simulator"))
         self._pub_robot: dict[str, zenoh.Publisher] = {}
+        self._handlers: dict[Inbound, Callable[[Any], None]] = {
+            Inbound.REJECTED: self._reject,
+            Inbound.COMMAND: self._on_command_received,
+            Inbound.STEP_DONE: self._on_step_done_received,
+            Inbound.ROBOT_ALIVE: self._on_robot_token,
+            Inbound.OBSERVER_ALIVE: self._on_observer_token,
+            Inbound.NODE_ALIVE: self._on_node_token,
+        }
         self._declared = [
             self.session.declare_subscriber(k.robot_commands, self._on_command),
             self.session.declare_subscriber(k.all_step_done, self._on_step_done),
-            self.session.liveliness().declare_subscriber(
-                k.all_robots_alive, self._on_robot_alive, history=True
-            ),
-            self.session.liveliness().declare_subscriber(
-                k.all_nodes_alive, self._on_node_alive, history=True
-            ),
-            self.session.liveliness().declare_subscriber(
-                k.all_observers_alive, self._on_observer_alive, history=True
+            *(
+                self.session.liveliness().declare_subscriber(key, self._on_alive(kind), history=True)
+                for key, kind in (
+                    (k.all_robots_alive, Inbound.ROBOT_ALIVE),
+                    (k.all_nodes_alive, Inbound.NODE_ALIVE),
+                    (k.all_observers_alive, Inbound.OBSERVER_ALIVE),
+                )
             ),
         ]
         self._spawn_queryable = self.session.declare_queryable(k.spawn)
@@ -122,45 +142,33 @@ class SimulatorNode:
         try:
             return decode(sample.payload.to_bytes(), kind)
         except DecodeError as exc:
-            self.inbox.put(("rejected", f"{sample.key_expr}: {exc}"))
+            self.inbox.put((Inbound.REJECTED, f"{sample.key_expr}: {exc}"))
             return None
 
     def _on_command(self, sample: zenoh.Sample) -> None:
         if (msg := self._decode(sample, RobotCommand)) is not None:
             if msg.robot_id != self.keys.participant_of(str(sample.key_expr)):
                 self.inbox.put(
-                    ("rejected", f"{sample.key_expr}: command for {msg.robot_id!r} on another robot's key")
+                    (
+                        Inbound.REJECTED,
+                        f"{sample.key_expr}: command for {msg.robot_id!r} on another robot's key",
+                    )
                 )
             else:
-                self.inbox.put(("command", (msg, time.monotonic())))
+                self.inbox.put((Inbound.COMMAND, (msg, time.monotonic())))
 
     def _on_step_done(self, sample: zenoh.Sample) -> None:
         if (msg := self._decode(sample, StepDone)) is not None:
-            self.inbox.put(("step_done", msg))
+            self.inbox.put((Inbound.STEP_DONE, msg))
 
-    def _on_robot_alive(self, sample: zenoh.Sample) -> None:
-        self.inbox.put(
-            (
-                "robot_alive",
-                (self.keys.participant_of(str(sample.key_expr)), sample.kind == zenoh.SampleKind.PUT),
-            )
-        )
+    def _on_alive(self, kind: Inbound) -> Callable[[zenoh.Sample], None]:
+        """The liveliness callback of one kind of participant: (its id, whether its token appeared)."""
 
-    def _on_observer_alive(self, sample: zenoh.Sample) -> None:
-        self.inbox.put(
-            (
-                "observer_alive",
-                (self.keys.participant_of(str(sample.key_expr)), sample.kind == zenoh.SampleKind.PUT),
-            )
-        )
+        def on_sample(sample: zenoh.Sample) -> None:
+            participant = self.keys.participant_of(str(sample.key_expr))
+            self.inbox.put((kind, (participant, sample.kind == zenoh.SampleKind.PUT)))
 
-    def _on_node_alive(self, sample: zenoh.Sample) -> None:
-        self.inbox.put(
-            (
-                "node_alive",
-                (self.keys.participant_of(str(sample.key_expr)), sample.kind == zenoh.SampleKind.PUT),
-            )
-        )
+        return on_sample
 
     # --- main thread ---------------------------------------------------------------------------------------
 
@@ -182,86 +190,84 @@ class SimulatorNode:
         self.counters["rejected_messages"] += 1
         log.warning("rejected: %s", reason)
 
-    def _handle(self, kind: str, payload: Any) -> None:
-        if kind == "rejected":
-            self._reject(payload)
-        elif kind == "command":
-            payload, received = payload
-            if (published := self._tick_times.get(payload.step)) is not None:
-                self._latencies_s.add(received - published)
-            if payload.robot_id in self.sim.departed and payload.robot_id not in self.sim.robots:
-                # sent before its agent's token went, overtaken by that (a declaration): nothing to apply
-                self.counters["commands_after_leave"] += 1
-                log.debug("command of step %d from departed robot %s ignored", payload.step, payload.robot_id)
-                return
-            try:
-                self.sim.apply_command(payload)
-            except CommandReplayed as exc:
-                # a genuine command again: a replay, or (with delays) one overtaken by its successor
-                self.counters["replayed_commands"] += 1
-                self._reject(f"{payload.robot_id}: {exc}")
-                return
-            except FieldError as exc:
-                self._reject(f"{payload.robot_id}: {exc}")
-                return
-            if not self.config.realtime:
-                if self.barrier.answer(payload.robot_id, payload.step):
-                    pass
-                elif payload.robot_id not in self.barrier.members and self._readmissible(payload.step):
-                    self.barrier.admit(payload.robot_id)  # a dropped robot that is answering again
-                    self.barrier.answer(payload.robot_id, payload.step)
-                    self._event(EventKind.ROBOT_JOINED, payload.robot_id, "re-admitted to the barrier")
-                elif payload.step < self.sim.step:
-                    self.counters["late_commands"] += 1
-            elif payload.step < self.sim.step - 1:
+    def _handle(self, kind: Inbound, payload: Any) -> None:
+        self._handlers[kind](payload)
+
+    def _on_command_received(self, item: tuple[RobotCommand, float]) -> None:
+        payload, received = item
+        if (published := self._tick_times.get(payload.step)) is not None:
+            self._latencies_s.add(received - published)
+        if payload.robot_id in self.sim.departed and payload.robot_id not in self.sim.robots:
+            # sent before its agent's token went, overtaken by that (a declaration): nothing to apply
+            self.counters["commands_after_leave"] += 1
+            log.debug("command of step %d from departed robot %s ignored", payload.step, payload.robot_id)
+            return
+        try:
+            self.sim.apply_command(payload)
+        except CommandReplayed as exc:
+            # a genuine command again: a replay, or (with delays) one overtaken by its successor
+            self.counters["replayed_commands"] += 1
+            self._reject(f"{payload.robot_id}: {exc}")
+            return
+        except FieldError as exc:
+            self._reject(f"{payload.robot_id}: {exc}")
+            return
+        if not self.config.realtime:
+            if self.barrier.answer(payload.robot_id, payload.step):
+                pass
+            elif payload.robot_id not in self.barrier.members and self._readmissible(payload.step):
+                self.barrier.admit(payload.robot_id)  # a dropped robot that is answering again
+                self.barrier.answer(payload.robot_id, payload.step)
+                self._event(EventKind.ROBOT_JOINED, payload.robot_id, "re-admitted to the barrier")
+            elif payload.step < self.sim.step:
                 self.counters["late_commands"] += 1
-        elif kind == "step_done":
-            if payload.participant_id not in self.alive_nodes:
-                self._reject(f"step_done from {payload.participant_id!r}, which has no liveliness token")
-            elif self.barrier.answer(payload.participant_id, payload.step, payload.next_step):
-                self.allocation_step = max(self.allocation_step, payload.allocation_step)
-            elif payload.participant_id not in self.barrier.members and self._readmissible(payload.step):
-                # dropped for missing deadlines, answering again (it was stopped, slow, or cut off)
-                self.barrier.admit(payload.participant_id)
-                self.barrier.answer(payload.participant_id, payload.step, payload.next_step)
-                self.allocation_step = max(self.allocation_step, payload.allocation_step)
-                self.counters["readmitted_nodes"] += 1
-                log.info("%s re-admitted to the barrier at step %d", payload.participant_id, payload.step)
-        elif kind == "robot_alive":
-            robot_id, alive = payload
-            if alive:
-                self.alive_robots.add(robot_id)
-            else:
-                self.alive_robots.discard(robot_id)
-                if robot_id in self.sim.robots:
-                    self.barrier.drop(robot_id, "liveliness token gone")
-                    self.sim.remove_robot(robot_id)
-                    self._pub_robot.pop(robot_id).undeclare()
-                    self._event(
-                        EventKind.ROBOT_LEFT,
-                        robot_id,
-                        "its agent's liveliness token disappeared; body removed",
-                    )
-        elif kind == "observer_alive":
-            observer, alive = payload
-            (self.alive_observers.add if alive else self.alive_observers.discard)(observer)
-        elif kind == "node_alive":
-            node, alive = payload
-            if alive:
-                self.alive_nodes.add(node)
-                self.barrier.admit(node)
-            else:
-                self.alive_nodes.discard(node)
-                self.barrier.drop(node, "liveliness token gone")
+        elif payload.step < self.sim.step - 1:
+            self.counters["late_commands"] += 1
+
+    def _on_step_done_received(self, payload: StepDone) -> None:
+        if payload.participant_id not in self.alive_nodes:
+            self._reject(f"step_done from {payload.participant_id!r}, which has no liveliness token")
+        elif self.barrier.answer(payload.participant_id, payload.step, payload.next_step):
+            self.allocation_step = max(self.allocation_step, payload.allocation_step)
+        elif payload.participant_id not in self.barrier.members and self._readmissible(payload.step):
+            # dropped for missing deadlines, answering again (it was stopped, slow, or cut off)
+            self.barrier.admit(payload.participant_id)
+            self.barrier.answer(payload.participant_id, payload.step, payload.next_step)
+            self.allocation_step = max(self.allocation_step, payload.allocation_step)
+            self.counters["readmitted_nodes"] += 1
+            log.info("%s re-admitted to the barrier at step %d", payload.participant_id, payload.step)
+
+    def _on_robot_token(self, payload: tuple[str, bool]) -> None:
+        robot_id, alive = payload
+        if alive:
+            self.alive_robots.add(robot_id)
+        else:
+            self.alive_robots.discard(robot_id)
+            if robot_id in self.sim.robots:
+                self.barrier.drop(robot_id, "liveliness token gone")
+                self.sim.remove_robot(robot_id)
+                self._pub_robot.pop(robot_id).undeclare()
+                self._event(
+                    EventKind.ROBOT_LEFT,
+                    robot_id,
+                    "its agent's liveliness token disappeared; body removed",
+                )
+
+    def _on_observer_token(self, payload: tuple[str, bool]) -> None:
+        observer, alive = payload
+        (self.alive_observers.add if alive else self.alive_observers.discard)(observer)
+
+    def _on_node_token(self, payload: tuple[str, bool]) -> None:
+        node, alive = payload
+        if alive:
+            self.alive_nodes.add(node)
+            self.barrier.admit(node)
+        else:
+            self.alive_nodes.discard(node)
+            self.barrier.drop(node, "liveliness token gone")
 
     def _readmissible(self, step: int) -> bool:
-        """Whether an answer to ``step`` from a participant dropped from the barrier re-admits it.
-
-        Not only an answer to the current tick: once dropped, the barrier no longer waits for it, so over a
-        slow link (a partition healing) its answers always come a few ticks late; waiting for it again from
-        the next tick on is what lets it catch up.
-        """
-        return self.sim.step - round(READMIT_WINDOW_S / self.sim.control_period_s) <= step <= self.sim.step
+        return readmissible(step, self.sim.step, round(READMIT_WINDOW_S / self.sim.control_period_s))
 
     def _drain(self, timeout_s: float) -> None:
         """Handle queued messages, waiting up to ``timeout_s`` for the first one."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from simulator.barrier import Barrier
+from simulator.barrier import Barrier, readmissible
 
 
 def _barrier(*members: str, max_misses: int = 3) -> Barrier:
@@ -94,3 +94,9 @@ def test_member_readmitted_is_waited_for_at_once() -> None:
     barrier.admit("coordinator")
     barrier.open(11)
     assert barrier.waiting == {"coordinator"}
+
+
+def test_a_dropped_participant_is_readmitted_by_an_answer_in_the_window_not_older_nor_future() -> None:
+    assert readmissible(100, 100, 50) and readmissible(50, 100, 50)
+    assert not readmissible(49, 100, 50)
+    assert not readmissible(101, 100, 50)
