@@ -20,6 +20,7 @@ import numpy as np
 import zenoh
 
 from coordinator.planner import Planner, PlannerConfig, RobotReport
+from coordinator.reports import ReportBook
 from protocol.codec import M, encode
 from protocol.errors import FieldError
 from protocol.faults import FaultInjector, faulty
@@ -78,11 +79,9 @@ class CoordinatorNode:
         self._ticks: queue.Queue[WorldTick | None] = queue.Queue()
         self._cond = threading.Condition()
         self._object: dict[int, ObjectState] = {}
-        self._reports: dict[str, dict[int, AgentStatus]] = {}
+        self._book = ReportBook(max_age_steps=0)  # its age bound is set once the control period is known
         self._end: str | None = None
-        self._last_listed: dict[str, int] = {}  # robot -> the newest tick that listed it
         self._first_object_step: int | None = None
-        self._max_age_steps = 0
         self._simulator_alive = False
         self._stop = False
         self.session = open_session(options)
@@ -125,14 +124,14 @@ class CoordinatorNode:
             log.warning("rejected status for %r on %s", msg.robot_id, sample.key_expr)
             return
         with self._cond:
-            self._reports.setdefault(msg.robot_id, {})[msg.step] = msg
+            self._book.add(msg)
             self._cond.notify_all()
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         msg = self._decode(sample, WorldEvent)
         if msg is not None and msg.kind == EventKind.ROBOT_LEFT:
             with self._cond:
-                self._last_listed.pop(msg.subject, None)  # gone from the world: never plan for it again
+                self._book.left(msg.subject)
         if msg is not None and msg.kind == EventKind.RUN_END:
             self._end = msg.detail
             self._ticks.put(None)
@@ -158,50 +157,32 @@ class CoordinatorNode:
     def _wait_inputs(
         self, step: int, robots: tuple[str, ...]
     ) -> tuple[ObjectState | None, list[RobotReport]]:
-        """The object's state of ``step`` and each robot's report of ``step - 1`` (missing on timeout).
-
-        Robots listed recently but not by this tick, and robots whose report does not come, are planned for
-        with their newest report when it is at most ``REPORT_MAX_AGE_S`` old, without waiting for it.
-        """
-        wanted = step - 1
-
-        def ready() -> bool:
-            return step in self._object and all(wanted in self._reports.get(r, {}) for r in robots)
-
+        """The object's state of ``step`` and the reports to plan it with (``coordinator.reports``), after
+        waiting at most ``report_timeout_s`` for every robot the tick lists."""
         with self._cond:
             if not self._cond.wait_for(
-                lambda: ready() or self._stop or not self._simulator_alive, self.config.report_timeout_s
+                lambda: (
+                    (step in self._object and self._book.ready(step, robots))
+                    or self._stop
+                    or not self._simulator_alive
+                ),
+                self.config.report_timeout_s,
             ):
-                missing = [r for r in robots if wanted not in self._reports.get(r, {})]
+                missing = [r for r in robots if not self._book.has(r, step - 1)]
                 self.counters["missing_reports"] += len(missing)
-                log.warning("step %d: no report of step %d from %s", step, wanted, missing)
+                log.warning("step %d: no report of step %d from %s", step, step - 1, missing)
             if self._stop or not self._simulator_alive:
                 return None, []
             obj = self._object.get(step)
-            recent = [
-                r for r, s in self._last_listed.items() if r not in robots and step - s <= self._max_age_steps
-            ]
-            reports = []
-            for robot_id in sorted((*robots, *recent)):
-                history = self._reports.get(robot_id, {})
-                status = history.get(wanted)
-                if status is None and history and wanted - max(history) <= self._max_age_steps:
-                    status = history[max(history)]
-                    self.counters["older_reports_used"] += 1
-                if status is not None:
-                    reports.append(RobotReport.from_status(status))
-            # what is older than this step is never needed again
-            self._object = {s: o for s, o in self._object.items() if s > step}
-            for history in self._reports.values():
-                newest = max(history, default=None)
-                for s in [s for s in history if s < wanted and s != newest]:
-                    del history[s]
-        return obj, reports
+            selection = self._book.select(step, robots)
+            self.counters["older_reports_used"] += selection.older_used
+            self._object = {s: o for s, o in self._object.items() if s > step}  # never needed again
+        return obj, [RobotReport.from_status(status) for status in selection.reports]
 
     def run(self) -> None:
         info = self._world_info()
         decimation = max(1, round(1.0 / (self.config.rate_hz * info.control_period_s)))
-        self._max_age_steps = round(REPORT_MAX_AGE_S / info.control_period_s)
+        self._book.max_age_steps = round(REPORT_MAX_AGE_S / info.control_period_s)
         dt_s = decimation * info.control_period_s
         planner = Planner(
             self.planner_config, info.footprint_about_p, Trajectory.from_spec(self.task.trajectory)
@@ -250,7 +231,7 @@ class CoordinatorNode:
                     allocation_step = tick.step
             previous_robots = tick.robots
             with self._cond:
-                self._last_listed.update(dict.fromkeys(tick.robots, tick.step))
+                self._book.listed(tick.step, tick.robots)
             if tick.step >= answer_from:
                 # the barrier waits for it only at its planning ticks: between them it has nothing to say
                 answer_from = (tick.step // decimation + 1) * decimation

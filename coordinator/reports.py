@@ -1,0 +1,71 @@
+"""Which robot reports the coordinator plans a tick with: the report book (pure; the node adds the locking).
+
+At tick ``step`` the coordinator wants each robot's report of ``step - 1`` (the tick lists the robots it
+waits for). A robot listed recently but not by this tick, or whose report does not come, is planned for with
+its newest report when that is at most ``max_age_steps`` old, without waiting for it; older than that, it is
+not planned for (its allocation then ramps out). A robot that left the world is never planned for again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from protocol.messages import AgentStatus
+
+
+@dataclass(frozen=True, slots=True)
+class Selection:
+    """The reports to plan a tick with, sorted by robot id, and how many were older than wanted."""
+
+    reports: tuple[AgentStatus, ...]
+    older_used: int
+    missing: tuple[str, ...]
+    """robots the tick listed whose wanted report has not come"""
+
+
+class ReportBook:
+    """Each robot's recent reports by step, and the newest tick that listed it."""
+
+    def __init__(self, max_age_steps: int) -> None:
+        self.max_age_steps = max_age_steps
+        self._reports: dict[str, dict[int, AgentStatus]] = {}
+        self._last_listed: dict[str, int] = {}
+
+    def add(self, status: AgentStatus) -> None:
+        self._reports.setdefault(status.robot_id, {})[status.step] = status
+
+    def listed(self, step: int, robots: tuple[str, ...]) -> None:
+        """Tick ``step`` listed ``robots`` (the ones the barrier waits for)."""
+        self._last_listed.update(dict.fromkeys(robots, step))
+
+    def left(self, robot_id: str) -> None:
+        """``robot_id`` left the world: never plan for it again."""
+        self._last_listed.pop(robot_id, None)
+
+    def has(self, robot_id: str, step: int) -> bool:
+        return step in self._reports.get(robot_id, {})
+
+    def ready(self, step: int, robots: tuple[str, ...]) -> bool:
+        """Whether every robot tick ``step`` listed has sent its report of ``step - 1``."""
+        return all(self.has(r, step - 1) for r in robots)
+
+    def select(self, step: int, robots: tuple[str, ...]) -> Selection:
+        """The reports for tick ``step`` (module docstring), then forget what no later tick needs."""
+        wanted = step - 1
+        recent = [
+            r for r, s in self._last_listed.items() if r not in robots and step - s <= self.max_age_steps
+        ]
+        reports, older = [], 0
+        for robot_id in sorted((*robots, *recent)):
+            history = self._reports.get(robot_id, {})
+            status = history.get(wanted)
+            if status is None and history and wanted - max(history) <= self.max_age_steps:
+                status, older = history[max(history)], older + 1
+            if status is not None:
+                reports.append(status)
+        missing = tuple(r for r in robots if not self.has(r, wanted))
+        for history in self._reports.values():  # what is older than this tick's is never needed again
+            newest = max(history, default=None)
+            for s in [s for s in history if s < wanted and s != newest]:
+                del history[s]
+        return Selection(tuple(reports), older, missing)
