@@ -24,6 +24,7 @@ from coordinator.reports import ReportBook
 from protocol.codec import M, encode
 from protocol.errors import FieldError
 from protocol.faults import FaultInjector, faulty
+from protocol.keys import COORDINATOR_ID
 from protocol.messages import (
     AgentStatus,
     EventKind,
@@ -40,7 +41,7 @@ from protocol.trajectory import Trajectory
 
 log = logging.getLogger("coordinator")
 
-PARTICIPANT_ID = "coordinator"
+PARTICIPANT_ID = COORDINATOR_ID
 
 REPORT_MAX_AGE_S = 0.1
 """a robot whose report of the previous step is missing (lost, or it missed a deadline) is planned for with

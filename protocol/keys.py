@@ -8,6 +8,12 @@ from dataclasses import dataclass
 from protocol.errors import FieldError
 
 DEFAULT_NAMESPACE = "quadteam"
+COORDINATOR_ID = "coordinator"
+"""the coordinator's participant id: its barrier answers, its stats, its liveliness token"""
+RECORDER_ID = "recorder"
+"""the default observer id of ``quadteam record`` (what the simulator's ``--expect recorder`` waits for)"""
+VIEWER_ID = "viewer"
+"""the default observer id of ``quadteam view``"""
 _NAMESPACE = re.compile(r"[A-Za-z0-9_\-]+(/[A-Za-z0-9_\-]+)*")
 
 

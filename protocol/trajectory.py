@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.scenario import TrajectorySpec
 
 # Below this speed (m/s, or m per unit of path parameter) the velocity's direction is rounding noise.
@@ -55,7 +56,7 @@ class TrajectorySample:
         for name in ("q", "qd", "qdd"):
             array = np.array(getattr(self, name), dtype=float)
             if array.shape != (3,):
-                raise ValueError(f"{name}: expected shape (3,), got {array.shape}")
+                raise FieldError(name, f"expected shape (3,), got {array.shape}")
             # Samples are cached and shared (the poses held before the start and after the end).
             array.setflags(write=False)
             object.__setattr__(self, name, array)
@@ -93,7 +94,7 @@ class Trajectory(ABC):
     def sample(self, t_s: float) -> TrajectorySample:
         """q_d, q̇_d, q̈_d at time ``t_s`` (s, finite)."""
         if not math.isfinite(t_s):
-            raise ValueError(f"t_s: must be finite, got {t_s}")
+            raise FieldError("t_s", f"must be finite, got {t_s}")
         return self._sample(t_s)
 
     @abstractmethod

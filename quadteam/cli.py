@@ -217,7 +217,7 @@ def _sweep(args: argparse.Namespace) -> int:
             progress=args.run_progress,
         )
         if args.duration is not None and not args.duration > 0:
-            raise ValueError(f"--duration: must be > 0, got {args.duration}")
+            raise FieldError("--duration", f"must be > 0, got {args.duration}")
         out = args.out or Path("runs") / f"sweep-{args.robots}-{datetime.now():%Y%m%d-%H%M%S}"
         signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
         result = run_sweep(seeds, options, out, args.duration)

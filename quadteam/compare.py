@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from protocol.errors import FieldError
 from protocol.scenario import Scenario
 from quadteam.metrics import write_json
 from quadteam.plots import plot_compare_errors, plot_compare_paths
@@ -39,23 +40,23 @@ class Variation:
 
     def __post_init__(self) -> None:
         if self.option not in VARIABLE:
-            raise ValueError(f"--vary: unknown option {self.option!r} (valid: {', '.join(VARIABLE)})")
+            raise FieldError("--vary", f"unknown option {self.option!r} (valid: {', '.join(VARIABLE)})")
         if not self.values or any(not v for v in self.values):
-            raise ValueError(f"--vary {self.option}: needs comma-separated values, got {self.values!r}")
+            raise FieldError(f"--vary {self.option}", f"needs comma-separated values, got {self.values!r}")
         if len(set(self.values)) != len(self.values):
-            raise ValueError(f"--vary {self.option}: repeated value in {list(self.values)}")
+            raise FieldError(f"--vary {self.option}", f"repeated value in {list(self.values)}")
         for value in self.values:
             try:
                 VARIABLE[self.option](value)
             except ValueError:
-                raise ValueError(f"--vary {self.option}: {value!r} is not a valid value") from None
+                raise FieldError(f"--vary {self.option}", f"{value!r} is not a valid value") from None
 
     @staticmethod
     def parse(text: str) -> Variation:
         """``NAME=V1,V2,...`` as a Variation; ValueError naming what is wrong."""
         option, sep, values = text.partition("=")
         if not sep:
-            raise ValueError(f"--vary: expected NAME=V1,V2 (e.g. controller=adaptive,pd), got {text!r}")
+            raise FieldError("--vary", f"expected NAME=V1,V2 (e.g. controller=adaptive,pd), got {text!r}")
         return Variation(option.strip(), tuple(v.strip() for v in values.split(",")))
 
 
@@ -83,7 +84,7 @@ def variants(variations: Sequence[Variation]) -> list[Variant]:
     """Every combination of the variations' values, in the order given."""
     options = [v.option for v in variations]
     if len(set(options)) != len(options):
-        raise ValueError(f"--vary: an option is given twice in {options}")
+        raise FieldError("--vary", f"an option is given twice in {options}")
     combos = itertools.product(*(v.values for v in variations))
     return [Variant(tuple(zip(options, combo, strict=True))) for combo in combos]
 

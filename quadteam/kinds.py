@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+from protocol.errors import FieldError
 from robot_agent.a1.behaviour import A1
 from robot_agent.pusher.behaviour import PUSHER
 from robot_agent.pusher.control import PusherGains
@@ -44,7 +45,7 @@ class KindSpec:
         for name in ("width_m", "push_limit_n", "standoff_m", "length_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be a finite number > 0, got {value}")
+                raise FieldError(name, f"must be a finite number > 0, got {value}")
 
 
 KIND_SPECS: dict[Kind, KindSpec] = {
@@ -65,4 +66,4 @@ def kind_spec(name: str) -> KindSpec:
     try:
         return KIND_SPECS[Kind(name)]
     except ValueError:
-        raise ValueError(f"robots: unknown robot kind {name!r} (valid: {', '.join(Kind)})") from None
+        raise FieldError("robots", f"unknown robot kind {name!r} (valid: {', '.join(Kind)})") from None

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.messages import EventKind
 from protocol.scenario import Scenario
 from quadteam.metrics import TrackingSeries
@@ -51,9 +52,9 @@ class Phase:
 
     def __post_init__(self) -> None:
         if self.kind not in ("join", "terrain"):
-            raise ValueError(f"kind: must be 'join' or 'terrain', got {self.kind!r}")
+            raise FieldError("kind", f"must be 'join' or 'terrain', got {self.kind!r}")
         if not self.end_s >= self.start_s:
-            raise ValueError(f"phase {self.name!r}: end_s ({self.end_s}) < start_s ({self.start_s})")
+            raise FieldError(f"phase {self.name!r}.end_s", f"{self.end_s} < start_s ({self.start_s})")
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)

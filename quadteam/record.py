@@ -20,6 +20,7 @@ from pathlib import Path
 import zenoh
 
 from protocol.errors import FieldError
+from protocol.keys import RECORDER_ID
 from protocol.messages import EventKind, Message, WorldEvent
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import Scenario, effective_scenario_text, load_scenario
@@ -38,7 +39,7 @@ class RecordOptions:
     """Where the recording goes and under which observer id it announces itself."""
 
     out_dir: Path
-    observer_id: str = "recorder"
+    observer_id: str = RECORDER_ID
 
     def __post_init__(self) -> None:
         if not self.observer_id or "/" in self.observer_id or "*" in self.observer_id:
@@ -129,7 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="the duration the simulator was given, if overridden",
     )
     parser.add_argument(
-        "--id", default="recorder", help="observer id, as in the simulator's --expect (default: recorder)"
+        "--id",
+        default=RECORDER_ID,
+        help=f"observer id, as in the simulator's --expect (default: {RECORDER_ID})",
     )
     add_session_args(parser)
     add_logging_args(parser)

@@ -18,7 +18,8 @@ from datetime import datetime
 from pathlib import Path
 
 from coordinator.planner import ALLOCATORS, CONTROLLERS
-from protocol.keys import Keys
+from protocol.errors import FieldError
+from protocol.keys import COORDINATOR_ID, RECORDER_ID, VIEWER_ID, Keys
 from protocol.messages import Message, ObjectState
 from protocol.scenario import RobotSpec, Scenario, check_team_fits, push_direction_warnings
 from protocol.session import SessionOptions, open_session
@@ -34,9 +35,6 @@ from scenarios import builtin_path
 
 log = logging.getLogger("quadteam")
 
-RECORDER_ID = "recorder"
-COORDINATOR_ID = "coordinator"
-VIEWER_ID = "viewer"
 ROBOT_KINDS = ("pusher", "a1")
 
 
@@ -68,13 +66,13 @@ class RunOptions:
 
     def __post_init__(self) -> None:
         if self.robots not in ROBOT_KINDS:
-            raise ValueError(f"robots: must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
+            raise FieldError("robots", f"must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
         if self.controller not in CONTROLLERS:
-            raise ValueError(f"controller: must be one of {list(CONTROLLERS)}, got {self.controller!r}")
+            raise FieldError("controller", f"must be one of {list(CONTROLLERS)}, got {self.controller!r}")
         if self.allocator not in ALLOCATORS:
-            raise ValueError(f"allocator: must be one of {list(ALLOCATORS)}, got {self.allocator!r}")
+            raise FieldError("allocator", f"must be one of {list(ALLOCATORS)}, got {self.allocator!r}")
         if self.view_port is not None and not 0 <= self.view_port <= 65535:
-            raise ValueError(f"view: the port must be in 0..65535, got {self.view_port}")
+            raise FieldError("view", f"the port must be in 0..65535, got {self.view_port}")
         Keys(self.namespace)
 
 

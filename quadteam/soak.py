@@ -40,14 +40,16 @@ import zenoh
 
 from coordinator.node import REPORT_MAX_AGE_S, CoordinatorConfig
 from protocol.codec import decode
-from protocol.errors import DecodeError
+from protocol.errors import DecodeError, FieldError
+from protocol.keys import RECORDER_ID
 from protocol.messages import EventKind, Message, ObjectState, ProcessStats, WorldEvent, WorldTick
 from protocol.process import on_stop_signal, plain_text, setup_logging
 from protocol.scenario import RobotSpec, Scenario, load_scenario
 from protocol.session import SessionOptions, open_session
 from quadteam.launcher import Launched, Team, free_tcp_port
-from quadteam.run import RECORDER_ID, ROBOT_KINDS, RunOptions, agent_process, team_processes
+from quadteam.run import ROBOT_KINDS, RunOptions, agent_process, team_processes
 from quadteam.supervision import Supervisor
+from simulator.simulation import DEFAULT_CONTROL_PERIOD_S
 
 log = logging.getLogger("soak")
 
@@ -121,16 +123,16 @@ class SoakOptions:
 
     def __post_init__(self) -> None:
         if self.robots not in ROBOT_KINDS:
-            raise ValueError(f"robots: must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
+            raise FieldError("robots", f"must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
         if not 20.0 <= self.duration_s <= 3600.0:
-            raise ValueError(f"duration_s: must be in [20, 3600], got {self.duration_s}")
+            raise FieldError("duration_s", f"must be in [20, 3600], got {self.duration_s}")
         if not 0.0 < self.period_s < self.duration_s:
-            raise ValueError(f"period_s: must be in (0, duration_s), got {self.period_s}")
+            raise FieldError("period_s", f"must be in (0, duration_s), got {self.period_s}")
         if not 0.0 < self.lead_s < self.period_s:
-            raise ValueError(f"lead_s: must be in (0, period_s), got {self.lead_s}")
+            raise FieldError("lead_s", f"must be in (0, period_s), got {self.lead_s}")
         for name in ("warmup_s", "sample_period_s", "max_growth_mb", "max_slope_mb_per_min", "deadline_s"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
 
 
 SLOPE_MIN_SPAN_S = 120.0
@@ -566,7 +568,7 @@ class Soak:
         counters = {pid: s.as_dict() for pid, s in sorted(observer.stats.items())}
         events = Counter(e.kind for e in observer.events)
         loss_events = {k: events[k] for k in LOSS_EVENTS if events[k]}
-        expected = round(self.scenario.duration_s / 0.002)
+        expected = round(self.scenario.duration_s / DEFAULT_CONTROL_PERIOD_S)
         wire = WireCheck(observer.ticks, observer.tick_gaps, observer.object_states, expected)
         exit_codes = {p.spec.name: p.popen.returncode for p in self.team.processes}
         found = losses(counters)
@@ -588,7 +590,7 @@ class Soak:
         left = {e.subject for e in observer.events if e.kind == EventKind.ROBOT_LEFT}
         for visit in self.visits:
             event = joined.get(visit.robot_id)
-            if event is None or abs(event.sim_time_s - visit.join_at_s) > 0.0021:
+            if event is None or abs(event.sim_time_s - visit.join_at_s) > 1.05 * DEFAULT_CONTROL_PERIOD_S:
                 problems.append(f"{visit.robot_id}: did not join at {visit.join_at_s} s ({event})")
             if visit.leave_by != "end" and visit.robot_id not in left:
                 problems.append(f"{visit.robot_id}: never left")

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from protocol.errors import FieldError
 from protocol.scenario import GRAVITY_MPS2, Scenario
 from quadteam.kinds import Kind, kind_spec
 from quadteam.run import RunFailed, RunOptions, run_scenario
@@ -174,9 +175,9 @@ def _clock(seconds: float) -> str:
 def sweep_seeds(first: int, count: int) -> list[int]:
     """Seeds ``first`` to ``first + count - 1``; ValueError naming the flag for a bad count or seed."""
     if count < 1:
-        raise ValueError(f"--random: needs at least 1 scenario, got {count}")
+        raise FieldError("--random", f"needs at least 1 scenario, got {count}")
     if first < 0:
-        raise ValueError(f"--seed: must be >= 0, got {first}")
+        raise FieldError("--seed", f"must be >= 0, got {first}")
     return list(range(first, first + count))
 
 

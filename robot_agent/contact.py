@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from protocol.errors import FieldError
+
 
 @dataclass(frozen=True, slots=True)
 class ContactDebounce:
@@ -30,11 +32,11 @@ class ContactDebounce:
 
     def __post_init__(self) -> None:
         if not 0 <= self.off_n < self.on_n:
-            raise ValueError(f"off_n must be in [0, on_n={self.on_n}), got {self.off_n}")
+            raise FieldError("off_n", f"must be in [0, on_n={self.on_n}), got {self.off_n}")
         if not self.off_after_s >= 0:
-            raise ValueError(f"off_after_s must be >= 0, got {self.off_after_s}")
+            raise FieldError("off_after_s", f"must be >= 0, got {self.off_after_s}")
         if not self.filter_s > 0:
-            raise ValueError(f"filter_s must be > 0, got {self.filter_s}")
+            raise FieldError("filter_s", f"must be > 0, got {self.filter_s}")
 
 
 class ContactState:

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.geometry import face
 from protocol.scenario import (
     GRAVITY_MPS2,
@@ -83,7 +84,7 @@ class Range:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low <= self.high):
-            raise ValueError(f"range: needs finite low <= high, got [{self.low}, {self.high}]")
+            raise FieldError("range", f"needs finite low <= high, got [{self.low}, {self.high}]")
 
     def draw(self, rng: np.random.Generator) -> float:
         return float(rng.uniform(self.low, self.high))
@@ -114,14 +115,14 @@ class Distribution:
     def __post_init__(self) -> None:
         for name in ("composite_probability", "patch_probability", "load_probability", "join_probability"):
             if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name}: must be in [0, 1], got {getattr(self, name)}")
+                raise FieldError(name, f"must be in [0, 1], got {getattr(self, name)}")
         if not 0.0 <= self.com_fraction_of_half_size < 1.0:
-            raise ValueError(
-                f"com_fraction_of_half_size: must be in [0, 1), got {self.com_fraction_of_half_size}"
+            raise FieldError(
+                "com_fraction_of_half_size", f"must be in [0, 1), got {self.com_fraction_of_half_size}"
             )
         for name in ("start_s", "max_turn_rad", "max_yaw_rate_rps"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be > 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
 
 
 DISTRIBUTION = Distribution()
@@ -145,7 +146,7 @@ def _r(x: float, digits: int = 3) -> float:
 def random_scenario(seed: int, kind: str = "pusher", distribution: Distribution = DISTRIBUTION) -> Generated:
     """The feasible scenario of ``seed`` (int >= 0) for robots of ``kind``; ValueError for bad arguments."""
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
+        raise FieldError("seed", f"must be an integer >= 0, got {seed!r}")
     spec = kind_spec(kind)
     rng = np.random.default_rng(seed)
     for attempt in range(1, MAX_ATTEMPTS + 1):
@@ -478,7 +479,7 @@ def scenario_toml(scenario: Scenario, header: str = "") -> str:
     so it must be a solid box's (what the parser fills in)."""
     obj = scenario.object
     if obj.inertia != solid_box_inertia(obj.size, obj.mass_kg):
-        raise ValueError("scenario_toml: the object's inertia must be solid_box_inertia(size, mass)")
+        raise FieldError("scenario_toml", "the object's inertia must be solid_box_inertia(size, mass)")
     lines = [header] if header else []
     lines += [f"name = {_value(scenario.name)}", f"duration = {_value(scenario.duration_s)}",
               f"seed = {scenario.seed}"]  # fmt: skip

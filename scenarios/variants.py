@@ -22,6 +22,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.scenario import LoadDrop, ObjectSpec, RobotSpec, Scenario, solid_box_inertia
 
 MASS_SCALE = (0.9, 1.2)
@@ -71,7 +72,7 @@ def _robot(robot: RobotSpec, rng: np.random.Generator) -> RobotSpec:
 def variant(scenario: Scenario, k: int) -> Scenario:
     """Variant ``k`` (int >= 0) of ``scenario``: itself for 0, else its unknowns drawn again (module doc)."""
     if not isinstance(k, int) or isinstance(k, bool) or k < 0:
-        raise ValueError(f"variant: k must be an integer >= 0, got {k!r}")
+        raise FieldError("variant", f"k must be an integer >= 0, got {k!r}")
     if k == 0:
         return scenario
     rng = np.random.default_rng(k)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from protocol.errors import FieldError
+
 
 @dataclass(slots=True)
 class Member:
@@ -32,7 +34,7 @@ class Barrier:
 
     def __post_init__(self) -> None:
         if self.max_misses < 1:
-            raise ValueError(f"max_misses must be >= 1, got {self.max_misses}")
+            raise FieldError("max_misses", f"must be >= 1, got {self.max_misses}")
 
     def admit(self, participant: str) -> None:
         self.dropped.pop(participant, None)

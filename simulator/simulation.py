@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.messages import ObjectState, RobotCommand, RobotState, SpawnReply, SpawnRequest, WorldInfo
 from protocol.scenario import LoadDrop, Scenario
 from simulator.robots import (
@@ -26,6 +27,7 @@ from simulator.world import OBJECT_BODY, REFERENCE_SITE, add_load, build_world_s
 
 DEFAULT_PHYSICS_DT_S = 0.001
 DEFAULT_DECIMATION = 2  # physics steps per control tick: 500 Hz control on 1 kHz physics
+DEFAULT_CONTROL_PERIOD_S = DEFAULT_PHYSICS_DT_S * DEFAULT_DECIMATION
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,9 +87,9 @@ class Simulation:
         decimation: int = DEFAULT_DECIMATION,
     ) -> None:
         if not 1e-5 <= physics_dt_s <= 0.01:
-            raise ValueError(f"physics_dt_s must be in [1e-5, 0.01], got {physics_dt_s}")
+            raise FieldError("physics_dt_s", f"must be in [1e-5, 0.01], got {physics_dt_s}")
         if not 1 <= decimation <= 100:
-            raise ValueError(f"decimation must be in [1, 100], got {decimation}")
+            raise FieldError("decimation", f"must be in [1, 100], got {decimation}")
         self.scenario = scenario
         self.physics_dt_s = physics_dt_s
         self.decimation = decimation

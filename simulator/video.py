@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.trajectory import Trajectory
 from simulator.simulation import Simulation
 from simulator.world import OBJECT_BODY
@@ -55,11 +56,11 @@ class VideoConfig:
 
     def __post_init__(self) -> None:
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
-            raise ValueError(f"video size must be in [16, 4096] px, got {self.width} x {self.height}")
+            raise FieldError("width, height", f"must be in [16, 4096] px, got {self.width} x {self.height}")
         if self.width % 16 or self.height % 16:
-            raise ValueError(f"video size must be a multiple of 16 px, got {self.width} x {self.height}")
+            raise FieldError("width, height", f"must be multiples of 16 px, got {self.width} x {self.height}")
         if not 1 <= self.fps <= 120:
-            raise ValueError(f"fps must be in [1, 120], got {self.fps}")
+            raise FieldError("fps", f"must be in [1, 120], got {self.fps}")
 
 
 class Video:

@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from protocol.errors import FieldError
+
 
 class RecentSamples:
     """The latest ``size`` samples (float64) of a measurement; older ones are overwritten."""
 
     def __init__(self, size: int) -> None:
         if size < 1:
-            raise ValueError(f"size must be >= 1, got {size}")
+            raise FieldError("size", f"must be >= 1, got {size}")
         self._buffer = np.zeros(size)
         self._count = 0
 

@@ -6,6 +6,7 @@ import tomllib
 
 import pytest
 
+from protocol.errors import FieldError
 from protocol.scenario import load_scenario, parse_scenario, solid_box_inertia
 from scenarios.generator import scenario_toml
 from scenarios.variants import COM_LIMIT, FRICTION_SCALE, MASS_SCALE, START_M, variant
@@ -56,5 +57,5 @@ def test_a_variant_written_as_toml_reads_back_equal() -> None:
 
 @pytest.mark.parametrize("k", [-1, 1.5, True])
 def test_a_variant_number_that_is_not_a_non_negative_integer_is_refused(k: object) -> None:
-    with pytest.raises(ValueError, match="k must be an integer >= 0"):
+    with pytest.raises(FieldError, match="k must be an integer >= 0"):
         variant(load_scenario("adaptive_drop"), k)  # type: ignore[arg-type]

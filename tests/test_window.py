@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from protocol.errors import FieldError
 from simulator.window import RecentSamples
 
 
@@ -25,5 +26,5 @@ def test_before_it_is_full_it_holds_only_what_was_added() -> None:
 
 
 def test_a_window_needs_room_for_a_sample() -> None:
-    with pytest.raises(ValueError, match="size must be >= 1"):
+    with pytest.raises(FieldError, match="size: must be >= 1"):
         RecentSamples(0)

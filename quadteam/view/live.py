@@ -33,7 +33,7 @@ from foxglove.messages import FrameTransforms, PoseInFrame, SceneUpdate
 
 from protocol.codec import decode
 from protocol.errors import DecodeError, FieldError
-from protocol.keys import Keys
+from protocol.keys import VIEWER_ID, Keys
 from protocol.messages import Message
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import Scenario, load_scenario
@@ -56,7 +56,7 @@ class ViewOptions:
     host: str = "127.0.0.1"
     port: int = 8765
     rate_hz: float = 30.0
-    observer_id: str = "viewer"
+    observer_id: str = VIEWER_ID
 
     def __post_init__(self) -> None:
         if not 0 <= self.port <= 65535:
@@ -226,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--rate", type=number(float, 0, above=True), default=30.0, help="frames a second (default: 30)"
     )
-    parser.add_argument("--id", default="viewer", help="observer id, as in the simulator's --expect")
+    parser.add_argument("--id", default=VIEWER_ID, help="observer id, as in the simulator's --expect")
     parser.add_argument(
         "--mujoco", action="store_true", help="open MuJoCo's own viewer instead (needs a display)"
     )

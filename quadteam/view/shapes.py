@@ -23,6 +23,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from protocol.errors import FieldError
 from protocol.messages import RobotState
 
 _BOX, _SPHERE, _CAPSULE, _CYLINDER = (
@@ -93,8 +94,9 @@ class RobotShapes:
         Raises ValueError if the state's joint count is not this kind's.
         """
         if len(state.joint_q) != self.joint_count:
-            raise ValueError(
-                f"robot {state.robot_id}: {len(state.joint_q)} joint angles, its kind has {self.joint_count}"
+            raise FieldError(
+                f"robot_state[{state.robot_id}].joint_q",
+                f"{len(state.joint_q)} joint angles, its kind has {self.joint_count}",
             )
         model, data = self._model, self._data
         data.qpos[self._qpos_adr] = state.joint_q

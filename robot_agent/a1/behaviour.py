@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
 from robot_agent.a1.controller import A1Controller
 from robot_agent.a1.description import a1_mjcf, joint_names
@@ -13,7 +14,7 @@ from robot_agent.behaviour import Decision, RobotKind
 class A1Behaviour:
     def __init__(self, info: WorldInfo, reply: SpawnReply) -> None:
         if tuple(reply.joint_names) != joint_names():
-            raise ValueError(f"joint_names: expected the A1's {joint_names()}, got {reply.joint_names}")
+            raise FieldError("joint_names", f"expected the A1's {joint_names()}, got {reply.joint_names}")
         self.controller = A1Controller(info.footprint_about_p)
 
     def update(

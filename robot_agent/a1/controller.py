@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.messages import AgentMode, RobotAllocation
 from robot_agent.a1.description import DEFAULT_PARAMS
 from robot_agent.a1.friction import DEFAULT_FRICTION, FrictionBelief, FrictionParams
@@ -92,7 +93,7 @@ class A1Gains:
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
             if name != "contact" and not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be >= 0, got {getattr(self, name)}")
 
 
 class A1Output(NamedTuple):

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from protocol.errors import FieldError
+
 LEGS = ("FR", "FL", "RR", "RL")
 JOINTS_PER_LEG = ("abduction", "hip", "knee")
 ROBOT_BITS = 3
@@ -73,17 +75,17 @@ class A1Params:
             "plate_reach_m",
         ):  # fmt: skip
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
         if not 0 < self.foot_mass_kg < self.calf_mass_kg:
-            raise ValueError(
-                f"foot_mass_kg must be in (0, calf_mass_kg={self.calf_mass_kg}), got {self.foot_mass_kg}"
+            raise FieldError(
+                "foot_mass_kg", f"must be in (0, calf_mass_kg={self.calf_mass_kg}), got {self.foot_mass_kg}"
             )
         if self.plate_reach_m <= self.hip_offset_m[0] + self.foot_radius_m:
-            raise ValueError(f"plate_reach_m must be ahead of the front feet, got {self.plate_reach_m}")
+            raise FieldError("plate_reach_m", f"must be ahead of the front feet, got {self.plate_reach_m}")
         for name in ("abduction_range_rad", "hip_range_rad", "knee_range_rad"):
             lo, hi = getattr(self, name)
             if not lo < hi:
-                raise ValueError(f"{name} must be (low, high) with low < high, got {(lo, hi)}")
+                raise FieldError(name, f"must be (low, high) with low < high, got {(lo, hi)}")
 
     def calf_inertia(self) -> tuple[float, float, float]:
         """Principal inertia of the calf about its COM: a rod of length calf_length_m plus a sphere foot.

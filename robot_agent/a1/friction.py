@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.errors import FieldError
+
 
 @dataclass(frozen=True, slots=True)
 class FrictionParams:
@@ -57,22 +59,23 @@ class FrictionParams:
 
     def __post_init__(self) -> None:
         if not 0 < self.mu_min <= self.mu_default <= self.mu_max <= 2:
-            raise ValueError(
+            raise FieldError(
+                "mu_min, mu_default, mu_max",
                 f"need 0 < mu_min <= mu_default <= mu_max <= 2, got {self.mu_min}, {self.mu_default}, "
-                f"{self.mu_max}"
+                f"{self.mu_max}",
             )
         for name in ("slip_factor", "ceiling_share", "slip_ratio_share"):
             if not 0 < getattr(self, name) <= 1:
-                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)}")
+                raise FieldError(name, f"must be in (0, 1], got {getattr(self, name)}")
         for name in ("hold_s", "slip_speed_mps"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
         for name in ("headroom", "rise_per_s", "quiet_s", "ceiling_relax_per_s", "settle_s", "lift_s",
                      "load_n", "refractory_s"):  # fmt: skip
             if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be >= 0, got {getattr(self, name)}")
         if self.slip_ticks < 1:
-            raise ValueError(f"slip_ticks must be >= 1, got {self.slip_ticks}")
+            raise FieldError("slip_ticks", f"must be >= 1, got {self.slip_ticks}")
 
 
 class FrictionBelief:

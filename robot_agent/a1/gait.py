@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.errors import FieldError
+
 
 @dataclass(frozen=True, slots=True)
 class Gait:
@@ -24,11 +26,11 @@ class Gait:
 
     def __post_init__(self) -> None:
         if not self.period_s > 0:
-            raise ValueError(f"period_s must be > 0, got {self.period_s}")
+            raise FieldError("period_s", f"must be > 0, got {self.period_s}")
         if len(self.offsets) != 4 or not all(0.0 <= o < 1.0 for o in self.offsets):
-            raise ValueError(f"offsets must be 4 numbers in [0, 1), got {self.offsets}")
+            raise FieldError("offsets", f"must be 4 numbers in [0, 1), got {self.offsets}")
         if not 0.0 < self.duty <= 1.0:
-            raise ValueError(f"duty must be in (0, 1], got {self.duty}")
+            raise FieldError("duty", f"must be in (0, 1], got {self.duty}")
 
     @property
     def stance_s(self) -> float:

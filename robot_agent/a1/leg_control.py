@@ -15,6 +15,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from protocol.errors import FieldError
+
 
 @dataclass(frozen=True, slots=True)
 class LegGains:
@@ -29,10 +31,10 @@ class LegGains:
     def __post_init__(self) -> None:
         for name in ("swing_kp", "swing_kd"):
             if len(getattr(self, name)) != 3 or min(getattr(self, name)) < 0:
-                raise ValueError(f"{name} must be 3 numbers >= 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be 3 numbers >= 0, got {getattr(self, name)}")
         for name in ("swing_joint_kd", "stance_joint_kd", "fallen_joint_kd"):
             if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be >= 0, got {getattr(self, name)}")
 
 
 class LegCommand(NamedTuple):

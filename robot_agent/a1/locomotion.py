@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from protocol.errors import FieldError
 from robot_agent.a1.gait import STAND, TROT, Gait
 from robot_agent.a1.kinematics import BodyState
 from robot_agent.a1.leg_control import LegCommand, LegGains, leg_command
@@ -39,12 +40,12 @@ class LocomotionParams:
 
     def __post_init__(self) -> None:
         if not 1 <= self.mpc_every <= 50:
-            raise ValueError(f"mpc_every must be in [1, 50], got {self.mpc_every}")
+            raise FieldError("mpc_every", f"must be in [1, 50], got {self.mpc_every}")
         for name in ("com_height_m", "max_position_error_m", "max_yaw_error_rad"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
         if np.shape(self.nominal_feet_body) != (4, 3):
-            raise ValueError(f"nominal_feet_body must be 4 x 3 numbers, got {self.nominal_feet_body}")
+            raise FieldError("nominal_feet_body", f"must be 4 x 3 numbers, got {self.nominal_feet_body}")
 
 
 class BaseCommand(NamedTuple):

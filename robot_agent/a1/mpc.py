@@ -37,6 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.qp import proxqp  # the scalar build: answers independent of the heap layout (issue 16)
 
 N_STATES = 15
@@ -65,19 +66,19 @@ class MpcParams:
 
     def __post_init__(self) -> None:
         if not 1 <= self.horizon <= 50:
-            raise ValueError(f"horizon must be in [1, 50], got {self.horizon}")
+            raise FieldError("horizon", f"must be in [1, 50], got {self.horizon}")
         if not 0 < self.dt_s <= 0.2:
-            raise ValueError(f"dt_s must be in (0, 0.2], got {self.dt_s}")
+            raise FieldError("dt_s", f"must be in (0, 0.2], got {self.dt_s}")
         if len(self.weights) != 12 or min(self.weights) < 0:
-            raise ValueError(f"weights must be 12 numbers >= 0, got {self.weights}")
+            raise FieldError("weights", f"must be 12 numbers >= 0, got {self.weights}")
         if not self.alpha > 0:
-            raise ValueError(f"alpha must be > 0, got {self.alpha}")
+            raise FieldError("alpha", f"must be > 0, got {self.alpha}")
         if not 0 < self.mu <= 2:
-            raise ValueError(f"mu must be in (0, 2], got {self.mu}")
+            raise FieldError("mu", f"must be in (0, 2], got {self.mu}")
         if not 0 < self.forward_share < 1:
-            raise ValueError(f"forward_share must be in (0, 1), got {self.forward_share}")
+            raise FieldError("forward_share", f"must be in (0, 1), got {self.forward_share}")
         if not 0 <= self.f_min_n < self.f_max_n:
-            raise ValueError(f"f_min_n must be in [0, f_max_n={self.f_max_n}), got {self.f_min_n}")
+            raise FieldError("f_min_n", f"must be in [0, f_max_n={self.f_max_n}), got {self.f_min_n}")
 
 
 def _constant_dynamics() -> np.ndarray:
@@ -248,7 +249,7 @@ class ConvexMpc:
     def set_friction(self, mu: float) -> None:
         """The friction coefficient the next solves respect (each QP's C is rebuilt once, when it changes)."""
         if not 0 < mu <= 2:
-            raise ValueError(f"mu must be in (0, 2], got {mu}")
+            raise FieldError("mu", f"must be in (0, 2], got {mu}")
         self.mu = float(mu)
 
     def _friction_rows(self, mu: float) -> np.ndarray:

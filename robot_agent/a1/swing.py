@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.errors import FieldError
 from robot_agent.a1.mpc import GRAVITY_MPS2
 
 
@@ -23,9 +24,9 @@ class SwingParams:
     def __post_init__(self) -> None:
         for name in ("height_m", "max_offset_m"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
         if self.raibert_gain < 0:
-            raise ValueError(f"raibert_gain must be >= 0, got {self.raibert_gain}")
+            raise FieldError("raibert_gain", f"must be >= 0, got {self.raibert_gain}")
 
 
 def rot_z(yaw: float) -> np.ndarray:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.messages import AgentMode, RobotAllocation
 from robot_agent.contact import ContactDebounce, ContactState
 from robot_agent.modes import contact_target, next_mode
@@ -58,7 +59,7 @@ class PusherGains:
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
             if name != "contact" and not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be >= 0, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import mujoco
 
+from protocol.errors import FieldError
+
 
 @dataclass(frozen=True, slots=True)
 class PusherParams:
@@ -43,7 +45,7 @@ class PusherParams:
             "torque_limit_nm",
         ):
             if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+                raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
 
     @property
     def plate_reach_m(self) -> float:
