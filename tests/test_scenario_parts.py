@@ -22,19 +22,11 @@ kind = "line"
 points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
 times = [1.0, 8.0]
 yaw = "given"
-[[robot]]
-id = "r1"
-face = "-x"
-offset = 0.1
-start = [-1.0, 0.1, 0.0]
-join_at = 0.0
-[[robot]]
-id = "r2"
-face = "-x"
-offset = -0.1
-start = [-1.0, -0.1, 0.0]
-join_at = 3.0
-"""
+""" + "".join(
+    f'[[robot]]\nid = "{robot_id}"\nface = "-x"\noffset = {offset}\n'
+    f"start = [-1.0, {offset}, 0.0]\njoin_at = {at}\n"
+    for robot_id, offset, at in (("r1", 0.1, 0.0), ("r2", -0.1, 3.0))
+)
 
 
 def test_the_task_and_the_roster_never_read_the_object_or_the_terrain(tmp_path: Path) -> None:
