@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from foxglove.messages import FrameTransforms, SceneUpdate
 
+from protocol.errors import FieldError
 from protocol.messages import Allocation, CoordinatorLog, ObjectState, RobotAllocation, RobotState, WorldEvent
 from quadteam.view.layout import layout_json
 from quadteam.view.scene import ARROW_M_PER_N, ESTIMATES_SCHEMA, FORCES_SCHEMA, TRACKING_SCHEMA, TeamScene
@@ -140,7 +141,7 @@ def _entity(kind: str, primitives: list[Any]) -> Any:
 
 
 def test_a_robot_state_with_the_wrong_joint_count_for_its_kind_is_refused_by_name() -> None:
-    with pytest.raises(ValueError, match="robot r1: 12 joint angles, its kind has 3"):
+    with pytest.raises(FieldError, match=r"robot_state\[r1\]\.joint_q: 12 joint angles, its kind has 3"):
         RobotShapes(pusher_mjcf()).primitives(_robot("r1", 0, (0.0,) * 12))
 
 
