@@ -11,6 +11,8 @@ import pytest
 from quadteam.bench.mpc import START, push, push_allocation, walk
 from robot_agent.a1.locomotion import stand_command, walk_command
 
+pytestmark = pytest.mark.slow
+
 
 def test_it_stands_without_drifting() -> None:
     rows = walk(3.0, lambda t: stand_command(np.array(START[:2]), 0.0)).rows

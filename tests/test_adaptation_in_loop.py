@@ -7,10 +7,14 @@ checked in the ideal plant: test_adaptive.)
 
 from __future__ import annotations
 
+import pytest
+
 from coordinator.planner import PlannerConfig
 from protocol.scenario import parse_scenario
 
 from closed_loop import run_closed_loop
+
+pytestmark = pytest.mark.slow
 
 GRAVITY = 9.81
 

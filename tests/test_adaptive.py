@@ -75,6 +75,7 @@ def _simulate(seconds: float, dt: float = 2e-3) -> tuple[list[float], list[float
     return values, errors
 
 
+@pytest.mark.slow
 def test_lyapunov_function_never_increases_in_closed_loop() -> None:
     values, _ = _simulate(12.0)
     increases = np.diff(values)
@@ -82,6 +83,7 @@ def test_lyapunov_function_never_increases_in_closed_loop() -> None:
     assert values[-1] < 0.5 * values[0]
 
 
+@pytest.mark.slow
 def test_tracking_error_converges() -> None:
     _, errors = _simulate(20.0)
     assert errors[0] > 0.3
@@ -194,6 +196,7 @@ def test_lyapunov_function_of_the_controllers_own_step_never_increases() -> None
     assert np.linalg.norm(q[:2] - TRAJECTORY.sample(8.0).q[:2]) < 0.1
 
 
+@pytest.mark.slow
 def test_lyapunov_function_on_the_augmented_error_never_increases_when_forces_fall_short() -> None:
     """Half of every force along world y never arrives: V on eps still never increases, V on s does."""
 

@@ -33,6 +33,8 @@ from simulator.simulation import Simulation
 from messages_examples import EXAMPLES
 from worlds import BASE, scenario
 
+pytestmark = pytest.mark.slow  # thousands of generated inputs: the full run's, not the quick one's
+
 BY_KIND: dict[str, type[Message]] = {t.KIND: t for t in MESSAGE_TYPES}
 KINDS_SORTED = sorted(BY_KIND)
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

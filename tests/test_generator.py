@@ -37,6 +37,7 @@ def test_header_says_generated_with_seed_and_distribution() -> None:
     assert "Drawn from its documented distribution" in text
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["pusher", "a1"])
 def test_every_generated_scenario_passes_the_feasibility_checks(generated, kind: str) -> None:
     for seed in SEEDS[kind]:

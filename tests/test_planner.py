@@ -105,11 +105,13 @@ def qp_turn() -> ClosedLoopRun:
     return run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="qp"))
 
 
+@pytest.mark.slow
 def test_qp_allocation_keeps_contact_along_a_turning_line(qp_turn: ClosedLoopRun) -> None:
     assert qp_turn.contact_losses() == 0
     assert qp_turn.final_errors()[0] < 0.05
 
 
+@pytest.mark.slow
 def test_heuristic_runs_off_the_face_loses_contact_and_tracks_worse(qp_turn: ClosedLoopRun) -> None:
     heuristic = run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="heuristic"))
     assert heuristic.contact_losses() >= 1
