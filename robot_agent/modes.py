@@ -62,6 +62,32 @@ class ContactTarget:
     pre: np.ndarray
     """the pre-contact base position, standoff out along the normal"""
 
+    def offsets(self, position: np.ndarray, yaw_rad: float) -> Offsets:
+        """Where the base at ``position`` (2,) heading ``yaw_rad`` is relative to this target."""
+        position = np.asarray(position, float)
+        rel = position - self.touching
+        return Offsets(
+            along_m=float(rel @ self.normal),
+            lateral_m=float(rel @ self.tangent),
+            yaw_err_rad=math.remainder(self.yaw_rad - yaw_rad, 2 * math.pi),
+            to_pre_m=float(np.linalg.norm(position - self.pre)),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Offsets:
+    """A base's place relative to its :class:`ContactTarget` (m, rad): computed once per tick, used by the
+    machine and by the kind's commands."""
+
+    along_m: float
+    """along the normal from ``touching``: < 0 when short of the face"""
+    lateral_m: float
+    """along the face from ``touching``"""
+    yaw_err_rad: float
+    """the target's heading minus the base's, wrapped"""
+    to_pre_m: float
+    """the distance to ``pre``"""
+
 
 def contact_target(
     footprint: tuple[float, ...],
@@ -93,32 +119,20 @@ def contact_target(
 
 
 def next_mode(
-    mode: AgentMode,
-    target: ContactTarget,
-    position: np.ndarray,
-    yaw_rad: float,
-    in_contact: bool,
-    no_contact_s: float,
-    limits: ModeLimits,
+    mode: AgentMode, offsets: Offsets, in_contact: bool, no_contact_s: float, limits: ModeLimits
 ) -> AgentMode:
-    """The mode after this tick (module docstring), from the base's ``position`` (2,) and ``yaw_rad``."""
-    yaw_err = math.remainder(target.yaw_rad - yaw_rad, 2 * math.pi)
-    rel = np.asarray(position, float) - target.touching
-    along = float(rel @ target.normal)  # < 0 when short of the face
-    lateral = float(rel @ target.tangent)
+    """The mode after this tick (module docstring), from the base's ``offsets`` to its target."""
+    yaw_err = offsets.yaw_err_rad
     if mode in (AgentMode.IDLE, AgentMode.APPROACH):
-        far = (
-            np.linalg.norm(np.asarray(position) - target.pre) > limits.arrive_tol_m
-            or abs(yaw_err) > limits.arrive_tol_rad
-        )
+        far = offsets.to_pre_m > limits.arrive_tol_m or abs(yaw_err) > limits.arrive_tol_rad
         mode = AgentMode.APPROACH if far and not in_contact else AgentMode.ENGAGE
     if mode == AgentMode.ENGAGE and in_contact:
         mode = AgentMode.PUSH
     if mode == AgentMode.PUSH and no_contact_s > limits.lost_after_s:
         mode = AgentMode.ENGAGE
     astray = (
-        abs(lateral) > limits.reapproach_dist_m
-        or along < -2 * limits.standoff_m
+        abs(offsets.lateral_m) > limits.reapproach_dist_m
+        or offsets.along_m < -2 * limits.standoff_m
         or abs(yaw_err) > REENGAGE_YAW_RAD
     )
     if mode == AgentMode.ENGAGE and astray:

@@ -47,20 +47,33 @@ def test_the_contact_point_moves_with_the_objects_turn() -> None:
 def test_it_approaches_while_far_engages_at_pre_and_pushes_on_contact() -> None:
     target = _target()
     far = np.array([-1.5, 0.3])
-    assert next_mode(AgentMode.IDLE, target, far, 0.0, False, 0.0, LIMITS) == AgentMode.APPROACH
-    assert next_mode(AgentMode.APPROACH, target, target.pre, 0.0, False, 0.0, LIMITS) == AgentMode.ENGAGE
+    assert next_mode(AgentMode.IDLE, target.offsets(far, 0.0), False, 0.0, LIMITS) == AgentMode.APPROACH
+    assert (
+        next_mode(AgentMode.APPROACH, target.offsets(target.pre, 0.0), False, 0.0, LIMITS) == AgentMode.ENGAGE
+    )
     turned = LIMITS.arrive_tol_rad * 1.5
-    assert next_mode(AgentMode.APPROACH, target, target.pre, turned, False, 0.0, LIMITS) == AgentMode.APPROACH
-    assert next_mode(AgentMode.ENGAGE, target, target.touching, 0.0, True, 0.0, LIMITS) == AgentMode.PUSH
+    assert (
+        next_mode(AgentMode.APPROACH, target.offsets(target.pre, turned), False, 0.0, LIMITS)
+        == AgentMode.APPROACH
+    )
+    assert (
+        next_mode(AgentMode.ENGAGE, target.offsets(target.touching, 0.0), True, 0.0, LIMITS) == AgentMode.PUSH
+    )
     # touching while still far from pre (it was pushed into the object): engage, then push
-    assert next_mode(AgentMode.APPROACH, target, far, 0.0, True, 0.0, LIMITS) == AgentMode.PUSH
+    assert next_mode(AgentMode.APPROACH, target.offsets(far, 0.0), True, 0.0, LIMITS) == AgentMode.PUSH
 
 
 def test_a_push_survives_a_short_loss_and_re_engages_after_lost_after_s() -> None:
     target = _target()
     short, long = 0.5 * LIMITS.lost_after_s, 1.5 * LIMITS.lost_after_s
-    assert next_mode(AgentMode.PUSH, target, target.touching, 0.0, False, short, LIMITS) == AgentMode.PUSH
-    assert next_mode(AgentMode.PUSH, target, target.touching, 0.0, False, long, LIMITS) == AgentMode.ENGAGE
+    assert (
+        next_mode(AgentMode.PUSH, target.offsets(target.touching, 0.0), False, short, LIMITS)
+        == AgentMode.PUSH
+    )
+    assert (
+        next_mode(AgentMode.PUSH, target.offsets(target.touching, 0.0), False, long, LIMITS)
+        == AgentMode.ENGAGE
+    )
 
 
 @pytest.mark.parametrize(
@@ -74,5 +87,8 @@ def test_a_push_survives_a_short_loss_and_re_engages_after_lost_after_s() -> Non
 def test_an_engage_gone_astray_approaches_again(offset: tuple[float, float], yaw: float) -> None:
     target = _target()
     where = target.touching + np.array(offset)
-    assert next_mode(AgentMode.ENGAGE, target, where, yaw, False, 0.0, LIMITS) == AgentMode.APPROACH
-    assert next_mode(AgentMode.ENGAGE, target, target.touching, 0.0, False, 0.0, LIMITS) == AgentMode.ENGAGE
+    assert next_mode(AgentMode.ENGAGE, target.offsets(where, yaw), False, 0.0, LIMITS) == AgentMode.APPROACH
+    assert (
+        next_mode(AgentMode.ENGAGE, target.offsets(target.touching, 0.0), False, 0.0, LIMITS)
+        == AgentMode.ENGAGE
+    )

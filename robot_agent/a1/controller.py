@@ -128,10 +128,6 @@ def push_reaction_n(
     return max(0.0, force_n + gains.force_feedback * error_n + integral_n), integral_n
 
 
-def _wrap(angle: float) -> float:
-    return math.remainder(angle, 2 * math.pi)
-
-
 class A1Controller:
     """Per-robot behaviour state; ``update`` is called once per control tick."""
 
@@ -243,10 +239,10 @@ class A1Controller:
         target = contact_target(self.footprint, allocation, object_pose, object_vel, self.plate_reach_m,
                                 g.standoff_m)  # fmt: skip
         n_w, t_w, c_vel, yaw_des = target.normal, target.tangent, target.contact_velocity, target.yaw_rad
-        yaw_err = _wrap(yaw_des - yaw)
+        offsets = target.offsets(p, yaw)
+        yaw_err, lateral = offsets.yaw_err_rad, offsets.lateral_m
         self._no_contact_s = 0.0 if in_contact else self._no_contact_s + dt_s
-        lateral = float((p - target.touching) @ t_w)
-        self.mode = next_mode(self.mode, target, p, yaw, in_contact, self._no_contact_s, g)
+        self.mode = next_mode(self.mode, offsets, in_contact, self._no_contact_s, g)
 
         if self.mode != AgentMode.PUSH:
             self._force_integral_n = 0.0

@@ -124,10 +124,10 @@ class PusherController:
         self._hold = None
         target = contact_target(self.footprint, allocation, object_pose, object_vel, reach, g.standoff_m)
         n_w, t_w, c_vel, pre = target.normal, target.tangent, target.contact_velocity, target.pre
-        yaw_err = math.remainder(target.yaw_rad - q[2], 2 * math.pi)
+        offsets = target.offsets(q[:2], float(q[2]))
+        yaw_err, lateral = offsets.yaw_err_rad, offsets.lateral_m
         self._no_contact_s = 0.0 if in_contact else self._no_contact_s + dt_s
-        lateral = float((q[:2] - target.touching) @ t_w)
-        self.mode = next_mode(self.mode, target, q[:2], float(q[2]), in_contact, self._no_contact_s, g)
+        self.mode = next_mode(self.mode, offsets, in_contact, self._no_contact_s, g)
 
         yaw_vel_des = object_vel[2]
         if self.mode == AgentMode.APPROACH:
