@@ -43,6 +43,15 @@ def on_stop_signal(stop: Callable[[], None]) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def interrupt_on_sigterm() -> None:
+    """Make SIGTERM raise KeyboardInterrupt, as Ctrl-C does: a launcher's ``finally`` then stops its team."""
+
+    def handler(_signum: int, _frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
 class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line naming the option, and that takes a value such as
     ``-1.3,0,0`` (a comma list starting with a negative number) as a value, not as an unknown option."""

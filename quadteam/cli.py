@@ -6,14 +6,13 @@ import argparse
 import json
 import logging
 import os
-import signal
 import sys
 from datetime import datetime
 from importlib.metadata import version
 from pathlib import Path
 
 from protocol.errors import FieldError
-from protocol.process import Parser, add_logging_args, number, setup_logging
+from protocol.process import Parser, add_logging_args, interrupt_on_sigterm, number, setup_logging
 from protocol.scenario import check_trajectory_ends_in_time, load_scenario
 from quadteam.compare import Variation, run_comparison
 from quadteam.export import SCENE_RATE_HZ, export_log
@@ -219,7 +218,7 @@ def _sweep(args: argparse.Namespace) -> int:
         if args.duration is not None and not args.duration > 0:
             raise FieldError("--duration", f"must be > 0, got {args.duration}")
         out = args.out or Path("runs") / f"sweep-{args.robots}-{datetime.now():%Y%m%d-%H%M%S}"
-        signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+        interrupt_on_sigterm()
         result = run_sweep(seeds, options, out, args.duration)
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
@@ -254,7 +253,7 @@ def _run(args: argparse.Namespace) -> int:
         log.error("%s", exc)
         return 2
     # SIGTERM is handled like Ctrl-C so the team is stopped in both cases
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    interrupt_on_sigterm()
     try:
         metrics, out = run_scenario(scenario, args.scenario, options)
     except FieldError as exc:  # the team does not fit the scenario: nothing was started
@@ -281,7 +280,7 @@ def _compare(args: argparse.Namespace) -> int:
         variations = [Variation.parse(text) for text in args.vary]
         options = RunOptions(robots=args.robots, log_level=args.log_level, progress=not args.no_progress)
         out = args.out or Path("runs") / f"{scenario.name}-compare-{datetime.now():%Y%m%d-%H%M%S}"
-        signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+        interrupt_on_sigterm()
         run_comparison(scenario, args.scenario, options, variations, out)
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)

@@ -14,20 +14,16 @@ with the numbers measured on each seed. Exits 1 when any claim does not hold on 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from pathlib import Path
 
+from protocol.process import interrupt_on_sigterm
 from protocol.scenario import load_scenario
 from quadteam.compare import Variation, run_comparison
 from quadteam.findings import EXPERIMENTS, Finding
 from quadteam.run import ROBOT_KINDS, RunOptions
 from scenarios.generator import scenario_toml
 from scenarios.variants import variant
-
-
-def _interrupt(*_: object) -> None:
-    raise KeyboardInterrupt  # so SIGTERM stops the running team as Ctrl-C does
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if any(k < 0 for k in args.seeds) or len(set(args.seeds)) != len(args.seeds):
         parser.error(f"--seeds: distinct integers >= 0, got {args.seeds}")
-    signal.signal(signal.SIGTERM, _interrupt)
+    interrupt_on_sigterm()
     try:
         return _reproduce(args)
     except KeyboardInterrupt:
