@@ -169,9 +169,9 @@ class CoordinatorNode:
                 ),
                 self.config.report_timeout_s,
             ):
-                missing = [r for r in robots if not self._book.has(r, step - 1)]
+                missing = self._book.missing(step, robots)
                 self.counters["missing_reports"] += len(missing)
-                log.warning("step %d: no report of step %d from %s", step, step - 1, missing)
+                log.warning("step %d: no report of step %d from %s", step, step - 1, list(missing))
             if self._stop or not self._simulator_alive:
                 return None, []
             obj = self._object.get(step)

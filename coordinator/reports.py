@@ -45,9 +45,13 @@ class ReportBook:
     def has(self, robot_id: str, step: int) -> bool:
         return step in self._reports.get(robot_id, {})
 
+    def missing(self, step: int, robots: tuple[str, ...]) -> tuple[str, ...]:
+        """The robots tick ``step`` listed whose report of ``step - 1`` has not come."""
+        return tuple(r for r in robots if not self.has(r, step - 1))
+
     def ready(self, step: int, robots: tuple[str, ...]) -> bool:
         """Whether every robot tick ``step`` listed has sent its report of ``step - 1``."""
-        return all(self.has(r, step - 1) for r in robots)
+        return not self.missing(step, robots)
 
     def select(self, step: int, robots: tuple[str, ...]) -> Selection:
         """The reports for tick ``step`` (module docstring), then forget what no later tick needs."""
@@ -63,7 +67,7 @@ class ReportBook:
                 status, older = history[max(history)], older + 1
             if status is not None:
                 reports.append(status)
-        missing = tuple(r for r in robots if not self.has(r, wanted))
+        missing = self.missing(step, robots)
         for history in self._reports.values():  # what is older than this tick's is never needed again
             newest = max(history, default=None)
             for s in [s for s in history if s < wanted and s != newest]:
