@@ -11,7 +11,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from quadteam.phases import Phase
+from quadteam.phases import Phase, object_mu
 from quadteam.report import Report
 
 
@@ -68,24 +68,16 @@ def check_qp_vs_heuristic(reports: Mapping[str, Report]) -> list[Finding]:
     ]  # fmt: skip
 
 
-def _object_mu(phase: Phase) -> float:
-    """The object's friction in a terrain phase, from its label ``object mu X[, feet mu Y]`` (NaN: none)."""
-    try:
-        return float(phase.name.split(",")[0].removeprefix("object mu "))
-    except ValueError:
-        return math.nan
-
-
 def check_terrain_transition(reports: Mapping[str, Report]) -> list[Finding]:
     """Hardwood is where the object starts (the first terrain phase), grass the ground of highest friction it
     reaches (by phase, whatever friction a scenario variant drew)."""
     report = reports["adaptive"]
-    terrain = [p for p in report.phases if p.kind == "terrain" and not math.isnan(_object_mu(p))]
-    grass_mu = max((_object_mu(p) for p in terrain), default=math.nan)
-    if not terrain or not grass_mu > _object_mu(terrain[0]):
+    terrain = [p for p in report.phases if p.kind == "terrain" and not math.isnan(object_mu(p.name))]
+    grass_mu = max((object_mu(p.name) for p in terrain), default=math.nan)
+    if not terrain or not grass_mu > object_mu(terrain[0].name):
         return [Finding("the object reaches the grass", "no phase with the object on higher friction", False)]
     hardwood = terrain[0].mean_position_error_m
-    on_grass = [p for p in terrain if _object_mu(p) == grass_mu]
+    on_grass = [p for p in terrain if object_mu(p.name) == grass_mu]
     grass = max(
         (p.mean_position_error_m for p in on_grass if p.end_s - p.start_s >= MIN_PHASE_S), default=math.nan
     )

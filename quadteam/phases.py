@@ -144,7 +144,7 @@ def terrain_labels(scenario: Scenario, series: TrackingSeries, run: RunLog) -> l
             k = int(np.searchsorted(base_t, t, side="right")) - 1
             if k >= 0 and t - base_t[k] < 0.5:  # a robot that has left no longer stands anywhere
                 feet_mu.add(scenario.friction_at(float(base_xy[k, 0]), float(base_xy[k, 1])))
-        label = f"object mu {_mu(mu)}"
+        label = f"{OBJECT_MU_LABEL}{_mu(mu)}"
         others = sorted((m for m in feet_mu if m != mu), key=lambda m: -1.0 if m is None else m)
         if others:
             label += ", feet mu " + "/".join(_mu(m) for m in others)
@@ -152,8 +152,20 @@ def terrain_labels(scenario: Scenario, series: TrackingSeries, run: RunLog) -> l
     return labels
 
 
+OBJECT_MU_LABEL = "object mu "
+"""how a terrain label starts: ``object mu X[, feet mu Y]``"""
+
+
 def _mu(mu: float | None) -> str:
     return "none" if mu is None else f"{mu:g}"
+
+
+def object_mu(label: str) -> float:
+    """The object's friction in a terrain label of :func:`terrain_labels` (NaN for none, or another label)."""
+    try:
+        return float(label.split(",")[0].removeprefix(OBJECT_MU_LABEL))
+    except ValueError:
+        return math.nan
 
 
 def terrain_phases(scenario: Scenario, series: TrackingSeries, run: RunLog) -> list[Phase]:
