@@ -60,8 +60,8 @@ def _reproduce(args: argparse.Namespace) -> int:
             if k > 0:
                 out.mkdir(parents=True, exist_ok=True)
                 variant_source = str(out / f"seed-{k}.toml")
-                header = f"# variant {k} of {source} (scenarios/variants.py)"
-                Path(variant_source).write_text(scenario_toml(scenario, header))
+                comment = f"# variant {k} of {source} (scenarios/variants.py)"
+                Path(variant_source).write_text(scenario_toml(scenario, comment))
             options = RunOptions(robots=args.robots, progress=False)
             variation = Variation(experiment.option, experiment.values)
             results = run_comparison(scenario, variant_source, options, [variation], out / f"seed-{k}")
