@@ -16,6 +16,7 @@ M = TypeVar("M", bound=Message)
 
 _BY_KIND: dict[str, type[Message]] = {t.KIND: t for t in MESSAGE_TYPES}
 _MAX_ANY_BYTES = max(t.MAX_BYTES for t in MESSAGE_TYPES)
+_ENVELOPE = frozenset(("kind", "v", "body"))
 
 
 def encode(message: Message) -> bytes:
@@ -35,15 +36,16 @@ def decode(payload: bytes | bytearray | memoryview, expected: type[M] | None = N
     if size > limit:
         raise DecodeError("payload", f"{size} bytes exceeds the limit of {limit} bytes")
     try:
-        raw: Any = msgpack.unpackb(bytes(payload), raw=False, strict_map_key=True)
+        raw: Any = msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types for malformed input
         raise DecodeError("payload", f"not valid msgpack ({type(exc).__name__}: {exc})") from None
     if not isinstance(raw, dict):
         raise DecodeError("payload", f"expected a map, got {type(raw).__name__}")
-    for key in ("kind", "v", "body"):
-        if key not in raw:
-            raise DecodeError(key, "missing field")
-    if extra := [k for k in raw if k not in ("kind", "v", "body")]:
+    if raw.keys() != _ENVELOPE:  # one comparison in the common case; the loops name what is wrong
+        for key in ("kind", "v", "body"):
+            if key not in raw:
+                raise DecodeError(key, "missing field")
+        extra = [k for k in raw if k not in _ENVELOPE]
         raise DecodeError("payload", f"unknown field {extra[0]!r} (a message holds kind, v and body)")
     kind = raw["kind"]
     cls = _BY_KIND.get(kind) if isinstance(kind, str) else None

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from enum import StrEnum
 from typing import Any, get_type_hints
 
@@ -49,6 +49,9 @@ class Float(Spec):
     hi: float = math.inf
 
     def check(self, value: Any, path: str) -> float:
+        # the common case first, without the isinstance checks: a plain float (NaN fails the comparison)
+        if type(value) is float and self.lo <= value <= self.hi and value - value == 0.0:
+            return value
         number = _finite(value, path)
         if not self.lo <= number <= self.hi:
             raise FieldError(path, f"must be in [{self.lo}, {self.hi}], got {number}")
@@ -63,6 +66,8 @@ class Int(Spec):
     hi: int = 2**63 - 1
 
     def check(self, value: Any, path: str) -> int:
+        if type(value) is int and self.lo <= value <= self.hi:  # the common case (bool is not int's type)
+            return value
         if isinstance(value, bool) or not isinstance(value, int | np.integer):
             raise FieldError(path, f"expected an integer, got {type(value).__name__}")
         number = int(value)
@@ -86,15 +91,21 @@ class Str(Spec):
     max_len: int = 256
     pattern: str | None = None
     choices: tuple[str, ...] | None = None
+    _match: Any = field(default=None, init=False, repr=False, compare=False)
+    """``pattern`` compiled once: the module-level cache of ``re`` costs a lookup per check"""
+
+    def __post_init__(self) -> None:
+        if self.pattern is not None:
+            object.__setattr__(self, "_match", re.compile(self.pattern).fullmatch)
 
     def check(self, value: Any, path: str) -> str:
-        if not isinstance(value, str):
+        if type(value) is not str and not isinstance(value, str):
             raise FieldError(path, f"expected a string, got {type(value).__name__}")
         if len(value) > self.max_len:
             raise FieldError(path, f"longer than {self.max_len} characters ({len(value)})")
         if self.choices is not None and value not in self.choices:
             raise FieldError(path, f"must be one of {list(self.choices)}, got {value!r}")
-        if self.pattern is not None and re.fullmatch(self.pattern, value) is None:
+        if self._match is not None and self._match(value) is None:
             raise FieldError(path, f"must match {self.pattern}, got {value!r}")
         return value
 
@@ -138,8 +149,9 @@ class Floats(Spec):
         if not self.min_n <= len(value) <= self.max_n:
             raise FieldError(path, f"expected {self.min_n} to {self.max_n} numbers, got {len(value)}")
         items = tuple(value)
-        # the common case, checked in C: plain finite floats (what msgpack decodes and numpy's tolist gives)
-        if set(map(type, items)) <= _PLAIN_FLOAT and all(map(math.isfinite, items)):
+        # the common case, checked in C: plain finite floats (what msgpack decodes and numpy's tolist gives);
+        # a sum of finite floats can overflow to inf, but one of non-finite floats is never finite
+        if set(map(type, items)) <= _PLAIN_FLOAT and math.isfinite(sum(items)):
             return items
         return tuple(_finite(v, f"{path}[{i}]") for i, v in enumerate(items))
 
@@ -210,20 +222,29 @@ class Record:
 
     __slots__ = ()
     _specs: dict[str, Spec]
+    _checks: tuple[tuple[str, Spec, str], ...]
+    """(name, spec, path under the record's own label) of every field, in order: built once"""
+    _names: frozenset[str]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         cls._specs = {}  # filled lazily: annotations may reference names defined later in the module
+        cls._checks = ()
+        cls._names = frozenset()
 
     @classmethod
     def specs(cls) -> dict[str, Spec]:
         if not cls._specs:
             hints = get_type_hints(cls, include_extras=True)
+            specs = {}
             for name in (f.name for f in fields(cls)):  # type: ignore[arg-type]
                 meta = [m for m in getattr(hints[name], "__metadata__", ()) if isinstance(m, Spec)]
                 if len(meta) != 1:
                     raise TypeError(f"{cls.__name__}.{name} needs exactly one Spec annotation")
-                cls._specs[name] = meta[0]
+                specs[name] = meta[0]
+            cls._checks = tuple((name, spec, f"{cls.label()}.{name}") for name, spec in specs.items())
+            cls._names = frozenset(specs)
+            cls._specs = specs
         return cls._specs
 
     @classmethod
@@ -231,8 +252,10 @@ class Record:
         return getattr(cls, "KIND", cls.__name__)
 
     def __post_init__(self) -> None:
-        for name, spec in self.specs().items():
-            object.__setattr__(self, name, spec.check(getattr(self, name), f"{self.label()}.{name}"))
+        if not self._checks:
+            self.specs()
+        for name, spec, path in self._checks:
+            object.__setattr__(self, name, spec.check(getattr(self, name), path))
         self._check(self.label())
 
     def _check(self, path: str) -> None:
@@ -243,16 +266,21 @@ class Record:
 
     @classmethod
     def from_wire(cls, data: dict[str, Any], path: str | None = None) -> Any:
-        path = path or cls.label()
-        expected = cls.specs().keys()
-        missing = [k for k in expected if k not in data]
-        if missing:
-            raise FieldError(f"{path}.{missing[0]}", "missing field")
-        extra = [k for k in data if k not in expected]
-        if extra:
-            raise FieldError(f"{path}.{extra[0]}", "unknown field")
+        if not cls._checks:
+            cls.specs()
+        if data.keys() != cls._names:  # one C comparison in the common case; the loops name what is wrong
+            missing = [k for k in cls._specs if k not in data]
+            if missing:
+                raise FieldError(f"{path or cls.label()}.{missing[0]}", "missing field")
+            extra = [k for k in data if k not in cls._names]
+            raise FieldError(f"{path or cls.label()}.{extra[0]}", "unknown field")
         record = cls.__new__(cls)
-        for name, spec in cls.specs().items():  # validated once, with the nested path in errors
-            object.__setattr__(record, name, spec.check(data[name], f"{path}.{name}"))
+        if path is None:
+            for name, spec, own_path in cls._checks:
+                object.__setattr__(record, name, spec.check(data[name], own_path))
+            path = cls.label()
+        else:  # a nested record: errors name the path from the message down
+            for name, spec, _ in cls._checks:
+                object.__setattr__(record, name, spec.check(data[name], f"{path}.{name}"))
         record._check(path)
         return record

@@ -103,6 +103,19 @@ def test_non_finite_number_is_named_with_its_index(bad: float) -> None:
         decode(_pack(raw))
 
 
+def test_finite_numbers_whose_sum_overflows_are_accepted_as_they_are() -> None:
+    raw = _raw("robot_state")
+    raw["body"]["joint_q"] = [1.5e308, 1.5e308, -1.5e308]
+    assert decode(_pack(raw), RobotState).joint_q == (1.5e308, 1.5e308, -1.5e308)
+
+
+def test_an_infinite_scalar_is_refused_like_a_nan() -> None:
+    raw = _raw("object_state")
+    raw["body"]["sim_time_s"] = math.inf
+    with pytest.raises(DecodeError, match=re.escape("object_state.sim_time_s: must be finite")):
+        decode(_pack(raw))
+
+
 def test_non_finite_scalar_is_named() -> None:
     raw = _raw("object_state")
     raw["body"]["sim_time_s"] = math.nan

@@ -62,8 +62,8 @@ def flat_world(mass_kg: float = 4.0, mu: float = 0.3) -> Simulation:
 
 def _send(sim: Simulation, key: CommandKey, step: int, c: LegCommand) -> None:
     sim.apply_command(key.sign(
-        robot_id="r1", step=step, q=tuple(c.q), dq=tuple(c.dq), kp=tuple(c.kp), kd=tuple(c.kd),
-        tau=tuple(c.tau),
+        robot_id="r1", step=step, q=c.q, dq=c.dq, kp=c.kp, kd=c.kd,
+        tau=c.tau,
     ))  # fmt: skip
 
 
