@@ -127,9 +127,14 @@ def open_session(options: SessionOptions, hub: bool = False) -> zenoh.Session:
 
 
 def reliable_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
-    """A publisher that never drops (BLOCK) and skips batching (express): for states, commands, barrier."""
+    """A publisher that never drops (BLOCK), for states, commands and the barrier.
+
+    Batched, not express: an idle link sends a batch at once, so a ping-pong's round trip is the same (0.24
+    ms either way, 300 bytes), while three puts in a row cost a third (45 us against 134 us) and reach the
+    peer in one write (docs/performance.md).
+    """
     return session.declare_publisher(
-        key, congestion_control=zenoh.CongestionControl.BLOCK, express=True, priority=zenoh.Priority.REAL_TIME
+        key, congestion_control=zenoh.CongestionControl.BLOCK, express=False, priority=zenoh.Priority.REAL_TIME
     )
 
 

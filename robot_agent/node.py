@@ -321,15 +321,16 @@ class AgentNode:
             allocation = team_allocation.for_robot(self.config.robot_id) if team_allocation else None
             decision = behaviour.update(state, obj, allocation, info.control_period_s)
             rid = self.config.robot_id
+            # the command first: the simulator waits for it, while the status is read at the next plan
+            self._pub_cmd.put(encode(key.sign(
+                robot_id=rid, step=tick.step, q=decision.q, dq=decision.dq, kp=decision.kp, kd=decision.kd,
+                tau=decision.tau)))  # fmt: skip
             self._pub_status.put(encode(AgentStatus(
                 robot_id=rid, step=tick.step, mode=decision.mode, in_contact=decision.in_contact,
                 contact_point=decision.contact_point, contact_normal=decision.contact_normal,
                 fallen=decision.fallen, face=self.config.face,
                 nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n,
                 push_force_n=decision.push_force_n, width_m=kind.width_m)))  # fmt: skip
-            self._pub_cmd.put(encode(key.sign(
-                robot_id=rid, step=tick.step, q=decision.q, dq=decision.dq, kp=decision.kp, kd=decision.kd,
-                tau=decision.tau)))  # fmt: skip
 
     def _newest_tick(self) -> WorldTick | None:
         """The newest queued tick, skipping older ones; None when woken up with no tick.
