@@ -134,7 +134,10 @@ def reliable_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     peer in one write (docs/performance.md).
     """
     return session.declare_publisher(
-        key, congestion_control=zenoh.CongestionControl.BLOCK, express=False, priority=zenoh.Priority.REAL_TIME
+        key,
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        express=False,
+        priority=zenoh.Priority.REAL_TIME,
     )
 
 
