@@ -8,25 +8,22 @@ that tick's step, runs its controller, publishes its status and its command (the
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
-from collections import Counter, deque
+from collections import deque
 from dataclasses import dataclass, field
 
 import zenoh
 
-from protocol.codec import M, decode, encode
+from protocol.codec import decode, encode
 from protocol.command_mac import CommandKey
 from protocol.errors import FieldError
-from protocol.faults import FaultInjector, faulty
 from protocol.geometry import face
 from protocol.messages import (
     AgentStatus,
     Allocation,
     EventKind,
     ObjectState,
-    ProcessStats,
     RobotState,
     SpawnReply,
     SpawnRequest,
@@ -34,7 +31,8 @@ from protocol.messages import (
     WorldInfo,
     WorldTick,
 )
-from protocol.session import SessionOptions, decode_sample, open_session, reliable_publisher, wait_for_world
+from protocol.participant import Participant, ParticipantExit
+from protocol.session import SessionOptions
 from robot_agent.kinds import robot_kind
 from robot_agent.safety import AllocationGate, SafetyConfig
 
@@ -47,8 +45,13 @@ SPAWN_QUERY_TIMEOUT_S = 7 * 24 * 3600.0
 """how long the spawn query stays open: the agent itself stops waiting when the run stops making progress"""
 
 
-class AgentExit(Exception):
+class AgentExit(ParticipantExit):
     """The agent cannot go on; the message says why (shown to the user, exit code 1)."""
+
+
+STAT_NAMES = ("rejected_messages", "missing_states", "missing_allocations", "skipped_ticks", "safe_ticks",
+              "unknown_robot_allocations")  # fmt: skip
+"""the counters an agent's ProcessStats carries"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,65 +82,53 @@ class AgentConfig:
 
 
 class AgentNode:
-    """Owns the Zenoh session of one robot agent."""
+    """One robot agent: its own inputs and loop around the participant skeleton (``protocol.participant``)."""
 
     def __init__(self, config: AgentConfig, options: SessionOptions) -> None:
         self.config = config
-        self.keys = options.keys
-        self.counters: Counter[str] = Counter()
+        self.keys = k = options.keys
+        rid = config.robot_id
         self._cond = threading.Condition()
-        self._ticks: queue.Queue[WorldTick | None] = queue.Queue()  # None: wake up
         self._state: RobotState | None = None
         self._object: ObjectState | None = None
         self._allocations: deque[Allocation] = deque(maxlen=16)
         self._end: str | None = None
         self._removed: str | None = None
-        self._simulator_alive = False
         self._stop = False
         self._gate: AllocationGate | None = None
         self._robots_seen: set[str] = set()
         self._spawned_at: int | None = None  # the step its robot was spawned at
-        self.session = open_session(options)
-        k, rid = self.keys, config.robot_id
-        self._token = self.session.liveliness().declare_token(k.robot_alive(rid))
-        self._faults = FaultInjector.from_env()
-        self._pub_cmd = faulty(reliable_publisher(self.session, k.robot_command(rid)), self._faults)
-        self._pub_status = faulty(reliable_publisher(self.session, k.agent_status(rid)), self._faults)
-        self._pub_stats = reliable_publisher(self.session, k.stats(rid))
-        self._declared = [
-            self.session.declare_subscriber(k.tick, self._on_tick),
-            self.session.declare_subscriber(k.object_state, self._on_object),
-            self.session.declare_subscriber(k.robot_state(rid), self._on_state),
-            self.session.declare_subscriber(k.allocation, self._on_allocation),
-            self.session.declare_subscriber(k.world_events, self._on_event),
-            self.session.liveliness().declare_subscriber(k.simulator_alive, self._on_simulator, history=True),
-            self.session.liveliness().declare_subscriber(k.all_nodes_alive, self._on_node_alive),
-        ]
+        self.node = Participant(rid, options, log, STAT_NAMES)
+        self.counters = self.node.counters
+        self.session = self.node.session
+        self.node.declare_token(k.robot_alive(rid))
+        self._pub_cmd = self.node.publisher(k.robot_command(rid))
+        self._pub_status = self.node.publisher(k.agent_status(rid))
+        self.node.subscribe_ticks()
+        self.node.subscribe(k.object_state, self._on_object)
+        self.node.subscribe(k.robot_state(rid), self._on_state)
+        self.node.subscribe(k.allocation, self._on_allocation)
+        self.node.subscribe(k.world_events, self._on_event)
+        self.node.watch_simulator(self._wake)
+        self.node.watch_liveliness(k.all_nodes_alive, self._on_node_alive)
 
     # --- callbacks ----------------------------------------------------------------------------------------
 
-    def _decode(self, sample: zenoh.Sample, kind: type[M]) -> M | None:
-        return decode_sample(sample, kind, self.counters, log)
-
-    def _on_tick(self, sample: zenoh.Sample) -> None:
-        if (tick := self._decode(sample, WorldTick)) is not None:
-            self._ticks.put(tick)
-
     def _on_object(self, sample: zenoh.Sample) -> None:
-        if (msg := self._decode(sample, ObjectState)) is not None:
+        if (msg := self.node.decode(sample, ObjectState)) is not None:
             with self._cond:
                 self._object = msg
                 self._cond.notify_all()
 
     def _on_state(self, sample: zenoh.Sample) -> None:
-        msg = self._decode(sample, RobotState)
+        msg = self.node.decode(sample, RobotState)
         if msg is not None and msg.robot_id == self.config.robot_id:
             with self._cond:
                 self._state = msg
                 self._cond.notify_all()
 
     def _on_allocation(self, sample: zenoh.Sample) -> None:
-        if (msg := self._decode(sample, Allocation)) is not None:
+        if (msg := self.node.decode(sample, Allocation)) is not None:
             with self._cond:
                 self._allocations.append(msg)
                 self._cond.notify_all()
@@ -145,7 +136,7 @@ class AgentNode:
                 gate.seen(msg.step)
 
     def _on_event(self, sample: zenoh.Sample) -> None:
-        msg = self._decode(sample, WorldEvent)
+        msg = self.node.decode(sample, WorldEvent)
         if msg is None:
             return
         if msg.kind == EventKind.RUN_END:
@@ -155,12 +146,6 @@ class AgentNode:
         else:
             return
         self._wake()
-
-    def _on_simulator(self, sample: zenoh.Sample) -> None:
-        self._simulator_alive = sample.kind == zenoh.SampleKind.PUT
-        if not self._simulator_alive:
-            time.sleep(0.25)  # a clean end announces itself with run_end, which may come on another thread
-            self._wake()
 
     def _on_node_alive(self, sample: zenoh.Sample) -> None:
         if self._end is not None:  # after run_end the others leave as they should: nothing to void or warn of
@@ -173,19 +158,9 @@ class AgentNode:
         """Wake the loop, wherever it waits: for a tick, a state or an allocation."""
         with self._cond:
             self._cond.notify_all()
-        self._ticks.put(None)
+        self.node.ticks.wake()
 
     # --- start-up -----------------------------------------------------------------------------------------
-
-    def _world_info(self) -> WorldInfo:
-        info = wait_for_world(self.session, self.keys, self.config.wait_timeout_s, lambda: self._stop)
-        if info is None and self._stop:
-            raise AgentExit("stopped while waiting for the simulator")
-        if info is None:
-            raise AgentExit(
-                f"no simulator answered on {self.keys.world_info} within {self.config.wait_timeout_s} s"
-            )
-        return info
 
     def _spawn(self, info: WorldInfo, mjcf: str) -> SpawnReply:
         request = SpawnRequest(
@@ -249,7 +224,8 @@ class AgentNode:
 
     def _interrupted(self) -> bool:
         """Whether the loop must stop waiting for an input: the run is over or cannot go on."""
-        return self._stop or self._end is not None or self._removed is not None or not self._simulator_alive
+        ended = self._end is not None or self._removed is not None
+        return self._stop or ended or not self.node.simulator_alive
 
     def _allocation_of(self, step: int) -> Allocation | None:
         """The allocation stamped ``step`` (the tick names it), waiting for it; None when step < 0.
@@ -274,7 +250,10 @@ class AgentNode:
             return next(a for a in self._allocations if a.step == step)
 
     def run(self) -> None:
-        info = self._world_info()
+        try:
+            info = self.node.world_info(self.config.wait_timeout_s, lambda: self._stop)
+        except ParticipantExit as exc:
+            raise AgentExit(str(exc)) from None
         log.info("simulator found: control period %.4f s", info.control_period_s)
         kind = robot_kind(self.config.kind)
         reply = self._spawn(info, kind.mjcf())
@@ -290,7 +269,7 @@ class AgentNode:
             if self._end is not None:
                 log.info("run ended: %s", self._end)
                 return
-            if not self._simulator_alive:
+            if not self.node.simulator_alive:
                 raise AgentExit("the simulator went away without ending the run")
             if self._removed is not None:
                 raise AgentExit(f"the simulator removed robot {self.config.robot_id!r}: {self._removed}")
@@ -338,17 +317,11 @@ class AgentNode:
         In lockstep only one tick is outstanding, unless this process was stopped and the barrier went on
         without it: then answering the old ticks is useless, and the newest one re-admits it.
         """
-        tick = self._ticks.get()
-        while True:
-            try:
-                newer = self._ticks.get_nowait()
-            except queue.Empty:
-                return tick
-            if newer is not None:
-                # ticks from before its robot was spawned (an agent started ahead of its join) are not its own
-                if tick is not None and self._spawned_at is not None and tick.step >= self._spawned_at:
-                    self.counters["skipped_ticks"] += 1
-                tick = newer
+        tick, skipped = self.node.ticks.newest()
+        # ticks from before its robot was spawned (an agent started ahead of its join) are not its own
+        spawned = self._spawned_at
+        self.counters["skipped_ticks"] += sum(1 for t in skipped if spawned is not None and t.step >= spawned)
+        return tick
 
     def _check_robots(self, allocation: Allocation) -> None:
         """Count and log (once per allocation) force for robots the world has never had."""
@@ -357,29 +330,10 @@ class AgentNode:
             self.counters["unknown_robot_allocations"] += 1
             log.warning("allocation of step %d names robots not in the world: %s", allocation.step, unknown)
 
-    def stats(self) -> ProcessStats:
-        self.counters["safe_ticks"] = self._gate.safe_ticks if self._gate is not None else 0
-        names = ("rejected_messages", "missing_states", "missing_allocations", "skipped_ticks", "safe_ticks",
-                 "unknown_robot_allocations")  # fmt: skip
-        values = {n: float(self.counters[n]) for n in names}
-        if self._faults is not None:
-            values.update({n: float(v) for n, v in self._faults.counters.items()})
-        return ProcessStats(
-            participant_id=self.config.robot_id,
-            step=0,
-            names=tuple(values),
-            values=tuple(values.values()),
-        )
-
     def stop(self) -> None:
         self._stop = True
-        self._ticks.put(None)
+        self.node.ticks.wake()
 
     def close(self) -> None:
-        try:
-            self._pub_stats.put(encode(self.stats()))
-            for entity in self._declared:
-                entity.undeclare()
-            self._token.undeclare()
-        finally:
-            self.session.close()
+        self.counters["safe_ticks"] = self._gate.safe_ticks if self._gate is not None else 0
+        self.node.close()

@@ -1,0 +1,188 @@
+"""What every lockstep participant shares (the coordinator, each robot agent): the skeleton its node runs.
+
+A participant opens its session, decodes and counts what it receives, queues the world's ticks, watches the
+simulator's liveliness, asks for the world's description, publishes its counters and closes in order. The
+node (``coordinator/node.py``, ``robot_agent/node.py``) adds only what is its own: its inputs, its loop and
+what it answers.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import time
+from collections import Counter
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from protocol.codec import M, encode
+from protocol.faults import FaultInjector, faulty
+from protocol.messages import ProcessStats, WorldInfo, WorldTick
+from protocol.session import SessionOptions, decode_sample, open_session, reliable_publisher, wait_for_world
+
+SIMULATOR_GONE_GRACE_S = 0.25
+"""how long a participant waits, once the simulator's token is gone, before it wakes its loop: a clean end
+announces itself with run_end first, which may still be on its way on another thread"""
+
+
+class ParticipantExit(Exception):
+    """The participant cannot go on; the message says why (shown to the user, exit code 1)."""
+
+
+class TickInbox:
+    """The world's ticks a participant has received and not handled yet, in order; ``None`` wakes its loop.
+
+    Fed from Zenoh's threads, read by the participant's loop. Pure queueing (no Zenoh): tested on its own.
+    """
+
+    def __init__(self) -> None:
+        self._queue: queue.Queue[WorldTick | None] = queue.Queue()
+
+    def put(self, tick: WorldTick | None) -> None:
+        self._queue.put(tick)
+
+    def wake(self) -> None:
+        """Wake the loop waiting for a tick (it gets None)."""
+        self._queue.put(None)
+
+    def newest(self) -> tuple[WorldTick | None, tuple[WorldTick, ...]]:
+        """Wait for a tick; then the newest one queued and the older ones it skips, oldest first.
+
+        A wake-up among them is dropped: the newest tick is what the woken loop looks at next. (None, ()) when
+        woken with no tick.
+        """
+        tick = self._queue.get()
+        skipped: list[WorldTick] = []
+        while True:
+            try:
+                newer = self._queue.get_nowait()
+            except queue.Empty:
+                return tick, tuple(skipped)
+            if newer is not None:
+                if tick is not None:
+                    skipped.append(tick)
+                tick = newer
+
+    def next_in_order(self, backlog: int) -> WorldTick | None:
+        """Wait for the next tick, in order; with more than ``backlog`` waiting behind it, skip to the newest.
+
+        A wake-up met while skipping stays queued, to be handled after the tick returned. None: woken up.
+        """
+        tick = self._queue.get()
+        if self._queue.qsize() <= backlog:
+            return tick
+        while tick is not None:
+            try:
+                newer = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if newer is None:
+                self._queue.put(None)
+                break
+            tick = newer
+        return tick
+
+
+class Participant:
+    """The session of one participant, with everything the coordinator's and the agents' nodes share.
+
+    ``stat_names`` are the counters its ProcessStats always carries (0 when never counted); the fault
+    injector's counters (``QUADTEAM_FAULTS``) are added when it is on.
+    """
+
+    def __init__(
+        self, participant_id: str, options: SessionOptions, log: logging.Logger, stat_names: tuple[str, ...]
+    ) -> None:
+        self.participant_id = participant_id
+        self.keys = options.keys
+        self.log = log
+        self.counters: Counter[str] = Counter()
+        self.ticks = TickInbox()
+        self.simulator_alive = False
+        self.faults = FaultInjector.from_env()
+        self._stat_names = stat_names
+        self._declared: list[Any] = []
+        self._tokens: list[Any] = []
+        self.session = open_session(options)
+        self._pub_stats = reliable_publisher(self.session, self.keys.stats(participant_id))
+
+    # --- what the node declares -------------------------------------------------------------------------
+
+    def publisher(self, key: str) -> Any:
+        """A reliable publisher on ``key``, through the fault injector when it is on."""
+        return faulty(reliable_publisher(self.session, key), self.faults)
+
+    def subscribe(self, key: str, callback: Callable[[zenoh.Sample], None]) -> None:
+        """Subscribe ``callback`` (it runs on a Zenoh thread) to ``key``; undeclared by ``close``."""
+        self._declared.append(self.session.declare_subscriber(key, callback))
+
+    def subscribe_ticks(self) -> None:
+        """Queue every valid tick of the world in ``ticks``."""
+
+        def on_tick(sample: zenoh.Sample) -> None:
+            if (tick := self.decode(sample, WorldTick)) is not None:
+                self.ticks.put(tick)
+
+        self.subscribe(self.keys.tick, on_tick)
+
+    def watch_simulator(self, gone: Callable[[], None]) -> None:
+        """Track the simulator's liveliness in ``simulator_alive``; call ``gone`` (on a Zenoh thread) a moment
+        after its token goes."""
+
+        def on_token(sample: zenoh.Sample) -> None:
+            self.simulator_alive = sample.kind == zenoh.SampleKind.PUT
+            if not self.simulator_alive:
+                time.sleep(SIMULATOR_GONE_GRACE_S)
+                gone()
+
+        key = self.keys.simulator_alive
+        self._declared.append(self.session.liveliness().declare_subscriber(key, on_token, history=True))
+
+    def watch_liveliness(self, key: str, callback: Callable[[zenoh.Sample], None]) -> None:
+        """Subscribe ``callback`` to the liveliness tokens under ``key``."""
+        self._declared.append(self.session.liveliness().declare_subscriber(key, callback))
+
+    def declare_token(self, key: str) -> None:
+        """Hold a liveliness token on ``key`` until ``close``."""
+        self._tokens.append(self.session.liveliness().declare_token(key))
+
+    # --- inputs -----------------------------------------------------------------------------------------
+
+    def decode(self, sample: zenoh.Sample, kind: type[M]) -> M | None:
+        """The valid ``kind`` in ``sample``, or None after counting (``rejected_messages``) and logging it."""
+        return decode_sample(sample, kind, self.counters, self.log)
+
+    def world_info(self, wait_timeout_s: float, stopped: Callable[[], bool]) -> WorldInfo:
+        """The simulator's WorldInfo, waiting up to ``wait_timeout_s``; ParticipantExit when none comes."""
+        info = wait_for_world(self.session, self.keys, wait_timeout_s, stopped)
+        if info is None and stopped():
+            raise ParticipantExit("stopped while waiting for the simulator")
+        if info is None:
+            raise ParticipantExit(
+                f"no simulator answered on {self.keys.world_info} within {wait_timeout_s} s"
+            )
+        return info
+
+    # --- stats and close --------------------------------------------------------------------------------
+
+    def stats(self) -> ProcessStats:
+        """Its counters as a ProcessStats: every one of ``stat_names``, then the fault injector's."""
+        values = {name: float(self.counters[name]) for name in self._stat_names}
+        if self.faults is not None:
+            values.update({name: float(v) for name, v in self.faults.counters.items()})
+        return ProcessStats(
+            participant_id=self.participant_id, step=0, names=tuple(values), values=tuple(values.values())
+        )
+
+    def close(self) -> None:
+        """Publish the final stats, undeclare everything, close the session (even when a step fails)."""
+        try:
+            self._pub_stats.put(encode(self.stats()))
+            for entity in self._declared:
+                entity.undeclare()
+            for token in self._tokens:
+                token.undeclare()
+        finally:
+            self.session.close()
