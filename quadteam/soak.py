@@ -49,6 +49,7 @@ from protocol.session import SessionOptions, open_session
 from quadteam.launcher import Launched, Team, free_tcp_port
 from quadteam.run import ROBOT_KINDS, RunOptions, agent_process, team_processes
 from quadteam.supervision import Supervisor
+from scenarios.box_world import box_world, write_world
 from simulator.simulation import DEFAULT_CONTROL_PERIOD_S
 
 log = logging.getLogger("soak")
@@ -168,42 +169,22 @@ def plan_visits(options: SoakOptions) -> tuple[Visit, ...]:
     return tuple(visits)
 
 
-def scenario_text(options: SoakOptions, visits: tuple[Visit, ...]) -> str:
-    """The soak's scenario: a 4 kg box pushed slowly along x for the whole run, r1 and the visits."""
+def soak_scenario(options: SoakOptions, visits: tuple[Visit, ...]) -> Scenario:
+    """The soak's scenario: a 4 kg box (8 kg for A1s) pushed slowly along x for the whole run, r1 and the
+    visits."""
     duration = options.duration_s
     length = OBJECT_SPEED_M_S * (duration - 10.0)
-    lines = [
-        'name = "soak"',
-        f"duration = {duration}",
-        "seed = 0",
-        "[object]",
-        'shape = "box"',
-        "size = [0.8, 0.6, 0.4]",
-        f"mass = {4.0 if options.robots == 'pusher' else 8.0}",
-        "com_offset = [0.0, 0.0]",
-        "reference_point = [0.0, 0.0]",
-        "initial_pose = [0.0, 0.0, 0.0]",
-        "[[terrain]]",
-        "friction = 0.3",
-        f"region = [-20.0, {length + 20.0}, -20.0, 20.0]",
-        "[trajectory]",
-        'kind = "line"',
-        f"points = [[0.0, 0.0, 0.0], [{length}, 0.0, 0.0]]",
-        f"times = [5.0, {duration - 5.0}]",
-        "[[robot]]",
-        'id = "r1"',
-        'face = "-x"',
-        f"offset = {PERMANENT_OFFSET_M}",
-        "start = [-1.3, 0.35, 0.0]",
-        "join_at = 0.0",
+    robots = [
+        RobotSpec(id="r1", face="-x", offset_m=PERMANENT_OFFSET_M, start=(-1.3, 0.35, 0.0), join_at_s=0.0)
     ]
     for visit in visits:
-        x = _desired_x(visit.join_at_s, duration, length) - 1.3
-        lines += ["[[robot]]", f'id = "{visit.robot_id}"', 'face = "-x"', f"offset = {SLOT_OFFSET_M}",
-                  f"start = [{x:.3f}, -1.5, 0.0]", f"join_at = {visit.join_at_s}"]  # fmt: skip
-        if visit.leave_by == "leave_at":
-            lines.append(f"leave_at = {visit.leave_at_s}")
-    return "\n".join(lines) + "\n"
+        x = round(_desired_x(visit.join_at_s, duration, length) - 1.3, 3)
+        leave_at = visit.leave_at_s if visit.leave_by == "leave_at" else None
+        robots.append(RobotSpec(id=visit.robot_id, face="-x", offset_m=SLOT_OFFSET_M, start=(x, -1.5, 0.0),
+                                join_at_s=visit.join_at_s, leave_at_s=leave_at))  # fmt: skip
+    return box_world("soak", duration, robots, path_x_m=length, path_times_s=(5.0, duration - 5.0),
+                     mass_kg=4.0 if options.robots == "pusher" else 8.0,
+                     ground_m=(-20.0, length + 20.0, -20.0, 20.0))  # fmt: skip
 
 
 def _desired_x(t_s: float, duration_s: float, length_m: float) -> float:
@@ -474,7 +455,7 @@ class Soak:
         out = options.out_dir
         out.mkdir(parents=True, exist_ok=True)
         self.scenario_path = out / "scenario.toml"
-        self.scenario_path.write_text(scenario_text(options, self.visits))
+        write_world(soak_scenario(options, self.visits), self.scenario_path)
         self.scenario: Scenario = load_scenario(str(self.scenario_path))
         self.run_options = RunOptions(robots=options.robots, namespace=options.namespace,
                                       log_level=options.log_level, deadline_s=options.deadline_s,

@@ -25,8 +25,9 @@ from quadteam.soak import (
     plan_visits,
     read_rss_mb,
     run_soak,
-    scenario_text,
+    soak_scenario,
 )
+from scenarios.box_world import write_world
 
 
 def test_visits_join_and_leave_at_every_period_in_turn_by_stop_kill_and_scheduled_leave() -> None:
@@ -42,7 +43,7 @@ def test_the_soak_scenario_loads_and_schedules_every_visit(tmp_path: Path) -> No
     options = SoakOptions(out_dir=tmp_path, duration_s=600.0, period_s=30.0)
     visits = plan_visits(options)
     path = tmp_path / "soak.toml"
-    path.write_text(scenario_text(options, visits))
+    write_world(soak_scenario(options, visits), path)
     scenario = load_scenario(str(path))
     robots = {r.id: r for r in scenario.robots}
     assert set(robots) == {"r1"} | {v.robot_id for v in visits}

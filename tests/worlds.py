@@ -10,7 +10,8 @@ from mcap.writer import Writer
 
 from protocol.codec import encode
 from protocol.messages import WorldTick
-from protocol.scenario import Scenario, parse_scenario
+from protocol.scenario import RobotSpec, Scenario, parse_scenario
+from scenarios.box_world import box_world, write_world
 
 BASE: dict[str, Any] = {
     "name": "test",
@@ -41,51 +42,17 @@ def scenario(**changes: Any) -> Scenario:
     return parse_scenario(data)
 
 
-SCENARIO = """
-name = "wire"
-duration = {duration}
-seed = 0
-[object]
-shape = "box"
-size = [0.8, 0.6, 0.4]
-mass = 4.0
-com_offset = [0.0, 0.0]
-reference_point = [0.0, 0.0]
-initial_pose = [0.0, 0.0, 0.0]
-[[terrain]]
-friction = 0.3
-region = [-20.0, 20.0, -20.0, 20.0]
-[trajectory]
-kind = "line"
-points = [[0.0, 0.0, 0.0], [{end_x}, 0.0, 0.0]]
-times = [0.0, {end_s}]
-[[robot]]
-id = "r1"
-face = "-x"
-offset = 0.0
-start = [-1.3, 0.0, 0.0]
-join_at = 0.0
-"""
-
-LATE_ROBOT = """
-[[robot]]
-id = "r2"
-face = "-x"
-offset = 0.2
-start = [-1.3, 1.5, 0.0]
-join_at = {join_at}
-"""
-
-
 def write_scenario(path: Path, duration: float, late_join_at: float | None = None) -> Path:
     """A 4 kg box on mu 0.3 with robot r1 behind its -x face (and r2 joining at ``late_join_at``); its path
     goes 0.25 m/s along x for up to 4 s, ending by ``duration`` (a path that outlasts the run is refused)."""
     end_s = min(4.0, duration)
-    text = SCENARIO.format(duration=duration, end_x=0.25 * end_s, end_s=end_s)
+    robots = [RobotSpec(id="r1", face="-x", offset_m=0.0, start=(-1.3, 0.0, 0.0), join_at_s=0.0)]
     if late_join_at is not None:
-        text += LATE_ROBOT.format(join_at=late_join_at)
-    path.write_text(text)
-    return path
+        robots.append(
+            RobotSpec(id="r2", face="-x", offset_m=0.2, start=(-1.3, 1.5, 0.0), join_at_s=late_join_at)
+        )
+    world = box_world("wire", duration, robots, path_x_m=0.25 * end_s, path_times_s=(0.0, end_s))
+    return write_world(world, path)
 
 
 def write_log(path: Path, records: list[tuple[str, bytes]]) -> None:

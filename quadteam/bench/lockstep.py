@@ -8,42 +8,13 @@ and the real-time factor. The team stands side by side on the -x face of a box m
 from __future__ import annotations
 
 import tempfile
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from protocol.scenario import Scenario, load_scenario, parse_scenario
+from protocol.scenario import RobotSpec, Scenario, load_scenario
 from quadteam.kinds import kind_spec
 from quadteam.run import RunOptions, run_scenario
-
-_TEMPLATE = """
-name = "bench_{n}"
-duration = {duration}
-seed = 0
-[object]
-shape = "box"
-size = [1.0, {face_m}, 0.4]
-mass = 6.0
-com_offset = [0.0, 0.0]
-reference_point = [0.0, 0.0]
-initial_pose = [0.0, 0.0, 0.0]
-[[terrain]]
-friction = 0.4
-region = [-20.0, 20.0, -20.0, 20.0]
-[trajectory]
-kind = "line"
-points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
-times = [0.0, {duration}]
-"""
-
-_ROBOT = """
-[[robot]]
-id = "r{i}"
-face = "-x"
-offset = {offset}
-start = [-1.5, {offset}, 0.0]
-join_at = 0.0
-"""
+from scenarios.box_world import box_world, write_world
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,26 +28,24 @@ class BenchResult:
     missed_deadlines: int
 
 
-def bench_scenario_text(robots: int, duration_s: float, width_m: float) -> str:
-    """The bench world for ``robots`` robots ``width_m`` wide: side by side on the -x face, 5 cm apart."""
-    pitch = width_m + 0.05
-    face_m = max(0.8, robots * pitch + 0.1)
-    offsets = [pitch * (i - (robots - 1) / 2) for i in range(robots)]
-    text = _TEMPLATE.format(n=robots, duration=duration_s, face_m=round(face_m, 3))
-    return text + "".join(_ROBOT.format(i=i + 1, offset=round(o, 3)) for i, o in enumerate(offsets))
-
-
 def bench_scenario(kind: str, robots: int, duration_s: float) -> Scenario:
-    """The bench world for a team of ``robots`` of ``kind``."""
-    text = bench_scenario_text(robots, duration_s, kind_spec(kind).width_m)
-    return parse_scenario(tomllib.loads(text), f"bench_{kind}_{robots}")
+    """The bench world for a team of ``robots`` of ``kind``: side by side on the -x face, 5 cm apart, of a
+    6 kg box on mu 0.4 made long enough for them, to be pushed 1 m along x over the run."""
+    pitch = kind_spec(kind).width_m + 0.05
+    face_m = max(0.8, robots * pitch + 0.1)
+    offsets = [round(pitch * (i - (robots - 1) / 2), 3) for i in range(robots)]
+    team = [RobotSpec(id=f"r{i + 1}", face="-x", offset_m=o, start=(-1.5, o, 0.0), join_at_s=0.0)
+            for i, o in enumerate(offsets)]  # fmt: skip
+    return box_world(f"bench_{robots}", duration_s, team, path_x_m=1.0, mass_kg=6.0,
+                     size_m=(1.0, round(face_m, 3), 0.4), friction=0.4)  # fmt: skip
 
 
 def run_lockstep(kind: str, robots: int, duration_s: float, out: Path) -> BenchResult:
     """One lockstep run of the bench world with its team; its log and report go to ``out``."""
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / f"bench_{kind}_{robots}.toml"
-        path.write_text(bench_scenario_text(robots, duration_s, kind_spec(kind).width_m))
+        path = write_world(
+            bench_scenario(kind, robots, duration_s), Path(tmp) / f"bench_{kind}_{robots}.toml"
+        )
         metrics, _ = run_scenario(
             load_scenario(path),
             str(path),
