@@ -378,17 +378,20 @@ class SimulatorNode:
                 log.info("waiting for %s to join", ", ".join(missing))
 
     def _publish_states(self) -> None:
-        self._pub_object.put(encode(self.sim.object_state()))
-        for robot_id, pub in self._pub_robot.items():
-            pub.put(encode(self.sim.robot_state(robot_id)))
+        """The object's and each robot's state, then the tick: all built first, then put in one burst, so
+        that they leave in one batch and no receiver is woken while the rest is still being built."""
+        outgoing = [(self._pub_object, encode(self.sim.object_state()))]
+        outgoing += [(pub, encode(self.sim.robot_state(r))) for r, pub in self._pub_robot.items()]
         # a robot that missed the last deadline may not have reported it: nobody must wait for that report
         in_time = self.barrier.in_time()
         in_barrier = tuple(sorted(r for r in self.sim.robots if r in in_time))
         tick = WorldTick(step=self.sim.step, sim_time_s=self.sim.sim_time_s,
                          allocation_step=self.allocation_step, robots=in_barrier)  # fmt: skip
+        outgoing.append((self._pub_tick, encode(tick)))
         self._tick_times[tick.step] = time.monotonic()
         self._tick_times.pop(tick.step - TICK_TIMES_KEPT, None)
-        self._pub_tick.put(encode(tick))
+        for publisher, payload in outgoing:
+            publisher.put(payload)
 
     def _wait_barrier(self) -> None:
         step = self.sim.step
