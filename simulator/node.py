@@ -38,6 +38,7 @@ from protocol.session import SessionOptions, open_session, reliable_publisher
 from simulator.barrier import Barrier, readmissible
 from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
+from simulator.spawns import SpawnQueue
 from simulator.window import RecentSamples
 
 log = logging.getLogger("simulator")
@@ -91,13 +92,15 @@ class SimulatorNode:
         self.keys = options.keys
         self.sim = Simulation(scenario)
         self.barrier = Barrier(max_misses=config.max_misses)
+        period = self.sim.control_period_s
+        self.spawns: SpawnQueue[zenoh.Query] = SpawnQueue(
+            {r.id: round(r.join_at_s / period) for r in scenario.robots}
+        )
         self.counters: Counter[str] = Counter()
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
         self.alive_robots: set[str] = set()
         self.alive_nodes: set[str] = set()
         self.alive_observers: set[str] = set()
-        self._pending_spawns: list[tuple[zenoh.Query, SpawnRequest]] = []
-        self._given_up: set[str] = set()
         self.allocation_step = -1
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
         self._latencies_s = RecentSamples(LATENCIES_KEPT)
@@ -291,15 +294,11 @@ class SimulatorNode:
                 self._reject(f"spawn request: {exc}")
                 query.reply(self.keys.spawn, encode(_refusal("unknown", str(exc), self.sim.step)))
                 continue
-            self._pending_spawns.append((query, request))
+            self.spawns.add(query, request)
 
     def _spawn_due(self) -> None:
-        """Spawn the requests whose ``at_step`` has come, in a deterministic order."""
-        due = sorted(
-            (p for p in self._pending_spawns if p[1].at_step <= self.sim.step), key=lambda p: p[1].robot_id
-        )
-        self._pending_spawns = [p for p in self._pending_spawns if p[1].at_step > self.sim.step]
-        for query, request in due:
+        """Spawn the requests whose ``at_step`` has come, in a deterministic order (``simulator.spawns``)."""
+        for query, request in self.spawns.due(self.sim.step):
             if request.robot_id not in self.alive_robots:
                 token = self.keys.robot_alive(request.robot_id)
                 reason = f"robot {request.robot_id!r} has no liveliness token (declare {token})"
@@ -323,33 +322,9 @@ class SimulatorNode:
                 f"{request.kind} spawned at {list(request.initial_pose)}",
             )
 
-    def _expected_spawns(self, step: int) -> list[str]:
-        """Robots the scenario schedules to have joined by ``step`` that are not in the world yet."""
-        period = self.sim.control_period_s
-        return [
-            r.id
-            for r in self.scenario.robots
-            if round(r.join_at_s / period) <= step
-            and r.id not in self.sim.robots
-            and r.id not in self.sim.departed
-            and r.id not in self._given_up
-        ]
-
-    def _unrequested(self, step: int) -> list[str]:
-        """Robots the scenario schedules by ``step`` that are not in the world and have not asked yet."""
-        asked = {request.robot_id for _, request in self._pending_spawns}
-        return [r for r in self._expected_spawns(step) if r not in asked]
-
-    def _contested(self) -> bool:
-        """Whether two pending requests ask for one robot id: replicas started with ``--id auto`` racing for
-        it. One is spawned and the others refused at once, so that they can take the next free robot."""
-        asked = [request.robot_id for _, request in self._pending_spawns]
-        return len(asked) != len(set(asked))
-
-    def _may_spawn(self, step: int) -> bool:
-        """Whether the requests due by ``step`` can be spawned now: every robot scheduled by then has asked
-        (so they go in id order), or replicas race for an id."""
-        return not self._unrequested(step) or self._contested()
+    def _joined(self) -> set[str]:
+        """Robots that are in the world or have been and left: not expected to ask again."""
+        return set(self.sim.robots) | set(self.sim.departed)
 
     def _wait_for_team(self) -> None:
         """Wait for the expected participants and observers, then for the initial robots to spawn.
@@ -364,9 +339,9 @@ class SimulatorNode:
             self._drain(0.05)
             present = self.alive_nodes | self.alive_observers
             missing = [n for n in self.config.expect_nodes if n not in present]
-            if not missing and self._may_spawn(0):
+            if not missing and self.spawns.may_spawn(0, self._joined()):
                 self._spawn_due()
-            missing += self._expected_spawns(0)
+            missing += self.spawns.expected(0, self._joined())
             if not missing:
                 return
             waited = time.monotonic() - start
@@ -421,15 +396,19 @@ class SimulatorNode:
         """Wait for the request of every robot the scenario schedules by this step (spawned next, in id
         order, whatever order the requests came in); give up on one after the join timeout."""
         deadline = time.monotonic() + self.config.join_timeout_s
-        while not self._may_spawn(self.sim.step) and not self._stop and time.monotonic() < deadline:
+        while (
+            not self.spawns.may_spawn(self.sim.step, self._joined())
+            and not self._stop
+            and time.monotonic() < deadline
+        ):
             self._drain(0.02)
-        if self._contested():
+        if self.spawns.contested():
             return  # the run loop spawns one and refuses the others, who then ask for their own
-        for robot_id in self._unrequested(self.sim.step):
+        for robot_id in self.spawns.unrequested(self.sim.step, self._joined()):
             log.warning(
                 "robot %s was scheduled to join at step %d but did not ask in time", robot_id, self.sim.step
             )
-            self._given_up.add(robot_id)  # do not wait for it again
+            self.spawns.give_up(robot_id)  # do not wait for it again
 
     def stats(self) -> ProcessStats:
         values = {
