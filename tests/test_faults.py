@@ -154,7 +154,10 @@ def test_simulator_killed_agent_and_coordinator_exit_at_once_saying_so(team: Tea
 
 
 def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes(team: TeamRun) -> None:
-    scenario = write_scenario(team.tmp / "wire.toml", duration=6.0, late_join_at=0.0)
+    # long enough that the re-admitted robot has seconds of simulated time to push again, however many ticks
+    # the others ran while it was stopped for 2 s of wall time (about 700 on this machine, and more as the
+    # team gets faster: at 6 s the faster team ended with it still engaging)
+    scenario = write_scenario(team.tmp / "wire.toml", duration=10.0, late_join_at=0.0)
     team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder", "--deadline", "0.25",
                    "--max-misses", "2")  # fmt: skip
     _coordinator(team, scenario)
@@ -221,7 +224,7 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
         for m in allocations
         if m.step > back.step + 100
     )
-    assert messages[-1] is not None and len([m for m in messages if isinstance(m, ObjectState)]) == 3000
+    assert messages[-1] is not None and len([m for m in messages if isinstance(m, ObjectState)]) == 5000
 
 
 def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_met(team: TeamRun) -> None:
