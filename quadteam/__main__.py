@@ -1,3 +1,5 @@
+"""``python -m quadteam``: the same as the ``quadteam`` command."""
+
 import sys
 
 from quadteam.cli import main

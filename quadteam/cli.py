@@ -14,11 +14,11 @@ from pathlib import Path
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, interrupt_on_sigterm, number, setup_logging
 from protocol.scenario import check_trajectory_ends_in_time, load_scenario
-from quadteam.compare import Variation, run_comparison
-from quadteam.export import SCENE_RATE_HZ, export_log
-from quadteam.report import ReportError, write_report
-from quadteam.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
-from quadteam.runs import list_runs
+from quadteam.recording.export import SCENE_RATE_HZ, export_log
+from quadteam.report.compare import Variation, run_comparison
+from quadteam.report.runs import list_runs
+from quadteam.report.summary import ReportError, write_report
+from quadteam.team.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_description, builtin_names, builtin_path, builtin_robot_kind
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
@@ -27,7 +27,7 @@ PROCESS_COMMANDS = {
     "agent": "robot_agent",
     "coordinator": "coordinator",
     "router": "quadteam.router",
-    "record": "quadteam.record",
+    "record": "quadteam.recording.record",
     "view": "quadteam.view.live",
 }
 
@@ -203,7 +203,7 @@ def _random_scenario(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from quadteam.sweep import run_sweep, sweep_seeds
+    from quadteam.report.sweep import run_sweep, sweep_seeds
 
     log = logging.getLogger("quadteam")
     try:

@@ -58,7 +58,7 @@ from protocol.scenario import (
     solid_box_inertia,
 )
 from protocol.trajectory import Trajectory
-from quadteam.kinds import KindSpec, kind_spec
+from quadteam.team.kinds import KindSpec, kind_spec
 
 FORCE_MARGIN = 1.5
 """the team must be able to push this many times the worst sliding force"""

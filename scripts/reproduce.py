@@ -19,9 +19,9 @@ from pathlib import Path
 
 from protocol.process import interrupt_on_sigterm
 from protocol.scenario import load_scenario
-from quadteam.compare import Variation, run_comparison
-from quadteam.findings import EXPERIMENTS, Finding
-from quadteam.run import ROBOT_KINDS, RunOptions
+from quadteam.report.compare import Variation, run_comparison
+from quadteam.report.findings import EXPERIMENTS, Finding
+from quadteam.team.run import ROBOT_KINDS, RunOptions
 from scenarios.generator import scenario_toml
 from scenarios.variants import variant
 

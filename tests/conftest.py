@@ -1,3 +1,5 @@
+"""Fixtures shared by the tests: a team of processes stopped after each test, the markers' checks."""
+
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -5,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from quadteam.launcher import Team
+from quadteam.team.launcher import Team
 
 # the shared test helpers (messages_examples, driver) live next to the tests
 sys.path.insert(0, str(Path(__file__).parent))

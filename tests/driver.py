@@ -16,7 +16,7 @@ from protocol.codec import decode, encode
 from protocol.keys import Keys
 from protocol.messages import Allocation, Message, ObjectState, ProcessStats, StepDone, WorldEvent, WorldTick
 from protocol.session import SessionOptions, open_session, reliable_publisher
-from quadteam.launcher import Launched, ProcessSpec, Team, free_tcp_port
+from quadteam.team.launcher import Launched, ProcessSpec, Team, free_tcp_port
 
 
 @dataclass

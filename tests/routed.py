@@ -9,7 +9,7 @@ from pathlib import Path
 from protocol.geometry import face
 from protocol.messages import Allocation, RobotAllocation
 from protocol.session import SessionOptions
-from quadteam.launcher import Launched, ProcessSpec, Team
+from quadteam.team.launcher import Launched, ProcessSpec, Team
 
 from driver import Driver
 from worlds import write_scenario

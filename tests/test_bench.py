@@ -15,7 +15,7 @@ from quadteam.bench.lockstep import BenchResult, bench_scenario
 from quadteam.bench.pingpong import measure
 from quadteam.bench.stats import Percentiles
 from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
-from quadteam.kinds import kind_spec
+from quadteam.team.kinds import kind_spec
 
 
 @pytest.mark.parametrize(("kind", "robots"), [("a1", 1), ("a1", 6), ("pusher", 12)])

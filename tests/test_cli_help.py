@@ -34,8 +34,8 @@ def test_scenarios_lists_each_with_its_robot_kind_and_what_it_is_for(capsys) -> 
 
 
 def test_the_robot_kind_is_one_flag_with_one_default_everywhere() -> None:
+    from quadteam.bench.soak import build_parser as soak_parser
     from quadteam.cli import build_parser
-    from quadteam.soak import build_parser as soak_parser
 
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices
     random = next(a for a in sub["scenarios"]._actions if isinstance(a, argparse._SubParsersAction))

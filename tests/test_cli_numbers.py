@@ -9,8 +9,8 @@ import pytest
 import coordinator.__main__ as coordinator_main
 import robot_agent.__main__ as agent_main
 import simulator.__main__ as simulator_main
-from quadteam import record
 from quadteam.cli import main as quadteam_main
+from quadteam.recording import record
 
 BAD = [
     (quadteam_main, ["sweep", "--random", "2", "--duration", "nan"], "argument --duration: expected a"),

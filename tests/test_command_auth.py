@@ -29,8 +29,8 @@ from protocol.messages import (
     WorldTick,
 )
 from protocol.session import open_session, reliable_publisher, wait_for_world
-from quadteam.export import export_log
-from quadteam.recorder import Recorder, read_records
+from quadteam.recording.export import export_log
+from quadteam.recording.recorder import Recorder, read_records
 from robot_agent.pusher.description import pusher_mjcf
 
 from driver import TeamRun

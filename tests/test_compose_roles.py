@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from protocol.scenario import load_scenario
-from quadteam.launcher import ProcessSpec, Team, free_tcp_port
+from quadteam.team.launcher import ProcessSpec, Team, free_tcp_port
 from robot_agent.claim import first_free
 
 from worlds import write_scenario
@@ -27,7 +27,7 @@ def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     sim_args = (str(scenario), "--namespace", "qt_roles", "--listen", endpoint, "--expect", "recorder")
     simulator = team.start(ProcessSpec("simulator", "simulator", (*sim_args, "--startup-timeout", "60")))
     recorder = team.start(
-        ProcessSpec("record", "quadteam.record", (str(scenario), "--out", str(out), *zenoh_flags))
+        ProcessSpec("record", "quadteam.recording.record", (str(scenario), "--out", str(out), *zenoh_flags))
     )
     # three identical replicas for two robots, started together so that they race for the same ids
     agents = [

@@ -19,9 +19,9 @@ from protocol.json_schema import json_schema
 from protocol.keys import Keys
 from protocol.messages import MESSAGE_TYPES, ObjectState
 from protocol.session import SessionOptions, open_session
-from quadteam.export import export_log
-from quadteam.launcher import free_tcp_port
-from quadteam.recorder import Recorder, read_records
+from quadteam.recording.export import export_log
+from quadteam.recording.recorder import Recorder, read_records
+from quadteam.team.launcher import free_tcp_port
 
 from foxglove_decode import as_dict, decoder
 from messages_examples import EXAMPLES

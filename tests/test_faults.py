@@ -27,9 +27,9 @@ from protocol.messages import (
 )
 from protocol.scenario import load_scenario
 from protocol.session import open_session
-from quadteam.launcher import Launched, ProcessSpec
-from quadteam.metrics import compute_metrics
-from quadteam.recorder import Recorder, read_records
+from quadteam.recording.recorder import Recorder, read_records
+from quadteam.report.metrics import compute_metrics
+from quadteam.team.launcher import Launched, ProcessSpec
 
 from detection import record_detection
 from driver import TeamRun
@@ -345,7 +345,7 @@ def test_a_recorder_killed_mid_run_keeps_its_log_up_to_the_kill_and_the_run_goes
     _coordinator(team, scenario)
     team.agent("r1", "--start=-1.3,0,0")
     args = (str(scenario), "--out", str(out), "--connect", team.endpoint, "--namespace", team.namespace)
-    recorder = team.team.start(ProcessSpec("record", "quadteam.record", args))
+    recorder = team.team.start(ProcessSpec("record", "quadteam.recording.record", args))
     log = out / "run.mcap"
     deadline = time.monotonic() + 120.0
     while not (log.exists() and log.stat().st_size > 200_000):  # well into the run

@@ -10,9 +10,9 @@ import pytest
 
 from protocol.messages import CoordinatorLog
 from protocol.scenario import load_scenario
-from quadteam.findings import EXPERIMENTS, check_terrain_transition
-from quadteam.phases import Phase, force_limited_fraction
-from quadteam.runlog import RunLog
+from quadteam.recording.runlog import RunLog
+from quadteam.report.findings import EXPERIMENTS, check_terrain_transition
+from quadteam.report.phases import Phase, force_limited_fraction
 
 from messages_examples import EXAMPLES
 

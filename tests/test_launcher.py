@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from quadteam.launcher import PORT_FLOOR, _ephemeral_range, free_tcp_port
+from quadteam.team.launcher import PORT_FLOOR, _ephemeral_range, free_tcp_port
 
 from worlds import write_scenario
 

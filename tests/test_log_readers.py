@@ -10,8 +10,8 @@ import pytest
 
 from protocol.messages import WorldTick
 from quadteam.cli import main
-from quadteam.recorder import LogError, read_records
-from quadteam.runlog import read_run_log
+from quadteam.recording.recorder import LogError, read_records
+from quadteam.recording.runlog import read_run_log
 
 from worlds import ticks, write_log, write_scenario
 

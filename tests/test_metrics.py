@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from quadteam.metrics import RunMetrics
+from quadteam.report.metrics import RunMetrics
 
 CLEAN = RunMetrics(
     scenario="test", seed=0, sim_time_s=5.0, wall_time_s=9.0, real_time_factor=0.55, position_rmse_m=0.05,

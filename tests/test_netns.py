@@ -163,7 +163,9 @@ def test_team_in_three_namespaces_runs_through_the_router(hosts: Hosts, tmp_path
     _wait_for_log(hosts.log_dir / "router.log", "listening on", router)  # a client gives up on no router
     out = tmp_path / "results"
     local = ("--mode", "client", "--connect", "tcp/127.0.0.1:7447", *namespace)
-    recorder = hosts.start(router_ns, "record", "quadteam.record", str(scenario), "--out", str(out), *local)
+    recorder = hosts.start(
+        router_ns, "record", "quadteam.recording.record", str(scenario), "--out", str(out), *local
+    )
     sim_flags = ("--mode", "client", "--connect", f"tcp/{SIM_LINK[0]}:7447", *namespace)
     simulator = hosts.start(
         sim_ns, "simulator", "simulator", str(scenario), "--expect", "recorder", *sim_flags
@@ -206,7 +208,9 @@ def test_a_partition_between_hosts_drops_the_agent_and_it_comes_back_when_the_li
     _wait_for_log(hosts.log_dir / "router.log", "listening on", router)
     out = tmp_path / "results"
     local = ("--mode", "client", "--connect", "tcp/127.0.0.1:7447", *namespace)
-    recorder = hosts.start(router_ns, "record", "quadteam.record", str(scenario), "--out", str(out), *local)
+    recorder = hosts.start(
+        router_ns, "record", "quadteam.recording.record", str(scenario), "--out", str(out), *local
+    )
     sim_flags = ("--mode", "client", "--connect", f"tcp/{SIM_LINK[0]}:7447", *namespace)
     simulator = hosts.start(sim_ns, "simulator", "simulator", str(scenario), "--expect", "recorder",
                             "--deadline", "0.25", "--max-misses", "2", *sim_flags)  # fmt: skip

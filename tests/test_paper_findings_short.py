@@ -2,8 +2,8 @@
 
 Each test runs the team's processes (simulator, coordinator, agents, recorder) on a scenario of
 ``scenarios/ci/`` (a shorter version of the built-in experiment) and asserts every claim that
-:mod:`quadteam.findings` states for it, no robot falling included. ``scripts/reproduce.py`` runs the full
-experiments.
+:mod:`quadteam.report.findings` states for it, no robot falling included. ``scripts/reproduce.py`` runs the
+full experiments.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ import pytest
 
 import scenarios
 from protocol.scenario import load_scenario
-from quadteam.compare import Variation, run_comparison
-from quadteam.findings import EXPERIMENTS, Finding
-from quadteam.run import RunOptions
+from quadteam.report.compare import Variation, run_comparison
+from quadteam.report.findings import EXPERIMENTS, Finding
+from quadteam.team.run import RunOptions
 
 pytestmark = pytest.mark.system
 

@@ -11,12 +11,12 @@ import pytest
 from protocol.messages import ObjectState, WorldEvent
 from protocol.scenario import load_scenario
 from quadteam.cli import main
-from quadteam.compare import Variation, variants
-from quadteam.metrics import TrackingSeries
-from quadteam.phases import join_phases, terrain_phases
-from quadteam.report import PLOTS, write_report
-from quadteam.run import Progress, RunOptions, run_scenario
-from quadteam.runlog import RunLog
+from quadteam.recording.runlog import RunLog
+from quadteam.report.compare import Variation, variants
+from quadteam.report.metrics import TrackingSeries
+from quadteam.report.phases import join_phases, terrain_phases
+from quadteam.report.summary import PLOTS, write_report
+from quadteam.team.run import Progress, RunOptions, run_scenario
 
 from worlds import ticks, write_log, write_scenario
 

@@ -9,7 +9,7 @@ import pytest
 
 from protocol.messages import WorldEvent
 from protocol.session import SessionOptions
-from quadteam.launcher import Launched, ProcessSpec, Team, free_tcp_port
+from quadteam.team.launcher import Launched, ProcessSpec, Team, free_tcp_port
 
 from routed import run_pusher_through, wait_for_log
 

@@ -15,7 +15,7 @@ from protocol.auth import PASSWORD_FILE_ENV, USER_ENV, Credentials, RouterSecuri
 from protocol.errors import FieldError
 from protocol.messages import WorldEvent
 from protocol.session import SessionOptions, open_session
-from quadteam.launcher import ProcessSpec, Team, free_tcp_port
+from quadteam.team.launcher import ProcessSpec, Team, free_tcp_port
 
 from routed import run_pusher_through, team_logs, wait_for_log
 

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from quadteam.cli import main
-from quadteam.runs import list_runs, point_latest
+from quadteam.report.runs import list_runs, point_latest
 
 
 def _run(root: Path, name: str, modified_s: float, **metrics: object) -> Path:

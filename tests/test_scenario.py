@@ -599,7 +599,7 @@ def test_two_robots_whose_bodies_overlap_at_their_starts_are_an_error_naming_the
 
 def test_every_built_in_scenario_passes_the_checks_for_the_kinds_it_is_run_with() -> None:
     from protocol.scenario import check_team_fits
-    from quadteam.kinds import KIND_SPECS, Kind
+    from quadteam.team.kinds import KIND_SPECS, Kind
 
     for path in sorted(Path(scenarios.__file__).parent.rglob("*.toml")):
         scenario = load_scenario(path)

@@ -1,4 +1,4 @@
-"""The soak benchmark (quadteam/soak.py): its pure parts, and a short soak of real processes.
+"""The soak benchmark (quadteam/bench/soak.py): its pure parts, and a short soak of real processes.
 
 The short soak is 40 s of simulated time with a robot joining and one leaving every 8 s (by SIGTERM, SIGKILL
 and its own scheduled leave), pushers; it asserts what the 10-minute one does, with generous memory bounds
@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from protocol.scenario import load_scenario
-from quadteam.soak import (
+from quadteam.bench.soak import (
     HARNESS,
     MemorySample,
     SoakOptions,

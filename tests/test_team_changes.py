@@ -13,9 +13,9 @@ import pytest
 from protocol.messages import ObjectState, WorldTick
 from protocol.scenario import load_scenario
 from protocol.session import open_session
-from quadteam.launcher import ProcessSpec
-from quadteam.metrics import compute_metrics
-from quadteam.recorder import Recorder, read_records
+from quadteam.recording.recorder import Recorder, read_records
+from quadteam.report.metrics import compute_metrics
+from quadteam.team.launcher import ProcessSpec
 
 from detection import record_detection
 from driver import TeamRun

@@ -21,7 +21,7 @@ from protocol.command_mac import CommandKey
 from protocol.geometry import face
 from protocol.messages import Allocation, ObjectState, RobotAllocation, WorldEvent
 from protocol.session import reliable_publisher
-from quadteam.recorder import read_records
+from quadteam.recording.recorder import read_records
 
 from detection import record_detection
 from driver import Driver, TeamRun

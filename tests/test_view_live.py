@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from quadteam.launcher import ProcessSpec, Team, free_tcp_port
+from quadteam.team.launcher import ProcessSpec, Team, free_tcp_port
 
 from foxglove_decode import as_dict, decoder
 from routed import team_logs, wait_for_log

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from protocol.scenario import RobotSpec, Scenario, load_scenario
-from quadteam.kinds import kind_spec
-from quadteam.run import RunOptions, run_scenario
+from quadteam.team.kinds import kind_spec
+from quadteam.team.run import RunOptions, run_scenario
 from scenarios.box_world import box_world, write_world
 
 

@@ -40,7 +40,7 @@ from protocol.messages import (
 from protocol.process import on_stop_signal
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from quadteam.bench.stats import Percentiles
-from quadteam.launcher import free_tcp_port
+from quadteam.team.launcher import free_tcp_port
 
 NAMESPACE = "quadteam_bench"
 ROBOT = "r1"

@@ -21,7 +21,7 @@ from protocol.messages import ObjectState
 from protocol.process import Parser, number
 from protocol.scenario import load_scenario
 from protocol.trajectory import Trajectory
-from quadteam.recorder import LogError, read_records
+from quadteam.recording.recorder import LogError, read_records
 from quadteam.view.mirror import MujocoMirror
 from robot_agent.kinds import mjcf_by_kind
 from simulator.video import VideoConfig, add_ghost, frame_team

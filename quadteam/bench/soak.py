@@ -1,7 +1,7 @@
 """Soak benchmark: a long lockstep run in which robots join and leave, watching memory and the loss counters.
 
-``scripts/soak.py`` (and ``python -m quadteam.soak``) runs it. The team: the simulator, the coordinator, one
-permanent robot (r1), and a second slot that changes hands every ``period_s`` of simulated time. At each
+``scripts/soak.py`` (and ``python -m quadteam.bench.soak``) runs it. The team: the simulator, the coordinator,
+one permanent robot (r1), and a second slot that changes hands every ``period_s`` of simulated time. At each
 multiple of the period the robot in the slot leaves and a new one joins:
 
 - the new robot's agent *process* is started mid-run, ``lead_s`` of simulated time before its join, and
@@ -46,9 +46,9 @@ from protocol.messages import EventKind, Message, ObjectState, ProcessStats, Wor
 from protocol.process import on_stop_signal, plain_text, setup_logging
 from protocol.scenario import RobotSpec, Scenario, load_scenario
 from protocol.session import SessionOptions, open_session
-from quadteam.launcher import Launched, Team, free_tcp_port
-from quadteam.run import ROBOT_KINDS, RunOptions, agent_process, team_processes
-from quadteam.supervision import Supervisor
+from quadteam.team.launcher import Launched, Team, free_tcp_port
+from quadteam.team.run import ROBOT_KINDS, RunOptions, agent_process, team_processes
+from quadteam.team.supervision import Supervisor
 from scenarios.box_world import box_world, write_world
 from simulator.simulation import DEFAULT_CONTROL_PERIOD_S
 

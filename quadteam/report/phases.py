@@ -24,8 +24,8 @@ import numpy as np
 from protocol.errors import FieldError
 from protocol.messages import EventKind
 from protocol.scenario import Scenario
-from quadteam.metrics import TrackingSeries
-from quadteam.runlog import RunLog
+from quadteam.recording.runlog import RunLog
+from quadteam.report.metrics import TrackingSeries
 
 JOIN_WINDOW_S = 5.0
 OUT_OF_REACH_TOLERANCE = 0.1

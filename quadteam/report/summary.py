@@ -3,10 +3,10 @@
 The folder holds ``run.mcap`` (everything that crossed the wire) and ``scenario.toml`` (the scenario's text,
 written by ``quadteam run`` for files and built-ins alike). ``write_report`` reads both and writes:
 
-- ``metrics.json``: the run's metrics plus ``phases`` (see :mod:`quadteam.phases`) and the ``variant``
+- ``metrics.json``: the run's metrics plus ``phases`` (see :mod:`quadteam.report.phases`) and the ``variant``
   (controller, allocator, robot kind) read from the log;
 - ``summary.md``: the same figures as tables, with the plots embedded;
-- ``path.png``, ``errors.png``, ``allocation.png``, ``estimates.png`` (see :mod:`quadteam.plots`).
+- ``path.png``, ``errors.png``, ``allocation.png``, ``estimates.png`` (see :mod:`quadteam.report.plots`).
 """
 
 from __future__ import annotations
@@ -19,9 +19,10 @@ from typing import Any
 
 from protocol.messages import EventKind
 from protocol.scenario import Scenario, effective_scenario_text, load_scenario
-from quadteam.metrics import RunMetrics, TrackingSeries, compute_metrics, write_json
-from quadteam.phases import Phase, run_phases
-from quadteam.plots import (
+from quadteam.recording.runlog import RunLog, read_run_log
+from quadteam.report.metrics import RunMetrics, TrackingSeries, compute_metrics, write_json
+from quadteam.report.phases import Phase, run_phases
+from quadteam.report.plots import (
     Marker,
     event_markers,
     plot_allocation,
@@ -29,7 +30,6 @@ from quadteam.plots import (
     plot_estimates,
     plot_path,
 )
-from quadteam.runlog import RunLog, read_run_log
 
 LOG_NAME = "run.mcap"
 SCENARIO_NAME = "scenario.toml"

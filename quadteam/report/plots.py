@@ -22,9 +22,9 @@ from matplotlib.patches import Polygon, Rectangle
 from coordinator.object_model import N_PSI, N_THETA
 from protocol.messages import EventKind
 from protocol.scenario import Scenario
-from quadteam.metrics import TrackingSeries
-from quadteam.phases import Phase
-from quadteam.runlog import RunLog
+from quadteam.recording.runlog import RunLog
+from quadteam.report.metrics import TrackingSeries
+from quadteam.report.phases import Phase
 
 DPI = 110
 GRAVITY = 9.81

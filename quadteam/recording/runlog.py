@@ -25,8 +25,8 @@ from protocol.messages import (
 )
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
-from quadteam.metrics import TrackingSeries, tracking_series
-from quadteam.recorder import Record, read_records
+from quadteam.recording.recorder import Record, read_records
+from quadteam.report.metrics import TrackingSeries, tracking_series
 
 # Robot states come at 500 Hz per robot; the terrain under a robot's feet does not need more than 50 Hz.
 ROBOT_STATE_DECIMATION = 10

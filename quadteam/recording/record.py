@@ -25,8 +25,8 @@ from protocol.messages import EventKind, Message, WorldEvent
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import Scenario, effective_scenario_text, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
-from quadteam.metrics import compute_metrics, write_json
-from quadteam.recorder import LogError, Recorder, read_records
+from quadteam.recording.recorder import LogError, Recorder, read_records
+from quadteam.report.metrics import compute_metrics, write_json
 
 log = logging.getLogger("record")
 

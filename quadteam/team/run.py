@@ -3,7 +3,7 @@
 Processes: one simulator, one agent per scenario robot (agents that join later are started at once and ask to
 be spawned at their ``join_at``). The launcher records the namespace to ``DIR/run.mcap``, keeps the scenario's
 text in ``DIR/scenario.toml`` and writes the report (``metrics.json``, ``summary.md``, plots: see
-:mod:`quadteam.report`); each process's stderr goes to ``DIR/logs/<name>.log``.
+:mod:`quadteam.report.summary`); each process's stderr goes to ``DIR/logs/<name>.log``.
 """
 
 from __future__ import annotations
@@ -24,13 +24,13 @@ from protocol.messages import Message, ObjectState
 from protocol.scenario import RobotSpec, Scenario, check_team_fits, push_direction_warnings
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
-from quadteam.kinds import kind_spec
-from quadteam.launcher import ProcessSpec, Team, free_tcp_port
-from quadteam.metrics import RunMetrics
-from quadteam.recorder import Recorder
-from quadteam.report import save_scenario_text, write_report
-from quadteam.runs import point_latest
-from quadteam.supervision import Supervisor
+from quadteam.recording.recorder import Recorder
+from quadteam.report.metrics import RunMetrics
+from quadteam.report.runs import point_latest
+from quadteam.report.summary import save_scenario_text, write_report
+from quadteam.team.kinds import kind_spec
+from quadteam.team.launcher import ProcessSpec, Team, free_tcp_port
+from quadteam.team.supervision import Supervisor
 from scenarios import builtin_path
 
 log = logging.getLogger("quadteam")

@@ -1,7 +1,7 @@
 """``quadteam sweep``: run the random scenarios of seeds S to S+N-1 and report how many the team got right.
 
 Each seed's scenario comes from :mod:`scenarios.generator` (``DIR/scenarios/seed-<N>.toml``) and runs with
-:func:`quadteam.run.run_scenario` into ``DIR/seed-<N>/`` (a full run report), one after the other. Then:
+:func:`quadteam.team.run.run_scenario` into ``DIR/seed-<N>/`` (a full run report), one after the other. Then:
 
 - ``DIR/sweep.json``: ``success_rate``, ``median_final_position_error_m`` and ``scenarios``, one entry per
   seed (see :class:`SweepEntry`); strict JSON, a missing number is null;
@@ -30,9 +30,9 @@ from typing import Any
 
 from protocol.errors import FieldError
 from protocol.scenario import GRAVITY_MPS2, Scenario
-from quadteam.kinds import Kind, kind_spec
-from quadteam.run import RunFailed, RunOptions, run_scenario
-from quadteam.runlog import RunLog, read_run_log
+from quadteam.recording.runlog import RunLog, read_run_log
+from quadteam.team.kinds import Kind, kind_spec
+from quadteam.team.run import RunFailed, RunOptions, run_scenario
 from scenarios.generator import random_scenario
 
 SUCCESS_ERROR_M: dict[Kind, float] = {Kind.PUSHER: 0.10, Kind.A1: 0.15}

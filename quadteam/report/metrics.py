@@ -26,7 +26,7 @@ from protocol.messages import (
 )
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
-from quadteam.recorder import Record
+from quadteam.recording.recorder import Record
 
 
 def strict_json(value: Any) -> Any:

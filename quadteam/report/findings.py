@@ -11,8 +11,8 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from quadteam.phases import Phase, object_mu
-from quadteam.report import Report
+from quadteam.report.phases import Phase, object_mu
+from quadteam.report.summary import Report
 
 
 @dataclass(frozen=True, slots=True)
@@ -27,7 +27,7 @@ class Finding:
 LIMITED_BEFORE_JOIN = 0.5
 """heavy_join: the two robots count as force-limited before the join when they were allocated their force
 limit with the asked wrench still out of reach in at least this fraction of the coordinator's ticks of the 5 s
-before it (see :func:`quadteam.phases.force_limited_fraction`)"""
+before it (see :func:`quadteam.report.phases.force_limited_fraction`)"""
 RECOVERED_FRACTION = 0.5
 """terrain_transition: recovered means the final error is at most this fraction of the peak error on grass"""
 MIN_PHASE_S = 0.5

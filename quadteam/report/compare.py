@@ -1,7 +1,8 @@
 """``quadteam compare``: run variants of one scenario and report them side by side.
 
 ``--vary NAME=V1,V2`` (repeatable; several give every combination) names a run option and its values. Each
-variant runs with :func:`quadteam.run.run_scenario` into ``DIR/<variant>/`` (a full run report of its own);
+variant runs with :func:`quadteam.team.run.run_scenario` into ``DIR/<variant>/`` (a full run report of its
+own);
 ``DIR/summary.md`` then holds one table with a column per variant, and ``DIR/errors.png`` and
 ``DIR/paths.png`` overlay the variants' tracking errors and paths.
 """
@@ -16,10 +17,10 @@ from pathlib import Path
 
 from protocol.errors import FieldError
 from protocol.scenario import Scenario
-from quadteam.metrics import write_json
-from quadteam.plots import plot_compare_errors, plot_compare_paths
-from quadteam.report import Report, metrics_rows, write_report
-from quadteam.run import RunOptions, run_scenario
+from quadteam.report.metrics import write_json
+from quadteam.report.plots import plot_compare_errors, plot_compare_paths
+from quadteam.report.summary import Report, metrics_rows, write_report
+from quadteam.team.run import RunOptions, run_scenario
 
 # the run options a comparison may vary, and how each value is parsed
 VARIABLE: dict[str, Callable[[str], object]] = {

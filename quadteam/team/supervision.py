@@ -11,8 +11,8 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadteam.launcher import Launched, Team
-from quadteam.metrics import write_json
+from quadteam.report.metrics import write_json
+from quadteam.team.launcher import Launched, Team
 
 log = logging.getLogger("quadteam")
 

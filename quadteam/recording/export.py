@@ -29,7 +29,7 @@ from mcap.writer import Writer
 from protocol.errors import DecodeError
 from protocol.json_schema import json_schema
 from protocol.scenario import Scenario
-from quadteam.recorder import read_records
+from quadteam.recording.recorder import read_records
 
 SCENE_RATE_HZ = 30.0
 

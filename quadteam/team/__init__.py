@@ -1,0 +1,1 @@
+"""Launching a team of processes, supervising it and running a scenario with it."""
