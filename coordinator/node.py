@@ -3,7 +3,8 @@
 Every ``decimation`` control ticks it plans, then answers the simulator's barrier (StepDone), naming the tick
 it answers next so that the barrier does not wait for it in between. To plan it takes the object's state of
 that step and the reports (AgentStatus) the robots in the barrier gave at the previous step, waiting for them
-so the run stays deterministic, then publishes the allocation and its log.
+so the run stays deterministic. It publishes the allocation, answers, and only then publishes the plan's log,
+which nobody in the run waits for.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID
 from protocol.messages import (
     AgentStatus,
+    CoordinatorLog,
     EventKind,
     ObjectState,
     StepDone,
@@ -31,6 +33,7 @@ from protocol.messages import (
 from protocol.participant import Participant, ParticipantExit
 from protocol.scenario import Task
 from protocol.session import SessionOptions
+from protocol.tick_trace import Phase, mark
 from protocol.trajectory import Trajectory
 
 log = logging.getLogger("coordinator")
@@ -175,6 +178,7 @@ class CoordinatorNode:
         allocation_step = -1
         answer_from = 0  # the next tick to answer: the first one seen, then only the planning ticks
         previous_robots: tuple[str, ...] = ()
+        plan_log: CoordinatorLog | None = None
         while not self._stop:
             tick = self._next_tick(backlog=2 * decimation)
             if self._end is not None:
@@ -203,8 +207,9 @@ class CoordinatorNode:
                         self.counters["held_allocations"] += 1
                         log.warning("step %d: the QP ended %s; the last allocation is held", tick.step,
                                     plan.log.status)  # fmt: skip
+                    mark(Phase.PLANNED, tick.step)
                     self._pub_allocation.put(encode(plan.allocation))
-                    self._pub_log.put(encode(plan.log))
+                    plan_log = plan.log
                     allocation_step = tick.step
             previous_robots = tick.robots
             with self._cond:
@@ -215,6 +220,10 @@ class CoordinatorNode:
                 done = StepDone(participant_id=PARTICIPANT_ID, step=tick.step,
                                 allocation_step=allocation_step, next_step=answer_from)  # fmt: skip
                 self._pub_done.put(encode(done))
+                mark(Phase.ANSWERED, tick.step)
+            if plan_log is not None:  # after the answer: only the recording reads it, nobody waits for it
+                self._pub_log.put(encode(plan_log))
+                plan_log = None
 
     def _next_tick(self, backlog: int) -> WorldTick | None:
         """The next queued tick, in order (None: woken up to stop).

@@ -33,6 +33,7 @@ from protocol.messages import (
 )
 from protocol.participant import Participant, ParticipantExit
 from protocol.session import SessionOptions
+from protocol.tick_trace import Phase, mark
 from robot_agent.kinds import robot_kind
 from robot_agent.safety import AllocationGate, SafetyConfig
 
@@ -275,6 +276,7 @@ class AgentNode:
                 raise AgentExit(f"the simulator removed robot {self.config.robot_id!r}: {self._removed}")
             if tick is None or tick.step < reply.step:
                 continue
+            mark(Phase.AGENT_TICK, tick.step)
             self._robots_seen.update(tick.robots)
             if self.config.leave_at_s is not None and tick.sim_time_s >= self.config.leave_at_s - 1e-9:
                 log.info("leaving the team at %.3f s as scheduled", tick.sim_time_s)
@@ -298,7 +300,9 @@ class AgentNode:
             if team_allocation is not None:
                 self._check_robots(team_allocation)
             allocation = team_allocation.for_robot(self.config.robot_id) if team_allocation else None
+            mark(Phase.AGENT_INPUTS, tick.step)
             decision = behaviour.update(state, obj, allocation, info.control_period_s)
+            mark(Phase.AGENT_DECIDED, tick.step)
             rid = self.config.robot_id
             # the command first: the simulator waits for it, while the status is read at the next plan
             self._pub_cmd.put(encode(key.sign(
@@ -310,6 +314,7 @@ class AgentNode:
                 fallen=decision.fallen, face=self.config.face,
                 nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n,
                 push_force_n=decision.push_force_n, width_m=kind.width_m)))  # fmt: skip
+            mark(Phase.AGENT_SENT, tick.step)
 
     def _newest_tick(self) -> WorldTick | None:
         """The newest queued tick, skipping older ones; None when woken up with no tick.

@@ -35,6 +35,7 @@ from protocol.messages import (
 )
 from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session, reliable_publisher
+from protocol.tick_trace import Phase, mark
 from simulator.barrier import Barrier, readmissible
 from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
@@ -198,6 +199,7 @@ class SimulatorNode:
 
     def _on_command_received(self, item: tuple[RobotCommand, float]) -> None:
         payload, received = item
+        mark(Phase.COMMAND, payload.step)
         if (published := self._tick_times.get(payload.step)) is not None:
             self._latencies_s.add(received - published)
         if payload.robot_id in self.sim.departed and payload.robot_id not in self.sim.robots:
@@ -438,13 +440,16 @@ class SimulatorNode:
             self._drain(0.0)
             self._wait_scheduled_joins()
             self._spawn_due()
+            mark(Phase.PUBLISH, self.sim.step)
             self._publish_states()
+            mark(Phase.PUBLISHED, self.sim.step)
             if self.config.realtime:
                 target = wall_start + (self.sim.step + 1) * self.sim.control_period_s
                 while (remaining := target - time.monotonic()) > 0:
                     self._drain(remaining)
             else:
                 self._wait_barrier()
+                mark(Phase.STEP, self.sim.step)
             for load in self.sim.advance():
                 self._event(EventKind.LOAD_DROPPED, load.name, load.describe())
             if self.on_tick is not None:

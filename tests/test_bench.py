@@ -10,11 +10,13 @@ from pathlib import Path
 import pytest
 
 from protocol.scenario import check_team_fits
+from protocol.tick_trace import Phase
 from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, bench_scenario
 from quadteam.bench.pingpong import measure
 from quadteam.bench.stats import Percentiles
 from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
+from quadteam.bench.tick_trace import TickPhases
 from quadteam.team.kinds import kind_spec
 
 
@@ -87,13 +89,15 @@ def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -
     from quadteam.bench.mpc import run_mpc_bench
 
     runs = (BenchResult("a1", 1, 0.5, 1.0, 250.0, 0.5, 0),)
-    write_outputs(SuiteResult(_figures(), runs, run_mpc_bench(0.1)), tmp_path)
+    phases = {"plain": TickPhases(40, {Phase.PUBLISH: 0.0, Phase.AGENT_DECIDED: 1.25}, 2.5)}
+    write_outputs(SuiteResult(_figures(), runs, run_mpc_bench(0.1), phases), tmp_path)
     figures = json.loads((tmp_path / "bench.json").read_text())
     assert set(figures) == set(_figures())
     md = (tmp_path / "bench.md").read_text()
     assert "| allocation QP, 12 robots | 0.200 / 0.500 |" in md
     assert "| 1 a1 | 0.5 | 1.00 | 250 | 0.50 | 0 |" in md
     assert "MPC update, trot" in md
+    assert "| agent_decided | 1.250 |" in md and "| next tick's sim_publish (the period) | 2.500 |" in md
 
 
 def test_bench_md_says_when_its_figures_come_from_the_quick_cases() -> None:

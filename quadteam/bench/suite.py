@@ -27,6 +27,7 @@ from quadteam.bench.allocation import time_allocation
 from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, bench_scenario, format_results, run_lockstep
 from quadteam.bench.pingpong import measure
+from quadteam.bench.tick_trace import TickPhases, format_tick_phases, traced_run
 
 if TYPE_CHECKING:
     from quadteam.bench.mpc import MpcBench  # MuJoCo and the A1: imported by run_suite when it runs
@@ -75,6 +76,8 @@ class SuiteResult:
     """bench.json: times in ms as {p50, p99}, ratios, real-time factors, the machine"""
     lockstep_runs: tuple[BenchResult, ...]
     mpc: MpcBench
+    tick_phases: dict[str, TickPhases]
+    """one A1's traced lockstep run: each phase's moment in a tick"""
 
 
 def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _: None) -> SuiteResult:
@@ -96,6 +99,8 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
     for kind, n in TEAMS:
         progress(f"lockstep run: {n} {kind}")
         runs[f"{kind}_{n}"] = run_lockstep(kind, n, lengths.team_s, out / f"{kind}_{n}")
+    progress("traced lockstep run: 1 a1 (where a tick's time goes)")
+    _, phases = traced_run("a1", 1, lengths.team_s, out / "a1_1_traced")
     floors = {}
     for kind, n in IN_PROCESS:
         progress(f"in-process run: {n} {kind}")
@@ -118,6 +123,7 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
             name: round(f.real_time_factor / max(runs[name].real_time_factor, 1e-9), 3)
             for name, f in floors.items()
         },
+        "tick_phases_a1_1": {name: p.to_json() for name, p in phases.items()},
         "machine": {
             **machine(),
             "load_before": [round(x, 2) for x in load_before],
@@ -125,7 +131,7 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
             "wall_time_s": round(time.monotonic() - started, 1),
         },
     }
-    return SuiteResult(figures, tuple(runs.values()), mpc)
+    return SuiteResult(figures, tuple(runs.values()), mpc, phases)
 
 
 def write_outputs(result: SuiteResult, out: Path) -> tuple[Path, Path]:
@@ -136,7 +142,14 @@ def write_outputs(result: SuiteResult, out: Path) -> tuple[Path, Path]:
     json_path, md_path = out / "bench.json", out / "bench.md"
     json_path.write_text(json.dumps(result.figures, indent=2) + "\n")
     mpc = "## One A1 in-process (`mpc.py`)\n\n" + format_mpc_bench(result.mpc)
-    md_path.write_text(format_markdown(result.figures, result.lockstep_runs) + "\n\n" + mpc + "\n")
+    phases = (
+        "## Where a lockstep tick's time goes (one A1, traced: `quadteam/bench/tick_trace.py`)\n\n"
+        "Each phase's median moment, ms after the simulator starts building the tick's states.\n\n"
+        + format_tick_phases(result.tick_phases)
+    )
+    md_path.write_text(
+        format_markdown(result.figures, result.lockstep_runs) + "\n\n" + phases + "\n\n" + mpc + "\n"
+    )
     return json_path, md_path
 
 
