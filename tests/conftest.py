@@ -9,7 +9,7 @@ import pytest
 
 from quadteam.team.launcher import Team
 
-# the shared test helpers (messages_examples, driver) live next to the tests
+# the shared test helpers are the package tests/helpers (import helpers.worlds, ...)
 sys.path.insert(0, str(Path(__file__).parent))
 
 

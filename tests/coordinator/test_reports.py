@@ -1,0 +1,57 @@
+"""coordinator.reports: which robot reports a coordinator tick is planned with."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from coordinator.reports import ReportBook
+from protocol.messages import AgentStatus
+
+from helpers.messages_examples import EXAMPLES
+
+BASE: AgentStatus = EXAMPLES["agent_status"]  # type: ignore[assignment]
+
+
+def _status(robot_id: str, step: int) -> AgentStatus:
+    return dataclasses.replace(BASE, robot_id=robot_id, step=step)
+
+
+def test_a_tick_waits_for_the_previous_steps_report_of_every_robot_it_lists() -> None:
+    book = ReportBook(max_age_steps=50)
+    book.add(_status("r1", 99))
+    assert not book.ready(100, ("r1", "r2"))
+    book.add(_status("r2", 99))
+    assert book.ready(100, ("r1", "r2"))
+    selection = book.select(100, ("r1", "r2"))
+    assert [(s.robot_id, s.step) for s in selection.reports] == [("r1", 99), ("r2", 99)]
+    assert selection.older_used == 0 and selection.missing == ()
+
+
+def test_a_late_or_unlisted_robot_is_planned_with_its_newest_report_while_it_is_young_enough() -> None:
+    book = ReportBook(max_age_steps=50)
+    book.listed(90, ("r1", "r2"))
+    book.add(_status("r1", 99))
+    book.add(_status("r2", 80))  # late: its report of step 99 never came
+    book.add(_status("r3", 70))  # listed by no tick
+    selection = book.select(100, ("r1", "r2"))
+    assert [(s.robot_id, s.step) for s in selection.reports] == [("r1", 99), ("r2", 80)]
+    assert selection.older_used == 1 and selection.missing == ("r2",)
+    book.listed(100, ("r1",))  # r2 dropped from the barrier: still planned for, while its report is fresh
+    assert [s.robot_id for s in book.select(120, ("r1",)).reports] == ["r1", "r2"]
+    assert [s.robot_id for s in book.select(140, ("r1",)).reports] == ["r1"]  # r2's (step 80) is too old
+
+
+def test_a_robot_that_left_is_never_planned_for_again() -> None:
+    book = ReportBook(max_age_steps=50)
+    book.listed(99, ("r1",))
+    book.add(_status("r1", 98))
+    book.left("r1")
+    assert book.select(100, ()).reports == ()
+
+
+def test_reports_no_later_tick_needs_are_forgotten_but_each_robots_newest_is_kept() -> None:
+    book = ReportBook(max_age_steps=50)
+    for step in range(90, 100):
+        book.add(_status("r1", step))
+    book.select(100, ("r1",))
+    assert not book.has("r1", 97) and book.has("r1", 98) is False and book.has("r1", 99)

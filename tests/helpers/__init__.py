@@ -1,0 +1,1 @@
+"""What the tests share: small worlds and logs, message examples, in-process loops, drivers."""
