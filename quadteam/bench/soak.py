@@ -502,30 +502,28 @@ class Soak:
                 self.agents["r1"] = launched
         simulator = self.team.processes[0]
         supervisor = Supervisor(self.team)
-        failure: str | None = None
         wall0 = time.monotonic()
         observer = Observer(
             SessionOptions(connect=(self.endpoint,), namespace=options.namespace), self._on_tick
         )
+        next_sample = 0.0
+
+        def between_checks() -> None:
+            """Start each visiting agent ``lead_s`` before its join; sample the processes' memory."""
+            nonlocal next_sample
+            now_s = observer.now()
+            for visit in self.visits:
+                if visit.robot_id not in self.agents and now_s >= visit.join_at_s - options.lead_s:
+                    spec = agent_process(self._robot(visit.robot_id), self.run_options, self.endpoint)
+                    with self._lock:
+                        self.agents[visit.robot_id] = self.team.start(spec)
+                    log.info("%s: agent process started at %.3f s", visit.robot_id, now_s)
+            if time.monotonic() >= next_sample:
+                self._sample(now_s)
+                next_sample = time.monotonic() + options.sample_period_s
+
         try:
-            next_sample = 0.0
-            while simulator.popen.poll() is None and not self._stop.is_set():
-                if (bad := supervisor.fatal()) is not None:
-                    failure = supervisor.failure(bad)
-                    break
-                now_s = observer.now()
-                for visit in self.visits:
-                    if visit.robot_id not in self.agents and now_s >= visit.join_at_s - options.lead_s:
-                        spec = agent_process(self._robot(visit.robot_id), self.run_options, self.endpoint)
-                        with self._lock:
-                            self.agents[visit.robot_id] = self.team.start(spec)
-                        log.info("%s: agent process started at %.3f s", visit.robot_id, now_s)
-                if time.monotonic() >= next_sample:
-                    self._sample(now_s)
-                    next_sample = time.monotonic() + options.sample_period_s
-                time.sleep(0.05)
-            if failure is None and simulator.popen.returncode not in (None, 0):
-                failure = supervisor.failure(simulator)
+            failure = supervisor.watch(simulator, between_checks, self._stop.is_set, period_s=0.05)
             for p in self.team.processes[1:]:  # the others end on their own when the run ends
                 self.team.wait(p, timeout_s=15.0)
             supervisor.fatal()

@@ -204,17 +204,9 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     recorder = Recorder(session, keys, out / "run.mcap", progress.on_message, watched=("object/state",))
     token = session.liveliness().declare_token(keys.observer_alive(RECORDER_ID))
     wall0 = time.monotonic()
-    failure: str | None = None
     supervisor = Supervisor(team)
     try:
-        while simulator.popen.poll() is None:
-            if (bad := supervisor.fatal()) is not None:
-                failure = supervisor.failure(bad)
-                break
-            progress.show()
-            time.sleep(0.1)
-        if failure is None and simulator.popen.returncode != 0:
-            failure = supervisor.failure(simulator)  # the others exit because it went: not news
+        failure = supervisor.watch(simulator, progress.show)
         if failure is None:
             for p in team.processes[1:]:  # agents end on their own when the run ends; the view is stopped
                 if p.spec.name != "view":

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import logging
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,6 +50,26 @@ class Supervisor:
                 log.warning(
                     "%s exited with code %d; the run goes on without it:\n%s", p.spec.name, code, p.tail(4)
                 )
+        return None
+
+    def watch(
+        self,
+        simulator: Launched,
+        every: Callable[[], None],
+        stopped: Callable[[], bool] = lambda: False,
+        period_s: float = 0.1,
+    ) -> str | None:
+        """Watch the run until the simulator exits or ``stopped()``, calling ``every`` each ``period_s``.
+
+        Returns what fails the run (an essential process died, or the simulator exited non-zero), or None.
+        """
+        while simulator.popen.poll() is None and not stopped():
+            if (bad := self.fatal()) is not None:
+                return self.failure(bad)
+            every()
+            time.sleep(period_s)
+        if simulator.popen.returncode not in (None, 0):
+            return self.failure(simulator)  # the others exit because it went: not news
         return None
 
     def failure(self, launched: Launched) -> str:
