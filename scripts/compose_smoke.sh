@@ -50,38 +50,19 @@ trap cleanup EXIT
 
 for _ in $(seq 50); do [ -S "$work/podman.sock" ] && break; sleep 0.1; done
 
-# two robots, 2 s of simulated time: r1 pushes from -x, r2 from -y
-cat >"$work/scenarios/smoke.toml" <<'TOML'
-name = "compose_smoke"
-duration = 2.0
-seed = 0
-[object]
-shape = "box"
-size = [0.8, 0.6, 0.4]
-mass = 4.0
-com_offset = [0.0, 0.0]
-reference_point = [0.0, 0.0]
-initial_pose = [0.0, 0.0, 0.0]
-[[terrain]]
-friction = 0.3
-region = [-20.0, 20.0, -20.0, 20.0]
-[trajectory]
-kind = "line"
-points = [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]
-times = [0.0, 2.0]
-[[robot]]
-id = "r1"
-face = "-x"
-offset = 0.0
-start = [-1.3, 0.0, 0.0]
-join_at = 0.0
-[[robot]]
-id = "r2"
-face = "-y"
-offset = 0.0
-start = [0.0, -1.3, 1.5708]
-join_at = 0.0
-TOML
+# two robots, 2 s of simulated time: r1 pushes from -x, r2 from -y (built by scenarios/box_world.py, with the
+# Python that has the packages: $PYTHON, or python3 with the repository on its path)
+PYTHONPATH="$repo${PYTHONPATH:+:$PYTHONPATH}" "${PYTHON:-python3}" - "$work/scenarios/smoke.toml" <<'PY'
+import sys
+from pathlib import Path
+
+from protocol.scenario import RobotSpec
+from scenarios.box_world import box_world, write_world
+
+robots = [RobotSpec(id="r1", face="-x", offset_m=0.0, start=(-1.3, 0.0, 0.0), join_at_s=0.0),
+          RobotSpec(id="r2", face="-y", offset_m=0.0, start=(0.0, -1.3, 1.5708), join_at_s=0.0)]
+write_world(box_world("compose_smoke", 2.0, robots, path_x_m=0.5), Path(sys.argv[1]))
+PY
 
 t0=$(seconds)
 compose build

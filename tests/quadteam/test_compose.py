@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -33,7 +34,7 @@ def test_compose_runs_a_two_robot_scenario_with_podman(tmp_path: Path) -> None:
         pytest.skip(f"not installed: {', '.join(missing)} (Debian: apt-get install {' '.join(SMOKE_TOOLS)})")
     result = subprocess.run(
         ["bash", str(REPO / "scripts" / "compose_smoke.sh"), str(tmp_path)],
-        capture_output=True, text=True, timeout=1200,
+        capture_output=True, text=True, timeout=1200, env={**os.environ, "PYTHON": sys.executable},
     )  # fmt: skip
     logs = (tmp_path / "compose.log").read_text() if (tmp_path / "compose.log").exists() else ""
     assert result.returncode == 0, f"{result.stdout[-3000:]}\n{result.stderr[-3000:]}\n{logs[-3000:]}"
