@@ -86,7 +86,7 @@ class CoordinatorNode:
         self._end: str | None = None
         self._first_object_step: int | None = None
         self._stop = False
-        self.node = Participant(PARTICIPANT_ID, options, log, STAT_NAMES)
+        self.node = Participant(PARTICIPANT_ID, options, log, STAT_NAMES, CoordinatorExit)
         self.counters = self.node.counters
         self._pub_allocation = self.node.publisher(k.allocation)
         self._pub_log = self.node.publisher(k.coordinator_log)
@@ -157,10 +157,7 @@ class CoordinatorNode:
         return obj, [RobotReport.from_status(status) for status in selection.reports]
 
     def run(self) -> None:
-        try:
-            info = self.node.world_info(self.config.wait_timeout_s, lambda: self._stop)
-        except ParticipantExit as exc:
-            raise CoordinatorExit(str(exc)) from None
+        info = self.node.world_info(self.config.wait_timeout_s, lambda: self._stop)
         decimation = max(1, round(1.0 / (self.config.rate_hz * info.control_period_s)))
         self._book.max_age_steps = round(REPORT_MAX_AGE_S / info.control_period_s)
         dt_s = decimation * info.control_period_s

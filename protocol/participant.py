@@ -89,13 +89,20 @@ class Participant:
     """The session of one participant, with everything the coordinator's and the agents' nodes share.
 
     ``stat_names`` are the counters its ProcessStats always carries (0 when never counted); the fault
-    injector's counters (``QUADTEAM_FAULTS``) are added when it is on.
+    injector's counters (``QUADTEAM_FAULTS``) are added when it is on. ``exit_error`` is what it raises when
+    it cannot go on (the node's own ParticipantExit).
     """
 
     def __init__(
-        self, participant_id: str, options: SessionOptions, log: logging.Logger, stat_names: tuple[str, ...]
+        self,
+        participant_id: str,
+        options: SessionOptions,
+        log: logging.Logger,
+        stat_names: tuple[str, ...],
+        exit_error: type[ParticipantExit] = ParticipantExit,
     ) -> None:
         self.participant_id = participant_id
+        self._exit_error = exit_error
         self.keys = options.keys
         self.log = log
         self.counters: Counter[str] = Counter()
@@ -155,12 +162,12 @@ class Participant:
         return decode_sample(sample, kind, self.counters, self.log)
 
     def world_info(self, wait_timeout_s: float, stopped: Callable[[], bool]) -> WorldInfo:
-        """The simulator's WorldInfo, waiting up to ``wait_timeout_s``; ParticipantExit when none comes."""
+        """The simulator's WorldInfo, waiting up to ``wait_timeout_s``; ``exit_error`` when none comes."""
         info = wait_for_world(self.session, self.keys, wait_timeout_s, stopped)
         if info is None and stopped():
-            raise ParticipantExit("stopped while waiting for the simulator")
+            raise self._exit_error("stopped while waiting for the simulator")
         if info is None:
-            raise ParticipantExit(
+            raise self._exit_error(
                 f"no simulator answered on {self.keys.world_info} within {wait_timeout_s} s"
             )
         return info

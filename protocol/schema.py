@@ -224,13 +224,11 @@ class Record:
     _specs: dict[str, Spec]
     _checks: tuple[tuple[str, Spec, str], ...]
     """(name, spec, path under the record's own label) of every field, in order: built once"""
-    _names: frozenset[str]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         cls._specs = {}  # filled lazily: annotations may reference names defined later in the module
         cls._checks = ()
-        cls._names = frozenset()
 
     @classmethod
     def specs(cls) -> dict[str, Spec]:
@@ -243,7 +241,6 @@ class Record:
                     raise TypeError(f"{cls.__name__}.{name} needs exactly one Spec annotation")
                 specs[name] = meta[0]
             cls._checks = tuple((name, spec, f"{cls.label()}.{name}") for name, spec in specs.items())
-            cls._names = frozenset(specs)
             cls._specs = specs
         return cls._specs
 
@@ -268,19 +265,17 @@ class Record:
     def from_wire(cls, data: dict[str, Any], path: str | None = None) -> Any:
         if not cls._checks:
             cls.specs()
-        if data.keys() != cls._names:  # one C comparison in the common case; the loops name what is wrong
+        if (
+            data.keys() != cls._specs.keys()
+        ):  # one comparison in the common case; the loops name what is wrong
             missing = [k for k in cls._specs if k not in data]
             if missing:
                 raise FieldError(f"{path or cls.label()}.{missing[0]}", "missing field")
-            extra = [k for k in data if k not in cls._names]
+            extra = [k for k in data if k not in cls._specs]
             raise FieldError(f"{path or cls.label()}.{extra[0]}", "unknown field")
         record = cls.__new__(cls)
-        if path is None:
-            for name, spec, own_path in cls._checks:
-                object.__setattr__(record, name, spec.check(data[name], own_path))
-            path = cls.label()
-        else:  # a nested record: errors name the path from the message down
-            for name, spec, _ in cls._checks:
-                object.__setattr__(record, name, spec.check(data[name], f"{path}.{name}"))
-        record._check(path)
+        for name, spec, own_path in cls._checks:  # a nested record's errors name the path from the message
+            field_path = own_path if path is None else f"{path}.{name}"
+            object.__setattr__(record, name, spec.check(data[name], field_path))
+        record._check(path or cls.label())
         return record

@@ -99,7 +99,7 @@ class AgentNode:
         self._gate: AllocationGate | None = None
         self._robots_seen: set[str] = set()
         self._spawned_at: int | None = None  # the step its robot was spawned at
-        self.node = Participant(rid, options, log, STAT_NAMES)
+        self.node = Participant(rid, options, log, STAT_NAMES, AgentExit)
         self.counters = self.node.counters
         self.session = self.node.session
         self.node.declare_token(k.robot_alive(rid))
@@ -251,10 +251,7 @@ class AgentNode:
             return next(a for a in self._allocations if a.step == step)
 
     def run(self) -> None:
-        try:
-            info = self.node.world_info(self.config.wait_timeout_s, lambda: self._stop)
-        except ParticipantExit as exc:
-            raise AgentExit(str(exc)) from None
+        info = self.node.world_info(self.config.wait_timeout_s, lambda: self._stop)
         log.info("simulator found: control period %.4f s", info.control_period_s)
         kind = robot_kind(self.config.kind)
         reply = self._spawn(info, kind.mjcf())

@@ -34,6 +34,8 @@ if TYPE_CHECKING:
 
 TEAMS = (("a1", 1), ("a1", 3), ("a1", 6), ("pusher", 12))
 """the lockstep runs: (kind, robots)"""
+TRACED = ("a1", 1)
+"""the lockstep run that is also traced (``tick_trace.py``)"""
 IN_PROCESS = (("a1", 1), ("a1", 3))
 """the teams also run in one process, for ``distributed_over_inprocess``"""
 
@@ -96,11 +98,13 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
     progress("lockstep round trip against a raw Zenoh ping-pong")
     trips = measure(lengths.round_trips)
     runs: dict[str, BenchResult] = {}
+    phases: dict[str, TickPhases] = {}
     for kind, n in TEAMS:
         progress(f"lockstep run: {n} {kind}")
-        runs[f"{kind}_{n}"] = run_lockstep(kind, n, lengths.team_s, out / f"{kind}_{n}")
-    progress("traced lockstep run: 1 a1 (where a tick's time goes)")
-    _, phases = traced_run("a1", 1, lengths.team_s, out / "a1_1_traced")
+        if (kind, n) == TRACED:  # the same run, noting where its ticks' time goes (microseconds per tick)
+            runs[f"{kind}_{n}"], phases = traced_run(kind, n, lengths.team_s, out / f"{kind}_{n}")
+        else:
+            runs[f"{kind}_{n}"] = run_lockstep(kind, n, lengths.team_s, out / f"{kind}_{n}")
     floors = {}
     for kind, n in IN_PROCESS:
         progress(f"in-process run: {n} {kind}")
