@@ -17,7 +17,7 @@ import numpy as np
 import zenoh
 
 from coordinator.planner import Planner, PlannerConfig, RobotReport
-from coordinator.reports import ReportBook
+from coordinator.reports import ReportBook, object_state_is_sure
 from protocol.codec import encode
 from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID
@@ -84,15 +84,15 @@ class CoordinatorNode:
         self._object: dict[int, ObjectState] = {}
         self._book = ReportBook(max_age_steps=0)  # its age bound is set once the control period is known
         self._end: str | None = None
-        self._first_object_step: int | None = None
         self._stop = False
         self.node = Participant(PARTICIPANT_ID, options, log, STAT_NAMES, CoordinatorExit)
         self.counters = self.node.counters
         self._pub_allocation = self.node.publisher(k.allocation)
         self._pub_log = self.node.publisher(k.coordinator_log)
         self._pub_done = self.node.publisher(k.step_done(PARTICIPANT_ID))
-        self.node.subscribe_ticks()
+        # before the ticks': a tick that comes promises its successors' object states (coordinator.reports)
         self.node.subscribe(k.object_state, self._on_object)
+        self.node.subscribe_ticks()
         self.node.subscribe(k.agent_statuses, self._on_status)
         self.node.subscribe(k.world_events, self._on_event)
         self.node.watch_simulator(self._on_simulator_gone)
@@ -101,8 +101,6 @@ class CoordinatorNode:
         if (msg := self.node.decode(sample, ObjectState)) is not None:
             with self._cond:
                 self._object[msg.step] = msg
-                if self._first_object_step is None:
-                    self._first_object_step = msg.step
                 self._cond.notify_all()
 
     def _on_status(self, sample: zenoh.Sample) -> None:
@@ -176,6 +174,7 @@ class CoordinatorNode:
         answer_from = 0  # the next tick to answer: the first one seen, then only the planning ticks
         previous_robots: tuple[str, ...] = ()
         plan_log: CoordinatorLog | None = None
+        first_tick_step: int | None = None
         while not self._stop:
             tick = self._next_tick(backlog=2 * decimation)
             if self._end is not None:
@@ -185,7 +184,9 @@ class CoordinatorNode:
                 if not self.node.simulator_alive:
                     raise CoordinatorExit("the simulator went away without ending the run")
                 continue
-            if tick.step % decimation == 0 and self._has_states_of(tick.step):
+            if first_tick_step is None:
+                first_tick_step = tick.step
+            if tick.step % decimation == 0 and object_state_is_sure(tick.step, first_tick_step):
                 reporting = tuple(r for r in tick.robots if r in previous_robots)
                 obj, reports = self._wait_inputs(tick.step, reporting)
                 if self._stop or not self.node.simulator_alive:
@@ -231,15 +232,6 @@ class CoordinatorNode:
         re-admits it to the barrier.
         """
         return self.node.ticks.next_in_order(backlog)
-
-    def _has_states_of(self, step: int) -> bool:
-        """Whether the object's state of ``step`` is sure to come: the object subscription was live by then.
-
-        A coordinator started mid-run gets its first ticks before its other subscriptions take effect; it must
-        not wait for states that were published before anyone here listened.
-        """
-        with self._cond:
-            return self._first_object_step is not None and step >= self._first_object_step
 
     def stop(self) -> None:
         self._stop = True

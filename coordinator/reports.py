@@ -1,9 +1,13 @@
-"""Which robot reports the coordinator plans a tick with: the report book (pure; the node adds the locking).
+"""What the coordinator plans a tick with: which robot reports (the report book) and whether to wait for the
+object's state (pure; the node adds the locking).
 
 At tick ``step`` the coordinator wants each robot's report of ``step - 1`` (the tick lists the robots it
 waits for). A robot listed recently but not by this tick, or whose report does not come, is planned for with
 its newest report when that is at most ``max_age_steps`` old, without waiting for it; older than that, it is
 not planned for (its allocation then ramps out). A robot that left the world is never planned for again.
+
+Each subscription's callback runs on its own thread, so whether a message has arrived *yet* is a race: every
+decision here is made from the ticks seen, in order, and then the node waits for what is sure to come.
 """
 
 from __future__ import annotations
@@ -11,6 +15,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from protocol.messages import AgentStatus
+
+
+def object_state_is_sure(step: int, first_tick_step: int) -> bool:
+    """Whether the object's state of tick ``step`` is sure to come, for a coordinator whose first tick was
+    ``first_tick_step``.
+
+    The object's subscription is declared before the ticks', and the simulator puts a tick's object state
+    before the tick: so once a tick has come, every later tick's object state will. Step 0's is taken as sure:
+    the simulator waits for an expected coordinator's token (declared after both) before step 0; one it does
+    not expect that starts just as the run does may wait ``report_timeout_s`` for it, counted as a missing
+    object state. A coordinator started mid-run does not plan its first tick, whose state may have gone before
+    it listened.
+    """
+    return step == 0 or step > first_tick_step
 
 
 @dataclass(frozen=True, slots=True)
