@@ -42,6 +42,9 @@ log = logging.getLogger("robot_agent")
 # How long to wait for an input the tick promises (a state, the named allocation). Long: in lockstep the
 # simulator waits for us, and acting without the input would make the run depend on the machine's load.
 INPUT_TIMEOUT_S = 10.0
+TICKS_KEPT = 64
+"""ticks a loop that fell behind finds waiting (it acts on the newest: the older ones are skipped)"""
+STATES_KEPT = 8
 SPAWN_QUERY_TIMEOUT_S = 7 * 24 * 3600.0
 """how long the spawn query stays open: the agent itself stops waiting when the run stops making progress"""
 
@@ -99,34 +102,23 @@ class AgentNode:
         self._gate: AllocationGate | None = None
         self._robots_seen: set[str] = set()
         self._spawned_at: int | None = None  # the step its robot was spawned at
+        self._last_tick_step = -1  # the newest tick the loop has handled since its robot was spawned
         self.node = Participant(rid, options, log, STAT_NAMES, AgentExit)
         self.counters = self.node.counters
         self.session = self.node.session
         self.node.declare_token(k.robot_alive(rid))
         self._pub_cmd = self.node.publisher(k.robot_command(rid))
         self._pub_status = self.node.publisher(k.agent_status(rid))
-        self.node.subscribe_ticks()
-        self.node.subscribe(k.object_state, self._on_object)
-        self.node.subscribe(k.robot_state(rid), self._on_state)
+        # what each tick needs, read by the loop itself: see protocol.participant.LoopChannel
+        self._ticks = self.node.loop_channel(k.tick, WorldTick, TICKS_KEPT)
+        self._states = self.node.loop_channel(k.robot_state(rid), RobotState, STATES_KEPT)
+        self._objects = self.node.loop_channel(k.object_state, ObjectState, STATES_KEPT)
         self.node.subscribe(k.allocation, self._on_allocation)
         self.node.subscribe(k.world_events, self._on_event)
         self.node.watch_simulator(self._wake)
         self.node.watch_liveliness(k.all_nodes_alive, self._on_node_alive)
 
     # --- callbacks ----------------------------------------------------------------------------------------
-
-    def _on_object(self, sample: zenoh.Sample) -> None:
-        if (msg := self.node.decode(sample, ObjectState)) is not None:
-            with self._cond:
-                self._object = msg
-                self._cond.notify_all()
-
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        msg = self.node.decode(sample, RobotState)
-        if msg is not None and msg.robot_id == self.config.robot_id:
-            with self._cond:
-                self._state = msg
-                self._cond.notify_all()
 
     def _on_allocation(self, sample: zenoh.Sample) -> None:
         if (msg := self.node.decode(sample, Allocation)) is not None:
@@ -159,7 +151,8 @@ class AgentNode:
         """Wake the loop, wherever it waits: for a tick, a state or an allocation."""
         with self._cond:
             self._cond.notify_all()
-        self.node.ticks.wake()
+        for channel in (self._ticks, self._states, self._objects):
+            channel.wake()
 
     # --- start-up -----------------------------------------------------------------------------------------
 
@@ -183,6 +176,7 @@ class AgentNode:
             except zenoh.ZError:  # the query is over: no (more) answers
                 break
             if reply is None:
+                self._take_states()
                 step = self._object.step if self._object is not None else -1
                 if step != last_step:
                     last_step, deadline = step, time.monotonic() + patience
@@ -204,24 +198,41 @@ class AgentNode:
 
     # --- the loop -----------------------------------------------------------------------------------------
 
+    def _take_states(
+        self, states: list[RobotState] | None = None, objects: list[ObjectState] | None = None
+    ) -> None:
+        """Keep the newest robot and object states: of ``states`` and ``objects``, then of the rings."""
+        for state in (*(states or ()), *self._states.poll()):
+            if state.robot_id == self.config.robot_id:
+                self._state = state
+        for obj in (*(objects or ()), *self._objects.poll()):
+            self._object = obj
+
     def _wait_state(self, step: int) -> tuple[RobotState, ObjectState] | None:
-        """The robot's and the object's state of ``step`` (published just before its tick)."""
-        with self._cond:
-            ok = self._cond.wait_for(
-                lambda: (
-                    (
-                        self._state is not None
-                        and self._object is not None
-                        and self._state.step >= step
-                        and self._object.step >= step
-                    )
-                    or self._interrupted()
-                ),
-                timeout=self.config.input_timeout_s,
-            )
-            if not ok or self._interrupted() or self._state is None or self._object is None:
+        """The robot's and the object's state of ``step``: put just before its tick, so already in their rings
+        unless a message was lost; then wait up to ``input_timeout_s``."""
+        deadline = time.monotonic() + self.config.input_timeout_s
+        states: list[RobotState] = []
+        objects: list[ObjectState] = []
+        while True:
+            self._take_states(states, objects)
+            state, obj = self._state, self._object
+            missing = self._states if state is None or state.step < step else None
+            if missing is None and (obj is None or obj.step < step):
+                missing = self._objects
+            if missing is None and state is not None and obj is not None:
+                return state, obj
+            remaining = deadline - time.monotonic()
+            if self._interrupted() or remaining <= 0:
                 return None
-            return self._state, self._object
+            timer = missing.wake_after(remaining)
+            try:
+                if missing is self._states:
+                    states, objects = self._states.wait(), []
+                else:
+                    states, objects = [], self._objects.wait()
+            finally:
+                timer.cancel()
 
     def _interrupted(self) -> bool:
         """Whether the loop must stop waiting for an input: the run is over or cannot go on."""
@@ -319,10 +330,15 @@ class AgentNode:
         In lockstep only one tick is outstanding, unless this process was stopped and the barrier went on
         without it: then answering the old ticks is useless, and the newest one re-admits it.
         """
-        tick, skipped = self.node.ticks.newest()
+        ticks = self._ticks.wait()
+        if not ticks:
+            return None
+        tick = ticks[-1]
         # ticks from before its robot was spawned (an agent started ahead of its join) are not its own
-        spawned = self._spawned_at
-        self.counters["skipped_ticks"] += sum(1 for t in skipped if spawned is not None and t.step >= spawned)
+        if (spawned := self._spawned_at) is not None:
+            first = max(spawned, self._last_tick_step + 1)
+            self.counters["skipped_ticks"] += max(0, tick.step - first)
+            self._last_tick_step = tick.step
         return tick
 
     def _check_robots(self, allocation: Allocation) -> None:
@@ -334,7 +350,7 @@ class AgentNode:
 
     def stop(self) -> None:
         self._stop = True
-        self.node.ticks.wake()
+        self._wake()
 
     def close(self) -> None:
         self.counters["safe_ticks"] = self._gate.safe_ticks if self._gate is not None else 0
