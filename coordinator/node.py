@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +31,7 @@ from protocol.messages import (
     WorldEvent,
     WorldTick,
 )
-from protocol.participant import Participant, ParticipantExit
+from protocol.participant import Participant, ParticipantExit, TickBacklog
 from protocol.scenario import Task
 from protocol.session import SessionOptions
 from protocol.tick_trace import Phase, mark
@@ -39,6 +40,12 @@ from protocol.trajectory import Trajectory
 log = logging.getLogger("coordinator")
 
 PARTICIPANT_ID = COORDINATOR_ID
+
+TICKS_KEPT = 64
+"""more than the backlog the loop keeps up with (``run``): a loop further behind skips to the newest anyway"""
+OBJECT_STATES_KEPT = 64
+STATUSES_KEPT = 4096
+"""the agents' reports between two plans, for teams far larger than a plan's 5 ticks x a few dozen robots"""
 
 REPORT_MAX_AGE_S = 0.1
 """a robot whose report of the previous step is missing (lost, or it missed a deadline) is planned for with
@@ -80,78 +87,93 @@ class CoordinatorNode:
         self.planner_config = planner_config
         self.config = config
         self.keys = k = options.keys
-        self._cond = threading.Condition()
+        self._lock = threading.Lock()  # the book: the loop adds reports, an event's thread removes a robot
         self._object: dict[int, ObjectState] = {}
         self._book = ReportBook(max_age_steps=0)  # its age bound is set once the control period is known
+        self._pending = TickBacklog()
         self._end: str | None = None
+        self._simulator_gone = False
         self._stop = False
         self.node = Participant(PARTICIPANT_ID, options, log, STAT_NAMES, CoordinatorExit)
         self.counters = self.node.counters
         self._pub_allocation = self.node.publisher(k.allocation)
         self._pub_log = self.node.publisher(k.coordinator_log)
         self._pub_done = self.node.publisher(k.step_done(PARTICIPANT_ID))
-        # before the ticks': a tick that comes promises its successors' object states (coordinator.reports)
-        self.node.subscribe(k.object_state, self._on_object)
-        self.node.subscribe_ticks()
-        self.node.subscribe(k.agent_statuses, self._on_status)
+        # read by the loop itself (protocol.participant.LoopChannel); the object's states are subscribed to
+        # before the ticks: a tick that comes promises its successors' object states (coordinator.reports)
+        self._objects = self.node.loop_channel(k.object_state, ObjectState, OBJECT_STATES_KEPT)
+        self._ticks = self.node.loop_channel(k.tick, WorldTick, TICKS_KEPT)
+        self._statuses = self.node.loop_channel(
+            k.agent_statuses, AgentStatus, STATUSES_KEPT, owner=lambda status: status.robot_id
+        )
         self.node.subscribe(k.world_events, self._on_event)
         self.node.watch_simulator(self._on_simulator_gone)
-
-    def _on_object(self, sample: zenoh.Sample) -> None:
-        if (msg := self.node.decode(sample, ObjectState)) is not None:
-            with self._cond:
-                self._object[msg.step] = msg
-                self._cond.notify_all()
-
-    def _on_status(self, sample: zenoh.Sample) -> None:
-        msg = self.node.decode(sample, AgentStatus)
-        if msg is None:
-            return
-        if msg.robot_id != self.keys.participant_of(str(sample.key_expr)):
-            self.counters["rejected_messages"] += 1
-            log.warning("rejected status for %r on %s", msg.robot_id, sample.key_expr)
-            return
-        with self._cond:
-            self._book.add(msg)
-            self._cond.notify_all()
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         msg = self.node.decode(sample, WorldEvent)
         if msg is not None and msg.kind == EventKind.ROBOT_LEFT:
-            with self._cond:
+            with self._lock:
                 self._book.left(msg.subject)
         if msg is not None and msg.kind == EventKind.RUN_END:
             self._end = msg.detail
-            self.node.ticks.wake()
+            self._wake()
 
     def _on_simulator_gone(self) -> None:
-        self.node.ticks.wake()
-        with self._cond:  # and stop waiting for inputs that will never come
-            self._cond.notify_all()
+        self._simulator_gone = True
+        self._wake()
+
+    def _wake(self) -> None:
+        """Wake the loop wherever it waits (its flags are set first: see LoopChannel)."""
+        for channel in (self._ticks, self._objects, self._statuses):
+            channel.wake()
+
+    def _interrupted(self) -> bool:
+        return self._stop or self._end is not None or self._simulator_gone or not self.node.simulator_alive
+
+    def _take_inputs(self, objects: list[ObjectState], statuses: list[AgentStatus]) -> None:
+        """Keep ``objects`` and ``statuses``, then what waits in their rings."""
+        for obj in (*objects, *self._objects.poll()):
+            self._object[obj.step] = obj
+        reports = (*statuses, *self._statuses.poll())
+        with self._lock:
+            for status in reports:
+                self._book.add(status)
 
     def _wait_inputs(
         self, step: int, robots: tuple[str, ...]
     ) -> tuple[ObjectState | None, list[RobotReport]]:
         """The object's state of ``step`` and the reports to plan it with (``coordinator.reports``), after
         waiting at most ``report_timeout_s`` for every robot the tick lists."""
-        with self._cond:
-            if not self._cond.wait_for(
-                lambda: (
-                    (step in self._object and self._book.ready(step, robots))
-                    or self._stop
-                    or not self.node.simulator_alive
-                ),
-                self.config.report_timeout_s,
-            ):
-                missing = self._book.missing(step, robots)
+        deadline = time.monotonic() + self.config.report_timeout_s
+        objects: list[ObjectState] = []
+        statuses: list[AgentStatus] = []
+        while True:
+            self._take_inputs(objects, statuses)
+            with self._lock:
+                ready = self._book.ready(step, robots)
+            if (step in self._object and ready) or self._interrupted():
+                break
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                with self._lock:
+                    missing = self._book.missing(step, robots)
                 self.counters["missing_reports"] += len(missing)
                 log.warning("step %d: no report of step %d from %s", step, step - 1, list(missing))
-            if self._stop or not self.node.simulator_alive:
-                return None, []
-            obj = self._object.get(step)
+                break
+            channel = self._statuses if step in self._object else self._objects
+            timer = channel.wake_after(remaining)
+            try:
+                got = channel.wait()
+            finally:
+                timer.cancel()
+            objects, statuses = ([], got) if channel is self._statuses else (got, [])
+        if self._interrupted():
+            return None, []
+        obj = self._object.get(step)
+        with self._lock:
             selection = self._book.select(step, robots)
-            self.counters["older_reports_used"] += selection.older_used
-            self._object = {s: o for s, o in self._object.items() if s > step}  # never needed again
+        self.counters["older_reports_used"] += selection.older_used
+        self._object = {s: o for s, o in self._object.items() if s > step}  # never needed again
         return obj, [RobotReport.from_status(status) for status in selection.reports]
 
     def run(self) -> None:
@@ -210,7 +232,7 @@ class CoordinatorNode:
                     plan_log = plan.log
                     allocation_step = tick.step
             previous_robots = tick.robots
-            with self._cond:
+            with self._lock:
                 self._book.listed(tick.step, tick.robots)
             if tick.step >= answer_from:
                 # the barrier waits for it only at its planning ticks: between them it has nothing to say
@@ -231,11 +253,15 @@ class CoordinatorNode:
         more means it was stopped or has just started mid-run: it skips to the newest, whose answer
         re-admits it to the barrier.
         """
-        return self.node.ticks.next_in_order(backlog)
+        if not self._pending:
+            if self._interrupted():  # checked before waiting: a wake-up read along with ticks is not kept
+                return None
+            self._pending.add(self._ticks.wait())
+        return self._pending.next_in_order(backlog)
 
     def stop(self) -> None:
         self._stop = True
-        self.node.ticks.wake()
+        self._wake()
 
     def close(self) -> None:
         self.node.close()

@@ -1,19 +1,19 @@
 """What every lockstep participant shares (the coordinator, each robot agent): the skeleton its node runs.
 
-A participant opens its session, decodes and counts what it receives, queues the world's ticks, watches the
-simulator's liveliness, asks for the world's description, publishes its counters and closes in order. The
-node (``coordinator/node.py``, ``robot_agent/node.py``) adds only what is its own: its inputs, its loop and
-what it answers.
+A participant opens its session, reads each tick's inputs in its own loop (``LoopChannel``), decodes and
+counts what it receives, keeps the ticks it has not handled yet (``TickBacklog``), watches the simulator's
+liveliness, asks for the world's description, publishes its counters and closes in order. The node
+(``coordinator/node.py``, ``robot_agent/node.py``) adds only what is its own: its inputs, its loop and what
+it answers.
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
-from collections import Counter
-from collections.abc import Callable
+from collections import Counter, deque
+from collections.abc import Callable, Iterable
 from typing import Any, Generic
 
 import zenoh
@@ -37,58 +37,26 @@ class ParticipantExit(Exception):
     """The participant cannot go on; the message says why (shown to the user, exit code 1)."""
 
 
-class TickInbox:
-    """The world's ticks a participant has received and not handled yet, in order; ``None`` wakes its loop.
-
-    Fed from Zenoh's threads, read by the participant's loop. Pure queueing (no Zenoh): tested on its own.
-    """
+class TickBacklog:
+    """The ticks a participant has read and not handled yet, in order. Pure (no Zenoh): tested on its own."""
 
     def __init__(self) -> None:
-        self._queue: queue.Queue[WorldTick | None] = queue.Queue()
+        self._ticks: deque[WorldTick] = deque()
 
-    def put(self, tick: WorldTick | None) -> None:
-        self._queue.put(tick)
+    def __len__(self) -> int:
+        return len(self._ticks)
 
-    def wake(self) -> None:
-        """Wake the loop waiting for a tick (it gets None)."""
-        self._queue.put(None)
-
-    def newest(self) -> tuple[WorldTick | None, tuple[WorldTick, ...]]:
-        """Wait for a tick; then the newest one queued and the older ones it skips, oldest first.
-
-        A wake-up among them is dropped: the newest tick is what the woken loop looks at next. (None, ()) when
-        woken with no tick.
-        """
-        tick = self._queue.get()
-        skipped: list[WorldTick] = []
-        while True:
-            try:
-                newer = self._queue.get_nowait()
-            except queue.Empty:
-                return tick, tuple(skipped)
-            if newer is not None:
-                if tick is not None:
-                    skipped.append(tick)
-                tick = newer
+    def add(self, ticks: Iterable[WorldTick]) -> None:
+        self._ticks.extend(ticks)
 
     def next_in_order(self, backlog: int) -> WorldTick | None:
-        """Wait for the next tick, in order; with more than ``backlog`` waiting behind it, skip to the newest.
-
-        A wake-up met while skipping stays queued, to be handled after the tick returned. None: woken up.
-        """
-        tick = self._queue.get()
-        if self._queue.qsize() <= backlog:
-            return tick
-        while tick is not None:
-            try:
-                newer = self._queue.get_nowait()
-            except queue.Empty:
-                break
-            if newer is None:
-                self._queue.put(None)
-                break
-            tick = newer
-        return tick
+        """The next tick, in order; with more than ``backlog`` waiting behind it, the newest (the older ones
+        are dropped). None when there is none."""
+        if len(self._ticks) > backlog + 1:
+            newest = self._ticks[-1]
+            self._ticks.clear()
+            return newest
+        return self._ticks.popleft() if self._ticks else None
 
 
 class LoopChannel(Generic[M]):
@@ -101,13 +69,24 @@ class LoopChannel(Generic[M]):
     When the ring is full the oldest sample goes: a loop that fell behind wants the newest ones.
 
     ``wait`` blocks until a sample comes; ``wake`` (from any thread) puts an empty one on the key, seen by
-    this session alone, to end that wait. ``wake_after`` bounds a wait that may see nothing.
+    this session alone, to end that wait. ``wake_after`` bounds a wait that may see nothing. A loop checks its
+    own flags (stop, run over) before each wait: a wake-up read along with messages is not kept.
+
+    ``owner`` (optional): who a message says sent it; on a wildcard key it must be the key's participant.
     """
 
-    def __init__(self, participant: Participant, key: str, kind: type[M], capacity: int) -> None:
+    def __init__(
+        self,
+        participant: Participant,
+        key: str,
+        kind: type[M],
+        capacity: int,
+        owner: Callable[[M], str] | None = None,
+    ) -> None:
         self._participant = participant
         self._key = key
         self._kind = kind
+        self._owner = owner
         self._subscriber = participant.session.declare_subscriber(key, zenoh.handlers.RingChannel(capacity))
         participant._declared.append(self._subscriber)
 
@@ -116,10 +95,20 @@ class LoopChannel(Generic[M]):
         if payload == WAKE:
             return
         try:
-            into.append(decode(payload, self._kind))
+            message = decode(payload, self._kind)
         except DecodeError as exc:
             self._participant.counters["rejected_messages"] += 1
             self._participant.log.warning("rejected message on %s: %s", sample.key_expr, exc)
+            return
+        if self._owner is not None:
+            sender = self._participant.keys.participant_of(str(sample.key_expr))
+            if (claimed := self._owner(message)) != sender:
+                self._participant.counters["rejected_messages"] += 1
+                self._participant.log.warning(
+                    "rejected %s of %r on %s", self._kind.__name__, claimed, sample.key_expr
+                )
+                return
+        into.append(message)
 
     def poll(self) -> list[M]:
         """Every valid message in the ring now, oldest first; no wait."""
@@ -168,7 +157,6 @@ class Participant:
         self.keys = options.keys
         self.log = log
         self.counters: Counter[str] = Counter()
-        self.ticks = TickInbox()
         self.simulator_alive = False
         self.faults = FaultInjector.from_env()
         self._stat_names = stat_names
@@ -187,18 +175,11 @@ class Participant:
         """Subscribe ``callback`` (it runs on a Zenoh thread) to ``key``; undeclared by ``close``."""
         self._declared.append(self.session.declare_subscriber(key, callback))
 
-    def subscribe_ticks(self) -> None:
-        """Queue every valid tick of the world in ``ticks``."""
-
-        def on_tick(sample: zenoh.Sample) -> None:
-            if (tick := self.decode(sample, WorldTick)) is not None:
-                self.ticks.put(tick)
-
-        self.subscribe(self.keys.tick, on_tick)
-
-    def loop_channel(self, key: str, kind: type[M], capacity: int) -> LoopChannel[M]:
+    def loop_channel(
+        self, key: str, kind: type[M], capacity: int, owner: Callable[[M], str] | None = None
+    ) -> LoopChannel[M]:
         """``key``'s newest ``capacity`` samples, read by the loop (``LoopChannel``); closed by ``close``."""
-        return LoopChannel(self, key, kind, capacity)
+        return LoopChannel(self, key, kind, capacity, owner)
 
     def watch_simulator(self, gone: Callable[[], None]) -> None:
         """Track the simulator's liveliness in ``simulator_alive``; call ``gone`` (on a Zenoh thread) a moment
