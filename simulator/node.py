@@ -416,6 +416,7 @@ class SimulatorNode:
         values = {
             "missed_deadlines": float(self.barrier.missed_deadlines),
             "rejected_messages": 0.0,
+            "late_commands": 0.0,  # reported when none came, so that a reader can tell 0 from unknown
             **{k: float(v) for k, v in self.counters.items()},
             **self.measures,
         }
