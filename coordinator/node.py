@@ -254,7 +254,9 @@ class CoordinatorNode:
         re-admits it to the barrier.
         """
         if not self._pending:
-            if self._interrupted():  # checked before waiting: a wake-up read along with ticks is not kept
+            # checked before waiting (a wake-up read along with ticks is not kept); the flags only: the
+            # simulator's token may not be seen yet when the loop starts
+            if self._stop or self._end is not None or self._simulator_gone:
                 return None
             self._pending.add(self._ticks.wait())
         return self._pending.next_in_order(backlog)
