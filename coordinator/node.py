@@ -104,10 +104,15 @@ class CoordinatorNode:
         self._objects = self.node.loop_channel(k.object_state, ObjectState, OBJECT_STATES_KEPT)
         self._ticks = self.node.loop_channel(k.tick, WorldTick, TICKS_KEPT)
         self._statuses = self.node.loop_channel(
-            k.agent_statuses, AgentStatus, STATUSES_KEPT, owner=lambda status: status.robot_id
+            k.agent_statuses, AgentStatus, STATUSES_KEPT, self._check_status
         )
         self.node.subscribe(k.world_events, self._on_event)
         self.node.watch_simulator(self._on_simulator_gone)
+
+    def _check_status(self, key: str, status: AgentStatus) -> str | None:
+        if status.robot_id != self.keys.participant_of(key):
+            return f"status of {status.robot_id!r} on another robot's key"
+        return None
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         msg = self.node.decode(sample, WorldEvent)

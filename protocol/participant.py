@@ -10,27 +10,22 @@ it answers.
 from __future__ import annotations
 
 import logging
-import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterable
-from typing import Any, Generic
+from typing import Any
 
 import zenoh
 
-from protocol.codec import M, decode, encode
-from protocol.errors import DecodeError
+from protocol.codec import M, encode
 from protocol.faults import FaultInjector, faulty
+from protocol.loop_channel import Check, LoopChannel
 from protocol.messages import ProcessStats, WorldInfo, WorldTick
 from protocol.session import SessionOptions, decode_sample, open_session, reliable_publisher, wait_for_world
 
 SIMULATOR_GONE_GRACE_S = 0.25
 """how long a participant waits, once the simulator's token is gone, before it wakes its loop: a clean end
 announces itself with run_end first, which may still be on its way on another thread"""
-
-
-WAKE = b""
-"""the payload of a wake-up put on a loop channel's key from its own session: no message encodes to it"""
 
 
 class ParticipantExit(Exception):
@@ -57,83 +52,6 @@ class TickBacklog:
             self._ticks.clear()
             return newest
         return self._ticks.popleft() if self._ticks else None
-
-
-class LoopChannel(Generic[M]):
-    """One input read by the participant's loop itself, with no callback thread: a ring of its newest samples.
-
-    Zenoh's receiving thread fills the ring as the link delivers, in order, so once a participant has read a
-    tick from its ring, whatever the simulator put before that tick is already in the other rings: reading
-    them is not a race between threads. A callback would hand each sample to a Python thread of its own and
-    then to the loop (two thread switches, about 0.06 ms of the round trip and 0.05 ms of CPU per sample).
-    When the ring is full the oldest sample goes: a loop that fell behind wants the newest ones.
-
-    ``wait`` blocks until a sample comes; ``wake`` (from any thread) puts an empty one on the key, seen by
-    this session alone, to end that wait. ``wake_after`` bounds a wait that may see nothing. A loop checks its
-    own flags (stop, run over) before each wait: a wake-up read along with messages is not kept.
-
-    ``owner`` (optional): who a message says sent it; on a wildcard key it must be the key's participant.
-    """
-
-    def __init__(
-        self,
-        participant: Participant,
-        key: str,
-        kind: type[M],
-        capacity: int,
-        owner: Callable[[M], str] | None = None,
-    ) -> None:
-        self._participant = participant
-        self._key = key
-        self._kind = kind
-        self._owner = owner
-        self._subscriber = participant.session.declare_subscriber(key, zenoh.handlers.RingChannel(capacity))
-        participant._declared.append(self._subscriber)
-
-    def _decoded(self, sample: zenoh.Sample, into: list[M]) -> None:
-        payload = sample.payload.to_bytes()
-        if payload == WAKE:
-            return
-        try:
-            message = decode(payload, self._kind)
-        except DecodeError as exc:
-            self._participant.counters["rejected_messages"] += 1
-            self._participant.log.warning("rejected message on %s: %s", sample.key_expr, exc)
-            return
-        if self._owner is not None:
-            sender = self._participant.keys.participant_of(str(sample.key_expr))
-            if (claimed := self._owner(message)) != sender:
-                self._participant.counters["rejected_messages"] += 1
-                self._participant.log.warning(
-                    "rejected %s of %r on %s", self._kind.__name__, claimed, sample.key_expr
-                )
-                return
-        into.append(message)
-
-    def poll(self) -> list[M]:
-        """Every valid message in the ring now, oldest first; no wait."""
-        messages: list[M] = []
-        while (sample := self._subscriber.try_recv()) is not None:
-            self._decoded(sample, messages)
-        return messages
-
-    def wait(self) -> list[M]:
-        """Wait for a sample, then every valid message in the ring, oldest first (empty: woken up)."""
-        messages: list[M] = []
-        self._decoded(self._subscriber.recv(), messages)
-        messages.extend(self.poll())
-        return messages
-
-    def wake(self) -> None:
-        """End a ``wait`` of the loop (any thread)."""
-        self._participant.session.put(self._key, WAKE, allowed_destination=zenoh.Locality.SESSION_LOCAL)
-
-    def wake_after(self, delay_s: float) -> threading.Timer:
-        """A timer that wakes the loop after ``delay_s`` unless cancelled (the timeout of a ``wait``)."""
-        timer = threading.Timer(delay_s, self.wake)
-        timer.daemon = True
-        timer.start()
-        return timer
 
 
 class Participant:
@@ -176,10 +94,12 @@ class Participant:
         self._declared.append(self.session.declare_subscriber(key, callback))
 
     def loop_channel(
-        self, key: str, kind: type[M], capacity: int, owner: Callable[[M], str] | None = None
+        self, key: str, kind: type[M], capacity: int, check: Check[M] | None = None
     ) -> LoopChannel[M]:
         """``key``'s newest ``capacity`` samples, read by the loop (``LoopChannel``); closed by ``close``."""
-        return LoopChannel(self, key, kind, capacity, owner)
+        channel = LoopChannel(self.session, key, kind, capacity, self.counters, self.log, check)
+        self._declared.append(channel.subscriber)
+        return channel
 
     def watch_simulator(self, gone: Callable[[], None]) -> None:
         """Track the simulator's liveliness in ``simulator_alive``; call ``gone`` (on a Zenoh thread) a moment

@@ -8,7 +8,6 @@ barrier, the latest command wins.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import queue
 import time
@@ -23,6 +22,7 @@ import zenoh
 
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError, FieldError
+from protocol.loop_channel import Alarm, LoopChannel
 from protocol.messages import (
     EventKind,
     ProcessStats,
@@ -47,16 +47,17 @@ log = logging.getLogger("simulator")
 TICK_TIMES_KEPT = 1000
 LATENCIES_KEPT = 100_000
 """command latency (tick published -> command received) is kept for the newest this many commands"""
+COMMANDS_KEPT = 4096
+"""commands the loop finds waiting at most: many ticks' worth of a large team"""
 READMIT_WINDOW_S = 0.1
 """a participant dropped from the barrier comes back by answering a tick at most this old (simulated time)"""
 
 
 class Inbound(StrEnum):
-    """What the Zenoh callbacks queue for the main thread."""
+    """What the Zenoh callbacks queue for the main thread (the commands come through their own ring)."""
 
     REJECTED = "rejected"
-    """a message that did not decode, or came on the wrong key: its reason"""
-    COMMAND = "command"
+    """a message that did not decode: its reason"""
     STEP_DONE = "step_done"
     ROBOT_ALIVE = "robot_alive"
     OBSERVER_ALIVE = "observer_alive"
@@ -118,14 +119,25 @@ class SimulatorNode:
         self._pub_robot: dict[str, zenoh.Publisher] = {}
         self._handlers: dict[Inbound, Callable[[Any], None]] = {
             Inbound.REJECTED: self._reject,
-            Inbound.COMMAND: self._on_command_received,
             Inbound.STEP_DONE: self._on_step_done_received,
             Inbound.ROBOT_ALIVE: self._on_robot_token,
             Inbound.OBSERVER_ALIVE: self._on_observer_token,
             Inbound.NODE_ALIVE: self._on_node_token,
         }
+        # the commands, which every tick waits for, are read by the loop itself (protocol.loop_channel); the
+        # rest comes through callbacks and the inbox, each waking the loop
+        self._commands = LoopChannel(
+            self.session,
+            k.robot_commands,
+            RobotCommand,
+            COMMANDS_KEPT,
+            self.counters,
+            log,
+            self._check_command,
+        )
+        self._alarm = Alarm(self._commands.wake)
         self._declared = [
-            self.session.declare_subscriber(k.robot_commands, self._on_command),
+            self._commands.subscriber,
             self.session.declare_subscriber(k.all_step_done, self._on_step_done),
             *(
                 self.session.liveliness().declare_subscriber(key, self._on_alive(kind), history=True)
@@ -142,35 +154,33 @@ class SimulatorNode:
 
     # --- callbacks (Zenoh threads): decode, count, queue ---------------------------------------------------
 
+    def _queue(self, kind: Inbound, payload: Any) -> None:
+        """Queue an input for the main loop and wake it (it may be waiting for commands)."""
+        self.inbox.put((kind, payload))
+        self._commands.wake()
+
     def _decode(self, sample: zenoh.Sample, kind: type) -> Any:
         try:
             return decode(sample.payload.to_bytes(), kind)
         except DecodeError as exc:
-            self.inbox.put((Inbound.REJECTED, f"{sample.key_expr}: {exc}"))
+            self._queue(Inbound.REJECTED, f"{sample.key_expr}: {exc}")
             return None
 
-    def _on_command(self, sample: zenoh.Sample) -> None:
-        if (msg := self._decode(sample, RobotCommand)) is not None:
-            if msg.robot_id != self.keys.participant_of(str(sample.key_expr)):
-                self.inbox.put(
-                    (
-                        Inbound.REJECTED,
-                        f"{sample.key_expr}: command for {msg.robot_id!r} on another robot's key",
-                    )
-                )
-            else:
-                self.inbox.put((Inbound.COMMAND, (msg, time.monotonic())))
+    def _check_command(self, key: str, command: RobotCommand) -> str | None:
+        if command.robot_id != self.keys.participant_of(key):
+            return f"command for {command.robot_id!r} on another robot's key"
+        return None
 
     def _on_step_done(self, sample: zenoh.Sample) -> None:
         if (msg := self._decode(sample, StepDone)) is not None:
-            self.inbox.put((Inbound.STEP_DONE, msg))
+            self._queue(Inbound.STEP_DONE, msg)
 
     def _on_alive(self, kind: Inbound) -> Callable[[zenoh.Sample], None]:
         """The liveliness callback of one kind of participant: (its id, whether its token appeared)."""
 
         def on_sample(sample: zenoh.Sample) -> None:
             participant = self.keys.participant_of(str(sample.key_expr))
-            self.inbox.put((kind, (participant, sample.kind == zenoh.SampleKind.PUT)))
+            self._queue(kind, (participant, sample.kind == zenoh.SampleKind.PUT))
 
         return on_sample
 
@@ -275,15 +285,27 @@ class SimulatorNode:
         return readmissible(step, self.sim.step, round(READMIT_WINDOW_S / self.sim.control_period_s))
 
     def _drain(self, timeout_s: float) -> None:
-        """Handle queued messages, waiting up to ``timeout_s`` for the first one."""
-        with contextlib.suppress(queue.Empty):
-            self._handle(*self.inbox.get(timeout=max(timeout_s, 0.0)))
+        """Handle the commands and other inputs that have come, waiting up to ``timeout_s`` for the first."""
+        if not (self._handle_commands(self._commands.poll()) | self._handle_inbox()) and timeout_s > 0:
+            self._alarm.set(time.monotonic() + timeout_s)
+            self._handle_commands(self._commands.wait())
+            self._handle_inbox()
+        self._serve_queries()
+
+    def _handle_commands(self, commands: list[RobotCommand]) -> bool:
+        received = time.monotonic()
+        for command in commands:
+            self._on_command_received((command, received))
+        return bool(commands)
+
+    def _handle_inbox(self) -> bool:
+        handled = False
         while True:
             try:
                 self._handle(*self.inbox.get_nowait())
             except queue.Empty:
-                break
-        self._serve_queries()
+                return handled
+            handled = True
 
     def _serve_queries(self) -> None:
         while (query := self._info_queryable.try_recv()) is not None:
@@ -472,9 +494,11 @@ class SimulatorNode:
 
     def stop(self) -> None:
         self._stop = True
+        self._commands.wake()
 
     def close(self) -> None:
         time.sleep(0.2)  # let the run_end event reach everyone before the liveliness token goes
+        self._alarm.close()
         for entity in self._declared:
             entity.undeclare()
         self._token.undeclare()

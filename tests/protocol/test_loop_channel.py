@@ -1,4 +1,5 @@
-"""protocol.participant.LoopChannel over a real session on loopback: order, rings, wake-ups, bad samples."""
+"""protocol.loop_channel: a LoopChannel over a real session on loopback (order, rings, wake-ups, bad samples),
+and the Alarm that bounds a loop's waits."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from collections.abc import Iterator
 import pytest
 
 from protocol.codec import encode
+from protocol.loop_channel import Alarm
 from protocol.messages import ObjectState, WorldTick
 from protocol.participant import Participant
 from protocol.session import SessionOptions, reliable_publisher
@@ -90,3 +92,28 @@ def test_a_bad_sample_is_counted_and_skipped_and_the_good_ones_around_it_are_rea
         got += [t.step for t in ticks.wait()]
     assert got == [1, 3]
     assert participant.counters["rejected_messages"] == 2
+
+
+def test_an_alarm_rings_once_at_its_moment_and_a_later_moment_set_before_then_moves_it() -> None:
+    rang: list[float] = []
+    alarm = Alarm(lambda: rang.append(time.monotonic()))
+    try:
+        start = time.monotonic()
+        alarm.set(start + 0.1)
+        alarm.set(start + 0.3)  # moved on before it came: it rings at the later one only
+        time.sleep(0.6)
+        assert len(rang) == 1 and rang[0] - start >= 0.29
+        alarm.set(time.monotonic() + 0.05)  # after it rang: set again, it rings again
+        time.sleep(0.3)
+        assert len(rang) == 2
+    finally:
+        alarm.close()
+
+
+def test_a_closed_alarm_never_rings() -> None:
+    rang: list[float] = []
+    alarm = Alarm(lambda: rang.append(time.monotonic()))
+    alarm.set(time.monotonic() + 0.2)
+    alarm.close()
+    time.sleep(0.4)
+    assert rang == []
