@@ -2,10 +2,10 @@
 
 One round trip of each kind, in turn, so that both meet the same machine:
 - *lockstep*: what the simulator and an agent exchange each tick, through the project's own code: the
-  simulator's side encodes an ObjectState, a RobotState and a WorldTick; the agent's side decodes and checks
-  them (on Zenoh's threads, handed to its main thread through a queue, as the agent does), builds an
-  AgentStatus and a signed RobotCommand and publishes both; the simulator's side decodes the command and
-  checks its MAC. No physics and no control: messaging alone.
+  simulator's side encodes an ObjectState, a RobotState and a WorldTick; the agent's side reads them in its
+  loop from rings (``protocol.loop_channel``, as the agent does), decodes and checks them, builds an
+  AgentStatus and a signed RobotCommand and publishes both; the simulator's side reads the command from its
+  ring, decodes it and checks its MAC. No physics and no control: messaging alone.
 - *raw*: one message of the first direction's bytes and one of the second's, echoed untouched.
 
 ``python -m quadteam.bench.pingpong --listen ENDPOINT`` is the echoing process; :func:`measure` starts it.
@@ -14,24 +14,24 @@ One round trip of each kind, in turn, so that both meet the same machine:
 from __future__ import annotations
 
 import argparse
+import logging
 import queue
 import socket
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections import Counter
 from dataclasses import dataclass
-from typing import Any
 
 import zenoh
 
 from protocol.codec import decode, encode
 from protocol.command_mac import CommandKey
+from protocol.loop_channel import Alarm, LoopChannel
 from protocol.messages import (
     AgentMode,
     AgentStatus,
-    Message,
     ObjectState,
     RobotCommand,
     RobotState,
@@ -41,6 +41,8 @@ from protocol.process import on_stop_signal
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from quadteam.bench.stats import Percentiles
 from quadteam.team.launcher import free_tcp_port
+
+log = logging.getLogger("bench.pingpong")
 
 NAMESPACE = "quadteam_bench"
 ROBOT = "r1"
@@ -94,39 +96,37 @@ def _key(*chunks: str) -> str:
 def echo(listen: str) -> int:
     """The agent's side: answer every lockstep tick, echo every raw ping, until SIGTERM or SIGINT."""
     stopped = threading.Event()
-    on_stop_signal(stopped.set)
     session = open_session(SessionOptions(listen=(listen,), namespace=NAMESPACE), hub=True)
-    inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+    counters: Counter[str] = Counter()
+    ticks = LoopChannel(session, _key("tick"), WorldTick, 64, counters, log)
+    states = LoopChannel(session, _key("state"), RobotState, 8, counters, log)
+    objects = LoopChannel(session, _key("object"), ObjectState, 8, counters, log)
+
+    def stop() -> None:
+        stopped.set()
+        ticks.wake()
+
+    on_stop_signal(stop)
     pub_status = reliable_publisher(session, _key("status"))
     pub_cmd = reliable_publisher(session, _key("cmd"))
     pub_pong = reliable_publisher(session, _key("pong"))
-
-    def handler(name: str, kind: type[Message]) -> Callable[[zenoh.Sample], None]:
-        return lambda sample: inbox.put((name, decode(sample.payload.to_bytes(), kind)))
-
-    inputs = (("object", ObjectState), ("state", RobotState), ("tick", WorldTick))
-    subscribers = [session.declare_subscriber(_key(name), handler(name, kind)) for name, kind in inputs]
-    subscribers.append(session.declare_subscriber(_key("ping"), lambda s: pub_pong.put(s.payload.to_bytes())))
+    ping = session.declare_subscriber(_key("ping"), lambda s: pub_pong.put(s.payload.to_bytes()))
     try:
         state: RobotState | None = None
-        tick: WorldTick | None = None
         while not stopped.is_set():
-            try:
-                name, message = inbox.get(timeout=0.2)
-            except queue.Empty:
+            got = ticks.wait()
+            if not got:
                 continue
-            if name == "state":
-                state = message
-            elif name == "tick":
-                tick = message
-            # each subscription has its own thread: the tick may come in before the state it follows
-            if tick is not None and state is not None and state.step >= tick.step:
+            tick = got[-1]
+            objects.poll()  # put before the tick, as states are: already in their rings (see LoopChannel)
+            for newer in states.poll():
+                state = newer
+            if state is not None and state.step >= tick.step:
                 status, command = _answer(state)
                 pub_status.put(status)
                 pub_cmd.put(command)
-                tick = None
     finally:
-        for subscriber in subscribers:
+        for subscriber in (ping, ticks.subscriber, states.subscriber, objects.subscriber):
             subscriber.undeclare()
         session.close()
     return 0
@@ -164,13 +164,11 @@ def measure(round_trips: int) -> RoundTrips:
 
 
 def _measure(session: zenoh.Session, round_trips: int) -> RoundTrips:
-    answers: queue.Queue[tuple[str, bytes]] = queue.Queue()
+    pongs: queue.Queue[bytes] = queue.Queue()
     pubs = {name: reliable_publisher(session, _key(name)) for name in ("object", "state", "tick", "ping")}
-
-    def handler(name: str) -> Callable[[zenoh.Sample], None]:
-        return lambda sample: answers.put((name, sample.payload.to_bytes()))
-
-    subscribers = [session.declare_subscriber(_key(name), handler(name)) for name in ("cmd", "pong")]
+    commands = LoopChannel(session, _key("cmd"), RobotCommand, 64, Counter(), log)
+    alarm = Alarm(commands.wake)
+    pong = session.declare_subscriber(_key("pong"), lambda sample: pongs.put(sample.payload.to_bytes()))
     try:
         out_len = sum(len(m) for m in _tick_messages(0))
         ping_back_len = sum(len(m) for m in _answer(decode(_tick_messages(0)[1], RobotState)))
@@ -184,13 +182,13 @@ def _measure(session: zenoh.Session, round_trips: int) -> RoundTrips:
             start = time.perf_counter()
             for name, payload in zip(("object", "state", "tick"), _tick_messages(step), strict=True):
                 pubs[name].put(payload)
-            if not _await(answers, "cmd", step, timeout_s=2.0):
+            if not _await_command(commands, alarm, step, timeout_s=2.0):
                 lost += 1  # before the echo's subscriptions are live, or lost on the way
                 continue
             lockstep_s = time.perf_counter() - start
             start = time.perf_counter()
             pubs["ping"].put(step.to_bytes(8, "little") + bytes(out_len - 8))
-            if not _await(answers, "pong", step, timeout_s=2.0):
+            if not _await_pong(pongs, step, timeout_s=2.0):
                 lost += 1
                 continue
             raw_s = time.perf_counter() - start
@@ -201,28 +199,32 @@ def _measure(session: zenoh.Session, round_trips: int) -> RoundTrips:
             raise RuntimeError(f"the ping-pong echo answered {len(lockstep)} of {step} round trips")
         return RoundTrips(Percentiles.of(lockstep), Percentiles.of(raw), out_len, ping_back_len, lost)
     finally:
-        for subscriber in subscribers:
+        alarm.close()
+        for subscriber in (pong, commands.subscriber):
             subscriber.undeclare()
         for pub in pubs.values():
             pub.undeclare()
 
 
-def _await(answers: queue.Queue[tuple[str, bytes]], name: str, step: int, timeout_s: float) -> bool:
-    """Wait for the answer ``name``; a lockstep answer must be the command of ``step`` and pass its MAC."""
+def _await_command(commands: LoopChannel[RobotCommand], alarm: Alarm, step: int, timeout_s: float) -> bool:
+    """Wait for the command of ``step``, read by this loop as the simulator reads it; it must pass its MAC."""
+    deadline = time.monotonic() + timeout_s
+    alarm.set(deadline)
+    while time.monotonic() < deadline:
+        if any(command.step == step and KEY.verifies(command) for command in commands.wait()):
+            return True
+    return False
+
+
+def _await_pong(pongs: queue.Queue[bytes], step: int, timeout_s: float) -> bool:
+    """Wait for the raw echo of ``step``."""
     deadline = time.monotonic() + timeout_s
     while (remaining := deadline - time.monotonic()) > 0:
         try:
-            got, payload = answers.get(timeout=remaining)
+            payload = pongs.get(timeout=remaining)
         except queue.Empty:
             return False
-        if got != name:
-            continue
-        if name == "pong":
-            if payload[:8] == step.to_bytes(8, "little"):
-                return True
-            continue
-        command = decode(payload, RobotCommand)
-        if command.step == step and KEY.verifies(command):
+        if payload[:8] == step.to_bytes(8, "little"):
             return True
     return False
 
