@@ -123,8 +123,8 @@ def push_reaction_n(
     """
     error_n = force_n - press_n
     if in_contact:  # no wind-up while the object is out of reach
-        integral_n = float(np.clip(integral_n + gains.force_integral_per_s * error_n * dt_s,
-                                   -gains.max_force_integral_n, gains.max_force_integral_n))  # fmt: skip
+        integral_n = integral_n + gains.force_integral_per_s * error_n * dt_s
+        integral_n = float(min(max(integral_n, -gains.max_force_integral_n), gains.max_force_integral_n))
     return max(0.0, force_n + gains.force_feedback * error_n + integral_n), integral_n
 
 
@@ -203,7 +203,7 @@ class A1Controller:
         press_n = max(0.0, -float(np.asarray(plate_force_w)[:2] @ heading))  # the object pushes back
         in_contact = self.contact.update(press_n, dt_s)
         self._t_s += dt_s
-        tilt = math.acos(float(np.clip(body.rotation[2, 2], -1.0, 1.0)))
+        tilt = math.acos(min(max(float(body.rotation[2, 2]), -1.0), 1.0))
         if self.fallen or body.position[2] < g.fall_height_m or tilt > g.fall_tilt_rad:
             self.fallen, self.mode = True, AgentMode.FALLEN
             limp = self.locomotion.params.legs.fallen_joint_kd
@@ -246,7 +246,7 @@ class A1Controller:
 
         if self.mode != AgentMode.PUSH:
             self._force_integral_n = 0.0
-        yaw_rate = float(np.clip(g.yaw_gain * yaw_err, -g.max_yaw_rate, g.max_yaw_rate)) + float(
+        yaw_rate = float(min(max(g.yaw_gain * yaw_err, -g.max_yaw_rate), g.max_yaw_rate)) + float(
             object_vel[2]
         )
         reaction = np.zeros(2)
@@ -268,7 +268,7 @@ class A1Controller:
             shortfall = g.admittance_mps_per_n * (force_n - press_n)
             if press_n < g.contact.off_n:
                 shortfall = max(shortfall, g.regain_speed_mps)
-            velocity = c_vel + float(np.clip(shortfall, -g.max_admittance_mps, g.max_admittance_mps)) * n_w
+            velocity = c_vel + float(min(max(shortfall, -g.max_admittance_mps), g.max_admittance_mps)) * n_w
             speed = float(np.linalg.norm(velocity))
             if speed > g.max_push_speed_mps:
                 velocity = velocity * (g.max_push_speed_mps / speed)

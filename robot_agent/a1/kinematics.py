@@ -47,7 +47,7 @@ def rpy_from_rotation(rot: np.ndarray) -> np.ndarray:
     return np.array(
         [
             np.arctan2(rot[2, 1], rot[2, 2]),
-            -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0)),
+            -np.arcsin(min(max(rot[2, 0], -1.0), 1.0)),
             np.arctan2(rot[1, 0], rot[0, 0]),
         ]
     )

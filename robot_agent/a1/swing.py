@@ -73,7 +73,7 @@ def swing_point(
     x, y, z blend from lift_off to touch_down with the smoothstep b(s) = 3 s^2 - 2 s^3; z adds the bump
     h 64 s^3 (1 - s)^3 (apex h at s = 1/2). Both start and end at rest.
     """
-    s = float(np.clip(progress, 0.0, 1.0))
+    s = float(min(max(progress, 0.0), 1.0))
     blend, d_blend = 3 * s**2 - 2 * s**3, 6 * s * (1 - s)
     bump, d_bump = 64 * s**3 * (1 - s) ** 3, 192 * s**2 * (1 - s) ** 2 * (1 - 2 * s)
     pos = lift_off + blend * (touch_down - lift_off)
