@@ -22,6 +22,7 @@ from coordinator.reports import ReportBook, object_state_is_sure
 from protocol.codec import encode
 from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID
+from protocol.loop_channel import on_own_robot_key
 from protocol.messages import (
     AgentStatus,
     CoordinatorLog,
@@ -104,15 +105,10 @@ class CoordinatorNode:
         self._objects = self.node.loop_channel(k.object_state, ObjectState, OBJECT_STATES_KEPT)
         self._ticks = self.node.loop_channel(k.tick, WorldTick, TICKS_KEPT)
         self._statuses = self.node.loop_channel(
-            k.agent_statuses, AgentStatus, STATUSES_KEPT, self._check_status
+            k.agent_statuses, AgentStatus, STATUSES_KEPT, on_own_robot_key(k, "status")
         )
         self.node.subscribe(k.world_events, self._on_event)
         self.node.watch_simulator(self._on_simulator_gone)
-
-    def _check_status(self, key: str, status: AgentStatus) -> str | None:
-        if status.robot_id != self.keys.participant_of(key):
-            return f"status of {status.robot_id!r} on another robot's key"
-        return None
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         msg = self.node.decode(sample, WorldEvent)
@@ -165,13 +161,10 @@ class CoordinatorNode:
                 self.counters["missing_reports"] += len(missing)
                 log.warning("step %d: no report of step %d from %s", step, step - 1, list(missing))
                 break
-            channel = self._statuses if step in self._object else self._objects
-            timer = channel.wake_after(remaining)
-            try:
-                got = channel.wait()
-            finally:
-                timer.cancel()
-            objects, statuses = ([], got) if channel is self._statuses else (got, [])
+            if step in self._object:
+                objects, statuses = [], self._statuses.wait(remaining)
+            else:
+                objects, statuses = self._objects.wait(remaining), []
         if self._interrupted():
             return None, []
         obj = self._object.get(step)

@@ -8,7 +8,8 @@ the loop: two thread switches, about 0.06 ms of the round trip and 0.05 ms of CP
 the newest ones.
 
 A loop blocked in ``wait`` is woken by ``wake`` (any thread): an empty sample put on the key for this session
-alone. A wait with a deadline sets an ``Alarm``, one thread for the whole run, instead of a timer per wait.
+alone. A rare wait is bounded by ``wait(timeout_s)``'s own timer; a loop that waits with a deadline every tick
+sets an ``Alarm`` instead, one thread for the whole run.
 A loop checks its own flags (stop, run over) before each wait: a wake-up read along with messages is not
 kept.
 """
@@ -21,18 +22,31 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
-from typing import Generic
+from typing import Any, Generic
 
 import zenoh
 
 from protocol.codec import M, decode
 from protocol.errors import DecodeError
+from protocol.keys import Keys
 
 WAKE = b""
 """the payload of a wake-up: no message encodes to it"""
 
 Check = Callable[[str, M], str | None]
 """a check of a decoded message against the key it came on: the reason to refuse it, or None"""
+
+
+def on_own_robot_key(keys: Keys, what: str) -> Check[Any]:
+    """The check that a message's ``robot_id`` is the robot its key names (``what`` names it in the reason):
+    a robot's messages come on its own keys only."""
+
+    def check(key: str, message: Any) -> str | None:
+        if message.robot_id != keys.participant_of(key):
+            return f"{what} of {message.robot_id!r} on another robot's key"
+        return None
+
+    return check
 
 
 class LoopChannel(Generic[M]):
@@ -86,10 +100,17 @@ class LoopChannel(Generic[M]):
             self._decoded(sample, messages)
         return messages
 
-    def wait(self) -> list[M]:
-        """Wait for a sample, then every valid message in the ring, oldest first (empty: woken up)."""
+    def wait(self, timeout_s: float | None = None) -> list[M]:
+        """Wait for a sample (at most ``timeout_s``), then every valid message in the ring, oldest first
+        (empty: woken up, or timed out)."""
+        timer = None if timeout_s is None else self._wake_after(timeout_s)
+        try:
+            sample = self.subscriber.recv()
+        finally:
+            if timer is not None:
+                timer.cancel()
         messages: list[M] = []
-        self._decoded(self.subscriber.recv(), messages)
+        self._decoded(sample, messages)
         messages.extend(self.poll())
         return messages
 
@@ -97,8 +118,7 @@ class LoopChannel(Generic[M]):
         """End a ``wait`` of the loop (any thread)."""
         self._session.put(self._key, WAKE, allowed_destination=zenoh.Locality.SESSION_LOCAL)
 
-    def wake_after(self, delay_s: float) -> threading.Timer:
-        """A timer that wakes the loop after ``delay_s`` unless cancelled: for a rare wait with a timeout."""
+    def _wake_after(self, delay_s: float) -> threading.Timer:
         timer = threading.Timer(delay_s, self.wake)
         timer.daemon = True
         timer.start()

@@ -217,22 +217,15 @@ class AgentNode:
         while True:
             self._take_states(states, objects)
             state, obj = self._state, self._object
-            missing = self._states if state is None or state.step < step else None
-            if missing is None and (obj is None or obj.step < step):
-                missing = self._objects
-            if missing is None and state is not None and obj is not None:
+            if state is not None and obj is not None and state.step >= step and obj.step >= step:
                 return state, obj
             remaining = deadline - time.monotonic()
             if self._interrupted() or remaining <= 0:
                 return None
-            timer = missing.wake_after(remaining)
-            try:
-                if missing is self._states:
-                    states, objects = self._states.wait(), []
-                else:
-                    states, objects = [], self._objects.wait()
-            finally:
-                timer.cancel()
+            if state is None or state.step < step:
+                states, objects = self._states.wait(remaining), []
+            else:
+                states, objects = [], self._objects.wait(remaining)
 
     def _interrupted(self) -> bool:
         """Whether the loop must stop waiting for an input: the run is over or cannot go on."""

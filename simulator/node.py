@@ -22,7 +22,7 @@ import zenoh
 
 from protocol.codec import decode, encode
 from protocol.errors import DecodeError, FieldError
-from protocol.loop_channel import Alarm, LoopChannel
+from protocol.loop_channel import Alarm, LoopChannel, on_own_robot_key
 from protocol.messages import (
     EventKind,
     ProcessStats,
@@ -133,7 +133,7 @@ class SimulatorNode:
             COMMANDS_KEPT,
             self.counters,
             log,
-            self._check_command,
+            on_own_robot_key(k, "command"),
         )
         self._alarm = Alarm(self._commands.wake)
         self._declared = [
@@ -165,11 +165,6 @@ class SimulatorNode:
         except DecodeError as exc:
             self._queue(Inbound.REJECTED, f"{sample.key_expr}: {exc}")
             return None
-
-    def _check_command(self, key: str, command: RobotCommand) -> str | None:
-        if command.robot_id != self.keys.participant_of(key):
-            return f"command for {command.robot_id!r} on another robot's key"
-        return None
 
     def _on_step_done(self, sample: zenoh.Sample) -> None:
         if (msg := self._decode(sample, StepDone)) is not None:
@@ -207,8 +202,7 @@ class SimulatorNode:
     def _handle(self, kind: Inbound, payload: Any) -> None:
         self._handlers[kind](payload)
 
-    def _on_command_received(self, item: tuple[RobotCommand, float]) -> None:
-        payload, received = item
+    def _on_command_received(self, payload: RobotCommand, received: float) -> None:
         mark(Phase.COMMAND, payload.step)
         if (published := self._tick_times.get(payload.step)) is not None:
             self._latencies_s.add(received - published)
@@ -295,7 +289,7 @@ class SimulatorNode:
     def _handle_commands(self, commands: list[RobotCommand]) -> bool:
         received = time.monotonic()
         for command in commands:
-            self._on_command_received((command, received))
+            self._on_command_received(command, received)
         return bool(commands)
 
     def _handle_inbox(self) -> bool:

@@ -11,11 +11,13 @@ from collections.abc import Iterator
 import pytest
 
 from protocol.codec import encode
-from protocol.loop_channel import Alarm
-from protocol.messages import ObjectState, WorldTick
+from protocol.loop_channel import Alarm, on_own_robot_key
+from protocol.messages import AgentStatus, ObjectState, WorldTick
 from protocol.participant import Participant
 from protocol.session import SessionOptions, reliable_publisher
 from quadteam.team.launcher import free_tcp_port
+
+from helpers.messages_examples import EXAMPLES
 
 NAMESPACE = "qt_loop_channel"
 
@@ -64,15 +66,13 @@ def test_a_full_ring_keeps_the_newest_samples_in_order(participant: Participant)
     assert seen == [6, 7, 8, 9]
 
 
-def test_wake_ends_a_wait_with_nothing_and_wake_after_bounds_one(participant: Participant) -> None:
+def test_wake_ends_a_wait_with_nothing_and_a_timeout_bounds_one(participant: Participant) -> None:
     ticks = participant.loop_channel(participant.keys.tick, WorldTick, 4)
     threading.Timer(0.2, ticks.wake).start()
     assert ticks.wait() == []
     start = time.monotonic()
-    timer = ticks.wake_after(0.3)
-    assert ticks.wait() == []
+    assert ticks.wait(0.3) == []
     assert time.monotonic() - start >= 0.25
-    timer.cancel()
     assert ticks.poll() == []
     assert participant.counters["rejected_messages"] == 0  # a wake-up is not a bad message
 
@@ -117,3 +117,18 @@ def test_a_closed_alarm_never_rings() -> None:
     alarm.close()
     time.sleep(0.4)
     assert rang == []
+
+
+def test_a_robot_message_on_another_robots_key_is_refused_and_counted(participant: Participant) -> None:
+    keys = participant.keys
+    statuses = participant.loop_channel(keys.agent_statuses, AgentStatus, 8, on_own_robot_key(keys, "status"))
+    status = EXAMPLES["agent_status"]
+    assert isinstance(status, AgentStatus)
+    reliable_publisher(participant.session, keys.agent_status("r9")).put(encode(status))  # r1's, on r9's key
+    reliable_publisher(participant.session, keys.agent_status(status.robot_id)).put(encode(status))
+    got: list[AgentStatus] = []
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and not got:
+        got += statuses.wait(1.0)
+    assert [s.robot_id for s in got] == [status.robot_id]
+    assert participant.counters["rejected_messages"] == 1
