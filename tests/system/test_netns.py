@@ -17,6 +17,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import pytest
 
@@ -144,6 +145,36 @@ def _wait(popen: subprocess.Popen[bytes], timeout_s: float) -> int | None:
         return None
 
 
+class RoutedTeam(NamedTuple):
+    router: subprocess.Popen[bytes]
+    recorder: subprocess.Popen[bytes]
+    simulator: subprocess.Popen[bytes]
+    agent: subprocess.Popen[bytes]
+
+
+def _start_routed_team(
+    hosts: Hosts, hosts_ns: tuple[str, str, str], scenario: Path, out: Path, team_ns: str, *sim_extra: str
+) -> RoutedTeam:
+    """The router and the recorder on the router's host, the simulator and one agent on theirs (``hosts_ns``:
+    the three, linked by the caller), each connecting to the router over its own link."""
+    router_ns, sim_ns, agent_ns = hosts_ns
+    namespace = ("--namespace", team_ns)
+    router = hosts.start(router_ns, "router", "quadteam.router", "--listen", "tcp/0.0.0.0:7447")
+    _wait_for_log(hosts.log_dir / "router.log", "listening on", router)  # a client gives up on no router
+    local = ("--mode", "client", "--connect", "tcp/127.0.0.1:7447", *namespace)
+    recorder = hosts.start(
+        router_ns, "record", "quadteam.recording.record", str(scenario), "--out", str(out), *local
+    )
+    sim_flags = ("--mode", "client", "--connect", f"tcp/{SIM_LINK[0]}:7447", *namespace)
+    simulator = hosts.start(
+        sim_ns, "simulator", "simulator", str(scenario), "--expect", "recorder", *sim_extra, *sim_flags
+    )
+    agent_flags = ("--mode", "client", "--connect", f"tcp/{AGENT_LINK[0]}:7447", *namespace)
+    agent = hosts.start(agent_ns, "agent", "robot_agent", "--id", "r1", "--robot", "pusher",
+                        "--scenario", str(scenario), *agent_flags)  # fmt: skip
+    return RoutedTeam(router, recorder, simulator, agent)
+
+
 def test_team_in_three_namespaces_runs_through_the_router(hosts: Hosts, tmp_path: Path) -> None:
     router_ns = hosts.namespaces[0]
     sim_ns, agent_ns = hosts.add("s"), hosts.add("a")
@@ -158,30 +189,9 @@ def test_team_in_three_namespaces_runs_through_the_router(hosts: Hosts, tmp_path
     assert unreachable.returncode != 0 and "unreachable" in unreachable.stderr.lower()
 
     scenario = write_scenario(tmp_path / "wire.toml", duration=1.0)
-    namespace = ("--namespace", "qt_netns")
-    router = hosts.start(router_ns, "router", "quadteam.router", "--listen", "tcp/0.0.0.0:7447")
-    _wait_for_log(hosts.log_dir / "router.log", "listening on", router)  # a client gives up on no router
     out = tmp_path / "results"
-    local = ("--mode", "client", "--connect", "tcp/127.0.0.1:7447", *namespace)
-    recorder = hosts.start(
-        router_ns, "record", "quadteam.recording.record", str(scenario), "--out", str(out), *local
-    )
-    sim_flags = ("--mode", "client", "--connect", f"tcp/{SIM_LINK[0]}:7447", *namespace)
-    simulator = hosts.start(
-        sim_ns, "simulator", "simulator", str(scenario), "--expect", "recorder", *sim_flags
-    )
-    agent_flags = ("--mode", "client", "--connect", f"tcp/{AGENT_LINK[0]}:7447", *namespace)
-    agent = hosts.start(
-        agent_ns,
-        "agent",
-        "robot_agent",
-        "--id",
-        "r1",
-        "--robot",
-        "pusher",
-        "--scenario",
-        str(scenario),
-        *agent_flags,
+    router, recorder, simulator, agent = _start_routed_team(
+        hosts, (router_ns, sim_ns, agent_ns), scenario, out, "qt_netns"
     )
     assert _wait(simulator, 120.0) == 0, hosts.logs()
     assert _wait(agent, 15.0) == 0, hosts.logs()
@@ -203,30 +213,11 @@ def test_a_partition_between_hosts_drops_the_agent_and_it_comes_back_when_the_li
     hosts.link(router_ns, AGENT_LINK[0], agent_ns, AGENT_LINK[1])
     # long enough (about 8 s of wall time here) that the run does not end while the link is down
     scenario = write_scenario(tmp_path / "wire.toml", duration=20.0)
-    namespace = ("--namespace", "qt_partition")
-    router = hosts.start(router_ns, "router", "quadteam.router", "--listen", "tcp/0.0.0.0:7447")
-    _wait_for_log(hosts.log_dir / "router.log", "listening on", router)
     out = tmp_path / "results"
-    local = ("--mode", "client", "--connect", "tcp/127.0.0.1:7447", *namespace)
-    recorder = hosts.start(
-        router_ns, "record", "quadteam.recording.record", str(scenario), "--out", str(out), *local
-    )
-    sim_flags = ("--mode", "client", "--connect", f"tcp/{SIM_LINK[0]}:7447", *namespace)
-    simulator = hosts.start(sim_ns, "simulator", "simulator", str(scenario), "--expect", "recorder",
-                            "--deadline", "0.25", "--max-misses", "2", *sim_flags)  # fmt: skip
-    agent_flags = ("--mode", "client", "--connect", f"tcp/{AGENT_LINK[0]}:7447", *namespace)
-    agent = hosts.start(
-        agent_ns,
-        "agent",
-        "robot_agent",
-        "--id",
-        "r1",
-        "--robot",
-        "pusher",
-        "--scenario",
-        str(scenario),
-        *agent_flags,
-    )
+    router, recorder, simulator, agent = _start_routed_team(
+        hosts, (router_ns, sim_ns, agent_ns), scenario, out, "qt_partition", "--deadline", "0.25",
+        "--max-misses", "2",
+    )  # fmt: skip
     _wait_for_log(hosts.log_dir / "simulator.log", " started ", simulator, timeout_s=60.0)
     time.sleep(1.0)
     # the agent's host loses its only link for 2 s: less than Zenoh's 10 s lease, so its session survives
