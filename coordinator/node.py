@@ -100,7 +100,7 @@ class CoordinatorNode:
         self._pub_allocation = self.node.publisher(k.allocation)
         self._pub_log = self.node.publisher(k.coordinator_log)
         self._pub_done = self.node.publisher(k.step_done(PARTICIPANT_ID))
-        # read by the loop itself (protocol.participant.LoopChannel); the object's states are subscribed to
+        # read by the loop itself (protocol.loop_channel.LoopChannel); the object's states are subscribed to
         # before the ticks: a tick that comes promises its successors' object states (coordinator.reports)
         self._objects = self.node.loop_channel(k.object_state, ObjectState, OBJECT_STATES_KEPT)
         self._ticks = self.node.loop_channel(k.tick, WorldTick, TICKS_KEPT)

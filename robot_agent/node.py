@@ -109,7 +109,7 @@ class AgentNode:
         self.node.declare_token(k.robot_alive(rid))
         self._pub_cmd = self.node.publisher(k.robot_command(rid))
         self._pub_status = self.node.publisher(k.agent_status(rid))
-        # what each tick needs, read by the loop itself: see protocol.participant.LoopChannel
+        # what each tick needs, read by the loop itself: see protocol.loop_channel.LoopChannel
         self._ticks = self.node.loop_channel(k.tick, WorldTick, TICKS_KEPT)
         self._states = self.node.loop_channel(k.robot_state(rid), RobotState, STATES_KEPT)
         self._objects = self.node.loop_channel(k.object_state, ObjectState, STATES_KEPT)
