@@ -3,8 +3,8 @@
 Every ``decimation`` control ticks it plans, then answers the simulator's barrier (StepDone), naming the tick
 it answers next so that the barrier does not wait for it in between. To plan it takes the object's state of
 that step and the reports (AgentStatus) the robots in the barrier gave at the previous step, waiting for them
-so the run stays deterministic. It publishes the allocation, answers, and only then publishes the plan's log,
-which nobody in the run waits for.
+so the run stays deterministic: the previous tick asked for them (``WorldTick.reports_due``). It publishes
+the allocation, answers, and only then publishes the plan's log, which nobody in the run waits for.
 """
 
 from __future__ import annotations
@@ -192,7 +192,7 @@ class CoordinatorNode:
         self.node.declare_token(self.keys.node_alive(PARTICIPANT_ID))
         allocation_step = -1
         answer_from = 0  # the next tick to answer: the first one seen, then only the planning ticks
-        previous_robots: tuple[str, ...] = ()
+        reporting: tuple[str, ...] = ()  # the robots the last tick asked for reports: this one's are sure
         plan_log: CoordinatorLog | None = None
         first_tick_step: int | None = None
         while not self._stop:
@@ -207,8 +207,7 @@ class CoordinatorNode:
             if first_tick_step is None:
                 first_tick_step = tick.step
             if tick.step % decimation == 0 and object_state_is_sure(tick.step, first_tick_step):
-                reporting = tuple(r for r in tick.robots if r in previous_robots)
-                obj, reports = self._wait_inputs(tick.step, reporting)
+                obj, reports = self._wait_inputs(tick.step, tuple(r for r in tick.robots if r in reporting))
                 if self._stop or not self.node.simulator_alive:
                     continue  # the next tick is the None that ends the loop
                 if obj is None:
@@ -229,7 +228,7 @@ class CoordinatorNode:
                     self._pub_allocation.put(encode(plan.allocation))
                     plan_log = plan.log
                     allocation_step = tick.step
-            previous_robots = tick.robots
+            reporting = tick.robots if tick.reports_due else ()
             with self._lock:
                 self._book.listed(tick.step, tick.robots)
             if tick.step >= answer_from:

@@ -1,10 +1,11 @@
 """What the coordinator plans a tick with: which robot reports (the report book) and whether to wait for the
 object's state (pure; the node adds the locking).
 
-At tick ``step`` the coordinator wants each robot's report of ``step - 1`` (the tick lists the robots it
-waits for). A robot listed recently but not by this tick, or whose report does not come, is planned for with
-its newest report when that is at most ``max_age_steps`` old, without waiting for it; older than that, it is
-not planned for (its allocation then ramps out). A robot that left the world is never planned for again.
+At tick ``step`` the coordinator wants each robot's report of ``step - 1``: the node waits for those the
+tick lists, if the previous tick asked for reports. A robot listed recently but not by this tick, or whose
+report does not come, is planned for with its newest report when that is at most ``max_age_steps`` old,
+without waiting for it; older than that, it is not planned for (its allocation then ramps out). A robot
+that left the world is never planned for again.
 
 Each subscription's callback runs on its own thread, so whether a message has arrived *yet* is a race: every
 decision here is made from the ticks seen, in order, and then the node waits for what is sure to come.

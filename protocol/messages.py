@@ -28,7 +28,8 @@ from protocol.schema import (
     Strs,
 )
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""2: WorldTick.reports_due"""
 
 Step = Annotated[int, Int(0)]
 TimeS = Annotated[float, Float(0.0)]
@@ -55,6 +56,11 @@ class WorldTick(Message):
     ``allocation_step`` is the step stamp of the newest allocation a barrier participant had published when
     it answered the previous tick (-1: none yet). An agent acts on exactly that allocation, waiting for it if
     it has not arrived, which keeps lockstep runs deterministic whatever the network's timing.
+
+    ``reports_due``: each robot answers this tick with its AgentStatus as well as its command. The simulator
+    asks for reports on the tick before each plan (the coordinator plans from the previous step's reports)
+    and at 100 Hz for those who watch (``simulator.barrier.reports_due``); always in real time. An agent
+    also reports whenever its mode changes, so no transition is missed in between.
     """
 
     KIND = "world_tick"
@@ -63,7 +69,8 @@ class WorldTick(Message):
     allocation_step: Annotated[int, Int(-1)]
     robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
     """the robots in the lockstep barrier that missed no deadline since their last answer (so their reports
-    of the previous step exist); each answers this tick with a command"""
+    of the previous step exist, if it asked for them); each answers this tick with a command"""
+    reports_due: Annotated[bool, Bool()] = True
 
 
 @dataclass(frozen=True, slots=True)

@@ -2,7 +2,8 @@
 
 Start-up: declare the robot's liveliness token, wait for the simulator (``WorldInfo``), subscribe to the
 states it needs, then ask to be spawned with its own MJCF. Each tick it reads its robot's state stamped with
-that tick's step, runs its controller, publishes its status and its command (the command answers the tick).
+that tick's step, runs its controller and publishes its command (which answers the tick), then its status
+when the tick asks for reports (``WorldTick.reports_due``) or its mode has changed.
 """
 
 from __future__ import annotations
@@ -266,6 +267,7 @@ class AgentNode:
         key = CommandKey.from_hex(reply.command_key)  # kept in memory only: never logged, never sent again
         behaviour = kind.behaviour(info, reply)
         gate = self._gate = AllocationGate(self.config.safety, info.control_period_s)
+        reported: tuple[str, bool, bool] | None = None  # what the last status said: mode, fallen, contact
         while not self._stop:
             tick = self._newest_tick()
             if self._end is not None:
@@ -309,12 +311,15 @@ class AgentNode:
             self._pub_cmd.put(encode(key.sign(
                 robot_id=rid, step=tick.step, q=decision.q, dq=decision.dq, kp=decision.kp, kd=decision.kd,
                 tau=decision.tau)))  # fmt: skip
-            self._pub_status.put(encode(AgentStatus(
-                robot_id=rid, step=tick.step, mode=decision.mode, in_contact=decision.in_contact,
-                contact_point=decision.contact_point, contact_normal=decision.contact_normal,
-                fallen=decision.fallen, face=self.config.face,
-                nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n,
-                push_force_n=decision.push_force_n, width_m=kind.width_m)))  # fmt: skip
+            shown = (decision.mode, decision.fallen, decision.in_contact)
+            if tick.reports_due or shown != reported:  # a change of mode is reported at once, for observers
+                reported = shown
+                self._pub_status.put(encode(AgentStatus(
+                    robot_id=rid, step=tick.step, mode=decision.mode, in_contact=decision.in_contact,
+                    contact_point=decision.contact_point, contact_normal=decision.contact_normal,
+                    fallen=decision.fallen, face=self.config.face,
+                    nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n,
+                    push_force_n=decision.push_force_n, width_m=kind.width_m)))  # fmt: skip
             mark(Phase.AGENT_SENT, tick.step)
 
     def _newest_tick(self) -> WorldTick | None:

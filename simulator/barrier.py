@@ -7,6 +7,7 @@ no clocks or threads: the node tells it what happened.
 
 from __future__ import annotations
 
+from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 
 from protocol.errors import FieldError
@@ -19,6 +20,9 @@ class Member:
     """the first tick this member must answer: a participant that acts every few ticks (the coordinator
     plans at 100 Hz of a 500 Hz clock) says in each answer when it answers next, and is not waited for
     in between"""
+    spacing: int | None = None
+    """how far ahead its last answer named ``next_step``: when it answers next, it names as far (None: it has
+    not answered yet)"""
 
 
 @dataclass(slots=True)
@@ -60,6 +64,7 @@ class Barrier:
             return False
         member.consecutive_misses = 0
         member.next_step = max(step + 1, next_step if next_step is not None else step + 1)
+        member.spacing = member.next_step - step
         self._waiting.discard(participant)
         return True
 
@@ -67,6 +72,16 @@ class Barrier:
         """Members that missed no deadline since their last answer: they answered the last tick they were
         asked, so whatever they published before answering it exists."""
         return frozenset(p for p, m in self.members.items() if m.consecutive_misses == 0)
+
+    def answers_after(self, step: int, exclude: Collection[str]) -> list[int | None]:
+        """The tick each member not in ``exclude`` (the robots: these are the planners) answers after
+        ``step``: the one it named; for one due at ``step`` itself, as far on as its last answer named (None:
+        unknown, it has not answered yet)."""
+        return [
+            m.next_step if m.next_step > step else (step + m.spacing if m.spacing is not None else None)
+            for p, m in self.members.items()
+            if p not in exclude
+        ]
 
     @property
     def complete(self) -> bool:
@@ -89,6 +104,21 @@ class Barrier:
                 self.drop(participant, f"missed {member.consecutive_misses} deadlines in a row")
         self._waiting.clear()
         return missed, dropped
+
+
+REPORT_RATE_HZ = 100.0
+"""the least rate of the robots' reports (simulated time), for those who watch the run: the coordinator's"""
+
+
+def reports_due(step: int, every: int, planners_next: Iterable[int | None]) -> bool:
+    """Whether the robots report (AgentStatus) at tick ``step`` of a lockstep run (``WorldTick.reports_due``).
+
+    ``planners_next``: the tick each planner answers after ``step`` (``Barrier.answers_after``; None: not
+    known). A planner answering tick ``step + 1`` plans it from the reports of ``step``; between plans only
+    observers read them, at one tick in ``every``. Reporting only then spares each robot a message to every
+    reader on most ticks (the coordinator plans at 100 Hz of a 500 Hz clock).
+    """
+    return (step + 1) % every == 0 or any(n is None or n == step + 1 for n in planners_next)
 
 
 def readmissible(answer_step: int, current_step: int, window_steps: int) -> bool:

@@ -36,7 +36,7 @@ from protocol.messages import (
 from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from protocol.tick_trace import Phase, mark
-from simulator.barrier import Barrier, readmissible
+from simulator.barrier import REPORT_RATE_HZ, Barrier, readmissible, reports_due
 from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
 from simulator.spawns import SpawnQueue
@@ -104,6 +104,7 @@ class SimulatorNode:
         self.alive_nodes: set[str] = set()
         self.alive_observers: set[str] = set()
         self.allocation_step = -1
+        self._report_every = max(1, round(1.0 / (REPORT_RATE_HZ * period)))
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
         self._latencies_s = RecentSamples(LATENCIES_KEPT)
         self.measures: dict[str, float] = {}
@@ -378,8 +379,11 @@ class SimulatorNode:
         # a robot that missed the last deadline may not have reported it: nobody must wait for that report
         in_time = self.barrier.in_time()
         in_barrier = tuple(sorted(r for r in self.sim.robots if r in in_time))
+        planners = self.barrier.answers_after(self.sim.step, exclude=self.sim.robots)
+        due = self.config.realtime or reports_due(self.sim.step, self._report_every, planners)
         tick = WorldTick(step=self.sim.step, sim_time_s=self.sim.sim_time_s,
-                         allocation_step=self.allocation_step, robots=in_barrier)  # fmt: skip
+                         allocation_step=self.allocation_step, robots=in_barrier,
+                         reports_due=due)  # fmt: skip
         outgoing.append((self._pub_tick, encode(tick)))
         self._tick_times[tick.step] = time.monotonic()
         self._tick_times.pop(tick.step - TICK_TIMES_KEPT, None)

@@ -88,19 +88,12 @@ def inprocess_team(scenario: Scenario, kind: str, duration_s: float) -> InProces
         for robot_id, behaviour in behaviours.items():
             mine = allocation.for_robot(robot_id) if allocation is not None else None
             d = behaviour.update(sim.robot_state(robot_id), obj, mine, sim.control_period_s)
-            face_name, offset = faces[robot_id]
-            point = (float(d.contact_point[0]), float(d.contact_point[1]))
-            reports[robot_id] = RobotReport(
-                robot_id,
-                face_name,
-                offset,
-                d.mode == AgentMode.PUSH,
-                point,
-                d.force_limit_n,
-                d.push_force_n,
-                width,
-            )
             sim.apply_command(keys[robot_id].sign(robot_id=robot_id, step=step, q=d.q, dq=d.dq, kp=d.kp,
                                                   kd=d.kd, tau=d.tau))  # fmt: skip
+            if (step + 1) % PLANNING_DECIMATION == 0:  # reported on the tick before a plan, as agents do
+                face_name, offset = faces[robot_id]
+                point = (float(d.contact_point[0]), float(d.contact_point[1]))
+                reports[robot_id] = RobotReport(robot_id, face_name, offset, d.mode == AgentMode.PUSH, point,
+                                                d.force_limit_n, d.push_force_n, width)  # fmt: skip
         sim.advance()
     return InProcessRun(ticks, ticks * sim.control_period_s, time.perf_counter() - start)

@@ -3,9 +3,10 @@
 One round trip of each kind, in turn, so that both meet the same machine:
 - *lockstep*: what the simulator and an agent exchange each tick, through the project's own code: the
   simulator's side encodes an ObjectState, a RobotState and a WorldTick; the agent's side reads them in its
-  loop from rings (``protocol.loop_channel``, as the agent does), decodes and checks them, builds an
-  AgentStatus and a signed RobotCommand and publishes both; the simulator's side reads the command from its
-  ring, decodes it and checks its MAC. No physics and no control: messaging alone.
+  loop from rings (``protocol.loop_channel``, as the agent does), decodes and checks them, builds a signed
+  RobotCommand and publishes it, with an AgentStatus first on the ticks that ask for reports (one in
+  ``REPORT_EVERY``, as the coordinator's plans do); the simulator's side reads the command from its ring,
+  decodes it and checks its MAC. No physics and no control: messaging alone.
 - *raw*: one message of the first direction's bytes and one of the second's, echoed untouched.
 
 ``python -m quadteam.bench.pingpong --listen ENDPOINT`` is the echoing process; :func:`measure` starts it.
@@ -48,6 +49,8 @@ NAMESPACE = "quadteam_bench"
 ROBOT = "r1"
 KEY = CommandKey.from_hex("5a" * 32)  # a bench's own key: nothing secret crosses here
 JOINTS = 12
+REPORT_EVERY = 5
+"""ticks per report: the coordinator's 100 Hz on the 500 Hz clock (``simulator.barrier.reports_due``)"""
 WARM_UP = 50
 """round trips left out of the figures: the first ones meet cold caches and links"""
 
@@ -59,6 +62,7 @@ class RoundTrips:
     bytes_out: int
     """what one lockstep tick sends to the agent (three messages), and the raw ping's size"""
     bytes_back: int
+    """the command a tick gets back (and a status on one tick in ``REPORT_EVERY``)"""
     lost: int
     """round trips that got no answer within 2 s (the first ones, before the echo's subscriptions are live)"""
 
@@ -75,18 +79,21 @@ def _tick_messages(step: int) -> tuple[bytes, bytes, bytes]:
                        base_quat=(1.0, 0.0, 0.0, 0.0), base_lin_vel=(0.0, 0.0, 0.0),
                        base_ang_vel=(0.0, 0.0, 0.0), joint_q=z, joint_dq=z, joint_tau=z,
                        foot_force=(1.0, 2.0, 3.0, 4.0), plate_force=(0.0, 0.0, 0.0))  # fmt: skip
-    tick = WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=(ROBOT,))
+    tick = WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=(ROBOT,),
+                     reports_due=(step + 1) % REPORT_EVERY == 0)  # fmt: skip
     return encode(obj), encode(state), encode(tick)
 
 
-def _answer(state: RobotState) -> tuple[bytes, bytes]:
-    status = AgentStatus(robot_id=ROBOT, step=state.step, mode=AgentMode.PUSH, in_contact=True,
-                         contact_point=(0.0, 0.0), contact_normal=(1.0, 0.0), fallen=False, face="-x",
-                         nominal_offset_m=0.0,
-                         force_limit_n=40.0, push_force_n=10.0, width_m=0.3)  # fmt: skip
-    command = KEY.sign(robot_id=ROBOT, step=state.step, q=state.joint_q, dq=state.joint_dq,
-                       kp=(20.0,) * JOINTS, kd=(0.5,) * JOINTS, tau=state.joint_tau)  # fmt: skip
-    return encode(status), encode(command)
+def _command(state: RobotState) -> bytes:
+    return encode(KEY.sign(robot_id=ROBOT, step=state.step, q=state.joint_q, dq=state.joint_dq,
+                           kp=(20.0,) * JOINTS, kd=(0.5,) * JOINTS, tau=state.joint_tau))  # fmt: skip
+
+
+def _status(state: RobotState) -> bytes:
+    return encode(AgentStatus(robot_id=ROBOT, step=state.step, mode=AgentMode.PUSH, in_contact=True,
+                              contact_point=(0.0, 0.0), contact_normal=(1.0, 0.0), fallen=False, face="-x",
+                              nominal_offset_m=0.0, force_limit_n=40.0, push_force_n=10.0,
+                              width_m=0.3))  # fmt: skip
 
 
 def _key(*chunks: str) -> str:
@@ -122,9 +129,9 @@ def echo(listen: str) -> int:
             for newer in states.poll():
                 state = newer
             if state is not None and state.step >= tick.step:
-                status, command = _answer(state)
-                pub_status.put(status)
-                pub_cmd.put(command)
+                pub_cmd.put(_command(state))
+                if tick.reports_due:
+                    pub_status.put(_status(state))
     finally:
         for subscriber in (ping, ticks.subscriber, states.subscriber, objects.subscriber):
             subscriber.undeclare()
@@ -171,7 +178,7 @@ def _measure(session: zenoh.Session, round_trips: int) -> RoundTrips:
     pong = session.declare_subscriber(_key("pong"), lambda sample: pongs.put(sample.payload.to_bytes()))
     try:
         out_len = sum(len(m) for m in _tick_messages(0))
-        ping_back_len = sum(len(m) for m in _answer(decode(_tick_messages(0)[1], RobotState)))
+        ping_back_len = len(_command(decode(_tick_messages(0)[1], RobotState)))
         lockstep: list[float] = []
         raw: list[float] = []
         lost = 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import queue
 import threading
 import time
@@ -56,9 +57,14 @@ class ScriptedSimulator:
 
         return callback
 
-    def put_tick(self, step: int) -> None:
-        tick = WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=())
+    def put_tick(self, step: int, robots: tuple[str, ...] = (), reports_due: bool = True) -> None:
+        tick = WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=robots,
+                         reports_due=reports_due)  # fmt: skip
         self.pub_tick.put(encode(tick))
+
+    def put_status(self, robot_id: str, step: int) -> None:
+        status = dataclasses.replace(EXAMPLES["agent_status"], robot_id=robot_id, step=step)
+        reliable_publisher(self.session, self.keys.agent_status(robot_id)).put(encode(status))
 
     def put_object(self, step: int) -> None:
         zero = (0.0, 0.0, 0.0)
@@ -83,9 +89,11 @@ def simulator() -> Iterator[ScriptedSimulator]:
     sim.close()
 
 
-def _start_coordinator(sim: ScriptedSimulator) -> tuple[CoordinatorNode, threading.Thread]:
+def _start_coordinator(
+    sim: ScriptedSimulator, report_timeout_s: float = 10.0
+) -> tuple[CoordinatorNode, threading.Thread]:
     options = SessionOptions(connect=sim.options.listen, namespace=NAMESPACE)
-    config = CoordinatorConfig(wait_timeout_s=20)
+    config = CoordinatorConfig(wait_timeout_s=20, report_timeout_s=report_timeout_s)
     node = CoordinatorNode(load_task("push_line"), PlannerConfig(), options, config)
     thread = threading.Thread(target=node.run, daemon=True)
     thread.start()
@@ -111,6 +119,49 @@ def test_step_0_is_planned_when_its_tick_is_handled_before_its_object_state(
         thread.join(20)
         node.close()
     assert not thread.is_alive()
+
+
+def _answers_until(simulator: ScriptedSimulator, step: int) -> list[StepDone]:
+    answers = [simulator.answers.get(timeout=20)]
+    while answers[-1].step < step:
+        answers.append(simulator.answers.get(timeout=20))
+    return answers
+
+
+def test_a_plan_waits_for_the_reports_the_previous_tick_asked_for(simulator: ScriptedSimulator) -> None:
+    node, thread = _start_coordinator(simulator)
+    try:
+        simulator.put_object(0)
+        simulator.put_tick(0, robots=("r1",), reports_due=False)
+        for step in range(1, 6):
+            simulator.put_object(step)
+            simulator.put_tick(step, robots=("r1",), reports_due=step == 4)
+        assert _answers_until(simulator, 0)[-1].next_step == 5
+        time.sleep(0.5)
+        assert simulator.answers.empty(), "planned tick 5 without r1's report of tick 4"
+        simulator.put_status("r1", 4)
+        assert _answers_until(simulator, 5)[-1].allocation_step == 5
+    finally:
+        simulator.end_run()
+        thread.join(20)
+        node.close()
+    assert node.counters["missing_reports"] == 0
+
+
+def test_a_plan_does_not_wait_for_reports_the_previous_tick_did_not_ask_for(
+    simulator: ScriptedSimulator,
+) -> None:
+    node, thread = _start_coordinator(simulator, report_timeout_s=2.0)
+    try:
+        for step in range(6):
+            simulator.put_object(step)
+            simulator.put_tick(step, robots=("r1",), reports_due=False)
+        assert _answers_until(simulator, 5)[-1].allocation_step == 5
+    finally:
+        simulator.end_run()
+        thread.join(20)
+        node.close()
+    assert node.counters["missing_reports"] == 0  # it did not wait out the report timeout for one
 
 
 def test_a_coordinator_started_mid_run_plans_from_the_tick_after_its_first() -> None:

@@ -62,10 +62,19 @@ def test_extra_field_is_named(kind: str) -> None:
         decode(_pack(raw))
 
 
-def test_wrong_schema_version_is_refused() -> None:
+@pytest.mark.parametrize("version", [SCHEMA_VERSION - 1, SCHEMA_VERSION + 1])  # an older log, a newer peer
+def test_wrong_schema_version_is_refused(version: int) -> None:
     raw = _raw("world_tick")
-    raw["v"] = SCHEMA_VERSION + 1
-    with pytest.raises(DecodeError, match=r"^v: schema version 2 is not supported"):
+    raw["v"] = version
+    expected = rf"^v: schema version {version} is not supported \(expected {SCHEMA_VERSION}\)"
+    with pytest.raises(DecodeError, match=expected):
+        decode(_pack(raw))
+
+
+def test_a_world_tick_without_reports_due_is_refused() -> None:
+    raw = _raw("world_tick")
+    del raw["body"]["reports_due"]
+    with pytest.raises(DecodeError, match=r"world_tick\.reports_due: missing field"):
         decode(_pack(raw))
 
 

@@ -13,7 +13,7 @@ import pytest
 from protocol.codec import decode, encode
 from protocol.command_mac import DOMAIN, CommandKey, signed_bytes
 from protocol.errors import DecodeError, FieldError
-from protocol.messages import RobotCommand
+from protocol.messages import SCHEMA_VERSION, RobotCommand
 
 from helpers.messages_examples import EXAMPLES
 
@@ -78,6 +78,6 @@ def test_a_malformed_key_in_a_spawn_reply_is_refused_naming_it(text: str, proble
 @pytest.mark.parametrize("mac", ["", "ab" * 16, "AB" * 32, "g" * 64])
 def test_a_command_whose_mac_is_not_64_hex_digits_is_refused_on_decoding(mac: str) -> None:
     body = EXAMPLES["robot_command"].to_wire() | {"mac": mac}
-    payload = msgpack.packb({"kind": "robot_command", "v": 1, "body": body}, use_bin_type=True)
+    payload = msgpack.packb({"kind": "robot_command", "v": SCHEMA_VERSION, "body": body}, use_bin_type=True)
     with pytest.raises(DecodeError, match=r"robot_command\.mac: must match"):
         decode(payload, RobotCommand)

@@ -53,7 +53,7 @@ def test_the_ping_pong_measures_both_round_trips_and_leaves_no_process() -> None
     before = _children()
     trips = measure(20)
     assert trips.lockstep.median_ms > 0 and trips.raw.median_ms > 0 and trips.ratio > 0
-    assert trips.bytes_out > 500 and trips.bytes_back > 500  # three states out, a status and a command back
+    assert trips.bytes_out > 500 and trips.bytes_back > 500  # three states out, a command back
     assert _children() == before
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from simulator.barrier import Barrier, readmissible
+from simulator.barrier import Barrier, readmissible, reports_due
 
 
 def _barrier(*members: str, max_misses: int = 3) -> Barrier:
@@ -100,3 +100,40 @@ def test_a_dropped_participant_is_readmitted_by_an_answer_in_the_window_not_olde
     assert readmissible(100, 100, 50) and readmissible(50, 100, 50)
     assert not readmissible(49, 100, 50)
     assert not readmissible(101, 100, 50)
+
+
+def test_robots_report_on_the_tick_before_a_planners_next_answer() -> None:
+    barrier = _barrier("r1", "r2", "coordinator")
+    robots = {"r1", "r2"}
+    due = []
+    for step in range(16):
+        barrier.open(step)
+        if reports_due(step, 100, barrier.answers_after(step, exclude=robots)):
+            due.append(step)
+        for member in robots:
+            barrier.answer(member, step)
+        if step % 5 == 0:  # plans every fifth tick, from the reports of the tick before
+            assert barrier.answer("coordinator", step, next_step=step + 5)
+    assert due == [0, 4, 9, 14]  # 0: the coordinator's pace is not known before its first answer
+
+
+def test_a_planner_answering_every_tick_has_reports_every_tick() -> None:
+    barrier = _barrier("r1", "coordinator")
+    barrier.open(3)
+    barrier.answer("coordinator", 3)
+    assert barrier.answers_after(3, exclude={"r1"}) == [4]
+    barrier.open(4)
+    assert barrier.answers_after(4, exclude={"r1"}) == [5]  # due now; its last answer named the next tick
+    assert reports_due(4, 100, barrier.answers_after(4, exclude={"r1"}))
+
+
+def test_without_a_planner_due_robots_report_once_every_few_ticks_for_observers() -> None:
+    assert [step for step in range(12) if reports_due(step, 5, [])] == [4, 9]
+    assert [step for step in range(12) if reports_due(step, 5, [20])] == [4, 9]
+    assert all(reports_due(step, 1, []) for step in range(5))  # a slow clock: every tick
+
+
+def test_a_planner_that_has_not_answered_yet_has_reports_every_tick() -> None:
+    barrier = _barrier("r1", "coordinator")
+    assert barrier.answers_after(7, exclude={"r1"}) == [None]
+    assert all(reports_due(step, 5, barrier.answers_after(step, exclude={"r1"})) for step in range(6))

@@ -19,7 +19,7 @@ import pytest
 from protocol.codec import encode
 from protocol.command_mac import CommandKey
 from protocol.geometry import face
-from protocol.messages import Allocation, ObjectState, RobotAllocation, WorldEvent
+from protocol.messages import AgentStatus, Allocation, ObjectState, RobotAllocation, WorldEvent, WorldTick
 from protocol.session import reliable_publisher
 from quadteam.recording.recorder import read_records
 
@@ -204,6 +204,27 @@ def test_quadteam_run_writes_metrics_and_a_log(tmp_path: Path) -> None:
     assert metrics["robots"] == [{"id": "r1", "kind": "pusher", "joined_at": 0.0, "left_at": None}]
     assert (out / "run.mcap").stat().st_size > 10_000
     assert (out / "logs" / "simulator.log").exists()
+
+
+def test_robots_report_on_the_tick_before_each_plan_and_when_their_mode_changes(tmp_path: Path) -> None:
+    path = write_scenario(tmp_path / "wire.toml", duration=1.0)
+    _quadteam_run(path, tmp_path / "out")
+    messages = [r.message() for r in read_records(tmp_path / "out" / "run.mcap")]
+    ticks = [m for m in messages if isinstance(m, WorldTick)]
+    statuses = [m for m in messages if isinstance(m, AgentStatus)]
+    assert len(ticks) == 500
+    # the coordinator plans every fifth tick from the reports of the tick before (its pace is known from its
+    # first answer, to tick 0, on)
+    due = [t.step for t in ticks if t.reports_due]
+    assert due == [0] + [t.step for t in ticks if (t.step + 1) % 5 == 0]
+    assert {s.step for s in statuses} >= {t.step for t in ticks if t.reports_due}
+    shown = None
+    for status in statuses:  # any other report is a change of mode
+        now = (status.mode, status.fallen, status.in_contact)
+        assert (status.step + 1) % 5 == 0 or now != shown, f"status of step {status.step} changes nothing"
+        shown = now
+    assert any((s.step + 1) % 5 != 0 and s.step > 0 for s in statuses)  # it went from idle to approach
+    assert len(statuses) < 0.3 * len(ticks)
 
 
 def test_killed_agent_is_dropped_at_once_and_its_robot_leaves(team: TeamRun) -> None:
