@@ -59,6 +59,11 @@ WARM_UP = 50
 class RoundTrips:
     lockstep: Percentiles
     raw: Percentiles
+    lockstep_cpu: Percentiles
+    """the CPU time this process (the simulator's side, every thread) spends on one lockstep round trip"""
+    raw_cpu: Percentiles
+    """the same for one raw round trip: what a message costs the two processes it goes between, the sending
+    and the receiving taken together (the echo spends as much on the other two halves)"""
     bytes_out: int
     """what one lockstep tick sends to the agent (three messages), and the raw ping's size"""
     bytes_back: int
@@ -181,30 +186,35 @@ def _measure(session: zenoh.Session, round_trips: int) -> RoundTrips:
         ping_back_len = len(_command(decode(_tick_messages(0)[1], RobotState)))
         lockstep: list[float] = []
         raw: list[float] = []
+        lockstep_cpu: list[float] = []
+        raw_cpu: list[float] = []
         lost = 0
         give_up = time.monotonic() + 60.0 + 0.05 * round_trips
         step = 0
         while len(lockstep) < round_trips and time.monotonic() < give_up:
             step += 1
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             for name, payload in zip(("object", "state", "tick"), _tick_messages(step), strict=True):
                 pubs[name].put(payload)
             if not _await_command(commands, alarm, step, timeout_s=2.0):
                 lost += 1  # before the echo's subscriptions are live, or lost on the way
                 continue
-            lockstep_s = time.perf_counter() - start
-            start = time.perf_counter()
+            lockstep_s, lockstep_cpu_s = time.perf_counter() - start, time.process_time() - start_cpu
+            start, start_cpu = time.perf_counter(), time.process_time()
             pubs["ping"].put(step.to_bytes(8, "little") + bytes(out_len - 8))
             if not _await_pong(pongs, step, timeout_s=2.0):
                 lost += 1
                 continue
-            raw_s = time.perf_counter() - start
+            raw_s, raw_cpu_s = time.perf_counter() - start, time.process_time() - start_cpu
             if step > WARM_UP:
                 lockstep.append(lockstep_s)
                 raw.append(raw_s)
+                lockstep_cpu.append(lockstep_cpu_s)
+                raw_cpu.append(raw_cpu_s)
         if len(lockstep) < min(10, round_trips):
             raise RuntimeError(f"the ping-pong echo answered {len(lockstep)} of {step} round trips")
-        return RoundTrips(Percentiles.of(lockstep), Percentiles.of(raw), out_len, ping_back_len, lost)
+        return RoundTrips(Percentiles.of(lockstep), Percentiles.of(raw), Percentiles.of(lockstep_cpu),
+                          Percentiles.of(raw_cpu), out_len, ping_back_len, lost)  # fmt: skip
     finally:
         alarm.close()
         for subscriber in (pong, commands.subscriber):

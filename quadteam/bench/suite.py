@@ -4,9 +4,11 @@ In order, each on the machine as it is (the load average is recorded before and 
 1. one A1's MPC update (condensing and QP) and whole agent tick, in-process (``mpc.py``);
 2. the allocation QP for 2, 3, 6 and 12 robots and the coordinator's whole tick for 3 (``allocation.py``);
 3. MuJoCo's physics step alone for 1, 3 and 6 A1s: the floor of the simulator (``floors.py``);
-4. the lockstep round trip against a raw Zenoh ping-pong of the same bytes (``pingpong.py``);
+4. the lockstep round trip against a raw Zenoh ping-pong of the same bytes (``pingpong.py``), and the CPU
+   time each costs one side;
 5. whole lockstep runs (every process, over Zenoh) of 1, 3 and 6 A1s and 12 pushers, and the same teams'
-   compute in one process without messaging (``lockstep.py``, ``floors.py``).
+   compute in one process without messaging (``lockstep.py``, ``floors.py``); that times the cores is the
+   ceiling no distributed run can pass.
 
 Times are in ms, as ``{"p50": median, "p99": 99th percentile}``. ``--quick`` shortens every case (to check
 that the benchmark works, as CI does: its figures are not worth quoting).
@@ -36,8 +38,8 @@ TEAMS = (("a1", 1), ("a1", 3), ("a1", 6), ("pusher", 12))
 """the lockstep runs: (kind, robots)"""
 TRACED = ("a1", 1)
 """the lockstep run that is also traced (``tick_trace.py``)"""
-IN_PROCESS = (("a1", 1), ("a1", 3))
-"""the teams also run in one process, for ``distributed_over_inprocess``"""
+IN_PROCESS = TEAMS
+"""the teams also run in one process, for ``distributed_over_inprocess`` and the ceiling"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,12 +122,18 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
         "lockstep_rtt_ms": trips.lockstep.to_json(),
         "raw_zenoh_rtt_ms": trips.raw.to_json(),
         "lockstep_rtt_ratio": round(trips.ratio, 3),
+        "lockstep_rtt_cpu_ms": trips.lockstep_cpu.to_json(),
+        "raw_zenoh_rtt_cpu_ms": trips.raw_cpu.to_json(),
         "real_time_factor": {name: round(r.real_time_factor, 3) for name, r in runs.items()},
         "missed_deadlines": {name: r.missed_deadlines for name, r in runs.items()},
         "inprocess_real_time_factor": {name: round(f.real_time_factor, 3) for name, f in floors.items()},
         "distributed_over_inprocess": {
             name: round(f.real_time_factor / max(runs[name].real_time_factor, 1e-9), 3)
             for name, f in floors.items()
+        },
+        # messaging for free and every core busy all the time: no distributed run can do better
+        "ceiling_real_time_factor": {
+            name: round(f.real_time_factor * (os.cpu_count() or 1), 3) for name, f in floors.items()
         },
         "tick_phases_a1_1": {name: p.to_json() for name, p in phases.items()},
         "machine": {
@@ -174,6 +182,8 @@ def format_markdown(f: dict[str, Any], runs: Sequence[BenchResult]) -> str:
         ("lockstep round trip (simulator, agent, simulator: messaging only)", _cell(f["lockstep_rtt_ms"])),
         ("raw Zenoh ping-pong, same bytes", _cell(f["raw_zenoh_rtt_ms"])),
         ("lockstep round trip over raw (medians)", f"{f['lockstep_rtt_ratio']:.2f}"),
+        ("CPU per lockstep round trip, the simulator's side", _cell(f["lockstep_rtt_cpu_ms"])),
+        ("CPU per raw round trip, one side: a message sent, one received", _cell(f["raw_zenoh_rtt_cpu_ms"])),
         *(
             (f"in-process real-time factor, {k}", f"{v:.2f}")
             for k, v in f["inprocess_real_time_factor"].items()
@@ -181,6 +191,10 @@ def format_markdown(f: dict[str, Any], runs: Sequence[BenchResult]) -> str:
         *(
             (f"distributed over in-process, {k} (ratio of real-time factors)", f"{v:.2f}")
             for k, v in f["distributed_over_inprocess"].items()
+        ),
+        *(
+            (f"ceiling, {k}: in-process x {m['cores']} cores (free messaging, every core busy)", f"{v:.2f}")
+            for k, v in f["ceiling_real_time_factor"].items()
         ),
     ]
     lines = [

@@ -53,6 +53,7 @@ def test_the_ping_pong_measures_both_round_trips_and_leaves_no_process() -> None
     before = _children()
     trips = measure(20)
     assert trips.lockstep.median_ms > 0 and trips.raw.median_ms > 0 and trips.ratio > 0
+    assert trips.raw_cpu.median_ms > 0 and trips.lockstep_cpu.median_ms > 0
     assert trips.bytes_out > 500 and trips.bytes_back > 500  # three states out, a command back
     assert _children() == before
 
@@ -76,10 +77,12 @@ def _figures() -> dict:
         "allocation_ms": {"n2": p, "n3": p, "n6": p, "n12": p},
         "physics_step_ms": {"r1": p, "r3": p, "r6": p},
         "lockstep_rtt_ms": p, "raw_zenoh_rtt_ms": p, "lockstep_rtt_ratio": 1.0,
+        "lockstep_rtt_cpu_ms": p, "raw_zenoh_rtt_cpu_ms": {"p50": 0.15, "p99": 0.25},
         "real_time_factor": {"a1_1": 0.5, "a1_3": 0.2, "a1_6": 0.1, "pusher_12": 0.1},
         "missed_deadlines": {"a1_1": 0, "a1_3": 0, "a1_6": 0, "pusher_12": 0},
-        "inprocess_real_time_factor": {"a1_1": 1.0, "a1_3": 0.4},
-        "distributed_over_inprocess": {"a1_1": 2.0, "a1_3": 2.0},
+        "inprocess_real_time_factor": {"a1_1": 1.0, "a1_3": 0.4, "a1_6": 0.2, "pusher_12": 1.5},
+        "distributed_over_inprocess": {"a1_1": 2.0, "a1_3": 2.0, "a1_6": 2.0, "pusher_12": 15.0},
+        "ceiling_real_time_factor": {"a1_1": 2.0, "a1_3": 0.8, "a1_6": 0.4, "pusher_12": 3.0},
         "machine": {"cpu": "test", "cores": 2, "system": "Linux", "python": "3.11", "load_before": [1.0],
                     "load_after": [1.0], "wall_time_s": 1.0},
     }  # fmt: skip
@@ -98,6 +101,8 @@ def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -
     assert "| 1 a1 | 0.5 | 1.00 | 250 | 0.50 | 0 |" in md
     assert "MPC update, trot" in md
     assert "| agent_decided | 1.250 |" in md and "| next tick's sim_publish (the period) | 2.500 |" in md
+    assert "| CPU per raw round trip, one side: a message sent, one received | 0.150 / 0.250 |" in md
+    assert "| ceiling, a1_3: in-process x 2 cores (free messaging, every core busy) | 0.80 |" in md
 
 
 def test_bench_md_says_when_its_figures_come_from_the_quick_cases() -> None:
