@@ -101,6 +101,23 @@ def _status(state: RobotState) -> bytes:
                               width_m=0.3))  # fmt: skip
 
 
+def lockstep_work(repeats: int) -> Percentiles:
+    """The Python work on a lockstep round trip's path, in this process alone, without messaging: the
+    simulator's side builds and encodes the tick's three messages, the agent's side decodes them and builds,
+    signs and encodes its command, the simulator's side decodes the command and checks its MAC. The round
+    trip cannot take less than a raw one plus this."""
+    times = []
+    for step in range(1, repeats + 1):
+        start = time.perf_counter()
+        obj, state, tick = _tick_messages(step)
+        decode(obj, ObjectState), decode(tick, WorldTick)
+        command = decode(_command(decode(state, RobotState)), RobotCommand)
+        if not KEY.verifies(command):
+            raise RuntimeError("the bench's own command failed its MAC")
+        times.append(time.perf_counter() - start)
+    return Percentiles.of(times[WARM_UP:])
+
+
 def _key(*chunks: str) -> str:
     return "/".join((NAMESPACE, *chunks))
 

@@ -4,8 +4,8 @@ In order, each on the machine as it is (the load average is recorded before and 
 1. one A1's MPC update (condensing and QP) and whole agent tick, in-process (``mpc.py``);
 2. the allocation QP for 2, 3, 6 and 12 robots and the coordinator's whole tick for 3 (``allocation.py``);
 3. MuJoCo's physics step alone for 1, 3 and 6 A1s: the floor of the simulator (``floors.py``);
-4. the lockstep round trip against a raw Zenoh ping-pong of the same bytes (``pingpong.py``), and the CPU
-   time each costs one side;
+4. the lockstep round trip against a raw Zenoh ping-pong of the same bytes (``pingpong.py``), the CPU
+   time each costs one side, and the round trip's own Python work (with the raw one, its floor);
 5. whole lockstep runs (every process, over Zenoh) of 1, 3 and 6 A1s and 12 pushers, and the same teams'
    compute in one process without messaging (``lockstep.py``, ``floors.py``); that times the cores is the
    ceiling no distributed run can pass.
@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 from quadteam.bench.allocation import time_allocation
 from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, bench_scenario, format_results, run_lockstep
-from quadteam.bench.pingpong import measure
+from quadteam.bench.pingpong import lockstep_work, measure
 from quadteam.bench.tick_trace import TickPhases, format_tick_phases, traced_run
 
 if TYPE_CHECKING:
@@ -99,6 +99,7 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
     physics = {n: physics_step(bench_scenario("a1", n, 1.0), "a1", lengths.physics_steps) for n in (1, 3, 6)}
     progress("lockstep round trip against a raw Zenoh ping-pong")
     trips = measure(lengths.round_trips)
+    work = lockstep_work(lengths.round_trips)
     runs: dict[str, BenchResult] = {}
     phases: dict[str, TickPhases] = {}
     for kind, n in TEAMS:
@@ -122,6 +123,8 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
         "lockstep_rtt_ms": trips.lockstep.to_json(),
         "raw_zenoh_rtt_ms": trips.raw.to_json(),
         "lockstep_rtt_ratio": round(trips.ratio, 3),
+        "lockstep_work_ms": work.to_json(),
+        "lockstep_rtt_ratio_floor": round((trips.raw.median_ms + work.median_ms) / trips.raw.median_ms, 3),
         "lockstep_rtt_cpu_ms": trips.lockstep_cpu.to_json(),
         "raw_zenoh_rtt_cpu_ms": trips.raw_cpu.to_json(),
         "real_time_factor": {name: round(r.real_time_factor, 3) for name, r in runs.items()},
@@ -182,6 +185,8 @@ def format_markdown(f: dict[str, Any], runs: Sequence[BenchResult]) -> str:
         ("lockstep round trip (simulator, agent, simulator: messaging only)", _cell(f["lockstep_rtt_ms"])),
         ("raw Zenoh ping-pong, same bytes", _cell(f["raw_zenoh_rtt_ms"])),
         ("lockstep round trip over raw (medians)", f"{f['lockstep_rtt_ratio']:.2f}"),
+        ("its own Python work (encode, decode, sign, verify), in one process", _cell(f["lockstep_work_ms"])),
+        ("lockstep over raw at best: (raw + that work) / raw", f"{f['lockstep_rtt_ratio_floor']:.2f}"),
         ("CPU per lockstep round trip, the simulator's side", _cell(f["lockstep_rtt_cpu_ms"])),
         ("CPU per raw round trip, one side: a message sent, one received", _cell(f["raw_zenoh_rtt_cpu_ms"])),
         *(

@@ -13,7 +13,7 @@ from protocol.scenario import check_team_fits
 from protocol.tick_trace import Phase
 from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, bench_scenario
-from quadteam.bench.pingpong import measure
+from quadteam.bench.pingpong import WARM_UP, lockstep_work, measure
 from quadteam.bench.stats import Percentiles
 from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
 from quadteam.bench.tick_trace import TickPhases
@@ -77,6 +77,7 @@ def _figures() -> dict:
         "allocation_ms": {"n2": p, "n3": p, "n6": p, "n12": p},
         "physics_step_ms": {"r1": p, "r3": p, "r6": p},
         "lockstep_rtt_ms": p, "raw_zenoh_rtt_ms": p, "lockstep_rtt_ratio": 1.0,
+        "lockstep_work_ms": p, "lockstep_rtt_ratio_floor": 1.75,
         "lockstep_rtt_cpu_ms": p, "raw_zenoh_rtt_cpu_ms": {"p50": 0.15, "p99": 0.25},
         "real_time_factor": {"a1_1": 0.5, "a1_3": 0.2, "a1_6": 0.1, "pusher_12": 0.1},
         "missed_deadlines": {"a1_1": 0, "a1_3": 0, "a1_6": 0, "pusher_12": 0},
@@ -103,6 +104,11 @@ def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -
     assert "| agent_decided | 1.250 |" in md and "| next tick's sim_publish (the period) | 2.500 |" in md
     assert "| CPU per raw round trip, one side: a message sent, one received | 0.150 / 0.250 |" in md
     assert "| ceiling, a1_3: in-process x 2 cores (free messaging, every core busy) | 0.80 |" in md
+    assert "| lockstep over raw at best: (raw + that work) / raw | 1.75 |" in md
+
+
+def test_the_lockstep_work_is_timed_on_a_command_that_passes_its_mac() -> None:
+    assert lockstep_work(WARM_UP + 20).median_ms > 0
 
 
 def test_bench_md_says_when_its_figures_come_from_the_quick_cases() -> None:
