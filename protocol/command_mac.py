@@ -86,10 +86,7 @@ class CommandKey:
     ) -> RobotCommand:
         """A command carrying its MAC under this key (validated like any message)."""
         unsigned = RobotCommand(robot_id=robot_id, step=step, mac=UNSIGNED, q=q, dq=dq, kp=kp, kd=kd, tau=tau)
-        return RobotCommand(
-            robot_id=robot_id, step=step, mac=self.mac(unsigned), q=unsigned.q, dq=unsigned.dq,
-            kp=unsigned.kp, kd=unsigned.kd, tau=unsigned.tau,
-        )  # fmt: skip
+        return unsigned.evolve(mac=self.mac(unsigned))  # the vectors are checked once
 
     def verifies(self, command: RobotCommand) -> bool:
         """Whether ``command``'s MAC is this key's, compared in constant time."""

@@ -11,7 +11,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from enum import StrEnum
-from typing import Any, get_type_hints
+from typing import Any, Self, get_type_hints
 
 import numpy as np
 
@@ -257,6 +257,21 @@ class Record:
 
     def _check(self, path: str) -> None:
         """Cross-field validation; raise FieldError naming ``path.field``."""
+
+    def evolve(self, **changes: Any) -> Self:
+        """A copy with ``changes``: each checked by its field's spec, the rest as checked at construction,
+        then the cross-field checks again (signing a command changes one field of six vectors)."""
+        specs = self.specs()
+        label = self.label()
+        record = object.__new__(type(self))
+        for name in specs:
+            object.__setattr__(record, name, getattr(self, name))
+        for name, value in changes.items():
+            if name not in specs:
+                raise FieldError(f"{label}.{name}", "unknown field")
+            object.__setattr__(record, name, specs[name].check(value, f"{label}.{name}"))
+        record._check(label)
+        return record
 
     def to_wire(self) -> dict[str, Any]:
         return {name: spec.to_wire(getattr(self, name)) for name, spec in self.specs().items()}

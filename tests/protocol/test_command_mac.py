@@ -81,3 +81,20 @@ def test_a_command_whose_mac_is_not_64_hex_digits_is_refused_on_decoding(mac: st
     payload = msgpack.packb({"kind": "robot_command", "v": SCHEMA_VERSION, "body": body}, use_bin_type=True)
     with pytest.raises(DecodeError, match=r"robot_command\.mac: must match"):
         decode(payload, RobotCommand)
+
+
+def test_a_signed_command_is_the_command_built_with_its_mac() -> None:
+    command = _signed()
+    assert command == dataclasses.replace(command, mac=command.mac)  # replace checks every field again
+    assert command == decode(encode(command), RobotCommand)
+
+
+def test_a_copy_with_a_change_checks_the_changed_fields_and_the_cross_field_rules() -> None:
+    command = _signed()
+    with pytest.raises(FieldError, match=r"robot_command\.mac: must match"):
+        command.evolve(mac="zz")
+    with pytest.raises(FieldError, match=r"robot_command\.colour: unknown field"):
+        command.evolve(colour="red")
+    with pytest.raises(FieldError, match=r"robot_command\.kd: expected 2 numbers like q, got 3"):
+        command.evolve(kd=(0.5, 0.5, 0.5))
+    assert command.evolve(step=13).step == 13 and command.step == 12
