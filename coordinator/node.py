@@ -204,6 +204,7 @@ class CoordinatorNode:
                 if not self.node.simulator_alive:
                     raise CoordinatorExit("the simulator went away without ending the run")
                 continue
+            self.node.cpu.tick()
             if first_tick_step is None:
                 first_tick_step = tick.step
             if tick.step % decimation == 0 and object_state_is_sure(tick.step, first_tick_step):

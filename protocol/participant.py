@@ -22,6 +22,7 @@ from protocol.faults import FaultInjector, faulty
 from protocol.loop_channel import Check, LoopChannel
 from protocol.messages import ProcessStats, WorldInfo, WorldTick
 from protocol.session import SessionOptions, decode_sample, open_session, reliable_publisher, wait_for_world
+from protocol.tick_cpu import TickCpu
 
 SIMULATOR_GONE_GRACE_S = 0.25
 """how long a participant waits, once the simulator's token is gone, before it wakes its loop: a clean end
@@ -75,6 +76,8 @@ class Participant:
         self.keys = options.keys
         self.log = log
         self.counters: Counter[str] = Counter()
+        self.cpu = TickCpu()
+        """the node calls ``cpu.tick()`` for each tick it handles"""
         self.simulator_alive = False
         self.faults = FaultInjector.from_env()
         self._stat_names = stat_names
@@ -142,8 +145,10 @@ class Participant:
     # --- stats and close --------------------------------------------------------------------------------
 
     def stats(self) -> ProcessStats:
-        """Its counters as a ProcessStats: every one of ``stat_names``, then the fault injector's."""
+        """Its counters as a ProcessStats: every one of ``stat_names``, its CPU per tick once known
+        (``protocol.tick_cpu``), then the fault injector's."""
         values = {name: float(self.counters[name]) for name in self._stat_names}
+        self.cpu.add_to(values)
         if self.faults is not None:
             values.update({name: float(v) for name, v in self.faults.counters.items()})
         return ProcessStats(

@@ -35,6 +35,7 @@ from protocol.messages import (
 )
 from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session, reliable_publisher
+from protocol.tick_cpu import TickCpu
 from protocol.tick_trace import Phase, mark
 from simulator.barrier import REPORT_RATE_HZ, Barrier, readmissible, reports_due
 from simulator.robots import CommandReplayed
@@ -108,6 +109,7 @@ class SimulatorNode:
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
         self._latencies_s = RecentSamples(LATENCIES_KEPT)
         self.measures: dict[str, float] = {}
+        self._cpu = TickCpu()
         self.on_tick: Callable[[Simulation], None] | None = None
         """called after every control tick (the video recorder)"""
         self._stop = False
@@ -440,6 +442,7 @@ class SimulatorNode:
             **{k: float(v) for k, v in self.counters.items()},
             **self.measures,
         }
+        self._cpu.add_to(values)
         if len(self._latencies_s):
             latencies = self._latencies_s.values() * 1e3
             values["command_latency_median_ms"] = float(np.median(latencies))
@@ -458,6 +461,7 @@ class SimulatorNode:
         )
         wall_start = time.monotonic()
         while self.sim.step < n_steps and not self._stop:
+            self._cpu.tick()
             self._drain(0.0)
             self._wait_scheduled_joins()
             self._spawn_due()

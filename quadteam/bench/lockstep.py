@@ -1,20 +1,51 @@
 """The lockstep benchmark of ``quadteam bench``: whole runs of a team, measured by the simulator.
 
 Each case is a real team of OS processes over Zenoh (simulator, coordinator, agents, recorder); the figures
-are the simulator's control ticks per wall-clock second over the run (500 ticks = 1 s of simulated time)
-and the real-time factor. The team stands side by side on the -x face of a box made long enough for it.
+are the simulator's control ticks per wall-clock second over the run (500 ticks = 1 s of simulated time),
+the real-time factor, and the CPU time each process spent per tick (what they report). The team stands
+side by side on the -x face of a box made long enough for it.
 """
 
 from __future__ import annotations
 
+import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from protocol.keys import COORDINATOR_ID
 from protocol.scenario import RobotSpec, Scenario, load_scenario
+from protocol.tick_cpu import STAT_NAME
 from quadteam.team.kinds import kind_spec
 from quadteam.team.run import RunOptions, run_scenario
 from scenarios.box_world import box_world, write_world
+
+
+@dataclass(frozen=True, slots=True)
+class CpuPerTick:
+    """The CPU time per tick of a run's processes, ms (``protocol.tick_cpu``; nan: not reported). The
+    recorder, in the launcher's process, is not counted."""
+
+    simulator_ms: float
+    coordinator_ms: float
+    agents_ms: float
+    """all the robot agents together"""
+
+    @staticmethod
+    def of(process_counters: dict[str, dict[str, float]]) -> CpuPerTick:
+        """From a run's ``process_counters`` (metrics.json): by participant id."""
+        cpu = {pid: c[STAT_NAME] for pid, c in process_counters.items() if STAT_NAME in c}
+        agents = [ms for pid, ms in cpu.items() if pid not in ("simulator", COORDINATOR_ID)]
+        return CpuPerTick(cpu.get("simulator", math.nan), cpu.get(COORDINATOR_ID, math.nan),
+                          sum(agents) if agents else math.nan)  # fmt: skip
+
+    @property
+    def total_ms(self) -> float:
+        return self.simulator_ms + self.coordinator_ms + self.agents_ms
+
+    def to_json(self) -> dict[str, float]:
+        return {"simulator": round(self.simulator_ms, 3), "coordinator": round(self.coordinator_ms, 3),
+                "agents": round(self.agents_ms, 3)}  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,6 +57,7 @@ class BenchResult:
     ticks_per_s: float
     real_time_factor: float
     missed_deadlines: int
+    cpu: CpuPerTick
 
 
 def bench_scenario(kind: str, robots: int, duration_s: float) -> Scenario:
@@ -52,17 +84,21 @@ def run_lockstep(kind: str, robots: int, duration_s: float, out: Path) -> BenchR
             RunOptions(robots=kind, out_dir=out, progress=False, log_level="warning", plots=False),
         )
     return BenchResult(kind, robots, metrics.sim_time_s, metrics.wall_time_s, metrics.ticks_per_s,
-                       metrics.real_time_factor, metrics.missed_deadlines)  # fmt: skip
+                       metrics.real_time_factor, metrics.missed_deadlines,
+                       CpuPerTick.of(metrics.process_counters))  # fmt: skip
 
 
 def format_results(results: list[BenchResult]) -> str:
+    """The runs as a markdown table, with their CPU per tick (ms: simulator, coordinator, the agents)."""
     lines = [
-        "| team | sim time (s) | wall time (s) | ticks/s | real-time factor | missed deadlines |",
-        "|---|---|---|---|---|---|",
+        "| team | sim time (s) | wall time (s) | ticks/s | real-time factor | missed deadlines "
+        "| CPU per tick, ms: simulator / coordinator / agents / all three |",
+        "|---|---|---|---|---|---|---|",
     ]
     lines += [
         f"| {r.robots} {r.kind} | {r.sim_time_s:.1f} | {r.wall_time_s:.2f} | {r.ticks_per_s:.0f} | "
-        f"{r.real_time_factor:.2f} | {r.missed_deadlines} |"
+        f"{r.real_time_factor:.2f} | {r.missed_deadlines} | {r.cpu.simulator_ms:.2f} / "
+        f"{r.cpu.coordinator_ms:.2f} / {r.cpu.agents_ms:.2f} / {r.cpu.total_ms:.2f} |"
         for r in results
     ]
     return "\n".join(lines)

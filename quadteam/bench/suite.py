@@ -129,6 +129,7 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
         "raw_zenoh_rtt_cpu_ms": trips.raw_cpu.to_json(),
         "real_time_factor": {name: round(r.real_time_factor, 3) for name, r in runs.items()},
         "missed_deadlines": {name: r.missed_deadlines for name, r in runs.items()},
+        "cpu_ms_per_tick": {name: r.cpu.to_json() for name, r in runs.items()},
         "inprocess_real_time_factor": {name: round(f.real_time_factor, 3) for name, f in floors.items()},
         "distributed_over_inprocess": {
             name: round(f.real_time_factor / max(runs[name].real_time_factor, 1e-9), 3)

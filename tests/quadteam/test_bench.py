@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +13,7 @@ import pytest
 from protocol.scenario import check_team_fits
 from protocol.tick_trace import Phase
 from quadteam.bench.floors import inprocess_team, physics_step
-from quadteam.bench.lockstep import BenchResult, bench_scenario
+from quadteam.bench.lockstep import BenchResult, CpuPerTick, bench_scenario
 from quadteam.bench.pingpong import WARM_UP, lockstep_work, measure
 from quadteam.bench.stats import Percentiles
 from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
@@ -81,6 +82,7 @@ def _figures() -> dict:
         "lockstep_rtt_cpu_ms": p, "raw_zenoh_rtt_cpu_ms": {"p50": 0.15, "p99": 0.25},
         "real_time_factor": {"a1_1": 0.5, "a1_3": 0.2, "a1_6": 0.1, "pusher_12": 0.1},
         "missed_deadlines": {"a1_1": 0, "a1_3": 0, "a1_6": 0, "pusher_12": 0},
+        "cpu_ms_per_tick": {"a1_1": {"simulator": 0.5, "coordinator": 0.25, "agents": 1.0}},
         "inprocess_real_time_factor": {"a1_1": 1.0, "a1_3": 0.4, "a1_6": 0.2, "pusher_12": 1.5},
         "distributed_over_inprocess": {"a1_1": 2.0, "a1_3": 2.0, "a1_6": 2.0, "pusher_12": 15.0},
         "ceiling_real_time_factor": {"a1_1": 2.0, "a1_3": 0.8, "a1_6": 0.4, "pusher_12": 3.0},
@@ -92,14 +94,14 @@ def _figures() -> dict:
 def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -> None:
     from quadteam.bench.mpc import run_mpc_bench
 
-    runs = (BenchResult("a1", 1, 0.5, 1.0, 250.0, 0.5, 0),)
+    runs = (BenchResult("a1", 1, 0.5, 1.0, 250.0, 0.5, 0, CpuPerTick(0.5, 0.25, 1.0)),)
     phases = {"plain": TickPhases(40, {Phase.PUBLISH: 0.0, Phase.AGENT_DECIDED: 1.25}, 2.5)}
     write_outputs(SuiteResult(_figures(), runs, run_mpc_bench(0.1), phases), tmp_path)
     figures = json.loads((tmp_path / "bench.json").read_text())
     assert set(figures) == set(_figures())
     md = (tmp_path / "bench.md").read_text()
     assert "| allocation QP, 12 robots | 0.200 / 0.500 |" in md
-    assert "| 1 a1 | 0.5 | 1.00 | 250 | 0.50 | 0 |" in md
+    assert "| 1 a1 | 0.5 | 1.00 | 250 | 0.50 | 0 | 0.50 / 0.25 / 1.00 / 1.75 |" in md
     assert "MPC update, trot" in md
     assert "| agent_decided | 1.250 |" in md and "| next tick's sim_publish (the period) | 2.500 |" in md
     assert "| CPU per raw round trip, one side: a message sent, one received | 0.150 / 0.250 |" in md
@@ -114,3 +116,12 @@ def test_the_lockstep_work_is_timed_on_a_command_that_passes_its_mac() -> None:
 def test_bench_md_says_when_its_figures_come_from_the_quick_cases() -> None:
     assert "--quick" in format_markdown(_figures(), [])
     assert "--quick" not in format_markdown({**_figures(), "quick": False}, [])
+
+
+def test_cpu_per_tick_is_read_by_role_from_the_processes_counters() -> None:
+    counters = {"simulator": {"cpu_ms_per_tick": 1.5}, "coordinator": {"cpu_ms_per_tick": 0.5},
+                "r1": {"cpu_ms_per_tick": 1.0}, "r2": {"cpu_ms_per_tick": 2.0},
+                "r3": {"missing_states": 0.0}}  # fmt: skip
+    cpu = CpuPerTick.of(counters)
+    assert (cpu.simulator_ms, cpu.coordinator_ms, cpu.agents_ms, cpu.total_ms) == (1.5, 0.5, 3.0, 5.0)
+    assert math.isnan(CpuPerTick.of({"simulator": {"cpu_ms_per_tick": 1.0}}).coordinator_ms)

@@ -202,6 +202,8 @@ def test_quadteam_run_writes_metrics_and_a_log(tmp_path: Path) -> None:
     ):
         assert key in metrics
     assert metrics["robots"] == [{"id": "r1", "kind": "pusher", "joined_at": 0.0, "left_at": None}]
+    for process in ("simulator", "coordinator", "r1"):  # what each process cost per tick (protocol.tick_cpu)
+        assert 0 < metrics["process_counters"][process]["cpu_ms_per_tick"] < 1000
     assert (out / "run.mcap").stat().st_size > 10_000
     assert (out / "logs" / "simulator.log").exists()
 
