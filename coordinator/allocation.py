@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,6 +65,8 @@ class ContactSite:
     """whether the robot takes part in the QP (pushing, or being ramped out)"""
     force_min_n: float = 0.0
     """F_lo: the least it must be asked this tick (a rate limit around its last force), N; <= force_limit_n"""
+    row: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    """what the QP reads of it, in one row: n_x, n_y, r_i0 x n_i, F_hi, F_lo, d_lo, d_hi"""
 
     def __post_init__(self) -> None:
         for name in ("nominal_point", "normal", "tangent"):
@@ -87,6 +89,9 @@ class ContactSite:
                 f"contact_site[{self.robot_id}].force_min_n",
                 f"must be in [0, force_limit_n = {self.force_limit_n}], got {self.force_min_n}",
             )
+        (p0, p1), (n0, n1) = self.nominal_point.tolist(), self.normal.tolist()
+        limits = (self.force_limit_n, self.force_min_n, self.offset_lo_m, self.offset_hi_m)
+        object.__setattr__(self, "row", (n0, n1, p0 * n1 - p1 * n0, *map(float, limits)))
 
     def point(self, offset_m: float) -> np.ndarray:
         """r_i = r_i0 + d_i t_i. (2,)"""
@@ -131,12 +136,74 @@ class AllocationResult:
 
 def achieved_wrench(sites: list[ContactSite], force_n: np.ndarray, offset_m: np.ndarray) -> np.ndarray:
     """[sum F_i n_i; sum r_i x F_i n_i] in the object frame. (3,)"""
-    wrench = np.zeros(3)
-    for site, f, d in zip(sites, force_n, offset_m, strict=True):
-        r = site.point(d)
-        wrench[:2] += f * site.normal
-        wrench[2] += f * (r[0] * site.normal[1] - r[1] * site.normal[0])
-    return wrench
+    fx = fy = m = 0.0  # summed in site order, in plain floats: a numpy call per term cost 5 us each
+    forces, offsets = np.asarray(force_n, float).tolist(), np.asarray(offset_m, float).tolist()
+    for site, f, d in zip(sites, forces, offsets, strict=True):
+        (p0, p1), (n0, n1), (t0, t1) = (
+            site.nominal_point.tolist(),
+            site.normal.tolist(),
+            site.tangent.tolist(),
+        )
+        r0, r1 = p0 + d * t0, p1 + d * t1
+        fx += f * n0
+        fy += f * n1
+        m += f * (r0 * n1 - r1 * n0)
+    return np.array([fx, fy, m])
+
+
+@dataclass(frozen=True, slots=True)
+class _Layout:
+    """What the QP's matrices hold whatever the tick (x = [F (n), w (n), sigma (3)], or [F, sigma] with the
+    offsets fixed): its size, the index of each block, and the entries that never change."""
+
+    nx: int
+    force: np.ndarray
+    """(n,) indices of F"""
+    lifted: np.ndarray
+    """(n,) indices of w (empty with the offsets fixed)"""
+    rows: np.ndarray
+    """(n,) 0 .. n - 1"""
+    hess: np.ndarray
+    eq: np.ndarray
+    ineq: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @staticmethod
+    def of(n: int, lifted: bool, weights: AllocationWeights) -> _Layout:
+        nw = n if lifted else 0
+        nx = n + nw + 3
+        force, w, slack, rows = np.arange(n), np.arange(n, n + nw), np.arange(n + nw, nx), np.arange(n)
+        hess = np.zeros((nx, nx))
+        hess[slack, slack] = 2 * weights.slack
+        eq = np.zeros((3, nx))
+        eq[np.arange(3), slack] = 1.0
+        if lifted:
+            hess[w, w] = 2 * weights.gamma3 + 1e-9
+            eq[2, w] = -1.0  # the moment's - sum w_i
+            ineq = np.zeros((3 * n, nx))
+            ineq[n:, :n] = -0.0  # the signed zeros of -diag(d_lo), -diag(d_hi): the same matrices as ever
+            ineq[rows, force] = 1.0
+            ineq[n + rows, w] = 1.0
+            ineq[2 * n + rows, w] = 1.0
+            lower = np.concatenate([np.zeros(2 * n), np.full(n, -1e20)])
+            upper = np.concatenate([np.zeros(n), np.full(n, 1e20), np.zeros(n)])
+        else:
+            ineq = np.zeros((n, nx))
+            ineq[rows, force] = 1.0
+            lower = upper = np.zeros(n)
+        return _Layout(nx, force, w, rows, hess, eq, ineq, lower, upper)
+
+
+_STATUS_NAMES: dict[object, str] = {}
+
+
+def _status_name(status: object) -> str:
+    """proxsuite's status as its name, e.g. PROXQP_SOLVED (``str`` of the enum costs 10 us a tick)."""
+    name = _STATUS_NAMES.get(status)
+    if name is None:
+        name = _STATUS_NAMES[status] = str(status).rsplit(".", 1)[-1]
+    return name
 
 
 class Allocator:
@@ -147,6 +214,13 @@ class Allocator:
         self.max_iter = max_iter
         self._qp: proxqp.dense.QP | None = None
         self._shape = (-1, -1)
+        self._layouts: dict[tuple[int, bool], _Layout] = {}
+
+    def _layout(self, n: int, lifted: bool) -> _Layout:
+        layout = self._layouts.get((n, lifted))
+        if layout is None:
+            layout = self._layouts[(n, lifted)] = _Layout.of(n, lifted, self.weights)
+        return layout
 
     def allocate(
         self,
@@ -168,7 +242,7 @@ class Allocator:
         offset = (
             np.array(previous_offset_m, float) if fixed_offset_m is None else np.array(fixed_offset_m, float)
         )
-        if not np.all(np.isfinite(wrench_body)):
+        if not all(map(math.isfinite, wrench_body.tolist())):
             raise FieldError("wrench_body", f"must be finite, got {wrench_body}")
         active = [i for i, s in enumerate(sites) if s.in_contact and s.force_limit_n > 0]
         status, solved = "no robot in contact", True
@@ -205,47 +279,32 @@ class Allocator:
     ) -> tuple[np.ndarray, np.ndarray, str]:
         n, w8 = len(sites), self.weights
         lifted = d_fixed is None
-        nw = n if lifted else 0
-        nx = 2 * n + 3 if lifted else n + 3
-        iF, iw, isg = slice(0, n), slice(n, n + nw), slice(n + nw, nx)
-        normals = np.array([s.normal for s in sites])  # (n, 2)
-        arms = np.array([s.nominal_point[0] * s.normal[1] - s.nominal_point[1] * s.normal[0] for s in sites])
-        limits = np.array([s.force_limit_n for s in sites])
-        minima = np.array([s.force_min_n for s in sites])
-        hess = np.zeros((nx, nx))
-        grad = np.zeros(nx)
+        layout = self._layout(n, lifted)
+        nx, iF, iw = layout.nx, layout.force, layout.lifted
+        table = np.array([s.row for s in sites])  # (n, 7): ContactSite.row
+        normals, arms, limits, minima = table[:, 0:2], table[:, 2], table[:, 3], table[:, 4]
+        hess, eq, ineq = layout.hess.copy(), layout.eq.copy(), layout.ineq.copy()
+        grad = np.zeros(layout.nx)
         grad[iF] = -2 * w8.gamma2 * f_prev
-        hess[isg, isg] = 2 * w8.slack * np.eye(3)
-        eq = np.zeros((3, nx))
         eq[0:2, iF] = normals.T
-        eq[:, isg] = np.eye(3)
         # 1/2 x^T H x + g^T x; the tiny diagonal keeps H positive definite when a gamma is 0
         if lifted:
-            lo = np.array([s.offset_lo_m for s in sites])
-            hi = np.array([s.offset_hi_m for s in sites])
-            hess[iF, iF] = np.diag(2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * d_prev**2) + 1e-9)
-            hess[iw, iw] = np.diag(np.full(n, 2 * w8.gamma3 + 1e-9))
-            hess[iF, iw] = hess[iw, iF] = np.diag(-2 * w8.gamma3 * d_prev)
+            lo, hi = table[:, 5], table[:, 6]
+            hess[iF, iF] = 2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * d_prev**2) + 1e-9  # the diagonals
+            hess[iF, iw] = hess[iw, iF] = -2 * w8.gamma3 * d_prev
             eq[2, iF] = arms
-            eq[2, iw] = -1.0
-            ineq = np.zeros((3 * n, nx))
-            ineq[:n, iF] = np.eye(n)
-            ineq[n : 2 * n, iw] = np.eye(n)
-            ineq[n : 2 * n, iF] = -np.diag(lo)  # w - d_lo F >= 0
-            ineq[2 * n :, iw] = np.eye(n)
-            ineq[2 * n :, iF] = -np.diag(hi)  # w - d_hi F <= 0
-            l_in = np.concatenate([minima, np.zeros(n), np.full(n, -1e20)])
-            u_in = np.concatenate([limits, np.full(n, 1e20), np.zeros(n)])
+            ineq[n + layout.rows, iF] = -lo  # w - d_lo F >= 0
+            ineq[2 * n + layout.rows, iF] = -hi  # w - d_hi F <= 0
+            l_in, u_in = layout.lower.copy(), layout.upper.copy()
+            l_in[:n], u_in[:n] = minima, limits
         else:
             lo = hi = d_fixed
-            hess[iF, iF] = np.diag(2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * (d_fixed - d_prev) ** 2) + 1e-9)
+            hess[iF, iF] = 2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * (d_fixed - d_prev) ** 2) + 1e-9
             eq[2, iF] = arms - d_fixed
-            ineq = np.zeros((n, nx))
-            ineq[:, iF] = np.eye(n)
             l_in, u_in = minima, limits
         # the same minimizer at any scale of the wrench, but multipliers the tolerance can meet: unscaled,
         # a wrench hundreds of newtons out of reach (slack weight x residual ~ 1e8) ended solves at max_iter
-        scale = 1.0 / max(1.0, float(np.max(np.abs(wrench))) / OBJECTIVE_SCALE_N) ** 2
+        scale = 1.0 / max(1.0, max(map(abs, wrench.tolist())) / OBJECTIVE_SCALE_N) ** 2
         hess, grad = scale * hess, scale * grad
         shape = (nx, len(ineq))
         if self._qp is None or self._shape != shape:
@@ -260,10 +319,9 @@ class Allocator:
             self._qp.update(hess, grad, eq, wrench, ineq, l_in, u_in)
         self._qp.solve()
         x = self._qp.results.x
-        status = str(self._qp.results.info.status).rsplit(".", 1)[-1]
-        force = np.clip(x[iF], minima, limits)
+        status = _status_name(self._qp.results.info.status)
+        force = np.minimum(np.maximum(x[iF], minima), limits)  # np.clip, without its 10 us of overhead
         if not lifted:
             return force, d_fixed.copy(), status
-        with np.errstate(divide="ignore", invalid="ignore"):
-            offset = np.where(force > MIN_FORCE_FOR_OFFSET_N, x[iw] / np.maximum(force, 1e-12), d_prev)
-        return force, np.clip(offset, lo, hi), status
+        offset = np.where(force > MIN_FORCE_FOR_OFFSET_N, x[iw] / np.maximum(force, 1e-12), d_prev)
+        return force, np.minimum(np.maximum(offset, lo), hi), status
