@@ -214,12 +214,13 @@ class Allocator:
         self.max_iter = max_iter
         self._qp: proxqp.dense.QP | None = None
         self._shape = (-1, -1)
-        self._layouts: dict[tuple[int, bool], _Layout] = {}
+        self._layouts: dict[tuple[int, bool, AllocationWeights], _Layout] = {}
 
     def _layout(self, n: int, lifted: bool) -> _Layout:
-        layout = self._layouts.get((n, lifted))
+        key = (n, lifted, self.weights)  # the weights too: its fixed entries hold them
+        layout = self._layouts.get(key)
         if layout is None:
-            layout = self._layouts[(n, lifted)] = _Layout.of(n, lifted, self.weights)
+            layout = self._layouts[key] = _Layout.of(n, lifted, self.weights)
         return layout
 
     def allocate(

@@ -154,3 +154,17 @@ def test_a_warm_start_that_fails_is_retried_cold_before_anything_is_held(monkeyp
     result = allocator.allocate(sites, np.array([31.0, 5.0, 0.5]), first.force_n, first.offset_m)
     assert warm == [True, False] and result.solved
     np.testing.assert_allclose(result.residual, 0.0, atol=1e-4)
+
+
+def test_an_allocator_given_new_weights_solves_with_them() -> None:
+    sites, wrench = TEAMS[3], np.array([30.0, 5.0, 1.0])
+    previous = np.array([10.0, 0.0, 5.0]), np.zeros(3)
+    heavy = AllocationWeights(gamma3=10.0, slack=1e3)  # both held in the fixed entries of its matrices
+    allocator = Allocator()
+    allocator.allocate(sites, wrench, *previous)  # builds its matrices with the default weights
+    allocator.weights = heavy
+    allocator._qp = None  # a cold start, as a fresh allocator makes
+    again = allocator.allocate(sites, wrench, *previous)
+    fresh = Allocator(heavy).allocate(sites, wrench, *previous)
+    np.testing.assert_array_equal(again.force_n, fresh.force_n)
+    assert not np.allclose(fresh.force_n, Allocator().allocate(sites, wrench, *previous).force_n, atol=1e-3)
