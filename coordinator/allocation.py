@@ -161,8 +161,6 @@ class _Layout:
     """(n,) indices of F"""
     lifted: np.ndarray
     """(n,) indices of w (empty with the offsets fixed)"""
-    rows: np.ndarray
-    """(n,) 0 .. n - 1"""
     hess: np.ndarray
     eq: np.ndarray
     ineq: np.ndarray
@@ -173,7 +171,7 @@ class _Layout:
     def of(n: int, lifted: bool, weights: AllocationWeights) -> _Layout:
         nw = n if lifted else 0
         nx = n + nw + 3
-        force, w, slack, rows = np.arange(n), np.arange(n, n + nw), np.arange(n + nw, nx), np.arange(n)
+        force, w, slack = np.arange(n), np.arange(n, n + nw), np.arange(n + nw, nx)
         hess = np.zeros((nx, nx))
         hess[slack, slack] = 2 * weights.slack
         eq = np.zeros((3, nx))
@@ -183,16 +181,16 @@ class _Layout:
             eq[2, w] = -1.0  # the moment's - sum w_i
             ineq = np.zeros((3 * n, nx))
             ineq[n:, :n] = -0.0  # the signed zeros of -diag(d_lo), -diag(d_hi): the same matrices as ever
-            ineq[rows, force] = 1.0
-            ineq[n + rows, w] = 1.0
-            ineq[2 * n + rows, w] = 1.0
+            ineq[force, force] = 1.0  # row i: F_i; rows n + i and 2n + i: w_i against d_lo F_i, d_hi F_i
+            ineq[n + force, w] = 1.0
+            ineq[2 * n + force, w] = 1.0
             lower = np.concatenate([np.zeros(2 * n), np.full(n, -1e20)])
             upper = np.concatenate([np.zeros(n), np.full(n, 1e20), np.zeros(n)])
         else:
             ineq = np.zeros((n, nx))
-            ineq[rows, force] = 1.0
+            ineq[force, force] = 1.0
             lower = upper = np.zeros(n)
-        return _Layout(nx, force, w, rows, hess, eq, ineq, lower, upper)
+        return _Layout(nx, force, w, hess, eq, ineq, lower, upper)
 
 
 _STATUS_NAMES: dict[object, str] = {}
@@ -294,8 +292,8 @@ class Allocator:
             hess[iF, iF] = 2 * (w8.gamma1 + w8.gamma2 + w8.gamma3 * d_prev**2) + 1e-9  # the diagonals
             hess[iF, iw] = hess[iw, iF] = -2 * w8.gamma3 * d_prev
             eq[2, iF] = arms
-            ineq[n + layout.rows, iF] = -lo  # w - d_lo F >= 0
-            ineq[2 * n + layout.rows, iF] = -hi  # w - d_hi F <= 0
+            ineq[n + iF, iF] = -lo  # w - d_lo F >= 0
+            ineq[2 * n + iF, iF] = -hi  # w - d_hi F <= 0
             l_in, u_in = layout.lower.copy(), layout.upper.copy()
             l_in[:n], u_in[:n] = minima, limits
         else:

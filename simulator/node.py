@@ -381,8 +381,9 @@ class SimulatorNode:
         # a robot that missed the last deadline may not have reported it: nobody must wait for that report
         in_time = self.barrier.in_time()
         in_barrier = tuple(sorted(r for r in self.sim.robots if r in in_time))
-        planners = self.barrier.answers_after(self.sim.step, exclude=self.sim.robots)
-        due = self.config.realtime or reports_due(self.sim.step, self._report_every, planners)
+        due = self.config.realtime or reports_due(
+            self.sim.step, self._report_every, self.barrier.answers_after(self.sim.step, self.sim.robots)
+        )
         tick = WorldTick(step=self.sim.step, sim_time_s=self.sim.sim_time_s,
                          allocation_step=self.allocation_step, robots=in_barrier,
                          reports_due=due)  # fmt: skip

@@ -4,7 +4,7 @@ One round trip of each kind, in turn, so that both meet the same machine:
 - *lockstep*: what the simulator and an agent exchange each tick, through the project's own code: the
   simulator's side encodes an ObjectState, a RobotState and a WorldTick; the agent's side reads them in its
   loop from rings (``protocol.loop_channel``, as the agent does), decodes and checks them, builds a signed
-  RobotCommand and publishes it, with an AgentStatus first on the ticks that ask for reports (one in
+  RobotCommand and publishes it, then an AgentStatus on the ticks that ask for reports (one in
   ``REPORT_EVERY``, as the coordinator's plans do); the simulator's side reads the command from its ring,
   decodes it and checks its MAC. No physics and no control: messaging alone.
 - *raw*: one message of the first direction's bytes and one of the second's, echoed untouched.
