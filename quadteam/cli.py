@@ -20,6 +20,7 @@ from quadteam.report.runs import list_runs
 from quadteam.report.summary import ReportError, write_report
 from quadteam.team.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_description, builtin_names, builtin_path, builtin_robot_kind
+from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
 PROCESS_COMMANDS = {
@@ -30,6 +31,17 @@ PROCESS_COMMANDS = {
     "record": "quadteam.recording.record",
     "view": "quadteam.view.live",
 }
+
+
+def add_lockstep_arg(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--lockstep",
+        type=Lockstep,
+        choices=list(Lockstep),
+        default=DEFAULT_LOCKSTEP,
+        help="order of a lockstep tick: pipelined (the world steps while the robots decide; one tick of "
+        "actuation delay) or strict (default: %(default)s)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="override the scenario's duration, s of simulated time",
     )
     run.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
+    add_lockstep_arg(run)
     run.add_argument(
         "--namespace", default="quadteam", help="Zenoh key prefix of the team (default: quadteam)"
     )
@@ -127,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sweep.add_argument("--out", type=Path, help="output folder (default: runs/sweep-<robots>-<timestamp>/)")
     sweep.add_argument("--run-progress", action="store_true", help="also show each run's progress line")
+    add_lockstep_arg(sweep)
     add_logging_args(sweep)
     compare = sub.add_parser("compare", help="run variants of a scenario and report them side by side")
     compare.add_argument("scenario", help="a scenario file, or the name of a built-in scenario")
@@ -153,6 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration", type=number(float, 0, above=True), help="override the scenario's duration, s"
     )
     compare.add_argument("--no-progress", action="store_true", help="do not show the progress line")
+    add_lockstep_arg(compare)
     add_logging_args(compare)
     export = sub.add_parser("export", help="rewrite a run's log as a file Foxglove opens: scene, plots, JSON")
     export.add_argument("log", type=Path, help="a run's run.mcap")
@@ -212,6 +227,7 @@ def _sweep(args: argparse.Namespace) -> int:
             robots=args.robots,
             controller=args.controller,
             allocator=args.allocator,
+            lockstep=args.lockstep,
             log_level=args.log_level,
             progress=args.run_progress,
         )
@@ -240,6 +256,7 @@ def _run(args: argparse.Namespace) -> int:
             robots=args.robots,
             out_dir=args.out,
             realtime=args.realtime,
+            lockstep=args.lockstep,
             namespace=args.namespace,
             log_level=args.log_level,
             deadline_s=args.deadline,
@@ -278,7 +295,8 @@ def _compare(args: argparse.Namespace) -> int:
         check_trajectory_ends_in_time(written)
         scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         variations = [Variation.parse(text) for text in args.vary]
-        options = RunOptions(robots=args.robots, log_level=args.log_level, progress=not args.no_progress)
+        options = RunOptions(robots=args.robots, lockstep=args.lockstep, log_level=args.log_level,
+                             progress=not args.no_progress)  # fmt: skip
         out = args.out or Path("runs") / f"{scenario.name}-compare-{datetime.now():%Y%m%d-%H%M%S}"
         interrupt_on_sigterm()
         run_comparison(scenario, args.scenario, options, variations, out)

@@ -11,6 +11,7 @@ from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_scenario
 from protocol.session import add_session_args, options_from_args
+from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 from simulator.node import SimulatorConfig, SimulatorNode
 from simulator.video import open_video
 
@@ -25,6 +26,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="override the scenario's duration, s of simulated time",
     )
     parser.add_argument("--realtime", action="store_true", help="pace to the wall clock, no lockstep barrier")
+    parser.add_argument(
+        "--lockstep",
+        type=Lockstep,
+        choices=list(Lockstep),
+        default=DEFAULT_LOCKSTEP,
+        help="lockstep order: 'pipelined' steps the world with the previous tick's commands while the robots "
+        "decide (one tick of actuation delay), 'strict' waits for this tick's (default: %(default)s)",
+    )
     parser.add_argument(
         "--deadline",
         type=number(float, 0, above=True),
@@ -75,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
         config = SimulatorConfig(
             realtime=args.realtime,
+            lockstep=args.lockstep,
             deadline_s=args.deadline,
             max_misses=args.max_misses,
             startup_timeout_s=args.startup_timeout,

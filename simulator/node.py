@@ -2,8 +2,9 @@
 
 Lockstep (default): at each control tick it publishes the object state, every robot's state and then the
 tick, and waits until every live participant has answered that tick (robots with their command, other
-participants with StepDone) or the deadline passes. Real time (``--realtime``): paced by the wall clock, no
-barrier, the latest command wins.
+participants with StepDone) or the deadline passes. Pipelined (the default order, ``simulator.lockstep``), it
+steps the world with the previous tick's commands while it waits, and builds the next tick's states. Real time
+(``--realtime``): paced by the wall clock, no barrier, the latest command wins.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from protocol.session import SessionOptions, open_session, reliable_publisher
 from protocol.tick_cpu import TickCpu
 from protocol.tick_trace import Phase, mark
 from simulator.barrier import REPORT_RATE_HZ, Barrier, readmissible, reports_due
+from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
 from simulator.spawns import SpawnQueue
@@ -70,6 +72,8 @@ class SimulatorConfig:
     """How the simulator process runs a scenario."""
 
     realtime: bool = False
+    lockstep: Lockstep = DEFAULT_LOCKSTEP
+    """the order of a lockstep tick: which command drives its physics (ignored in real time)"""
     deadline_s: float = 2.0
     max_misses: int = 3
     startup_timeout_s: float = 120.0
@@ -84,6 +88,9 @@ class SimulatorConfig:
             raise FieldError("max_misses", f"must be >= 1, got {self.max_misses}")
         if self.startup_timeout_s < 0 or self.join_timeout_s < 0:
             raise FieldError("startup_timeout_s", "timeouts must be >= 0")
+        if not isinstance(self.lockstep, Lockstep):
+            choices = [m.value for m in Lockstep]
+            raise FieldError("lockstep", f"must be one of {choices}, got {self.lockstep!r}")
 
 
 class SimulatorNode:
@@ -105,6 +112,10 @@ class SimulatorNode:
         self.alive_nodes: set[str] = set()
         self.alive_observers: set[str] = set()
         self.allocation_step = -1
+        self.tick_step = 0
+        """the step of the tick being answered (pipelined, the world is one step ahead while it waits)"""
+        self._next_states: tuple[tuple[int, int], list[tuple[zenoh.Publisher, bytes]]] | None = None
+        """the states of the next tick, built while the barrier waits: ((step, world version), payloads)"""
         self._report_every = max(1, round(1.0 / (REPORT_RATE_HZ * period)))
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
         self._latencies_s = RecentSamples(LATENCIES_KEPT)
@@ -231,9 +242,9 @@ class SimulatorNode:
                 self.barrier.admit(payload.robot_id)  # a dropped robot that is answering again
                 self.barrier.answer(payload.robot_id, payload.step)
                 self._event(EventKind.ROBOT_JOINED, payload.robot_id, "re-admitted to the barrier")
-            elif payload.step < self.sim.step:
+            elif payload.step < self.tick_step:
                 self.counters["late_commands"] += 1
-        elif payload.step < self.sim.step - 1:
+        elif payload.step < self.tick_step - 1:
             self.counters["late_commands"] += 1
 
     def _on_step_done_received(self, payload: StepDone) -> None:
@@ -279,7 +290,7 @@ class SimulatorNode:
             self.barrier.drop(node, "liveliness token gone")
 
     def _readmissible(self, step: int) -> bool:
-        return readmissible(step, self.sim.step, round(READMIT_WINDOW_S / self.sim.control_period_s))
+        return readmissible(step, self.tick_step, round(READMIT_WINDOW_S / self.sim.control_period_s))
 
     def _drain(self, timeout_s: float) -> None:
         """Handle the commands and other inputs that have come, waiting up to ``timeout_s`` for the first."""
@@ -373,18 +384,33 @@ class SimulatorNode:
                 announced = waited or 1e-9
                 log.info("waiting for %s to join", ", ".join(missing))
 
+    def _encoded_states(self) -> list[tuple[zenoh.Publisher, bytes]]:
+        """The object's and each robot's state now, encoded, with the publisher each goes out on."""
+        outgoing = [(self._pub_object, encode(self.sim.object_state()))]
+        outgoing += [(pub, encode(self.sim.robot_state(r))) for r, pub in self._pub_robot.items()]
+        return outgoing
+
+    def _states_of_now(self) -> list[tuple[zenoh.Publisher, bytes]]:
+        """This tick's states: the ones built while the last barrier waited, unless the world has changed
+        since (a robot spawned or left, a load dropped: its bodies, and so its contacts, are new)."""
+        now = (self.sim.step, self.sim.world_version)
+        built, self._next_states = self._next_states, None
+        if built is not None and built[0] == now:
+            return built[1]
+        return self._encoded_states()
+
     def _publish_states(self) -> None:
         """The object's and each robot's state, then the tick: all built first, then put in one burst, so
         that they leave in one batch and no receiver is woken while the rest is still being built."""
-        outgoing = [(self._pub_object, encode(self.sim.object_state()))]
-        outgoing += [(pub, encode(self.sim.robot_state(r))) for r, pub in self._pub_robot.items()]
+        self.tick_step = step = self.sim.step
+        outgoing = self._states_of_now()
         # a robot that missed the last deadline may not have reported it: nobody must wait for that report
         in_time = self.barrier.in_time()
         in_barrier = tuple(sorted(r for r in self.sim.robots if r in in_time))
         due = self.config.realtime or reports_due(
-            self.sim.step, self._report_every, self.barrier.answers_after(self.sim.step, self.sim.robots)
+            step, self._report_every, self.barrier.answers_after(step, self.sim.robots)
         )
-        tick = WorldTick(step=self.sim.step, sim_time_s=self.sim.sim_time_s,
+        tick = WorldTick(step=step, sim_time_s=self.sim.sim_time_s,
                          allocation_step=self.allocation_step, robots=in_barrier,
                          reports_due=due)  # fmt: skip
         outgoing.append((self._pub_tick, encode(tick)))
@@ -393,9 +419,28 @@ class SimulatorNode:
         for publisher, payload in outgoing:
             publisher.put(payload)
 
+    def _advance(self) -> None:
+        """One control tick of physics with the commands held now, then whatever follows it."""
+        for load in self.sim.advance():
+            self._event(EventKind.LOAD_DROPPED, load.name, load.describe())
+        if self.on_tick is not None:
+            self.on_tick(self.sim)
+
+    def _lockstep_tick(self) -> None:
+        """Answers to the tick just published, and the step it orders (``simulator.lockstep``)."""
+        self.barrier.open(self.tick_step)
+        if self.config.lockstep.steps_before_barrier:
+            # the previous tick's commands drive this step while the robots decide; this tick's arrive only
+            # in the barrier's wait below, after it
+            self._advance()
+            self._next_states = ((self.sim.step, self.sim.world_version), self._encoded_states())
+            self._wait_barrier()
+        else:
+            self._wait_barrier()
+            self._advance()
+
     def _wait_barrier(self) -> None:
-        step = self.sim.step
-        self.barrier.open(step)
+        step = self.tick_step
         deadline = time.monotonic() + self.config.deadline_s
         # a robot the scenario schedules for this step has until the join timeout to ask
         while not self.barrier.complete and not self._stop:
@@ -457,9 +502,8 @@ class SimulatorNode:
         self._wait_for_team()
         n_steps = round(duration_s / self.sim.control_period_s)
         stats_every = max(1, round(self.config.stats_period_s / self.sim.control_period_s))
-        self._event(
-            EventKind.STARTED, "", f"{'realtime' if self.config.realtime else 'lockstep'}, {n_steps} steps"
-        )
+        pacing = "realtime" if self.config.realtime else f"{self.config.lockstep} lockstep"
+        self._event(EventKind.STARTED, "", f"{pacing}, {n_steps} steps")
         wall_start = time.monotonic()
         while self.sim.step < n_steps and not self._stop:
             self._cpu.tick()
@@ -473,13 +517,10 @@ class SimulatorNode:
                 target = wall_start + (self.sim.step + 1) * self.sim.control_period_s
                 while (remaining := target - time.monotonic()) > 0:
                     self._drain(remaining)
+                self._advance()
             else:
-                self._wait_barrier()
-                mark(Phase.STEP, self.sim.step)
-            for load in self.sim.advance():
-                self._event(EventKind.LOAD_DROPPED, load.name, load.describe())
-            if self.on_tick is not None:
-                self.on_tick(self.sim)
+                self._lockstep_tick()
+                mark(Phase.STEP, self.tick_step)
             if self.sim.step % stats_every == 0:
                 self._pub_stats.put(encode(self.stats()))
         wall = time.monotonic() - wall_start

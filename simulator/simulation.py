@@ -104,6 +104,8 @@ class Simulation:
         """what came into the world after its start, in order: the world is rebuilt from these"""
         self._pending_drops = list(scenario.events)
         self._loads = 0
+        self.world_version = 0
+        """counts the rebuilds: a measurement taken at another version saw other bodies"""
         self._resolve()
 
     @property
@@ -138,6 +140,7 @@ class Simulation:
         mujoco.mj_forward(model, data)
         self.spec, self.model, self.data, self.additions = spec, model, data, additions
         self._resolve()
+        self.world_version += 1
 
     # --- robots -------------------------------------------------------------------------------------------
 

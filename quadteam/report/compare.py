@@ -21,6 +21,7 @@ from quadteam.report.metrics import write_json
 from quadteam.report.plots import plot_compare_errors, plot_compare_paths
 from quadteam.report.summary import Report, metrics_rows, write_report
 from quadteam.team.run import RunOptions, run_scenario
+from simulator.lockstep import Lockstep
 
 # the run options a comparison may vary, and how each value is parsed
 VARIABLE: dict[str, Callable[[str], object]] = {
@@ -29,6 +30,7 @@ VARIABLE: dict[str, Callable[[str], object]] = {
     "robots": str,
     "seed": int,
     "duration": float,
+    "lockstep": Lockstep,
 }
 
 

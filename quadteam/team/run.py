@@ -32,6 +32,7 @@ from quadteam.team.kinds import kind_spec
 from quadteam.team.launcher import ProcessSpec, Team, free_tcp_port
 from quadteam.team.supervision import Supervisor
 from scenarios import builtin_path
+from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 
 log = logging.getLogger("quadteam")
 
@@ -49,6 +50,8 @@ class RunOptions:
     robots: str = "a1"
     out_dir: Path | None = None
     realtime: bool = False
+    lockstep: Lockstep = DEFAULT_LOCKSTEP
+    """the order of a lockstep tick (``simulator.lockstep``): pipelined, or strict with no actuation delay"""
     namespace: str = "quadteam"
     log_level: str = "info"
     deadline_s: float = 2.0
@@ -71,6 +74,9 @@ class RunOptions:
             raise FieldError("controller", f"must be one of {list(CONTROLLERS)}, got {self.controller!r}")
         if self.allocator not in ALLOCATORS:
             raise FieldError("allocator", f"must be one of {list(ALLOCATORS)}, got {self.allocator!r}")
+        if not isinstance(self.lockstep, Lockstep):
+            choices = [m.value for m in Lockstep]
+            raise FieldError("lockstep", f"must be one of {choices}, got {self.lockstep!r}")
         if self.view_port is not None and not 0 <= self.view_port <= 65535:
             raise FieldError("view", f"the port must be in 0..65535, got {self.view_port}")
         Keys(self.namespace)
@@ -90,6 +96,8 @@ def team_processes(
            f"--deadline={options.deadline_s}", f"--expect={RECORDER_ID}", *common]  # fmt: skip
     if options.realtime:
         sim.append("--realtime")
+    else:
+        sim.append(f"--lockstep={options.lockstep}")
     if video is not None:
         sim.append(f"--video={video}")
     specs = [ProcessSpec("simulator", "simulator", tuple(sim))]
