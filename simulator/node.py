@@ -387,7 +387,7 @@ class SimulatorNode:
     def _encoded_states(self) -> list[tuple[zenoh.Publisher, bytes]]:
         """The object's and each robot's state now, encoded, with the publisher each goes out on."""
         outgoing = [(self._pub_object, encode(self.sim.object_state()))]
-        outgoing += [(pub, encode(self.sim.robot_state(r))) for r, pub in self._pub_robot.items()]
+        outgoing += [(self._pub_robot[state.robot_id], encode(state)) for state in self.sim.robot_states()]
         return outgoing
 
     def _states_of_now(self) -> list[tuple[zenoh.Publisher, bytes]]:

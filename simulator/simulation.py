@@ -106,6 +106,8 @@ class Simulation:
         self._loads = 0
         self.world_version = 0
         """counts the rebuilds: a measurement taken at another version saw other bodies"""
+        self._roles_of: tuple[int, tuple[str, ...]] | None = None
+        self._roles: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0, int),) * 3
         self._resolve()
 
     @property
@@ -232,54 +234,79 @@ class Simulation:
             velocity=(vel[3], vel[4], vel[2]),
         )
 
-    def _contact_forces(self, slot: RobotSlot) -> tuple[np.ndarray, np.ndarray]:
-        """Net world-frame force on the push plate (3,) and the normal force on each foot (n_feet,)."""
-        plate = np.zeros(3)
-        feet = np.zeros(len(slot.foot_geoms))
-        local = np.empty(6)
-        pairs = self.data.contact.geom  # (ncon, 2): only this robot's contacts are looked at one by one
-        mine = slot.contact_geom[pairs].any(axis=1)
-        for i in np.flatnonzero(mine).tolist():
-            contact = self.data.contact[i]
-            g1, g2 = int(pairs[i, 0]), int(pairs[i, 1])
-            on_plate = g1 in slot.plate_geoms or g2 in slot.plate_geoms
-            foot = (
-                slot.foot_geoms.index(g1)
-                if g1 in slot.foot_geoms
-                else (slot.foot_geoms.index(g2) if g2 in slot.foot_geoms else -1)
-            )
-            if not on_plate and foot < 0:
-                continue
-            mujoco.mj_contactForce(self.model, self.data, i, local)
-            if foot >= 0:
-                feet[foot] += local[0]
-            if on_plate:
-                # the contact frame's normal points from geom1 to geom2; the force acts on geom2 along it
-                world = contact.frame.reshape(3, 3).T @ local[:3]
-                plate += world if g2 in slot.plate_geoms else -world
-        return plate, feet
+    def _contact_roles(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per geom of the world (ngeom,): the index in ``robots`` of the robot it belongs to (-1: none),
+        whether it is that robot's push plate, and which of its feet it is (-1: none). Cached per world."""
+        if self._roles_of != (self.world_version, tuple(self.robots)):
+            owner = np.full(self.model.ngeom, -1)
+            plate = np.zeros(self.model.ngeom, bool)
+            foot = np.full(self.model.ngeom, -1)
+            for index, slot in enumerate(self.robots.values()):
+                for g in slot.plate_geoms:
+                    owner[g], plate[g] = index, True
+                for k, g in enumerate(slot.foot_geoms):
+                    owner[g], foot[g] = index, k
+            self._roles = (owner, plate, foot)
+            self._roles_of = (self.world_version, tuple(self.robots))
+        return self._roles
+
+    def _contact_forces(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each robot's (in ``robots`` order) net world-frame force on its push plate (3,) and the normal
+        force on each of its feet (n_feet,), from one pass over the world's contacts.
+
+        With elliptic cones a contact's force in its own frame is ``efc_force[efc_address : +dim]`` (what
+        ``mj_contactForce`` copies), normal first; the contact frame's normal points from geom1 to geom2.
+        """
+        owner, plate, foot = self._contact_roles()
+        slots = list(self.robots.values())
+        plates = [np.zeros(3) for _ in slots]
+        feet = [np.zeros(len(slot.foot_geoms)) for slot in slots]
+        contact = self.data.contact
+        pairs = contact.geom  # (ncon, 2)
+        mine = (owner[pairs] >= 0).any(axis=1) & (contact.efc_address >= 0)
+        if not mine.any():
+            return list(zip(plates, feet, strict=True))
+        rows = np.flatnonzero(mine)
+        adr = contact.efc_address[rows]
+        normal = self.data.efc_force[adr]  # (m,)
+        for side in (0, 1):
+            g = pairs[rows, side]
+            on_foot = foot[g] >= 0
+            for r, k, f in zip(owner[g][on_foot], foot[g][on_foot], normal[on_foot], strict=True):
+                feet[r][k] += f
+        frames = contact.frame[rows]  # (m, 9)
+        dims = contact.dim[rows]
+        for j in np.flatnonzero(plate[pairs[rows]].any(axis=1)).tolist():
+            local = np.zeros(3)
+            n = min(int(dims[j]), 3)
+            local[:n] = self.data.efc_force[adr[j] : adr[j] + n]
+            world = frames[j].reshape(3, 3).T @ local
+            g1, g2 = pairs[rows[j]]
+            if plate[g2]:  # the force acts on geom2 along the normal, on geom1 against it
+                plates[owner[g2]] += world
+            if plate[g1]:
+                plates[owner[g1]] -= world
+        return list(zip(plates, feet, strict=True))
+
+    def robot_states(self) -> list[RobotState]:
+        """Every robot's state, in ``robots`` order (their contacts read in one pass)."""
+        states = []
+        vel = np.empty(6)
+        for (robot_id, slot), (plate, feet) in zip(self.robots.items(), self._contact_forces(), strict=True):
+            body = self.data.body(slot.root_body)
+            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, slot.root_body, vel, 0)
+            gyro = body.xmat.reshape(3, 3).T @ vel[:3]
+            states.append(RobotState(
+                robot_id=robot_id, step=self.step, sim_time_s=self.sim_time_s, base_position=body.xpos,
+                base_quat=body.xquat, base_lin_vel=vel[3:], base_ang_vel=gyro,
+                joint_q=self.data.qpos[slot.qpos_adr], joint_dq=self.data.qvel[slot.dof_adr],
+                joint_tau=self.data.actuator_force[slot.actuator_ids], foot_force=feet, plate_force=plate,
+            ))  # fmt: skip
+        return states
 
     def robot_state(self, robot_id: str) -> RobotState:
-        slot = self.robots[robot_id]
-        body = self.data.body(slot.root_body)
-        vel = np.empty(6)
-        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, slot.root_body, vel, 0)
-        gyro = body.xmat.reshape(3, 3).T @ vel[:3]
-        plate, feet = self._contact_forces(slot)
-        return RobotState(
-            robot_id=robot_id,
-            step=self.step,
-            sim_time_s=self.sim_time_s,
-            base_position=body.xpos,
-            base_quat=body.xquat,
-            base_lin_vel=vel[3:],
-            base_ang_vel=gyro,
-            joint_q=self.data.qpos[slot.qpos_adr],
-            joint_dq=self.data.qvel[slot.dof_adr],
-            joint_tau=self.data.actuator_force[slot.actuator_ids],
-            foot_force=feet,
-            plate_force=plate,
-        )
+        """One robot's state (``robot_states`` reads every robot's at once)."""
+        return next(s for s in self.robot_states() if s.robot_id == robot_id)
 
     def world_info(self, lockstep: bool = True) -> WorldInfo:
         return WorldInfo(
