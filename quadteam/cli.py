@@ -188,6 +188,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--out", type=Path, default=Path("runs/bench"), help="output folder (default: runs/bench)"
     )
+    bench.add_argument(
+        "--before",
+        type=Path,
+        metavar="BENCH_JSON",
+        help="an earlier run's bench.json: bench.md's targets show its figures beside this run's",
+    )
     add_logging_args(bench)
     return parser
 
@@ -337,12 +343,22 @@ def _bench(args: argparse.Namespace) -> int:
     from quadteam.bench.suite import run_suite, write_outputs  # MuJoCo and the A1: slow to import
 
     log = logging.getLogger("quadteam")
+    before = None
+    if args.before is not None:  # read first: a bad file must not end a run of minutes
+        try:
+            before = json.loads(args.before.read_text())
+        except (OSError, ValueError) as exc:
+            log.error("--before %s: not a readable bench.json (%s)", args.before, exc)
+            return 2
+        if not isinstance(before, dict):
+            log.error("--before %s: not a bench.json (expected an object of figures)", args.before)
+            return 2
     try:
         result = run_suite(args.quick, args.out, progress=lambda case: log.info("bench: %s", case))
     except RunFailed as exc:
         log.error("bench failed: %s", exc)
         return 1
-    json_path, md_path = write_outputs(result, args.out)
+    json_path, md_path = write_outputs(result, args.out, before)
     print(md_path.read_text(), end="")
     log.info("bench: wrote %s and %s", json_path, md_path)
     return 0

@@ -19,6 +19,7 @@ from protocol.tick_cpu import STAT_NAME
 from quadteam.team.kinds import kind_spec
 from quadteam.team.run import RunOptions, run_scenario
 from scenarios.box_world import box_world, write_world
+from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +59,7 @@ class BenchResult:
     real_time_factor: float
     missed_deadlines: int
     cpu: CpuPerTick
+    lockstep: Lockstep = DEFAULT_LOCKSTEP
 
 
 def bench_scenario(kind: str, robots: int, duration_s: float) -> Scenario:
@@ -72,8 +74,11 @@ def bench_scenario(kind: str, robots: int, duration_s: float) -> Scenario:
                      size_m=(1.0, round(face_m, 3), 0.4), friction=0.4)  # fmt: skip
 
 
-def run_lockstep(kind: str, robots: int, duration_s: float, out: Path) -> BenchResult:
-    """One lockstep run of the bench world with its team; its log and report go to ``out``."""
+def run_lockstep(
+    kind: str, robots: int, duration_s: float, out: Path, lockstep: Lockstep = DEFAULT_LOCKSTEP
+) -> BenchResult:
+    """One lockstep run of the bench world with its team, in ``lockstep`` order; its log and report go to
+    ``out``."""
     with tempfile.TemporaryDirectory() as tmp:
         path = write_world(
             bench_scenario(kind, robots, duration_s), Path(tmp) / f"bench_{kind}_{robots}.toml"
@@ -81,23 +86,24 @@ def run_lockstep(kind: str, robots: int, duration_s: float, out: Path) -> BenchR
         metrics, _ = run_scenario(
             load_scenario(path),
             str(path),
-            RunOptions(robots=kind, out_dir=out, progress=False, log_level="warning", plots=False),
+            RunOptions(robots=kind, out_dir=out, progress=False, log_level="warning", plots=False,
+                       lockstep=lockstep),
         )
     return BenchResult(kind, robots, metrics.sim_time_s, metrics.wall_time_s, metrics.ticks_per_s,
                        metrics.real_time_factor, metrics.missed_deadlines,
-                       CpuPerTick.of(metrics.process_counters))  # fmt: skip
+                       CpuPerTick.of(metrics.process_counters), lockstep)  # fmt: skip
 
 
 def format_results(results: list[BenchResult]) -> str:
     """The runs as a markdown table, with their CPU per tick (ms: simulator, coordinator, the agents)."""
     lines = [
-        "| team | sim time (s) | wall time (s) | ticks/s | real-time factor | missed deadlines "
+        "| team | order | sim time (s) | wall time (s) | ticks/s | real-time factor | missed deadlines "
         "| CPU per tick, ms: simulator / coordinator / agents / all three |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
     ]
     lines += [
-        f"| {r.robots} {r.kind} | {r.sim_time_s:.1f} | {r.wall_time_s:.2f} | {r.ticks_per_s:.0f} | "
-        f"{r.real_time_factor:.2f} | {r.missed_deadlines} | {r.cpu.simulator_ms:.2f} / "
+        f"| {r.robots} {r.kind} | {r.lockstep} | {r.sim_time_s:.1f} | {r.wall_time_s:.2f} | "
+        f"{r.ticks_per_s:.0f} | {r.real_time_factor:.2f} | {r.missed_deadlines} | {r.cpu.simulator_ms:.2f} / "
         f"{r.cpu.coordinator_ms:.2f} / {r.cpu.agents_ms:.2f} / {r.cpu.total_ms:.2f} |"
         for r in results
     ]

@@ -1,14 +1,19 @@
 """``quadteam bench [--quick] [--out DIR]``: every speed figure of the project, into bench.json and bench.md.
 
 In order, each on the machine as it is (the load average is recorded before and after):
-1. one A1's MPC update (condensing and QP) and whole agent tick, in-process (``mpc.py``);
+1. one A1's MPC update (condensing and QP) and whole agent tick, in-process (``mpc.py``), and the agent's own
+   work per tick in CPU time (``agent_work.py``);
 2. the allocation QP for 2, 3, 6 and 12 robots and the coordinator's whole tick for 3 (``allocation.py``);
 3. MuJoCo's physics step alone for 1, 3 and 6 A1s: the floor of the simulator (``floors.py``);
 4. the lockstep round trip against a raw Zenoh ping-pong of the same bytes (``pingpong.py``), the CPU
    time each costs one side, and the round trip's own Python work (with the raw one, its floor);
-5. whole lockstep runs (every process, over Zenoh) of 1, 3 and 6 A1s and 12 pushers, and the same teams'
-   compute in one process without messaging (``lockstep.py``, ``floors.py``); that times the cores is the
-   ceiling no distributed run can pass.
+5. whole lockstep runs (every process, over Zenoh) of 1, 3 and 6 A1s and 12 pushers in the default order,
+   1 and 3 A1s again in strict order (``simulator.lockstep``), and the same teams' compute in one process
+   without messaging (``lockstep.py``, ``floors.py``); that times the cores is the ceiling no distributed run
+   can pass.
+
+bench.md ends with the project's speed targets (``targets.py``), beside an earlier run's figures when
+``--before OLD/bench.json`` is given.
 
 Times are in ms, as ``{"p50": median, "p99": 99th percentile}``. ``--quick`` shortens every case (to check
 that the benchmark works, as CI does: its figures are not worth quoting).
@@ -25,17 +30,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from quadteam.bench.agent_work import agent_work
 from quadteam.bench.allocation import time_allocation
 from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, bench_scenario, format_results, run_lockstep
 from quadteam.bench.pingpong import lockstep_work, measure
+from quadteam.bench.targets import format_targets
 from quadteam.bench.tick_trace import TickPhases, format_tick_phases, traced_run
+from simulator.lockstep import Lockstep
 
 if TYPE_CHECKING:
     from quadteam.bench.mpc import MpcBench  # MuJoCo and the A1: imported by run_suite when it runs
 
 TEAMS = (("a1", 1), ("a1", 3), ("a1", 6), ("pusher", 12))
 """the lockstep runs: (kind, robots)"""
+STRICT_TEAMS = (("a1", 1), ("a1", 3))
+"""the teams run again in strict order, for the pipelined order's gain"""
 TRACED = ("a1", 1)
 """the lockstep run that is also traced (``tick_trace.py``)"""
 IN_PROCESS = TEAMS
@@ -93,13 +103,14 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
     started = time.monotonic()
     progress("MPC and agent tick (one A1, in-process)")
     mpc = run_mpc_bench(lengths.mpc_s)
+    work = agent_work(lengths.mpc_s)
     progress("allocation QP and coordinator tick")
     allocation = {n: time_allocation(n, lengths.allocation_ticks) for n in (2, 3, 6, 12)}
     progress("physics step")
     physics = {n: physics_step(bench_scenario("a1", n, 1.0), "a1", lengths.physics_steps) for n in (1, 3, 6)}
     progress("lockstep round trip against a raw Zenoh ping-pong")
     trips = measure(lengths.round_trips)
-    work = lockstep_work(lengths.round_trips)
+    trip_work = lockstep_work(lengths.round_trips)
     runs: dict[str, BenchResult] = {}
     phases: dict[str, TickPhases] = {}
     for kind, n in TEAMS:
@@ -108,6 +119,10 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
             runs[f"{kind}_{n}"], phases = traced_run(kind, n, lengths.team_s, out / f"{kind}_{n}")
         else:
             runs[f"{kind}_{n}"] = run_lockstep(kind, n, lengths.team_s, out / f"{kind}_{n}")
+    for kind, n in STRICT_TEAMS:
+        progress(f"lockstep run, strict order: {n} {kind}")
+        name = f"{kind}_{n}_strict"
+        runs[name] = run_lockstep(kind, n, lengths.team_s, out / name, Lockstep.STRICT)
     floors = {}
     for kind, n in IN_PROCESS:
         progress(f"in-process run: {n} {kind}")
@@ -117,14 +132,17 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
         "mpc_update_ms": mpc.mpc_trot.total.to_json(),
         "mpc_solve_ms": mpc.mpc_trot.qp.to_json(),
         "agent_tick_ms": mpc.tick.to_json(),
+        "agent_work_ms": work.to_json(),
         "coordinator_tick_ms": allocation[3].tick.to_json(),
         "allocation_ms": {f"n{n}": t.allocation.to_json() for n, t in allocation.items()},
         "physics_step_ms": {f"r{n}": p.to_json() for n, p in physics.items()},
         "lockstep_rtt_ms": trips.lockstep.to_json(),
         "raw_zenoh_rtt_ms": trips.raw.to_json(),
         "lockstep_rtt_ratio": round(trips.ratio, 3),
-        "lockstep_work_ms": work.to_json(),
-        "lockstep_rtt_ratio_floor": round((trips.raw.median_ms + work.median_ms) / trips.raw.median_ms, 3),
+        "lockstep_work_ms": trip_work.to_json(),
+        "lockstep_rtt_ratio_floor": round(
+            (trips.raw.median_ms + trip_work.median_ms) / trips.raw.median_ms, 3
+        ),
         "lockstep_rtt_cpu_ms": trips.lockstep_cpu.to_json(),
         "raw_zenoh_rtt_cpu_ms": trips.raw_cpu.to_json(),
         "real_time_factor": {name: round(r.real_time_factor, 3) for name, r in runs.items()},
@@ -150,8 +168,11 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
     return SuiteResult(figures, tuple(runs.values()), mpc, phases)
 
 
-def write_outputs(result: SuiteResult, out: Path) -> tuple[Path, Path]:
-    """bench.json (the figures) and bench.md (the same as tables, with the machine) in ``out``."""
+def write_outputs(
+    result: SuiteResult, out: Path, before: dict[str, Any] | None = None
+) -> tuple[Path, Path]:
+    """bench.json (the figures) and bench.md (the same as tables, with the machine, and the targets beside
+    ``before``'s figures when given) in ``out``."""
     from quadteam.bench.mpc import format_mpc_bench
 
     out.mkdir(parents=True, exist_ok=True)
@@ -163,8 +184,12 @@ def write_outputs(result: SuiteResult, out: Path) -> tuple[Path, Path]:
         "Each phase's median moment, ms after the simulator starts building the tick's states.\n\n"
         + format_tick_phases(result.tick_phases)
     )
+    targets = "## Targets\n\n" + format_targets(result.figures, before)
     md_path.write_text(
-        format_markdown(result.figures, result.lockstep_runs) + "\n\n" + phases + "\n\n" + mpc + "\n"
+        format_markdown(result.figures, result.lockstep_runs)
+        + "\n\n"
+        + "\n\n".join((phases, mpc, targets))
+        + "\n"
     )
     return json_path, md_path
 
@@ -180,6 +205,8 @@ def format_markdown(f: dict[str, Any], runs: Sequence[BenchResult]) -> str:
         ("MPC update (model, condensing, QP), trotting", _cell(f["mpc_update_ms"])),
         ("MPC QP solve alone, trotting", _cell(f["mpc_solve_ms"])),
         ("whole A1 agent tick", _cell(f["agent_tick_ms"])),
+        ("A1 agent's own work per tick (decision, signing, encoding), CPU; mean",
+         f"{_cell(f['agent_work_ms'])}; {f['agent_work_ms']['mean']:.3f}"),
         ("whole coordinator tick, 3 robots", _cell(f["coordinator_tick_ms"])),
         *((f"allocation QP, {k[1:]} robots", _cell(v)) for k, v in f["allocation_ms"].items()),
         *((f"physics step, {k[1:]} A1s", _cell(v)) for k, v in f["physics_step_ms"].items()),

@@ -17,6 +17,7 @@ from quadteam.bench.lockstep import BenchResult, CpuPerTick, bench_scenario
 from quadteam.bench.pingpong import WARM_UP, lockstep_work, measure
 from quadteam.bench.stats import Percentiles
 from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
+from quadteam.bench.targets import format_targets
 from quadteam.bench.tick_trace import TickPhases
 from quadteam.team.kinds import kind_spec
 
@@ -71,10 +72,11 @@ def test_the_ping_pong_echo_is_a_process_that_stops_on_sigterm(tmp_path: Path) -
 
 
 def _figures() -> dict:
-    p = {"p50": 0.2, "p99": 0.5}
+    p = {"p50": 0.2, "p99": 0.5, "mean": 0.25}
     return {
         "quick": True,
-        "mpc_update_ms": p, "mpc_solve_ms": p, "agent_tick_ms": p, "coordinator_tick_ms": p,
+        "mpc_update_ms": p, "mpc_solve_ms": p, "agent_tick_ms": p, "agent_work_ms": p,
+        "coordinator_tick_ms": p,
         "allocation_ms": {"n2": p, "n3": p, "n6": p, "n12": p},
         "physics_step_ms": {"r1": p, "r3": p, "r6": p},
         "lockstep_rtt_ms": p, "raw_zenoh_rtt_ms": p, "lockstep_rtt_ratio": 1.0,
@@ -101,12 +103,27 @@ def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -
     assert set(figures) == set(_figures())
     md = (tmp_path / "bench.md").read_text()
     assert "| allocation QP, 12 robots | 0.200 / 0.500 |" in md
-    assert "| 1 a1 | 0.5 | 1.00 | 250 | 0.50 | 0 | 0.50 / 0.25 / 1.00 / 1.75 |" in md
+    assert "| 1 a1 | pipelined | 0.5 | 1.00 | 250 | 0.50 | 0 | 0.50 / 0.25 / 1.00 / 1.75 |" in md
     assert "MPC update, trot" in md
     assert "| agent_decided | 1.250 |" in md and "| next tick's sim_publish (the period) | 2.500 |" in md
     assert "| CPU per raw round trip, one side: a message sent, one received | 0.150 / 0.250 |" in md
     assert "| ceiling, a1_3: in-process x 2 cores (free messaging, every core busy) | 0.80 |" in md
     assert "| lockstep over raw at best: (raw + that work) / raw | 1.75 |" in md
+    assert "| real-time factor, 3 A1s | >= 1 | 0.2 | no |" in md
+    assert "| A1 agent's own work per tick, mean ms | <= 0.35 | 0.25 | yes |" in md
+
+
+def test_the_targets_show_an_earlier_runs_figures_beside_and_a_figure_it_lacks_as_unmet() -> None:
+    now = {**_figures(), "real_time_factor": {"a1_3": 1.2}}
+    before = {"real_time_factor": {"a1_3": 0.45}}  # an older bench.json: no agent_work_ms
+    table = format_targets(now, before)
+    assert "| real-time factor, 3 A1s | >= 1 | 0.45 | 1.2 | yes |" in table
+    assert "| A1 agent's own work per tick, mean ms | <= 0.35 | n/a | 0.25 | yes |" in table
+    assert "| real-time factor, 1 A1 (lockstep, over Zenoh) | >= 2 | n/a | n/a | no |" in table
+    # a team's agents' CPU is shown per robot
+    assert "| A1 agent's whole CPU per tick in a team of 3, ms | <= 0.6 | n/a | n/a | no |" in table
+    three = {"cpu_ms_per_tick": {"a1_3": {"agents": 1.5}}}
+    assert "| <= 0.6 | 0.5 | yes |" in format_targets(three)
 
 
 def test_the_lockstep_work_is_timed_on_a_command_that_passes_its_mac() -> None:
