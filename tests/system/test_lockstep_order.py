@@ -47,6 +47,7 @@ class ScriptedRobot:
         self._lock = threading.Lock()
         self._key: CommandKey | None = None
         self._joints = 0
+        self._spawned = threading.Event()
         self._token = self.session.liveliness().declare_token(self.keys.robot_alive("r1"))
         self._pub = reliable_publisher(self.session, self.keys.robot_command("r1"))
         self._subs = [
@@ -66,6 +67,7 @@ class ScriptedRobot:
                 with self._lock:
                     self._joints = len(answer.joint_names)
                     self._key = CommandKey.from_hex(answer.command_key)
+                self._spawned.set()
                 return answer
         raise AssertionError("no spawn reply")
 
@@ -76,10 +78,12 @@ class ScriptedRobot:
 
     def _on_tick(self, sample) -> None:
         tick = decode(sample.payload.to_bytes(), WorldTick)
+        # the first tick may overtake the spawn reply's handling: it is answered once the key is known
+        if not self._spawned.wait(10.0):
+            return
         with self._lock:
             key, n = self._key, self._joints
-        if key is None:
-            return
+        assert key is not None
         zeros = (0.0,) * n
         tau = (_force_of(tick.step), *zeros[1:])
         self._pub.put(encode(key.sign(robot_id="r1", step=tick.step, q=zeros, dq=zeros, kp=zeros, kd=zeros,
