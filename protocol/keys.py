@@ -47,6 +47,11 @@ class Keys:
         return self._k("world", "spawn")
 
     @property
+    def plan_tick(self) -> str:
+        """the ticks a planner answers (``PlanTick``)"""
+        return self._k("world", "plan")
+
+    @property
     def object_state(self) -> str:
         return self._k("object", "state")
 

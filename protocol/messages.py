@@ -28,8 +28,8 @@ from protocol.schema import (
     Strs,
 )
 
-SCHEMA_VERSION = 2
-"""2: WorldTick.reports_due"""
+SCHEMA_VERSION = 3
+"""3: PlanTick"""
 
 Step = Annotated[int, Int(0)]
 TimeS = Annotated[float, Float(0.0)]
@@ -71,6 +71,33 @@ class WorldTick(Message):
     """the robots in the lockstep barrier that missed no deadline since their last answer (so their reports
     of the previous step exist, if it asked for them); each answers this tick with a command"""
     reports_due: Annotated[bool, Bool()] = True
+
+
+@dataclass(frozen=True, slots=True)
+class PlanTick(Message):
+    """A tick a planner (the coordinator) answers, with everything it plans from: put after the tick's states,
+    only on the ticks a planner in the barrier is due to answer (and at 100 Hz in real time), so that a
+    planner running at 100 Hz is woken at 100 Hz, not at every control tick.
+
+    ``step``, ``allocation_step`` and ``robots`` are the WorldTick's; ``pose`` and ``velocity`` the object's
+    state of this step (its ObjectState's). ``reported``: the robots whose reports (AgentStatus) of
+    ``step - 1`` the previous tick asked for, among the ones it listed: those the plan waits for.
+    """
+
+    KIND = "plan_tick"
+    step: Step
+    sim_time_s: TimeS
+    allocation_step: Annotated[int, Int(-1)]
+    robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
+    reported: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
+    pose: Vec3
+    """the object's [x_p (m), y_p (m), yaw (rad)] at this step"""
+    velocity: Vec3
+    """[xd_p (m/s), yd_p (m/s), yaw rate (rad/s)] of the point p at this step"""
+
+    def object_state(self) -> ObjectState:
+        """The object's state this tick carries."""
+        return ObjectState(step=self.step, sim_time_s=self.sim_time_s, pose=self.pose, velocity=self.velocity)
 
 
 @dataclass(frozen=True, slots=True)
@@ -415,6 +442,7 @@ class CoordinatorLog(Message):
 
 MESSAGE_TYPES: tuple[type[Message], ...] = (
     WorldTick,
+    PlanTick,
     ObjectState,
     RobotState,
     RobotCommand,

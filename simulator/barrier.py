@@ -83,6 +83,12 @@ class Barrier:
             if p not in exclude
         ]
 
+    def due(self, participant: str, step: int) -> bool:
+        """Whether ``participant`` answers tick ``step``: it named that tick (or an earlier one), or it is not
+        a member (it has not joined yet, or was dropped and may come back by answering)."""
+        member = self.members.get(participant)
+        return member is None or member.next_step <= step
+
     @property
     def complete(self) -> bool:
         return not self._waiting

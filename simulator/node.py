@@ -26,6 +26,7 @@ from protocol.errors import DecodeError, FieldError
 from protocol.loop_channel import Alarm, LoopChannel, on_own_robot_key
 from protocol.messages import (
     EventKind,
+    PlanTick,
     ProcessStats,
     RobotCommand,
     SpawnReply,
@@ -117,6 +118,7 @@ class SimulatorNode:
         self._next_states: tuple[tuple[int, int], list[tuple[zenoh.Publisher, bytes]]] | None = None
         """the states of the next tick, built while the barrier waits: ((step, world version), payloads)"""
         self._report_every = max(1, round(1.0 / (REPORT_RATE_HZ * period)))
+        self._last_tick: WorldTick | None = None
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
         self._latencies_s = RecentSamples(LATENCIES_KEPT)
         self.measures: dict[str, float] = {}
@@ -128,6 +130,7 @@ class SimulatorNode:
         k = self.keys
         self._pub_object = reliable_publisher(self.session, k.object_state)
         self._pub_tick = reliable_publisher(self.session, k.tick)
+        self._pub_plan = reliable_publisher(self.session, k.plan_tick)
         self._pub_events = reliable_publisher(self.session, k.world_events)
         self._pub_stats = reliable_publisher(self.session, k.stats("simulator"))
         self._pub_robot: dict[str, zenoh.Publisher] = {}
@@ -384,6 +387,22 @@ class SimulatorNode:
                 announced = waited or 1e-9
                 log.info("waiting for %s to join", ", ".join(missing))
 
+    def _plan_tick_due(self, step: int) -> bool:
+        """Whether a planner answers tick ``step``: one in the barrier named it, or one that is not in it (it
+        joins, or was dropped and comes back by answering); in real time, at 100 Hz."""
+        if self.config.realtime:
+            return step % self._report_every == 0
+        return any(self.barrier.due(node, step) for node in self.alive_nodes)
+
+    def _plan_tick(self, tick: WorldTick) -> PlanTick:
+        """``tick`` for the planners, with the object's state and who reported at the tick before."""
+        last = self._last_tick
+        asked = last is not None and last.step == tick.step - 1 and last.reports_due
+        obj = self.sim.object_state()
+        return PlanTick(step=tick.step, sim_time_s=tick.sim_time_s, allocation_step=tick.allocation_step,
+                        robots=tick.robots, reported=last.robots if asked else (), pose=obj.pose,
+                        velocity=obj.velocity)  # fmt: skip
+
     def _encoded_states(self) -> list[tuple[zenoh.Publisher, bytes]]:
         """The object's and each robot's state now, encoded, with the publisher each goes out on."""
         outgoing = [(self._pub_object, encode(self.sim.object_state()))]
@@ -414,6 +433,9 @@ class SimulatorNode:
                          allocation_step=self.allocation_step, robots=in_barrier,
                          reports_due=due)  # fmt: skip
         outgoing.append((self._pub_tick, encode(tick)))
+        if self._plan_tick_due(step):
+            outgoing.append((self._pub_plan, encode(self._plan_tick(tick))))
+        self._last_tick = tick
         self._tick_times[tick.step] = time.monotonic()
         self._tick_times.pop(tick.step - TICK_TIMES_KEPT, None)
         for publisher, payload in outgoing:

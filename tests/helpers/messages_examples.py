@@ -8,6 +8,7 @@ from protocol.messages import (
     CoordinatorLog,
     Message,
     ObjectState,
+    PlanTick,
     ProcessStats,
     RobotAllocation,
     RobotCommand,
@@ -22,6 +23,8 @@ from protocol.messages import (
 
 EXAMPLES: dict[str, Message] = {
     "world_tick": WorldTick(step=12, sim_time_s=0.024, allocation_step=10, robots=("r1", "r2")),
+    "plan_tick": PlanTick(step=15, sim_time_s=0.03, allocation_step=10, robots=("r1", "r2"), reported=("r1",),
+                          pose=(0.5, 0.1, 0.02), velocity=(0.1, 0.0, 0.001)),
     "object_state": ObjectState(step=12, sim_time_s=0.024, pose=(1.0, -0.5, 0.3), velocity=(0.1, 0.0, -0.02)),
     "robot_state": RobotState(
         robot_id="r1",
