@@ -1,10 +1,18 @@
-"""The coordinator process: a lockstep participant that runs the planner at 100 Hz of simulated time.
+"""The coordinator process: a participant that runs the planner at 100 Hz of simulated time.
 
-Every ``decimation`` control ticks it plans, then answers the simulator's barrier (StepDone), naming the tick
-it answers next so that the barrier does not wait for it in between. To plan it takes the object's state of
-that step and the reports (AgentStatus) the robots in the barrier gave at the previous step, waiting for them
-so the run stays deterministic: the previous tick asked for them (``WorldTick.reports_due``). It publishes
-the allocation, answers, and only then publishes the plan's log, which nobody in the run waits for.
+Lockstep (``WorldInfo.lockstep``): every ``decimation`` control ticks it plans, then answers the simulator's
+barrier (StepDone), naming the tick it answers next so that the barrier does not wait for it in between. To
+plan it takes the object's state of that step and the reports (AgentStatus) the robots in the barrier gave at
+the previous step, waiting for them so the run stays deterministic: the previous tick asked for them
+(``WorldTick.reports_due``). It publishes the allocation, answers, and only then publishes the plan's log,
+which nobody in the run waits for.
+
+Real time: the simulator steps on the wall clock, with no barrier, and a loop that falls behind finds ticks
+skipped. The coordinator plans once per ``decimation`` ticks at the newest tick it has, from the newest object
+state and each robot's newest report within the age bound, and waits for nothing (``coordinator.reports``).
+It counts the reports it planned with that were older than the tick before (``older_reports_used``), the
+robots it planned without (``missing_reports``) and the planning periods it slept through
+(``skipped_plans``).
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ import numpy as np
 import zenoh
 
 from coordinator.planner import Planner, PlannerConfig, RobotReport
-from coordinator.reports import ReportBook, object_state_is_sure
+from coordinator.reports import RealtimePlans, ReportBook, object_state_is_sure
 from protocol.codec import encode
 from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID
@@ -58,7 +66,7 @@ class CoordinatorExit(ParticipantExit):
 
 
 STAT_NAMES = ("rejected_messages", "missing_reports", "missing_object_states", "rejected_reports",
-              "older_reports_used", "held_allocations")  # fmt: skip
+              "older_reports_used", "held_allocations", "skipped_plans")  # fmt: skip
 """the counters the coordinator's ProcessStats carries"""
 
 
@@ -183,13 +191,22 @@ class CoordinatorNode:
             self.planner_config, info.footprint_about_p, Trajectory.from_spec(self.task.trajectory)
         )
         log.info(
-            "planning every %d ticks (%.0f Hz): controller %s, allocator %s",
+            "planning every %d ticks (%.0f Hz, %s): controller %s, allocator %s",
             decimation,
             1 / dt_s,
+            "lockstep" if info.lockstep else "real time",
             self.planner_config.controller,
             self.planner_config.allocator,
         )
         self.node.declare_token(self.keys.node_alive(PARTICIPANT_ID))
+        if info.lockstep:
+            self._run_lockstep(planner, decimation, dt_s)
+        else:
+            self._run_realtime(planner, decimation, info.control_period_s)
+
+    def _run_lockstep(self, planner: Planner, decimation: int, dt_s: float) -> None:
+        """Plan every ``decimation`` ticks with the inputs each tick names, waiting for them, and answer the
+        barrier (module docstring)."""
         allocation_step = -1
         answer_from = 0  # the next tick to answer: the first one seen, then only the planning ticks
         reporting: tuple[str, ...] = ()  # the robots the last tick asked for reports: this one's are sure
@@ -242,6 +259,73 @@ class CoordinatorNode:
             if plan_log is not None:  # after the answer: only the recording reads it, nobody waits for it
                 self._pub_log.put(encode(plan_log))
                 plan_log = None
+
+    def _run_realtime(self, planner: Planner, decimation: int, control_period_s: float) -> None:
+        """Plan once per planning period at the newest tick, from the newest object state and each robot's
+        newest report (``coordinator.reports``), waiting for nothing: in real time the simulator steps on the
+        wall clock, ticks are skipped, and a plan that waited would only be staler. No barrier to answer."""
+        plans = RealtimePlans(decimation)
+        while not self._stop:
+            ticks = self._newest_ticks()
+            if self._end is not None:
+                self.counters["skipped_plans"] = plans.skipped
+                log.info("run ended: %s", self._end)
+                return
+            if not ticks:
+                if not self.node.simulator_alive and not self._stop:
+                    raise CoordinatorExit("the simulator went away without ending the run")
+                continue
+            tick = ticks[-1]
+            self.node.cpu.tick()
+            with self._lock:
+                self._book.listed(tick.step, tick.robots)
+            if not plans.due(tick.step):
+                continue
+            self._take_inputs([], [])
+            obj = self._newest_object(tick.step)
+            if obj is None:
+                self.counters["missing_object_states"] += 1
+                log.warning("step %d: no object state this young; skipping this plan", tick.step)
+                continue
+            with self._lock:
+                selection = self._book.newest(tick.step, tick.robots)
+            self.counters["older_reports_used"] += selection.older_used
+            if selection.missing:
+                self.counters["missing_reports"] += len(selection.missing)
+                log.debug("step %d: planned without %s (no report this young)", tick.step,
+                          list(selection.missing))  # fmt: skip
+            reports = [RobotReport.from_status(status) for status in selection.reports]
+            dt_s = plans.planned(tick.step) * control_period_s
+            plan = planner.plan(
+                tick.step, obj.sim_time_s, np.array(obj.pose), np.array(obj.velocity), reports, dt_s
+            )
+            for warning in plan.warnings:
+                self.counters["rejected_reports"] += 1
+                log.warning("step %d: %s", tick.step, warning)
+            if plan.held:
+                self.counters["held_allocations"] += 1
+                log.warning("step %d: the QP ended %s; the last allocation is held", tick.step,
+                            plan.log.status)  # fmt: skip
+            mark(Phase.PLANNED, tick.step)
+            self._pub_allocation.put(encode(plan.allocation))
+            self._pub_log.put(encode(plan.log))
+        self.counters["skipped_plans"] = plans.skipped
+
+    def _newest_ticks(self) -> list[WorldTick]:
+        """Every tick queued now, waiting for one if none is (empty: woken up to stop)."""
+        if self._stop or self._end is not None or self._simulator_gone:
+            return []
+        return self._ticks.wait()
+
+    def _newest_object(self, step: int) -> ObjectState | None:
+        """The newest object state of tick ``step`` or before, if at most the report age bound old; it and the
+        older ones are forgotten."""
+        newest = max((s for s in self._object if s <= step), default=None)
+        if newest is None:
+            return None
+        obj = self._object[newest]
+        self._object = {s: o for s, o in self._object.items() if s > newest}
+        return obj if step - newest <= self._book.max_age_steps else None
 
     def _next_tick(self, backlog: int) -> WorldTick | None:
         """The next queued tick, in order (None: woken up to stop).

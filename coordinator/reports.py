@@ -9,6 +9,10 @@ that left the world is never planned for again.
 
 Each subscription's callback runs on its own thread, so whether a message has arrived *yet* is a race: every
 decision here is made from the ticks seen, in order, and then the node waits for what is sure to come.
+
+In real time there is no barrier and ticks may be skipped, so nothing is waited for: the coordinator plans
+once per planning period at the newest tick it has (``RealtimePlans``), with each robot's newest report
+within the age bound (``ReportBook.newest``).
 """
 
 from __future__ import annotations
@@ -30,6 +34,33 @@ def object_state_is_sure(step: int, first_tick_step: int) -> bool:
     it listened.
     """
     return step == 0 or step > first_tick_step
+
+
+class RealtimePlans:
+    """When a real-time coordinator plans: at the first tick it sees of each planning period (every
+    ``decimation`` ticks), which is the newest tick it has. One that fell behind plans at once at the newest
+    tick and counts the periods that had no plan. Pure: the node tells it each tick it handles."""
+
+    def __init__(self, decimation: int) -> None:
+        if decimation < 1:
+            raise ValueError(f"decimation must be >= 1, got {decimation}")
+        self.decimation = decimation
+        self.last_planned: int | None = None
+        self.skipped = 0
+        """planning periods that had no plan (the loop was busy through all of them)"""
+
+    def due(self, step: int) -> bool:
+        """Whether tick ``step`` (the newest seen) is to be planned at."""
+        return self.last_planned is None or step // self.decimation > self.last_planned // self.decimation
+
+    def planned(self, step: int) -> int:
+        """A plan was made at tick ``step``: the ticks since the previous plan (``decimation`` for the first),
+        the time step of the planner's rate limits and adaptive law."""
+        previous, self.last_planned = self.last_planned, step
+        if previous is None:
+            return self.decimation
+        self.skipped += max(0, step // self.decimation - previous // self.decimation - 1)
+        return step - previous
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,3 +123,28 @@ class ReportBook:
             for s in [s for s in history if s < wanted and s != newest]:
                 del history[s]
         return Selection(tuple(reports), older, missing)
+
+    def newest(self, step: int, robots: tuple[str, ...]) -> Selection:
+        """The reports for tick ``step`` in real time, waiting for none: each robot's newest report at most
+        ``max_age_steps`` older than ``step - 1``, for the robots listed by this tick or recently (as
+        ``select``); then only each robot's newest is kept.
+
+        ``older_used``: reports older than ``step - 1`` that were used; ``missing``: robots listed by this
+        tick with no report young enough (not planned for).
+        """
+        wanted = step - 1
+        recent = [r for r, s in self._last_listed.items() if step - s <= self.max_age_steps]
+        reports, older, missing = [], 0, []
+        for robot_id in sorted({*robots, *recent}):
+            history = self._reports.get(robot_id, {})
+            newest = max(history, default=None)
+            if newest is not None and wanted - newest <= self.max_age_steps:
+                reports.append(history[newest])
+                older += newest < wanted
+            elif robot_id in robots:
+                missing.append(robot_id)
+        for history in self._reports.values():
+            newest = max(history, default=None)
+            for s in [s for s in history if s != newest]:
+                del history[s]
+        return Selection(tuple(reports), older, tuple(missing))

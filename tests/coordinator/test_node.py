@@ -29,14 +29,14 @@ NAMESPACE = "qt_coord_node"
 class ScriptedSimulator:
     """The simulator's side of the contract, driven by the test: token, world info, ticks and states."""
 
-    def __init__(self, endpoint: str) -> None:
+    def __init__(self, endpoint: str, lockstep: bool = True) -> None:
         self.options = SessionOptions(listen=(endpoint,), namespace=NAMESPACE)
         self.keys = k = self.options.keys
         self.session = open_session(self.options)
         self.answers: queue.Queue[StepDone] = queue.Queue()
         self.allocations: queue.Queue[Allocation] = queue.Queue()
         self.coordinator_alive = threading.Event()
-        info = encode(EXAMPLES["world_info"])
+        info = encode(dataclasses.replace(EXAMPLES["world_info"], lockstep=lockstep))
         self._declared = [
             self.session.declare_queryable(k.world_info, lambda query: query.reply(k.world_info, info)),
             self.session.declare_subscriber(k.step_done(COORDINATOR_ID), self._on(StepDone, self.answers)),
@@ -85,6 +85,13 @@ class ScriptedSimulator:
 @pytest.fixture
 def simulator() -> Iterator[ScriptedSimulator]:
     sim = ScriptedSimulator(f"tcp/127.0.0.1:{free_tcp_port()}")
+    yield sim
+    sim.close()
+
+
+@pytest.fixture
+def realtime_simulator() -> Iterator[ScriptedSimulator]:
+    sim = ScriptedSimulator(f"tcp/127.0.0.1:{free_tcp_port()}", lockstep=False)
     yield sim
     sim.close()
 
@@ -169,3 +176,33 @@ def test_a_coordinator_started_mid_run_plans_from_the_tick_after_its_first() -> 
     assert not object_state_is_sure(40, first_tick_step=40)
     assert object_state_is_sure(45, first_tick_step=40)
     assert not object_state_is_sure(35, first_tick_step=40)
+
+
+def test_in_real_time_a_plan_waits_for_no_report_and_answers_no_barrier(
+    realtime_simulator: ScriptedSimulator,
+) -> None:
+    sim = realtime_simulator
+    node, thread = _start_coordinator(sim)  # a report timeout of 10 s: a plan that waited would show
+    try:
+        started = time.monotonic()
+        for step in range(4):
+            sim.put_object(step)
+            sim.put_tick(step, robots=("r1",))
+        assert sim.allocations.get(timeout=5).step < 5  # r1 never reported: planned without it
+        assert time.monotonic() - started < 5.0
+        sim.put_status("r1", 3)
+        time.sleep(0.3)
+        for steps in (range(4, 8), range(8, 13)):  # the second comes in a burst, as after a stall
+            for step in steps:
+                sim.put_object(step)
+                sim.put_tick(step, robots=("r1",))
+            time.sleep(0.3)
+        allocations = [sim.allocations.get(timeout=5), sim.allocations.get(timeout=5)]
+        assert [a.step // 5 for a in allocations] == [1, 2]  # once per period of 5 ticks, at its newest tick
+        assert [r.robot_id for r in allocations[0].robots] == ["r1"]  # with its newest report (step 3)
+    finally:
+        sim.end_run()
+        thread.join(20)
+        node.close()
+    assert sim.answers.empty()
+    assert node.counters["missing_reports"] == 1 and node.counters["older_reports_used"] == 2

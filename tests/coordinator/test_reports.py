@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from coordinator.reports import ReportBook
+import pytest
+
+from coordinator.reports import RealtimePlans, ReportBook
 from protocol.messages import AgentStatus
 
 from helpers.messages_examples import EXAMPLES
@@ -55,3 +57,41 @@ def test_reports_no_later_tick_needs_are_forgotten_but_each_robots_newest_is_kep
         book.add(_status("r1", step))
     book.select(100, ("r1",))
     assert not book.has("r1", 97) and book.has("r1", 98) is False and book.has("r1", 99)
+
+
+def test_in_real_time_each_robot_is_planned_with_its_newest_report_without_waiting() -> None:
+    book = ReportBook(max_age_steps=50)
+    book.listed(100, ("r1", "r2", "r3"))
+    for step in (95, 96, 97):
+        book.add(_status("r1", step))  # it skipped tick 99: its newest is used, counted as older
+    book.add(_status("r2", 101))  # it handled a tick newer than the coordinator's: still its newest
+    book.add(_status("r3", 20))  # too old to plan with
+    selection = book.newest(100, ("r1", "r2", "r3"))
+    assert [(s.robot_id, s.step) for s in selection.reports] == [("r1", 97), ("r2", 101)]
+    assert selection.older_used == 1 and selection.missing == ("r3",)
+    assert not book.has("r1", 96) and book.has("r1", 97)  # only each robot's newest is kept
+
+
+def test_in_real_time_a_robot_that_left_is_not_planned_for() -> None:
+    book = ReportBook(max_age_steps=50)
+    book.listed(99, ("r1", "r2"))
+    book.add(_status("r1", 99))
+    book.add(_status("r2", 99))
+    book.left("r2")
+    assert [s.robot_id for s in book.newest(100, ("r1",)).reports] == ["r1"]
+
+
+def test_real_time_plans_come_once_per_period_at_the_newest_tick() -> None:
+    plans = RealtimePlans(decimation=5)
+    seen = [0, 1, 2, 3, 4, 5, 6, 9, 10, 23, 24, 25]  # the coordinator fell behind between 10 and 23
+    planned = []
+    for step in seen:
+        if plans.due(step):
+            planned.append((step, plans.planned(step)))
+    assert planned == [(0, 5), (5, 5), (10, 5), (23, 13), (25, 2)]
+    assert plans.skipped == 1  # the period of ticks 15-19 had no plan; 20-24's was made at 23
+
+
+def test_real_time_plans_need_a_decimation_of_at_least_one() -> None:
+    with pytest.raises(ValueError, match="decimation must be >= 1"):
+        RealtimePlans(decimation=0)
