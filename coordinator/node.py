@@ -10,8 +10,9 @@ which nobody in the run waits for.
 Real time: the simulator steps on the wall clock, with no barrier, and a loop that falls behind finds ticks
 skipped. The coordinator plans once per ``decimation`` ticks at the newest tick it has, from the newest object
 state and each robot's newest report within the age bound, and waits for nothing (``coordinator.reports``).
-It counts the reports it planned with that were older than the tick before (``older_reports_used``), the
-robots it planned without (``missing_reports``) and the planning periods it slept through
+It counts the reports it planned with that were a planning period or more older than the tick before
+(``stale_reports``: the robot's report of this period had not come), the robots it planned without
+(``missing_reports``: no report within the age bound) and the planning periods that had no plan
 (``skipped_plans``).
 """
 
@@ -66,7 +67,7 @@ class CoordinatorExit(ParticipantExit):
 
 
 STAT_NAMES = ("rejected_messages", "missing_reports", "missing_object_states", "rejected_reports",
-              "older_reports_used", "held_allocations", "skipped_plans")  # fmt: skip
+              "older_reports_used", "held_allocations", "stale_reports", "skipped_plans")  # fmt: skip
 """the counters the coordinator's ProcessStats carries"""
 
 
@@ -288,8 +289,8 @@ class CoordinatorNode:
                 log.warning("step %d: no object state this young; skipping this plan", tick.step)
                 continue
             with self._lock:
-                selection = self._book.newest(tick.step, tick.robots)
-            self.counters["older_reports_used"] += selection.older_used
+                selection = self._book.newest(tick.step, tick.robots, stale_after=decimation)
+            self.counters["stale_reports"] += selection.older_used
             if selection.missing:
                 self.counters["missing_reports"] += len(selection.missing)
                 log.debug("step %d: planned without %s (no report this young)", tick.step,

@@ -124,13 +124,14 @@ class ReportBook:
                 del history[s]
         return Selection(tuple(reports), older, missing)
 
-    def newest(self, step: int, robots: tuple[str, ...]) -> Selection:
+    def newest(self, step: int, robots: tuple[str, ...], stale_after: int) -> Selection:
         """The reports for tick ``step`` in real time, waiting for none: each robot's newest report at most
         ``max_age_steps`` older than ``step - 1``, for the robots listed by this tick or recently (as
         ``select``); then only each robot's newest is kept.
 
-        ``older_used``: reports older than ``step - 1`` that were used; ``missing``: robots listed by this
-        tick with no report young enough (not planned for).
+        ``older_used``: reports used that are ``stale_after`` or more steps older than ``step - 1`` (a
+        real-time agent reports once per planning period, so a fresh one is younger than a period);
+        ``missing``: robots listed by this tick with no report young enough (not planned for).
         """
         wanted = step - 1
         recent = [r for r, s in self._last_listed.items() if step - s <= self.max_age_steps]
@@ -140,7 +141,7 @@ class ReportBook:
             newest = max(history, default=None)
             if newest is not None and wanted - newest <= self.max_age_steps:
                 reports.append(history[newest])
-                older += newest < wanted
+                older += wanted - newest >= stale_after
             elif robot_id in robots:
                 missing.append(robot_id)
         for history in self._reports.values():

@@ -3,7 +3,13 @@
 Start-up: declare the robot's liveliness token, wait for the simulator (``WorldInfo``), subscribe to the
 states it needs, then ask to be spawned with its own MJCF. Each tick it reads its robot's state stamped with
 that tick's step, runs its controller and publishes its command (which answers the tick), then its status
-when the tick asks for reports (``WorldTick.reports_due``) or its mode has changed.
+when reports are due or its mode has changed. In lockstep reports are due when the tick asks
+(``WorldTick.reports_due``). In real time the simulator asks on every tick, as it cannot know when a planner
+plans; the agent reports at the coordinator's default rate instead (``RealtimeReports``), as every message
+costs each process that sends or receives it CPU the team's ticks need.
+
+In lockstep it acts on the tick it has and the allocation the tick names, waiting for them. In real time it
+acts on the newest tick (older queued ones are skipped and counted) and the newest allocation it has.
 """
 
 from __future__ import annotations
@@ -48,6 +54,35 @@ TICKS_KEPT = 64
 STATES_KEPT = 8
 SPAWN_QUERY_TIMEOUT_S = 7 * 24 * 3600.0
 """how long the spawn query stays open: the agent itself stops waiting when the run stops making progress"""
+
+
+REALTIME_REPORT_RATE_HZ = 100.0
+"""how often a real-time agent reports: the coordinator's default planning rate"""
+
+
+class RealtimeReports:
+    """When a real-time agent sends its report: on the first tick it handles of each period of ``every``
+    ticks, the periods ending on the tick before each plan of a coordinator planning every ``every`` ticks
+    (a plan at tick ``k * every`` then has the report of ``k * every - 1``, as in lockstep). Pure."""
+
+    def __init__(self, every: int) -> None:
+        if every < 1:
+            raise FieldError("every", f"must be >= 1, got {every}")
+        self.every = every
+        self._last_period: int | None = None
+
+    @classmethod
+    def at_rate(cls, rate_hz: float, control_period_s: float) -> RealtimeReports:
+        """Reports at ``rate_hz`` of simulated time (at most one per tick)."""
+        return cls(max(1, round(1.0 / (rate_hz * control_period_s))))
+
+    def due(self, step: int) -> bool:
+        """Whether the agent reports at tick ``step`` (each tick it handles is asked once, in order)."""
+        period = (step + 1) // self.every
+        if period == self._last_period:
+            return False
+        self._last_period = period
+        return True
 
 
 class AgentExit(ParticipantExit):
@@ -268,6 +303,7 @@ class AgentNode:
         behaviour = kind.behaviour(info, reply)
         gate = self._gate = AllocationGate(self.config.safety, info.control_period_s)
         reported: tuple[str, bool, bool] | None = None  # what the last status said: mode, fallen, contact
+        realtime_reports = RealtimeReports.at_rate(REALTIME_REPORT_RATE_HZ, info.control_period_s)
         while not self._stop:
             tick = self._newest_tick()
             if self._end is not None:
@@ -313,7 +349,8 @@ class AgentNode:
                 robot_id=rid, step=tick.step, q=decision.q, dq=decision.dq, kp=decision.kp, kd=decision.kd,
                 tau=decision.tau)))  # fmt: skip
             shown = (decision.mode, decision.fallen, decision.in_contact)
-            if tick.reports_due or shown != reported:  # a change of mode is reported at once, for observers
+            due = tick.reports_due if info.lockstep else realtime_reports.due(tick.step)
+            if due or shown != reported:  # a change of mode is reported at once, for observers
                 reported = shown
                 self._pub_status.put(encode(AgentStatus(
                     robot_id=rid, step=tick.step, mode=decision.mode, in_contact=decision.in_contact,

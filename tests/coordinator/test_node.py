@@ -205,4 +205,4 @@ def test_in_real_time_a_plan_waits_for_no_report_and_answers_no_barrier(
         thread.join(20)
         node.close()
     assert sim.answers.empty()
-    assert node.counters["missing_reports"] == 1 and node.counters["older_reports_used"] == 2
+    assert node.counters["missing_reports"] == 1 and node.counters["stale_reports"] == 1  # 3 at 10-12

@@ -61,15 +61,16 @@ def test_reports_no_later_tick_needs_are_forgotten_but_each_robots_newest_is_kep
 
 def test_in_real_time_each_robot_is_planned_with_its_newest_report_without_waiting() -> None:
     book = ReportBook(max_age_steps=50)
-    book.listed(100, ("r1", "r2", "r3"))
-    for step in (95, 96, 97):
-        book.add(_status("r1", step))  # it skipped tick 99: its newest is used, counted as older
+    book.listed(100, ("r1", "r2", "r3", "r4"))
+    for step in (90, 94, 97):
+        book.add(_status("r1", step))  # it skipped tick 99 and reported at 97: its newest, still fresh
     book.add(_status("r2", 101))  # it handled a tick newer than the coordinator's: still its newest
-    book.add(_status("r3", 20))  # too old to plan with
-    selection = book.newest(100, ("r1", "r2", "r3"))
-    assert [(s.robot_id, s.step) for s in selection.reports] == [("r1", 97), ("r2", 101)]
-    assert selection.older_used == 1 and selection.missing == ("r3",)
-    assert not book.has("r1", 96) and book.has("r1", 97)  # only each robot's newest is kept
+    book.add(_status("r3", 94))  # its report of this period did not come: planned with, counted stale
+    book.add(_status("r4", 20))  # too old to plan with
+    selection = book.newest(100, ("r1", "r2", "r3", "r4"), stale_after=5)
+    assert [(s.robot_id, s.step) for s in selection.reports] == [("r1", 97), ("r2", 101), ("r3", 94)]
+    assert selection.older_used == 1 and selection.missing == ("r4",)
+    assert not book.has("r1", 94) and book.has("r1", 97)  # only each robot's newest is kept
 
 
 def test_in_real_time_a_robot_that_left_is_not_planned_for() -> None:
@@ -78,7 +79,7 @@ def test_in_real_time_a_robot_that_left_is_not_planned_for() -> None:
     book.add(_status("r1", 99))
     book.add(_status("r2", 99))
     book.left("r2")
-    assert [s.robot_id for s in book.newest(100, ("r1",)).reports] == ["r1"]
+    assert [s.robot_id for s in book.newest(100, ("r1",), stale_after=5).reports] == ["r1"]
 
 
 def test_real_time_plans_come_once_per_period_at_the_newest_tick() -> None:
