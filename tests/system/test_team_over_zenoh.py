@@ -173,9 +173,9 @@ def test_robot_scheduled_to_join_mid_run_is_spawned_at_its_time(team: TeamRun) -
     assert joins == {"r1": 0.0, "r2": 1.0}
 
 
-def _quadteam_run(scenario: Path, out: Path) -> None:
+def _quadteam_run(scenario: Path, out: Path, *extra: str) -> None:
     command = [sys.executable, "-m", "quadteam", "run", str(scenario), "--out", str(out), "--no-progress",
-               "--robots", "pusher"]  # fmt: skip
+               "--robots", "pusher", *extra]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, timeout=180)
     assert result.returncode == 0, result.stderr
 
@@ -269,6 +269,28 @@ def test_realtime_mode_is_paced_by_the_wall_clock(team: TeamRun) -> None:
     assert 0.2 < stats["real_time_factor"] <= 1.01
     assert "late_commands" in stats
     assert 0.0 < stats["command_latency_median_ms"] < stats["command_latency_p99_ms"] < 1000.0
+
+
+def test_realtime_run_tracks_the_path_as_lockstep_does_and_plans_at_the_coordinators_rate(
+    tmp_path: Path,
+) -> None:
+    path = write_scenario(tmp_path / "wire.toml", duration=6.0)  # 1 m along x in 4 s, then 2 s to settle
+    metrics = {}
+    for mode, extra in (("lockstep", ()), ("realtime", ("--realtime",))):
+        _quadteam_run(path, tmp_path / mode, *extra)
+        metrics[mode] = json.loads((tmp_path / mode / "metrics.json").read_text())
+    lockstep, realtime = (metrics[m]["final_position_error_m"] for m in ("lockstep", "realtime"))
+    messages = [r.message() for r in read_records(tmp_path / "realtime" / "run.mcap")]
+    plans = [m.step for m in messages if isinstance(m, Allocation)]
+    record_detection("real-time final error over lockstep's", realtime - lockstep, "m")
+    record_detection("real-time plans of the 600 periods", len(plans), "plans")
+    record_detection("real-time late commands", metrics["realtime"]["late_commands"], "of 3000 ticks")
+    assert lockstep < 0.1  # the lockstep run tracks (0.048 m); a team that never pushed ends 1 m off
+    assert abs(realtime - lockstep) < 0.05, metrics["realtime"]["process_counters"]
+    # at most one plan per period of 5 ticks, and nearly every period planned (91 % on a 2-core machine
+    # shared with another team's run; a coordinator that waited for reports planned 3 times in 22 s)
+    assert len({step // 5 for step in plans}) == len(plans) == len(set(plans))
+    assert len(plans) > 0.75 * 600, metrics["realtime"]["process_counters"]["coordinator"]
 
 
 def test_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -> None:
