@@ -134,8 +134,7 @@ class CoordinatorNode:
 
     def _wake(self) -> None:
         """Wake the loop wherever it waits (its flags are set first: see LoopChannel)."""
-        for channel in (self._ticks, self._objects, self._statuses):
-            channel.wake()
+        self.node.wake((self._ticks, self._objects, self._statuses))
 
     def _interrupted(self) -> bool:
         return self._stop or self._end is not None or self._simulator_gone or not self.node.simulator_alive

@@ -83,6 +83,7 @@ class Participant:
         self._stat_names = stat_names
         self._declared: list[Any] = []
         self._tokens: list[Any] = []
+        self._closing = False
         self.session = open_session(options)
         self._pub_stats = reliable_publisher(self.session, self.keys.stats(participant_id))
 
@@ -125,6 +126,16 @@ class Participant:
         """Hold a liveliness token on ``key`` until ``close``."""
         self._tokens.append(self.session.liveliness().declare_token(key))
 
+    def wake(self, channels: Iterable[LoopChannel[Any]]) -> None:
+        """End the loop's wait on any of ``channels`` (any thread). A callback that runs while the session
+        closes (the loop saw the run end before the callback woke it, and closed) has nothing left to wake."""
+        try:
+            for channel in channels:
+                channel.wake()
+        except zenoh.ZError:
+            if not self._closing:
+                raise
+
     # --- inputs -----------------------------------------------------------------------------------------
 
     def decode(self, sample: zenoh.Sample, kind: type[M]) -> M | None:
@@ -157,6 +168,7 @@ class Participant:
 
     def close(self) -> None:
         """Publish the final stats, undeclare everything, close the session (even when a step fails)."""
+        self._closing = True
         try:
             self._pub_stats.put(encode(self.stats()))
             for entity in self._declared:

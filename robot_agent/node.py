@@ -187,8 +187,7 @@ class AgentNode:
         """Wake the loop, wherever it waits: for a tick, a state or an allocation."""
         with self._cond:
             self._cond.notify_all()
-        for channel in (self._ticks, self._states, self._objects):
-            channel.wake()
+        self.node.wake((self._ticks, self._states, self._objects))
 
     # --- start-up -----------------------------------------------------------------------------------------
 

@@ -206,3 +206,15 @@ def test_in_real_time_a_plan_waits_for_no_report_and_answers_no_barrier(
         node.close()
     assert sim.answers.empty()
     assert node.counters["missing_reports"] == 1 and node.counters["stale_reports"] == 1  # 3 at 10-12
+
+
+def test_a_wake_up_from_a_callback_after_the_coordinator_closed_is_not_an_error(
+    simulator: ScriptedSimulator,
+) -> None:
+    """The run's end comes on a callback thread, which wakes the loop; the loop may have seen the end by
+    another input first and closed its session."""
+    node, thread = _start_coordinator(simulator)
+    simulator.end_run()
+    thread.join(20)
+    node.close()
+    node._wake()  # the run_end callback's wake-up, late
