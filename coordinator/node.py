@@ -1,19 +1,21 @@
 """The coordinator process: a participant that runs the planner at 100 Hz of simulated time.
 
+It reads only the ticks it plans at: the simulator puts a PlanTick, with the object's state of that step and
+who reported at the step before, on the ticks a planner is due to answer, so the coordinator is not woken at
+every control tick.
+
 Lockstep (``WorldInfo.lockstep``): every ``decimation`` control ticks it plans, then answers the simulator's
 barrier (StepDone), naming the tick it answers next so that the barrier does not wait for it in between. To
-plan it takes the object's state of that step and the reports (AgentStatus) the robots in the barrier gave at
-the previous step, waiting for them so the run stays deterministic: the previous tick asked for them
-(``WorldTick.reports_due``). It publishes the allocation, answers, and only then publishes the plan's log,
-which nobody in the run waits for.
+plan it takes the reports (AgentStatus) the robots in the barrier gave at the previous step, waiting for those
+the plan tick names (the previous tick asked for them), so the run stays deterministic. It publishes the
+allocation, answers, and only then publishes the plan's log, which nobody in the run waits for.
 
-Real time: the simulator steps on the wall clock, with no barrier, and a loop that falls behind finds ticks
-skipped. The coordinator plans once per ``decimation`` ticks at the newest tick it has, from the newest object
-state and each robot's newest report within the age bound, and waits for nothing (``coordinator.reports``).
-It counts the reports it planned with that were a planning period or more older than the tick before
-(``stale_reports``: the robot's report of this period had not come), the robots it planned without
-(``missing_reports``: no report within the age bound) and the planning periods that had no plan
-(``skipped_plans``).
+Real time: the simulator steps on the wall clock, with no barrier, and puts a PlanTick at 100 Hz. The
+coordinator plans once per ``decimation`` ticks at the newest plan tick it has, from each robot's newest
+report within the age bound, and waits for nothing (``coordinator.reports``). It counts the reports it planned
+with that were a planning period or more older than the tick before (``stale_reports``: the robot's report of
+this period had not come), the robots it planned without (``missing_reports``: no report within the age bound)
+and the planning periods that had no plan (``skipped_plans``).
 """
 
 from __future__ import annotations
@@ -26,21 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 import zenoh
 
-from coordinator.planner import Planner, PlannerConfig, RobotReport
-from coordinator.reports import RealtimePlans, ReportBook, object_state_is_sure
+from coordinator.planner import Plan, Planner, PlannerConfig, RobotReport
+from coordinator.reports import RealtimePlans, ReportBook
 from protocol.codec import encode
 from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID
 from protocol.loop_channel import on_own_robot_key
-from protocol.messages import (
-    AgentStatus,
-    CoordinatorLog,
-    EventKind,
-    ObjectState,
-    StepDone,
-    WorldEvent,
-    WorldTick,
-)
+from protocol.messages import AgentStatus, EventKind, PlanTick, StepDone, WorldEvent
 from protocol.participant import Participant, ParticipantExit, TickBacklog
 from protocol.scenario import Task
 from protocol.session import SessionOptions
@@ -53,7 +47,6 @@ PARTICIPANT_ID = COORDINATOR_ID
 
 TICKS_KEPT = 64
 """more than the backlog the loop keeps up with (``run``): a loop further behind skips to the newest anyway"""
-OBJECT_STATES_KEPT = 64
 STATUSES_KEPT = 4096
 """the agents' reports between two plans, for teams far larger than a plan's 5 ticks x a few dozen robots"""
 
@@ -66,7 +59,7 @@ class CoordinatorExit(ParticipantExit):
     """The coordinator cannot go on; the message says why."""
 
 
-STAT_NAMES = ("rejected_messages", "missing_reports", "missing_object_states", "rejected_reports",
+STAT_NAMES = ("rejected_messages", "missing_reports", "rejected_reports",
               "older_reports_used", "held_allocations", "stale_reports", "skipped_plans")  # fmt: skip
 """the counters the coordinator's ProcessStats carries"""
 
@@ -98,9 +91,8 @@ class CoordinatorNode:
         self.config = config
         self.keys = k = options.keys
         self._lock = threading.Lock()  # the book: the loop adds reports, an event's thread removes a robot
-        self._object: dict[int, ObjectState] = {}
         self._book = ReportBook(max_age_steps=0)  # its age bound is set once the control period is known
-        self._pending = TickBacklog()
+        self._pending: TickBacklog[PlanTick] = TickBacklog()
         self._end: str | None = None
         self._simulator_gone = False
         self._stop = False
@@ -109,10 +101,8 @@ class CoordinatorNode:
         self._pub_allocation = self.node.publisher(k.allocation)
         self._pub_log = self.node.publisher(k.coordinator_log)
         self._pub_done = self.node.publisher(k.step_done(PARTICIPANT_ID))
-        # read by the loop itself (protocol.loop_channel.LoopChannel); the object's states are subscribed to
-        # before the ticks: a tick that comes promises its successors' object states (coordinator.reports)
-        self._objects = self.node.loop_channel(k.object_state, ObjectState, OBJECT_STATES_KEPT)
-        self._ticks = self.node.loop_channel(k.tick, WorldTick, TICKS_KEPT)
+        # read by the loop itself (protocol.loop_channel.LoopChannel)
+        self._ticks = self.node.loop_channel(k.plan_tick, PlanTick, TICKS_KEPT)
         self._statuses = self.node.loop_channel(
             k.agent_statuses, AgentStatus, STATUSES_KEPT, on_own_robot_key(k, "status")
         )
@@ -134,33 +124,29 @@ class CoordinatorNode:
 
     def _wake(self) -> None:
         """Wake the loop wherever it waits (its flags are set first: see LoopChannel)."""
-        self.node.wake((self._ticks, self._objects, self._statuses))
+        self.node.wake((self._ticks, self._statuses))
 
     def _interrupted(self) -> bool:
         return self._stop or self._end is not None or self._simulator_gone or not self.node.simulator_alive
 
-    def _take_inputs(self, objects: list[ObjectState], statuses: list[AgentStatus]) -> None:
-        """Keep ``objects`` and ``statuses``, then what waits in their rings."""
-        for obj in (*objects, *self._objects.poll()):
-            self._object[obj.step] = obj
+    def _take_reports(self, statuses: list[AgentStatus]) -> None:
+        """Keep ``statuses``, then what waits in their ring."""
         reports = (*statuses, *self._statuses.poll())
         with self._lock:
             for status in reports:
                 self._book.add(status)
 
-    def _wait_inputs(
-        self, step: int, robots: tuple[str, ...]
-    ) -> tuple[ObjectState | None, list[RobotReport]]:
-        """The object's state of ``step`` and the reports to plan it with (``coordinator.reports``), after
-        waiting at most ``report_timeout_s`` for every robot the tick lists."""
+    def _wait_reports(self, step: int, robots: tuple[str, ...]) -> list[RobotReport] | None:
+        """The reports to plan tick ``step`` with (``coordinator.reports``), after waiting at most
+        ``report_timeout_s`` for the report of ``step - 1`` of every one of ``robots``; None when the run is
+        over or cannot go on."""
         deadline = time.monotonic() + self.config.report_timeout_s
-        objects: list[ObjectState] = []
         statuses: list[AgentStatus] = []
         while True:
-            self._take_inputs(objects, statuses)
+            self._take_reports(statuses)
             with self._lock:
                 ready = self._book.ready(step, robots)
-            if (step in self._object and ready) or self._interrupted():
+            if ready or self._interrupted():
                 break
             remaining = deadline - time.monotonic()
             if remaining <= 0:
@@ -169,18 +155,27 @@ class CoordinatorNode:
                 self.counters["missing_reports"] += len(missing)
                 log.warning("step %d: no report of step %d from %s", step, step - 1, list(missing))
                 break
-            if step in self._object:
-                objects, statuses = [], self._statuses.wait(remaining)
-            else:
-                objects, statuses = self._objects.wait(remaining), []
+            statuses = self._statuses.wait(remaining)
         if self._interrupted():
-            return None, []
-        obj = self._object.get(step)
+            return None
         with self._lock:
             selection = self._book.select(step, robots)
         self.counters["older_reports_used"] += selection.older_used
-        self._object = {s: o for s, o in self._object.items() if s > step}  # never needed again
-        return obj, [RobotReport.from_status(status) for status in selection.reports]
+        return [RobotReport.from_status(status) for status in selection.reports]
+
+    def _plan(self, planner: Planner, tick: PlanTick, reports: list[RobotReport], dt_s: float) -> Plan:
+        """Plan ``tick``, count and log what the plan had to say, and put its allocation."""
+        plan = planner.plan(tick.step, tick.sim_time_s, np.array(tick.pose), np.array(tick.velocity), reports,
+                            dt_s)  # fmt: skip
+        for warning in plan.warnings:
+            self.counters["rejected_reports"] += 1
+            log.warning("step %d: %s", tick.step, warning)
+        if plan.held:
+            self.counters["held_allocations"] += 1
+            log.warning("step %d: the QP ended %s; the last allocation is held", tick.step, plan.log.status)
+        mark(Phase.PLANNED, tick.step)
+        self._pub_allocation.put(encode(plan.allocation))
+        return plan
 
     def run(self) -> None:
         info = self.node.world_info(self.config.wait_timeout_s, lambda: self._stop)
@@ -205,15 +200,12 @@ class CoordinatorNode:
             self._run_realtime(planner, decimation, info.control_period_s)
 
     def _run_lockstep(self, planner: Planner, decimation: int, dt_s: float) -> None:
-        """Plan every ``decimation`` ticks with the inputs each tick names, waiting for them, and answer the
-        barrier (module docstring)."""
+        """Plan every ``decimation`` ticks with the reports each plan tick names, waiting for them, and answer
+        the barrier (module docstring)."""
         allocation_step = -1
         answer_from = 0  # the next tick to answer: the first one seen, then only the planning ticks
-        reporting: tuple[str, ...] = ()  # the robots the last tick asked for reports: this one's are sure
-        plan_log: CoordinatorLog | None = None
-        first_tick_step: int | None = None
         while not self._stop:
-            tick = self._next_tick(backlog=2 * decimation)
+            tick = self._next_tick(backlog=2)
             if self._end is not None:
                 log.info("run ended: %s", self._end)
                 return
@@ -221,49 +213,33 @@ class CoordinatorNode:
                 if not self.node.simulator_alive:
                     raise CoordinatorExit("the simulator went away without ending the run")
                 continue
-            self.node.cpu.tick()
-            if first_tick_step is None:
-                first_tick_step = tick.step
-            if tick.step % decimation == 0 and object_state_is_sure(tick.step, first_tick_step):
-                obj, reports = self._wait_inputs(tick.step, tuple(r for r in tick.robots if r in reporting))
-                if self._stop or not self.node.simulator_alive:
-                    continue  # the next tick is the None that ends the loop
-                if obj is None:
-                    self.counters["missing_object_states"] += 1
-                    log.warning("step %d: no object state; skipping this plan", tick.step)
-                else:
-                    plan = planner.plan(
-                        tick.step, obj.sim_time_s, np.array(obj.pose), np.array(obj.velocity), reports, dt_s
-                    )
-                    for warning in plan.warnings:
-                        self.counters["rejected_reports"] += 1
-                        log.warning("step %d: %s", tick.step, warning)
-                    if plan.held:
-                        self.counters["held_allocations"] += 1
-                        log.warning("step %d: the QP ended %s; the last allocation is held", tick.step,
-                                    plan.log.status)  # fmt: skip
-                    mark(Phase.PLANNED, tick.step)
-                    self._pub_allocation.put(encode(plan.allocation))
-                    plan_log = plan.log
-                    allocation_step = tick.step
-            reporting = tick.robots if tick.reports_due else ()
+            with self._lock:  # the tick before listed the robots that reported (this tick's own: after)
+                self._book.listed(tick.step - 1, tick.reported)
+            if tick.step < answer_from:
+                continue  # put for another planner: nothing to answer
+            self.node.cpu.tick(tick.step)
+            plan: Plan | None = None
+            if tick.step % decimation == 0:
+                reports = self._wait_reports(tick.step, tuple(r for r in tick.robots if r in tick.reported))
+                if reports is None:
+                    continue  # stopping, or the run is over: the next tick is the None that ends the loop
+                plan = self._plan(planner, tick, reports, dt_s)
+                allocation_step = tick.step
             with self._lock:
                 self._book.listed(tick.step, tick.robots)
-            if tick.step >= answer_from:
-                # the barrier waits for it only at its planning ticks: between them it has nothing to say
-                answer_from = (tick.step // decimation + 1) * decimation
-                done = StepDone(participant_id=PARTICIPANT_ID, step=tick.step,
-                                allocation_step=allocation_step, next_step=answer_from)  # fmt: skip
-                self._pub_done.put(encode(done))
-                mark(Phase.ANSWERED, tick.step)
-            if plan_log is not None:  # after the answer: only the recording reads it, nobody waits for it
-                self._pub_log.put(encode(plan_log))
-                plan_log = None
+            # the barrier waits for it only at its planning ticks: between them it has nothing to say
+            answer_from = (tick.step // decimation + 1) * decimation
+            done = StepDone(participant_id=PARTICIPANT_ID, step=tick.step, allocation_step=allocation_step,
+                            next_step=answer_from)  # fmt: skip
+            self._pub_done.put(encode(done))
+            mark(Phase.ANSWERED, tick.step)
+            if plan is not None:  # after the answer: only the recording reads it, nobody waits for it
+                self._pub_log.put(encode(plan.log))
 
     def _run_realtime(self, planner: Planner, decimation: int, control_period_s: float) -> None:
-        """Plan once per planning period at the newest tick, from the newest object state and each robot's
-        newest report (``coordinator.reports``), waiting for nothing: in real time the simulator steps on the
-        wall clock, ticks are skipped, and a plan that waited would only be staler. No barrier to answer."""
+        """Plan once per planning period at the newest plan tick, from each robot's newest report
+        (``coordinator.reports``), waiting for nothing: in real time the simulator steps on the wall clock,
+        ticks are skipped, and a plan that waited would only be staler. No barrier to answer."""
         plans = RealtimePlans(decimation)
         while not self._stop:
             ticks = self._newest_ticks()
@@ -276,17 +252,12 @@ class CoordinatorNode:
                     raise CoordinatorExit("the simulator went away without ending the run")
                 continue
             tick = ticks[-1]
-            self.node.cpu.tick()
+            self.node.cpu.tick(tick.step)
             with self._lock:
                 self._book.listed(tick.step, tick.robots)
             if not plans.due(tick.step):
                 continue
-            self._take_inputs([], [])
-            obj = self._newest_object(tick.step)
-            if obj is None:
-                self.counters["missing_object_states"] += 1
-                log.warning("step %d: no object state this young; skipping this plan", tick.step)
-                continue
+            self._take_reports([])
             with self._lock:
                 selection = self._book.newest(tick.step, tick.robots, stale_after=decimation)
             self.counters["stale_reports"] += selection.older_used
@@ -295,45 +266,22 @@ class CoordinatorNode:
                 log.debug("step %d: planned without %s (no report this young)", tick.step,
                           list(selection.missing))  # fmt: skip
             reports = [RobotReport.from_status(status) for status in selection.reports]
-            dt_s = plans.planned(tick.step) * control_period_s
-            plan = planner.plan(
-                tick.step, obj.sim_time_s, np.array(obj.pose), np.array(obj.velocity), reports, dt_s
-            )
-            for warning in plan.warnings:
-                self.counters["rejected_reports"] += 1
-                log.warning("step %d: %s", tick.step, warning)
-            if plan.held:
-                self.counters["held_allocations"] += 1
-                log.warning("step %d: the QP ended %s; the last allocation is held", tick.step,
-                            plan.log.status)  # fmt: skip
-            mark(Phase.PLANNED, tick.step)
-            self._pub_allocation.put(encode(plan.allocation))
+            plan = self._plan(planner, tick, reports, plans.planned(tick.step) * control_period_s)
             self._pub_log.put(encode(plan.log))
         self.counters["skipped_plans"] = plans.skipped
 
-    def _newest_ticks(self) -> list[WorldTick]:
-        """Every tick queued now, waiting for one if none is (empty: woken up to stop)."""
+    def _newest_ticks(self) -> list[PlanTick]:
+        """Every plan tick queued now, waiting for one if none is (empty: woken up to stop)."""
         if self._stop or self._end is not None or self._simulator_gone:
             return []
         return self._ticks.wait()
 
-    def _newest_object(self, step: int) -> ObjectState | None:
-        """The newest object state of tick ``step`` or before, if at most the report age bound old; it and the
-        older ones are forgotten."""
-        newest = max((s for s in self._object if s <= step), default=None)
-        if newest is None:
-            return None
-        obj = self._object[newest]
-        self._object = {s: o for s, o in self._object.items() if s > newest}
-        return obj if step - newest <= self._book.max_age_steps else None
+    def _next_tick(self, backlog: int) -> PlanTick | None:
+        """The next queued plan tick, in order (None: woken up to stop).
 
-    def _next_tick(self, backlog: int) -> WorldTick | None:
-        """The next queued tick, in order (None: woken up to stop).
-
-        Every tick is looked at, in order, because each says which robots report at the next one. In lockstep
-        at most ``backlog`` ticks can wait here (the barrier waits for this process at each planning tick);
-        more means it was stopped or has just started mid-run: it skips to the newest, whose answer
-        re-admits it to the barrier.
+        In lockstep at most ``backlog`` plan ticks can wait here (the barrier waits for this process at each
+        planning tick); more means it was stopped: it skips to the newest, whose answer re-admits it to the
+        barrier.
         """
         if not self._pending:
             # checked before waiting (a wake-up read along with ticks is not kept); the flags only: the

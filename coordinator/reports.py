@@ -1,14 +1,14 @@
-"""What the coordinator plans a tick with: which robot reports (the report book) and whether to wait for the
-object's state (pure; the node adds the locking).
+"""What the coordinator plans a tick with: which robot reports (the report book), and in real time when it
+plans (pure; the node adds the locking).
 
-At tick ``step`` the coordinator wants each robot's report of ``step - 1``: the node waits for those the
-tick lists, if the previous tick asked for reports. A robot listed recently but not by this tick, or whose
-report does not come, is planned for with its newest report when that is at most ``max_age_steps`` old,
-without waiting for it; older than that, it is not planned for (its allocation then ramps out). A robot
-that left the world is never planned for again.
+At tick ``step`` the coordinator wants each robot's report of ``step - 1``: the node waits for those its plan
+tick lists as reported (the previous tick asked for them) among the robots it lists. A robot listed recently
+but not by this tick, or whose report does not come, is planned for with its newest report when that is at
+most ``max_age_steps`` old, without waiting for it; older than that, it is not planned for (its allocation
+then ramps out). A robot that left the world is never planned for again.
 
-Each subscription's callback runs on its own thread, so whether a message has arrived *yet* is a race: every
-decision here is made from the ticks seen, in order, and then the node waits for what is sure to come.
+Whether a message has arrived *yet* is a race: every decision here is made from the plan ticks seen, in
+order, and then the node waits for what is sure to come.
 
 In real time there is no barrier and ticks may be skipped, so nothing is waited for: the coordinator plans
 once per planning period at the newest tick it has (``RealtimePlans``), with each robot's newest report
@@ -20,20 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from protocol.messages import AgentStatus
-
-
-def object_state_is_sure(step: int, first_tick_step: int) -> bool:
-    """Whether the object's state of tick ``step`` is sure to come, for a coordinator whose first tick was
-    ``first_tick_step``.
-
-    The object's subscription is declared before the ticks', and the simulator puts a tick's object state
-    before the tick: so once a tick has come, every later tick's object state will. Step 0's is taken as sure:
-    the simulator waits for an expected coordinator's token (declared after both) before step 0; one it does
-    not expect that starts just as the run does may wait ``report_timeout_s`` for it, counted as a missing
-    object state. A coordinator started mid-run does not plan its first tick, whose state may have gone before
-    it listened.
-    """
-    return step == 0 or step > first_tick_step
 
 
 class RealtimePlans:

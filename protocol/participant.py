@@ -13,16 +13,18 @@ import logging
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterable
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import zenoh
 
 from protocol.codec import M, encode
 from protocol.faults import FaultInjector, faulty
 from protocol.loop_channel import Check, LoopChannel
-from protocol.messages import ProcessStats, WorldInfo, WorldTick
+from protocol.messages import ProcessStats, WorldInfo
 from protocol.session import SessionOptions, decode_sample, open_session, reliable_publisher, wait_for_world
 from protocol.tick_cpu import TickCpu
+
+T = TypeVar("T")
 
 SIMULATOR_GONE_GRACE_S = 0.25
 """how long a participant waits, once the simulator's token is gone, before it wakes its loop: a clean end
@@ -33,19 +35,19 @@ class ParticipantExit(Exception):
     """The participant cannot go on; the message says why (shown to the user, exit code 1)."""
 
 
-class TickBacklog:
+class TickBacklog(Generic[T]):
     """The ticks a participant has read and not handled yet, in order. Pure (no Zenoh): tested on its own."""
 
     def __init__(self) -> None:
-        self._ticks: deque[WorldTick] = deque()
+        self._ticks: deque[T] = deque()
 
     def __len__(self) -> int:
         return len(self._ticks)
 
-    def add(self, ticks: Iterable[WorldTick]) -> None:
+    def add(self, ticks: Iterable[T]) -> None:
         self._ticks.extend(ticks)
 
-    def next_in_order(self, backlog: int) -> WorldTick | None:
+    def next_in_order(self, backlog: int) -> T | None:
         """The next tick, in order; with more than ``backlog`` waiting behind it, the newest (the older ones
         are dropped). None when there is none."""
         if len(self._ticks) > backlog + 1:
@@ -77,7 +79,7 @@ class Participant:
         self.log = log
         self.counters: Counter[str] = Counter()
         self.cpu = TickCpu()
-        """the node calls ``cpu.tick()`` for each tick it handles"""
+        """the node calls ``cpu.tick(step)`` for each tick it handles"""
         self.simulator_alive = False
         self.faults = FaultInjector.from_env()
         self._stat_names = stat_names

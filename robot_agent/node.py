@@ -315,7 +315,7 @@ class AgentNode:
             if tick is None or tick.step < reply.step:
                 continue
             mark(Phase.AGENT_TICK, tick.step)
-            self.node.cpu.tick()
+            self.node.cpu.tick(tick.step)
             self._robots_seen.update(tick.robots)
             if self.config.leave_at_s is not None and tick.sim_time_s >= self.config.leave_at_s - 1e-9:
                 log.info("leaving the team at %.3f s as scheduled", tick.sim_time_s)

@@ -55,6 +55,10 @@ COMMANDS_KEPT = 4096
 """commands the loop finds waiting at most: many ticks' worth of a large team"""
 READMIT_WINDOW_S = 0.1
 """a participant dropped from the barrier comes back by answering a tick at most this old (simulated time)"""
+REALTIME_MAX_LAG_S = 0.002
+"""real time: how far the world may fall behind the wall clock before the lost time is let go. It does not
+sprint through the ticks it missed (the team would see the world run faster than time), it carries on from
+now: a starved run's simulated time runs slower than the wall clock, and its real-time factor says so"""
 
 
 class Inbound(StrEnum):
@@ -507,6 +511,7 @@ class SimulatorNode:
             "missed_deadlines": float(self.barrier.missed_deadlines),
             "rejected_messages": 0.0,
             "late_commands": 0.0,  # reported when none came, so that a reader can tell 0 from unknown
+            **({"slipped_ticks": 0.0} if self.config.realtime else {}),
             **{k: float(v) for k, v in self.counters.items()},
             **self.measures,
         }
@@ -526,9 +531,9 @@ class SimulatorNode:
         stats_every = max(1, round(self.config.stats_period_s / self.sim.control_period_s))
         pacing = "realtime" if self.config.realtime else f"{self.config.lockstep} lockstep"
         self._event(EventKind.STARTED, "", f"{pacing}, {n_steps} steps")
-        wall_start = time.monotonic()
+        wall_start = pace_start = time.monotonic()
         while self.sim.step < n_steps and not self._stop:
-            self._cpu.tick()
+            self._cpu.tick(self.sim.step)
             self._drain(0.0)
             self._wait_scheduled_joins()
             self._spawn_due()
@@ -536,7 +541,11 @@ class SimulatorNode:
             self._publish_states()
             mark(Phase.PUBLISHED, self.sim.step)
             if self.config.realtime:
-                target = wall_start + (self.sim.step + 1) * self.sim.control_period_s
+                target = pace_start + (self.sim.step + 1) * self.sim.control_period_s
+                if (behind := time.monotonic() - REALTIME_MAX_LAG_S - target) > 0:
+                    pace_start += behind
+                    target += behind
+                    self.counters["slipped_ticks"] += round(behind / self.sim.control_period_s)
                 while (remaining := target - time.monotonic()) > 0:
                     self._drain(remaining)
                 self._advance()

@@ -13,10 +13,9 @@ import zenoh
 
 from coordinator.node import CoordinatorConfig, CoordinatorNode
 from coordinator.planner import PlannerConfig
-from coordinator.reports import object_state_is_sure
 from protocol.codec import decode, encode
 from protocol.keys import COORDINATOR_ID
-from protocol.messages import Allocation, ObjectState, StepDone, WorldEvent, WorldTick
+from protocol.messages import Allocation, PlanTick, StepDone, WorldEvent
 from protocol.scenario import load_task
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from quadteam.team.launcher import free_tcp_port
@@ -27,7 +26,7 @@ NAMESPACE = "qt_coord_node"
 
 
 class ScriptedSimulator:
-    """The simulator's side of the contract, driven by the test: token, world info, ticks and states."""
+    """The simulator's side of the contract, driven by the test: token, world info, plan ticks, reports."""
 
     def __init__(self, endpoint: str, lockstep: bool = True) -> None:
         self.options = SessionOptions(listen=(endpoint,), namespace=NAMESPACE)
@@ -46,8 +45,7 @@ class ScriptedSimulator:
             ),
         ]
         self._token = self.session.liveliness().declare_token(k.simulator_alive)
-        self.pub_tick = reliable_publisher(self.session, k.tick)
-        self.pub_object = reliable_publisher(self.session, k.object_state)
+        self.pub_tick = reliable_publisher(self.session, k.plan_tick)
         self.pub_events = reliable_publisher(self.session, k.world_events)
 
     @staticmethod
@@ -57,19 +55,15 @@ class ScriptedSimulator:
 
         return callback
 
-    def put_tick(self, step: int, robots: tuple[str, ...] = (), reports_due: bool = True) -> None:
-        tick = WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=robots,
-                         reports_due=reports_due)  # fmt: skip
+    def put_tick(self, step: int, robots: tuple[str, ...] = (), reported: tuple[str, ...] = (),
+                 pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:  # fmt: skip
+        tick = PlanTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=robots,
+                        reported=reported, pose=pose, velocity=(0.0, 0.0, 0.0))  # fmt: skip
         self.pub_tick.put(encode(tick))
 
     def put_status(self, robot_id: str, step: int) -> None:
         status = dataclasses.replace(EXAMPLES["agent_status"], robot_id=robot_id, step=step)
         reliable_publisher(self.session, self.keys.agent_status(robot_id)).put(encode(status))
-
-    def put_object(self, step: int) -> None:
-        zero = (0.0, 0.0, 0.0)
-        state = ObjectState(step=step, sim_time_s=0.002 * step, pose=zero, velocity=zero)
-        self.pub_object.put(encode(state))
 
     def end_run(self) -> None:
         end = WorldEvent(step=0, sim_time_s=0.0, kind="run_end", subject="simulator", detail="test over")
@@ -108,19 +102,17 @@ def _start_coordinator(
     return node, thread
 
 
-def test_step_0_is_planned_when_its_tick_is_handled_before_its_object_state(
+def test_a_coordinator_started_mid_run_plans_its_first_plan_tick_from_the_state_it_carries(
     simulator: ScriptedSimulator,
 ) -> None:
-    """Each subscription calls back on its own thread: the tick may be handled before the object's state that
-    was put ahead of it. The plan must not depend on which thread ran first (a lockstep run diverged so)."""
+    """The object's state comes in the plan tick itself: the first tick a coordinator sees, even mid-run, has
+    what its plan needs, whatever came before it started listening."""
     node, thread = _start_coordinator(simulator)
     try:
-        simulator.put_tick(0)
-        time.sleep(0.3)  # the coordinator's loop has the tick long before the state
-        simulator.put_object(0)
+        simulator.put_tick(40, pose=(0.3, 0.0, 0.0))
         answer = simulator.answers.get(timeout=20)
-        assert (answer.step, answer.allocation_step) == (0, 0)
-        assert simulator.allocations.get(timeout=5).step == 0
+        assert (answer.step, answer.allocation_step, answer.next_step) == (40, 40, 45)
+        assert simulator.allocations.get(timeout=5).step == 40
     finally:
         simulator.end_run()
         thread.join(20)
@@ -138,11 +130,8 @@ def _answers_until(simulator: ScriptedSimulator, step: int) -> list[StepDone]:
 def test_a_plan_waits_for_the_reports_the_previous_tick_asked_for(simulator: ScriptedSimulator) -> None:
     node, thread = _start_coordinator(simulator)
     try:
-        simulator.put_object(0)
-        simulator.put_tick(0, robots=("r1",), reports_due=False)
-        for step in range(1, 6):
-            simulator.put_object(step)
-            simulator.put_tick(step, robots=("r1",), reports_due=step == 4)
+        simulator.put_tick(0, robots=("r1",))
+        simulator.put_tick(5, robots=("r1",), reported=("r1",))
         assert _answers_until(simulator, 0)[-1].next_step == 5
         time.sleep(0.5)
         assert simulator.answers.empty(), "planned tick 5 without r1's report of tick 4"
@@ -160,22 +149,14 @@ def test_a_plan_does_not_wait_for_reports_the_previous_tick_did_not_ask_for(
 ) -> None:
     node, thread = _start_coordinator(simulator, report_timeout_s=2.0)
     try:
-        for step in range(6):
-            simulator.put_object(step)
-            simulator.put_tick(step, robots=("r1",), reports_due=False)
+        simulator.put_tick(0, robots=("r1",))
+        simulator.put_tick(5, robots=("r1",))
         assert _answers_until(simulator, 5)[-1].allocation_step == 5
     finally:
         simulator.end_run()
         thread.join(20)
         node.close()
     assert node.counters["missing_reports"] == 0  # it did not wait out the report timeout for one
-
-
-def test_a_coordinator_started_mid_run_plans_from_the_tick_after_its_first() -> None:
-    assert object_state_is_sure(0, first_tick_step=0)
-    assert not object_state_is_sure(40, first_tick_step=40)
-    assert object_state_is_sure(45, first_tick_step=40)
-    assert not object_state_is_sure(35, first_tick_step=40)
 
 
 def test_in_real_time_a_plan_waits_for_no_report_and_answers_no_barrier(
@@ -185,27 +166,25 @@ def test_in_real_time_a_plan_waits_for_no_report_and_answers_no_barrier(
     node, thread = _start_coordinator(sim)  # a report timeout of 10 s: a plan that waited would show
     try:
         started = time.monotonic()
-        for step in range(4):
-            sim.put_object(step)
-            sim.put_tick(step, robots=("r1",))
-        assert sim.allocations.get(timeout=5).step < 5  # r1 never reported: planned without it
+        sim.put_tick(0, robots=("r1",))
+        assert sim.allocations.get(timeout=5).step == 0  # r1 never reported: planned without it
         assert time.monotonic() - started < 5.0
         sim.put_status("r1", 3)
         time.sleep(0.3)
-        for steps in (range(4, 8), range(8, 13)):  # the second comes in a burst, as after a stall
-            for step in steps:
-                sim.put_object(step)
-                sim.put_tick(step, robots=("r1",))
-            time.sleep(0.3)
+        sim.put_tick(5, robots=("r1",))
+        time.sleep(0.3)
+        for step in (10, 15):  # in a burst, as after a stall: planned once, at the newest
+            sim.put_tick(step, robots=("r1",))
         allocations = [sim.allocations.get(timeout=5), sim.allocations.get(timeout=5)]
-        assert [a.step // 5 for a in allocations] == [1, 2]  # once per period of 5 ticks, at its newest tick
+        assert [a.step for a in allocations] == [5, 15]
         assert [r.robot_id for r in allocations[0].robots] == ["r1"]  # with its newest report (step 3)
     finally:
         sim.end_run()
         thread.join(20)
         node.close()
     assert sim.answers.empty()
-    assert node.counters["missing_reports"] == 1 and node.counters["stale_reports"] == 1  # 3 at 10-12
+    assert node.counters["missing_reports"] == 1 and node.counters["stale_reports"] == 1  # 3 at 15
+    assert node.counters["skipped_plans"] == 1  # the period of tick 10
 
 
 def test_a_wake_up_from_a_callback_after_the_coordinator_closed_is_not_an_error(
