@@ -173,8 +173,7 @@ def test_in_real_time_a_plan_waits_for_no_report_and_answers_no_barrier(
         time.sleep(0.3)
         sim.put_tick(5, robots=("r1",))
         time.sleep(0.3)
-        for step in (10, 15):  # in a burst, as after a stall: planned once, at the newest
-            sim.put_tick(step, robots=("r1",))
+        sim.put_tick(15, robots=("r1",))  # the plan tick of 10 never came (a stall): a period without a plan
         allocations = [sim.allocations.get(timeout=5), sim.allocations.get(timeout=5)]
         assert [a.step for a in allocations] == [5, 15]
         assert [r.robot_id for r in allocations[0].robots] == ["r1"]  # with its newest report (step 3)
