@@ -3,6 +3,10 @@
 Each Zenoh key becomes an MCAP channel (message encoding ``msgpack``, the payload exactly as it crossed the
 wire); records are written unchunked and the file is flushed twice a second, so a run that is killed keeps
 everything up to the kill.
+
+The samples wait in Zenoh's own queue, in the order they came, and a thread writes what has come every
+``DRAIN_PERIOD_S``: one wake-up per period rather than one per message, for a team that puts thousands of
+messages a second (a callback per sample woke a Python thread for each).
 """
 
 from __future__ import annotations
@@ -25,6 +29,12 @@ from protocol.keys import Keys
 from protocol.messages import Message
 
 FLUSH_PERIOD_S = 0.5
+DRAIN_PERIOD_S = 0.02
+"""how often the recorder writes what has come: a record's log time is when it was written, at most this
+after it came"""
+QUEUE_CAPACITY = 1 << 18
+"""samples Zenoh holds for the recorder between two drains: minutes of a large team's traffic, so a slow
+write never blocks the session's receiving"""
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 TEAM_CHANNELS = ("world/tick", "object/state", "world/events")
 """keys (after the namespace) of which a run log holds at least one: the simulator publishes them all"""
@@ -49,9 +59,10 @@ class Record:
 class Recorder:
     """Subscribes to ``keys.everything`` and appends every sample to ``path``.
 
-    ``on_message`` (optional) sees each decoded message on the Zenoh thread: keep it short. ``watched``
-    (key suffixes, e.g. ``("world/events",)``) limits it to those keys; None: every key. Everything else is
-    written as it came, undecoded: decoding a team's whole traffic took a quarter of a core.
+    ``on_message`` (optional) sees each decoded message on the recorder's thread, in order: keep it short.
+    ``watched`` (key suffixes, e.g. ``("world/events",)``) limits it to those keys; None: every key.
+    Everything else is written as it came, undecoded: decoding a team's whole traffic took a quarter of a
+    core.
     """
 
     def __init__(
@@ -73,35 +84,53 @@ class Recorder:
         self.count = 0
         self.undecodable = 0
         self._closed = False
-        self._subscriber = session.declare_subscriber(keys.everything, self._on_sample)
+        self._stop = threading.Event()
+        self._subscriber = session.declare_subscriber(
+            keys.everything, zenoh.handlers.FifoChannel(QUEUE_CAPACITY)
+        )
+        self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
+        self._thread.start()
 
-    def _on_sample(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        payload = sample.payload.to_bytes()
-        now = time.time_ns()
+    def _run(self) -> None:
+        while not self._stop.wait(DRAIN_PERIOD_S):
+            self._drain()
+
+    def _drain(self) -> None:
+        """Write every sample that has come, in order; then hand the watched ones to ``on_message``."""
+        watched: list[tuple[str, bytes]] = []
         with self._lock:
             if self._closed:
                 return
-            channel = self._channels.get(key)
-            if channel is None:
-                channel = self._writer.register_channel(topic=key, message_encoding="msgpack", schema_id=0)
-                self._channels[key] = channel
-            self._writer.add_message(
-                channel, log_time=now, data=payload, publish_time=now, sequence=self.count
-            )
-            self.count += 1
+            now = time.time_ns()
+            while (sample := self._subscriber.try_recv()) is not None:
+                key = str(sample.key_expr)
+                payload = sample.payload.to_bytes()
+                channel = self._channels.get(key)
+                if channel is None:
+                    channel = self._writer.register_channel(key, message_encoding="msgpack", schema_id=0)
+                    self._channels[key] = channel
+                self._writer.add_message(
+                    channel, log_time=now, data=payload, publish_time=now, sequence=self.count
+                )
+                self.count += 1
+                if self._on_message is not None and (self._watched is None or key.endswith(self._watched)):
+                    watched.append((key, payload))
             if time.monotonic() - self._last_flush > FLUSH_PERIOD_S:
                 self._file.flush()
                 self._last_flush = time.monotonic()
-        if self._on_message is not None and (self._watched is None or key.endswith(self._watched)):
+        for key, payload in watched:
             try:
                 message = decode(payload)
             except DecodeError:
                 self.undecodable += 1
-                return
-            self._on_message(key, message)
+                continue
+            self._on_message(key, message)  # type: ignore[misc]
 
     def close(self) -> None:
+        """Write what has come, then stop and close the file."""
+        self._stop.set()
+        self._thread.join()
+        self._drain()
         self._subscriber.undeclare()
         with self._lock:
             self._closed = True
