@@ -52,6 +52,9 @@ INPUT_TIMEOUT_S = 10.0
 TICKS_KEPT = 64
 """ticks a loop that fell behind finds waiting (it acts on the newest: the older ones are skipped)"""
 STATES_KEPT = 8
+MAX_DT_TICKS = 10
+"""a loop that skipped ticks (real time, or after a stall) advances its controller by the ticks that passed,
+up to this many: a longer gap is a stall, after which its state is stale anyway"""
 SPAWN_QUERY_TIMEOUT_S = 7 * 24 * 3600.0
 """how long the spawn query stays open: the agent itself stops waiting when the run stops making progress"""
 
@@ -303,6 +306,7 @@ class AgentNode:
         gate = self._gate = AllocationGate(self.config.safety, info.control_period_s)
         reported: tuple[str, bool, bool] | None = None  # what the last status said: mode, fallen, contact
         realtime_reports = RealtimeReports.at_rate(REALTIME_REPORT_RATE_HZ, info.control_period_s)
+        decided_step: int | None = None  # the tick of the last decision
         while not self._stop:
             tick = self._newest_tick()
             if self._end is not None:
@@ -340,7 +344,9 @@ class AgentNode:
                 self._check_robots(team_allocation)
             allocation = team_allocation.for_robot(self.config.robot_id) if team_allocation else None
             mark(Phase.AGENT_INPUTS, tick.step)
-            decision = behaviour.update(state, obj, allocation, info.control_period_s)
+            ticks = 1 if decided_step is None else min(MAX_DT_TICKS, max(1, tick.step - decided_step))
+            decided_step = tick.step
+            decision = behaviour.update(state, obj, allocation, ticks * info.control_period_s)
             mark(Phase.AGENT_DECIDED, tick.step)
             rid = self.config.robot_id
             # the command first: the simulator waits for it, while the status is read at the next plan
