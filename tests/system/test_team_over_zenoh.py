@@ -293,12 +293,12 @@ def test_realtime_run_tracks_the_path_as_lockstep_does_and_plans_at_the_coordina
     assert len(plans) > 0.75 * 600, metrics["realtime"]["process_counters"]["coordinator"]
 
 
-def test_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -> None:
+def test_pipelined_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -> None:
     path = write_scenario(tmp_path / "wire.toml", duration=3.0)
     poses = []
     for attempt in range(2):
         out = tmp_path / f"out{attempt}"
-        _quadteam_run(path, out)
+        _quadteam_run(path, out, "--lockstep", "pipelined")
         records = read_records(out / "run.mcap")
         poses.append([m.pose for m in (r.message() for r in records) if isinstance(m, ObjectState)])
     assert len(poses[0]) == 1500
