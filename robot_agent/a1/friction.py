@@ -91,16 +91,22 @@ class FrictionBelief:
         """r_h: the traction ratio held without slipping"""
         self.slips = 0
         """how many slips it detected"""
-        self._fast_ticks = np.zeros(4, int)
+        self._fast_ticks = [0, 0, 0, 0]
+        """consecutive ticks each foot has been fast while tested"""
         self._since_slip_s = np.inf
 
     def tested(
         self, stance_age_s: np.ndarray, stance_left_s: np.ndarray, foot_force_n: np.ndarray
-    ) -> np.ndarray:
-        """(4,) bool: the feet whose velocity says whether they slip (see the module docstring)."""
+    ) -> list[bool]:
+        """(4,): the feet whose velocity says whether they slip (see the module docstring)."""
         p = self.params
-        age, left = np.asarray(stance_age_s), np.asarray(stance_left_s)
-        return (age >= p.settle_s) & (left >= p.lift_s) & (np.asarray(foot_force_n) >= p.load_n)
+        return [
+            age >= p.settle_s and left >= p.lift_s and load >= p.load_n
+            for age, left, load in zip(
+                np.asarray(stance_age_s).tolist(), np.asarray(stance_left_s).tolist(),
+                np.asarray(foot_force_n).tolist(), strict=True,
+            )
+        ]  # fmt: skip
 
     def update(
         self,
@@ -115,28 +121,31 @@ class FrictionBelief:
 
         stance_age_s, stance_left_s: (4,) time since touchdown and to lift-off, s (both 0 in swing);
         foot_force_n: (4,) measured normal force on each foot, N; foot_speed_mps: (4,) horizontal speed of
-        each foot, m/s; ratio: (4,) ||f_xy|| / f_z of the forces the legs apply.
+        each foot, m/s; ratio: (4,) ||f_xy|| / f_z of the forces the legs apply. The four feet are looked at
+        in plain floats: cheaper than numpy calls on 4-vectors.
         """
         p = self.params
         tested = self.tested(stance_age_s, stance_left_s, foot_force_n)
-        ratio = np.asarray(ratio, float)
-        fast = (
-            tested & (np.asarray(foot_speed_mps) > p.slip_speed_mps) & (ratio >= p.slip_ratio_share * self.mu)
-        )
-        self._fast_ticks = np.where(fast, self._fast_ticks + 1, 0)
-        if (self._fast_ticks >= p.slip_ticks).any() and self._since_slip_s >= p.refractory_s:
+        ratio = np.asarray(ratio, float).tolist()
+        least_ratio = p.slip_ratio_share * self.mu
+        speeds = np.asarray(foot_speed_mps).tolist()
+        self._fast_ticks = [
+            n + 1 if on and speed > p.slip_speed_mps and r >= least_ratio else 0
+            for n, on, speed, r in zip(self._fast_ticks, tested, speeds, ratio, strict=True)
+        ]
+        if max(self._fast_ticks) >= p.slip_ticks and self._since_slip_s >= p.refractory_s:
             self.slips += 1
             self.ceiling = self.mu
             self.mu = max(p.mu_min, p.slip_factor * self.mu)
             self.held = min(self.held, self.mu / (1.0 + p.headroom))
-            self._fast_ticks[:] = 0
+            self._fast_ticks = [0, 0, 0, 0]
             self._since_slip_s = 0.0
             return True
         self._since_slip_s += dt_s
         self.ceiling = min(p.mu_max, self.ceiling + p.ceiling_relax_per_s * dt_s)
-        if tested.any():
-            r = float(np.max(np.where(tested, ratio, 0.0)))
-            self.held += min(1.0, dt_s / p.hold_s) * (r - self.held)
+        if any(tested):
+            r_max = max(r if on else 0.0 for r, on in zip(ratio, tested, strict=True))
+            self.held += min(1.0, dt_s / p.hold_s) * (r_max - self.held)
         if self._since_slip_s >= p.quiet_s:
             target = min((1.0 + p.headroom) * self.held, p.ceiling_share * self.ceiling, p.mu_max)
             if target > self.mu:

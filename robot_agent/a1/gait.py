@@ -7,10 +7,24 @@ phase ``phi_i = frac(t / T + offset_i)`` is below ``duty``, and swings for the r
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from protocol.errors import FieldError
+
+
+class GaitState(NamedTuple):
+    """Every leg's place in the gait at one moment (legs FR, FL, RR, RL), from one phase computation."""
+
+    stance: np.ndarray
+    """(4,) bool: in stance"""
+    age_s: np.ndarray
+    """(4,) time since touchdown, s (0 in swing)"""
+    left_s: np.ndarray
+    """(4,) time to lift-off, s (0 in swing; infinite for a gait of duty 1)"""
+    progress: np.ndarray
+    """(4,) how far through its swing, in [0, 1] (0 in stance)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +81,24 @@ class Gait:
         stance = phi < self.duty
         return np.where(stance, phi * self.period_s, 0.0), np.where(
             stance, (self.duty - phi) * self.period_s, 0.0
+        )
+
+    def state(self, t_s: float) -> GaitState:
+        """``contact``, ``stance_times`` and ``swing_progress`` at t_s together, the same numbers.
+
+        phi_i = frac(t / T + offset_i) in plain floats: four legs are cheaper in Python than in numpy calls.
+        """
+        if self.duty >= 1.0:
+            return GaitState(np.ones(4, bool), np.full(4, float(t_s)), np.full(4, np.inf), np.zeros(4))
+        cycles, period, duty = t_s / self.period_s, self.period_s, self.duty
+        phases = [(cycles + offset) % 1.0 for offset in self.offsets]
+        stance = [phi < duty for phi in phases]
+        legs = list(zip(phases, stance, strict=True))
+        return GaitState(
+            np.array(stance),
+            np.array([phi * period if down else 0.0 for phi, down in legs]),
+            np.array([(duty - phi) * period if down else 0.0 for phi, down in legs]),
+            np.array([0.0 if down else (phi - duty) / (1.0 - duty) for phi, down in legs]),
         )
 
     def swing_progress(self, t_s: float) -> np.ndarray:

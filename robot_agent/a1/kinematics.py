@@ -7,6 +7,8 @@ MuJoCo does the kinematics and dynamics (no hand-written leg geometry): foot pos
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import mujoco
@@ -43,13 +45,10 @@ class BodyState(NamedTuple):
 
 
 def rpy_from_rotation(rot: np.ndarray) -> np.ndarray:
-    """Z-Y-X Euler angles (roll, pitch, yaw) of a rotation matrix. (3,)"""
+    """Z-Y-X Euler angles (roll, pitch, yaw) of a rotation matrix (3, 3). (3,)"""
+    r = rot.tolist()
     return np.array(
-        [
-            np.arctan2(rot[2, 1], rot[2, 2]),
-            -np.arcsin(min(max(rot[2, 0], -1.0), 1.0)),
-            np.arctan2(rot[1, 0], rot[0, 0]),
-        ]
+        [math.atan2(r[2][1], r[2][2]), -math.asin(min(max(r[2][0], -1.0), 1.0)), math.atan2(r[1][0], r[0][0])]
     )
 
 
@@ -63,26 +62,35 @@ class RobotModel:
         m = self.model
         self.mass_kg = float(m.body_subtreemass[1])
         self._trunk = 1
-        self._sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"foot_{leg}") for leg in LEGS]
-        if min(self._sites) < 0:
+        sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"foot_{leg}") for leg in LEGS]
+        if min(sites) < 0:
             raise ValueError(f"the MJCF needs sites foot_{{{','.join(LEGS)}}} on the feet")
-        self._jacp = np.zeros((3, m.nv))
+        self._sites = np.array(sites)
+        self._jac = np.zeros((12, m.nv))
+        """(12, nv): rows 3i .. 3i + 2 are foot i's translational Jacobian d p_i / d qvel"""
+        # mj_jacSite writes each foot's (3, nv) rows in place: contiguous views of _jac
+        self._jac_rows = [(self._jac[3 * i : 3 * i + 3], site) for i, site in enumerate(sites)]
+        leg, row, col = np.ogrid[0:4, 0:3, 0:3]
+        self._leg_blocks = (3 * leg + row, 6 + 3 * leg + col)
+        """index of each leg's own (3, 3) block in _jac: its foot's rows, its three joints' columns"""
         self._bias = np.zeros(m.nv)
         self.home_q = self.model.qpos0[7:].copy()  # (12,)
 
     def update(
         self,
-        base_position: np.ndarray,
-        base_quat: np.ndarray,
-        base_lin_vel: np.ndarray,
-        base_ang_vel_body: np.ndarray,
-        joint_q: np.ndarray,
-        joint_dq: np.ndarray,
+        base_position: Sequence[float],
+        base_quat: Sequence[float],
+        base_lin_vel: Sequence[float],
+        base_ang_vel_body: Sequence[float],
+        joint_q: Sequence[float],
+        joint_dq: Sequence[float],
     ) -> BodyState:
         """Write the measured state into the model and read out the quantities of ``BodyState``.
 
-        base_quat (w, x, y, z) body to world; base_lin_vel world frame; base_ang_vel_body what the gyroscope
-        reads (body frame), which is also MuJoCo's freejoint angular velocity convention.
+        base_position (3,), base_quat (4,) (w, x, y, z) body to world, base_lin_vel (3,) world frame,
+        base_ang_vel_body (3,) what the gyroscope reads (body frame, also MuJoCo's freejoint angular velocity
+        convention), joint_q, joint_dq (12,). Every foot's Jacobian J_i (3, nv) comes from ``mj_jacSite``; the
+        feet's velocities are one product J qvel (12,) of the stacked Jacobians.
         """
         m, d = self.model, self.data
         d.qpos[:3], d.qpos[3:7], d.qpos[7:] = base_position, base_quat, joint_q
@@ -92,29 +100,22 @@ class RobotModel:
         mujoco.mj_crb(m, d)
         mujoco.mj_comVel(m, d)
         mujoco.mj_rne(m, d, 0, self._bias)
+        for rows, site in self._jac_rows:
+            mujoco.mj_jacSite(m, d, rows, None, site)
+        jac = self._jac
         rot = d.xmat[self._trunk].reshape(3, 3).copy()
-        foot_pos = np.empty((4, 3))
-        foot_vel = np.empty((4, 3))
-        leg_jac = np.empty((4, 3, 3))
-        for i, site in enumerate(self._sites):
-            mujoco.mj_jacSite(m, d, self._jacp, None, site)
-            foot_pos[i] = d.site_xpos[site]
-            foot_vel[i] = self._jacp @ d.qvel
-            leg_jac[i] = self._jacp[:, 6 + 3 * i : 9 + 3 * i]
-        crb = d.crb[self._trunk]  # inertia about subtree_com of the root: [Ixx Iyy Izz Ixy Ixz Iyz, m c, m]
-        inertia = np.array(
-            [[crb[0], crb[3], crb[4]], [crb[3], crb[1], crb[5]], [crb[4], crb[5], crb[2]]]
-        )  # (3, 3)
+        # crb: inertia about subtree_com of the root, [Ixx Iyy Izz Ixy Ixz Iyz, m c, m]
+        xx, yy, zz, xy, xz, yz = d.crb[self._trunk, :6].tolist()
         return BodyState(
             position=d.xpos[self._trunk].copy(),
             rotation=rot,
             rpy=rpy_from_rotation(rot),
             lin_vel=np.array(base_lin_vel, float),
-            ang_vel=rot @ np.asarray(base_ang_vel_body, float),
+            ang_vel=rot @ d.qvel[3:6],
             com=d.subtree_com[self._trunk].copy(),
-            inertia=inertia,
-            foot_pos=foot_pos,
-            foot_vel=foot_vel,
-            leg_jac=leg_jac,
+            inertia=np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]),
+            foot_pos=d.site_xpos[self._sites],
+            foot_vel=(jac @ d.qvel).reshape(4, 3),
+            leg_jac=jac[self._leg_blocks],
             leg_bias=self._bias[6:].reshape(4, 3).copy(),
         )

@@ -71,21 +71,21 @@ def leg_command(
     stance: (4,) bool; forces: (4, 3) ground reaction forces (world); foot_pos, foot_vel, foot_pos_des,
     foot_vel_des: (4, 3) world; leg_jac: (4, 3, 3); leg_bias: (4, 3); joint_q, joint_dq, joint_damping: (12,).
     """
-    kp_c, kd_c = np.asarray(gains.swing_kp), np.asarray(gains.swing_kd)
-    f_swing = kp_c * (foot_pos_des - foot_pos) + kd_c * (foot_vel_des - foot_vel)  # (4, 3)
-    f_leg = np.where(stance[:, None], -forces, f_swing)  # (4, 3)
-    jt = leg_jac.transpose(0, 2, 1)  # (4, 3, 3)
-    tau = np.einsum("lij,lj->li", jt, f_leg) + leg_bias + (joint_damping * joint_dq).reshape(4, 3)  # (4, 3)
-    # the joint velocity that moves the foot at v_des given the body's own motion: v = J dq + v_base
-    dq_leg = joint_dq.reshape(4, 3)
-    v_base = foot_vel - np.einsum("lij,lj->li", leg_jac, dq_leg)
-    dq_des = np.linalg.solve(leg_jac, (foot_vel_des - v_base)[..., None])[..., 0]  # (4, 3)
-    dq_des = np.where(stance[:, None], 0.0, dq_des)
-    kd = np.where(stance[:, None], gains.stance_joint_kd, gains.swing_joint_kd) * np.ones((4, 3))
-    return LegCommand(
-        q=np.asarray(joint_q, float).copy(),
-        dq=dq_des.reshape(12),
-        kp=np.zeros(12),
-        kd=kd.reshape(12),
-        tau=tau.reshape(12),
-    )
+    stance_3 = stance[:, None]  # (4, 1)
+    f_swing = np.multiply(gains.swing_kp, foot_pos_des - foot_pos)
+    f_swing += np.multiply(gains.swing_kd, foot_vel_des - foot_vel)  # (4, 3)
+    f_leg = np.where(stance_3, -forces, f_swing)  # (4, 3)
+    tau = np.einsum("lji,lj->li", leg_jac, f_leg)  # J^T f per leg
+    tau += leg_bias
+    tau += (joint_damping * joint_dq).reshape(4, 3)
+    if stance.all():
+        dq_des = np.zeros(12)
+        kd = np.full(12, gains.stance_joint_kd)
+    else:
+        # the joint velocity that moves the foot at v_des given the body's own motion: v = J dq + v_base
+        dq_leg = joint_dq.reshape(4, 3)
+        v_base = foot_vel - np.einsum("lij,lj->li", leg_jac, dq_leg)
+        dq_des = np.linalg.solve(leg_jac, (foot_vel_des - v_base)[..., None])  # (4, 3, 1)
+        dq_des = np.where(stance_3, 0.0, dq_des[..., 0]).reshape(12)
+        kd = np.where(stance_3, gains.stance_joint_kd, gains.swing_joint_kd).repeat(3)
+    return LegCommand(q=np.array(joint_q, float), dq=dq_des, kp=np.zeros(12), kd=kd, tau=tau.reshape(12))

@@ -143,34 +143,34 @@ class Locomotion:
         """One control tick: the motor command for the measured ``body`` under ``cmd``."""
         p = self.params
         self._switch_gait(cmd.gait)
-        stance = self.gait.contact(self._t_s)  # (4,)
-        self.stance_age_s, self.stance_left_s = self.gait.stance_times(self._t_s)
+        gait = self.gait
+        stance, self.stance_age_s, self.stance_left_s, progress = gait.state(self._t_s)  # (4,) each
         lifted = self._stance & ~stance
-        self._lift_off[lifted] = body.foot_pos[lifted]
+        self._lift_off = np.where(lifted[:, None], body.foot_pos, self._lift_off)
         self._stance = stance
         if self._tick % p.mpc_every == 0:
             x0, x_ref = self._reference(body, cmd)
-            contact = self.gait.horizon(self._t_s, p.mpc.dt_s, p.mpc.horizon)
+            contact = gait.horizon(self._t_s, p.mpc.dt_s, p.mpc.horizon)
             contact[0] = stance
             self.last_solution = self.mpc.solve(
                 x0, x_ref, contact, body.foot_pos - body.com, body.inertia, self.mass_kg
             )
             self._forces = self.last_solution.forces[0]
+        swinging = ~stance
         forces = np.where(stance[:, None], self._forces, 0.0)
         self.applied_forces = forces
-        pos_des, vel_des = body.foot_pos.copy(), np.zeros((4, 3))
-        progress = self.gait.swing_progress(self._t_s)
-        swing_s, stance_s = self.gait.swing_s, self.gait.stance_s
-        yaw = float(body.rpy[2])
-        for leg in np.flatnonzero(~stance):
-            target = self._lift_off[leg].copy()
-            target[:2] = foothold(
-                body.position, yaw, self._nominal[leg], body.lin_vel[:2], cmd.velocity, cmd.yaw_rate,
-                (1.0 - progress[leg]) * swing_s, stance_s, p.com_height_m, p.swing,
+        if swinging.any():  # every leg's trajectory in one array operation, kept for the swinging ones
+            swing_s, stance_s = gait.swing_s, gait.stance_s
+            target = self._lift_off.copy()
+            target[:, :2] = foothold(
+                body.position, float(body.rpy[2]), self._nominal, body.lin_vel[:2], cmd.velocity,
+                cmd.yaw_rate, (1.0 - progress) * swing_s, stance_s, p.com_height_m, p.swing,
             )  # fmt: skip
-            pos_des[leg], vel_des[leg] = swing_point(
-                self._lift_off[leg], target, progress[leg], swing_s, p.swing.height_m
-            )
+            pos, vel = swing_point(self._lift_off, target, progress, swing_s, p.swing.height_m)
+            pos_des = np.where(swinging[:, None], pos, body.foot_pos)
+            vel_des = np.where(swinging[:, None], vel, 0.0)
+        else:
+            pos_des, vel_des = body.foot_pos, np.zeros((4, 3))
         self._t_s += dt_s
         self._tick += 1
         return leg_command(

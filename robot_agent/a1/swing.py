@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,12 +30,6 @@ class SwingParams:
             raise FieldError("raibert_gain", f"must be >= 0, got {self.raibert_gain}")
 
 
-def rot_z(yaw: float) -> np.ndarray:
-    """R_z(yaw). (3, 3)"""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def foothold(
     base_position: np.ndarray,
     yaw: float,
@@ -42,42 +37,52 @@ def foothold(
     velocity: np.ndarray,
     velocity_des: np.ndarray,
     yaw_rate_des: float,
-    time_to_touchdown_s: float,
+    time_to_touchdown_s: float | np.ndarray,
     stance_s: float,
     height_m: float,
     params: SwingParams,
 ) -> np.ndarray:
-    """Where a swing foot lands, world frame (2,) in x, y (Raibert heuristic with a capture-point term).
+    """Where swing feet land, world frame x, y (Raibert heuristic with a capture-point term).
 
     p_f = p_hip(t_td) + v T_st / 2 + k (v - v_des) + (h / g)^0.5 / 2 (v x omega_des), with the hip's nominal
     foot position carried to touch-down by the desired velocity and yaw rate (the yaw it turns by during
     the next half stance included, so turning feet land where the body will be).
-    nominal_foot_body: (3,) the foot under the hip, trunk yaw frame; velocity, velocity_des: (2,) world.
+    nominal_foot_body: (3,) the foot under the hip, trunk yaw frame, or (k, 3) for k feet at once with
+    time_to_touchdown_s (k,); velocity, velocity_des: (2,) world. Returns (2,), or (k, 2).
     """
-    turn = yaw_rate_des * (time_to_touchdown_s + 0.5 * stance_s)
-    hip = base_position[:2] + velocity_des * time_to_touchdown_s + (rot_z(yaw + turn) @ nominal_foot_body)[:2]
-    centrifugal = (
-        0.5
-        * np.sqrt(height_m / GRAVITY_MPS2)
-        * np.array([velocity[1] * yaw_rate_des, -velocity[0] * yaw_rate_des])
-    )
-    offset = 0.5 * stance_s * velocity + params.raibert_gain * (velocity - velocity_des) + centrifugal
-    return hip + np.clip(offset, -params.max_offset_m, params.max_offset_m)  # (2,)
+    t_td = np.asarray(time_to_touchdown_s, float)
+    heading = yaw + yaw_rate_des * (t_td + 0.5 * stance_s)  # (k,): the yaw at touch-down and half a stance
+    c, s = np.cos(heading), np.sin(heading)
+    nominal = np.asarray(nominal_foot_body, float)
+    nx, ny = nominal[..., 0], nominal[..., 1]
+    hip = np.stack((c * nx - s * ny, s * nx + c * ny), axis=-1)  # R_z(heading) nominal, x and y
+    hip += base_position[:2] + velocity_des * t_td[..., None]
+    v_x, v_y = float(velocity[0]), float(velocity[1])
+    centrifugal = math.sqrt(height_m / GRAVITY_MPS2) * np.array([v_y * yaw_rate_des, -v_x * yaw_rate_des])
+    centrifugal *= 0.5
+    offset = 0.5 * stance_s * velocity + params.raibert_gain * (velocity - velocity_des) + centrifugal  # (2,)
+    return hip + np.clip(offset, -params.max_offset_m, params.max_offset_m)
 
 
 def swing_point(
-    lift_off: np.ndarray, touch_down: np.ndarray, progress: float, swing_s: float, height_m: float
+    lift_off: np.ndarray,
+    touch_down: np.ndarray,
+    progress: float | np.ndarray,
+    swing_s: float,
+    height_m: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Position (3,) and velocity (3,) of a swing foot at ``progress`` in [0, 1] of a swing lasting swing_s.
+    """Position and velocity of swing feet at ``progress`` in [0, 1] of a swing lasting swing_s.
 
     x, y, z blend from lift_off to touch_down with the smoothstep b(s) = 3 s^2 - 2 s^3; z adds the bump
-    h 64 s^3 (1 - s)^3 (apex h at s = 1/2). Both start and end at rest.
+    h 64 s^3 (1 - s)^3 (apex h at s = 1/2). Both start and end at rest. lift_off, touch_down: (3,) with a
+    scalar progress, or (k, 3) with progress (k,); returns two arrays of their shape.
     """
-    s = float(min(max(progress, 0.0), 1.0))
+    s = np.clip(np.asarray(progress, float), 0.0, 1.0)[..., None]
     blend, d_blend = 3 * s**2 - 2 * s**3, 6 * s * (1 - s)
     bump, d_bump = 64 * s**3 * (1 - s) ** 3, 192 * s**2 * (1 - s) ** 2 * (1 - 2 * s)
-    pos = lift_off + blend * (touch_down - lift_off)
-    vel = d_blend * (touch_down - lift_off) / swing_s
-    pos[2] += height_m * bump
-    vel[2] += height_m * d_bump / swing_s
+    step = touch_down - lift_off
+    pos = lift_off + blend * step
+    vel = d_blend * step / swing_s
+    pos[..., 2:] += height_m * bump
+    vel[..., 2:] += height_m * d_bump / swing_s
     return pos, vel

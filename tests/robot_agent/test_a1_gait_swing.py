@@ -58,3 +58,41 @@ def test_foothold_at_rest_is_under_the_hip_and_moves_ahead_with_speed() -> None:
     v = np.array([0.4, 0.0])
     moving = foothold(np.zeros(3), 0.0, nominal, v, v, 0.0, *args)
     assert moving[0] == pytest.approx(0.183 + 0.4 * 0.1 + 0.5 * 0.24 * 0.4)
+
+
+def test_the_gait_state_of_one_phase_computation_is_what_the_separate_queries_give() -> None:
+    for gait in (TROT, STAND):
+        for t in np.arange(0.0, 2.0, 0.002):
+            state = gait.state(float(t))
+            age, left = gait.stance_times(float(t))
+            np.testing.assert_array_equal(state.stance, gait.contact(float(t)))
+            np.testing.assert_array_equal(state.age_s, age)
+            np.testing.assert_array_equal(state.left_s, left)
+            np.testing.assert_array_equal(state.progress, gait.swing_progress(float(t)))
+
+
+def test_footholds_and_swing_points_of_all_legs_at_once_are_each_legs_own() -> None:
+    rng = np.random.default_rng(5)
+    nominal = rng.normal(scale=0.2, size=(4, 3))
+    lift_off, touch_down = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+    t_td, progress = rng.uniform(0.0, 0.16, 4), np.array([-0.1, 0.3, 0.8, 1.2])  # outside [0, 1] clips
+    base, v, v_des = np.array([0.3, -0.1, 0.27]), np.array([0.4, 0.1]), np.array([0.5, -0.05])
+    args = (0.24, 0.25, SwingParams())
+    together = foothold(base, 0.7, nominal, v, v_des, 0.3, t_td, *args)
+    pos, vel = swing_point(lift_off, touch_down, progress, 0.16, 0.08)
+    for leg in range(4):
+        alone = foothold(base, 0.7, nominal[leg], v, v_des, 0.3, float(t_td[leg]), *args)
+        np.testing.assert_allclose(together[leg], alone, rtol=0, atol=1e-15)
+        p, w = swing_point(lift_off[leg], touch_down[leg], float(progress[leg]), 0.16, 0.08)
+        np.testing.assert_allclose(pos[leg], p, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(vel[leg], w, rtol=0, atol=1e-15)
+
+
+def test_a_turning_foothold_is_the_nominal_foot_turned_by_the_yaw_at_touchdown_and_half_a_stance() -> None:
+    nominal = np.array([0.183, -0.132, 0.0])
+    yaw, rate, t_td, stance_s = 0.4, 0.5, 0.1, 0.24
+    still = np.zeros(2)
+    at = foothold(np.zeros(3), yaw, nominal, still, still, rate, t_td, stance_s, 0.25, SwingParams())
+    heading = yaw + rate * (t_td + 0.5 * stance_s)
+    turned = np.array([[np.cos(heading), -np.sin(heading)], [np.sin(heading), np.cos(heading)]]) @ nominal[:2]
+    np.testing.assert_allclose(at, turned, atol=1e-15)

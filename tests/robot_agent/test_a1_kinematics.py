@@ -56,3 +56,20 @@ def test_angular_velocity_is_reported_in_world_axes() -> None:
     np.testing.assert_allclose(state.ang_vel, [np.cos(0.8), np.sin(0.8), 0.0], atol=1e-12)
     np.testing.assert_allclose(state.rpy, [0.0, 0.0, 0.8], atol=1e-12)
     np.testing.assert_allclose(rpy_from_rotation(state.rotation), state.rpy)
+
+
+def test_foot_velocities_are_the_time_derivative_of_the_foot_positions() -> None:
+    model = RobotModel()
+    rng = np.random.default_rng(2)
+    q, dq = model.home_q + rng.uniform(-0.3, 0.3, 12), rng.normal(size=12)
+    quat = np.array([0.97, 0.1, -0.05, 0.2])
+    quat /= np.linalg.norm(quat)
+    pos, lin_vel = np.array([0.1, 0.2, 0.27]), np.array([0.3, -0.2, 0.1])
+    body = model.update(pos, quat, lin_vel, np.zeros(3), q, dq)
+    eps = 1e-7
+    moved = model.update(pos + eps * lin_vel, quat, lin_vel, np.zeros(3), q + eps * dq, dq)
+    np.testing.assert_allclose(body.foot_vel, (moved.foot_pos - body.foot_pos) / eps, atol=1e-6)
+    # each leg's block is its own joints' columns of the whole Jacobian: v_i = J_i dq_i + the trunk's part
+    trunk_only = model.update(pos, quat, lin_vel, np.zeros(3), q, np.zeros(12))
+    legs = np.einsum("lij,lj->li", body.leg_jac, dq.reshape(4, 3))
+    np.testing.assert_allclose(body.foot_vel, trunk_only.foot_vel + legs, atol=1e-12)
