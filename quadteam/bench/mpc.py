@@ -7,7 +7,9 @@ Three runs of issue 4's benchmark, ``duration`` s of simulated time each (the tr
   solving it) with its breakdown; the standing run's MPC updates are timed too (all four feet in stance, the
   largest QP);
 - pushing a 4 kg box on mu = 0.3 with 15 N through the whole behaviour (idle, approach, engage, push): each
-  agent tick's time.
+  agent tick's wall time, and its CPU time (``time.process_time``) with and without building, signing and
+  encoding the command, the agent's own work per tick. Mean and median both: every ``mpc_every``-th tick
+  also solves the MPC, so the mean is what a tick costs on average.
 
 Timings are wall-clock and sensitive to what else the machine runs, so the 1 minute load average is sampled
 before and after each run and reported with them.
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from protocol.codec import encode
 from protocol.command_mac import CommandKey
 from protocol.geometry import face
 from protocol.messages import RobotAllocation, SpawnReply, SpawnRequest
@@ -123,6 +126,10 @@ class PushRun:
     """the behaviour's mode at each control tick"""
     tick_s: tuple[float, ...]
     """each agent tick's wall time (A1Behaviour.update), s"""
+    behaviour_cpu_s: tuple[float, ...]
+    """each A1Behaviour.update's CPU time, s"""
+    agent_cpu_s: tuple[float, ...]
+    """each tick's CPU time for the behaviour, signing the command and encoding it, s"""
     press_n: tuple[float, ...]
     """the agent's filtered plate force at each control tick, N"""
     force_limit_n: tuple[float, ...]
@@ -139,19 +146,25 @@ def push(
     reply = _spawn(sim)
     key = CommandKey.from_hex(reply.command_key)
     behaviour = A1Behaviour(sim.world_info(), reply)
-    modes, ticks, press, limits, height = [], [], [], [], np.inf
+    modes, ticks, cpu, agent_cpu, press, limits, height = [], [], [], [], [], [], np.inf
     for step in range(round(seconds / sim.control_period_s)):
         state, obj = sim.robot_state("r1"), sim.object_state()
         height = min(height, state.base_position[2])
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         d = behaviour.update(state, obj, allocation, sim.control_period_s)
-        ticks.append(time.perf_counter() - start)
+        decided, decided_cpu = time.perf_counter(), time.process_time()
+        command = key.sign(robot_id="r1", step=step, q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau)
+        encode(command)  # what the agent's node puts on the wire
+        agent_cpu.append(time.process_time() - start_cpu)
+        ticks.append(decided - start)
+        cpu.append(decided_cpu - start_cpu)
         modes.append(d.mode)
         press.append(behaviour.controller.contact.press_n)
         limits.append(d.force_limit_n)
-        _send(sim, key, step, LegCommand(d.q, d.dq, d.kp, d.kd, d.tau))
+        sim.apply_command(command)
         sim.advance()
-    return PushRun(sim, tuple(modes), tuple(ticks), tuple(press), tuple(limits), float(height))
+    return PushRun(sim, tuple(modes), tuple(ticks), tuple(cpu), tuple(agent_cpu), tuple(press), tuple(limits),
+                   float(height))  # fmt: skip
 
 
 def trot_turn(t: float) -> BaseCommand:
@@ -201,7 +214,13 @@ class MpcBench:
     push_mode: str
     """the behaviour's mode at the end of the push run"""
     tick: Percentiles
-    """the whole agent tick (A1Behaviour.update) over the push run"""
+    """the whole agent tick (A1Behaviour.update) over the push run, wall time"""
+    behaviour_cpu: Percentiles
+    """A1Behaviour.update's CPU time per tick over the push run"""
+    behaviour_cpu_mean_ms: float
+    agent_cpu: Percentiles
+    """the behaviour, signing and encoding the command: CPU time per tick over the push run"""
+    agent_cpu_mean_ms: float
     load_1min: tuple[float, ...]
     """the 1 minute load average before the first run and after each"""
 
@@ -245,6 +264,10 @@ def run_mpc_bench(duration_s: float = 10.0) -> MpcBench:
         box_travel_m=float(np.hypot(box[0], box[1])),
         push_mode=pushed.modes[-1],
         tick=Percentiles.of(np.array(pushed.tick_s)),
+        behaviour_cpu=Percentiles.of(np.array(pushed.behaviour_cpu_s)),
+        behaviour_cpu_mean_ms=float(np.mean(pushed.behaviour_cpu_s)) * 1e3,
+        agent_cpu=Percentiles.of(np.array(pushed.agent_cpu_s)),
+        agent_cpu_mean_ms=float(np.mean(pushed.agent_cpu_s)) * 1e3,
         load_1min=tuple(load),
     )
 
@@ -272,6 +295,9 @@ def format_mpc_bench(b: MpcBench) -> str:
         f"| push {PUSH_FORCE_N:g} N on a 4 kg box, mu 0.3, {b.push_s:g} s | "
         f"box moved {b.box_travel_m:.2f} m, final mode {b.push_mode} |",
         f"| agent tick (A1Behaviour.update, push run) | {b.tick} |",
+        f"| agent tick, CPU: behaviour / with signing and encoding the command | mean "
+        f"{b.behaviour_cpu_mean_ms:.3f} ms, {b.behaviour_cpu} / mean {b.agent_cpu_mean_ms:.3f} ms, "
+        f"{b.agent_cpu} |",
         f"| load average (1 min; before, after each run) | {loads} on {os.cpu_count()} cores |",
     ]
     return "\n".join(rows)
