@@ -170,9 +170,8 @@ class A1Controller:
         QP's friction rows are rebuilt a few times while it changes, not every solve)."""
         loco = self.locomotion
         f, v = loco.applied_forces, body.foot_vel  # (4, 3) each
-        # the forces' and the feet's horizontal norms in one call: (2, 4)
-        (traction, speed) = np.hypot(np.stack((f[:, 0], v[:, 0])), np.stack((f[:, 1], v[:, 1])))
-        ratio = traction / np.maximum(f[:, 2], 1e-9)  # (4,)
+        ratio = np.hypot(f[:, 0], f[:, 1]) / np.maximum(f[:, 2], 1e-9)  # (4,)
+        speed = np.hypot(v[:, 0], v[:, 1])  # (4,)
         # without the feet's sensors, a foot carries what it was told to
         load = f[:, 2] if foot_force_n is None else foot_force_n
         self.friction.update(loco.stance_age_s, loco.stance_left_s, load, speed, ratio, dt_s)
