@@ -217,10 +217,9 @@ class MpcBench:
     """the whole agent tick (A1Behaviour.update) over the push run, wall time"""
     behaviour_cpu: Percentiles
     """A1Behaviour.update's CPU time per tick over the push run"""
-    behaviour_cpu_mean_ms: float
     agent_cpu: Percentiles
-    """the behaviour, signing and encoding the command: CPU time per tick over the push run"""
-    agent_cpu_mean_ms: float
+    """the agent's own work per tick: the behaviour, signing and encoding the command, CPU time over the push
+    run"""
     load_1min: tuple[float, ...]
     """the 1 minute load average before the first run and after each"""
 
@@ -265,9 +264,7 @@ def run_mpc_bench(duration_s: float = 10.0) -> MpcBench:
         push_mode=pushed.modes[-1],
         tick=Percentiles.of(np.array(pushed.tick_s)),
         behaviour_cpu=Percentiles.of(np.array(pushed.behaviour_cpu_s)),
-        behaviour_cpu_mean_ms=float(np.mean(pushed.behaviour_cpu_s)) * 1e3,
         agent_cpu=Percentiles.of(np.array(pushed.agent_cpu_s)),
-        agent_cpu_mean_ms=float(np.mean(pushed.agent_cpu_s)) * 1e3,
         load_1min=tuple(load),
     )
 
@@ -296,7 +293,7 @@ def format_mpc_bench(b: MpcBench) -> str:
         f"box moved {b.box_travel_m:.2f} m, final mode {b.push_mode} |",
         f"| agent tick (A1Behaviour.update, push run) | {b.tick} |",
         f"| agent tick, CPU: behaviour / with signing and encoding the command | mean "
-        f"{b.behaviour_cpu_mean_ms:.3f} ms, {b.behaviour_cpu} / mean {b.agent_cpu_mean_ms:.3f} ms, "
+        f"{b.behaviour_cpu.mean_ms:.3f} ms, {b.behaviour_cpu} / mean {b.agent_cpu.mean_ms:.3f} ms, "
         f"{b.agent_cpu} |",
         f"| load average (1 min; before, after each run) | {loads} on {os.cpu_count()} cores |",
     ]

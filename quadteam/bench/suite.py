@@ -1,8 +1,8 @@
 """``quadteam bench [--quick] [--out DIR]``: every speed figure of the project, into bench.json and bench.md.
 
 In order, each on the machine as it is (the load average is recorded before and after):
-1. one A1's MPC update (condensing and QP) and whole agent tick, in-process (``mpc.py``), and the agent's own
-   work per tick in CPU time (``agent_work.py``);
+1. one A1's MPC update (condensing and QP) and whole agent tick, in-process, and the agent's own work per
+   tick in CPU time (``mpc.py``);
 2. the allocation QP for 2, 3, 6 and 12 robots and the coordinator's whole tick for 3 (``allocation.py``);
 3. MuJoCo's physics step alone for 1, 3 and 6 A1s: the floor of the simulator (``floors.py``);
 4. the lockstep round trip against a raw Zenoh ping-pong of the same bytes (``pingpong.py``), the CPU
@@ -30,7 +30,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from quadteam.bench.agent_work import agent_work
 from quadteam.bench.allocation import time_allocation
 from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, bench_scenario, format_results, run_lockstep
@@ -103,7 +102,6 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
     started = time.monotonic()
     progress("MPC and agent tick (one A1, in-process)")
     mpc = run_mpc_bench(lengths.mpc_s)
-    work = agent_work(lengths.mpc_s)
     progress("allocation QP and coordinator tick")
     allocation = {n: time_allocation(n, lengths.allocation_ticks) for n in (2, 3, 6, 12)}
     progress("physics step")
@@ -132,7 +130,7 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
         "mpc_update_ms": mpc.mpc_trot.total.to_json(),
         "mpc_solve_ms": mpc.mpc_trot.qp.to_json(),
         "agent_tick_ms": mpc.tick.to_json(),
-        "agent_work_ms": work.to_json(),
+        "agent_work_ms": mpc.agent_cpu.to_json(),
         "coordinator_tick_ms": allocation[3].tick.to_json(),
         "allocation_ms": {f"n{n}": t.allocation.to_json() for n, t in allocation.items()},
         "physics_step_ms": {f"r{n}": p.to_json() for n, p in physics.items()},
