@@ -27,18 +27,6 @@ from protocol.messages import WorldInfo
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 MODES = ("peer", "client", "router")
 
-ZENOH_RUNTIME_ENV = "ZENOH_RUNTIME"
-ONE_RUNTIME_THREAD = (
-    "(rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app), "
-    "app: (worker_threads: 1))"
-)
-"""Zenoh's runtimes (receiving, sending, accepting, the network and the application's) handed over to one
-worker thread. A participant talks to a few peers, a few messages a tick: one thread is enough, and every
-message then wakes one thread instead of passing between several. The lockstep round trip took 0.48-0.52 ms
-against 0.60-0.78 ms with Zenoh's default five runtimes (``quadteam.bench.pingpong``, three runs each). A
-process started with ``ZENOH_RUNTIME`` set keeps its own; the router (``quadteam router``) keeps Zenoh's
-default, for it routes every participant's traffic."""
-
 
 @dataclass(frozen=True, slots=True)
 class SessionOptions:
@@ -133,12 +121,7 @@ def build_config(options: SessionOptions, hub: bool = False) -> zenoh.Config:
 
 
 def open_session(options: SessionOptions, hub: bool = False) -> zenoh.Session:
-    """Open a session; the caller must ``close()`` it (zenoh can hang at exit otherwise).
-
-    Zenoh reads ``ZENOH_RUNTIME`` when it starts its runtimes, at the process's first session: later sessions
-    share them whatever it says then.
-    """
-    os.environ.setdefault(ZENOH_RUNTIME_ENV, ONE_RUNTIME_THREAD)
+    """Open a session; the caller must ``close()`` it (zenoh can hang at exit otherwise)."""
     zenoh.init_log_from_env_or("error")
     return zenoh.open(build_config(options, hub=hub))
 
