@@ -36,4 +36,6 @@ class Lockstep(StrEnum):
         return self is Lockstep.PIPELINED
 
 
-DEFAULT_LOCKSTEP = Lockstep.PIPELINED
+DEFAULT_LOCKSTEP = Lockstep.STRICT
+"""strict: on two shared cores the overlap does not pay, as every process already competes for them
+(docs/performance.md)"""

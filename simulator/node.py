@@ -2,9 +2,9 @@
 
 Lockstep (default): at each control tick it publishes the object state, every robot's state and then the
 tick, and waits until every live participant has answered that tick (robots with their command, other
-participants with StepDone) or the deadline passes. Pipelined (the default order, ``simulator.lockstep``), it
-steps the world with the previous tick's commands while it waits, and builds the next tick's states. Real time
-(``--realtime``): paced by the wall clock, no barrier, the latest command wins.
+participants with StepDone) or the deadline passes, then steps. In pipelined order (``simulator.lockstep``)
+it steps the world with the previous tick's commands while it waits instead, and builds the next tick's
+states. Real time (``--realtime``): paced by the wall clock, no barrier, the latest command wins.
 """
 
 from __future__ import annotations

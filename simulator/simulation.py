@@ -7,6 +7,7 @@ spawn requests and publishes what it measures, so everything here is testable in
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -250,14 +251,18 @@ class Simulation:
             self._roles_of = (self.world_version, tuple(self.robots))
         return self._roles
 
-    def _contact_forces(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Each robot's (in ``robots`` order) net world-frame force on its push plate (3,) and the normal
-        force on each of its feet (n_feet,), from one pass over the world's contacts.
+    def _contact_forces(self, ids: list[str]) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each of robots ``ids``' net world-frame force on its push plate (3,) and the normal force on each
+        of its feet (n_feet,), from one pass over the world's contacts.
 
         With elliptic cones a contact's force in its own frame is ``efc_force[efc_address : +dim]`` (what
         ``mj_contactForce`` copies), normal first; the contact frame's normal points from geom1 to geom2.
         """
         owner, plate, foot = self._contact_roles()
+        index = {robot_id: i for i, robot_id in enumerate(self.robots)}
+        wanted = np.zeros(len(index) + 1, bool)  # by owner; the last entry is owner -1, no robot's
+        wanted[[index[r] for r in ids]] = True
+        owner = np.where(wanted[owner], owner, -1)
         slots = list(self.robots.values())
         plates = [np.zeros(3) for _ in slots]
         feet = [np.zeros(len(slot.foot_geoms)) for slot in slots]
@@ -265,13 +270,13 @@ class Simulation:
         pairs = contact.geom  # (ncon, 2)
         mine = (owner[pairs] >= 0).any(axis=1) & (contact.efc_address >= 0)
         if not mine.any():
-            return list(zip(plates, feet, strict=True))
+            return [(plates[index[r]], feet[index[r]]) for r in ids]
         rows = np.flatnonzero(mine)
         adr = contact.efc_address[rows]
         normal = self.data.efc_force[adr]  # (m,)
         for side in (0, 1):
             g = pairs[rows, side]
-            on_foot = foot[g] >= 0
+            on_foot = (foot[g] >= 0) & (owner[g] >= 0)
             for r, k, f in zip(owner[g][on_foot], foot[g][on_foot], normal[on_foot], strict=True):
                 feet[r][k] += f
         frames = contact.frame[rows]  # (m, 9)
@@ -282,17 +287,20 @@ class Simulation:
             local[:n] = self.data.efc_force[adr[j] : adr[j] + n]
             world = frames[j].reshape(3, 3).T @ local
             g1, g2 = pairs[rows[j]]
-            if plate[g2]:  # the force acts on geom2 along the normal, on geom1 against it
+            if plate[g2] and owner[g2] >= 0:  # the force acts on geom2 along the normal, on geom1 against it
                 plates[owner[g2]] += world
-            if plate[g1]:
+            if plate[g1] and owner[g1] >= 0:
                 plates[owner[g1]] -= world
-        return list(zip(plates, feet, strict=True))
+        return [(plates[index[r]], feet[index[r]]) for r in ids]
 
-    def robot_states(self) -> list[RobotState]:
-        """Every robot's state, in ``robots`` order (their contacts read in one pass)."""
+    def robot_states(self, ids: Sequence[str] | None = None) -> list[RobotState]:
+        """The states of robots ``ids`` (every robot's, in ``robots`` order, when None), their contacts read
+        in one pass."""
+        ids = list(self.robots) if ids is None else list(ids)
         states = []
         vel = np.empty(6)
-        for (robot_id, slot), (plate, feet) in zip(self.robots.items(), self._contact_forces(), strict=True):
+        for robot_id, (plate, feet) in zip(ids, self._contact_forces(ids), strict=True):
+            slot = self.robots[robot_id]
             body = self.data.body(slot.root_body)
             mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_BODY, slot.root_body, vel, 0)
             gyro = body.xmat.reshape(3, 3).T @ vel[:3]
@@ -305,8 +313,8 @@ class Simulation:
         return states
 
     def robot_state(self, robot_id: str) -> RobotState:
-        """One robot's state (``robot_states`` reads every robot's at once)."""
-        return next(s for s in self.robot_states() if s.robot_id == robot_id)
+        """One robot's state (``robot_states`` reads several at once)."""
+        return self.robot_states((robot_id,))[0]
 
     def world_info(self, lockstep: bool = True) -> WorldInfo:
         return WorldInfo(

@@ -8,7 +8,7 @@ In order, each on the machine as it is (the load average is recorded before and 
 4. the lockstep round trip against a raw Zenoh ping-pong of the same bytes (``pingpong.py``), the CPU
    time each costs one side, and the round trip's own Python work (with the raw one, its floor);
 5. whole lockstep runs (every process, over Zenoh) of 1, 3 and 6 A1s and 12 pushers in the default order,
-   1 and 3 A1s again in strict order (``simulator.lockstep``), and the same teams' compute in one process
+   1 and 3 A1s again in the other order (``simulator.lockstep``), and the same teams' compute in one process
    without messaging (``lockstep.py``, ``floors.py``); that times the cores is the ceiling no distributed run
    can pass.
 
@@ -36,15 +36,16 @@ from quadteam.bench.lockstep import BenchResult, bench_scenario, format_results,
 from quadteam.bench.pingpong import lockstep_work, measure
 from quadteam.bench.targets import format_targets
 from quadteam.bench.tick_trace import TickPhases, format_tick_phases, traced_run
-from simulator.lockstep import Lockstep
+from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 
 if TYPE_CHECKING:
     from quadteam.bench.mpc import MpcBench  # MuJoCo and the A1: imported by run_suite when it runs
 
 TEAMS = (("a1", 1), ("a1", 3), ("a1", 6), ("pusher", 12))
 """the lockstep runs: (kind, robots)"""
-STRICT_TEAMS = (("a1", 1), ("a1", 3))
-"""the teams run again in strict order, for the pipelined order's gain"""
+OTHER_ORDER_TEAMS = (("a1", 1), ("a1", 3))
+"""the teams run again in the other lockstep order than the default (``OTHER_ORDER``), to compare the two"""
+OTHER_ORDER = next(order for order in Lockstep if order is not DEFAULT_LOCKSTEP)
 TRACED = ("a1", 1)
 """the lockstep run that is also traced (``tick_trace.py``)"""
 IN_PROCESS = TEAMS
@@ -117,10 +118,10 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
             runs[f"{kind}_{n}"], phases = traced_run(kind, n, lengths.team_s, out / f"{kind}_{n}")
         else:
             runs[f"{kind}_{n}"] = run_lockstep(kind, n, lengths.team_s, out / f"{kind}_{n}")
-    for kind, n in STRICT_TEAMS:
-        progress(f"lockstep run, strict order: {n} {kind}")
-        name = f"{kind}_{n}_strict"
-        runs[name] = run_lockstep(kind, n, lengths.team_s, out / name, Lockstep.STRICT)
+    for kind, n in OTHER_ORDER_TEAMS:
+        progress(f"lockstep run, {OTHER_ORDER} order: {n} {kind}")
+        name = f"{kind}_{n}_{OTHER_ORDER}"
+        runs[name] = run_lockstep(kind, n, lengths.team_s, out / name, OTHER_ORDER)
     floors = {}
     for kind, n in IN_PROCESS:
         progress(f"in-process run: {n} {kind}")

@@ -20,6 +20,7 @@ from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
 from quadteam.bench.targets import format_targets
 from quadteam.bench.tick_trace import TickPhases
 from quadteam.team.kinds import kind_spec
+from simulator.lockstep import Lockstep
 
 
 @pytest.mark.parametrize(("kind", "robots"), [("a1", 1), ("a1", 6), ("pusher", 12)])
@@ -96,7 +97,7 @@ def _figures() -> dict:
 def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -> None:
     from quadteam.bench.mpc import run_mpc_bench
 
-    runs = (BenchResult("a1", 1, 0.5, 1.0, 250.0, 0.5, 0, CpuPerTick(0.5, 0.25, 1.0)),)
+    runs = (BenchResult("a1", 1, 0.5, 1.0, 250.0, 0.5, 0, CpuPerTick(0.5, 0.25, 1.0), Lockstep.PIPELINED),)
     phases = {"plain": TickPhases(40, {Phase.PUBLISH: 0.0, Phase.AGENT_DECIDED: 1.25}, 2.5)}
     write_outputs(SuiteResult(_figures(), runs, run_mpc_bench(0.1), phases), tmp_path)
     figures = json.loads((tmp_path / "bench.json").read_text())
