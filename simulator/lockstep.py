@@ -37,5 +37,5 @@ class Lockstep(StrEnum):
 
 
 DEFAULT_LOCKSTEP = Lockstep.STRICT
-"""strict: on two shared cores the overlap does not pay, as every process already competes for them
-(docs/performance.md)"""
+"""strict: on two cores shared by every process of a team the overlap has no idle core to use, and makes no
+steady difference (docs/performance.md); strict has no actuation delay"""
