@@ -9,8 +9,6 @@ which command drove the step that made it.
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
@@ -98,14 +96,6 @@ class ScriptedRobot:
             sub.undeclare()
         self._token.undeclare()
         self.session.close()
-
-
-@pytest.fixture
-def team(tmp_path: Path) -> Iterator[TeamRun]:
-    run = TeamRun(tmp_path)
-    yield run
-    run.stop()
-    assert all(p.popen.poll() is not None for p in run.team.processes)
 
 
 def _applied_forces(team: TeamRun, order: Lockstep) -> dict[int, float]:

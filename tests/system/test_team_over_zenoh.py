@@ -11,7 +11,6 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -50,14 +49,6 @@ def _push(force_n: float) -> Allocation:
             ),
         ),
     )
-
-
-@pytest.fixture
-def team(tmp_path: Path) -> Iterator[TeamRun]:
-    run = TeamRun(tmp_path)
-    yield run
-    run.stop()
-    assert all(p.popen.poll() is not None for p in run.team.processes)
 
 
 def _run(
