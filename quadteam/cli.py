@@ -20,7 +20,7 @@ from quadteam.report.runs import list_runs
 from quadteam.report.summary import ReportError, write_report
 from quadteam.team.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_description, builtin_names, builtin_path, builtin_robot_kind
-from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
+from simulator.lockstep import add_lockstep_arg
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
 PROCESS_COMMANDS = {
@@ -31,17 +31,6 @@ PROCESS_COMMANDS = {
     "record": "quadteam.recording.record",
     "view": "quadteam.view.live",
 }
-
-
-def add_lockstep_arg(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--lockstep",
-        type=Lockstep,
-        choices=list(Lockstep),
-        default=DEFAULT_LOCKSTEP,
-        help="order of a lockstep tick: pipelined (the world steps while the robots decide; one tick of "
-        "actuation delay) or strict (default: %(default)s)",
-    )
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -11,7 +11,7 @@ from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_scenario
 from protocol.session import add_session_args, options_from_args
-from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
+from simulator.lockstep import add_lockstep_arg
 from simulator.node import SimulatorConfig, SimulatorNode
 from simulator.video import open_video
 
@@ -26,14 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="override the scenario's duration, s of simulated time",
     )
     parser.add_argument("--realtime", action="store_true", help="pace to the wall clock, no lockstep barrier")
-    parser.add_argument(
-        "--lockstep",
-        type=Lockstep,
-        choices=list(Lockstep),
-        default=DEFAULT_LOCKSTEP,
-        help="lockstep order: 'pipelined' steps the world with the previous tick's commands while the robots "
-        "decide (one tick of actuation delay), 'strict' waits for this tick's (default: %(default)s)",
-    )
+    add_lockstep_arg(parser)
     parser.add_argument(
         "--deadline",
         type=number(float, 0, above=True),

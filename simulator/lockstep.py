@@ -15,6 +15,7 @@ a robot see a state before the simulator has made it.
 
 from __future__ import annotations
 
+import argparse
 from enum import StrEnum
 
 
@@ -39,3 +40,15 @@ class Lockstep(StrEnum):
 DEFAULT_LOCKSTEP = Lockstep.STRICT
 """strict: on two cores shared by every process of a team the overlap has no idle core to use, and makes no
 steady difference (docs/performance.md); strict has no actuation delay"""
+
+
+def add_lockstep_arg(parser: argparse.ArgumentParser) -> None:
+    """The ``--lockstep`` flag, as every command that starts a lockstep run takes it."""
+    parser.add_argument(
+        "--lockstep",
+        type=Lockstep,
+        choices=list(Lockstep),
+        default=DEFAULT_LOCKSTEP,
+        help="order of a lockstep tick: strict, or pipelined (the world steps while the robots decide; one "
+        "tick of actuation delay) (default: %(default)s)",
+    )
