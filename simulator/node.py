@@ -26,6 +26,7 @@ from protocol.errors import DecodeError, FieldError
 from protocol.loop_channel import Alarm, LoopChannel, on_own_robot_key
 from protocol.messages import (
     EventKind,
+    ObjectState,
     PlanTick,
     ProcessStats,
     RobotCommand,
@@ -47,6 +48,9 @@ from simulator.spawns import SpawnQueue
 from simulator.window import RecentSamples
 
 log = logging.getLogger("simulator")
+
+States = tuple[ObjectState, list[tuple[zenoh.Publisher, bytes]]]
+"""a tick's states: the object's, and every state encoded with the publisher it goes out on"""
 
 TICK_TIMES_KEPT = 1000
 LATENCIES_KEPT = 100_000
@@ -119,8 +123,8 @@ class SimulatorNode:
         self.allocation_step = -1
         self.tick_step = 0
         """the step of the tick being answered (pipelined, the world is one step ahead while it waits)"""
-        self._next_states: tuple[tuple[int, int], list[tuple[zenoh.Publisher, bytes]]] | None = None
-        """the states of the next tick, built while the barrier waits: ((step, world version), payloads)"""
+        self._next_states: tuple[tuple[int, int], States] | None = None
+        """the states of the next tick, built while the barrier waits: ((step, world version), states)"""
         self._report_every = max(1, round(1.0 / (REPORT_RATE_HZ * period)))
         self._last_tick: WorldTick | None = None
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
@@ -398,22 +402,22 @@ class SimulatorNode:
             return step % self._report_every == 0
         return any(self.barrier.due(node, step) for node in self.alive_nodes)
 
-    def _plan_tick(self, tick: WorldTick) -> PlanTick:
-        """``tick`` for the planners, with the object's state and who reported at the tick before."""
+    def _plan_tick(self, tick: WorldTick, obj: ObjectState) -> PlanTick:
+        """``tick`` for the planners, with the object's state ``obj`` and who reported at the tick before."""
         last = self._last_tick
         asked = last is not None and last.step == tick.step - 1 and last.reports_due
-        obj = self.sim.object_state()
         return PlanTick(step=tick.step, sim_time_s=tick.sim_time_s, allocation_step=tick.allocation_step,
                         robots=tick.robots, reported=last.robots if asked else (), pose=obj.pose,
                         velocity=obj.velocity)  # fmt: skip
 
-    def _encoded_states(self) -> list[tuple[zenoh.Publisher, bytes]]:
-        """The object's and each robot's state now, encoded, with the publisher each goes out on."""
-        outgoing = [(self._pub_object, encode(self.sim.object_state()))]
+    def _encoded_states(self) -> States:
+        """The object's state now; it and each robot's state encoded, with the publisher each goes out on."""
+        obj = self.sim.object_state()
+        outgoing = [(self._pub_object, encode(obj))]
         outgoing += [(self._pub_robot[state.robot_id], encode(state)) for state in self.sim.robot_states()]
-        return outgoing
+        return obj, outgoing
 
-    def _states_of_now(self) -> list[tuple[zenoh.Publisher, bytes]]:
+    def _states_of_now(self) -> States:
         """This tick's states: the ones built while the last barrier waited, unless the world has changed
         since (a robot spawned or left, a load dropped: its bodies, and so its contacts, are new)."""
         now = (self.sim.step, self.sim.world_version)
@@ -426,7 +430,7 @@ class SimulatorNode:
         """The object's and each robot's state, then the tick: all built first, then put in one burst, so
         that they leave in one batch and no receiver is woken while the rest is still being built."""
         self.tick_step = step = self.sim.step
-        outgoing = self._states_of_now()
+        obj, outgoing = self._states_of_now()
         # a robot that missed the last deadline may not have reported it: nobody must wait for that report
         in_time = self.barrier.in_time()
         in_barrier = tuple(sorted(r for r in self.sim.robots if r in in_time))
@@ -438,7 +442,7 @@ class SimulatorNode:
                          reports_due=due)  # fmt: skip
         outgoing.append((self._pub_tick, encode(tick)))
         if self._plan_tick_due(step):
-            outgoing.append((self._pub_plan, encode(self._plan_tick(tick))))
+            outgoing.append((self._pub_plan, encode(self._plan_tick(tick, obj))))
         self._last_tick = tick
         self._tick_times[tick.step] = time.monotonic()
         self._tick_times.pop(tick.step - TICK_TIMES_KEPT, None)
