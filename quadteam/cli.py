@@ -18,6 +18,7 @@ from quadteam.recording.export import SCENE_RATE_HZ, export_log
 from quadteam.report.compare import Variation, run_comparison
 from quadteam.report.runs import list_runs
 from quadteam.report.summary import ReportError, write_report
+from quadteam.team.batch import add_jobs_arg
 from quadteam.team.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
 from scenarios import builtin_description, builtin_names, builtin_path, builtin_robot_kind
 from simulator.lockstep import add_lockstep_arg
@@ -128,7 +129,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--duration", type=number(float, 0, above=True), help="override every scenario's duration, s"
     )
     sweep.add_argument("--out", type=Path, help="output folder (default: runs/sweep-<robots>-<timestamp>/)")
-    sweep.add_argument("--run-progress", action="store_true", help="also show each run's progress line")
+    sweep.add_argument(
+        "--run-progress", action="store_true", help="also show each run's progress line (with --jobs 1)"
+    )
+    add_jobs_arg(sweep)
     add_lockstep_arg(sweep)
     add_logging_args(sweep)
     compare = sub.add_parser("compare", help="run variants of a scenario and report them side by side")
@@ -155,7 +159,10 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument(
         "--duration", type=number(float, 0, above=True), help="override the scenario's duration, s"
     )
-    compare.add_argument("--no-progress", action="store_true", help="do not show the progress line")
+    compare.add_argument(
+        "--no-progress", action="store_true", help="do not show the progress line (shown with --jobs 1)"
+    )
+    add_jobs_arg(compare)
     add_lockstep_arg(compare)
     add_logging_args(compare)
     export = sub.add_parser("export", help="rewrite a run's log as a file Foxglove opens: scene, plots, JSON")
@@ -216,6 +223,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from quadteam.report.sweep import run_sweep, sweep_seeds
 
     log = logging.getLogger("quadteam")
+    out = args.out or Path("runs") / f"sweep-{args.robots}-{datetime.now():%Y%m%d-%H%M%S}"
     try:
         seeds = sweep_seeds(args.seed, args.random)
         options = RunOptions(
@@ -224,18 +232,16 @@ def _sweep(args: argparse.Namespace) -> int:
             allocator=args.allocator,
             lockstep=args.lockstep,
             log_level=args.log_level,
-            progress=args.run_progress,
         )
         if args.duration is not None and not args.duration > 0:
             raise FieldError("--duration", f"must be > 0, got {args.duration}")
-        out = args.out or Path("runs") / f"sweep-{args.robots}-{datetime.now():%Y%m%d-%H%M%S}"
         interrupt_on_sigterm()
-        result = run_sweep(seeds, options, out, args.duration)
+        result = run_sweep(seeds, options, out, args.duration, args.jobs, args.run_progress)
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
         return 2
     except KeyboardInterrupt:
-        log.error("interrupted: the team was stopped")
+        log.error("interrupted: the teams were stopped; the finished runs are in %s", out)
         return 130
     print(f"success rate {100 * result.success_rate:.0f} % of {len(result.entries)}: {out}/sweep.md")
     return 0
@@ -294,7 +300,7 @@ def _compare(args: argparse.Namespace) -> int:
                              progress=not args.no_progress)  # fmt: skip
         out = args.out or Path("runs") / f"{scenario.name}-compare-{datetime.now():%Y%m%d-%H%M%S}"
         interrupt_on_sigterm()
-        run_comparison(scenario, args.scenario, options, variations, out)
+        run_comparison(scenario, args.scenario, options, variations, out, args.jobs)
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
         return 2
@@ -302,7 +308,7 @@ def _compare(args: argparse.Namespace) -> int:
         log.error("run failed: %s", exc)
         return 1
     except KeyboardInterrupt:
-        log.error("interrupted: the team was stopped")
+        log.error("interrupted: the teams were stopped")
         return 130
     print(f"comparison: {out}/summary.md")
     return 0

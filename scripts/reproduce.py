@@ -1,6 +1,7 @@
 """Run the paper's four experiments (section IV) and check its findings on their metrics.
 
     python scripts/reproduce.py [--robots a1|pusher] [--seeds K ...] [--out runs/reproduce] [--only NAME ...]
+                                [--jobs N]
 
 Each experiment runs its variants with ``quadteam compare`` logic into
 ``OUT/<experiment>/seed-<k>/<variant>/`` (a full report each; an experiment may run a variant of its scenario
@@ -8,7 +9,8 @@ tuned to the robot kind, e.g. ``heavy_join_pusher``) and writes ``OUT/<experimen
 ``--seeds`` (default 0) runs each on variants of its scenario (``scenarios.variants``: seed 0 is the scenario
 as written, seed k > 0 the same task with the object's mass, COM, friction, loads and the robots' starts
 drawn again; the variant's file is ``OUT/<experiment>/seed-<k>.toml``). ``OUT/findings.md`` lists every claim
-with the numbers measured on each seed. Exits 1 when any claim does not hold on any seed, 2 on bad arguments.
+with the numbers measured on each seed. Every run of every experiment and seed is one batch, ``--jobs`` runs
+at a time (``quadteam.team.batch``). Exits 1 when any claim does not hold on any seed, 2 on bad arguments.
 """
 
 from __future__ import annotations
@@ -18,10 +20,11 @@ import sys
 from pathlib import Path
 
 from protocol.process import interrupt_on_sigterm
-from protocol.scenario import load_scenario
-from quadteam.report.compare import Variation, run_comparison
+from protocol.scenario import Scenario, load_scenario
+from quadteam.report.compare import Prepared, Variation, comparison_jobs, finish_comparison
 from quadteam.report.findings import EXPERIMENTS, Finding
-from quadteam.team.run import ROBOT_KINDS, RunOptions
+from quadteam.team.batch import RunOutcome, add_jobs_arg, run_batch
+from quadteam.team.run import ROBOT_KINDS, RunFailed, RunOptions
 from scenarios.generator import scenario_toml
 from scenarios.variants import variant
 
@@ -35,26 +38,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
     names = [e.scenario for e in EXPERIMENTS]
     parser.add_argument("--only", nargs="+", choices=names, default=names, help="run only these experiments")
+    add_jobs_arg(parser)
     args = parser.parse_args(argv)
     if any(k < 0 for k in args.seeds) or len(set(args.seeds)) != len(args.seeds):
         parser.error(f"--seeds: distinct integers >= 0, got {args.seeds}")
     interrupt_on_sigterm()
     try:
         return _reproduce(args)
+    except RunFailed as exc:
+        print(f"run failed: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        print("interrupted: the team was stopped", file=sys.stderr)
+        print("interrupted: the teams were stopped", file=sys.stderr)
         return 130
 
 
 def _reproduce(args: argparse.Namespace) -> int:
     seeds = ", ".join(map(str, args.seeds))
     lines = [f"# The paper's findings, reproduced with `{args.robots}` robots on seeds {seeds}", ""]
-    failed = 0
+    # every run is prepared (and its variant file written) before the first one starts
+    plan: list[tuple[str, list[tuple[Scenario, Path, list[Prepared]]]]] = []
     for experiment in (e for e in EXPERIMENTS if e.scenario in args.only):
         source = experiment.scenario_for(args.robots)
         written = load_scenario(source)
         out = args.out / experiment.scenario
-        by_seed: list[list[Finding]] = []
+        by_seed = []
         for k in args.seeds:
             scenario, variant_source = variant(written, k), source
             if k > 0:
@@ -64,24 +72,48 @@ def _reproduce(args: argparse.Namespace) -> int:
                 Path(variant_source).write_text(scenario_toml(scenario, comment))
             options = RunOptions(robots=args.robots, progress=False)
             variation = Variation(experiment.option, experiment.values)
-            results = run_comparison(scenario, variant_source, options, [variation], out / f"seed-{k}")
-            reports = {v.settings[0][1]: report for v, report in results}
-            by_seed.append(experiment.findings(reports))
+            seed_dir = out / f"seed-{k}"
+            by_seed.append(
+                (
+                    scenario,
+                    seed_dir,
+                    comparison_jobs(scenario, variant_source, options, [variation], seed_dir),
+                )
+            )
+        plan.append((experiment.scenario, by_seed))
+    jobs = [p.job for _, by_seed in plan for _, _, prepared in by_seed for p in prepared]
+
+    def done(finished: int, outcome: RunOutcome) -> None:
+        state = "ran" if outcome.ok else f"failed: {outcome.error}"
+        print(
+            f"{finished} of {len(jobs)} runs done ({outcome.job.out_dir} {state})",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    outcomes = iter(run_batch(jobs, args.jobs, done))
+    failed = 0
+    for name, by_seed in plan:
+        experiment = next(e for e in EXPERIMENTS if e.scenario == name)
+        findings: list[list[Finding]] = []
+        for scenario, seed_dir, prepared in by_seed:
+            results = finish_comparison(scenario, prepared, [next(outcomes) for _ in prepared], seed_dir)
+            findings.append(experiment.findings({v.settings[0][1]: report for v, report in results}))
         header = " | ".join(f"seed {k}" for k in args.seeds)
         lines += [
-            f"## {written.name}",
+            f"## {by_seed[0][0].name}",
             "",
             f"| claim | {header} | holds |",
             "|---|" + "---|" * (len(args.seeds) + 1),
         ]
-        for i, claim in enumerate(f.claim for f in by_seed[0]):
-            cells = [f"{found[i].measured}{'' if found[i].holds else ' (**no**)'}" for found in by_seed]
-            holds = all(found[i].holds for found in by_seed)
+        for i, claim in enumerate(f.claim for f in findings[0]):
+            cells = [f"{found[i].measured}{'' if found[i].holds else ' (**no**)'}" for found in findings]
+            holds = all(found[i].holds for found in findings)
             lines.append(f"| {claim} | {' | '.join(cells)} | {'yes' if holds else '**no**'} |")
             failed += not holds
         lines.append("")
         (args.out / "findings.md").write_text("\n".join(lines))
-        print("\n".join(lines[-len(by_seed[0]) - 4 :]), flush=True)
+        print("\n".join(lines[-len(findings[0]) - 4 :]), flush=True)
     return 1 if failed else 0
 
 

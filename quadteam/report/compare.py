@@ -1,10 +1,9 @@
 """``quadteam compare``: run variants of one scenario and report them side by side.
 
 ``--vary NAME=V1,V2`` (repeatable; several give every combination) names a run option and its values. Each
-variant runs with :func:`quadteam.team.run.run_scenario` into ``DIR/<variant>/`` (a full run report of its
-own);
-``DIR/summary.md`` then holds one table with a column per variant, and ``DIR/errors.png`` and
-``DIR/paths.png`` overlay the variants' tracking errors and paths.
+variant runs as a ``quadteam run`` of its own (:mod:`quadteam.team.batch`, ``jobs`` at a time) into
+``DIR/<variant>/`` (a full run report); ``DIR/summary.md`` then holds one table with a column per variant,
+and ``DIR/errors.png`` and ``DIR/paths.png`` overlay the variants' tracking errors and paths.
 """
 
 from __future__ import annotations
@@ -14,13 +13,15 @@ import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from protocol.errors import FieldError
 from protocol.scenario import Scenario
 from quadteam.report.metrics import write_json
 from quadteam.report.plots import plot_compare_errors, plot_compare_paths
 from quadteam.report.summary import Report, metrics_rows, write_report
-from quadteam.team.run import RunOptions, run_scenario
+from quadteam.team.batch import RunJob, RunOutcome, run_batch
+from quadteam.team.run import RunFailed, RunOptions
 from simulator.lockstep import Lockstep
 
 # the run options a comparison may vary, and how each value is parsed
@@ -92,19 +93,56 @@ def variants(variations: Sequence[Variation]) -> list[Variant]:
     return [Variant(tuple(zip(options, combo, strict=True))) for combo in combos]
 
 
-def run_comparison(
+class Prepared(NamedTuple):
+    """One variant ready to run: its scenario as it will run and its batch job."""
+
+    variant: Variant
+    scenario: Scenario
+    job: RunJob
+
+
+def comparison_jobs(
     scenario: Scenario, source: str, options: RunOptions, variations: Sequence[Variation], out_dir: Path
+) -> list[Prepared]:
+    """Every variant of ``scenario`` (read from ``source``, then overridden) as a run into ``out_dir``; each
+    variant's options are checked here, before the first one runs for minutes."""
+    prepared = []
+    for variant in variants(variations):
+        variant_scenario, variant_options = variant.apply(scenario, options, out_dir)
+        # the seed and duration as they run, whether they came from the flags or the variant
+        job = RunJob(source, dataclasses.replace(variant_options, progress=False),
+                     seed=variant_scenario.seed, duration_s=variant_scenario.duration_s)  # fmt: skip
+        prepared.append(Prepared(variant, variant_scenario, job))
+    return prepared
+
+
+def finish_comparison(
+    scenario: Scenario, prepared: Sequence[Prepared], outcomes: Sequence[RunOutcome], out_dir: Path
 ) -> list[tuple[Variant, Report]]:
-    """Run every variant (one after the other), then write the comparison; RunFailed stops it."""
-    todo = variants(variations)
-    # every variant's options are checked before the first one runs for minutes
-    prepared = [(variant, *variant.apply(scenario, options, out_dir)) for variant in todo]
-    results = []
-    for variant, variant_scenario, variant_options in prepared:
-        _metrics, run_dir = run_scenario(variant_scenario, source, variant_options)
-        results.append((variant, write_report(run_dir, variant_scenario)))
+    """The comparison of the finished variants; RunFailed naming the first variant that failed."""
+    for p, outcome in zip(prepared, outcomes, strict=True):
+        if not outcome.ok:
+            raise RunFailed(f"variant {p.variant.name}: {outcome.error} (see {p.job.out_dir}/logs)")
+    results = [(p.variant, write_report(p.job.out_dir, p.scenario)) for p in prepared]
     write_comparison(scenario, results, out_dir)
     return results
+
+
+def run_comparison(
+    scenario: Scenario,
+    source: str,
+    options: RunOptions,
+    variations: Sequence[Variation],
+    out_dir: Path,
+    jobs: int = 1,
+) -> list[tuple[Variant, Report]]:
+    """Run every variant, ``jobs`` at a time, then write the comparison; RunFailed when a variant failed.
+
+    With one run at a time and ``options.progress``, each run's progress line shows.
+    """
+    prepared = comparison_jobs(scenario, source, options, variations, out_dir)
+    outcomes = run_batch([p.job for p in prepared], jobs, show_progress=options.progress)
+    return finish_comparison(scenario, prepared, outcomes, out_dir)
 
 
 def write_comparison(scenario: Scenario, results: Sequence[tuple[Variant, Report]], out_dir: Path) -> Path:

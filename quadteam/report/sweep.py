@@ -1,7 +1,7 @@
 """``quadteam sweep``: run the random scenarios of seeds S to S+N-1 and report how many the team got right.
 
 Each seed's scenario comes from :mod:`scenarios.generator` (``DIR/scenarios/seed-<N>.toml``) and runs with
-:func:`quadteam.team.run.run_scenario` into ``DIR/seed-<N>/`` (a full run report), one after the other. Then:
+:mod:`quadteam.team.batch` into ``DIR/seed-<N>/`` (a full run report), ``jobs`` runs at a time. Then:
 
 - ``DIR/sweep.json``: ``success_rate``, ``median_final_position_error_m`` and ``scenarios``, one entry per
   seed (see :class:`SweepEntry`); strict JSON, a missing number is null;
@@ -31,8 +31,9 @@ from typing import Any
 from protocol.errors import FieldError
 from protocol.scenario import GRAVITY_MPS2, Scenario
 from quadteam.recording.runlog import RunLog, read_run_log
+from quadteam.team.batch import RunJob, RunOutcome, run_batch
 from quadteam.team.kinds import Kind, kind_spec
-from quadteam.team.run import RunFailed, RunOptions, run_scenario
+from quadteam.team.run import RunOptions
 from scenarios.generator import random_scenario
 
 SUCCESS_ERROR_M: dict[Kind, float] = {Kind.PUSHER: 0.10, Kind.A1: 0.15}
@@ -151,19 +152,17 @@ def evaluate(seed: int, scenario: Scenario, kind: str, run_dir: Path) -> SweepEn
 
 
 class _Progress:
-    """``[####------] seed 7: 3 of 10 done, elapsed 2m05s, ETA 4m52s`` on stderr."""
+    """``[####------] 3 of 10 done (seed 7 ok), elapsed 2m05s, ETA 4m52s`` on stderr."""
 
     def __init__(self, total: int) -> None:
         self.total = total
         self.wall0 = time.monotonic()
 
-    def show(self, done: int, seed: int) -> None:
+    def show(self, done: int, last: str = "") -> None:
         elapsed = time.monotonic() - self.wall0
         eta = f"{_clock(elapsed / done * (self.total - done))}" if done else "?"
         bar = "#" * round(20 * done / self.total) + "-" * (20 - round(20 * done / self.total))
-        sys.stderr.write(
-            f"[{bar}] seed {seed}: {done} of {self.total} done, elapsed {_clock(elapsed)}, ETA {eta}\n"
-        )
+        sys.stderr.write(f"[{bar}] {done} of {self.total} done{last}, elapsed {_clock(elapsed)}, ETA {eta}\n")
         sys.stderr.flush()
 
 
@@ -182,11 +181,18 @@ def sweep_seeds(first: int, count: int) -> list[int]:
 
 
 def run_sweep(
-    seeds: Sequence[int], options: RunOptions, out_dir: Path, duration_s: float | None = None
+    seeds: Sequence[int],
+    options: RunOptions,
+    out_dir: Path,
+    duration_s: float | None = None,
+    jobs: int = 1,
+    run_progress: bool = False,
 ) -> SweepResult:
-    """Run the random scenario of every seed (robots of ``options.robots``), then write the sweep's files.
+    """Run the random scenario of every seed (robots of ``options.robots``), ``jobs`` at a time, then write
+    the sweep's files.
 
     ``duration_s``: overrides every scenario's duration (s of simulated time), e.g. for a short check.
+    ``run_progress``: with one run at a time, each run's progress line and log on stderr.
     A run that fails is an unsuccessful entry with its ``error``; the sweep goes on.
     """
     kind = options.robots
@@ -194,23 +200,28 @@ def run_sweep(
     scenario_dir = out_dir / "scenarios"
     scenario_dir.mkdir(parents=True, exist_ok=True)
     # every scenario is drawn (and written) before the first one runs for minutes
-    drawn = []
+    drawn, batch = [], []
     for seed in seeds:
         generated = random_scenario(seed, kind)
         path = scenario_dir / f"seed-{seed}.toml"
         path.write_text(generated.text)
-        drawn.append((seed, generated.scenario.with_overrides(duration_s=duration_s), path))
+        drawn.append((seed, generated.scenario.with_overrides(duration_s=duration_s)))
+        run_options = dataclasses.replace(options, out_dir=out_dir / f"seed-{seed}", progress=False)
+        batch.append(RunJob(str(path), run_options, duration_s=duration_s))
     progress = _Progress(len(drawn))
-    entries = []
-    for done, (seed, scenario, path) in enumerate(drawn):
-        progress.show(done, seed)
-        run_dir = out_dir / f"seed-{seed}"
-        try:
-            run_scenario(scenario, str(path), dataclasses.replace(options, out_dir=run_dir))
-            entries.append(evaluate(seed, scenario, kind, run_dir))
-        except RunFailed as exc:
-            entries.append(_failed(seed, scenario, str(exc).splitlines()[0]))
-    progress.show(len(drawn), drawn[-1][0])
+    progress.show(0)
+
+    def done(finished: int, outcome: RunOutcome) -> None:
+        seed = drawn[batch.index(outcome.job)][0]
+        progress.show(finished, f" (seed {seed} {'ran' if outcome.ok else 'failed: ' + str(outcome.error)})")
+
+    outcomes = run_batch(batch, jobs, done, show_progress=run_progress)
+    entries = [
+        evaluate(seed, scenario, kind, outcome.job.out_dir)
+        if outcome.ok
+        else _failed(seed, scenario, str(outcome.error))
+        for (seed, scenario), outcome in zip(drawn, outcomes, strict=True)
+    ]
     result = SweepResult(kind, options.controller, tuple(entries), out_dir)
     write_sweep(result)
     return result

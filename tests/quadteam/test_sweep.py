@@ -9,29 +9,41 @@ from pathlib import Path
 import pytest
 
 from quadteam.cli import main
+from quadteam.recording.runlog import read_run_log
 from quadteam.report.sweep import SweepEntry, SweepResult, write_sweep
 
-# seed 3 (a 4.5 kg box on an arc, four pushers) ended 0.024 m off the path after 8 s when this was written
-CI_SEEDS, CI_DURATION_S, MIN_SUCCESS_RATE = ("--seed", "3", "--random", "1"), "8", 1.0
+# seeds 2 and 3, four pushers each, cut to 8 s: seed 3 (a 4.5 kg box on an arc) ends 0.045 m off its path,
+# within the pusher's bar; seed 2 is only its companion (at 8 s it is still catching up)
+CI_SEEDS, CI_DURATION_S, CI_SUCCEEDS = ("--seed", "2", "--random", "2"), "8", 3
 
 
 def _entry(seed: int, success: bool, final: float | None) -> SweepEntry:
     return SweepEntry(seed, 5.0, 0.5, 2, final, final, math.nan, None, 0, 0, success)
 
 
+def _object_path(run_dir: Path) -> list[tuple[float, ...]]:
+    return [(s.step, *s.pose, *s.velocity) for s in read_run_log(run_dir / "run.mcap").states]
+
+
 @pytest.mark.system
-def test_short_pusher_sweep_writes_its_files_and_succeeds(tmp_path: Path) -> None:
+def test_short_pusher_sweep_two_at_once_writes_its_files_succeeds_and_runs_as_alone(tmp_path: Path) -> None:
     out = tmp_path / "sweep"
     argv = ["sweep", *CI_SEEDS, "--robots", "pusher", "--duration", CI_DURATION_S, "--out", str(out)]
-    assert main(argv) == 0
+    assert main([*argv, "--jobs", "2"]) == 0
     data = json.loads((out / "sweep.json").read_text())
     assert {"success_rate", "scenarios"} <= set(data)
     keys = {"seed", "final_position_error_m", "position_rmse_m", "mass_estimate_error",
             "friction_estimate_error", "contact_losses", "falls", "success"}  # fmt: skip
     assert all(keys <= set(s) for s in data["scenarios"])
     assert data["success_rate"] == sum(s["success"] for s in data["scenarios"]) / len(data["scenarios"])
-    assert (out / "sweep.md").is_file() and (out / "seed-3" / "run.mcap").is_file()
-    assert data["success_rate"] >= MIN_SUCCESS_RATE, data["scenarios"]
+    assert (out / "sweep.md").is_file() and (out / "seed-2" / "run.mcap").is_file()
+    assert [s["success"] for s in data["scenarios"] if s["seed"] == CI_SUCCEEDS] == [True], data["scenarios"]
+    # seed 3 again, alone: a lockstep run does not depend on another one beside it
+    alone = tmp_path / "alone"
+    assert main(["sweep", "--seed", "3", "--random", "1", "--robots", "pusher", "--duration", CI_DURATION_S,
+                 "--out", str(alone), "--jobs", "1"]) == 0  # fmt: skip
+    beside = _object_path(out / "seed-3")
+    assert len(beside) == 4000 and beside == _object_path(alone / "seed-3")
 
 
 def test_success_rate_is_the_fraction_of_successes_and_json_is_strict(tmp_path: Path) -> None:

@@ -30,7 +30,8 @@ def _findings(experiment_name: str, out_dir: Path) -> tuple[list[Finding], list[
     source = CI_SCENARIOS / f"{experiment_name}.toml"
     options = RunOptions(robots="pusher", progress=False)
     variation = Variation(experiment.option, experiment.values)
-    results = run_comparison(load_scenario(source), str(source), options, [variation], out_dir)
+    # both variants at once: lockstep runs do not depend on what runs beside them
+    results = run_comparison(load_scenario(source), str(source), options, [variation], out_dir, jobs=2)
     lockstep = [
         f"{v.name}: {r.metrics.missed_deadlines} missed deadlines, {r.metrics.late_commands} late commands"
         for v, r in results

@@ -1,0 +1,192 @@
+"""Several lockstep runs side by side: each one a ``quadteam run`` process, at most ``jobs`` at a time.
+
+A lockstep run's result does not depend on the machine's speed or on what else it runs (bit-identical on
+rerun), so the runs of a sweep, a comparison or the reproduction can share the machine. One team leaves
+cycles idle while a tick's chain (states out, decisions, commands in) waits on its slowest link; a second
+team uses them (docs/performance.md, "Batches"). Each run is a child process with its own team, so an
+interrupted batch stops its teams as an interrupted ``quadteam run`` does, and one run's failure is its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from protocol.errors import FieldError
+from protocol.process import number
+from quadteam.team.run import RunOptions
+
+LOG_NAME = "launcher.log"
+"""each run's own output (its log lines and end-of-run figures), in ``DIR/logs/``"""
+POLL_S = 0.2
+"""how often the batch looks for a finished run"""
+STOP_WAIT_S = 60.0
+"""how long an interrupted run may take to stop its team before it is killed"""
+
+
+def default_jobs() -> int:
+    """Runs at once when none is asked for: two where there are two cores or more (docs/performance.md)."""
+    return 2 if (os.cpu_count() or 1) >= 2 else 1
+
+
+def add_jobs_arg(parser: argparse.ArgumentParser) -> None:
+    """``--jobs N``: how many runs at once (the sweep, the comparison and the reproduction take it)."""
+    parser.add_argument(
+        "--jobs", type=number(int, 1), default=default_jobs(), metavar="N",
+        help="runs at once; a lockstep run's result does not depend on it (default: %(default)s, "
+        "two on a machine with two cores or more)",
+    )  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class RunJob:
+    """One run of a batch: ``quadteam run SOURCE`` with ``options`` (their ``out_dir`` is where it goes)."""
+
+    source: str
+    """a scenario file, or the name of a built-in scenario"""
+    options: RunOptions
+    seed: int | None = None
+    """overrides the scenario's seed (``--seed``)"""
+    duration_s: float | None = None
+    """overrides the scenario's duration (``--duration``), s"""
+
+    def __post_init__(self) -> None:
+        o = self.options
+        if o.out_dir is None:
+            raise FieldError("out_dir", "a batch run needs its own output folder")
+        if o.realtime:
+            raise FieldError("realtime", "a batch runs lockstep only: real-time teams would slow each other")
+        if not o.coordinator or o.view_port is not None or o.video or not o.plots:
+            raise FieldError("options", "a batch run is a plain `quadteam run` (coordinator, no view, video)")
+
+    @property
+    def out_dir(self) -> Path:
+        assert self.options.out_dir is not None  # checked at construction
+        return self.options.out_dir
+
+    def argv(self, progress: bool = False) -> list[str]:
+        """The command line of this run (``progress``: with its progress line)."""
+        o = self.options
+        argv = [sys.executable, "-m", "quadteam", "run", self.source, f"--out={self.out_dir}",
+                f"--robot={o.robots}", f"--controller={o.controller}", f"--allocator={o.allocator}",
+                f"--lockstep={o.lockstep.value}", f"--deadline={o.deadline_s!r}",
+                f"--namespace={o.namespace}", f"--log-level={o.log_level}"]  # fmt: skip
+        if self.seed is not None:
+            argv.append(f"--seed={self.seed}")
+        if self.duration_s is not None:
+            argv.append(f"--duration={self.duration_s!r}")
+        if not progress:
+            argv.append("--no-progress")
+        return argv
+
+
+@dataclass(frozen=True, slots=True)
+class RunOutcome:
+    """How one run of a batch ended."""
+
+    job: RunJob
+    returncode: int
+    error: str | None
+    """the run's last error line when it failed (its whole output is in ``DIR/logs/launcher.log``)"""
+
+    @property
+    def ok(self) -> bool:
+        return self.returncode == 0
+
+
+def last_error(log: Path) -> str:
+    """The message of ``log``'s last ERROR line (``HH:MM:SS name ERROR message``), or its last line."""
+    try:
+        lines = [line.strip() for line in log.read_text(errors="replace").splitlines() if line.strip()]
+    except OSError as exc:
+        return f"no log ({exc.strerror})"
+    for line in reversed(lines):
+        head, sep, message = line.partition(" ERROR ")
+        if sep and len(head.split()) == 2:
+            return message
+    return lines[-1] if lines else "no output"
+
+
+class _Running:
+    """One started run: its process and where its output goes."""
+
+    def __init__(self, index: int, job: RunJob, inherit_output: bool) -> None:
+        self.index, self.job = index, job
+        logs = job.out_dir / "logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        self.log = logs / LOG_NAME
+        self._out = None if inherit_output else self.log.open("wb")
+        # a session of its own: a Ctrl-C at the terminal reaches the batch alone, which then stops each run
+        # once (a second signal would cut short the run's own stopping of its team)
+        self.popen = subprocess.Popen(
+            job.argv(progress=inherit_output), stdin=subprocess.DEVNULL, stdout=self._out,
+            stderr=subprocess.STDOUT if self._out else None, start_new_session=True,
+        )  # fmt: skip
+
+    def outcome(self) -> RunOutcome:
+        code = self.popen.wait()
+        if self._out is not None:
+            self._out.close()
+        return RunOutcome(self.job, code, None if code == 0 else last_error(self.log))
+
+    def stop(self) -> None:
+        """Stop its team as Ctrl-C would (SIGTERM is Ctrl-C to ``quadteam run``), then kill it if it hangs."""
+        if self.popen.poll() is None:
+            self.popen.terminate()
+            try:
+                self.popen.wait(STOP_WAIT_S)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait()
+        if self._out is not None:
+            self._out.close()
+
+
+def run_batch(
+    jobs: Sequence[RunJob],
+    parallel: int,
+    on_done: Callable[[int, RunOutcome], None] | None = None,
+    show_progress: bool = False,
+) -> list[RunOutcome]:
+    """Run every job, ``parallel`` at a time, in the order given; the outcomes in that order.
+
+    ``on_done(finished, outcome)`` is called as each run ends (``finished`` runs so far, this one included).
+    ``show_progress``: with one run at a time, each run's progress line and log go to this process's stderr
+    (otherwise to ``DIR/logs/launcher.log``). KeyboardInterrupt stops every running team, then propagates.
+    """
+    if parallel < 1:
+        raise FieldError("--jobs", f"must be >= 1, got {parallel}")
+    out_dirs = [job.out_dir.resolve() for job in jobs]
+    if len(set(out_dirs)) != len(out_dirs):
+        raise FieldError("out_dir", "two runs of a batch share an output folder")
+    inherit = show_progress and parallel == 1
+    outcomes: list[RunOutcome | None] = [None] * len(jobs)
+    waiting = list(enumerate(jobs))
+    running: list[_Running] = []
+    finished = 0
+    try:
+        while waiting or running:
+            while waiting and len(running) < parallel:
+                index, job = waiting.pop(0)
+                running.append(_Running(index, job, inherit))
+            done = [r for r in running if r.popen.poll() is not None]
+            if not done:
+                time.sleep(POLL_S)
+                continue
+            for r in done:
+                running.remove(r)
+                outcome = outcomes[r.index] = r.outcome()
+                finished += 1
+                if on_done is not None:
+                    on_done(finished, outcome)
+    except BaseException:
+        for r in running:
+            r.stop()
+        raise
+    return [o for o in outcomes if o is not None]
