@@ -19,7 +19,6 @@ from coordinator.object_model import (
     coriolis_matrix,
     friction_regressor,
     inertia_matrix,
-    regressor,
     true_parameters,
 )
 from protocol.errors import FieldError
@@ -34,21 +33,26 @@ TRAJECTORY = Trajectory.from_spec(TrajectorySpec(kind="figure8", times_s=(0.0, 1
                                                  amplitude=(1.0, 0.5), yaw="tangent"))  # fmt: skip
 
 
-def _derivative(t: float, x: np.ndarray) -> np.ndarray:
-    """The closed loop in continuous time: the true object (eq. 5), control law (eq. 14), adaptation (15-16).
+RATE_STEP_S = 1e-6
+"""the step over which ``AdaptiveController.step`` is differenced into the estimates' rates"""
 
-    x = [q (3), qd (3), Theta_hat (4), Psi_hat (6)]. The true friction is viscous, f_k = B qd, while the
-    control uses Y_Psi(qd_r) Psi_hat; their difference adds -s^T B s to V', so V' <= -s^T K_D s holds.
+
+def _derivative(t: float, x: np.ndarray) -> np.ndarray:
+    """The closed loop in continuous time: the true object (eq. 5) under ``AdaptiveController.step``.
+
+    x = [q (3), qd (3), Theta_hat (4), Psi_hat (6)]. The wrench is the controller's (eq. 14); the estimates'
+    rates (eq. 15-16) are its own explicit Euler step over ``RATE_STEP_S``, divided by that step (exact: the
+    step is linear in dt away from the bounds and the dead zone, which GAINS sets to 0). The true friction is
+    viscous, f_k = B qd.
     """
-    q, qd, theta_hat, psi_hat = x[:3], x[3:6], x[6:10], x[10:16]
-    desired = TRAJECTORY.sample(t)
-    s, qd_r, qdd_r = composite_error(q, qd, desired, GAINS.lambda_per_s)
-    y_theta, y_psi = regressor(q, qd, qd_r, qdd_r), friction_regressor(q, qd_r)
-    tau = y_theta @ theta_hat + y_psi @ psi_hat - np.asarray(GAINS.k_d) * s
+    q, qd = x[:3], x[3:6]
+    controller = AdaptiveController(GAINS, theta_hat=x[6:10].copy(), psi_hat=x[10:16].copy())
+    theta_hat, psi_hat = controller.theta_hat.copy(), controller.psi_hat.copy()
+    out = controller.step(q, qd, TRAJECTORY.sample(t), RATE_STEP_S)
     f_k = friction_regressor(q, qd) @ VISCOUS
-    qdd = np.linalg.solve(inertia_matrix(THETA, q), tau - coriolis_matrix(THETA, q, qd) @ qd - f_k)
-    return np.concatenate([qd, qdd, -np.asarray(GAINS.gamma_theta) * (y_theta.T @ s),
-                           -np.asarray(GAINS.gamma_psi) * (y_psi.T @ s)])  # fmt: skip
+    qdd = np.linalg.solve(inertia_matrix(THETA, q), out.wrench - coriolis_matrix(THETA, q, qd) @ qd - f_k)
+    return np.concatenate([qd, qdd, (out.theta_hat - theta_hat) / RATE_STEP_S,
+                           (out.psi_hat - psi_hat) / RATE_STEP_S])  # fmt: skip
 
 
 def _lyapunov(t: float, x: np.ndarray) -> float:
@@ -261,3 +265,19 @@ def test_friction_estimates_do_not_fall_while_the_object_rests_past_its_target()
     learnt = np.array([50.0, 5.0, 0.0, 0.0, 0.0, 0.0])
     psi, _ = _held_at_rest(AdaptiveController(psi_hat=learnt.copy()), target, pushers, 10.0)
     assert psi[0] >= learnt[0] - 1e-9 and psi[1] >= learnt[1] - 1e-9
+
+
+def test_at_rest_a_deficit_that_explains_more_than_the_error_does_not_lower_the_friction_estimates() -> None:
+    # the object rests 0.3 m short of its target and the team delivered none of a 1 kN push: the deficit's
+    # filter explains more than the error, so eps points against s and the law alone would lower the friction
+    # estimates; a resting object says only that friction holds what it is given
+    learnt = np.array([50.0, 5.0, 0.0, 0.0, 0.0, 0.0])
+    controller = AdaptiveController(psi_hat=learnt.copy())
+    ahead = TrajectorySample(np.array([0.3, 0.0, 0.0]), np.zeros(3), np.zeros(3))
+    out = controller.step(np.zeros(3), np.zeros(3), ahead, 0.01, np.array([1000.0, 0.0, 0.0]))
+    assert out.composite_error[0] < 0 < out.adaptation_error[0] - controller.gains.dead_zone
+    np.testing.assert_array_equal(out.psi_hat[:4], learnt[:4])
+    # sliding, such an eps lowers them: the motion says what the friction is
+    sliding = AdaptiveController(psi_hat=learnt.copy())
+    moving = sliding.step(np.zeros(3), np.array([0.3, 0.0, 0.0]), ahead, 0.01, np.array([1000.0, 0.0, 0.0]))
+    assert moving.psi_hat[0] < learnt[0]

@@ -31,9 +31,21 @@ TEAMS = {
 }  # fmt: skip
 
 
-def _check_bounds(sites: list[ContactSite], result) -> None:
-    for site, f, d in zip(sites, result.force_n, result.offset_m, strict=True):
+def _solver_forces(allocator: Allocator, sites: list[ContactSite]) -> np.ndarray:
+    """The forces as the QP solver returned them at the last solve, before ``allocate`` puts them into their
+    windows (the last rounding of the solver's tolerance): (n,), 0 for the sites the QP left out. Bounds are
+    checked on these, so a bound missing from the QP cannot hide behind that rounding."""
+    in_qp = [i for i, s in enumerate(sites) if s.in_contact and s.force_limit_n > 0]
+    raw = np.zeros(len(sites))
+    raw[in_qp] = allocator._qp.results.x[: len(in_qp)]  # x = [F (n), ...]
+    return raw
+
+
+def _check_bounds(sites: list[ContactSite], result, allocator: Allocator) -> None:
+    raw = _solver_forces(allocator, sites)
+    for site, f, f_raw, d in zip(sites, result.force_n, raw, result.offset_m, strict=True):
         assert -1e-9 <= f <= site.force_limit_n + 1e-9
+        assert site.force_min_n - 1e-6 <= f_raw <= site.force_limit_n + 1e-6
         assert site.offset_lo_m - 1e-9 <= d <= site.offset_hi_m + 1e-9
         if not site.in_contact:
             assert f == 0.0
@@ -46,11 +58,12 @@ def test_feasible_wrench_is_achieved_within_bounds(size: int, trial: int) -> Non
     forces = RNG.uniform(0.0, 35.0, size)
     offsets = np.array([RNG.uniform(s.offset_lo_m, s.offset_hi_m) for s in sites])
     wrench = achieved_wrench(sites, forces, offsets)
-    result = Allocator().allocate(sites, wrench, np.zeros(size), np.zeros(size))
+    allocator = Allocator()
+    result = allocator.allocate(sites, wrench, np.zeros(size), np.zeros(size))
     # the slack is weighted, not infinite: a feasible wrench comes out to well under a millinewton
     np.testing.assert_allclose(result.achieved_wrench, wrench, atol=1e-4)
     np.testing.assert_allclose(result.residual, 0.0, atol=1e-4)
-    _check_bounds(sites, result)
+    _check_bounds(sites, result, allocator)
 
 
 def test_a_pull_cannot_be_produced_and_the_residual_is_the_whole_wrench() -> None:
@@ -62,17 +75,32 @@ def test_a_pull_cannot_be_produced_and_the_residual_is_the_whole_wrench() -> Non
 
 def test_unreachable_lateral_force_leaves_the_least_squares_residual() -> None:
     sites = [_site("r1", "-x", -0.15), _site("r2", "-x", 0.15)]
-    result = Allocator().allocate(sites, np.array([30.0, 12.0, 0.5]), np.zeros(2), np.zeros(2))
+    allocator = Allocator()
+    result = allocator.allocate(sites, np.array([30.0, 12.0, 0.5]), np.zeros(2), np.zeros(2))
     # pushes along +x cannot make any y force: the best is to get x and the moment exactly, leave y
     np.testing.assert_allclose(result.residual, [0.0, 12.0, 0.0], atol=1e-5)
-    _check_bounds(sites, result)
+    _check_bounds(sites, result, allocator)
 
 
-def test_force_limits_make_the_residual_the_least_squares_one() -> None:
+@pytest.mark.parametrize("fixed_offset_m", [None, np.zeros(2)])
+def test_force_limits_make_the_residual_the_least_squares_one(fixed_offset_m) -> None:
     sites = [_site("r1", "-x", -0.15, limit=10.0), _site("r2", "-x", 0.15, limit=10.0)]
-    result = Allocator().allocate(sites, np.array([50.0, 0.0, 0.0]), np.zeros(2), np.zeros(2))
+    allocator = Allocator()
+    result = allocator.allocate(sites, np.array([50.0, 0.0, 0.0]), np.zeros(2), np.zeros(2), fixed_offset_m)
     np.testing.assert_allclose(result.force_n, [10.0, 10.0], atol=1e-5)
+    np.testing.assert_allclose(_solver_forces(allocator, sites), [10.0, 10.0], atol=1e-5)
     np.testing.assert_allclose(result.residual, [30.0, 0.0, 0.0], atol=1e-4)
+    _check_bounds(sites, result, allocator)
+
+
+def test_at_their_force_limits_the_robots_move_their_contacts_to_still_give_the_whole_moment() -> None:
+    sites = [_site("r1", "-x", -0.15, limit=10.0), _site("r2", "-x", 0.15, limit=14.0)]
+    allocator = Allocator()
+    result = allocator.allocate(sites, np.array([50.0, 0.0, 0.5]), np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(result.residual[2], 0.0, atol=1e-4)
+    np.testing.assert_allclose(result.residual[0], 50.0 - result.force_n.sum(), atol=1e-4)
+    assert result.residual[0] > 25.0
+    _check_bounds(sites, result, allocator)
 
 
 def test_robots_out_of_contact_get_exactly_zero_and_keep_their_offset() -> None:
@@ -126,6 +154,7 @@ def test_a_wrench_far_out_of_reach_still_solves_and_gives_every_robot_its_most(a
         result = allocator.allocate(sites, np.array([asked_n, 0.0, 0.0]), previous, np.zeros(3))
         assert result.solved, result.status
         np.testing.assert_allclose(result.force_n, [36.0, 36.0, 4.0], atol=1e-4)
+        _check_bounds(sites, result, allocator)
 
 
 def test_non_finite_wrench_is_refused_naming_it() -> None:

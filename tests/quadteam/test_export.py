@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 
 import pytest
-from foxglove.messages import SceneUpdate
 from mcap.reader import make_reader
 
 from protocol.codec import decode, encode
@@ -88,6 +87,10 @@ def test_a_recorded_log_reads_back_whole_and_exports_to_json_channels(tmp_path: 
 
 
 def test_an_export_with_its_scenario_has_foxglove_scene_channels_in_simulated_time(tmp_path: Path) -> None:
+    messages_module = pytest.importorskip(
+        "foxglove.messages", reason="the scene channels need the 'view' extra (foxglove-sdk)"
+    )
+    scene_update = messages_module.SceneUpdate
     log, out = tmp_path / "run.mcap", tmp_path / "foxglove.mcap"
     states = [
         ObjectState(step=i, sim_time_s=0.002 * i, pose=(0.001 * i, 0.0, 0.0), velocity=(0.5, 0.0, 0.0))
@@ -99,7 +102,7 @@ def test_an_export_with_its_scenario_has_foxglove_scene_channels_in_simulated_ti
     with out.open("rb") as stream:
         messages = list(make_reader(stream).iter_messages(topics=["/scene"]))
     assert len(messages) == 30
-    shipped = SceneUpdate.get_schema()
+    shipped = scene_update.get_schema()
     scene_class = decoder(shipped.name, shipped.data)
     shipped_as = (shipped.name, "protobuf", "protobuf")
     xs = []

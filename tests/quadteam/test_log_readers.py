@@ -83,8 +83,9 @@ def test_a_log_cut_off_mid_record_reads_up_to_the_cut_and_still_exports(tmp_path
     log.write_bytes(whole[: len(whole) // 2 + 7])  # a kill: no summary, and half a record at the end
     steps = [WorldTick.from_wire(r.message().to_wire()).step for r in read_records(log)]
     assert 0 < len(steps) < TICKS and steps == list(range(len(steps)))
-    assert main(["export", str(log), str(tmp_path / "out.mcap")]) == 0
     assert main(["report", str(log)]) == 0
+    pytest.importorskip("foxglove", reason="export draws the run's 3D scene: the 'view' extra")
+    assert main(["export", str(log), str(tmp_path / "out.mcap")]) == 0
 
 
 def test_a_broken_record_after_good_ones_is_refused_naming_where(tmp_path: Path) -> None:

@@ -31,6 +31,7 @@ pytestmark = [
     pytest.mark.system,
     pytest.mark.skipif(shutil.which("node") is None, reason="needs node (see .ci/run)"),
 ]
+pytest.importorskip("foxglove", reason="quadteam view needs the 'view' extra (foxglove-sdk)")
 
 
 def _lines(path: Path) -> list[dict]:

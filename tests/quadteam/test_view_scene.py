@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+
+pytest.importorskip("foxglove", reason="the Foxglove scene needs the 'view' extra (foxglove-sdk)")
 from foxglove.messages import FrameTransforms, SceneUpdate
 
 from protocol.errors import FieldError

@@ -7,6 +7,7 @@ import pytest
 
 from robot_agent.a1.gait import STAND, TROT
 from robot_agent.a1.kinematics import RobotModel
+from robot_agent.a1.locomotion import Locomotion, stand_command
 from robot_agent.a1.mpc import (
     GRAVITY_MPS2,
     ConvexMpc,
@@ -110,6 +111,17 @@ def test_standing_still_the_feet_carry_the_weight(standing) -> None:
                                  body.inertia, mass)  # fmt: skip
     assert solution.status == "PROXQP_SOLVED"
     net = solution.forces[0].sum(axis=0)
+    assert net[2] == pytest.approx(mass * GRAVITY_MPS2, rel=0.02)
+    np.testing.assert_allclose(net[:2], 0.0, atol=0.2)
+
+
+def test_the_locomotions_reference_has_gravity_pull_down_so_a_standing_robots_feet_carry_its_weight(
+    standing,
+) -> None:
+    body, mass = standing
+    locomotion = Locomotion(mass, np.zeros(12))
+    locomotion.update(body, RobotModel().home_q, np.zeros(12), stand_command(body.position, 0.0), 0.002)
+    net = locomotion.last_solution.forces[0].sum(axis=0)
     assert net[2] == pytest.approx(mass * GRAVITY_MPS2, rel=0.02)
     np.testing.assert_allclose(net[:2], 0.0, atol=0.2)
 

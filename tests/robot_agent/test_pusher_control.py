@@ -72,6 +72,21 @@ def test_in_contact_it_presses_with_the_allocated_force() -> None:
     assert out.tau[0] == pytest.approx(10.0)
 
 
+@pytest.mark.parametrize("press_n", [6.0, 14.0])
+def test_in_push_the_force_loop_makes_up_a_press_short_of_the_allocation_and_eases_an_excess(
+    press_n: float,
+) -> None:
+    reach = PusherParams().plate_reach_m
+    controller = PusherController(FOOTPRINT)
+    q = (-0.4 - reach, 0.0, 0.0)
+    for _ in range(100):  # 0.2 s: the filtered press settles at press_n
+        out = _update(controller, q, _allocation(10.0), plate=(-press_n, 0.0, 0.0))
+    assert out.mode == "push"
+    # F = F_alloc + k_f (F_alloc - press), along the face normal (+x here)
+    assert out.tau[0] == pytest.approx(10.0 + controller.gains.force_feedback * (10.0 - press_n))
+    assert (out.tau[0] - 10.0) * (10.0 - press_n) > 0
+
+
 def test_inactive_allocation_keeps_only_the_contact_preload() -> None:
     reach = PusherParams().plate_reach_m
     controller = PusherController(FOOTPRINT)
