@@ -43,9 +43,9 @@ Friction. The Coulomb and viscous terms are evaluated at ``qd_b = friction_veloc
 velocity while the object slides, where ``Y_Psi(qd) Psi`` is the true friction and the argument above holds,
 and the reference velocity qd_r as it comes to rest, where ``Y_Psi(qd)`` vanishes exactly when static
 friction must be broken: there the estimate grows while the object is held against the push, a lower bound
-on mu m g. Along qd_r alone (desired compensation) the Coulomb force pointed at the target even while
-sliding: when the object lagged sideways that direction turned toward a side no face can push, and the share
-along the path fell below the sliding force (seen: 0.25 m behind at the end of push_line).
+on mu m g. Along qd_r alone (desired compensation) the Coulomb force would point at the target even while
+sliding: when the object lags sideways that direction turns toward a side no face can push, and the share
+along the path falls below the sliding force (push_line would end 0.25 m behind).
 
 Static friction (beyond the paper's model, which has only sliding friction). At rest friction holds whatever
 it is given, up to mu m g. The filter carries its stiffness D_hat (``object_model.friction_damping``: stiff at
@@ -53,13 +53,14 @@ rest, and while sliding stiff only across the motion), so a resting object expla
 keeps the error, and the friction estimates rise until the push breaks the object away. At rest they stop
 rising once the friction force they ask for (Coulomb and viscous, along the direction it is compensated in)
 reaches the largest force the pushing robots can give together along it (``capacity``): beyond that no push
-can test them. Without that bound two 36 N robots stalled against an 18 kg box wound the Coulomb estimate up
-to 940 N (true 88 N), the QP was asked 600 N, and the error still grew after a third robot joined
-(heavy_join); bounding the Coulomb term alone moved the wind-up to the viscous one. Without the stiffness (the
-deficit explaining the stall), the estimates stopped at the force given even where the team could push
-harder. And at rest the friction estimates do not fall (a falling step is scaled by ``1 - b / (|v| + b)``):
-an object stopped past its target and asked to be pulled back would otherwise teach the law that its friction
-had vanished. The bound and the asymmetry depart from the argument above, which holds while the object slides.
+can test them. Without that bound a stalled team winds them up without limit: in heavy_join two 36 N robots
+stalled against an 18 kg box take the Coulomb estimate to 940 N (true 88 N), ask the QP for 600 N, and the
+error still grows after the third robot joins. The bound is on the Coulomb and viscous terms together: on one
+alone, the other winds up. Without the stiffness the deficit would explain the stall, and the estimates would
+stop at the force given even where the team could push harder. And at rest the friction estimates do not fall
+(a falling step is scaled by ``1 - b / (|v| + b)``): an object stopped past its target and asked to be pulled
+back would otherwise teach the law that its friction had vanished. The bound and the asymmetry depart from the
+argument above, which holds while the object slides.
 
 Identifiability: the mass column is driven by the reference acceleration, the Coulomb column by the
 direction of motion. At constant velocity only the sliding force (mu m g, loads included) and its moment are

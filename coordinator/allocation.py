@@ -20,10 +20,10 @@ So the QP in x = [F (n), w (n), sigma (3)] is
 solved by proxsuite and warm-started from the previous solution. The force window [F_lo, F_hi] is the
 caller's: each robot's own limit intersected with a rate limit around its last force, so an allocation cannot
 jump (``0 <= F_lo``). The tolerances are ones the problem can meet: the slack's weight (1e5) is eight orders
-above the force weights, enough for a wrench error well under a millinewton, without the conditioning that
-made 1e7 end at the iteration limit; the objective is scaled by the asked wrench's size, so a wrench far out
-of reach converges as fast as a small one. A solve that does not converge is tried once more from a cold
-start, then reported and its last answer held. The heuristic baseline (eq. 28) uses the same QP with d
+above the force weights, enough for a wrench error well under a millinewton (at 1e7 the QP is conditioned so
+badly that solves end at the iteration limit); the objective is scaled by the asked wrench's size, so a wrench
+far out of reach converges as fast as a small one. A solve that does not converge is tried once more from a
+cold start, then reported and its last answer held. The heuristic baseline (eq. 28) uses the same QP with d
 fixed: substituting w = d F leaves a QP in x = [F (n), sigma (3)] with moment arms ``r_i0 x n_i - d_i``
 (pinning w between equal bounds instead makes the solver crawl: tens of thousands of iterations).
 """
@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from protocol.errors import FieldError
-from protocol.qp import proxqp  # the scalar build: answers independent of the heap layout (issue 16)
+from protocol.qp import proxqp  # the scalar build: answers independent of the heap layout
 
 MIN_FORCE_FOR_OFFSET_N = 1e-3
 SOLVED = "PROXQP_SOLVED"

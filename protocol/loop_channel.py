@@ -4,7 +4,7 @@ Zenoh's receiving thread fills the ring as the link delivers, in order. So once 
 its ring, whatever the simulator put before that tick is already in the other rings, and reading them is
 not a race between threads. A callback would hand each sample to a Python thread of its own and then to
 the loop: two thread switches, about 0.06 ms of the round trip and 0.05 ms of CPU per sample
-(docs/performance.md, session 10). When a ring is full its oldest sample goes: a loop that fell behind wants
+(docs/performance.md). When a ring is full its oldest sample goes: a loop that fell behind wants
 the newest ones.
 
 A loop blocked in ``wait`` is woken by ``wake`` (any thread): an empty sample put on the key for this session

@@ -1,8 +1,7 @@
 """The scalar build of proxsuite's QP solver (``proxqp``): its answers do not depend on the heap layout.
 
 Every quadteam QP (the coordinator's allocation, the A1's MPC) is solved through this module: import
-``proxqp`` from here, never ``proxsuite`` directly, so that lockstep runs are bit-for-bit repeatable (issue
-16).
+``proxqp`` from here, never ``proxsuite`` directly, so that lockstep runs are bit-for-bit repeatable.
 
 Why. ``import proxsuite`` picks, by CPU, an AVX-512 or AVX2 build of its bindings over the scalar one. The
 vectorized builds give answers that differ in the last bits from one process to the next for the same inputs:
@@ -12,14 +11,13 @@ vectorized kernels on proxsuite's ``Eigen::Unaligned`` maps choose where their p
 address, so the order of the floating-point sums, and so the rounding, follows the heap layout. Measured on
 ``scenarios/ci/adaptive_drop.toml`` (three pushers, in-process): the same QP, inputs copied byte for byte,
 gave two different solutions over 200 fresh solves in one process as other allocations moved the heap; the
-first 8 s of the scenario ended in four different states over eight processes (up to 3e-11 m apart; 2e-6 m
-after the whole 14 s; issue 16 saw 7 mm), and an A1
-trotting 8 s in two. Forcing every ``malloc`` to 32-byte alignment (an LD_PRELOAD shim) made the AVX2 build
-repeatable, whatever the freed memory held: it is the alignment, not uninitialised memory. The scalar build
-works with SSE2 packets of 16 bytes, an alignment ``malloc`` always gives (and offsets within its blocks are
-the same in every process), so its answers depend on the inputs only; the cost is small on these little dense
-QPs (on a loaded 2-core machine, the A1 MPC's QP median 0.30-0.45 ms against 0.24-0.31 ms with AVX2, the
-allocation's 0.17 ms against 0.18-0.30 ms).
+first 8 s of the scenario ended in four different states over eight processes (up to 3e-11 m apart, 2e-6 m
+after the whole 14 s), and an A1 trotting 8 s in two. Forcing every ``malloc`` to 32-byte alignment (an
+LD_PRELOAD shim) made the AVX2 build repeatable, whatever the freed memory held: it is the alignment, not
+uninitialised memory. The scalar build works with SSE2 packets of 16 bytes, an alignment ``malloc`` always
+gives (and offsets within its blocks are the same in every process), so its answers depend on the inputs only;
+the cost is small on these little dense QPs (on a loaded 2-core machine, the A1 MPC's QP median 0.30-0.45 ms
+against 0.24-0.31 ms with AVX2, the allocation's 0.17 ms against 0.18-0.30 ms).
 
 How. ``proxsuite/__init__`` asks ``proxsuite.instructionset`` which build to load; this module answers "no
 AVX" for that one import. The choice is per process and cannot be undone: two builds cannot be loaded together

@@ -2,9 +2,9 @@
 
 The raw press (> a threshold) chatters: while an A1 trots against an object its plate force dips to or
 under 2 N in about half the push ticks (measured in an in-process adaptive_drop), and a pusher's press sits
-just over its 1 N threshold with a 1.5 N preload. Each dip used to be a contact loss: the planner withdrew
-the force, the robot backed off, and the gap of millimetres outlasted the loss timer. So the flag is taken
-on the low-passed press with hysteresis:
+just over its 1 N threshold with a 1.5 N preload. Taken raw, each dip is a contact loss: the planner
+withdraws the force, the robot backs off, and the gap of millimetres outlasts the loss timer. So the flag is
+taken on the low-passed press with hysteresis:
 
     p_f <- p_f + min(1, dt / tau) (p - p_f)                     (first-order low-pass, time constant tau)
     on   when p_f > on_n;

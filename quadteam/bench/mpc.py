@@ -1,6 +1,6 @@
 """The MPC benchmark of ``quadteam bench``: one A1 in closed loop with the simulated world, in-process.
 
-Three runs of issue 4's benchmark, ``duration`` s of simulated time each (the trot twice as long):
+Three runs, ``duration`` s of simulated time each (the trot twice as long):
 - standing: the largest horizontal drift of the trunk and its final height;
 - trotting at 0.5 m/s while turning at 0.3 rad/s (a circle of radius v / rate): the velocity tracking error
   once the gait has settled, whether it fell, and every MPC update's time (building the condensed QP and

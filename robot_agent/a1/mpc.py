@@ -20,8 +20,8 @@ stance force has the friction rectangle
     |f_fwd| <= s mu f_z,   |f_lat| <= sqrt(1 - s^2) mu f_z,   f_min <= f_z <= f_max,
 
 inscribed in the cone ||f_xy|| <= mu f_z (s = ``forward_share``): a world-axis pyramid |f_x|, |f_y| <= mu
-f_z lets ||f_xy|| reach sqrt(2) mu f_z, and a trotting A1 pushing against a fixed box used up to 1.41 mu
-(measured), so its feet slipped on ground of friction mu. Pushing is along the heading, so most of the
+f_z lets ||f_xy|| reach sqrt(2) mu f_z, and a trotting A1 pushing against a fixed box uses up to 1.41 mu
+(measured), so its feet would slip on ground of friction mu. Pushing is along the heading, so most of the
 cone goes forward.
 Solved with proxsuite's dense solver: one QP per number of stance forces (its constraints depend on nothing
 else), given only the new H and g each solve (and C when ``set_friction`` changed mu) and warm-started from
@@ -38,7 +38,7 @@ from typing import NamedTuple
 import numpy as np
 
 from protocol.errors import FieldError
-from protocol.qp import proxqp  # the scalar build: answers independent of the heap layout (issue 16)
+from protocol.qp import proxqp  # the scalar build: answers independent of the heap layout
 
 N_STATES = 15
 GRAVITY_MPS2 = 9.81

@@ -168,7 +168,7 @@ def _step_loop(
 
     ``deficit(wrench)`` (optional) returns delta, the part of the asked wrench the team does not deliver;
     the plant gets ``wrench - delta`` and the controller hears of delta at its next step, as from the planner
-    (``told=False``: it never hears, as when the law ignored the deficit).
+    (``told=False``: it never hears, a law blind to the deficit).
     Returns V of eq. 17 on eps (with the controller's own s_delta) at every step, and the final state.
     """
     q, qd = np.array([0.3, -0.2, 0.4]), np.zeros(3)

@@ -168,8 +168,8 @@ def test_negative_weight_is_refused() -> None:
 
 
 def test_a_warm_start_that_fails_is_retried_cold_before_anything_is_held(monkeypatch) -> None:
-    # proxsuite, warm-started, now and then calls this always-feasible QP primal infeasible (seen on random
-    # scenario 3: 13 allocations held); the cold retry must answer instead
+    # proxsuite, warm-started, now and then calls this always-feasible QP primal infeasible; the cold retry
+    # must answer instead
     sites, allocator = TEAMS[3], Allocator()
     first = allocator.allocate(sites, np.array([30.0, 5.0, 0.5]), np.zeros(3), np.zeros(3))
     solve, warm = Allocator._solve, []

@@ -1,10 +1,10 @@
-"""Issue 16: the same team's compute gives the same bits whatever the heap layout of the process it runs in.
+"""The same team's compute gives the same bits whatever the heap layout of the process it runs in.
 
 Each subprocess shifts its heap by a different amount (blocks kept alive before the run and between its
 repetitions), then runs the first seconds of ``scenarios/ci/adaptive_drop.toml`` (three pushers: MuJoCo, the
 pusher behaviours, the adaptive controller and the proxsuite allocation) in-process, and prints a hash of the
-whole trajectory of p and of every allocation. With proxsuite's AVX2 build the QP answers followed the
-alignment of its workspace and the runs ended in up to four different states (``protocol/qp.py``).
+whole trajectory of p and of every allocation. With proxsuite's AVX2 build the QP answers follow the
+alignment of its workspace and the runs end in up to four different states (``protocol/qp.py``).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ import pytest
 from quadteam.cli import main
 from quadteam.report.sweep import SweepEntry, SweepResult, write_sweep
 
-# seed 3 (a 4.5 kg box on an arc, four pushers) ended 0.024 m off the path after 8 s when this was written
+# seed 3: a 4.5 kg box on an arc, four pushers (0.024 m off the path after 8 s)
 CI_SEEDS, CI_DURATION_S, MIN_SUCCESS_RATE = ("--seed", "3", "--random", "1"), "8", 1.0
 
 

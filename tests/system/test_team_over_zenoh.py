@@ -120,7 +120,7 @@ def test_robots_starting_together_are_spawned_in_id_order_whatever_order_they_as
     try:
         second = team.agent("r2", "--start=-1.3,1.5,0")
         wait_for_log(second, "simulator found", timeout_s=60.0)
-        time.sleep(3.0)  # its spawn request is in: before the fix, r2 was spawned here, first
+        time.sleep(3.0)  # its spawn request is in, ahead of r1's: r2 must still not be spawned first
         team.agent("r1", "--start=-1.3,0,0")
         codes = team.wait_all(timeout_s=120.0)
         assert set(codes.values()) == {0}, team.logs()
