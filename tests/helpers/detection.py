@@ -1,4 +1,4 @@
-"""Detection times the fault tests measure, for docs/faults.md.
+"""Detection times the fault tests measure, for docs/reliability.md.
 
 ``record_detection`` prints the figure (shown by ``pytest -s``, and with a failing test's output) and, when
 ``QUADTEAM_DETECTION_LOG`` names a file, appends it there as a JSON line. Tests assert their fault's
