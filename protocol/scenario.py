@@ -31,12 +31,14 @@ import numpy as np
 import scenarios
 from protocol.errors import ScenarioError
 from protocol.geometry import face
+from protocol.robot_kind import Kind
 from protocol.schema import FACES, ROBOT_ID_PATTERN
 
 SHAPES = ("box", "composite")
 TRAJECTORY_KINDS = ("waypoints", "line", "arc", "figure8")
 YAW_MODES = ("given", "tangent")
 EVENT_KINDS = ("drop_load",)
+ROBOT_KINDS = tuple(kind.value for kind in Kind)
 MAX_DURATION_S = 3600.0
 DEFAULT_LOAD_SIZE = (0.2, 0.2, 0.2)
 
@@ -432,6 +434,8 @@ class Scenario:
 
     ``terrain``: at least one patch; later patches win where they overlap. ``robots``: at least one, unique
     ids. ``events``: stored sorted by time (stable, so simultaneous events keep their file order).
+    ``robot_kind``: the kind the scenario is written for (its forces and sizes are that kind's), or None
+    when it does not say (``quadteam run`` then takes the A1); a ``--robot`` flag overrides it.
     """
 
     name: str
@@ -442,9 +446,12 @@ class Scenario:
     trajectory: TrajectorySpec
     robots: tuple[RobotSpec, ...]
     events: tuple[LoadDrop, ...] = ()
+    robot_kind: Kind | None = None
 
     def __post_init__(self) -> None:
         _string("name", self.name)
+        if self.robot_kind is not None:
+            _set(self, "robot_kind", Kind(_choice("robot_kind", self.robot_kind, ROBOT_KINDS)))
         _set(self, "duration_s", _bounded("duration", self.duration_s, 0, MAX_DURATION_S))
         _integer("seed", self.seed, 0)
         if not isinstance(self.object, ObjectSpec):
@@ -615,7 +622,10 @@ def _parse_event(path: str, table: Mapping[str, Any]) -> LoadDrop:
 
 def _parse(data: Mapping[str, Any]) -> Scenario:
     _check_keys(
-        "", data, ("name", "duration", "seed", "object", "terrain", "trajectory", "robot"), ("event",)
+        "",
+        data,
+        ("name", "duration", "seed", "object", "terrain", "trajectory", "robot"),
+        ("event", "robot_kind"),
     )
     return Scenario(
         name=data["name"],
@@ -634,6 +644,7 @@ def _parse(data: Mapping[str, Any]) -> Scenario:
             _parse_event(f"event[{i}]", t)
             for i, t in enumerate(_array_of_tables("event", data.get("event", [])))
         ),
+        robot_kind=data.get("robot_kind"),
     )
 
 

@@ -18,8 +18,9 @@ from quadteam.recording.export import SCENE_RATE_HZ, export_log
 from quadteam.report.compare import Variation, run_comparison
 from quadteam.report.runs import list_runs
 from quadteam.report.summary import ReportError, write_report
-from quadteam.team.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
-from scenarios import builtin_description, builtin_names, builtin_path, builtin_robot_kind
+from quadteam.team.run import ALLOCATORS, CONTROLLERS, DEFAULT_KIND, RunFailed, RunOptions, run_scenario
+from robot_agent.kinds import KIND_NAMES
+from scenarios import builtin_description, builtin_names, builtin_path
 from simulator.lockstep import add_lockstep_arg
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
@@ -41,14 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "scenario", help="a scenario file, or the name of a built-in scenario (see `quadteam scenarios`)"
     )
-    run.add_argument(
-        "--robot",
-        "--robots",
-        dest="robots",
-        choices=ROBOT_KINDS,
-        default="a1",
-        help="robot kind of every agent (default: a1)",
-    )
+    _add_robot_arg(run, None, "robot kind of every agent")
     run.add_argument("--out", type=Path, help="output folder (default: runs/<scenario>-<timestamp>/)")
     run.add_argument("--seed", type=number(int, 0), help="override the scenario's seed")
     run.add_argument(
@@ -98,13 +92,7 @@ def build_parser() -> argparse.ArgumentParser:
     random.add_argument(
         "--seed", type=number(int, 0), required=True, help="the seed: the same seed gives the same file"
     )
-    random.add_argument(
-        "--robot",
-        "--robots",
-        dest="robots",
-        default="a1",
-        help="robot kind it is drawn for: a1 or pusher (default: a1)",
-    )
+    _add_robot_arg(random, DEFAULT_KIND, "robot kind it is drawn for")
     random.add_argument("--out", type=Path, help="the file to write (default: standard output)")
     sweep = sub.add_parser(
         "sweep", help="run random scenarios one after the other and report the success rate"
@@ -115,13 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--seed", type=number(int, 0), default=1, help="the first seed (default: 1): seeds S to S+N-1"
     )
-    sweep.add_argument(
-        "--robot",
-        "--robots",
-        dest="robots",
-        default="a1",
-        help="robot kind: a1 or pusher (default: a1; pusher runs about twice as fast)",
-    )
+    _add_robot_arg(sweep, DEFAULT_KIND, "robot kind the scenarios are drawn for (a pusher team runs faster)")
     sweep.add_argument("--controller", default="adaptive", help="level 1: adaptive or pd (default: adaptive)")
     sweep.add_argument("--allocator", default="qp", help="level 2: qp or heuristic (default: qp)")
     sweep.add_argument(
@@ -140,14 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=V1,V2",
         help="a run option and its values (controller, allocator, robots, seed, duration); repeatable",
     )
-    compare.add_argument(
-        "--robot",
-        "--robots",
-        dest="robots",
-        choices=ROBOT_KINDS,
-        default="a1",
-        help="robot kind unless varied (default: a1)",
-    )
+    _add_robot_arg(compare, None, "robot kind unless varied")
     compare.add_argument(
         "--out", type=Path, help="output folder (default: runs/<scenario>-compare-<timestamp>/)"
     )
@@ -187,10 +162,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_robot_arg(parser: argparse.ArgumentParser, default: str | None, what: str) -> None:
+    """The one ``--robot`` flag; ``default`` None means the scenario's own ``robot_kind``."""
+    said = f"the scenario's robot_kind, else {DEFAULT_KIND}" if default is None else default
+    parser.add_argument(
+        "--robot", "--robots", dest="robots", choices=KIND_NAMES, default=default,
+        help=f"{what} (default: {said})",
+    )
+
+
 def _list_scenarios() -> int:
     for name in builtin_names():
         scenario = load_scenario(builtin_path(name))
-        robots = f"{len(scenario.robots)} x {builtin_robot_kind(name)}"
+        robots = f"{len(scenario.robots)} x {scenario.robot_kind or DEFAULT_KIND}"
         print(f"{name:20s} {scenario.duration_s:5.1f} s  {scenario.object.mass_kg:5.1f} kg  {robots:10s}"
               f"  {builtin_description(name)}")  # fmt: skip
     return 0

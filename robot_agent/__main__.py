@@ -17,7 +17,7 @@ from protocol.process import Parser, add_logging_args, number, number_list, on_s
 from protocol.scenario import RobotSpec, Roster, load_roster
 from protocol.session import SessionOptions, add_session_args, options_from_args
 from robot_agent.claim import AUTO_ID, first_free, ids_in_use
-from robot_agent.kinds import KINDS
+from robot_agent.kinds import KIND_NAMES
 from robot_agent.node import INPUT_TIMEOUT_S, AgentConfig, AgentExit, AgentNode
 from robot_agent.safety import SafetyConfig
 
@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a scenario file or built-in name: the robot's face, offset, start, join and leave times come "
         "from its robot of this id (needed by --id auto)",
     )
-    parser.add_argument("--robot", default="a1", choices=sorted(KINDS), help="robot kind (default: a1)")
+    parser.add_argument("--robot", default="a1", choices=KIND_NAMES, help="robot kind (default: a1)")
     parser.add_argument("--face", choices=("-x", "+x", "-y", "+y"), help="assigned face (default: -x)")
     parser.add_argument("--offset", type=number(), help="assigned offset along the face, m (default: 0)")
     parser.add_argument(

@@ -5,13 +5,16 @@ The agent process (``node.py``) is the same for every kind; it looks the kind up
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from protocol.errors import FieldError
 from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
+from protocol.robot_kind import Kind
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,11 +52,36 @@ class Behaviour(Protocol):
 
 
 @dataclass(frozen=True, slots=True)
-class RobotKind:
-    """A robot kind: how to describe it (MJCF text) and how to build its behaviour once it is spawned."""
+class KindFigures:
+    """The figures of one robot kind that decide where it fits, what it can push and how well it tracks.
 
-    name: str
+    ``width_m``: across its push direction, m, > 0: two robots on one face need this much between their
+    contact points. ``push_limit_n``: the largest push force it offers the coordinator when it starts, N, > 0.
+    ``standoff_m``: how far behind the face its base starts, m, > 0 (clear of the object, room to engage).
+    ``length_m``: along its heading, m, > 0: twice the reach from its base to the push plate's front, so
+    that a rectangle this long centred on its start covers the whole robot (the scenario checks' footprint).
+    ``tracking_tolerance_m``: the largest final position error of a run that succeeds, m, > 0.
+    """
+
+    width_m: float
+    push_limit_n: float
+    standoff_m: float
+    length_m: float
+    tracking_tolerance_m: float
+
+    def __post_init__(self) -> None:
+        for name in ("width_m", "push_limit_n", "standoff_m", "length_m", "tracking_tolerance_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise FieldError(name, f"must be a finite number > 0, got {value}")
+
+
+@dataclass(frozen=True, slots=True)
+class RobotKind:
+    """A robot kind: how to describe it (MJCF text), how to build its behaviour once it is spawned, and its
+    figures (computed from its description and controller on first use: the A1's need its MuJoCo model)."""
+
+    name: Kind
     mjcf: Callable[[], str]
     behaviour: Callable[[WorldInfo, SpawnReply], Behaviour]
-    width_m: float
-    """across its push direction, m: robots side by side on a face need this much room"""
+    figures: Callable[[], KindFigures]

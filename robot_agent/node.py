@@ -362,7 +362,7 @@ class AgentNode:
                     contact_point=decision.contact_point, contact_normal=decision.contact_normal,
                     fallen=decision.fallen, face=self.config.face,
                     nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n,
-                    push_force_n=decision.push_force_n, width_m=kind.width_m)))  # fmt: skip
+                    push_force_n=decision.push_force_n, width_m=kind.figures().width_m)))  # fmt: skip
             mark(Phase.AGENT_SENT, tick.step)
 
     def _newest_tick(self) -> WorldTick | None:

@@ -9,8 +9,6 @@ from pathlib import Path
 from protocol.errors import ScenarioError
 
 _DIRECTORY = Path(__file__).parent
-_PUSHER_SCENARIOS = frozenset({"heavy_join_pusher", "three_pushers"})
-"""built-ins written for the planar pusher (their forces and sizes are the pusher's); the rest for the A1"""
 
 
 def builtin_names() -> list[str]:
@@ -24,12 +22,6 @@ def builtin_path(name: str) -> Path:
     if name not in names:
         raise ScenarioError("scenario", f"unknown built-in scenario {name!r} (valid: {', '.join(names)})")
     return _DIRECTORY / f"{name}.toml"
-
-
-def builtin_robot_kind(name: str) -> str:
-    """The robot kind (``--robots``) the built-in scenario ``name`` is written for: "a1" or "pusher"."""
-    builtin_path(name)
-    return "pusher" if name in _PUSHER_SCENARIOS else "a1"
 
 
 def builtin_description(name: str) -> str:

@@ -43,6 +43,7 @@ import numpy as np
 
 from protocol.errors import FieldError
 from protocol.geometry import face
+from protocol.robot_kind import Kind
 from protocol.scenario import (
     GRAVITY_MPS2,
     LoadDrop,
@@ -58,7 +59,8 @@ from protocol.scenario import (
     solid_box_inertia,
 )
 from protocol.trajectory import Trajectory
-from quadteam.team.kinds import KindSpec, kind_spec
+from robot_agent.behaviour import KindFigures
+from robot_agent.kinds import kind_figures
 
 FORCE_MARGIN = 1.5
 """the team must be able to push this many times the worst sliding force"""
@@ -147,7 +149,7 @@ def random_scenario(seed: int, kind: str = "pusher", distribution: Distribution 
     """The feasible scenario of ``seed`` (int >= 0) for robots of ``kind``; ValueError for bad arguments."""
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise FieldError("seed", f"must be an integer >= 0, got {seed!r}")
-    spec = kind_spec(kind)
+    spec = kind_figures(kind)
     rng = np.random.default_rng(seed)
     for attempt in range(1, MAX_ATTEMPTS + 1):
         scenario = _draw(rng, seed, kind, spec, distribution)
@@ -157,7 +159,7 @@ def random_scenario(seed: int, kind: str = "pusher", distribution: Distribution 
 
 
 def _draw(
-    rng: np.random.Generator, seed: int, kind: str, spec: KindSpec, dist: Distribution
+    rng: np.random.Generator, seed: int, kind: str, spec: KindFigures, dist: Distribution
 ) -> Scenario | None:
     """One draw of everything; None when it is not feasible."""
     obj = _draw_object(rng, dist)
@@ -170,7 +172,7 @@ def _draw(
     if MAX_ROBOTS * spec.push_limit_n < FORCE_MARGIN * mu_max * mass * GRAVITY_MPS2:
         return None  # no team is strong enough: do not search for one
     name = f"random_{kind}_{seed}"
-    team = _size_team(obj, path, spec, lambda robots: _scenario(name, duration, seed, obj, terrain,
+    team = _size_team(obj, path, spec, lambda robots: _scenario(name, kind, duration, seed, obj, terrain,
                                                                  trajectory, robots, events))  # fmt: skip
     if team is None:
         return None
@@ -179,7 +181,7 @@ def _draw(
         late = _late_robot(obj, path, spec, team, join_at)
         if late is not None:
             team = (*team, late)
-    scenario = _scenario(name, duration, seed, obj, terrain, trajectory, team, events)
+    scenario = _scenario(name, kind, duration, seed, obj, terrain, trajectory, team, events)
     return scenario if scenario is not None and _feasible(scenario, spec) else None
 
 
@@ -293,7 +295,7 @@ def _draw_loads(
     return tuple(loads)
 
 
-def _face_offsets(obj: ObjectSpec, face_name: str, count: int, spec: KindSpec) -> list[float] | None:
+def _face_offsets(obj: ObjectSpec, face_name: str, count: int, spec: KindFigures) -> list[float] | None:
     """``count`` contact offsets spread over the usable length of a face, at least a width apart; None if
     they do not fit."""
     half = face(obj.footprint_about_p(), face_name).half_length_m
@@ -310,7 +312,7 @@ def _face_offsets(obj: ObjectSpec, face_name: str, count: int, spec: KindSpec) -
 def _robot(
     obj: ObjectSpec,
     path: Trajectory,
-    spec: KindSpec,
+    spec: KindFigures,
     robot_id: str,
     face_name: str,
     offset: float,
@@ -328,7 +330,7 @@ def _robot(
 
 
 def _layout(
-    obj: ObjectSpec, path: Trajectory, spec: KindSpec, plan: dict[str, list[float]]
+    obj: ObjectSpec, path: Trajectory, spec: KindFigures, plan: dict[str, list[float]]
 ) -> tuple[RobotSpec, ...]:
     """Robots r1, r2, ... from face -> offsets, in a fixed face order."""
     robots = []
@@ -338,7 +340,7 @@ def _layout(
     return tuple(robots)
 
 
-def _size_team(obj: ObjectSpec, path: Trajectory, spec: KindSpec, build) -> tuple[RobotSpec, ...] | None:
+def _size_team(obj: ObjectSpec, path: Trajectory, spec: KindFigures, build) -> tuple[RobotSpec, ...] | None:
     """The smallest team (2-4 robots) the greedy search finds feasible; None if there is none."""
     back = 2 if _face_offsets(obj, "-x", 2, spec) is not None else 1
     plan: dict[str, list[float]] = {"-x": _face_offsets(obj, "-x", back, spec) or [0.0]}
@@ -372,7 +374,7 @@ def _size_team(obj: ObjectSpec, path: Trajectory, spec: KindSpec, build) -> tupl
 
 
 def _late_robot(
-    obj: ObjectSpec, path: Trajectory, spec: KindSpec, team: tuple[RobotSpec, ...], join_at: float
+    obj: ObjectSpec, path: Trajectory, spec: KindFigures, team: tuple[RobotSpec, ...], join_at: float
 ) -> RobotSpec | None:
     """One more robot, joining at ``join_at``: on -y or +y where there is none, else None."""
     faces = {r.face for r in team}
@@ -382,16 +384,16 @@ def _late_robot(
     return None
 
 
-def _scenario(name, duration, seed, obj, terrain, trajectory, robots, events) -> Scenario | None:
+def _scenario(name, kind, duration, seed, obj, terrain, trajectory, robots, events) -> Scenario | None:
     """The scenario, or None when its robots do not fit (their offsets or starts)."""
     try:
-        scenario = Scenario(name, duration, seed, obj, terrain, trajectory, robots, events)
+        scenario = Scenario(name, duration, seed, obj, terrain, trajectory, robots, events, Kind(kind))
     except ScenarioError:
         return None
     return scenario
 
 
-def _shortfall(scenario: Scenario, spec: KindSpec) -> float:
+def _shortfall(scenario: Scenario, spec: KindFigures) -> float:
     return push_shortfall(scenario, spec.push_limit_n, FORCE_MARGIN, samples=SAMPLES).fraction
 
 
@@ -399,7 +401,7 @@ def _worst_mass_kg(scenario: Scenario) -> float:
     return scenario.object.mass_kg + sum(e.mass_kg for e in scenario.events)
 
 
-def _enough_force(scenario: Scenario, spec: KindSpec) -> bool:
+def _enough_force(scenario: Scenario, spec: KindFigures) -> bool:
     """Push limits summed >= 1.5 mu_max M g + M a_max (M: the object and all its loads)."""
     path = Trajectory.from_spec(scenario.trajectory)
     times = np.linspace(path.start_s, path.end_s, 41)
@@ -411,7 +413,7 @@ def _enough_force(scenario: Scenario, spec: KindSpec) -> bool:
     )
 
 
-def _feasible(scenario: Scenario, spec: KindSpec) -> bool:
+def _feasible(scenario: Scenario, spec: KindFigures) -> bool:
     """Every check the module's docstring promises (the team's size is already 2-4)."""
     try:
         check_team_fits(scenario, spec.width_m)
@@ -430,7 +432,7 @@ def _feasible(scenario: Scenario, spec: KindSpec) -> bool:
 
 def check_generated(scenario: Scenario, kind: str) -> None:
     """AssertionError naming the first promise of the module's docstring that ``scenario`` breaks."""
-    spec = kind_spec(kind)
+    spec = kind_figures(kind)
     check_team_fits(scenario, spec.width_m)
     assert MIN_ROBOTS <= len(scenario.robots) <= MAX_ROBOTS, f"{len(scenario.robots)} robots"
     assert _enough_force(scenario, spec), "push limits below 1.5 mu_max M g + M a_max"
@@ -483,6 +485,8 @@ def scenario_toml(scenario: Scenario, header: str = "") -> str:
     lines = [header] if header else []
     lines += [f"name = {_value(scenario.name)}", f"duration = {_value(scenario.duration_s)}",
               f"seed = {scenario.seed}"]  # fmt: skip
+    if scenario.robot_kind is not None:
+        lines.append(f"robot_kind = {_value(scenario.robot_kind.value)}")
     lines += _table("[object]", [("shape", obj.shape), ("size", obj.size), ("mass", obj.mass_kg),
                                  ("com_offset", obj.com_offset), ("reference_point", obj.reference_point),
                                  ("initial_pose", obj.initial_pose)])  # fmt: skip

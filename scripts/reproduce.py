@@ -21,7 +21,8 @@ from protocol.process import interrupt_on_sigterm
 from protocol.scenario import load_scenario
 from quadteam.report.compare import Variation, run_comparison
 from quadteam.report.findings import EXPERIMENTS, Finding
-from quadteam.team.run import ROBOT_KINDS, RunOptions
+from quadteam.team.run import RunOptions
+from robot_agent.kinds import KIND_NAMES
 from scenarios.generator import scenario_toml
 from scenarios.variants import variant
 
@@ -30,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--robots", choices=ROBOT_KINDS, default="a1", help="robot kind (default: a1)")
+    parser.add_argument("--robots", choices=KIND_NAMES, default="a1", help="robot kind (default: a1)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="scenario variants (default: 0)")
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
     names = [e.scenario for e in EXPERIMENTS]

@@ -73,7 +73,7 @@ def inprocess_team(scenario: Scenario, kind: str, duration_s: float) -> InProces
     info = sim.world_info()
     planner = Planner(PlannerConfig(), info.footprint_about_p, Trajectory.from_spec(scenario.trajectory))
     faces = {r.id: (r.face, r.offset_m) for r in scenario.robots}
-    width = robot_kind(kind).width_m
+    width = robot_kind(kind).figures().width_m
     reports: dict[str, RobotReport] = {}
     allocation = None
     ticks = round(duration_s / sim.control_period_s)

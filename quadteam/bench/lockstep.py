@@ -16,8 +16,8 @@ from pathlib import Path
 from protocol.keys import COORDINATOR_ID
 from protocol.scenario import RobotSpec, Scenario, load_scenario
 from protocol.tick_cpu import STAT_NAME
-from quadteam.team.kinds import kind_spec
 from quadteam.team.run import RunOptions, run_scenario
+from robot_agent.kinds import kind_figures
 from scenarios.box_world import box_world, write_world
 from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 
@@ -65,7 +65,7 @@ class BenchResult:
 def bench_scenario(kind: str, robots: int, duration_s: float) -> Scenario:
     """The bench world for a team of ``robots`` of ``kind``: side by side on the -x face, 5 cm apart, of a
     6 kg box on mu 0.4 made long enough for them, to be pushed 1 m along x over the run."""
-    pitch = kind_spec(kind).width_m + 0.05
+    pitch = kind_figures(kind).width_m + 0.05
     face_m = max(0.8, robots * pitch + 0.1)
     offsets = [round(pitch * (i - (robots - 1) / 2), 3) for i in range(robots)]
     team = [RobotSpec(id=f"r{i + 1}", face="-x", offset_m=o, start=(-1.5, o, 0.0), join_at_s=0.0)

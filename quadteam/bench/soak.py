@@ -44,11 +44,12 @@ from protocol.errors import DecodeError, FieldError
 from protocol.keys import RECORDER_ID
 from protocol.messages import EventKind, Message, ObjectState, ProcessStats, WorldEvent, WorldTick
 from protocol.process import on_stop_signal, plain_text, setup_logging
-from protocol.scenario import RobotSpec, Scenario, load_scenario
+from protocol.scenario import GRAVITY_MPS2, RobotSpec, Scenario, load_scenario
 from protocol.session import SessionOptions, open_session
 from quadteam.team.launcher import Launched, Team, free_tcp_port
-from quadteam.team.run import ROBOT_KINDS, RunOptions, agent_process, team_processes
+from quadteam.team.run import RunOptions, agent_process, team_processes
 from quadteam.team.supervision import Supervisor
+from robot_agent.kinds import KIND_NAMES, kind_figures
 from scenarios.box_world import box_world, write_world
 from simulator.simulation import DEFAULT_CONTROL_PERIOD_S
 
@@ -98,6 +99,9 @@ SHOWN_COUNTERS = ("safe_ticks", "ticks_per_s", "real_time_factor")
 OBJECT_SPEED_M_S = 0.02
 PERMANENT_OFFSET_M = 0.2
 SLOT_OFFSET_M = -0.2
+SOAK_FRICTION = 0.3
+LOAD_SHARE = 1 / 3
+"""the box's sliding friction is this share of one robot's push limit: r1 pushes it alone between visits"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,8 +127,8 @@ class SoakOptions:
     log_level: str = "info"
 
     def __post_init__(self) -> None:
-        if self.robots not in ROBOT_KINDS:
-            raise FieldError("robots", f"must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
+        if self.robots not in KIND_NAMES:
+            raise FieldError("robots", f"must be one of {list(KIND_NAMES)}, got {self.robots!r}")
         if not 20.0 <= self.duration_s <= 3600.0:
             raise FieldError("duration_s", f"must be in [20, 3600], got {self.duration_s}")
         if not 0.0 < self.period_s < self.duration_s:
@@ -169,8 +173,13 @@ def plan_visits(options: SoakOptions) -> tuple[Visit, ...]:
     return tuple(visits)
 
 
+def soak_mass_kg(kind: str) -> float:
+    """The soak box's mass, kg: m = share F_lim / (mu g), rounded to 0.1 kg (4.1 kg for pushers)."""
+    return round(LOAD_SHARE * kind_figures(kind).push_limit_n / (SOAK_FRICTION * GRAVITY_MPS2), 1)
+
+
 def soak_scenario(options: SoakOptions, visits: tuple[Visit, ...]) -> Scenario:
-    """The soak's scenario: a 4 kg box (8 kg for A1s) pushed slowly along x for the whole run, r1 and the
+    """The soak's scenario: a box of ``soak_mass_kg`` pushed slowly along x for the whole run, r1 and the
     visits."""
     duration = options.duration_s
     length = OBJECT_SPEED_M_S * (duration - 10.0)
@@ -183,7 +192,7 @@ def soak_scenario(options: SoakOptions, visits: tuple[Visit, ...]) -> Scenario:
         robots.append(RobotSpec(id=visit.robot_id, face="-x", offset_m=SLOT_OFFSET_M, start=(x, -1.5, 0.0),
                                 join_at_s=visit.join_at_s, leave_at_s=leave_at))  # fmt: skip
     return box_world("soak", duration, robots, path_x_m=length, path_times_s=(5.0, duration - 5.0),
-                     mass_kg=4.0 if options.robots == "pusher" else 8.0,
+                     mass_kg=soak_mass_kg(options.robots), friction=SOAK_FRICTION,
                      ground_m=(-20.0, length + 20.0, -20.0, 20.0))  # fmt: skip
 
 
@@ -623,7 +632,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--robot",
         "--robots",
         dest="robots",
-        choices=ROBOT_KINDS,
+        choices=KIND_NAMES,
         default="a1",
         help="robot kind (default: a1)",
     )

@@ -7,8 +7,9 @@ Each seed's scenario comes from :mod:`scenarios.generator` (``DIR/scenarios/seed
   seed (see :class:`SweepEntry`); strict JSON, a missing number is null;
 - ``DIR/sweep.md``: the same as a table.
 
-A scenario succeeds when its final position error is within ``SUCCESS_ERROR_M`` of its kind (0.10 m for
-pushers, 0.15 m for A1s) and no robot fell. The estimate errors are relative, at the end of the run:
+A scenario succeeds when its final position error is within its kind's ``tracking_tolerance_m``
+(``robot_agent/kinds.py``: 0.10 m for pushers, 0.15 m for A1s) and no robot fell. The estimate errors are
+relative, at the end of the run:
 (m_hat - m) / m with m the object's mass plus the loads dropped by then, and (Psi_hat[0] - mu m g) / (mu m g)
 with mu the friction of the patch under the object's centre of mass (the terrain's friction governs every
 contact on it: see simulator/world.py). The sweep reads the ground truth from the scenario: it is the judge,
@@ -31,12 +32,9 @@ from typing import Any
 from protocol.errors import FieldError
 from protocol.scenario import GRAVITY_MPS2, Scenario
 from quadteam.recording.runlog import RunLog, read_run_log
-from quadteam.team.kinds import Kind, kind_spec
-from quadteam.team.run import RunFailed, RunOptions, run_scenario
+from quadteam.team.run import DEFAULT_KIND, RunFailed, RunOptions, run_scenario
+from robot_agent.kinds import kind_figures
 from scenarios.generator import random_scenario
-
-SUCCESS_ERROR_M: dict[Kind, float] = {Kind.PUSHER: 0.10, Kind.A1: 0.15}
-"""the largest final position error of a successful run, m, by robot kind"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,7 +86,7 @@ class SweepResult:
         return {
             "robots": self.robots,
             "controller": self.controller,
-            "success_error_m": SUCCESS_ERROR_M[Kind(self.robots)],
+            "success_error_m": kind_figures(self.robots).tracking_tolerance_m,
             "success_rate": _strict(self.success_rate),
             "median_final_position_error_m": _strict(self.median_final_position_error_m),
             "scenarios": [e.to_json() for e in self.entries],
@@ -146,7 +144,7 @@ def evaluate(seed: int, scenario: Scenario, kind: str, run_dir: Path) -> SweepEn
         friction_estimate_error=friction_error,
         contact_losses=int(metrics["contact_losses"]),
         falls=falls,
-        success=final is not None and final <= SUCCESS_ERROR_M[Kind(kind)] and falls == 0,
+        success=final is not None and final <= kind_figures(kind).tracking_tolerance_m and falls == 0,
     )
 
 
@@ -189,8 +187,8 @@ def run_sweep(
     ``duration_s``: overrides every scenario's duration (s of simulated time), e.g. for a short check.
     A run that fails is an unsuccessful entry with its ``error``; the sweep goes on.
     """
-    kind = options.robots
-    kind_spec(kind)
+    kind = options.robots or DEFAULT_KIND
+    kind_figures(kind)
     scenario_dir = out_dir / "scenarios"
     scenario_dir.mkdir(parents=True, exist_ok=True)
     # every scenario is drawn (and written) before the first one runs for minutes
@@ -206,7 +204,8 @@ def run_sweep(
         progress.show(done, seed)
         run_dir = out_dir / f"seed-{seed}"
         try:
-            run_scenario(scenario, str(path), dataclasses.replace(options, out_dir=run_dir))
+            # the drawn scenario names its kind
+            run_scenario(scenario, str(path), dataclasses.replace(options, out_dir=run_dir, robots=None))
             entries.append(evaluate(seed, scenario, kind, run_dir))
         except RunFailed as exc:
             entries.append(_failed(seed, scenario, str(exc).splitlines()[0]))
@@ -236,7 +235,7 @@ def write_sweep(result: SweepResult) -> Path:
     out = result.out_dir
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
-    threshold = SUCCESS_ERROR_M[Kind(result.robots)]
+    threshold = kind_figures(result.robots).tracking_tolerance_m
     lines = [
         f"# Sweep: {len(result.entries)} random scenarios, robots `{result.robots}`, "
         f"controller `{result.controller}`",

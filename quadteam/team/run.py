@@ -13,7 +13,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime
 from pathlib import Path
 
@@ -21,6 +21,7 @@ from coordinator.planner import ALLOCATORS, CONTROLLERS
 from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID, RECORDER_ID, VIEWER_ID, Keys
 from protocol.messages import Message, ObjectState
+from protocol.robot_kind import Kind
 from protocol.scenario import RobotSpec, Scenario, check_team_fits, push_direction_warnings
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
@@ -28,15 +29,16 @@ from quadteam.recording.recorder import Recorder
 from quadteam.report.metrics import RunMetrics
 from quadteam.report.runs import point_latest
 from quadteam.report.summary import save_scenario_text, write_report
-from quadteam.team.kinds import kind_spec
 from quadteam.team.launcher import ProcessSpec, Team, free_tcp_port
 from quadteam.team.supervision import Supervisor
+from robot_agent.kinds import KIND_NAMES, kind_figures
 from scenarios import builtin_path
 from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 
 log = logging.getLogger("quadteam")
 
-ROBOT_KINDS = ("pusher", "a1")
+DEFAULT_KIND = Kind.A1
+"""the robot kind of a run whose scenario names none and whose options name none"""
 
 
 class RunFailed(Exception):
@@ -47,7 +49,8 @@ class RunFailed(Exception):
 class RunOptions:
     """Options of one run (the flags of ``quadteam run``)."""
 
-    robots: str = "a1"
+    robots: str | None = None
+    """the robot kind of every agent; None: the scenario's ``robot_kind``, else ``DEFAULT_KIND``"""
     out_dir: Path | None = None
     realtime: bool = False
     lockstep: Lockstep = DEFAULT_LOCKSTEP
@@ -68,8 +71,8 @@ class RunOptions:
     """serve the live Foxglove view (``quadteam view``) on this port of 127.0.0.1 beside the team"""
 
     def __post_init__(self) -> None:
-        if self.robots not in ROBOT_KINDS:
-            raise FieldError("robots", f"must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
+        if self.robots is not None and self.robots not in KIND_NAMES:
+            raise FieldError("robots", f"must be one of {list(KIND_NAMES)}, got {self.robots!r}")
         if self.controller not in CONTROLLERS:
             raise FieldError("controller", f"must be one of {list(CONTROLLERS)}, got {self.controller!r}")
         if self.allocator not in ALLOCATORS:
@@ -80,6 +83,13 @@ class RunOptions:
         if self.view_port is not None and not 0 <= self.view_port <= 65535:
             raise FieldError("view", f"the port must be in 0..65535, got {self.view_port}")
         Keys(self.namespace)
+
+
+def team_kind(scenario: Scenario, robots: str | None) -> Kind:
+    """The kind of a run's robots: ``robots`` (a ``--robot`` flag) if given, else the scenario's own."""
+    if robots is not None:
+        return Kind(robots)
+    return scenario.robot_kind or DEFAULT_KIND
 
 
 def default_out_dir(scenario: Scenario) -> Path:
@@ -183,10 +193,12 @@ class Progress:
 def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[RunMetrics, Path]:
     """Run ``scenario`` (loaded from ``source``, a path or built-in name) with its team; raise RunFailed.
 
-    ScenarioError (before any process starts) when the robots of ``options.robots`` cannot fit on their faces.
+    ScenarioError (before any process starts) when the robots of its kind (``team_kind``) cannot fit on their
+    faces.
     """
-    spec = kind_spec(options.robots)
-    check_team_fits(scenario, spec.width_m, spec.length_m)
+    options = replace(options, robots=team_kind(scenario, options.robots).value)
+    figures = kind_figures(options.robots)
+    check_team_fits(scenario, figures.width_m, figures.length_m)
     for warning in push_direction_warnings(scenario):
         log.warning("%s", warning)
     out = options.out_dir or default_out_dir(scenario)

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 
 from protocol.errors import FieldError
 from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
-from robot_agent.a1.controller import A1Controller
-from robot_agent.a1.description import a1_mjcf, joint_names
-from robot_agent.behaviour import Decision, RobotKind
+from protocol.robot_kind import Kind
+from robot_agent.a1.controller import A1Controller, A1Gains, force_limit_n
+from robot_agent.a1.description import DEFAULT_PARAMS, a1_mjcf, joint_names
+from robot_agent.a1.friction import DEFAULT_FRICTION
+from robot_agent.a1.kinematics import RobotModel
+from robot_agent.behaviour import Decision, KindFigures, RobotKind
 
 
 class A1Behaviour:
@@ -35,4 +40,19 @@ class A1Behaviour:
 
 A1_WIDTH_M = 0.30
 """the A1's trunk with its legs in, across its push direction"""
-A1 = RobotKind("a1", a1_mjcf, A1Behaviour, A1_WIDTH_M)
+
+
+@cache
+def a1_figures() -> KindFigures:
+    """The A1's figures: its push limit is the controller's F_lim at its first belief of the ground's
+    friction, its length twice its plate's reach ahead of the trunk centre (beyond its feet)."""
+    return KindFigures(
+        width_m=A1_WIDTH_M,
+        push_limit_n=force_limit_n(A1Gains(), DEFAULT_FRICTION.mu_default, RobotModel().mass_kg),
+        standoff_m=0.9,
+        length_m=2 * DEFAULT_PARAMS.plate_reach_m,
+        tracking_tolerance_m=0.15,
+    )
+
+
+A1 = RobotKind(Kind.A1, a1_mjcf, A1Behaviour, a1_figures)

@@ -128,6 +128,12 @@ def push_reaction_n(
     return max(0.0, force_n + gains.force_feedback * error_n + integral_n), integral_n
 
 
+def force_limit_n(gains: A1Gains, mu: float, mass_kg: float) -> float:
+    """F_lim = push_share mu m g, N: what an A1 of ``mass_kg`` that believes the ground's friction is ``mu``
+    offers the coordinator."""
+    return gains.push_share * mu * mass_kg * GRAVITY_MPS2
+
+
 class A1Controller:
     """Per-robot behaviour state; ``update`` is called once per control tick."""
 
@@ -163,7 +169,7 @@ class A1Controller:
         """F_lim = push_share mu_b m g, N (0 once fallen)."""
         if self.fallen:
             return 0.0
-        return self.gains.push_share * self.friction.mu * self.model.mass_kg * GRAVITY_MPS2
+        return force_limit_n(self.gains, self.friction.mu, self.model.mass_kg)
 
     def _learn_friction(self, body: BodyState, foot_force_n: np.ndarray | None, dt_s: float) -> None:
         """Update mu_b from the feet the last command stood on, and hand it to the MPC (in 0.01 steps, so the

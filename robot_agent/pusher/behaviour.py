@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
-from robot_agent.behaviour import Decision, RobotKind
-from robot_agent.pusher.control import PusherController
+from protocol.robot_kind import Kind
+from robot_agent.behaviour import Decision, KindFigures, RobotKind
+from robot_agent.pusher.control import PusherController, PusherGains, push_limit_n
 from robot_agent.pusher.description import DEFAULT_PARAMS, pusher_mjcf
 
 
@@ -29,4 +30,15 @@ class PusherBehaviour:
         )  # fmt: skip
 
 
-PUSHER = RobotKind("pusher", pusher_mjcf, PusherBehaviour, 2 * DEFAULT_PARAMS.half_width_m)
+def pusher_figures() -> KindFigures:
+    """The pusher's figures, from its description and its controller's push limit."""
+    return KindFigures(
+        width_m=2 * DEFAULT_PARAMS.half_width_m,
+        push_limit_n=push_limit_n(DEFAULT_PARAMS, PusherGains()),
+        standoff_m=0.45,
+        length_m=2 * DEFAULT_PARAMS.plate_reach_m,
+        tracking_tolerance_m=0.10,
+    )
+
+
+PUSHER = RobotKind(Kind.PUSHER, pusher_mjcf, PusherBehaviour, pusher_figures)

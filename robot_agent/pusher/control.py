@@ -76,6 +76,11 @@ class PusherOutput:
     """(2,) world: the plate's pushing direction"""
 
 
+def push_limit_n(params: PusherParams, gains: PusherGains) -> float:
+    """The largest push force a pusher offers the coordinator, N: its drive's limit less a margin."""
+    return gains.push_share * params.force_limit_n
+
+
 class PusherController:
     """Per-robot behaviour state; ``update`` is called once per control tick."""
 
@@ -96,7 +101,7 @@ class PusherController:
     @property
     def push_limit_n(self) -> float:
         """The largest push force it offers the coordinator, N: its drive's limit less a margin."""
-        return self.gains.push_share * self.params.force_limit_n
+        return push_limit_n(self.params, self.gains)
 
     def update(
         self,

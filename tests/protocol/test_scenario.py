@@ -598,14 +598,15 @@ def test_two_robots_whose_bodies_overlap_at_their_starts_are_an_error_naming_the
 
 
 def test_every_built_in_scenario_passes_the_checks_for_the_kinds_it_is_run_with() -> None:
+    from protocol.robot_kind import Kind
     from protocol.scenario import check_team_fits
-    from quadteam.team.kinds import KIND_SPECS, Kind
+    from robot_agent.kinds import kind_figures
 
     for path in sorted(Path(scenarios.__file__).parent.rglob("*.toml")):
         scenario = load_scenario(path)
         kinds = [Kind.PUSHER] if path.stem == "three_pushers" else list(Kind)  # three abreast: pushers only
         for kind in kinds:
-            check_team_fits(scenario, KIND_SPECS[kind].width_m, KIND_SPECS[kind].length_m)
+            check_team_fits(scenario, kind_figures(kind).width_m, kind_figures(kind).length_m)
 
 
 def test_quadteam_run_refuses_a_file_whose_trajectory_ends_after_its_duration_before_starting_anything(
@@ -622,3 +623,30 @@ def test_quadteam_run_refuses_a_file_whose_trajectory_ends_after_its_duration_be
         "trajectory.times[1]: the trajectory ends at 4 s, after the scenario's duration (2 s)" in caplog.text
     )
     assert not (tmp_path / "run").exists()
+
+
+def test_a_scenario_file_may_name_its_robot_kind() -> None:
+    from protocol.robot_kind import Kind
+
+    data = heavy_join()
+    assert parse_scenario(data).robot_kind is None
+    data["robot_kind"] = "pusher"
+    assert parse_scenario(data).robot_kind is Kind.PUSHER
+    assert load_scenario(scenarios.builtin_path("three_pushers")).robot_kind is Kind.PUSHER
+
+
+def test_an_unknown_robot_kind_in_a_scenario_file_is_refused_naming_the_key() -> None:
+    data = heavy_join()
+    data["robot_kind"] = "b2"
+    with pytest.raises(ScenarioError, match=r"^robot_kind: must be one of 'pusher', 'a1', got 'b2'"):
+        parse_scenario(data)
+
+
+def test_a_run_takes_the_kind_its_scenario_names_unless_a_flag_names_one() -> None:
+    from protocol.robot_kind import Kind
+    from quadteam.team.run import team_kind
+
+    pushers = load_scenario(scenarios.builtin_path("three_pushers"))
+    assert team_kind(pushers, None) is Kind.PUSHER
+    assert team_kind(pushers, "a1") is Kind.A1
+    assert team_kind(replace(pushers, robot_kind=None), None) is Kind.A1

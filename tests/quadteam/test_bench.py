@@ -19,7 +19,7 @@ from quadteam.bench.stats import Percentiles
 from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
 from quadteam.bench.targets import format_targets
 from quadteam.bench.tick_trace import TickPhases
-from quadteam.team.kinds import kind_spec
+from robot_agent.kinds import kind_figures
 from simulator.lockstep import Lockstep
 
 
@@ -27,7 +27,7 @@ from simulator.lockstep import Lockstep
 def test_the_bench_world_has_room_for_its_team(kind: str, robots: int) -> None:
     scenario = bench_scenario(kind, robots, 1.0)
     assert len(scenario.robots) == robots
-    check_team_fits(scenario, kind_spec(kind).width_m, kind_spec(kind).length_m)  # raises if not
+    check_team_fits(scenario, kind_figures(kind).width_m, kind_figures(kind).length_m)  # raises if not
 
 
 def test_percentiles_need_samples_and_give_ms() -> None:

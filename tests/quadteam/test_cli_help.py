@@ -33,13 +33,16 @@ def test_scenarios_lists_each_with_its_robot_kind_and_what_it_is_for(capsys) -> 
     assert "Default demo" in rows["push_line"]
 
 
-def test_the_robot_kind_is_one_flag_with_one_default_everywhere() -> None:
+def test_the_robot_kind_is_one_flag_with_the_same_choices_everywhere() -> None:
+    """Commands given a scenario default to the kind it names (None); the others draw or run for the A1."""
     from quadteam.bench.soak import build_parser as soak_parser
     from quadteam.cli import build_parser
 
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices
     random = next(a for a in sub["scenarios"]._actions if isinstance(a, argparse._SubParsersAction))
-    commands = [sub["run"], sub["compare"], sub["sweep"], random.choices["random"]]
-    for parser in [*commands, agent_parser(), soak_parser()]:
+    defaults = {sub["run"]: None, sub["compare"]: None, sub["sweep"]: "a1", random.choices["random"]: "a1",
+                agent_parser(): "a1", soak_parser(): "a1"}  # fmt: skip
+    for parser, default in defaults.items():
         (robot,) = (a for a in parser._actions if "--robot" in a.option_strings)
-        assert robot.default == "a1", parser.prog
+        assert robot.default == default, parser.prog
+        assert list(robot.choices) == ["pusher", "a1"], parser.prog

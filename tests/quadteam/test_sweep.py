@@ -50,6 +50,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, caplog: pytest.LogCapt
     with pytest.raises(SystemExit) as bad_count:
         main(["sweep", "--random", "0", "--out", str(tmp_path)])
     assert bad_count.value.code == 2 and "--random" in capsys.readouterr().err
-    assert main(["sweep", "--random", "2", "--robots", "tank", "--out", str(tmp_path)]) == 2
-    errors = [r.getMessage() for r in caplog.records if r.levelname == "ERROR"]
-    assert len(errors) == 1 and "tank" in errors[0] and "\n" not in errors[0]
+    with pytest.raises(SystemExit) as bad_kind:
+        main(["sweep", "--random", "2", "--robots", "tank", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip()
+    assert bad_kind.value.code == 2 and "invalid choice: 'tank'" in err and "\n" not in err

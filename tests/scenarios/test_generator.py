@@ -76,7 +76,18 @@ def test_distribution_is_exercised(generated) -> None:
     assert {len(s.robots) for s in scenarios} >= {3, 4}
 
 
-@pytest.mark.parametrize(("seed", "kind", "problem"), [(-1, "pusher", "seed"), (1, "tank", "robots")])
+@pytest.mark.parametrize(("seed", "kind", "problem"), [(-1, "pusher", "seed"), (1, "tank", "robot:")])
 def test_bad_arguments_name_the_argument(seed: int, kind: str, problem: str) -> None:
     with pytest.raises(ValueError, match=problem):
         random_scenario(seed, kind)
+
+
+def test_a_random_scenario_names_the_kind_it_is_drawn_for() -> None:
+    import tomllib
+
+    from protocol.robot_kind import Kind
+    from protocol.scenario import parse_scenario
+
+    generated = random_scenario(3, "pusher")
+    assert generated.scenario.robot_kind is Kind.PUSHER
+    assert parse_scenario(tomllib.loads(generated.text)) == generated.scenario

@@ -1,0 +1,41 @@
+"""The registry of robot kinds: one entry per kind, whose figures are what its own controller and
+description say."""
+
+from __future__ import annotations
+
+import pytest
+
+from protocol.errors import FieldError
+from protocol.robot_kind import Kind
+from robot_agent.a1.controller import A1Controller
+from robot_agent.a1.description import DEFAULT_PARAMS as A1_PARAMS
+from robot_agent.kinds import KIND_NAMES, KINDS, kind_figures, robot_kind
+from robot_agent.pusher.control import PusherController
+from robot_agent.pusher.description import DEFAULT_PARAMS as PUSHER_PARAMS
+
+FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
+
+
+def test_every_kind_of_the_enum_has_one_entry_named_by_it() -> None:
+    assert set(KINDS) == set(Kind)
+    assert all(entry.name == kind for kind, entry in KINDS.items())
+    assert KIND_NAMES == ("pusher", "a1")
+
+
+def test_the_a1_offers_the_push_limit_its_controller_reports_when_it_starts() -> None:
+    assert kind_figures("a1").push_limit_n == pytest.approx(A1Controller(FOOTPRINT).force_limit_n)
+
+
+def test_the_pusher_offers_the_push_limit_its_controller_reports() -> None:
+    assert kind_figures("pusher").push_limit_n == PusherController(FOOTPRINT).push_limit_n
+
+
+def test_a_kind_is_as_long_as_twice_its_plates_reach_and_the_pusher_as_wide_as_its_body() -> None:
+    assert kind_figures("a1").length_m == pytest.approx(2 * A1_PARAMS.plate_reach_m)
+    assert kind_figures("pusher").length_m == pytest.approx(2 * PUSHER_PARAMS.plate_reach_m)
+    assert kind_figures("pusher").width_m == pytest.approx(2 * PUSHER_PARAMS.half_width_m)
+
+
+def test_an_unknown_kind_is_refused_listing_the_valid_ones() -> None:
+    with pytest.raises(FieldError, match=r"robot: unknown robot kind 'b2' \(valid: pusher, a1\)"):
+        robot_kind("b2")
