@@ -16,6 +16,7 @@ from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_task
 from protocol.session import add_session_args, options_from_args
+from scenarios import resolve
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -78,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     setup_logging(args.log_level, "coordinator")
     log = logging.getLogger("coordinator")
     try:
-        task = load_task(args.scenario)
+        task = load_task(resolve(args.scenario))
         planner = PlannerConfig(
             controller=args.controller,
             allocator=args.allocator,

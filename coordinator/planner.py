@@ -32,6 +32,7 @@ from coordinator.allocation import (
     achieved_wrench,
 )
 from coordinator.object_model import N_PSI, N_THETA
+from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
 from protocol.messages import (
@@ -92,12 +93,12 @@ class PlannerConfig:
     allocator: AllocatorKind = AllocatorKind.QP
     force_limit_n: float = 200.0
     """per robot, a ceiling on what it is asked whatever it reports (each robot reports its own limit)"""
-    edge_margin_m: float = 0.1
-    """contact points stay this far from the ends of a face"""
-    robot_spacing_m: float = 0.2
+    edge_margin_m: float = EDGE_MARGIN_M
+    """contact points stay this far from the ends of a face (``coordinator/slots.py``)"""
+    robot_spacing_m: float = ROBOT_SPACING_M
     """contact points of two robots on one face stay at least this far apart, and at least their mean width
     plus ``side_clearance_m`` (a pusher is 0.18 m wide, an A1 0.30 m)"""
-    side_clearance_m: float = 0.02
+    side_clearance_m: float = SIDE_CLEARANCE_M
     """room left between the bodies of two robots side by side on a face"""
     offset_rate_mps: float = 0.25
     """how fast a robot can slide its contact point along the face: bounds d's change per tick"""
@@ -203,41 +204,10 @@ class Planner:
         self._last: _Asked | None = None
 
     def _slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:
-        """Each robot's interval of positions along its face (from the face centre, m).
-
-        Robots sharing a face get disjoint intervals split halfway between their nominal points and a gap
-        apart (``robot_spacing_m``, or their mean width and the clearance when that is more), so the QP can
-        never ask two robots to pass through each other.
-        """
-
-        def gap(a: RobotReport, b: RobotReport) -> float:
-            return max(
-                self.config.robot_spacing_m, 0.5 * (a.width_m + b.width_m) + self.config.side_clearance_m
-            )
-
-        slots: dict[str, tuple[float, float]] = {}
-        for name in {r.face for r in reports}:
-            room = face(self.footprint, name).half_length_m - self.config.edge_margin_m
-            on_face = sorted(
-                (r for r in reports if r.face == name), key=lambda r: (r.nominal_offset_m, r.robot_id)
-            )
-            for i, r in enumerate(on_face):
-                lo, hi = -room, room
-                if i > 0:
-                    lo = max(
-                        lo,
-                        0.5 * (on_face[i - 1].nominal_offset_m + r.nominal_offset_m)
-                        + 0.5 * gap(on_face[i - 1], r),
-                    )
-                if i + 1 < len(on_face):
-                    hi = min(
-                        hi,
-                        0.5 * (r.nominal_offset_m + on_face[i + 1].nominal_offset_m)
-                        - 0.5 * gap(r, on_face[i + 1]),
-                    )
-                # the nominal point itself stays allowed, even when robots are closer than the spacing
-                slots[r.robot_id] = (min(lo, r.nominal_offset_m), max(hi, r.nominal_offset_m))
-        return slots
+        """Each robot's interval of positions along its face (from the face centre, m): ``slots``."""
+        c = self.config
+        seats = (Seat(r.robot_id, r.face, r.nominal_offset_m, r.width_m) for r in reports)
+        return slots(self.footprint, seats, c.edge_margin_m, c.robot_spacing_m, c.side_clearance_m)
 
     def _site(
         self, report: RobotReport, slot: tuple[float, float], q: np.ndarray, dt_s: float, warnings: list[str]

@@ -20,7 +20,7 @@ from quadteam.report.runs import list_runs
 from quadteam.report.summary import ReportError, write_report
 from quadteam.team.run import ALLOCATORS, CONTROLLERS, DEFAULT_KIND, RunFailed, RunOptions, run_scenario
 from robot_agent.kinds import KIND_NAMES
-from scenarios import builtin_description, builtin_names, builtin_path
+from scenarios import builtin_description, builtin_names, builtin_path, resolve
 from simulator.lockstep import add_lockstep_arg
 
 # subcommands that are one process of the team: exec'd as ``python -m <module>`` with the remaining flags
@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     listing = sub.add_parser("scenarios", help="list the built-in scenarios, or draw a random one")
     scenario_sub = listing.add_subparsers(dest="scenarios_command")
     random = scenario_sub.add_parser(
-        "random", help="write a feasible random scenario (distribution: scenarios/generator.py)"
+        "random", help="write a feasible random scenario (distribution: quadteam/team/generator.py)"
     )
     random.add_argument(
         "--seed", type=number(int, 0), required=True, help="the seed: the same seed gives the same file"
@@ -181,7 +181,7 @@ def _list_scenarios() -> int:
 
 
 def _random_scenario(args: argparse.Namespace) -> int:
-    from scenarios.generator import random_scenario  # numpy and scipy: only for this command
+    from quadteam.team.generator import random_scenario  # numpy and scipy: only for this command
 
     try:
         generated = random_scenario(args.seed, args.robots)
@@ -228,7 +228,7 @@ def _sweep(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     log = logging.getLogger("quadteam")
     try:
-        written = load_scenario(args.scenario)
+        written = load_scenario(resolve(args.scenario))
         check_trajectory_ends_in_time(written)  # the file as written: --duration may cut a run short
         scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         options = RunOptions(
@@ -270,7 +270,7 @@ def _run(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     log = logging.getLogger("quadteam")
     try:
-        written = load_scenario(args.scenario)
+        written = load_scenario(resolve(args.scenario))
         check_trajectory_ends_in_time(written)
         scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         variations = [Variation.parse(text) for text in args.vary]
@@ -342,7 +342,7 @@ def _export(log: Path, out: Path, scenario_source: str | None) -> int:
     try:
         if scenario_source is None and beside.is_file():
             scenario_source = str(beside)
-        scenario = load_scenario(scenario_source) if scenario_source is not None else None
+        scenario = load_scenario(resolve(scenario_source)) if scenario_source is not None else None
         summary = export_log(log, out, scenario)
     except ValueError as exc:  # LogError (not a run log) or an output that is the input: the user's mistake
         print(f"quadteam export: {exc}", file=sys.stderr)

@@ -20,6 +20,7 @@ from robot_agent.claim import AUTO_ID, first_free, ids_in_use
 from robot_agent.kinds import KIND_NAMES
 from robot_agent.node import INPUT_TIMEOUT_S, AgentConfig, AgentExit, AgentNode
 from robot_agent.safety import SafetyConfig
+from scenarios import resolve
 
 # where the robot is and when it joins: from these flags, or from the scenario with --scenario
 PLACEMENT = {"face": "-x", "offset": 0.0, "start": (0.0, 0.0, 0.0), "join_at": 0.0, "leave_at": None}
@@ -148,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
             raise FieldError("--id", f"'{AUTO_ID}' needs --scenario, to know the robots to choose from")
         if args.scenario is not None and given:
             raise FieldError(", ".join(given), "given with --scenario, which sets them: give either")
-        scenario = load_roster(args.scenario) if args.scenario is not None else None
+        scenario = load_roster(resolve(args.scenario)) if args.scenario is not None else None
         robot = None
         if scenario is not None and args.id != AUTO_ID:
             robot = next((r for r in scenario.robots if r.id == args.id), None)

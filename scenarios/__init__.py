@@ -1,5 +1,5 @@
-"""Built-in scenario files (``<name>.toml`` next to this module), loadable by name with
-``protocol.scenario.load_scenario("push_line")``.
+"""Built-in scenario files (``<name>.toml`` next to this module), named by their stems: every command that
+takes a scenario takes a file or a built-in name, which ``resolve`` turns into a path.
 """
 
 from __future__ import annotations
@@ -22,6 +22,16 @@ def builtin_path(name: str) -> Path:
     if name not in names:
         raise ScenarioError("scenario", f"unknown built-in scenario {name!r} (valid: {', '.join(names)})")
     return _DIRECTORY / f"{name}.toml"
+
+
+def resolve(path_or_name: str | Path) -> Path:
+    """A Path, or a string with a suffix or a directory part, is a file; any other string a built-in name."""
+    if isinstance(path_or_name, Path):
+        return path_or_name
+    candidate = Path(path_or_name)
+    if candidate.suffix or len(candidate.parts) > 1:
+        return candidate
+    return builtin_path(path_or_name)
 
 
 def builtin_description(name: str) -> str:

@@ -1,7 +1,7 @@
 """The one builder of the small box-pushing worlds that tests, benchmarks and the soak run.
 
 A box on ground of one friction, to be pushed along +x on a straight line, with the robots given. Built as a
-``Scenario`` (validated like any scenario file) and written as TOML with ``scenarios.generator.scenario_toml``
+``Scenario`` (validated like any scenario file) and written as TOML with ``protocol.scenario.scenario_toml``
 for the processes that read a file.
 """
 
@@ -16,9 +16,9 @@ from protocol.scenario import (
     Scenario,
     TerrainPatch,
     TrajectorySpec,
+    scenario_toml,
     solid_box_inertia,
 )
-from scenarios.generator import scenario_toml
 
 GROUND_M = (-20.0, 20.0, -20.0, 20.0)
 """the ground's extent (x_min, x_max, y_min, y_max), m: far beyond any of these runs"""

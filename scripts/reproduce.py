@@ -18,12 +18,12 @@ import sys
 from pathlib import Path
 
 from protocol.process import interrupt_on_sigterm
-from protocol.scenario import load_scenario
+from protocol.scenario import load_scenario, scenario_toml
 from quadteam.report.compare import Variation, run_comparison
 from quadteam.report.findings import EXPERIMENTS, Finding
 from quadteam.team.run import RunOptions
 from robot_agent.kinds import KIND_NAMES
-from scenarios.generator import scenario_toml
+from scenarios import resolve
 from scenarios.variants import variant
 
 
@@ -53,7 +53,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     failed = 0
     for experiment in (e for e in EXPERIMENTS if e.scenario in args.only):
         source = experiment.scenario_for(args.robots)
-        written = load_scenario(source)
+        written = load_scenario(resolve(source))
         out = args.out / experiment.scenario
         by_seed: list[list[Finding]] = []
         for k in args.seeds:

@@ -11,6 +11,7 @@ from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_scenario
 from protocol.session import add_session_args, options_from_args
+from scenarios import resolve
 from simulator.lockstep import add_lockstep_arg
 from simulator.node import SimulatorConfig, SimulatorNode
 from simulator.video import open_video
@@ -74,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     setup_logging(args.log_level, "simulator")
     log = logging.getLogger("simulator")
     try:
-        scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
+        written = load_scenario(resolve(args.scenario))
+        scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         config = SimulatorConfig(
             realtime=args.realtime,
             lockstep=args.lockstep,

@@ -44,8 +44,9 @@ from protocol.errors import DecodeError, FieldError
 from protocol.keys import RECORDER_ID
 from protocol.messages import EventKind, Message, ObjectState, ProcessStats, WorldEvent, WorldTick
 from protocol.process import on_stop_signal, plain_text, setup_logging
-from protocol.scenario import GRAVITY_MPS2, RobotSpec, Scenario, load_scenario
+from protocol.scenario import RobotSpec, Scenario, load_scenario
 from protocol.session import SessionOptions, open_session
+from quadteam.team.feasibility import GRAVITY_MPS2
 from quadteam.team.launcher import Launched, Team, free_tcp_port
 from quadteam.team.run import RunOptions, agent_process, team_processes
 from quadteam.team.supervision import Supervisor

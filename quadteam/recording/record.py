@@ -23,10 +23,11 @@ from protocol.errors import FieldError
 from protocol.keys import RECORDER_ID
 from protocol.messages import EventKind, Message, WorldEvent
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
-from protocol.scenario import Scenario, effective_scenario_text, load_scenario
+from protocol.scenario import Scenario, load_scenario, scenario_toml
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
 from quadteam.recording.recorder import LogError, Recorder, read_records
 from quadteam.report.metrics import compute_metrics, write_json
+from scenarios import resolve
 
 log = logging.getLogger("record")
 
@@ -74,9 +75,8 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
     """Record until the run is over, write the report; the exit code (0, or 1 if the simulator vanished)."""
     out = options.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    if Path(source).is_file():  # the scenario as recorded, with the --seed and --duration it was given
-        text = effective_scenario_text(Path(source).read_text(), scenario)
-        (out / "scenario.toml").write_text(text)
+    # the scenario as recorded, with the --seed and --duration it was given
+    (out / "scenario.toml").write_text(scenario_toml(scenario, f"# {source}, as this run used it"))
     watch = RunWatch()
     on_stop_signal(watch.done.set)
     keys = session_options.keys
@@ -143,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     setup_logging(args.log_level, "record")
     try:
-        scenario = load_scenario(args.scenario).with_overrides(seed=args.seed, duration_s=args.duration)
+        written = load_scenario(resolve(args.scenario))
+        scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         options = RecordOptions(out_dir=args.out, observer_id=args.id)
         session_options = options_from_args(args)
     except FieldError as exc:

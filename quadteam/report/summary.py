@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from protocol.messages import EventKind
-from protocol.scenario import Scenario, effective_scenario_text, load_scenario
+from protocol.scenario import Scenario, load_scenario, scenario_toml
 from quadteam.recording.runlog import RunLog, read_run_log
 from quadteam.report.metrics import RunMetrics, TrackingSeries, compute_metrics, write_json
 from quadteam.report.phases import Phase, run_phases
@@ -59,14 +59,13 @@ class Report:
         }
 
 
-def save_scenario_text(out_dir: Path, source: Path, scenario: Scenario | None = None) -> None:
-    """Keep the scenario a run used in the run folder, so the report can be redone later: the TOML text of
-    ``source``, with the overrides of ``scenario`` (``--seed``, ``--duration``) written in, so that it says
-    what ran."""
-    text = source.read_text()
-    if scenario is not None:
-        text = effective_scenario_text(text, scenario)
-    (out_dir / SCENARIO_NAME).write_text(text)
+def save_scenario(out_dir: Path, scenario: Scenario, source: str) -> Path:
+    """Write the scenario a run uses to the run folder's ``scenario.toml`` and return its path: the team's
+    processes start on it and the report can be redone from it. ``scenario`` is the one that runs (the
+    ``--seed`` and ``--duration`` applied), ``source`` the file or name it came from (said in a comment)."""
+    path = out_dir / SCENARIO_NAME
+    path.write_text(scenario_toml(scenario, f"# {source}, as this run used it"))
+    return path
 
 
 def run_paths(log_or_dir: Path) -> tuple[Path, Path]:

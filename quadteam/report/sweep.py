@@ -1,6 +1,6 @@
 """``quadteam sweep``: run the random scenarios of seeds S to S+N-1 and report how many the team got right.
 
-Each seed's scenario comes from :mod:`scenarios.generator` (``DIR/scenarios/seed-<N>.toml``) and runs with
+Each seed's scenario comes from :mod:`quadteam.team.generator` (``DIR/scenarios/seed-<N>.toml``) and runs with
 :func:`quadteam.team.run.run_scenario` into ``DIR/seed-<N>/`` (a full run report), one after the other. Then:
 
 - ``DIR/sweep.json``: ``success_rate``, ``median_final_position_error_m`` and ``scenarios``, one entry per
@@ -30,11 +30,12 @@ from pathlib import Path
 from typing import Any
 
 from protocol.errors import FieldError
-from protocol.scenario import GRAVITY_MPS2, Scenario
+from protocol.scenario import Scenario
 from quadteam.recording.runlog import RunLog, read_run_log
+from quadteam.team.feasibility import GRAVITY_MPS2
+from quadteam.team.generator import random_scenario
 from quadteam.team.run import DEFAULT_KIND, RunFailed, RunOptions, run_scenario
 from robot_agent.kinds import kind_figures
-from scenarios.generator import random_scenario
 
 
 @dataclass(frozen=True, slots=True)

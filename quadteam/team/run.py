@@ -22,17 +22,17 @@ from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID, RECORDER_ID, VIEWER_ID, Keys
 from protocol.messages import Message, ObjectState
 from protocol.robot_kind import Kind
-from protocol.scenario import RobotSpec, Scenario, check_team_fits, push_direction_warnings
+from protocol.scenario import RobotSpec, Scenario
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Recorder
 from quadteam.report.metrics import RunMetrics
 from quadteam.report.runs import point_latest
-from quadteam.report.summary import save_scenario_text, write_report
+from quadteam.report.summary import save_scenario, write_report
+from quadteam.team.feasibility import check_team_fits, push_direction_warnings
 from quadteam.team.launcher import ProcessSpec, Team, free_tcp_port
 from quadteam.team.supervision import Supervisor
 from robot_agent.kinds import KIND_NAMES, kind_figures
-from scenarios import builtin_path
 from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 
 log = logging.getLogger("quadteam")
@@ -100,10 +100,11 @@ def team_processes(
     scenario: Scenario, source: str, options: RunOptions, endpoint: str, video: Path | None = None
 ) -> list[ProcessSpec]:
     """The processes of ``scenario``'s team: the simulator listening on ``endpoint`` (rendering ``video``
-    when given), agents connecting."""
+    when given), agents connecting. ``source``: the scenario file the simulator, coordinator and view read,
+    which says ``scenario`` (its seed and duration too)."""
     common = f"--namespace={options.namespace} --log-level={options.log_level}".split()
-    sim = [source, f"--listen={endpoint}", f"--seed={scenario.seed}", f"--duration={scenario.duration_s}",
-           f"--deadline={options.deadline_s}", f"--expect={RECORDER_ID}", *common]  # fmt: skip
+    sim = [source, f"--listen={endpoint}", f"--deadline={options.deadline_s}", f"--expect={RECORDER_ID}",
+           *common]  # fmt: skip
     if options.realtime:
         sim.append("--realtime")
     else:
@@ -199,14 +200,14 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     options = replace(options, robots=team_kind(scenario, options.robots).value)
     figures = kind_figures(options.robots)
     check_team_fits(scenario, figures.width_m, figures.length_m)
-    for warning in push_direction_warnings(scenario):
+    for warning in push_direction_warnings(scenario, figures.width_m):
         log.warning("%s", warning)
     out = options.out_dir or default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
     if options.out_dir is None:
         point_latest(out)
-    src = Path(source)
-    save_scenario_text(out, src if src.is_file() else builtin_path(source), scenario)
+    # the children start on the scenario that runs, not on its source with the overrides again
+    source = str(save_scenario(out, scenario, source))
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     team = Team(out / "logs")
     video = out / "video.mp4" if options.video else None

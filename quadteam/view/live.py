@@ -40,6 +40,7 @@ from protocol.scenario import Scenario, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
 from quadteam.view.scene import JSON_TOPICS, PROTOBUF_TOPICS, STATIC_TOPIC, SceneFrame, TeamScene
 from robot_agent.kinds import mjcf_by_kind
+from scenarios import resolve
 
 log = logging.getLogger("view")
 
@@ -239,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     setup_logging(args.log_level, "view")
     try:
-        scenario = load_scenario(args.scenario)
+        scenario = load_scenario(resolve(args.scenario))
         options = ViewOptions(host=args.host, port=args.port, rate_hz=args.rate, observer_id=args.id)
         session_options = options_from_args(args)
     except FieldError as exc:

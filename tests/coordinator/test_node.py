@@ -19,6 +19,7 @@ from protocol.messages import Allocation, PlanTick, StepDone, WorldEvent
 from protocol.scenario import load_task
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from quadteam.team.launcher import free_tcp_port
+from scenarios import builtin_path
 
 from helpers.messages_examples import EXAMPLES
 
@@ -95,7 +96,7 @@ def _start_coordinator(
 ) -> tuple[CoordinatorNode, threading.Thread]:
     options = SessionOptions(connect=sim.options.listen, namespace=NAMESPACE)
     config = CoordinatorConfig(wait_timeout_s=20, report_timeout_s=report_timeout_s)
-    node = CoordinatorNode(load_task("push_line"), PlannerConfig(), options, config)
+    node = CoordinatorNode(load_task(builtin_path("push_line")), PlannerConfig(), options, config)
     thread = threading.Thread(target=node.run, daemon=True)
     thread.start()
     assert sim.coordinator_alive.wait(20), "the coordinator never declared its token"

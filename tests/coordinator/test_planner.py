@@ -13,6 +13,7 @@ from coordinator.allocation import Allocator
 from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.scenario import TrajectorySpec, load_scenario
 from protocol.trajectory import Trajectory
+from scenarios import builtin_path
 
 from helpers.closed_loop import ClosedLoopRun, run_closed_loop
 from helpers.messages_examples import EXAMPLES
@@ -102,7 +103,7 @@ def test_heuristic_moves_the_contact_point_against_the_yaw_error() -> None:
 
 @pytest.fixture(scope="module")
 def qp_turn() -> ClosedLoopRun:
-    return run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="qp"))
+    return run_closed_loop(load_scenario(builtin_path("qp_vs_heuristic")), PlannerConfig(allocator="qp"))
 
 
 @pytest.mark.slow
@@ -113,7 +114,8 @@ def test_qp_allocation_keeps_contact_along_a_turning_line(qp_turn: ClosedLoopRun
 
 @pytest.mark.slow
 def test_heuristic_runs_off_the_face_loses_contact_and_tracks_worse(qp_turn: ClosedLoopRun) -> None:
-    heuristic = run_closed_loop(load_scenario("qp_vs_heuristic"), PlannerConfig(allocator="heuristic"))
+    scenario = load_scenario(builtin_path("qp_vs_heuristic"))
+    heuristic = run_closed_loop(scenario, PlannerConfig(allocator="heuristic"))
     assert heuristic.contact_losses() >= 1
     assert heuristic.position_rmse() > 2 * qp_turn.position_rmse()
 

@@ -23,6 +23,7 @@ from protocol.scenario import (
     load_scenario,
     parse_scenario,
 )
+from scenarios import builtin_path
 
 Document = dict[str, Any]
 Mutation = Callable[[Document], None]
@@ -309,7 +310,7 @@ def test_error_notes_the_source() -> None:
 
 @pytest.mark.parametrize("name", scenarios.builtin_names())
 def test_builtin_scenario_loads_by_name(name: str) -> None:
-    assert load_scenario(name).name == name
+    assert load_scenario(scenarios.resolve(name)).name == name
 
 
 def test_builtin_names_include_the_demos() -> None:
@@ -317,25 +318,25 @@ def test_builtin_names_include_the_demos() -> None:
 
 
 def test_loading_by_path_equals_loading_by_name() -> None:
-    assert load_scenario(scenarios.builtin_path("push_line")) == load_scenario("push_line")
+    assert load_scenario(scenarios.resolve("push_line")) == load_scenario(builtin_path("push_line"))
 
 
 def test_heavy_join_starts_with_two_robots_and_a_third_joins_later() -> None:
     for name in ("heavy_join", "heavy_join_pusher"):
-        scenario = load_scenario(name)
+        scenario = load_scenario(builtin_path(name))
         assert scenario.object.mass_kg == 18.0
         first, second, third = (r.join_at_s for r in scenario.robots)
         assert first == second == 0.0 < third
 
 
 def test_three_pushers_has_grippy_ground_past_x_0_6() -> None:
-    scenario = load_scenario("three_pushers")
+    scenario = load_scenario(builtin_path("three_pushers"))
     assert (scenario.friction_at(0.5, 0.0), scenario.friction_at(0.7, 0.0)) == (0.3, 0.8)
 
 
 def test_unknown_builtin_name_lists_the_valid_names() -> None:
     with pytest.raises(ScenarioError) as caught:
-        load_scenario("no_such_scenario")
+        load_scenario(builtin_path("no_such_scenario"))
     assert caught.value.field == "scenario"
     assert "no_such_scenario" in caught.value.problem
     assert all(name in caught.value.problem for name in scenarios.builtin_names())
@@ -459,92 +460,6 @@ def test_scenario_constructor_checks_robots_against_the_object() -> None:
     assert caught.value.field == "robot[1].offset"
 
 
-# ---------------------------------------------------------------------------------------------------------
-# Feasibility: the team's width and the push directions the path needs.
-
-
-def _with_robots(scenario, offsets, face_name="-x"):
-    from dataclasses import replace
-
-    from protocol.scenario import RobotSpec
-
-    robots = tuple(
-        RobotSpec(f"r{i + 1}", face_name, o, (-1.3, o * 3, 0.0), 0.0) for i, o in enumerate(offsets)
-    )
-    return replace(scenario, robots=robots)
-
-
-def test_a1s_too_wide_for_their_face_name_the_robots_and_the_face() -> None:
-    from protocol.scenario import check_team_fits
-
-    scenario = _with_robots(load_scenario("push_line"), (-0.25, 0.0, 0.25))
-    check_team_fits(scenario, 0.18)  # pushers fit
-    with pytest.raises(ScenarioError, match=r"robots r1 and r2 on face -x are 0\.25 m apart.*0\.30 m"):
-        check_team_fits(scenario, 0.30)
-
-
-def test_too_many_robots_for_a_face_name_them_all() -> None:
-    from protocol.scenario import check_team_fits
-
-    scenario = _with_robots(load_scenario("push_line"), (-0.29, -0.1, 0.1, 0.29))
-    with pytest.raises(ScenarioError, match="robots r1, r2, r3 and r4 on face -x do not fit"):
-        check_team_fits(scenario, 0.30)
-
-
-def test_a_start_inside_the_object_is_an_error() -> None:
-    from dataclasses import replace
-
-    from protocol.scenario import check_team_fits
-
-    scenario = load_scenario("push_line")
-    inside = replace(scenario.robots[0], start=(0.0, 0.0, 0.0))
-    with pytest.raises(ScenarioError, match=r"robot r1 starts 0\.00 m from the object.s footprint"):
-        check_team_fits(replace(scenario, robots=(inside, scenario.robots[1])), 0.18)
-
-
-def test_default_demo_asks_only_for_pushes_its_team_can_give() -> None:
-    from protocol.scenario import push_direction_warnings
-
-    assert push_direction_warnings(load_scenario("push_line")) == []
-
-
-def test_straight_path_turned_by_back_robots_warns_of_the_sideways_push() -> None:
-    from dataclasses import replace
-
-    from protocol.scenario import TrajectorySpec, push_direction_warnings
-
-    scenario = load_scenario("push_line")
-    old = TrajectorySpec(kind="line", times_s=(1.0, 21.0), points=((0, 0, 0), (1.5, 0, 0.2)))
-    (warning,) = push_direction_warnings(replace(scenario, trajectory=old))
-    assert "a push toward -y in the object's frame" in warning
-    assert "toward +x: r1 and r2" in warning
-    assert "closest wrench it can" in warning
-
-
-def test_the_effective_text_says_the_overridden_duration_and_seed_and_keeps_the_rest() -> None:
-    from protocol.scenario import effective_scenario_text, parse_scenario
-
-    text = scenarios.builtin_path("push_line").read_text()
-    ran = load_scenario("push_line").with_overrides(duration_s=3.0, seed=7)
-    effective = effective_scenario_text(text, ran)
-    assert parse_scenario(tomllib.loads(effective)) == ran  # 3 s of a 21 s path
-    assert "duration = 3.0  # overridden for this run (the file says 22.0)" in effective
-    changed = [line for line in effective.splitlines() if line not in text.splitlines()]
-    assert len(changed) == 2  # the two overridden lines, every comment and table kept
-    assert effective_scenario_text(text, load_scenario("push_line")) == text
-
-
-def test_the_effective_text_refuses_a_scenario_that_is_not_its_file_with_overrides() -> None:
-    from protocol.scenario import effective_scenario_text
-
-    other = dataclasses.replace(load_scenario("push_line"), name="another")
-    with pytest.raises(ValueError, match="differs from its file beyond duration and seed"):
-        effective_scenario_text(scenarios.builtin_path("push_line").read_text(), other)
-
-
-PUSHER_WIDTH_M, PUSHER_LENGTH_M = 0.18, 0.54
-
-
 def test_a_trajectory_ending_after_the_duration_is_an_error_naming_its_last_time() -> None:
     doc = heavy_join()
     doc["duration"] = 20.0  # the path's last waypoint is at 25 s
@@ -555,58 +470,6 @@ def test_a_trajectory_ending_after_the_duration_is_an_error_naming_its_last_time
         ScenarioError, match=r"trajectory\.times\[1\]: the trajectory ends at 25 s, after the "
     ):
         check_trajectory_ends_in_time(scenario)
-
-
-def test_a_robot_inside_the_object_at_its_initial_pose_is_an_error_even_where_the_path_starts_elsewhere() -> (
-    None
-):
-    from protocol.scenario import check_team_fits
-
-    scenario = load_scenario("push_line")  # its path starts at the origin
-    r1 = scenario.robots[0]
-    moved = replace(scenario, object=replace(scenario.object, initial_pose=(r1.start[0], r1.start[1], 0.0)))
-    with pytest.raises(ScenarioError, match=r"robot\[0\]\.start: robot r1 starts 0\.00 m from the object"):
-        check_team_fits(moved, PUSHER_WIDTH_M)
-
-
-def test_a_robot_whose_body_reaches_into_the_object_is_an_error_with_its_kinds_length() -> None:
-    from protocol.scenario import check_team_fits
-
-    scenario = load_scenario("push_line")
-    face_x = scenario.object.footprint_about_p()[0]
-    close = replace(scenario.robots[0], start=(face_x - 0.2, -0.35, 0.0))  # 0.2 m: clear of a 0.18 m disc
-    team = replace(scenario, robots=(close, scenario.robots[1]))
-    check_team_fits(team, PUSHER_WIDTH_M)  # as a disc of its width it is clear
-    with pytest.raises(
-        ScenarioError, match=r"robot\[0\]\.start: robot r1 \(0\.54 x 0\.18 m\).*overlaps the obj"
-    ):
-        check_team_fits(team, PUSHER_WIDTH_M, PUSHER_LENGTH_M)
-
-
-def test_two_robots_whose_bodies_overlap_at_their_starts_are_an_error_naming_the_second() -> None:
-    from protocol.scenario import check_team_fits
-
-    scenario = load_scenario("push_line")
-    r1, r2 = scenario.robots
-    across = replace(r2, start=(r1.start[0], r1.start[1] + 0.2, math.pi / 2))  # 0.2 m apart, turned across
-    team = replace(scenario, robots=(r1, across))
-    check_team_fits(team, PUSHER_WIDTH_M)
-    with pytest.raises(
-        ScenarioError, match=r"robot\[1\]\.start: robots r1 and r2 \(0\.54 x 0\.18 m each\) overlap"
-    ):
-        check_team_fits(team, PUSHER_WIDTH_M, PUSHER_LENGTH_M)
-
-
-def test_every_built_in_scenario_passes_the_checks_for_the_kinds_it_is_run_with() -> None:
-    from protocol.robot_kind import Kind
-    from protocol.scenario import check_team_fits
-    from robot_agent.kinds import kind_figures
-
-    for path in sorted(Path(scenarios.__file__).parent.rglob("*.toml")):
-        scenario = load_scenario(path)
-        kinds = [Kind.PUSHER] if path.stem == "three_pushers" else list(Kind)  # three abreast: pushers only
-        for kind in kinds:
-            check_team_fits(scenario, kind_figures(kind).width_m, kind_figures(kind).length_m)
 
 
 def test_quadteam_run_refuses_a_file_whose_trajectory_ends_after_its_duration_before_starting_anything(
@@ -650,3 +513,27 @@ def test_a_run_takes_the_kind_its_scenario_names_unless_a_flag_names_one() -> No
     assert team_kind(pushers, None) is Kind.PUSHER
     assert team_kind(pushers, "a1") is Kind.A1
     assert team_kind(replace(pushers, robot_kind=None), None) is Kind.A1
+
+
+@pytest.mark.parametrize("name", scenarios.builtin_names())
+def test_the_writer_gives_text_the_reader_reads_back_as_the_same_scenario(name: str) -> None:
+    from protocol.scenario import scenario_toml
+
+    scenario = load_scenario(builtin_path(name))
+    assert parse_scenario(tomllib.loads(scenario_toml(scenario))) == scenario
+
+
+def test_the_writer_keeps_an_inertia_that_is_not_a_solid_boxs() -> None:
+    from protocol.scenario import scenario_toml
+
+    scenario = parse_scenario(heavy_join())  # inertia given: its COM is off centre
+    text = scenario_toml(scenario, "# a header")
+    assert text.startswith("# a header\n") and "inertia = " in text
+    assert parse_scenario(tomllib.loads(text)) == scenario
+
+
+def test_a_built_in_name_is_resolved_by_the_catalogue_not_by_the_reader() -> None:
+    assert scenarios.resolve("push_line") == builtin_path("push_line")
+    assert scenarios.resolve("mine.toml") == Path("mine.toml")
+    with pytest.raises(ScenarioError, match=r"^push_line: cannot read scenario file"):
+        load_scenario("push_line")

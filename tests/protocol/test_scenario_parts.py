@@ -8,6 +8,7 @@ import pytest
 
 from protocol.errors import ScenarioError
 from protocol.scenario import load_roster, load_scenario, load_task
+from scenarios import builtin_path
 
 BROKEN_TRUTH = """
 name = "blind"
@@ -42,7 +43,7 @@ def test_the_task_and_the_roster_never_read_the_object_or_the_terrain(tmp_path: 
 
 @pytest.mark.parametrize("name", ["adaptive_drop", "heavy_join", "push_line"])
 def test_the_roster_of_a_builtin_scenario_is_its_robots(name: str) -> None:
-    assert load_roster(name).robots == load_scenario(name).robots
+    assert load_roster(builtin_path(name)).robots == load_scenario(builtin_path(name)).robots
 
 
 def test_a_roster_with_a_repeated_robot_id_is_refused(tmp_path: Path) -> None:

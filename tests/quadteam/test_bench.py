@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 
-from protocol.scenario import check_team_fits
 from protocol.tick_trace import Phase
 from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, CpuPerTick, bench_scenario
@@ -19,6 +18,7 @@ from quadteam.bench.stats import Percentiles
 from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
 from quadteam.bench.targets import format_targets
 from quadteam.bench.tick_trace import TickPhases
+from quadteam.team.feasibility import check_team_fits
 from robot_agent.kinds import kind_figures
 from simulator.lockstep import Lockstep
 

@@ -13,6 +13,7 @@ from protocol.scenario import load_scenario
 from quadteam.recording.runlog import RunLog
 from quadteam.report.findings import EXPERIMENTS, check_terrain_transition
 from quadteam.report.phases import Phase, force_limited_fraction
+from scenarios import builtin_path
 
 from helpers.messages_examples import EXAMPLES
 
@@ -52,7 +53,7 @@ def test_force_limited_fraction_of_a_phase_without_coordinator_ticks_is_nan() ->
 def test_heavy_join_runs_its_pusher_variant_with_pushers_and_itself_with_a1s() -> None:
     heavy = next(e for e in EXPERIMENTS if e.scenario == "heavy_join")
     assert (heavy.scenario_for("a1"), heavy.scenario_for("pusher")) == ("heavy_join", "heavy_join_pusher")
-    a1, pusher = load_scenario("heavy_join"), load_scenario("heavy_join_pusher")
+    a1, pusher = load_scenario(builtin_path("heavy_join")), load_scenario(builtin_path("heavy_join_pusher"))
     # the same box and team; only the ground (and so the force the box needs) differs
     assert pusher.object == a1.object
     assert [r.face for r in pusher.robots] == [r.face for r in a1.robots]

@@ -17,6 +17,7 @@ from quadteam.report.metrics import TrackingSeries
 from quadteam.report.phases import join_phases, terrain_phases
 from quadteam.report.summary import PLOTS, write_report
 from quadteam.team.run import Progress, RunOptions, run_scenario
+from scenarios import builtin_path
 
 from helpers.worlds import ticks, write_log, write_scenario
 
@@ -51,7 +52,8 @@ def test_join_phases_split_at_the_join_and_compare_5_s_windows() -> None:
 
 
 def test_terrain_phases_follow_the_patch_under_the_object_centre() -> None:
-    scenario = load_scenario("terrain_transition")  # grass past x = 1.2; p is 0.4 m behind the centre
+    # grass past x = 1.2; p is 0.4 m behind the centre
+    scenario = load_scenario(builtin_path("terrain_transition"))
     series = _series(0.0, 0.0, 0.0)
     phases = terrain_phases(scenario, series, RunLog())
     assert [p.name for p in phases] == ["object mu 0.3", "object mu 0.8"]
@@ -130,7 +132,7 @@ def test_metrics_json_is_strict_json_with_null_for_what_a_run_could_not_measure(
 
 
 def test_the_progress_line_says_what_it_waits_for_and_prints_the_end_once(capsys) -> None:
-    progress = Progress(load_scenario("push_line"), enabled=True)
+    progress = Progress(load_scenario(builtin_path("push_line")), enabled=True)
     progress.show()
     assert "waiting for the simulator to start" in capsys.readouterr().err
     state = ObjectState(step=500, sim_time_s=1.0, pose=(0.1, 0.0, 0.0), velocity=(0.0, 0.0, 0.0))

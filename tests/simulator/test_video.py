@@ -18,7 +18,8 @@ from pathlib import Path
 from protocol.scenario import load_scenario
 from simulator.simulation import Simulation
 from simulator.video import open_video
-sim = Simulation(load_scenario("qp_vs_heuristic"))
+from scenarios import builtin_path
+sim = Simulation(load_scenario(builtin_path("qp_vs_heuristic")))
 video = open_video(sim, Path(sys.argv[1]))
 if video is None:
     sys.exit(3)

@@ -8,7 +8,7 @@ import pytest
 
 from protocol.scenario import load_scenario
 from protocol.trajectory import Trajectory
-from scenarios.generator import DISTRIBUTION, MAX_ROBOTS, MIN_ROBOTS, check_generated, random_scenario
+from quadteam.team.generator import DISTRIBUTION, MAX_ROBOTS, MIN_ROBOTS, check_generated, random_scenario
 
 SEEDS = {"pusher": range(1, 41), "a1": range(1, 11)}  # the sweeps' seeds; each draw costs ~0.5 s
 
