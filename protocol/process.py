@@ -11,6 +11,7 @@ import logging
 import math
 import re
 import signal
+from argparse import SUPPRESS
 from collections.abc import Callable
 from types import FrameType
 from typing import Any, NoReturn
@@ -52,13 +53,26 @@ def interrupt_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless it says it already or has none (a flag, or None)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        silent = action.default is None or isinstance(action.default, bool) or action.default == SUPPRESS
+        if not action.option_strings or silent or "default" in text:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line naming the option, and that takes a value such as
-    ``-1.3,0,0`` (a comma list starting with a negative number) as a value, not as an unknown option."""
+    """An argument parser whose errors are one line naming the option, whose help gives every default
+    (``HelpFormatter``), and that takes a value such as ``-1.3,0,0`` (a comma list starting with a negative
+    number) as a value, not as an unknown option."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         if kwargs.get("description"):  # module docstrings serve as help: drop their reStructuredText markup
             kwargs["description"] = plain_text(kwargs["description"])
+        kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
         # argparse takes an argument starting with "-" for an option unless it looks like a negative number,
         # and its own test knows only single numbers: widen it to comma lists (``--start -1.3,0,0``)

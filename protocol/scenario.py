@@ -297,9 +297,10 @@ class TrajectorySpec:
     first >= 0, s; one per waypoint, or (t0, t1) for arc and figure8. ``yaw``: "given" or "tangent" (yaw
     follows the direction of travel). ``points``: waypoints (x, y, yaw), m and rad (yaw ignored when
     tangent). ``center``: (x, y), m. ``radius_m`` > 0; ``start_angle_rad``: angle of the start point seen
-    from the centre; ``sweep_rad``: nonzero, signed (positive = counter-clockwise). ``amplitude``: (ax, ay),
-    m, > 0, the half extents of the figure eight; ``laps`` >= 1. ``yaw0_rad``: the constant yaw of an arc or
-    figure eight with yaw "given". Fields a kind does not use keep their defaults.
+    from the centre; ``sweep_rad``: nonzero, signed (positive = counter-clockwise), at most one turn
+    (2 pi). ``amplitude``: (ax, ay), m, > 0, the half extents of the figure eight; ``laps`` >= 1.
+    ``yaw0_rad``: the constant yaw of an arc or figure eight with yaw "given". Fields a kind does not use
+    keep their defaults.
     """
 
     kind: str
@@ -365,6 +366,9 @@ class TrajectorySpec:
             sweep = _real("sweep", self.sweep_rad)
             if sweep == 0.0:
                 raise ScenarioError("sweep", "must be nonzero")
+            if abs(sweep) > 2 * math.pi:
+                problem = f"must be at most one turn (|sweep| <= 2 pi), got {sweep:g}: radians, not degrees"
+                raise ScenarioError("sweep", problem)
             _set(self, "sweep_rad", sweep)
         else:
             amplitude = _vector("amplitude", self.amplitude, 2)
@@ -493,10 +497,22 @@ class Scenario:
         return next((patch.friction for patch in reversed(self.terrain) if patch.contains(x, y)), None)
 
     def with_overrides(self, seed: int | None = None, duration_s: float | None = None) -> Scenario:
-        """A copy with the given seed and/or duration (s) replaced, validated like the original."""
-        changes = {
-            name: value for name, value in (("seed", seed), ("duration_s", duration_s)) if value is not None
-        }
+        """A copy with the given seed and/or duration (s) replaced, validated like the original.
+
+        A duration shorter than the scenario's timeline cuts it (:func:`cut_notes` says what went): events
+        after it are dropped, robots that would join at or after it are dropped, and a ``leave_at`` at or
+        after it is dropped (the robot stays to the end).
+        """
+        changes: dict[str, Any] = {} if seed is None else {"seed": seed}
+        if duration_s is not None:
+            end = _bounded("duration", duration_s, 0, MAX_DURATION_S)
+            robots = tuple(
+                r if r.leave_at_s is None or r.leave_at_s < end else replace(r, leave_at_s=None)
+                for r in self.robots
+                if r.join_at_s < end
+            )
+            events = tuple(e for e in self.events if e.at_s <= end)
+            changes |= {"duration_s": end, "robots": robots, "events": events}
         return replace(self, **changes)
 
 
@@ -667,6 +683,21 @@ def check_trajectory_ends_in_time(scenario: Scenario) -> None:
             f"the trajectory ends at {times[-1]:g} s, after the scenario's duration "
             f"({scenario.duration_s:g} s)",
         )
+
+
+def cut_notes(written: Scenario, ran: Scenario) -> list[str]:
+    """What of ``written`` the shorter duration of ``ran`` (:meth:`Scenario.with_overrides`) left out, one
+    line each; empty when nothing was cut."""
+    notes = []
+    kept = {r.id: r for r in ran.robots}
+    for robot in written.robots:
+        if robot.id not in kept:
+            notes.append(f"robot {robot.id} joins at {robot.join_at_s:g} s: not run")
+        elif robot.leave_at_s is not None and kept[robot.id].leave_at_s is None:
+            notes.append(f"robot {robot.id} leaves at {robot.leave_at_s:g} s: stays to the end")
+    for event in written.events[len(ran.events) :]:
+        notes.append(f"load of {event.mass_kg:g} kg dropped at {event.at_s:g} s: not dropped")
+    return notes
 
 
 def load_scenario(path: str | Path) -> Scenario:

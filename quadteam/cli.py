@@ -13,11 +13,11 @@ from pathlib import Path
 
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, interrupt_on_sigterm, number, setup_logging
-from protocol.scenario import check_trajectory_ends_in_time, load_scenario
+from protocol.scenario import check_trajectory_ends_in_time, cut_notes, load_scenario
 from quadteam.recording.export import SCENE_RATE_HZ, export_log
 from quadteam.report.compare import Variation, run_comparison
 from quadteam.report.runs import list_runs
-from quadteam.report.summary import ReportError, write_report
+from quadteam.report.summary import ReportError, end_of_run, write_report
 from quadteam.team.run import ALLOCATORS, CONTROLLERS, DEFAULT_KIND, RunFailed, RunOptions, run_scenario
 from robot_agent.kinds import KIND_NAMES
 from scenarios import builtin_description, builtin_names, builtin_path, resolve
@@ -33,12 +33,14 @@ PROCESS_COMMANDS = {
     "view": "quadteam.view.live",
 }
 
+DURATION_CUTS = "; a shorter one cuts the run (events, joins and leaves after it are dropped)"
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="quadteam", description=__doc__)
     parser.add_argument("--version", action="version", version=f"quadteam {version('quadteam')}")
     sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a scenario with its whole team and write a report")
+    run = _command(sub, "run", "run a scenario with its whole team and write a report")
     run.add_argument(
         "scenario", help="a scenario file, or the name of a built-in scenario (see `quadteam scenarios`)"
     )
@@ -48,7 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--duration",
         type=number(float, 0, above=True),
-        help="override the scenario's duration, s of simulated time",
+        help="override the scenario's duration, s of simulated time" + DURATION_CUTS,
     )
     run.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lockstep")
     add_lockstep_arg(run)
@@ -61,11 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=2.0,
         help="lockstep deadline per tick, wall-clock s",
     )
-    run.add_argument(
-        "--controller", choices=CONTROLLERS, default="adaptive", help="level 1 (default: adaptive)"
-    )
-    run.add_argument("--allocator", choices=ALLOCATORS, default="qp", help="level 2 (default: qp)")
+    _add_law_args(run)
     run.add_argument("--no-progress", action="store_true", help="do not show the progress line")
+    run.add_argument("--json", action="store_true", help="end by printing every metric as JSON")
     run.add_argument(
         "--video", action="store_true", help="render DIR/video.mp4 (needs EGL and 'quadteam[video]')"
     )
@@ -82,21 +82,19 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_parser(
             name, help=f"start one {module} process (flags: quadteam {name} --help)", add_help=False
         )
-    runs = sub.add_parser("runs", help="list the runs in runs/, newest first, with their headline figures")
+    runs = _command(sub, "runs", "list the runs in runs/, newest first, with their headline figures")
     runs.add_argument("--dir", type=Path, default=Path("runs"), help="the folder of runs (default: runs)")
-    listing = sub.add_parser("scenarios", help="list the built-in scenarios, or draw a random one")
+    listing = _command(sub, "scenarios", "list the built-in scenarios, or draw a random one")
     scenario_sub = listing.add_subparsers(dest="scenarios_command")
-    random = scenario_sub.add_parser(
-        "random", help="write a feasible random scenario (distribution: quadteam/team/generator.py)"
+    random = _command(
+        scenario_sub, "random", "write a feasible random scenario (distribution: quadteam/team/generator.py)"
     )
     random.add_argument(
         "--seed", type=number(int, 0), required=True, help="the seed: the same seed gives the same file"
     )
     _add_robot_arg(random, DEFAULT_KIND, "robot kind it is drawn for")
     random.add_argument("--out", type=Path, help="the file to write (default: standard output)")
-    sweep = sub.add_parser(
-        "sweep", help="run random scenarios one after the other and report the success rate"
-    )
+    sweep = _command(sub, "sweep", "run random scenarios one after the other and report the success rate")
     sweep.add_argument(
         "--random", type=number(int, 1), required=True, metavar="N", help="how many random scenarios"
     )
@@ -104,16 +102,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=number(int, 0), default=1, help="the first seed (default: 1): seeds S to S+N-1"
     )
     _add_robot_arg(sweep, DEFAULT_KIND, "robot kind the scenarios are drawn for (a pusher team runs faster)")
-    sweep.add_argument("--controller", default="adaptive", help="level 1: adaptive or pd (default: adaptive)")
-    sweep.add_argument("--allocator", default="qp", help="level 2: qp or heuristic (default: qp)")
+    _add_law_args(sweep)
     sweep.add_argument(
-        "--duration", type=number(float, 0, above=True), help="override every scenario's duration, s"
+        "--duration",
+        type=number(float, 0, above=True),
+        help="override every scenario's duration, s" + DURATION_CUTS,
     )
     sweep.add_argument("--out", type=Path, help="output folder (default: runs/sweep-<robots>-<timestamp>/)")
-    sweep.add_argument("--run-progress", action="store_true", help="also show each run's progress line")
+    sweep.add_argument(
+        "--no-progress", action="store_true", help="do not show each run's progress line (the sweep's stays)"
+    )
     add_lockstep_arg(sweep)
     add_logging_args(sweep)
-    compare = sub.add_parser("compare", help="run variants of a scenario and report them side by side")
+    compare = _command(sub, "compare", "run variants of a scenario and report them side by side")
     compare.add_argument("scenario", help="a scenario file, or the name of a built-in scenario")
     compare.add_argument(
         "--vary",
@@ -128,23 +129,26 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--seed", type=number(int, 0), help="override the scenario's seed")
     compare.add_argument(
-        "--duration", type=number(float, 0, above=True), help="override the scenario's duration, s"
+        "--duration",
+        type=number(float, 0, above=True),
+        help="override the scenario's duration, s" + DURATION_CUTS,
     )
     compare.add_argument("--no-progress", action="store_true", help="do not show the progress line")
     add_lockstep_arg(compare)
     add_logging_args(compare)
-    export = sub.add_parser("export", help="rewrite a run's log as a file Foxglove opens: scene, plots, JSON")
+    export = _command(sub, "export", "rewrite a run's log as a file Foxglove opens: scene, plots, JSON")
     export.add_argument("log", type=Path, help="a run's run.mcap")
     export.add_argument("out", type=Path, help="the MCAP file to write")
     export.add_argument(
         "--scenario",
         help="the run's scenario, for the 3D scene (default: scenario.toml beside the log, if there is one)",
     )
-    report = sub.add_parser("report", help="regenerate a run's report (metrics.json, summary.md, plots)")
+    report = _command(sub, "report", "regenerate a run's report (metrics.json, summary.md, plots)")
     report.add_argument("run", type=Path, help="a run folder (from `quadteam run`) or its run.mcap")
-    bench = sub.add_parser(
+    bench = _command(
+        sub,
         "bench",
-        help="every speed figure (MPC, allocation, physics, messaging, teams) into bench.json and bench.md",
+        "every speed figure (MPC, allocation, physics, messaging, teams) into bench.json and bench.md",
     )
     bench.add_argument(
         "--quick", action="store_true", help="short cases: checks that the benchmark works (as CI does)"
@@ -162,11 +166,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command(sub: argparse._SubParsersAction, name: str, text: str) -> argparse.ArgumentParser:
+    """A subcommand whose one-line ``text`` is its entry in ``quadteam --help`` and its own description."""
+    return sub.add_parser(name, help=text, description=f"{text[0].upper()}{text[1:]}.")
+
+
+def _add_law_args(parser: argparse.ArgumentParser) -> None:
+    """The two laws a run uses, with the same choices and defaults wherever a run is started."""
+    parser.add_argument(
+        "--controller", choices=CONTROLLERS, default="adaptive", help="level 1: the object's wrench"
+    )
+    parser.add_argument("--allocator", choices=ALLOCATORS, default="qp", help="level 2: its share per robot")
+
+
 def _add_robot_arg(parser: argparse.ArgumentParser, default: str | None, what: str) -> None:
     """The one ``--robot`` flag; ``default`` None means the scenario's own ``robot_kind``."""
     said = f"the scenario's robot_kind, else {DEFAULT_KIND}" if default is None else default
     parser.add_argument(
-        "--robot", "--robots", dest="robots", choices=KIND_NAMES, default=default,
+        "--robot",
+        "--robots",
+        dest="robots",
+        choices=KIND_NAMES,
+        default=default,
         help=f"{what} (default: {said})",
     )
 
@@ -208,7 +229,7 @@ def _sweep(args: argparse.Namespace) -> int:
             allocator=args.allocator,
             lockstep=args.lockstep,
             log_level=args.log_level,
-            progress=args.run_progress,
+            progress=not args.no_progress,
         )
         if args.duration is not None and not args.duration > 0:
             raise FieldError("--duration", f"must be > 0, got {args.duration}")
@@ -231,6 +252,7 @@ def _run(args: argparse.Namespace) -> int:
         written = load_scenario(resolve(args.scenario))
         check_trajectory_ends_in_time(written)  # the file as written: --duration may cut a run short
         scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
+        cuts = cut_notes(written, scenario)
         options = RunOptions(
             robots=args.robots,
             out_dir=args.out,
@@ -248,6 +270,8 @@ def _run(args: argparse.Namespace) -> int:
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
         return 2
+    for note in cuts:
+        log.warning("--duration %g s cuts the run: %s", scenario.duration_s, note)
     # SIGTERM is handled like Ctrl-C so the team is stopped in both cases
     interrupt_on_sigterm()
     try:
@@ -261,9 +285,7 @@ def _run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         log.error("interrupted: the team was stopped")
         return 130
-    summary = {k: v for k, v in metrics.to_json().items() if k not in ("robots", "events")}
-    print(json.dumps(summary, indent=2))
-    print(f"report: {out}/metrics.json, log: {out}/run.mcap", file=sys.stderr)
+    print(json.dumps(metrics.to_json(), indent=2) if args.json else end_of_run(metrics, out, cuts))
     return 0
 
 
@@ -354,12 +376,14 @@ def _export(log: Path, out: Path, scenario_source: str | None) -> int:
         print(f"quadteam export: the 3D scene needs foxglove-sdk (pip install 'quadteam[view]'): {exc}",
               file=sys.stderr)  # fmt: skip
         return 2
-    print(f"{out}: {summary.messages} messages on {summary.channels} JSON channels"
+    total = summary.messages + summary.scene_messages
+    print(f"{out}: {total} messages: {summary.messages} on {summary.channels} JSON channels"
           f" ({summary.undecodable} undecodable records left out)")  # fmt: skip
     if scenario is None:
         print("no scenario (no scenario.toml beside the log, no --scenario): no 3D scene written")
     else:
-        print(f"3D scene: {summary.scene_frames} frames at {SCENE_RATE_HZ:g} Hz of simulated time")
+        print(f"3D scene: {summary.scene_messages} messages in {summary.scene_frames} frames at"
+              f" {SCENE_RATE_HZ:g} Hz of simulated time")  # fmt: skip
     return 0
 
 

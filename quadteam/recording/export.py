@@ -36,12 +36,14 @@ SCENE_RATE_HZ = 30.0
 
 @dataclass(frozen=True, slots=True)
 class ExportSummary:
-    """What an export wrote: messages on JSON channels, those channels, records left out, scene frames."""
+    """What an export wrote: messages on JSON channels, those channels, records left out, scene frames and
+    the scene's messages (``messages + scene_messages`` is the file's message count)."""
 
     messages: int
     channels: int
     undecodable: int
     scene_frames: int = 0
+    scene_messages: int = 0
 
 
 class _SceneWriter:
@@ -56,16 +58,21 @@ class _SceneWriter:
         self._static_topic = STATIC_TOPIC
         self.scene = TeamScene(scenario, mjcf_by_kind())
         self._channels: dict[str, int] = {}
+        schemas: dict[str, int] = {}  # one schema record per message type, however many topics carry it
         for topic, kind in PROTOBUF_TOPICS:
             schema = kind.get_schema()
-            schema_id = writer.register_schema(name=schema.name, encoding=schema.encoding, data=schema.data)
-            self._channels[topic] = writer.register_channel(topic, "protobuf", schema_id)
+            if schema.name not in schemas:
+                schemas[schema.name] = writer.register_schema(
+                    name=schema.name, encoding=schema.encoding, data=schema.data
+                )
+            self._channels[topic] = writer.register_channel(topic, "protobuf", schemas[schema.name])
         for topic, json_schema_ in JSON_TOPICS:
             schema_id = writer.register_schema(
                 name=json_schema_["title"], encoding="jsonschema", data=json.dumps(json_schema_).encode()
             )
             self._channels[topic] = writer.register_channel(topic, "json", schema_id)
         self.frames = 0
+        self.messages = 0
         self._next_frame_s = 0.0
         self._static_written = False
 
@@ -90,6 +97,7 @@ class _SceneWriter:
 
     def _add(self, topic: str, data: bytes, stamp_ns: int) -> None:
         self._writer.add_message(self._channels[topic], log_time=stamp_ns, data=data, publish_time=stamp_ns)
+        self.messages += 1
 
 
 def export_log(log: Path, out: Path, scenario: Scenario | None = None) -> ExportSummary:
@@ -136,4 +144,6 @@ def export_log(log: Path, out: Path, scenario: Scenario | None = None) -> Export
             if scene is not None:
                 scene.after(message)
         writer.finish()
-    return ExportSummary(messages, len(channels), undecodable, scene.frames if scene is not None else 0)
+    if scene is None:
+        return ExportSummary(messages, len(channels), undecodable)
+    return ExportSummary(messages, len(channels), undecodable, scene.frames, scene.messages)

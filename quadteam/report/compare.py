@@ -19,6 +19,7 @@ from protocol.errors import FieldError
 from protocol.scenario import Scenario
 from quadteam.report.metrics import write_json
 from quadteam.report.plots import plot_compare_errors, plot_compare_paths
+from quadteam.report.runs import COMPARISON
 from quadteam.report.summary import Report, metrics_rows, write_report
 from quadteam.team.run import RunOptions, run_scenario
 from simulator.lockstep import Lockstep
@@ -139,5 +140,5 @@ def write_comparison(scenario: Scenario, results: Sequence[tuple[Variant, Report
     lines += ["", "Each variant's own report: " + ", ".join(f"[{n}]({n}/summary.md)" for n in names), ""]
     lines += ["![errors.png](errors.png)", "![paths.png](paths.png)", ""]
     (out_dir / "summary.md").write_text("\n".join(lines))
-    write_json(out_dir / "comparison.json", {variant.name: report.to_json() for variant, report in results})
+    write_json(out_dir / COMPARISON, {variant.name: report.to_json() for variant, report in results})
     return out_dir / "summary.md"

@@ -1,9 +1,10 @@
 """``quadteam runs``: the runs in ``runs/``, newest first, with their headline figures.
 
 A run folder is one with a ``metrics.json`` (``quadteam run``, ``record``), a sweep folder one with a
-``sweep.json``; anything else is listed as having no report (a run still going, or one that failed before
-its report). ``runs/latest`` is a symbolic link to the newest run that ``quadteam run`` started with its
-default output folder (:func:`point_latest`).
+``sweep.json``, a comparison folder one with a ``comparison.json`` (``quadteam compare``); anything else is
+listed as having no report (a run still going, or one that failed before its report). ``runs/latest`` is a
+symbolic link to the newest run that ``quadteam run`` started with its default output folder
+(:func:`point_latest`).
 """
 
 from __future__ import annotations
@@ -30,9 +31,13 @@ def _figure(value: object, digits: int = 3) -> str:
     return f"{value:.{digits}f}" if isinstance(value, int | float) and math.isfinite(value) else "n/a"
 
 
+COMPARISON = "comparison.json"
+"""what ``quadteam compare`` writes last"""
+
+
 def describe(folder: Path) -> str:
-    """One line for a run or sweep folder; what is wrong when its report cannot be read."""
-    metrics, sweep = folder / "metrics.json", folder / "sweep.json"
+    """One line for a run, sweep or comparison folder; what is wrong when its report cannot be read."""
+    metrics, sweep, comparison = folder / "metrics.json", folder / "sweep.json", folder / COMPARISON
     try:
         if metrics.is_file():
             m = json.loads(metrics.read_text())
@@ -47,6 +52,9 @@ def describe(folder: Path) -> str:
             s = json.loads(sweep.read_text())
             rate = _figure(100 * s["success_rate"], 0)
             return f"sweep of {len(s.get('scenarios', []))}: success rate {rate} %"
+        if comparison.is_file():
+            variants = json.loads(comparison.read_text())
+            return f"comparison of {len(variants)} variants: {', '.join(variants)}"
     except (json.JSONDecodeError, KeyError, TypeError) as exc:
         return f"unreadable report ({type(exc).__name__}: {exc})"
     return "no report (still running, or stopped before its report)"
@@ -60,7 +68,8 @@ def list_runs(root: Path) -> list[RunEntry]:
     for folder in root.iterdir():
         if folder.name == LATEST or not folder.is_dir():
             continue
-        stamped = next((f for f in (folder / "metrics.json", folder / "sweep.json") if f.is_file()), folder)
+        reports = (folder / "metrics.json", folder / "sweep.json", folder / COMPARISON)
+        stamped = next((f for f in reports if f.is_file()), folder)
         entries.append(RunEntry(folder, stamped.stat().st_mtime, describe(folder)))
     return sorted(entries, key=lambda e: e.modified_s, reverse=True)
 

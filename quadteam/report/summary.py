@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -137,6 +138,22 @@ def write_report(
     return report
 
 
+def end_of_run(metrics: RunMetrics, out_dir: Path, cuts: Sequence[str] = ()) -> str:
+    """The few lines ``quadteam run`` ends with: the headline figures, what ``--duration`` cut
+    (``protocol.scenario.cut_notes``), and where the report is."""
+    m = metrics
+    lines = [
+        f"{m.scenario}: {len(m.robots)} robots, {_f(m.sim_time_s, 1)} s simulated in "
+        f"{_f(m.wall_time_s, 1)} s (real-time factor {_f(m.real_time_factor, 2)})",
+        f"position error: final {_f(m.final_position_error_m)} m, RMSE {_f(m.position_rmse_m)} m, "
+        f"max {_f(m.max_position_error_m)} m; yaw RMSE {_f(m.yaw_rmse_rad)} rad",
+        f"{m.contact_losses} contact losses, {m.falls} falls, {m.missed_deadlines} missed deadlines",
+    ]
+    lines += [f"cut by --duration: {note}" for note in cuts]
+    lines.append(f"report: {out_dir / 'summary.md'} (every figure: {out_dir / 'metrics.json'}, or --json)")
+    return "\n".join(lines)
+
+
 def _f(value: float | None, digits: int = 3) -> str:
     """A number for a table; n/a for none or NaN."""
     return "n/a" if value is None or math.isnan(value) else f"{value:.{digits}f}"
@@ -173,7 +190,12 @@ def phases_table(phases: tuple[Phase, ...]) -> list[str]:
         "| yaw RMSE (rad) | robots at force limit |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    spans = set()
     for p in phases:
+        # the 5 s window of a join 5 s from the start (or the end) spans its whole side: one row for both
+        if (p.start_s, p.end_s) in spans:
+            continue
+        spans.add((p.start_s, p.end_s))
         lines.append(
             f"| {p.name} | {p.start_s:.1f} | {p.end_s:.1f} | {_f(p.position_rmse_m)} "
             f"| {_f(p.mean_position_error_m)} | {_f(p.max_position_error_m)} | {_f(p.yaw_rmse_rad)} "

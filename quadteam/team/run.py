@@ -152,6 +152,9 @@ class Progress:
         self._wall0: float | None = None
         self._last = 0.0
         self._printed: tuple[ObjectState, float] | None = None
+        self._has_printed = False
+        self._width = 0
+        """the length of the line on the terminal: a shorter one is padded to cover its tail"""
         self._newest: ObjectState | None = None
 
     def on_message(self, _key: str, message: Message) -> None:
@@ -183,11 +186,15 @@ class Progress:
                 f"position error {self.error_m:6.3f} m"
             )
         shown = (self._newest, round(self.error_m, 3)) if self._newest is not None else None
-        if final and not self.tty and shown is not None and shown == self._printed:
-            return  # the same state is already out (only the RTF would differ): do not print it twice
-        self._printed = shown
-        end = "\n" if final or not self.tty else ""
-        sys.stderr.write(("\r" if self.tty else "") + line + end)
+        if not self.tty and self._has_printed and shown == self._printed and (final or shown is None):
+            return  # the same state (or the same wait) is already out: do not print it twice
+        self._printed, self._has_printed = shown, True
+        if self.tty:
+            padded = line.ljust(self._width)
+            self._width = 0 if final else len(line)
+            sys.stderr.write("\r" + padded + ("\n" if final else ""))
+        else:
+            sys.stderr.write(line + "\n")
         sys.stderr.flush()
 
 

@@ -196,6 +196,11 @@ INVALID = {
     "negative first time": (setting("trajectory", "times", [-1.0, 25.0]), "trajectory.times", "must be >= 0"),
     "zero radius": (setting("trajectory", {**ARC, "radius": 0.0}), "trajectory.radius", "must be > 0"),
     "zero sweep": (setting("trajectory", {**ARC, "sweep": 0.0}), "trajectory.sweep", "must be nonzero"),
+    "sweep in degrees": (
+        setting("trajectory", {**ARC, "sweep": 30.0}),
+        "trajectory.sweep",
+        "must be at most one turn (|sweep| <= 2 pi), got 30: radians, not degrees",
+    ),
     "zero amplitude": (
         setting("trajectory", {**FIGURE8, "amplitude": [1.0, 0.0]}),
         "trajectory.amplitude[1]",
@@ -441,9 +446,10 @@ def test_with_overrides_keeps_what_is_not_given() -> None:
 
 
 def test_with_overrides_validates() -> None:
-    with pytest.raises(ScenarioError) as caught:
-        parse_scenario(heavy_join()).with_overrides(duration_s=4.0)  # the load drop is at 5 s
-    assert caught.value.field == "event[0].at"
+    with pytest.raises(ScenarioError, match=r"^duration: must be in \(0, 3600\], got -1"):
+        parse_scenario(heavy_join()).with_overrides(duration_s=-1.0)
+    with pytest.raises(ScenarioError, match=r"^seed: must be >= 0"):
+        parse_scenario(heavy_join()).with_overrides(seed=-1)
 
 
 def test_constructor_rejects_a_bad_value_naming_the_key() -> None:
@@ -537,3 +543,27 @@ def test_a_built_in_name_is_resolved_by_the_catalogue_not_by_the_reader() -> Non
     assert scenarios.resolve("mine.toml") == Path("mine.toml")
     with pytest.raises(ScenarioError, match=r"^push_line: cannot read scenario file"):
         load_scenario("push_line")
+
+
+def _with_late_robot(document: Document) -> Document:
+    document["robot"].append(
+        {"id": "r2", "face": "-x", "offset": -0.2, "start": [-2.0, -1.0, 0.0], "join_at": 12.0}
+    )
+    return document
+
+
+def test_a_shorter_duration_cuts_the_events_joins_and_leaves_after_it() -> None:
+    from protocol.scenario import cut_notes
+
+    written = parse_scenario(_with_late_robot(heavy_join()))  # a load at 5 s, r1 leaves at 20, r2 joins at 12
+    cut = written.with_overrides(duration_s=4.0)
+    assert cut.duration_s == 4.0 and cut.events == ()
+    assert [r.id for r in cut.robots] == ["r1"] and cut.robots[0].leave_at_s is None
+    assert cut_notes(written, cut) == [
+        "robot r1 leaves at 20 s: stays to the end",
+        "robot r2 joins at 12 s: not run",
+        "load of 2 kg dropped at 5 s: not dropped",
+    ]
+    kept = written.with_overrides(duration_s=25.0)
+    assert kept.robots == written.robots and kept.events == written.events
+    assert cut_notes(written, kept) == []

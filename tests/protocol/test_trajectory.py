@@ -178,11 +178,11 @@ def test_arc_sweeps_from_its_start_angle_by_its_sweep() -> None:
     assert math.atan2(y1 - 2.0, x1 - 1.0) == pytest.approx(0.3 - 2.5)
 
 
-def test_tangent_yaw_of_an_arc_turns_by_the_sweep_even_past_a_full_turn() -> None:
-    spec = TrajectorySpec(kind="arc", yaw="tangent", **(ARC | {"sweep_rad": 3 * math.pi}))
+def test_tangent_yaw_of_an_arc_turns_by_the_sweep_even_a_full_turn() -> None:
+    spec = TrajectorySpec(kind="arc", yaw="tangent", **(ARC | {"sweep_rad": -2 * math.pi}))
     trajectory = Trajectory.from_spec(spec)
     turned = trajectory.sample(spec.times_s[1]).q[2] - trajectory.sample(spec.times_s[0]).q[2]
-    assert turned == pytest.approx(3 * math.pi)
+    assert turned == pytest.approx(-2 * math.pi)
 
 
 def test_given_yaw_of_an_arc_is_the_constant_yaw0() -> None:

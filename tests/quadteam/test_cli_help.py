@@ -46,3 +46,43 @@ def test_the_robot_kind_is_one_flag_with_the_same_choices_everywhere() -> None:
         (robot,) = (a for a in parser._actions if "--robot" in a.option_strings)
         assert robot.default == default, parser.prog
         assert list(robot.choices) == ["pusher", "a1"], parser.prog
+
+
+def _subcommands() -> dict[str, argparse.ArgumentParser]:
+    from quadteam.cli import PROCESS_COMMANDS, build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices
+    random = next(a for a in sub["scenarios"]._actions if isinstance(a, argparse._SubParsersAction))
+    own = {name: parser for name, parser in sub.items() if name not in PROCESS_COMMANDS}
+    return {**own, "scenarios random": random.choices["random"]}
+
+
+def test_every_subcommand_describes_itself_in_its_own_help() -> None:
+    for name, parser in _subcommands().items():
+        assert parser.description, name
+
+
+def test_every_option_with_a_default_says_it_in_its_help() -> None:
+    from coordinator.__main__ import build_parser as coordinator_parser
+
+    processes = {"agent": agent_parser(), "sim": sim_parser(), "coordinator": coordinator_parser()}
+    parsers = {**_subcommands(), **processes}
+    for name, parser in parsers.items():
+        formatter = parser._get_formatter()
+        for action in parser._actions:
+            if action.option_strings and action.default not in (None, False, True, argparse.SUPPRESS):
+                assert "default" in formatter._expand_help(action), f"{name} {action.option_strings[0]}"
+
+
+def test_an_option_of_several_subcommands_has_the_same_choices_and_default_in_each() -> None:
+    seen: dict[str, tuple[object, object, str]] = {}
+    for name, parser in _subcommands().items():
+        for action in parser._actions:
+            flag = action.option_strings[0] if action.option_strings else None
+            if flag in ("--controller", "--allocator", "--lockstep", "--log-level", "--no-progress"):
+                choices = tuple(action.choices) if action.choices else None
+                first = seen.setdefault(flag, (choices, action.default, name))
+                assert first[:2] == (choices, action.default), f"{flag}: {name} differs from {first[2]}"
+    assert {"--controller", "--allocator", "--no-progress"} <= set(seen)
+    sweep = {a.option_strings[0] for a in _subcommands()["sweep"]._actions if a.option_strings}
+    assert "--no-progress" in sweep and "--run-progress" not in sweep

@@ -52,7 +52,7 @@ def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     assert all(r["joined_at"] == 0.0 for r in metrics["robots"])
     assert metrics["sim_time_s"] == pytest.approx(1.0, abs=0.003)
     assert (out / "run.mcap").stat().st_size > 10_000
-    assert (out / "scenario.toml").read_text() == scenario.read_text()
+    assert load_scenario(out / "scenario.toml") == load_scenario(scenario)
 
 
 def test_first_free_takes_scenario_order_and_skips_taken_ids(tmp_path: Path) -> None:

@@ -121,9 +121,23 @@ def test_quadteam_export_command_says_what_it_wrote(tmp_path: Path) -> None:
     command = [sys.executable, "-m", "quadteam", "export", str(log), str(tmp_path / "out.mcap")]
     result = subprocess.run(command, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
-    assert f"{len(EXAMPLES)} messages on {len(EXAMPLES)} JSON channels (1 undecodable records left out)" in (
-        result.stdout
-    )
+    n = len(EXAMPLES)
+    assert f"{n} messages: {n} on {n} JSON channels (1 undecodable records left out)" in result.stdout
     bad = subprocess.run([*command[:4], str(tmp_path / "missing.mcap"), str(tmp_path / "o.mcap")],
                          capture_output=True, text=True, timeout=60)  # fmt: skip
     assert bad.returncode == 2 and "missing.mcap: no such file" in bad.stderr
+
+
+def test_an_export_registers_each_schema_once_and_counts_every_message_it_wrote(tmp_path: Path) -> None:
+    log, out = tmp_path / "run.mcap", tmp_path / "foxglove.mcap"
+    states = [
+        ObjectState(step=i, sim_time_s=0.002 * i, pose=(0.001 * i, 0.0, 0.0), velocity=(0.5, 0.0, 0.0))
+        for i in range(100)
+    ]
+    write_log(log, [("qt/object/state", encode(s)) for s in states])
+    summary = export_log(log, out, scenario())
+    with out.open("rb") as stream:
+        file = make_reader(stream).get_summary()
+    names = [schema.name for schema in file.schemas.values()]
+    assert len(names) == len(set(names))  # SceneUpdate serves /scene and /scene/static
+    assert file.statistics.message_count == summary.messages + summary.scene_messages

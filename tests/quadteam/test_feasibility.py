@@ -15,7 +15,6 @@ from protocol.scenario import load_scenario
 PUSHER_WIDTH_M, PUSHER_LENGTH_M = 0.18, 0.54
 
 
-
 def _with_robots(scenario, offsets, face_name="-x"):
     from dataclasses import replace
 
@@ -125,5 +124,3 @@ def test_every_built_in_scenario_passes_the_checks_for_the_kinds_it_is_run_with(
         kinds = [Kind.PUSHER] if path.stem == "three_pushers" else list(Kind)  # three abreast: pushers only
         for kind in kinds:
             check_team_fits(scenario, kind_figures(kind).width_m, kind_figures(kind).length_m)
-
-

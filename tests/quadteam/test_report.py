@@ -142,3 +142,51 @@ def test_the_progress_line_says_what_it_waits_for_and_prints_the_end_once(capsys
     progress.show(final=True)
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == 1 and "1.00/22.0 s" in lines[0] and "nan" not in lines[0]
+
+
+def test_the_progress_line_does_not_say_waiting_twice_off_a_terminal(capsys) -> None:
+    progress = Progress(load_scenario(builtin_path("push_line")), enabled=True)
+    progress.show()
+    progress._last = 0.0
+    progress.show()
+    progress.show(final=True)
+    assert capsys.readouterr().err.count("waiting for the simulator") == 1
+
+
+def test_the_progress_line_on_a_terminal_covers_the_tail_of_a_longer_line(capsys) -> None:
+    progress = Progress(load_scenario(builtin_path("push_line")), enabled=True)
+    progress.tty = True
+    progress.show()  # the long "waiting" line
+    state = ObjectState(step=500, sim_time_s=1.0, pose=(0.1, 0.0, 0.0), velocity=(0.0, 0.0, 0.0))
+    progress.on_message("quadteam/object/state", state)
+    progress._last = 0.0
+    progress.show()
+    waiting, running = capsys.readouterr().err.split("\r")[1:]
+    assert "waiting" in waiting and "1.00/22.0 s" in running
+    assert len(running) >= len(waiting) and running.rstrip(" ") != running
+
+
+def test_the_phase_table_has_one_row_for_a_join_window_that_spans_its_whole_side() -> None:
+    from quadteam.report.summary import phases_table
+
+    series = _series(0.2, 0.05, 5.0)
+    run = RunLog(events=[WorldEvent(step=2500, sim_time_s=5.0, kind="robot_joined", subject="r3",
+                                    detail="pusher spawned")])  # fmt: skip
+    rows = phases_table(tuple(join_phases(series, run)))[2:]
+    spans = [row.split("|")[2:4] for row in rows]
+    assert len(spans) == len(set(map(tuple, spans))) == 3  # before = the 5 s before; after; the last 5 s
+    assert rows[0].startswith("| before r3 joins |")
+
+
+def test_a_run_ends_with_its_headline_figures_what_was_cut_and_where_the_report_is(tmp_path: Path) -> None:
+    from quadteam.report.metrics import RunMetrics
+    from quadteam.report.summary import end_of_run
+
+    metrics = RunMetrics("push_line", 0, 8.0, 16.0, 0.5, 0.0321, 0.01, 0.0456, 0.02, 0.09, 1, 0, 0, 0)
+    text = end_of_run(metrics, tmp_path, ["robot r3 joins at 12 s: not run"])
+    lines = text.splitlines()
+    assert len(lines) == 5
+    assert "final 0.046 m, RMSE 0.032 m, max 0.090 m" in lines[1]
+    assert "1 contact losses, 0 falls" in lines[2]
+    assert lines[3] == "cut by --duration: robot r3 joins at 12 s: not run"
+    assert lines[4].startswith(f"report: {tmp_path / 'summary.md'}")

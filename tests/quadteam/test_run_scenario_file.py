@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+
+import pytest
 
 from protocol.scenario import load_scenario
 from quadteam.report.summary import save_scenario
@@ -26,3 +29,21 @@ def test_the_children_read_the_run_folders_file_and_are_not_given_the_overrides_
     for name in ("simulator", "coordinator", "view"):
         assert specs[name].args[0] == path, name
         assert not any(arg.startswith(("--seed", "--duration")) for arg in specs[name].args), name
+
+
+@pytest.mark.system
+def test_three_pushers_runs_as_its_file_says_cut_by_duration_and_ends_with_a_short_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from quadteam.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "three_pushers", "--duration", "3", "--no-progress", "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("three_pushers: 3 robots, 3.0 s simulated")
+    assert "cut by --duration: load of 2 kg dropped at 5 s: not dropped" in lines
+    assert lines[-1].startswith(f"report: {out / 'summary.md'}") and len(lines) <= 6
+    ran = load_scenario(out / "scenario.toml")
+    assert ran.duration_s == 3.0 and ran.events == ()
+    robots = json.loads((out / "metrics.json").read_text())["robots"]
+    assert [r["kind"] for r in robots] == ["pusher"] * 3  # the kind the file names, no --robot given

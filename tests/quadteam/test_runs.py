@@ -43,3 +43,11 @@ def test_latest_points_at_the_newest_run_and_is_not_listed_itself(tmp_path: Path
     latest = tmp_path / "latest"
     assert latest.is_symlink() and os.readlink(latest) == "b" and latest.resolve() == second.resolve()
     assert [e.path.name for e in list_runs(tmp_path)] == ["b", "a"]
+
+
+def test_a_finished_comparison_is_listed_with_its_variants(tmp_path: Path) -> None:
+    folder = tmp_path / "push_line-compare"
+    (folder / "controller-pd").mkdir(parents=True)
+    (folder / "comparison.json").write_text(json.dumps({"controller-adaptive": {}, "controller-pd": {}}))
+    (entry,) = list_runs(tmp_path)
+    assert entry.summary == "comparison of 2 variants: controller-adaptive, controller-pd"
