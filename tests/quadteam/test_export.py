@@ -19,7 +19,7 @@ from protocol.json_schema import json_schema
 from protocol.keys import Keys
 from protocol.messages import MESSAGE_TYPES, ObjectState
 from protocol.session import SessionOptions, open_session
-from quadteam.recording.export import export_log
+from quadteam.recording.export import ExportSummary, export_log
 from quadteam.recording.recorder import Recorder, read_records
 from quadteam.team.launcher import free_tcp_port
 
@@ -87,14 +87,19 @@ def test_a_recorded_log_reads_back_whole_and_exports_to_json_channels(tmp_path: 
         assert message.log_time == expected_ns
 
 
-def test_an_export_with_its_scenario_has_foxglove_scene_channels_in_simulated_time(tmp_path: Path) -> None:
+def _export_moving_object(tmp_path: Path, steps: int) -> tuple[Path, ExportSummary]:
+    """Export a log of ``steps`` object states 2 ms apart (moving along x) with its scenario's scene."""
     log, out = tmp_path / "run.mcap", tmp_path / "foxglove.mcap"
     states = [
         ObjectState(step=i, sim_time_s=0.002 * i, pose=(0.001 * i, 0.0, 0.0), velocity=(0.5, 0.0, 0.0))
-        for i in range(500)
+        for i in range(steps)
     ]
     write_log(log, [("qt/object/state", encode(s)) for s in states])
-    summary = export_log(log, out, scenario())
+    return out, export_log(log, out, scenario())
+
+
+def test_an_export_with_its_scenario_has_foxglove_scene_channels_in_simulated_time(tmp_path: Path) -> None:
+    out, summary = _export_moving_object(tmp_path, 500)
     assert summary.scene_frames == 30  # 1 s of simulated time at 30 Hz
     with out.open("rb") as stream:
         messages = list(make_reader(stream).iter_messages(topics=["/scene"]))
@@ -129,13 +134,7 @@ def test_quadteam_export_command_says_what_it_wrote(tmp_path: Path) -> None:
 
 
 def test_an_export_registers_each_schema_once_and_counts_every_message_it_wrote(tmp_path: Path) -> None:
-    log, out = tmp_path / "run.mcap", tmp_path / "foxglove.mcap"
-    states = [
-        ObjectState(step=i, sim_time_s=0.002 * i, pose=(0.001 * i, 0.0, 0.0), velocity=(0.5, 0.0, 0.0))
-        for i in range(100)
-    ]
-    write_log(log, [("qt/object/state", encode(s)) for s in states])
-    summary = export_log(log, out, scenario())
+    out, summary = _export_moving_object(tmp_path, 100)
     with out.open("rb") as stream:
         file = make_reader(stream).get_summary()
     names = [schema.name for schema in file.schemas.values()]
