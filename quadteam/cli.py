@@ -275,7 +275,7 @@ def _run(args: argparse.Namespace) -> int:
     # SIGTERM is handled like Ctrl-C so the team is stopped in both cases
     interrupt_on_sigterm()
     try:
-        metrics, out = run_scenario(scenario, args.scenario, options)
+        metrics, out = run_scenario(scenario, args.scenario, options, cuts)
     except FieldError as exc:  # the team does not fit the scenario: nothing was started
         log.error("%s", exc)
         return 2

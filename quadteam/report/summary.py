@@ -60,12 +60,14 @@ class Report:
         }
 
 
-def save_scenario(out_dir: Path, scenario: Scenario, source: str) -> Path:
+def save_scenario(out_dir: Path, scenario: Scenario, source: str, cuts: Sequence[str] = ()) -> Path:
     """Write the scenario a run uses to the run folder's ``scenario.toml`` and return its path: the team's
     processes start on it and the report can be redone from it. ``scenario`` is the one that runs (the
-    ``--seed`` and ``--duration`` applied), ``source`` the file or name it came from (said in a comment)."""
+    ``--seed`` and ``--duration`` applied), ``source`` the file or name it came from and ``cuts`` what the
+    duration left out of it (``protocol.scenario.cut_notes``), both said in comments on top."""
     path = out_dir / SCENARIO_NAME
-    path.write_text(scenario_toml(scenario, f"# {source}, as this run used it"))
+    header = [f"# {source}, as this run used it", *(f"# cut by --duration: {note}" for note in cuts)]
+    path.write_text(scenario_toml(scenario, "\n".join(header)))
     return path
 
 

@@ -13,6 +13,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from datetime import datetime
 from pathlib import Path
@@ -198,8 +199,11 @@ class Progress:
         sys.stderr.flush()
 
 
-def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[RunMetrics, Path]:
+def run_scenario(
+    scenario: Scenario, source: str, options: RunOptions, cuts: Sequence[str] = ()
+) -> tuple[RunMetrics, Path]:
     """Run ``scenario`` (loaded from ``source``, a path or built-in name) with its team; raise RunFailed.
+    ``cuts``: what a shorter duration left out of the source (kept in the run folder's scenario.toml).
 
     ScenarioError (before any process starts) when the robots of its kind (``team_kind``) cannot fit on their
     faces.
@@ -214,7 +218,7 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     if options.out_dir is None:
         point_latest(out)
     # the children start on the scenario that runs, not on its source with the overrides again
-    source = str(save_scenario(out, scenario, source))
+    source = str(save_scenario(out, scenario, source, cuts))
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     team = Team(out / "logs")
     video = out / "video.mp4" if options.video else None

@@ -45,5 +45,8 @@ def test_three_pushers_runs_as_its_file_says_cut_by_duration_and_ends_with_a_sho
     assert lines[-1].startswith(f"report: {out / 'summary.md'}") and len(lines) <= 6
     ran = load_scenario(out / "scenario.toml")
     assert ran.duration_s == 3.0 and ran.events == ()
+    header = (out / "scenario.toml").read_text().splitlines()[:2]
+    assert header == ["# three_pushers, as this run used it",
+                      "# cut by --duration: load of 2 kg dropped at 5 s: not dropped"]  # fmt: skip
     robots = json.loads((out / "metrics.json").read_text())["robots"]
     assert [r["kind"] for r in robots] == ["pusher"] * 3  # the kind the file names, no --robot given
