@@ -1,5 +1,5 @@
-"""Built-in scenario files (``<name>.toml`` next to this module), loadable by name with
-``protocol.scenario.load_scenario("push_line")``.
+"""Built-in scenario files (``<name>.toml`` next to this module), named by their stems: every command that
+takes a scenario takes a file or a built-in name, which ``resolve`` turns into a path.
 """
 
 from __future__ import annotations
@@ -9,8 +9,6 @@ from pathlib import Path
 from protocol.errors import ScenarioError
 
 _DIRECTORY = Path(__file__).parent
-_PUSHER_SCENARIOS = frozenset({"heavy_join_pusher", "three_pushers"})
-"""built-ins written for the planar pusher (their forces and sizes are the pusher's); the rest for the A1"""
 
 
 def builtin_names() -> list[str]:
@@ -26,10 +24,14 @@ def builtin_path(name: str) -> Path:
     return _DIRECTORY / f"{name}.toml"
 
 
-def builtin_robot_kind(name: str) -> str:
-    """The robot kind (``--robots``) the built-in scenario ``name`` is written for: "a1" or "pusher"."""
-    builtin_path(name)
-    return "pusher" if name in _PUSHER_SCENARIOS else "a1"
+def resolve(path_or_name: str | Path) -> Path:
+    """A Path, or a string with a suffix or a directory part, is a file; any other string a built-in name."""
+    if isinstance(path_or_name, Path):
+        return path_or_name
+    candidate = Path(path_or_name)
+    if candidate.suffix or len(candidate.parts) > 1:
+        return candidate
+    return builtin_path(path_or_name)
 
 
 def builtin_description(name: str) -> str:

@@ -20,12 +20,13 @@ import sys
 from pathlib import Path
 
 from protocol.process import interrupt_on_sigterm
-from protocol.scenario import Scenario, load_scenario
+from protocol.scenario import Scenario, load_scenario, scenario_toml
 from quadteam.report.compare import Prepared, Variation, comparison_jobs, finish_comparison
 from quadteam.report.findings import EXPERIMENTS, Finding
 from quadteam.team.batch import RunOutcome, add_jobs_arg, run_batch
-from quadteam.team.run import ROBOT_KINDS, RunFailed, RunOptions
-from scenarios.generator import scenario_toml
+from quadteam.team.run import RunFailed, RunOptions
+from robot_agent.kinds import KIND_NAMES
+from scenarios import resolve
 from scenarios.variants import variant
 
 
@@ -33,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--robots", choices=ROBOT_KINDS, default="a1", help="robot kind (default: a1)")
+    parser.add_argument("--robots", choices=KIND_NAMES, default="a1", help="robot kind (default: a1)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="scenario variants (default: 0)")
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="output folder")
     names = [e.scenario for e in EXPERIMENTS]
@@ -60,7 +61,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     plan: list[tuple[str, list[tuple[Scenario, Path, list[Prepared]]]]] = []
     for experiment in (e for e in EXPERIMENTS if e.scenario in args.only):
         source = experiment.scenario_for(args.robots)
-        written = load_scenario(source)
+        written = load_scenario(resolve(source))
         out = args.out / experiment.scenario
         by_seed = []
         for k in args.seeds:

@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from protocol.messages import EventKind
-from protocol.scenario import Scenario, effective_scenario_text, load_scenario
+from protocol.scenario import Scenario, load_scenario, scenario_toml
 from quadteam.recording.runlog import RunLog, read_run_log
 from quadteam.report.metrics import RunMetrics, TrackingSeries, compute_metrics, write_json
 from quadteam.report.phases import Phase, run_phases
@@ -59,14 +60,15 @@ class Report:
         }
 
 
-def save_scenario_text(out_dir: Path, source: Path, scenario: Scenario | None = None) -> None:
-    """Keep the scenario a run used in the run folder, so the report can be redone later: the TOML text of
-    ``source``, with the overrides of ``scenario`` (``--seed``, ``--duration``) written in, so that it says
-    what ran."""
-    text = source.read_text()
-    if scenario is not None:
-        text = effective_scenario_text(text, scenario)
-    (out_dir / SCENARIO_NAME).write_text(text)
+def save_scenario(out_dir: Path, scenario: Scenario, source: str, cuts: Sequence[str] = ()) -> Path:
+    """Write the scenario a run uses to the run folder's ``scenario.toml`` and return its path: the team's
+    processes start on it and the report can be redone from it. ``scenario`` is the one that runs (the
+    ``--seed`` and ``--duration`` applied), ``source`` the file or name it came from and ``cuts`` what the
+    duration left out of it (``protocol.scenario.cut_notes``), both said in comments on top."""
+    path = out_dir / SCENARIO_NAME
+    header = [f"# {source}, as this run used it", *(f"# cut by --duration: {note}" for note in cuts)]
+    path.write_text(scenario_toml(scenario, "\n".join(header)))
+    return path
 
 
 def run_paths(log_or_dir: Path) -> tuple[Path, Path]:
@@ -138,6 +140,22 @@ def write_report(
     return report
 
 
+def end_of_run(metrics: RunMetrics, out_dir: Path, cuts: Sequence[str] = ()) -> str:
+    """The few lines ``quadteam run`` ends with: the headline figures, what ``--duration`` cut
+    (``protocol.scenario.cut_notes``), and where the report is."""
+    m = metrics
+    lines = [
+        f"{m.scenario}: {len(m.robots)} robots, {_f(m.sim_time_s, 1)} s simulated in "
+        f"{_f(m.wall_time_s, 1)} s (real-time factor {_f(m.real_time_factor, 2)})",
+        f"position error: final {_f(m.final_position_error_m)} m, RMSE {_f(m.position_rmse_m)} m, "
+        f"max {_f(m.max_position_error_m)} m; yaw RMSE {_f(m.yaw_rmse_rad)} rad",
+        f"{m.contact_losses} contact losses, {m.falls} falls, {m.missed_deadlines} missed deadlines",
+    ]
+    lines += [f"cut by --duration: {note}" for note in cuts]
+    lines.append(f"report: {out_dir / 'summary.md'} (every figure: {out_dir / 'metrics.json'}, or --json)")
+    return "\n".join(lines)
+
+
 def _f(value: float | None, digits: int = 3) -> str:
     """A number for a table; n/a for none or NaN."""
     return "n/a" if value is None or math.isnan(value) else f"{value:.{digits}f}"
@@ -174,7 +192,12 @@ def phases_table(phases: tuple[Phase, ...]) -> list[str]:
         "| yaw RMSE (rad) | robots at force limit |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    spans = set()
     for p in phases:
+        # the 5 s window of a join 5 s from the start (or the end) spans its whole side: one row for both
+        if (p.start_s, p.end_s) in spans:
+            continue
+        spans.add((p.start_s, p.end_s))
         lines.append(
             f"| {p.name} | {p.start_s:.1f} | {p.end_s:.1f} | {_f(p.position_rmse_m)} "
             f"| {_f(p.mean_position_error_m)} | {_f(p.max_position_error_m)} | {_f(p.yaw_rmse_rad)} "

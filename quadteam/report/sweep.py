@@ -1,14 +1,16 @@
 """``quadteam sweep``: run the random scenarios of seeds S to S+N-1 and report how many the team got right.
 
-Each seed's scenario comes from :mod:`scenarios.generator` (``DIR/scenarios/seed-<N>.toml``) and runs with
-:mod:`quadteam.team.batch` into ``DIR/seed-<N>/`` (a full run report), ``jobs`` runs at a time. Then:
+Each seed's scenario comes from :mod:`quadteam.team.generator` (``DIR/scenarios/seed-<N>.toml``) and runs
+as a ``quadteam run`` of its own (:mod:`quadteam.team.batch`) into ``DIR/seed-<N>/`` (a full run report),
+``jobs`` runs at a time. Then:
 
 - ``DIR/sweep.json``: ``success_rate``, ``median_final_position_error_m`` and ``scenarios``, one entry per
   seed (see :class:`SweepEntry`); strict JSON, a missing number is null;
 - ``DIR/sweep.md``: the same as a table.
 
-A scenario succeeds when its final position error is within ``SUCCESS_ERROR_M`` of its kind (0.10 m for
-pushers, 0.15 m for A1s) and no robot fell. The estimate errors are relative, at the end of the run:
+A scenario succeeds when its final position error is within its kind's ``tracking_tolerance_m``
+(``robot_agent/kinds.py``: 0.10 m for pushers, 0.15 m for A1s) and no robot fell. The estimate errors are
+relative, at the end of the run:
 (m_hat - m) / m with m the object's mass plus the loads dropped by then, and (Psi_hat[0] - mu m g) / (mu m g)
 with mu the friction of the patch under the object's centre of mass (the terrain's friction governs every
 contact on it: see simulator/world.py). The sweep reads the ground truth from the scenario: it is the judge,
@@ -29,15 +31,13 @@ from pathlib import Path
 from typing import Any
 
 from protocol.errors import FieldError
-from protocol.scenario import GRAVITY_MPS2, Scenario
+from protocol.scenario import Scenario
 from quadteam.recording.runlog import RunLog, read_run_log
 from quadteam.team.batch import RunJob, RunOutcome, run_batch
-from quadteam.team.kinds import Kind, kind_spec
-from quadteam.team.run import RunOptions
-from scenarios.generator import random_scenario
-
-SUCCESS_ERROR_M: dict[Kind, float] = {Kind.PUSHER: 0.10, Kind.A1: 0.15}
-"""the largest final position error of a successful run, m, by robot kind"""
+from quadteam.team.feasibility import GRAVITY_MPS2
+from quadteam.team.generator import random_scenario
+from quadteam.team.run import DEFAULT_KIND, RunOptions
+from robot_agent.kinds import kind_figures
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,7 +89,7 @@ class SweepResult:
         return {
             "robots": self.robots,
             "controller": self.controller,
-            "success_error_m": SUCCESS_ERROR_M[Kind(self.robots)],
+            "success_error_m": kind_figures(self.robots).tracking_tolerance_m,
             "success_rate": _strict(self.success_rate),
             "median_final_position_error_m": _strict(self.median_final_position_error_m),
             "scenarios": [e.to_json() for e in self.entries],
@@ -147,7 +147,7 @@ def evaluate(seed: int, scenario: Scenario, kind: str, run_dir: Path) -> SweepEn
         friction_estimate_error=friction_error,
         contact_losses=int(metrics["contact_losses"]),
         falls=falls,
-        success=final is not None and final <= SUCCESS_ERROR_M[Kind(kind)] and falls == 0,
+        success=final is not None and final <= kind_figures(kind).tracking_tolerance_m and falls == 0,
     )
 
 
@@ -186,17 +186,16 @@ def run_sweep(
     out_dir: Path,
     duration_s: float | None = None,
     jobs: int = 1,
-    run_progress: bool = False,
 ) -> SweepResult:
     """Run the random scenario of every seed (robots of ``options.robots``), ``jobs`` at a time, then write
     the sweep's files.
 
     ``duration_s``: overrides every scenario's duration (s of simulated time), e.g. for a short check.
-    ``run_progress``: with one run at a time, each run's progress line and log on stderr.
+    ``options.progress``: with one run at a time, each run's progress line and log on stderr.
     A run that fails is an unsuccessful entry with its ``error``; the sweep goes on.
     """
-    kind = options.robots
-    kind_spec(kind)
+    kind = options.robots or DEFAULT_KIND
+    kind_figures(kind)
     scenario_dir = out_dir / "scenarios"
     scenario_dir.mkdir(parents=True, exist_ok=True)
     # every scenario is drawn (and written) before the first one runs for minutes
@@ -206,7 +205,9 @@ def run_sweep(
         path = scenario_dir / f"seed-{seed}.toml"
         path.write_text(generated.text)
         drawn.append((seed, generated.scenario.with_overrides(duration_s=duration_s)))
-        run_options = dataclasses.replace(options, out_dir=out_dir / f"seed-{seed}", progress=False)
+        # the drawn scenario names its kind
+        run_dir = out_dir / f"seed-{seed}"
+        run_options = dataclasses.replace(options, out_dir=run_dir, robots=None, progress=False)
         batch.append(RunJob(str(path), run_options, duration_s=duration_s))
     progress = _Progress(len(drawn))
     progress.show(0)
@@ -215,7 +216,7 @@ def run_sweep(
         seed = drawn[batch.index(outcome.job)][0]
         progress.show(finished, f" (seed {seed} {'ran' if outcome.ok else 'failed: ' + str(outcome.error)})")
 
-    outcomes = run_batch(batch, jobs, done, show_progress=run_progress)
+    outcomes = run_batch(batch, jobs, done, show_progress=options.progress)
     entries = [
         evaluate(seed, scenario, kind, outcome.job.out_dir)
         if outcome.ok
@@ -247,7 +248,7 @@ def write_sweep(result: SweepResult) -> Path:
     out = result.out_dir
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
-    threshold = SUCCESS_ERROR_M[Kind(result.robots)]
+    threshold = kind_figures(result.robots).tracking_tolerance_m
     lines = [
         f"# Sweep: {len(result.entries)} random scenarios, robots `{result.robots}`, "
         f"controller `{result.controller}`",

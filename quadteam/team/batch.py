@@ -74,9 +74,11 @@ class RunJob:
         """The command line of this run (``progress``: with its progress line)."""
         o = self.options
         argv = [sys.executable, "-m", "quadteam", "run", self.source, f"--out={self.out_dir}",
-                f"--robot={o.robots}", f"--controller={o.controller}", f"--allocator={o.allocator}",
+                f"--controller={o.controller}", f"--allocator={o.allocator}",
                 f"--lockstep={o.lockstep.value}", f"--deadline={o.deadline_s!r}",
                 f"--namespace={o.namespace}", f"--log-level={o.log_level}"]  # fmt: skip
+        if o.robots is not None:  # None: the scenario's own kind
+            argv.append(f"--robot={o.robots}")
         if self.seed is not None:
             argv.append(f"--seed={self.seed}")
         if self.duration_s is not None:

@@ -13,7 +13,8 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from datetime import datetime
 from pathlib import Path
 
@@ -21,22 +22,24 @@ from coordinator.planner import ALLOCATORS, CONTROLLERS
 from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID, RECORDER_ID, VIEWER_ID, Keys
 from protocol.messages import Message, ObjectState
-from protocol.scenario import RobotSpec, Scenario, check_team_fits, push_direction_warnings
+from protocol.robot_kind import Kind
+from protocol.scenario import RobotSpec, Scenario
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Recorder
 from quadteam.report.metrics import RunMetrics
 from quadteam.report.runs import point_latest
-from quadteam.report.summary import save_scenario_text, write_report
-from quadteam.team.kinds import kind_spec
+from quadteam.report.summary import save_scenario, write_report
+from quadteam.team.feasibility import check_team_fits, push_direction_warnings
 from quadteam.team.launcher import ProcessSpec, Team, free_tcp_port
 from quadteam.team.supervision import Supervisor
-from scenarios import builtin_path
+from robot_agent.kinds import KIND_NAMES, kind_figures
 from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 
 log = logging.getLogger("quadteam")
 
-ROBOT_KINDS = ("pusher", "a1")
+DEFAULT_KIND = Kind.A1
+"""the robot kind of a run whose scenario names none and whose options name none"""
 
 
 class RunFailed(Exception):
@@ -47,7 +50,8 @@ class RunFailed(Exception):
 class RunOptions:
     """Options of one run (the flags of ``quadteam run``)."""
 
-    robots: str = "a1"
+    robots: str | None = None
+    """the robot kind of every agent; None: the scenario's ``robot_kind``, else ``DEFAULT_KIND``"""
     out_dir: Path | None = None
     realtime: bool = False
     lockstep: Lockstep = DEFAULT_LOCKSTEP
@@ -68,8 +72,8 @@ class RunOptions:
     """serve the live Foxglove view (``quadteam view``) on this port of 127.0.0.1 beside the team"""
 
     def __post_init__(self) -> None:
-        if self.robots not in ROBOT_KINDS:
-            raise FieldError("robots", f"must be one of {list(ROBOT_KINDS)}, got {self.robots!r}")
+        if self.robots is not None and self.robots not in KIND_NAMES:
+            raise FieldError("robots", f"must be one of {list(KIND_NAMES)}, got {self.robots!r}")
         if self.controller not in CONTROLLERS:
             raise FieldError("controller", f"must be one of {list(CONTROLLERS)}, got {self.controller!r}")
         if self.allocator not in ALLOCATORS:
@@ -82,6 +86,13 @@ class RunOptions:
         Keys(self.namespace)
 
 
+def team_kind(scenario: Scenario, robots: str | None) -> Kind:
+    """The kind of a run's robots: ``robots`` (a ``--robot`` flag) if given, else the scenario's own."""
+    if robots is not None:
+        return Kind(robots)
+    return scenario.robot_kind or DEFAULT_KIND
+
+
 def default_out_dir(scenario: Scenario) -> Path:
     return Path("runs") / f"{scenario.name}-{datetime.now():%Y%m%d-%H%M%S}"
 
@@ -90,10 +101,11 @@ def team_processes(
     scenario: Scenario, source: str, options: RunOptions, endpoint: str, video: Path | None = None
 ) -> list[ProcessSpec]:
     """The processes of ``scenario``'s team: the simulator listening on ``endpoint`` (rendering ``video``
-    when given), agents connecting."""
+    when given), agents connecting. ``source``: the scenario file the simulator, coordinator and view read,
+    which says ``scenario`` (its seed and duration too)."""
     common = f"--namespace={options.namespace} --log-level={options.log_level}".split()
-    sim = [source, f"--listen={endpoint}", f"--seed={scenario.seed}", f"--duration={scenario.duration_s}",
-           f"--deadline={options.deadline_s}", f"--expect={RECORDER_ID}", *common]  # fmt: skip
+    sim = [source, f"--listen={endpoint}", f"--deadline={options.deadline_s}", f"--expect={RECORDER_ID}",
+           *common]  # fmt: skip
     if options.realtime:
         sim.append("--realtime")
     else:
@@ -141,6 +153,9 @@ class Progress:
         self._wall0: float | None = None
         self._last = 0.0
         self._printed: tuple[ObjectState, float] | None = None
+        self._has_printed = False
+        self._width = 0
+        """the length of the line on the terminal: a shorter one is padded to cover its tail"""
         self._newest: ObjectState | None = None
 
     def on_message(self, _key: str, message: Message) -> None:
@@ -172,29 +187,38 @@ class Progress:
                 f"position error {self.error_m:6.3f} m"
             )
         shown = (self._newest, round(self.error_m, 3)) if self._newest is not None else None
-        if final and not self.tty and shown is not None and shown == self._printed:
-            return  # the same state is already out (only the RTF would differ): do not print it twice
-        self._printed = shown
-        end = "\n" if final or not self.tty else ""
-        sys.stderr.write(("\r" if self.tty else "") + line + end)
+        if not self.tty and self._has_printed and shown == self._printed and (final or shown is None):
+            return  # the same state (or the same wait) is already out: do not print it twice
+        self._printed, self._has_printed = shown, True
+        if self.tty:
+            padded = line.ljust(self._width)
+            self._width = 0 if final else len(line)
+            sys.stderr.write("\r" + padded + ("\n" if final else ""))
+        else:
+            sys.stderr.write(line + "\n")
         sys.stderr.flush()
 
 
-def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[RunMetrics, Path]:
+def run_scenario(
+    scenario: Scenario, source: str, options: RunOptions, cuts: Sequence[str] = ()
+) -> tuple[RunMetrics, Path]:
     """Run ``scenario`` (loaded from ``source``, a path or built-in name) with its team; raise RunFailed.
+    ``cuts``: what a shorter duration left out of the source (kept in the run folder's scenario.toml).
 
-    ScenarioError (before any process starts) when the robots of ``options.robots`` cannot fit on their faces.
+    ScenarioError (before any process starts) when the robots of its kind (``team_kind``) cannot fit on their
+    faces.
     """
-    spec = kind_spec(options.robots)
-    check_team_fits(scenario, spec.width_m, spec.length_m)
-    for warning in push_direction_warnings(scenario):
+    options = replace(options, robots=team_kind(scenario, options.robots).value)
+    figures = kind_figures(options.robots)
+    check_team_fits(scenario, figures.width_m, figures.length_m)
+    for warning in push_direction_warnings(scenario, figures.width_m):
         log.warning("%s", warning)
     out = options.out_dir or default_out_dir(scenario)
     out.mkdir(parents=True, exist_ok=True)
     if options.out_dir is None:
         point_latest(out)
-    src = Path(source)
-    save_scenario_text(out, src if src.is_file() else builtin_path(source), scenario)
+    # the children start on the scenario that runs, not on its source with the overrides again
+    source = str(save_scenario(out, scenario, source, cuts))
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     team = Team(out / "logs")
     video = out / "video.mp4" if options.video else None

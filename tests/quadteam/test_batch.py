@@ -38,6 +38,8 @@ def test_a_job_is_the_quadteam_run_its_options_say(tmp_path: Path) -> None:
     assert (args.deadline, args.namespace, args.log_level) == (3.5, "team_b", "warning")
     assert args.no_progress
     assert not build_parser().parse_args(RunJob("push_line", options).argv(progress=True)[3:]).no_progress
+    own_kind = RunJob("push_line", dataclasses.replace(options, robots=None)).argv()
+    assert build_parser().parse_args(own_kind[3:]).robots is None  # the scenario's own kind
 
 
 def test_a_job_that_a_plain_lockstep_run_cannot_be_is_refused(tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ from protocol.json_schema import json_schema
 from protocol.keys import Keys
 from protocol.messages import MESSAGE_TYPES, ObjectState
 from protocol.session import SessionOptions, open_session
-from quadteam.recording.export import export_log
+from quadteam.recording.export import ExportSummary, export_log
 from quadteam.recording.recorder import Recorder, read_records
 from quadteam.team.launcher import free_tcp_port
 
@@ -86,18 +86,25 @@ def test_a_recorded_log_reads_back_whole_and_exports_to_json_channels(tmp_path: 
         assert message.log_time == expected_ns
 
 
-def test_an_export_with_its_scenario_has_foxglove_scene_channels_in_simulated_time(tmp_path: Path) -> None:
-    messages_module = pytest.importorskip(
-        "foxglove.messages", reason="the scene channels need the 'view' extra (foxglove-sdk)"
-    )
-    scene_update = messages_module.SceneUpdate
+def _export_moving_object(tmp_path: Path, steps: int) -> tuple[Path, ExportSummary]:
+    """Export a log of ``steps`` object states 2 ms apart (moving along x) with its scenario's scene."""
     log, out = tmp_path / "run.mcap", tmp_path / "foxglove.mcap"
     states = [
         ObjectState(step=i, sim_time_s=0.002 * i, pose=(0.001 * i, 0.0, 0.0), velocity=(0.5, 0.0, 0.0))
-        for i in range(500)
+        for i in range(steps)
     ]
     write_log(log, [("qt/object/state", encode(s)) for s in states])
-    summary = export_log(log, out, scenario())
+    return out, export_log(log, out, scenario())
+
+
+def _scene_update() -> type:
+    """foxglove-sdk's SceneUpdate: the scene channels need the 'view' extra (the test skips without it)."""
+    return pytest.importorskip("foxglove.messages", reason="the scene needs the 'view' extra").SceneUpdate
+
+
+def test_an_export_with_its_scenario_has_foxglove_scene_channels_in_simulated_time(tmp_path: Path) -> None:
+    scene_update = _scene_update()
+    out, summary = _export_moving_object(tmp_path, 500)
     assert summary.scene_frames == 30  # 1 s of simulated time at 30 Hz
     with out.open("rb") as stream:
         messages = list(make_reader(stream).iter_messages(topics=["/scene"]))
@@ -124,9 +131,18 @@ def test_quadteam_export_command_says_what_it_wrote(tmp_path: Path) -> None:
     command = [sys.executable, "-m", "quadteam", "export", str(log), str(tmp_path / "out.mcap")]
     result = subprocess.run(command, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
-    assert f"{len(EXAMPLES)} messages on {len(EXAMPLES)} JSON channels (1 undecodable records left out)" in (
-        result.stdout
-    )
+    n = len(EXAMPLES)
+    assert f"{n} messages: {n} on {n} JSON channels (1 undecodable records left out)" in result.stdout
     bad = subprocess.run([*command[:4], str(tmp_path / "missing.mcap"), str(tmp_path / "o.mcap")],
                          capture_output=True, text=True, timeout=60)  # fmt: skip
     assert bad.returncode == 2 and "missing.mcap: no such file" in bad.stderr
+
+
+def test_an_export_registers_each_schema_once_and_counts_every_message_it_wrote(tmp_path: Path) -> None:
+    _scene_update()
+    out, summary = _export_moving_object(tmp_path, 100)
+    with out.open("rb") as stream:
+        file = make_reader(stream).get_summary()
+    names = [schema.name for schema in file.schemas.values()]
+    assert len(names) == len(set(names))  # SceneUpdate serves /scene and /scene/static
+    assert file.statistics.message_count == summary.messages + summary.scene_messages

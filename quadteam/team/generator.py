@@ -25,11 +25,12 @@ The distribution (:class:`Distribution` holds its ranges; every draw is uniform 
   point, facing it; a robot joining late starts 0.3 m farther, behind where the object is meant to be then.
 
 A draw is kept only if it is feasible, otherwise everything is drawn again from the same generator:
-- the robots fit on their faces and their starts are clear (:func:`protocol.scenario.check_team_fits`);
+- the robots fit on their faces and their starts are clear
+  (:func:`quadteam.team.feasibility.check_team_fits`);
 - the push limits sum to at least 1.5 mu_max (m + all loads) g + (m + all loads) a_max;
 - at every instant the robots present can give, within their push limits and at their nominal contact
   points, all but 5 % of the wrench the path needs with the friction scaled by 1.5
-  (:func:`protocol.scenario.push_shortfall`).
+  (:func:`quadteam.team.feasibility.push_shortfall`).
 So mass and friction are drawn as above but the kept scenarios lean to lighter objects on slippery ground
 for a kind that pushes less. The same seed and kind always give the same bytes.
 """
@@ -41,10 +42,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coordinator.slots import EDGE_MARGIN_M
 from protocol.errors import FieldError
 from protocol.geometry import face
+from protocol.robot_kind import Kind
 from protocol.scenario import (
-    GRAVITY_MPS2,
     LoadDrop,
     ObjectPart,
     ObjectSpec,
@@ -53,12 +55,13 @@ from protocol.scenario import (
     ScenarioError,
     TerrainPatch,
     TrajectorySpec,
-    check_team_fits,
-    push_shortfall,
+    scenario_toml,
     solid_box_inertia,
 )
 from protocol.trajectory import Trajectory
-from quadteam.team.kinds import KindSpec, kind_spec
+from quadteam.team.feasibility import GRAVITY_MPS2, check_team_fits, push_shortfall
+from robot_agent.behaviour import KindFigures
+from robot_agent.kinds import kind_figures
 
 FORCE_MARGIN = 1.5
 """the team must be able to push this many times the worst sliding force"""
@@ -70,8 +73,6 @@ SAMPLES = 21
 MIN_ROBOTS = 2
 MAX_ATTEMPTS = 500
 LATE_STANDOFF_M = 0.3
-EDGE_MARGIN_M = 0.1
-"""contact points at least this far from a face's ends (the coordinator's edge margin)"""
 GROUND_REGION = (-50.0, 50.0, -50.0, 50.0)
 
 
@@ -147,7 +148,7 @@ def random_scenario(seed: int, kind: str = "pusher", distribution: Distribution 
     """The feasible scenario of ``seed`` (int >= 0) for robots of ``kind``; ValueError for bad arguments."""
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise FieldError("seed", f"must be an integer >= 0, got {seed!r}")
-    spec = kind_spec(kind)
+    spec = kind_figures(kind)
     rng = np.random.default_rng(seed)
     for attempt in range(1, MAX_ATTEMPTS + 1):
         scenario = _draw(rng, seed, kind, spec, distribution)
@@ -157,7 +158,7 @@ def random_scenario(seed: int, kind: str = "pusher", distribution: Distribution 
 
 
 def _draw(
-    rng: np.random.Generator, seed: int, kind: str, spec: KindSpec, dist: Distribution
+    rng: np.random.Generator, seed: int, kind: str, spec: KindFigures, dist: Distribution
 ) -> Scenario | None:
     """One draw of everything; None when it is not feasible."""
     obj = _draw_object(rng, dist)
@@ -170,7 +171,7 @@ def _draw(
     if MAX_ROBOTS * spec.push_limit_n < FORCE_MARGIN * mu_max * mass * GRAVITY_MPS2:
         return None  # no team is strong enough: do not search for one
     name = f"random_{kind}_{seed}"
-    team = _size_team(obj, path, spec, lambda robots: _scenario(name, duration, seed, obj, terrain,
+    team = _size_team(obj, path, spec, lambda robots: _scenario(name, kind, duration, seed, obj, terrain,
                                                                  trajectory, robots, events))  # fmt: skip
     if team is None:
         return None
@@ -179,7 +180,7 @@ def _draw(
         late = _late_robot(obj, path, spec, team, join_at)
         if late is not None:
             team = (*team, late)
-    scenario = _scenario(name, duration, seed, obj, terrain, trajectory, team, events)
+    scenario = _scenario(name, kind, duration, seed, obj, terrain, trajectory, team, events)
     return scenario if scenario is not None and _feasible(scenario, spec) else None
 
 
@@ -293,7 +294,7 @@ def _draw_loads(
     return tuple(loads)
 
 
-def _face_offsets(obj: ObjectSpec, face_name: str, count: int, spec: KindSpec) -> list[float] | None:
+def _face_offsets(obj: ObjectSpec, face_name: str, count: int, spec: KindFigures) -> list[float] | None:
     """``count`` contact offsets spread over the usable length of a face, at least a width apart; None if
     they do not fit."""
     half = face(obj.footprint_about_p(), face_name).half_length_m
@@ -310,7 +311,7 @@ def _face_offsets(obj: ObjectSpec, face_name: str, count: int, spec: KindSpec) -
 def _robot(
     obj: ObjectSpec,
     path: Trajectory,
-    spec: KindSpec,
+    spec: KindFigures,
     robot_id: str,
     face_name: str,
     offset: float,
@@ -328,7 +329,7 @@ def _robot(
 
 
 def _layout(
-    obj: ObjectSpec, path: Trajectory, spec: KindSpec, plan: dict[str, list[float]]
+    obj: ObjectSpec, path: Trajectory, spec: KindFigures, plan: dict[str, list[float]]
 ) -> tuple[RobotSpec, ...]:
     """Robots r1, r2, ... from face -> offsets, in a fixed face order."""
     robots = []
@@ -338,7 +339,7 @@ def _layout(
     return tuple(robots)
 
 
-def _size_team(obj: ObjectSpec, path: Trajectory, spec: KindSpec, build) -> tuple[RobotSpec, ...] | None:
+def _size_team(obj: ObjectSpec, path: Trajectory, spec: KindFigures, build) -> tuple[RobotSpec, ...] | None:
     """The smallest team (2-4 robots) the greedy search finds feasible; None if there is none."""
     back = 2 if _face_offsets(obj, "-x", 2, spec) is not None else 1
     plan: dict[str, list[float]] = {"-x": _face_offsets(obj, "-x", back, spec) or [0.0]}
@@ -372,7 +373,7 @@ def _size_team(obj: ObjectSpec, path: Trajectory, spec: KindSpec, build) -> tupl
 
 
 def _late_robot(
-    obj: ObjectSpec, path: Trajectory, spec: KindSpec, team: tuple[RobotSpec, ...], join_at: float
+    obj: ObjectSpec, path: Trajectory, spec: KindFigures, team: tuple[RobotSpec, ...], join_at: float
 ) -> RobotSpec | None:
     """One more robot, joining at ``join_at``: on -y or +y where there is none, else None."""
     faces = {r.face for r in team}
@@ -382,16 +383,16 @@ def _late_robot(
     return None
 
 
-def _scenario(name, duration, seed, obj, terrain, trajectory, robots, events) -> Scenario | None:
+def _scenario(name, kind, duration, seed, obj, terrain, trajectory, robots, events) -> Scenario | None:
     """The scenario, or None when its robots do not fit (their offsets or starts)."""
     try:
-        scenario = Scenario(name, duration, seed, obj, terrain, trajectory, robots, events)
+        scenario = Scenario(name, duration, seed, obj, terrain, trajectory, robots, events, Kind(kind))
     except ScenarioError:
         return None
     return scenario
 
 
-def _shortfall(scenario: Scenario, spec: KindSpec) -> float:
+def _shortfall(scenario: Scenario, spec: KindFigures) -> float:
     return push_shortfall(scenario, spec.push_limit_n, FORCE_MARGIN, samples=SAMPLES).fraction
 
 
@@ -399,7 +400,7 @@ def _worst_mass_kg(scenario: Scenario) -> float:
     return scenario.object.mass_kg + sum(e.mass_kg for e in scenario.events)
 
 
-def _enough_force(scenario: Scenario, spec: KindSpec) -> bool:
+def _enough_force(scenario: Scenario, spec: KindFigures) -> bool:
     """Push limits summed >= 1.5 mu_max M g + M a_max (M: the object and all its loads)."""
     path = Trajectory.from_spec(scenario.trajectory)
     times = np.linspace(path.start_s, path.end_s, 41)
@@ -411,7 +412,7 @@ def _enough_force(scenario: Scenario, spec: KindSpec) -> bool:
     )
 
 
-def _feasible(scenario: Scenario, spec: KindSpec) -> bool:
+def _feasible(scenario: Scenario, spec: KindFigures) -> bool:
     """Every check the module's docstring promises (the team's size is already 2-4)."""
     try:
         check_team_fits(scenario, spec.width_m)
@@ -430,7 +431,7 @@ def _feasible(scenario: Scenario, spec: KindSpec) -> bool:
 
 def check_generated(scenario: Scenario, kind: str) -> None:
     """AssertionError naming the first promise of the module's docstring that ``scenario`` breaks."""
-    spec = kind_spec(kind)
+    spec = kind_figures(kind)
     check_team_fits(scenario, spec.width_m)
     assert MIN_ROBOTS <= len(scenario.robots) <= MAX_ROBOTS, f"{len(scenario.robots)} robots"
     assert _enough_force(scenario, spec), "push limits below 1.5 mu_max M g + M a_max"
@@ -446,7 +447,7 @@ def _header(seed: int, kind: str) -> str:
     return "\n".join(
         [
             f"# Generated by `quadteam scenarios random --seed {seed} --robots {kind}`",
-            "# (scenarios/generator.py).",
+            "# (quadteam/team/generator.py).",
             "# Drawn from its documented distribution: box or composite 0.6-1.2 m, 3-20 kg, COM up to 35 %",
             "# of the half-size off centre, p anywhere on it; ground and patches of mu 0.3-0.8; a line or an",
             "# arc turning up to 0.8 rad at 0.06-0.10 m/s; loads dropped; 2-4 robots on the faces that can",
@@ -454,60 +455,3 @@ def _header(seed: int, kind: str) -> str:
             "# sliding force).",
         ]
     )
-
-
-def _value(value: object) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, tuple | list):
-        return "[" + ", ".join(_value(v) for v in value) + "]"
-    raise TypeError(f"no TOML for {type(value).__name__}")
-
-
-def _table(header: str, pairs: list[tuple[str, object]]) -> list[str]:
-    return ["", header, *(f"{key} = {_value(value)}" for key, value in pairs if value is not None)]
-
-
-def scenario_toml(scenario: Scenario, header: str = "") -> str:
-    """The TOML text of ``scenario`` (``header``: comment lines on top); the object's inertia is left out,
-    so it must be a solid box's (what the parser fills in)."""
-    obj = scenario.object
-    if obj.inertia != solid_box_inertia(obj.size, obj.mass_kg):
-        raise FieldError("scenario_toml", "the object's inertia must be solid_box_inertia(size, mass)")
-    lines = [header] if header else []
-    lines += [f"name = {_value(scenario.name)}", f"duration = {_value(scenario.duration_s)}",
-              f"seed = {scenario.seed}"]  # fmt: skip
-    lines += _table("[object]", [("shape", obj.shape), ("size", obj.size), ("mass", obj.mass_kg),
-                                 ("com_offset", obj.com_offset), ("reference_point", obj.reference_point),
-                                 ("initial_pose", obj.initial_pose)])  # fmt: skip
-    for part in obj.parts:
-        lines += _table("[[object.part]]", [("size", part.size), ("position", part.position)])
-    for patch in scenario.terrain:
-        lines += _table("[[terrain]]", [("friction", patch.friction), ("region", patch.region)])
-    t = scenario.trajectory
-    pairs: list[tuple[str, object]] = [("kind", t.kind)]
-    if t.kind in ("line", "waypoints"):
-        pairs += [("points", t.points)]
-    else:
-        pairs += [("center", t.center), ("radius", t.radius_m), ("start_angle", t.start_angle_rad),
-                  ("sweep", t.sweep_rad), ("amplitude", t.amplitude)]  # fmt: skip
-        if t.kind == "figure8":
-            pairs.append(("laps", t.laps))
-        if t.yaw == "given":
-            pairs.append(("yaw0", t.yaw0_rad))
-    pairs += [("times", t.times_s), ("yaw", t.yaw)]
-    lines += _table("[trajectory]", pairs)
-    for robot in scenario.robots:
-        lines += _table("[[robot]]", [("id", robot.id), ("face", robot.face), ("offset", robot.offset_m),
-                                      ("start", robot.start), ("join_at", robot.join_at_s),
-                                      ("leave_at", robot.leave_at_s)])  # fmt: skip
-    for event in scenario.events:
-        lines += _table("[[event]]", [("at", event.at_s), ("kind", "drop_load"), ("mass", event.mass_kg),
-                                      ("position", event.position), ("size", event.size)])  # fmt: skip
-    return "\n".join(lines) + "\n"
