@@ -65,8 +65,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--wait-timeout",
         type=number(float, 0),
-        default=60.0,
-        help="seconds to wait for the simulator before giving up (default: 60)",
+        default=CoordinatorConfig().wait_timeout_s,
+        help="seconds to wait for the simulator before giving up "
+        f"(default: {CoordinatorConfig().wait_timeout_s:g})",
     )
     add_session_args(parser)
     add_logging_args(parser)

@@ -39,6 +39,7 @@ from protocol.participant import Participant, ParticipantExit, TickBacklog
 from protocol.scenario import Task
 from protocol.session import SessionOptions
 from protocol.tick_trace import Phase, mark
+from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
 from protocol.trajectory import Trajectory
 
 log = logging.getLogger("coordinator")
@@ -69,8 +70,8 @@ class CoordinatorConfig:
     """How the coordinator process runs."""
 
     rate_hz: float = 100.0
-    wait_timeout_s: float = 60.0
-    report_timeout_s: float = 10.0
+    wait_timeout_s: float = WORLD_WAIT_S
+    report_timeout_s: float = INPUT_TIMEOUT_S
     """how long to wait for a report the tick promises; long, so that load never changes a lockstep run"""
 
     def __post_init__(self) -> None:

@@ -23,12 +23,10 @@ from protocol.loop_channel import Check, LoopChannel
 from protocol.messages import ProcessStats, WorldInfo
 from protocol.session import SessionOptions, decode_sample, open_session, reliable_publisher, wait_for_world
 from protocol.tick_cpu import TickCpu
+from protocol.timeouts import SIMULATOR_GONE_GRACE_S
 
 T = TypeVar("T")
 
-SIMULATOR_GONE_GRACE_S = 0.25
-"""how long a participant waits, once the simulator's token is gone, before it wakes its loop: a clean end
-announces itself with run_end first, which may still be on its way on another thread"""
 
 
 class ParticipantExit(Exception):
@@ -81,6 +79,8 @@ class Participant:
         self.cpu = TickCpu()
         """the node calls ``cpu.tick(step)`` for each tick it handles"""
         self.simulator_alive = False
+        self.simulator_gone = False
+        """the simulator's token was seen, then went"""
         self.faults = FaultInjector.from_env()
         self._stat_names = stat_names
         self._declared: list[Any] = []
@@ -114,6 +114,7 @@ class Participant:
         def on_token(sample: zenoh.Sample) -> None:
             self.simulator_alive = sample.kind == zenoh.SampleKind.PUT
             if not self.simulator_alive:
+                self.simulator_gone = True
                 time.sleep(SIMULATOR_GONE_GRACE_S)
                 gone()
 

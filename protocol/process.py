@@ -43,12 +43,17 @@ def on_stop_signal(stop: Callable[[], None]) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
-def interrupt_on_sigterm() -> None:
-    """Make SIGTERM raise KeyboardInterrupt, as Ctrl-C does: a launcher's ``finally`` then stops its team."""
+def interrupt_on_stop_signal() -> None:
+    """Make SIGINT and SIGTERM raise KeyboardInterrupt: a launcher's ``finally`` then stops its team.
+
+    SIGINT too, explicitly: a process started in the background by a shell script inherits SIGINT ignored,
+    and Python then installs no handler of its own.
+    """
 
     def handler(_signum: int, _frame: FrameType | None) -> None:
         raise KeyboardInterrupt
 
+    signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
 
 

@@ -12,13 +12,21 @@ from importlib.metadata import version
 from pathlib import Path
 
 from protocol.errors import FieldError
-from protocol.process import Parser, add_logging_args, interrupt_on_sigterm, number, setup_logging
+from protocol.process import Parser, add_logging_args, interrupt_on_stop_signal, number, setup_logging
 from protocol.scenario import check_trajectory_ends_in_time, load_scenario
 from quadteam.recording.export import SCENE_RATE_HZ, export_log
 from quadteam.report.compare import Variation, run_comparison
 from quadteam.report.runs import list_runs
 from quadteam.report.summary import ReportError, write_report
-from quadteam.team.run import ALLOCATORS, CONTROLLERS, ROBOT_KINDS, RunFailed, RunOptions, run_scenario
+from quadteam.team.run import (
+    ALLOCATORS,
+    CONTROLLERS,
+    ROBOT_KINDS,
+    RunFailed,
+    RunInterrupted,
+    RunOptions,
+    run_scenario,
+)
 from scenarios import builtin_description, builtin_names, builtin_path, builtin_robot_kind
 from simulator.lockstep import add_lockstep_arg
 
@@ -167,6 +175,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report = sub.add_parser("report", help="regenerate a run's report (metrics.json, summary.md, plots)")
     report.add_argument("run", type=Path, help="a run folder (from `quadteam run`) or its run.mcap")
+    report.add_argument(
+        "--scenario", help="the run's scenario (default: scenario.toml in the run folder)"
+    )
     bench = sub.add_parser(
         "bench",
         help="every speed figure (MPC, allocation, physics, messaging, teams) into bench.json and bench.md",
@@ -229,7 +240,7 @@ def _sweep(args: argparse.Namespace) -> int:
         if args.duration is not None and not args.duration > 0:
             raise FieldError("--duration", f"must be > 0, got {args.duration}")
         out = args.out or Path("runs") / f"sweep-{args.robots}-{datetime.now():%Y%m%d-%H%M%S}"
-        interrupt_on_sigterm()
+        interrupt_on_stop_signal()
         result = run_sweep(seeds, options, out, args.duration)
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
@@ -265,7 +276,7 @@ def _run(args: argparse.Namespace) -> int:
         log.error("%s", exc)
         return 2
     # SIGTERM is handled like Ctrl-C so the team is stopped in both cases
-    interrupt_on_sigterm()
+    interrupt_on_stop_signal()
     try:
         metrics, out = run_scenario(scenario, args.scenario, options)
     except FieldError as exc:  # the team does not fit the scenario: nothing was started
@@ -274,6 +285,9 @@ def _run(args: argparse.Namespace) -> int:
     except RunFailed as exc:
         log.error("run failed: %s", exc)
         return 1
+    except RunInterrupted as exc:
+        log.error("interrupted: the team was stopped; %s", exc)
+        return 130
     except KeyboardInterrupt:
         log.error("interrupted: the team was stopped")
         return 130
@@ -293,7 +307,7 @@ def _compare(args: argparse.Namespace) -> int:
         options = RunOptions(robots=args.robots, lockstep=args.lockstep, log_level=args.log_level,
                              progress=not args.no_progress)  # fmt: skip
         out = args.out or Path("runs") / f"{scenario.name}-compare-{datetime.now():%Y%m%d-%H%M%S}"
-        interrupt_on_sigterm()
+        interrupt_on_stop_signal()
         run_comparison(scenario, args.scenario, options, variations, out)
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
@@ -318,9 +332,10 @@ def _list_runs(root: Path) -> int:
     return 0
 
 
-def _report(run: Path) -> int:
+def _report(run: Path, scenario_source: str | None) -> int:
     try:
-        report = write_report(run)
+        scenario = load_scenario(scenario_source) if scenario_source is not None else None
+        report = write_report(run, scenario)
     except (ReportError, FieldError) as exc:
         print(f"quadteam report: {exc}", file=sys.stderr)
         return 2
@@ -389,7 +404,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "runs":
         return _list_runs(args.dir)
     if args.command == "report":
-        return _report(args.run)
+        return _report(args.run, args.scenario)
     if args.command == "export":
         return _export(args.log, args.out, args.scenario)
     setup_logging(args.log_level, "quadteam")

@@ -16,9 +16,10 @@ from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, number_list, on_stop_signal, setup_logging
 from protocol.scenario import RobotSpec, Roster, load_roster
 from protocol.session import SessionOptions, add_session_args, options_from_args
+from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
 from robot_agent.claim import AUTO_ID, first_free, ids_in_use
 from robot_agent.kinds import KINDS
-from robot_agent.node import INPUT_TIMEOUT_S, AgentConfig, AgentExit, AgentNode
+from robot_agent.node import AgentConfig, AgentExit, AgentNode
 from robot_agent.safety import SafetyConfig
 
 # where the robot is and when it joins: from these flags, or from the scenario with --scenario
@@ -57,8 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--wait-timeout",
         type=number(float, 0),
-        default=60.0,
-        help="seconds to wait for the simulator before giving up (default: 60)",
+        default=WORLD_WAIT_S,
+        help=f"seconds to look for a simulator before giving up (default: {WORLD_WAIT_S:g}); once found, "
+        "the agent waits to be spawned as long as the simulator is alive",
     )
     parser.add_argument(
         "--input-timeout",

@@ -41,14 +41,12 @@ from protocol.messages import (
 from protocol.participant import Participant, ParticipantExit
 from protocol.session import SessionOptions
 from protocol.tick_trace import Phase, mark
+from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
 from robot_agent.kinds import robot_kind
 from robot_agent.safety import AllocationGate, SafetyConfig
 
 log = logging.getLogger("robot_agent")
 
-# How long to wait for an input the tick promises (a state, the named allocation). Long: in lockstep the
-# simulator waits for us, and acting without the input would make the run depend on the machine's load.
-INPUT_TIMEOUT_S = 10.0
 TICKS_KEPT = 64
 """ticks a loop that fell behind finds waiting (it acts on the newest: the older ones are skipped)"""
 STATES_KEPT = 8
@@ -56,7 +54,7 @@ MAX_DT_TICKS = 10
 """a loop that skipped ticks (real time, or after a stall) advances its controller by the ticks that passed,
 up to this many: a longer gap is a stall, after which its state is stale anyway"""
 SPAWN_QUERY_TIMEOUT_S = 7 * 24 * 3600.0
-"""how long the spawn query stays open: the agent itself stops waiting when the run stops making progress"""
+"""how long the spawn query stays open: the agent itself stops waiting when the simulator goes"""
 
 
 REALTIME_REPORT_RATE_HZ = 100.0
@@ -108,7 +106,7 @@ class AgentConfig:
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)
     join_at_s: float = 0.0
     leave_at_s: float | None = None
-    wait_timeout_s: float = 60.0
+    wait_timeout_s: float = WORLD_WAIT_S
     input_timeout_s: float = INPUT_TIMEOUT_S
     """how long to wait for a state or allocation the tick promises before acting without it"""
     safety: SafetyConfig = field(default_factory=SafetyConfig)
@@ -203,23 +201,15 @@ class AgentNode:
             at_step=round(self.config.join_at_s / info.control_period_s),
         )
         # The simulator replies at at_step of simulated time, which a slow lockstep run (A1s run at a tenth of
-        # real time on a loaded machine) reaches any number of wall seconds later: wait while the run goes on
-        # (the object's state keeps coming), and give up after `patience` wall seconds without progress.
-        patience = self.config.wait_timeout_s + 10.0
+        # real time on a loaded machine), or a start that waits for a slow team, reaches any number of wall
+        # seconds later: the simulator answers every request it holds, so wait as long as it is alive.
         replies = self.session.get(self.keys.spawn, payload=encode(request), timeout=SPAWN_QUERY_TIMEOUT_S)
-        last_step, deadline = -1, time.monotonic() + patience
-        while not (self._stop or self._end is not None):
+        while not (self._stop or self._end is not None or self.node.simulator_gone):
             try:
                 reply = replies.try_recv()
             except zenoh.ZError:  # the query is over: no (more) answers
                 break
             if reply is None:
-                self._take_states()
-                step = self._object.step if self._object is not None else -1
-                if step != last_step:
-                    last_step, deadline = step, time.monotonic() + patience
-                elif time.monotonic() > deadline:
-                    break
                 time.sleep(0.01)
                 continue
             if reply.ok is None:
@@ -232,7 +222,7 @@ class AgentNode:
             raise AgentExit("stopped while waiting to be spawned")
         if self._end is not None:
             raise AgentExit(f"the run ended before {self.config.robot_id!r} was spawned")
-        raise AgentExit(f"no answer to the spawn request: the run made no progress in {patience:.0f} s")
+        raise AgentExit(f"the simulator went away before it spawned {self.config.robot_id!r}")
 
     # --- the loop -----------------------------------------------------------------------------------------
 

@@ -17,7 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from protocol.process import interrupt_on_sigterm
+from protocol.process import interrupt_on_stop_signal
 from protocol.scenario import load_scenario
 from quadteam.report.compare import Variation, run_comparison
 from quadteam.report.findings import EXPERIMENTS, Finding
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if any(k < 0 for k in args.seeds) or len(set(args.seeds)) != len(args.seeds):
         parser.error(f"--seeds: distinct integers >= 0, got {args.seeds}")
-    interrupt_on_sigterm()
+    interrupt_on_stop_signal()
     try:
         return _reproduce(args)
     except KeyboardInterrupt:

@@ -11,6 +11,7 @@ from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_scenario
 from protocol.session import add_session_args, options_from_args
+from protocol.timeouts import JOIN_GRACE_S, MAX_MISSES, STARTUP_GRACE_S, TICK_DEADLINE_S
 from simulator.lockstep import add_lockstep_arg
 from simulator.node import SimulatorConfig, SimulatorNode
 from simulator.video import open_video
@@ -30,26 +31,31 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--deadline",
         type=number(float, 0, above=True),
-        default=2.0,
-        help="lockstep: wall-clock seconds a participant has to answer a tick (default: 2)",
+        default=TICK_DEADLINE_S,
+        help="lockstep: wall-clock seconds a participant has to answer a tick "
+        f"(default: {TICK_DEADLINE_S:g})",
     )
     parser.add_argument(
         "--max-misses",
         type=number(int, 1),
-        default=3,
-        help="lockstep: consecutive missed deadlines before a participant is dropped (default: 3)",
+        default=MAX_MISSES,
+        help="lockstep: consecutive missed deadlines before a participant is dropped "
+        f"(default: {MAX_MISSES})",
     )
     parser.add_argument(
         "--startup-timeout",
         type=number(float, 0),
-        default=120.0,
-        help="seconds to wait for the scenario's initial robots before starting (default: 120)",
+        default=STARTUP_GRACE_S,
+        help="seconds the start waits for an expected participant that never showed a liveliness token, "
+        "counted from the last time another appeared, asked to spawn or went; one whose token is there is "
+        f"waited for, one whose token went is not (default: {STARTUP_GRACE_S:g})",
     )
     parser.add_argument(
         "--join-timeout",
         type=number(float, 0),
-        default=30.0,
-        help="seconds to wait for a robot the scenario schedules to join later (default: 30)",
+        default=JOIN_GRACE_S,
+        help="seconds a join the scenario schedules mid-run waits for a robot whose agent shows no "
+        f"liveliness token (default: {JOIN_GRACE_S:g})",
     )
     parser.add_argument(
         "--expect",

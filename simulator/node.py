@@ -40,11 +40,13 @@ from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from protocol.tick_cpu import TickCpu
 from protocol.tick_trace import Phase, mark
+from protocol.timeouts import JOIN_GRACE_S, MAX_MISSES, STARTUP_GRACE_S, TICK_DEADLINE_S
 from simulator.barrier import REPORT_RATE_HZ, Barrier, readmissible, reports_due
 from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
 from simulator.spawns import SpawnQueue
+from simulator.startup import Roll, StartupWait
 from simulator.window import RecentSamples
 
 log = logging.getLogger("simulator")
@@ -83,11 +85,14 @@ class SimulatorConfig:
     realtime: bool = False
     lockstep: Lockstep = DEFAULT_LOCKSTEP
     """the order of a lockstep tick: which command drives its physics (ignored in real time)"""
-    deadline_s: float = 2.0
-    max_misses: int = 3
-    startup_timeout_s: float = 120.0
+    deadline_s: float = TICK_DEADLINE_S
+    max_misses: int = MAX_MISSES
+    startup_timeout_s: float = STARTUP_GRACE_S
+    """how long the start waits for an expected participant that never showed a token, after the start-up
+    last moved on (``simulator.startup``)"""
     expect_nodes: tuple[str, ...] = ()
-    join_timeout_s: float = 30.0
+    join_timeout_s: float = JOIN_GRACE_S
+    """how long a scheduled join waits for a robot whose agent shows no token"""
     stats_period_s: float = 1.0
 
     def __post_init__(self) -> None:
@@ -120,6 +125,10 @@ class SimulatorNode:
         self.alive_robots: set[str] = set()
         self.alive_nodes: set[str] = set()
         self.alive_observers: set[str] = set()
+        self._given_up: list[tuple[str, str]] = []
+        """robots not waited for (id, why), not yet announced"""
+        self.vanished: set[str] = set()
+        """participants whose liveliness token appeared, then went (and has not come back)"""
         self.allocation_step = -1
         self.tick_step = 0
         """the step of the tick being answered (pipelined, the world is one step ahead while it waits)"""
@@ -271,8 +280,12 @@ class SimulatorNode:
             self.counters["readmitted_nodes"] += 1
             log.info("%s re-admitted to the barrier at step %d", payload.participant_id, payload.step)
 
+    def _note_token(self, participant: str, alive: bool) -> None:
+        (self.vanished.discard if alive else self.vanished.add)(participant)
+
     def _on_robot_token(self, payload: tuple[str, bool]) -> None:
         robot_id, alive = payload
+        self._note_token(robot_id, alive)
         if alive:
             self.alive_robots.add(robot_id)
         else:
@@ -289,10 +302,12 @@ class SimulatorNode:
 
     def _on_observer_token(self, payload: tuple[str, bool]) -> None:
         observer, alive = payload
+        self._note_token(observer, alive)
         (self.alive_observers.add if alive else self.alive_observers.discard)(observer)
 
     def _on_node_token(self, payload: tuple[str, bool]) -> None:
         node, alive = payload
+        self._note_token(node, alive)
         if alive:
             self.alive_nodes.add(node)
             self.barrier.admit(node)
@@ -370,30 +385,65 @@ class SimulatorNode:
         return set(self.sim.robots) | set(self.sim.departed)
 
     def _wait_for_team(self) -> None:
-        """Wait for the expected participants and observers, then for the initial robots to spawn.
+        """Wait until every expected participant and initial robot is ready or gone (``simulator.startup``),
+        then spawn the initial robots.
 
         Spawning waits for the expected ones so that a recorder sees every robot join, and for every initial
         robot's request, so that they are spawned in id order, not in the order their requests came: the
         world's body order decides its contacts' order, and so the numbers of the whole run.
         """
-        start = time.monotonic()
-        announced = 0.0
+        startup = StartupWait(self.config.startup_timeout_s, time.monotonic())
+        announced: tuple[str, ...] | None = None
+        announced_at = 0.0
         while not self._stop:
             self._drain(0.05)
-            present = self.alive_nodes | self.alive_observers
-            missing = [n for n in self.config.expect_nodes if n not in present]
-            if not missing and self.spawns.may_spawn(0, self._joined()):
+            roll = self._roll(startup, 0)
+            nodes = set(self.config.expect_nodes)
+            if self.spawns.contested() and not any(n in nodes for n in (*roll.waiting, *roll.absent)):
+                self._spawn_due()  # replicas race for an id: one is spawned, the others take the next robot
+                continue
+            if roll.go:
+                if roll.absent:
+                    log.warning(
+                        "starting without %s: no liveliness token seen in %.0f s while nothing else changed",
+                        ", ".join(roll.absent),
+                        startup.quiet_s(time.monotonic()),
+                    )
+                self._give_up([r for r in roll.absent if r not in nodes], "no liveliness token ever seen")
+                self._announce_given_up()
                 self._spawn_due()
-            missing += self.spawns.expected(0, self._joined())
-            if not missing:
                 return
-            waited = time.monotonic() - start
-            if waited >= self.config.startup_timeout_s:
-                log.warning("starting without %s after %.0f s", missing, waited)
-                return
-            if waited - announced >= 5.0 or announced == 0.0:
-                announced = waited or 1e-9
-                log.info("waiting for %s to join", ", ".join(missing))
+            pending = (*roll.waiting, *roll.absent)
+            now = time.monotonic()
+            if pending != announced or now - announced_at >= 5.0:
+                announced, announced_at = pending, now
+                log.info("waiting for %s to join", ", ".join(pending))
+
+    def _roll(self, startup: StartupWait, step: int) -> Roll:
+        """Who of the participants expected by ``step`` is ready, waiting, gone or absent; robots gone are
+        given up on at once."""
+        robots = self.spawns.expected(step, self._joined())
+        asked = self.spawns.asked()
+        nodes = [n for n in self.config.expect_nodes if step == 0]
+        alive = self.alive_nodes | self.alive_observers | self.alive_robots
+        ready = {*(r for r in robots if r in asked), *nodes}
+        roll = startup.roll([*nodes, *robots], ready, alive, self.vanished, time.monotonic())
+        self._give_up([r for r in roll.gone if r in robots], "its agent's liveliness token vanished")
+        return roll
+
+    def _give_up(self, robots: list[str], why: str) -> None:
+        """Stop waiting for ``robots`` (scheduled to join now): they are not spawned unless they ask again.
+        Said in a world event once the run goes on (``_announce_given_up``), when the recorder is there."""
+        for robot_id in robots:
+            self.spawns.give_up(robot_id)
+            detail = f"not waited for: {why} before it was spawned"
+            log.warning("%s %s", robot_id, detail)
+            self._given_up.append((robot_id, detail))
+
+    def _announce_given_up(self) -> None:
+        for robot_id, detail in self._given_up:
+            self._event(EventKind.ROBOT_DROPPED, robot_id, detail)
+        self._given_up.clear()
 
     def _plan_tick_due(self, step: int) -> bool:
         """Whether a planner answers tick ``step``: one in the barrier named it, or one that is not in it (it
@@ -494,21 +544,25 @@ class SimulatorNode:
 
     def _wait_scheduled_joins(self) -> None:
         """Wait for the request of every robot the scenario schedules by this step (spawned next, in id
-        order, whatever order the requests came in); give up on one after the join timeout."""
-        deadline = time.monotonic() + self.config.join_timeout_s
-        while (
-            not self.spawns.may_spawn(self.sim.step, self._joined())
-            and not self._stop
-            and time.monotonic() < deadline
-        ):
+        order, whatever order the requests came in): as the start does (``simulator.startup``), with the
+        join timeout as the grace of a robot whose agent shows no token."""
+        if self.spawns.may_spawn(self.sim.step, self._joined()):
+            return
+        startup = StartupWait(self.config.join_timeout_s, time.monotonic())
+        while not self._stop:
+            roll = self._roll(startup, self.sim.step)
+            if self.spawns.may_spawn(self.sim.step, self._joined()):
+                self._announce_given_up()
+                return  # every one asked (or was given up on), or replicas race for an id
+            if roll.go:
+                break
             self._drain(0.02)
-        if self.spawns.contested():
-            return  # the run loop spawns one and refuses the others, who then ask for their own
         for robot_id in self.spawns.unrequested(self.sim.step, self._joined()):
             log.warning(
                 "robot %s was scheduled to join at step %d but did not ask in time", robot_id, self.sim.step
             )
-            self.spawns.give_up(robot_id)  # do not wait for it again
+        self._give_up(self.spawns.unrequested(self.sim.step, self._joined()), "it did not ask in time")
+        self._announce_given_up()
 
     def stats(self) -> ProcessStats:
         values = {

@@ -46,9 +46,13 @@ class SpawnQueue(Generic[H]):
             if at_step <= step and robot_id not in joined and robot_id not in self._given_up
         ]
 
+    def asked(self) -> set[str]:
+        """The robot ids of the pending requests."""
+        return {request.robot_id for _, request in self._pending}
+
     def unrequested(self, step: int, joined: Collection[str]) -> list[str]:
         """The robots ``expected`` by ``step`` that have not asked yet."""
-        asked = {request.robot_id for _, request in self._pending}
+        asked = self.asked()
         return [r for r in self.expected(step, joined) if r not in asked]
 
     def contested(self) -> bool:

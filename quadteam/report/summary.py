@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,10 +31,12 @@ from quadteam.report.plots import (
     plot_estimates,
     plot_path,
 )
+from quadteam.report.shortfall import team_shortfall
 
 LOG_NAME = "run.mcap"
 SCENARIO_NAME = "scenario.toml"
 PLOTS = ("path.png", "errors.png", "allocation.png", "estimates.png")
+INTERRUPTED = "interrupted at"
 
 
 class ReportError(Exception):
@@ -50,12 +53,20 @@ class Report:
     out_dir: Path
     series: TrackingSeries
     markers: tuple[Marker, ...]
+    problems: tuple[str, ...] = ()
+    """what makes the run a failure or its figures partial (no team, interrupted): the summary's top"""
+
+    @property
+    def failed(self) -> bool:
+        """Whether the run failed for want of its team (``quadteam.report.shortfall``)."""
+        return any(not p.startswith(INTERRUPTED) for p in self.problems)
 
     def to_json(self) -> dict[str, Any]:
         return {
             **self.metrics.to_json(),
             "variant": self.variant,
             "phases": [p.to_json() for p in self.phases],
+            "problems": list(self.problems),
         }
 
 
@@ -110,12 +121,19 @@ def variant_of(run: RunLog) -> dict[str, str]:
 
 
 def write_report(
-    log_or_dir: Path, scenario: Scenario | None = None, wall_time_s: float | None = None, plots: bool = True
+    log_or_dir: Path,
+    scenario: Scenario | None = None,
+    wall_time_s: float | None = None,
+    plots: bool = True,
+    why: Mapping[str, str] | None = None,
+    interrupted: bool = False,
 ) -> Report:
     """Regenerate the report of a run folder (or of the folder holding the given ``run.mcap``).
 
     ``scenario``: the scenario as run (with its overrides); by default the folder's ``scenario.toml``.
     ``plots``: False leaves out the PNG plots (a third of the report's time; the benchmark needs none).
+    ``why``: what the launcher knows of robots that never joined (their agent died); ``interrupted``: the run
+    was stopped before its end, so the figures cover what was recorded.
     """
     log_path, out = run_paths(log_or_dir)
     scenario = load_run_scenario(out, scenario)
@@ -124,7 +142,13 @@ def write_report(
     series = run.tracking(scenario)
     phases = tuple(run_phases(scenario, series, run))
     markers = tuple(event_markers(run, phases))
-    report = Report(metrics, phases, variant_of(run), out, series, markers)
+    problems = []
+    if interrupted:
+        problems.append(f"{INTERRUPTED} {metrics.sim_time_s:.2f} s of {scenario.duration_s:g} s simulated: "
+                        "the figures cover what was recorded")  # fmt: skip
+    if (shortfall := team_shortfall(scenario, metrics.robots, metrics.events, why)) is not None:
+        problems.append(f"failed: {shortfall}")
+    report = Report(metrics, phases, variant_of(run), out, series, markers, tuple(problems))
     # what only the process that ran the team knew (departed_processes) is kept
     write_json(out / "metrics.json", {**_written_metrics(out), **report.to_json()})
     title = f"{scenario.name}: {report.variant['controller']} / {report.variant['allocator']}"
@@ -189,6 +213,7 @@ def summary_markdown(scenario: Scenario, report: Report) -> str:
     lines = [
         f"# {scenario.name}",
         "",
+        *(f"**{p[0].upper()}{p[1:]}.**\n" for p in report.problems),
         f"Controller `{v['controller']}`, allocator `{v['allocator']}`, robots `{v['robots']}`, "
         f"seed {m.seed}, object {scenario.object.mass_kg:g} kg.",
         "",

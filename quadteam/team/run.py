@@ -8,9 +8,11 @@ text in ``DIR/scenario.toml`` and writes the report (``metrics.json``, ``summary
 
 from __future__ import annotations
 
+import importlib
 import logging
 import math
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -24,7 +26,7 @@ from protocol.messages import Message, ObjectState
 from protocol.scenario import RobotSpec, Scenario, check_team_fits, push_direction_warnings
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
-from quadteam.recording.recorder import Recorder
+from quadteam.recording.recorder import LogError, Recorder
 from quadteam.report.metrics import RunMetrics
 from quadteam.report.runs import point_latest
 from quadteam.report.summary import save_scenario_text, write_report
@@ -40,7 +42,42 @@ ROBOT_KINDS = ("pusher", "a1")
 
 
 class RunFailed(Exception):
-    """A process of the team failed; the message names it and quotes the end of its log."""
+    """A process of the team failed, or the run had no team; the message names it and why."""
+
+
+class RunInterrupted(Exception):
+    """A stop signal ended the run before its end; the report covers what was recorded. The message names
+    the run folder."""
+
+
+VIEW_EXTRA_HINT = "pip install 'quadteam[view]'"
+
+
+def check_view_extra() -> None:
+    """FieldError (one line: how to install it) when the live view's extra (foxglove-sdk) is missing: the
+    team would otherwise start and wait for a viewer that dies at its first import."""
+    try:
+        importlib.import_module("foxglove")
+    except ImportError as exc:
+        raise FieldError("--view", f"needs the view extra ({exc}): {VIEW_EXTRA_HINT}") from None
+
+
+def agent_failures(team: Team) -> dict[str, str]:
+    """Why each agent process of ``team`` that failed did, by robot id: killed by a signal, or its exit code
+    and the last error it logged."""
+    why = {}
+    for p in team.processes:
+        code = p.popen.poll()
+        if not p.spec.name.startswith("agent-") or code in (None, 0):
+            continue
+        if code < 0:
+            reason = f"its agent was killed by {signal.Signals(-code).name}"
+        else:
+            errors = [line for line in p.tail(40).splitlines() if " ERROR " in line]
+            last = errors[-1].split(" ERROR ", 1)[1] if errors else "see its log"
+            reason = f"its agent exited with code {code}: {last}"
+        why[p.spec.name.removeprefix("agent-")] = reason
+    return why
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,6 +222,8 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
 
     ScenarioError (before any process starts) when the robots of ``options.robots`` cannot fit on their faces.
     """
+    if options.view_port is not None:
+        check_view_extra()
     spec = kind_spec(options.robots)
     check_team_fits(scenario, spec.width_m, spec.length_m)
     for warning in push_direction_warnings(scenario):
@@ -213,6 +252,7 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     token = session.liveliness().declare_token(keys.observer_alive(RECORDER_ID))
     wall0 = time.monotonic()
     supervisor = Supervisor(team)
+    interrupted = False
     try:
         failure = supervisor.watch(simulator, progress.show)
         if failure is None:
@@ -222,6 +262,8 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
             if (bad := supervisor.fatal()) is not None:
                 failure = supervisor.failure(bad)
         progress.show(final=True)
+    except KeyboardInterrupt:  # SIGINT, or SIGTERM (interrupt_on_stop_signal): stop, then report
+        interrupted, failure = True, None
     finally:
         team.stop()
         token.undeclare()
@@ -229,8 +271,19 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
         session.close()
     if failure is not None:
         raise RunFailed(failure)
-    report = write_report(out, scenario, time.monotonic() - wall0, plots=options.plots)
+    why = agent_failures(team)
+    try:
+        report = write_report(out, scenario, time.monotonic() - wall0, options.plots, why, interrupted)
+    except LogError:  # stopped before anything was recorded
+        if interrupted:
+            raise RunInterrupted(f"the team was stopped before the run began; its logs: {out}/logs") from None
+        raise
     supervisor.add_to_metrics(out / "metrics.json")
+    if interrupted:
+        raise RunInterrupted(f"{report.problems[0]}; partial report: {out}/summary.md, log: {out}/run.mcap")
+    if report.failed:
+        failed = next(p for p in report.problems if p.startswith("failed"))
+        raise RunFailed(f"{failed.removeprefix('failed: ')}; report: {out}/summary.md")
     if not options.realtime and (warning := report.metrics.lockstep_warning()) is not None:
         log.warning("%s", warning)
     return report.metrics, out

@@ -8,15 +8,18 @@ import time
 
 import pytest
 
-from protocol.process import interrupt_on_sigterm
+from protocol.process import interrupt_on_stop_signal
 
 
-def test_sigterm_raises_keyboard_interrupt_so_a_launcher_stops_its_team_as_on_ctrl_c() -> None:
-    previous = signal.getsignal(signal.SIGTERM)
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_stop_signal_raises_keyboard_interrupt_so_a_launcher_stops_its_team(signum: int) -> None:
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        interrupt_on_sigterm()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a process started in the background inherits it
+        interrupt_on_stop_signal()
         with pytest.raises(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGTERM)
+            os.kill(os.getpid(), signum)
             time.sleep(5.0)  # not reached: the handler raises first
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
