@@ -19,7 +19,7 @@ from protocol.session import SessionOptions, add_session_args, options_from_args
 from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
 from robot_agent.claim import AUTO_ID, first_free, ids_in_use
 from robot_agent.kinds import KINDS
-from robot_agent.node import AgentConfig, AgentExit, AgentNode
+from robot_agent.node import AgentConfig, AgentExit, AgentNode, SpawnRefused
 from robot_agent.safety import SafetyConfig
 
 # where the robot is and when it joins: from these flags, or from the scenario with --scenario
@@ -133,8 +133,10 @@ def _drive_first_free(scenario: Roster, args: argparse.Namespace, options: Sessi
         try:
             _drive(_config(args, robot), options, stopped)
             return
-        except AgentExit:
-            if stopped.is_set() or robot.id not in ids_in_use(options)[1]:
+        except AgentExit as exc:
+            # the refusal says so; a probe of a session just opened may not see the world yet (via a router)
+            taken = isinstance(exc, SpawnRefused) and exc.taken
+            if stopped.is_set() or not (taken or robot.id in ids_in_use(options)[1]):
                 raise
             log.info("another agent spawned robot %s first; looking for the next free robot", robot.id)
             lost.add(robot.id)

@@ -118,6 +118,29 @@ def contact_target(
     )
 
 
+APPROACH_LANE_M = 0.6
+"""how far behind ``pre`` along the normal a robot coming from the side lines up first: about a robot's
+length, so that it never cuts across the robots already at the face"""
+FROM_THE_SIDE_M = 0.5
+"""a base this far to the side of its contact point comes from the side: it lines up behind it first"""
+LINED_UP_M = 0.05
+"""a base lining up is in its lane once this close to it sideways"""
+
+
+def approach_aim(target: ContactTarget, offsets: Offsets, lining_up: bool) -> tuple[np.ndarray, bool]:
+    """Where an approaching base heads (2,), world frame, and whether it is lining up.
+
+    A base that comes from the side (more than ``FROM_THE_SIDE_M``) lines up first at its lane's entry,
+    ``APPROACH_LANE_M`` behind ``pre``, until it is in its lane (``LINED_UP_M``); then it heads for ``pre``.
+    A robot joining a team at work (one started by hand, anywhere) thus comes in from behind, between its
+    neighbours, rather than through them. ``lining_up``: the last tick's.
+    """
+    side_m = abs(offsets.lateral_m)
+    if (lining_up or side_m > FROM_THE_SIDE_M) and side_m > LINED_UP_M:
+        return target.pre - APPROACH_LANE_M * target.normal, True
+    return target.pre, False
+
+
 def next_mode(
     mode: AgentMode, offsets: Offsets, in_contact: bool, no_contact_s: float, limits: ModeLimits
 ) -> AgentMode:

@@ -90,6 +90,14 @@ class AgentExit(ParticipantExit):
     """The agent cannot go on; the message says why (shown to the user, exit code 1)."""
 
 
+class SpawnRefused(AgentExit):
+    """The simulator refused to spawn the robot; ``taken``: because another agent's robot has its id."""
+
+    def __init__(self, message: str, taken: bool) -> None:
+        super().__init__(message)
+        self.taken = taken
+
+
 STAT_NAMES = ("rejected_messages", "missing_states", "missing_allocations", "skipped_ticks", "safe_ticks",
               "unknown_robot_allocations")  # fmt: skip
 """the counters an agent's ProcessStats carries"""
@@ -216,7 +224,8 @@ class AgentNode:
                 continue
             answer = decode(reply.ok.payload.to_bytes(), SpawnReply)
             if not answer.accepted:
-                raise AgentExit(f"the simulator refused to spawn {self.config.robot_id!r}: {answer.reason}")
+                why = f"the simulator refused to spawn {self.config.robot_id!r}: {answer.reason}"
+                raise SpawnRefused(why, taken="already taken" in answer.reason)
             return answer
         if self._stop:
             raise AgentExit("stopped while waiting to be spawned")
@@ -328,7 +337,9 @@ class AgentNode:
                 with self._cond:
                     named = self._allocations[-1].step if self._allocations else -1
             team_allocation = None
-            if gate.usable(tick.step, named):
+            # an allocation planned before its robot was spawned has nothing for it: not waited for (it may
+            # never arrive, put before this agent's subscription reached its publisher)
+            if named >= reply.step and gate.usable(tick.step, named):
                 team_allocation = self._allocation_of(named)
             if team_allocation is not None:
                 self._check_robots(team_allocation)

@@ -26,7 +26,7 @@ import numpy as np
 from protocol.errors import FieldError
 from protocol.messages import AgentMode, RobotAllocation
 from robot_agent.contact import ContactDebounce, ContactState
-from robot_agent.modes import contact_target, next_mode
+from robot_agent.modes import approach_aim, contact_target, next_mode
 from robot_agent.pusher.description import DEFAULT_PARAMS, PusherParams
 
 PUSHER_CONTACT = ContactDebounce(on_n=1.0, off_n=0.5, off_after_s=0.05, filter_s=0.02)
@@ -91,6 +91,7 @@ class PusherController:
         self.mode = AgentMode.IDLE
         self._hold: np.ndarray | None = None
         self._no_contact_s = 0.0
+        self._lining_up = False
         self.contact = ContactState(gains.contact)
 
     @property
@@ -123,7 +124,7 @@ class PusherController:
             return PusherOutput(self.mode, tau, in_contact, plate_point, heading)
         self._hold = None
         target = contact_target(self.footprint, allocation, object_pose, object_vel, reach, g.standoff_m)
-        n_w, t_w, c_vel, pre = target.normal, target.tangent, target.contact_velocity, target.pre
+        n_w, t_w, c_vel = target.normal, target.tangent, target.contact_velocity
         offsets = target.offsets(q[:2], float(q[2]))
         yaw_err, lateral = offsets.yaw_err_rad, offsets.lateral_m
         self._no_contact_s = 0.0 if in_contact else self._no_contact_s + dt_s
@@ -131,8 +132,9 @@ class PusherController:
 
         yaw_vel_des = object_vel[2]
         if self.mode == AgentMode.APPROACH:
+            aim, self._lining_up = approach_aim(target, offsets, self._lining_up)
             tau = self._track(
-                q, dq, np.array([pre[0], pre[1], q[2] + yaw_err]), np.array([*c_vel, yaw_vel_des])
+                q, dq, np.array([aim[0], aim[1], q[2] + yaw_err]), np.array([*c_vel, yaw_vel_des])
             )
         else:
             # tangential and yaw tracking of the contact point; along the normal, velocity or force control

@@ -9,7 +9,14 @@ import pytest
 
 from protocol.geometry import face
 from protocol.messages import AgentMode, RobotAllocation
-from robot_agent.modes import REENGAGE_YAW_RAD, contact_target, next_mode
+from robot_agent.modes import (
+    APPROACH_LANE_M,
+    REENGAGE_YAW_RAD,
+    ContactTarget,
+    approach_aim,
+    contact_target,
+    next_mode,
+)
 from robot_agent.pusher.control import PusherGains
 
 FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
@@ -92,3 +99,19 @@ def test_an_engage_gone_astray_approaches_again(offset: tuple[float, float], yaw
         next_mode(AgentMode.ENGAGE, target.offsets(target.touching, 0.0), False, 0.0, LIMITS)
         == AgentMode.ENGAGE
     )
+
+
+def test_a_base_coming_from_the_side_lines_up_behind_its_lane_before_heading_in() -> None:
+    n, t = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    target = ContactTarget(normal=n, tangent=t, contact_point=np.array([-0.4, 0.0]),
+                           contact_velocity=np.zeros(2), yaw_rad=0.0, touching=np.array([-0.67, 0.0]),
+                           pre=np.array([-0.82, 0.0]))  # fmt: skip
+    aim, lining_up = approach_aim(target, target.offsets(np.array([-1.3, 1.5]), 0.0), False)
+    assert lining_up and np.allclose(aim, [-0.82 - APPROACH_LANE_M, 0.0])  # not through its neighbours
+    aim, lining_up = approach_aim(target, target.offsets(np.array([-1.4, 0.3]), 0.0), lining_up)
+    assert lining_up  # still to the side: keeps lining up, though no longer far
+    aim, lining_up = approach_aim(target, target.offsets(np.array([-1.42, 0.01]), 0.0), lining_up)
+    assert not lining_up and np.allclose(aim, target.pre)
+    # a base starting just behind its place (a scenario's start) heads straight in
+    aim, lining_up = approach_aim(target, target.offsets(np.array([-1.3, 0.15]), 0.0), False)
+    assert not lining_up and np.allclose(aim, target.pre)
