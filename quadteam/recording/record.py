@@ -2,8 +2,9 @@
 
 The recorder that ``quadteam run`` embeds, as a process of its own, for teams started some other way
 (processes one by one, docker compose). It joins as an observer (give the simulator ``--expect recorder`` so
-that it waits for it), writes every message to ``DIR/run.mcap`` as it comes, and when the simulator ends the
-run writes ``DIR/metrics.json`` and exits 0. If the simulator goes away without ending the run, or a stop
+that it waits for it), keeps the scenario it was given in ``DIR/scenario.toml`` (which ``quadteam report
+DIR`` reads), writes every message to ``DIR/run.mcap`` as it comes, and when the simulator ends the run writes
+``DIR/metrics.json`` and exits 0. If the simulator goes away without ending the run, or a stop
 signal comes first, it still writes the metrics of what it recorded, and exits 1 or 0 respectively.
 """
 
@@ -23,10 +24,12 @@ from protocol.errors import FieldError
 from protocol.keys import RECORDER_ID
 from protocol.messages import EventKind, Message, WorldEvent
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
-from protocol.scenario import Scenario, effective_scenario_text, load_scenario
+from protocol.scenario import Scenario, load_scenario
 from protocol.session import SessionOptions, add_session_args, open_session, options_from_args
 from quadteam.recording.recorder import LogError, Recorder, read_records
 from quadteam.report.metrics import compute_metrics, write_json
+from quadteam.report.summary import save_scenario_text
+from scenarios import builtin_path
 
 log = logging.getLogger("record")
 
@@ -74,9 +77,8 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
     """Record until the run is over, write the report; the exit code (0, or 1 if the simulator vanished)."""
     out = options.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    if Path(source).is_file():  # the scenario as recorded, with the --seed and --duration it was given
-        text = effective_scenario_text(Path(source).read_text(), scenario)
-        (out / "scenario.toml").write_text(text)
+    # the scenario as recorded, with the --seed and --duration it was given: `quadteam report DIR` reads it
+    save_scenario_text(out, Path(source) if Path(source).is_file() else builtin_path(source), scenario)
     watch = RunWatch()
     on_stop_signal(watch.done.set)
     keys = session_options.keys

@@ -99,5 +99,10 @@ def test_a_pusher_added_by_hand_engages_gets_force_and_the_team_tracks_no_worse(
     assert not [line for line in joined.sim_log.splitlines() if "rejected" in line and "r9" in line]
     assert joined.contact_at_s is not None and joined.contact_at_s - joined.joined_at_s < 5.0
     assert joined.force_at_s is not None and joined.force_at_s - joined.joined_at_s < 6.0
+    # what `quadteam record` wrote can be reported on: it kept the scenario it was given (a built-in name)
+    assert (tmp_path / "with" / "results" / "scenario.toml").is_file()
+    report = subprocess.run([sys.executable, "-m", "quadteam", "report", str(tmp_path / "with" / "results")],
+                            capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert report.returncode == 0, report.stderr
     for error in ("final_position_error_m", "final_yaw_error_rad", "yaw_rmse_rad"):
         assert joined.metrics[error] <= alone.metrics[error] * 1.2 + 0.01, (error, joined.metrics)
