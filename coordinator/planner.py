@@ -201,14 +201,38 @@ class Planner:
         self._force: dict[str, float] = {}
         self._offset: dict[str, float] = {}
         self._last: _Asked | None = None
+        self._seen: set[str] = set()
+        """every robot reported so far"""
+        self._newcomers: set[str] = set()
+        """robots first reported once the team was pushing, that have not pushed yet (``_slots``)"""
+        self._team_pushed = False
+
+    def _note_newcomers(self, reports: list[RobotReport]) -> None:
+        """Keep who joined once the team was pushing and has not pushed yet."""
+        for r in reports:
+            if r.robot_id not in self._seen:
+                self._seen.add(r.robot_id)
+                if self._team_pushed:
+                    self._newcomers.add(r.robot_id)
+            if r.pushing:
+                self._newcomers.discard(r.robot_id)
+        self._team_pushed = self._team_pushed or any(r.pushing for r in reports)
 
     def _slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:
         """Each robot's interval of positions along its face (from the face centre, m).
 
         Robots sharing a face get disjoint intervals split halfway between their nominal points and a gap
         apart (``robot_spacing_m``, or their mean width and the clearance when that is more), so the QP can
-        never ask two robots to pass through each other.
+        never ask two robots to pass through each other. A newcomer (joined once the team was pushing) takes
+        no room from the others until it pushes itself: the robots at work keep their share of the face, and
+        so of the wrench, while it approaches, and it gets its own interval among them all.
         """
+        settled = [r for r in reports if r.robot_id not in self._newcomers]
+        slots = self._face_slots(reports)
+        return {**slots, **self._face_slots(settled)}
+
+    def _face_slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:
+        """The intervals of ``reports``' robots among themselves (``_slots``)."""
 
         def gap(a: RobotReport, b: RobotReport) -> float:
             return max(
@@ -296,6 +320,7 @@ class Planner:
         warnings: list[str] = []
         desired = self.trajectory.sample(sim_time_s)
         reports = sorted(reports, key=lambda r: r.robot_id)
+        self._note_newcomers(reports)
         slots = self._slots(reports)
         judged = [self._site(r, slots[r.robot_id], q, dt_s, warnings) for r in reports]
         sites = [site for site, _, _ in judged]

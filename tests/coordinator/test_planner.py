@@ -50,6 +50,22 @@ def test_two_robots_on_one_face_get_disjoint_slots() -> None:
     assert slots["r1"][1] + 0.2 <= slots["r2"][0] + 1e-12
 
 
+def test_robots_at_work_keep_their_slots_until_a_newcomer_pushes() -> None:
+    planner = Planner(PlannerConfig(robot_spacing_m=0.2), FOOTPRINT, STILL)
+    team = [_report("r1", -0.2), _report("r2", 0.2)]
+    planner.plan(0, 5.0, np.zeros(3), np.zeros(3), team, 0.01)
+    alone = planner._slots(team)
+    approaching = [*team, _report("r9", 0.0, in_contact=False)]
+    planner.plan(5, 5.01, np.zeros(3), np.zeros(3), approaching, 0.01)
+    slots = planner._slots(approaching)
+    assert slots["r1"] == alone["r1"] and slots["r2"] == alone["r2"]
+    assert slots["r9"] == pytest.approx((0.0, 0.0))  # its own place among them all: its nominal point
+    pushing = [*team, _report("r9", 0.0)]
+    planner.plan(10, 5.02, np.zeros(3), np.zeros(3), pushing, 0.01)
+    slots = planner._slots(pushing)
+    assert slots["r1"][1] + 0.2 <= slots["r9"][0] + 1e-12 and slots["r9"][1] + 0.2 <= slots["r2"][0] + 1e-12
+
+
 def test_two_a1s_on_one_face_keep_their_bodies_apart() -> None:
     # A1s are 0.30 m wide: their contact points keep 0.32 m apart; pushers (0.18 m) keep the 0.2 m spacing
     planner = Planner(PlannerConfig(robot_spacing_m=0.2), FOOTPRINT, STILL)
