@@ -12,14 +12,22 @@ from importlib.metadata import version
 from pathlib import Path
 
 from protocol.errors import FieldError
-from protocol.process import Parser, add_logging_args, interrupt_on_sigterm, number, setup_logging
+from protocol.process import Parser, add_logging_args, interrupt_on_stop_signal, number, setup_logging
 from protocol.scenario import check_trajectory_ends_in_time, cut_notes, load_scenario
 from quadteam.recording.export import SCENE_RATE_HZ, export_log
 from quadteam.report.compare import Variation, run_comparison
 from quadteam.report.runs import list_runs
 from quadteam.report.summary import ReportError, end_of_run, write_report
 from quadteam.team.batch import add_jobs_arg
-from quadteam.team.run import ALLOCATORS, CONTROLLERS, DEFAULT_KIND, RunFailed, RunOptions, run_scenario
+from quadteam.team.run import (
+    ALLOCATORS,
+    CONTROLLERS,
+    DEFAULT_KIND,
+    RunFailed,
+    RunInterrupted,
+    RunOptions,
+    run_scenario,
+)
 from robot_agent.kinds import KIND_NAMES
 from scenarios import builtin_description, builtin_names, builtin_path, resolve
 from simulator.lockstep import add_lockstep_arg
@@ -95,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_robot_arg(random, DEFAULT_KIND, "robot kind it is drawn for")
     random.add_argument("--out", type=Path, help="the file to write (default: standard output)")
-    sweep = _command(sub, "sweep", "run random scenarios one after the other and report the success rate")
+    sweep = _command(sub, "sweep", "run random scenarios, --jobs at a time, and report the success rate")
     sweep.add_argument(
         "--random", type=number(int, 1), required=True, metavar="N", help="how many random scenarios"
     )
@@ -150,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report = _command(sub, "report", "regenerate a run's report (metrics.json, summary.md, plots)")
     report.add_argument("run", type=Path, help="a run folder (from `quadteam run`) or its run.mcap")
+    report.add_argument(
+        "--scenario", help="the run's scenario (default: scenario.toml in the run folder)"
+    )
     bench = _command(
         sub,
         "bench",
@@ -239,7 +250,7 @@ def _sweep(args: argparse.Namespace) -> int:
         )
         if args.duration is not None and not args.duration > 0:
             raise FieldError("--duration", f"must be > 0, got {args.duration}")
-        interrupt_on_sigterm()
+        interrupt_on_stop_signal()
         result = run_sweep(seeds, options, out, args.duration, args.jobs)
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
@@ -278,7 +289,7 @@ def _run(args: argparse.Namespace) -> int:
     for note in cuts:
         log.warning("--duration %g s cuts the run: %s", scenario.duration_s, note)
     # SIGTERM is handled like Ctrl-C so the team is stopped in both cases
-    interrupt_on_sigterm()
+    interrupt_on_stop_signal()
     try:
         metrics, out = run_scenario(scenario, args.scenario, options, cuts)
     except FieldError as exc:  # the team does not fit the scenario: nothing was started
@@ -287,6 +298,9 @@ def _run(args: argparse.Namespace) -> int:
     except RunFailed as exc:
         log.error("run failed: %s", exc)
         return 1
+    except RunInterrupted as exc:
+        log.error("interrupted: the team was stopped; %s", exc)
+        return 130
     except KeyboardInterrupt:
         log.error("interrupted: the team was stopped")
         return 130
@@ -304,7 +318,7 @@ def _compare(args: argparse.Namespace) -> int:
         options = RunOptions(robots=args.robots, lockstep=args.lockstep, log_level=args.log_level,
                              progress=not args.no_progress)  # fmt: skip
         out = args.out or Path("runs") / f"{scenario.name}-compare-{datetime.now():%Y%m%d-%H%M%S}"
-        interrupt_on_sigterm()
+        interrupt_on_stop_signal()
         run_comparison(scenario, args.scenario, options, variations, out, args.jobs)
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
@@ -329,9 +343,10 @@ def _list_runs(root: Path) -> int:
     return 0
 
 
-def _report(run: Path) -> int:
+def _report(run: Path, scenario_source: str | None) -> int:
     try:
-        report = write_report(run)
+        scenario = load_scenario(scenario_source) if scenario_source is not None else None
+        report = write_report(run, scenario)
     except (ReportError, FieldError) as exc:
         print(f"quadteam report: {exc}", file=sys.stderr)
         return 2
@@ -402,7 +417,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "runs":
         return _list_runs(args.dir)
     if args.command == "report":
-        return _report(args.run)
+        return _report(args.run, args.scenario)
     if args.command == "export":
         return _export(args.log, args.out, args.scenario)
     setup_logging(args.log_level, "quadteam")

@@ -16,9 +16,10 @@ from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, number_list, on_stop_signal, setup_logging
 from protocol.scenario import RobotSpec, Roster, load_roster
 from protocol.session import SessionOptions, add_session_args, options_from_args
+from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
 from robot_agent.claim import AUTO_ID, first_free, ids_in_use
 from robot_agent.kinds import KIND_NAMES
-from robot_agent.node import INPUT_TIMEOUT_S, AgentConfig, AgentExit, AgentNode
+from robot_agent.node import AgentConfig, AgentExit, AgentNode, SpawnRefused
 from robot_agent.safety import SafetyConfig
 from scenarios import resolve
 
@@ -58,8 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--wait-timeout",
         type=number(float, 0),
-        default=60.0,
-        help="seconds to wait for the simulator before giving up (default: 60)",
+        default=WORLD_WAIT_S,
+        help=f"seconds to look for a simulator before giving up (default: {WORLD_WAIT_S:g}); once found, "
+        "the agent waits to be spawned as long as the simulator is alive",
     )
     parser.add_argument(
         "--input-timeout",
@@ -132,8 +134,10 @@ def _drive_first_free(scenario: Roster, args: argparse.Namespace, options: Sessi
         try:
             _drive(_config(args, robot), options, stopped)
             return
-        except AgentExit:
-            if stopped.is_set() or robot.id not in ids_in_use(options)[1]:
+        except AgentExit as exc:
+            # the refusal says so; a probe of a session just opened may not see the world yet (via a router)
+            taken = isinstance(exc, SpawnRefused) and exc.taken
+            if stopped.is_set() or not (taken or robot.id in ids_in_use(options)[1]):
                 raise
             log.info("another agent spawned robot %s first; looking for the next free robot", robot.id)
             lost.add(robot.id)

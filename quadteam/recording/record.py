@@ -2,8 +2,9 @@
 
 The recorder that ``quadteam run`` embeds, as a process of its own, for teams started some other way
 (processes one by one, docker compose). It joins as an observer (give the simulator ``--expect recorder`` so
-that it waits for it), writes every message to ``DIR/run.mcap`` as it comes, and when the simulator ends the
-run writes ``DIR/metrics.json`` and exits 0. If the simulator goes away without ending the run, or a stop
+that it waits for it), keeps the scenario it was given in ``DIR/scenario.toml`` (which ``quadteam report
+DIR`` reads), writes every message to ``DIR/run.mcap`` as it comes, and when the simulator ends the run writes
+``DIR/metrics.json`` and exits 0. If the simulator goes away without ending the run, or a stop
 signal comes first, it still writes the metrics of what it recorded, and exits 1 or 0 respectively.
 """
 
@@ -75,7 +76,7 @@ def record(scenario: Scenario, source: str, session_options: SessionOptions, opt
     """Record until the run is over, write the report; the exit code (0, or 1 if the simulator vanished)."""
     out = options.out_dir
     out.mkdir(parents=True, exist_ok=True)
-    # the scenario as recorded, with the --seed and --duration it was given
+    # the scenario as recorded, with the --seed and --duration it was given: `quadteam report DIR` reads it
     (out / "scenario.toml").write_text(scenario_toml(scenario, f"# {source}, as this run used it"))
     watch = RunWatch()
     on_stop_signal(watch.done.set)
