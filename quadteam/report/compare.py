@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,8 @@ from quadteam.report.summary import Report, metrics_rows, write_report
 from quadteam.team.batch import RunJob, RunOutcome, run_batch
 from quadteam.team.run import RunFailed, RunOptions
 from simulator.lockstep import Lockstep
+
+log = logging.getLogger("quadteam")
 
 # the run options a comparison may vary, and how each value is parsed
 VARIABLE: dict[str, Callable[[str], object]] = {
@@ -142,7 +145,13 @@ def run_comparison(
     With one run at a time and ``options.progress``, each run's progress line shows.
     """
     prepared = comparison_jobs(scenario, source, options, variations, out_dir)
-    outcomes = run_batch([p.job for p in prepared], jobs, show_progress=options.progress)
+    names = {p.job.out_dir: p.variant.name for p in prepared}
+
+    def done(finished: int, outcome: RunOutcome) -> None:
+        state = "ran" if outcome.ok else f"failed: {outcome.error}"
+        log.info("%d of %d variants done: %s %s", finished, len(prepared), names[outcome.job.out_dir], state)
+
+    outcomes = run_batch([p.job for p in prepared], jobs, done, show_progress=options.progress)
     return finish_comparison(scenario, prepared, outcomes, out_dir)
 
 
