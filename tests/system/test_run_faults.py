@@ -13,28 +13,11 @@ from pathlib import Path
 
 import pytest
 
+from helpers.children import child_pid, wait_for_text
 from helpers.detection import record_detection
 from helpers.worlds import write_scenario
 
 pytestmark = pytest.mark.system
-
-
-def _child(parent: int, argument: str, timeout_s: float = 60.0) -> int:
-    """The pid of ``parent``'s child process whose command line holds ``argument``, once it runs."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for entry in Path("/proc").iterdir():
-            if not entry.name.isdigit():
-                continue
-            try:
-                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-                argv = (entry / "cmdline").read_bytes().split(b"\0")
-            except (OSError, IndexError, ValueError):
-                continue  # it exited while we looked
-            if ppid == parent and argument.encode() in argv:
-                return int(entry.name)
-        time.sleep(0.1)
-    raise AssertionError(f"no child of {parent} with {argument!r}")
 
 
 def _start_run(scenario: Path, out: Path) -> subprocess.Popen[str]:
@@ -43,20 +26,13 @@ def _start_run(scenario: Path, out: Path) -> subprocess.Popen[str]:
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _wait_for_log(path: Path, text: str, timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not (path.exists() and text in path.read_text(errors="replace")):
-        assert time.monotonic() < deadline, f"{text!r} never appeared in {path}"
-        time.sleep(0.1)
-
-
 def test_an_agent_killed_mid_run_is_reported_and_the_run_completes(tmp_path: Path) -> None:
     scenario = write_scenario(tmp_path / "wire.toml", duration=4.0, late_join_at=0.0)
     out = tmp_path / "out"
     run = _start_run(scenario, out)
     try:
-        victim = _child(run.pid, "--id=r2")
-        _wait_for_log(out / "logs" / "simulator.log", " started ")
+        victim = child_pid(run.pid, "--id=r2")
+        wait_for_text(out / "logs" / "simulator.log", " started ")
         time.sleep(1.0)
         os.kill(victim, signal.SIGKILL)
         _, stderr = run.communicate(timeout=120)
@@ -83,8 +59,8 @@ def test_the_simulator_killed_fails_the_run_naming_it_and_leaves_no_process(tmp_
     run = _start_run(scenario, out)
     children: list[int] = []
     try:
-        children = [_child(run.pid, arg) for arg in ("simulator", "coordinator", "--id=r1")]
-        _wait_for_log(out / "logs" / "simulator.log", " started ")
+        children = [child_pid(run.pid, arg) for arg in ("simulator", "coordinator", "--id=r1")]
+        wait_for_text(out / "logs" / "simulator.log", " started ")
         os.kill(children[0], signal.SIGKILL)
         killed_at = time.monotonic()
         _, stderr = run.communicate(timeout=30)
