@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
+import zenoh
+
 from coordinator.planner import ALLOCATORS, CONTROLLERS
 from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID, RECORDER_ID, VIEWER_ID, Keys
@@ -60,6 +62,47 @@ def check_view_extra() -> None:
         importlib.import_module("foxglove")
     except ImportError as exc:
         raise FieldError("--view", f"needs the view extra ({exc}): {VIEW_EXTRA_HINT}") from None
+
+
+GONE_NOTICE_S = 0.3
+"""how long the launcher holds a dead participant's token before undeclaring it (``GoneNotice``)"""
+GONE_RETELL_S = 2.0
+"""until the run starts, the launcher says again this often that a participant is gone: the simulator may
+not have been listening the first time"""
+
+
+class GoneNotice:
+    """Tells the team, through liveliness, that a process the launcher started has died.
+
+    The simulator does not wait for a participant whose token appeared and went (``simulator.startup``),
+    but one that died before declaring its token (killed during its imports, a view that failed to start)
+    would be waited for a whole grace. The launcher knows it died: it declares that participant's token and
+    undeclares it, which the simulator reads as the participant gone; again every ``GONE_RETELL_S`` until
+    the run starts, as the simulator may not have been listening yet.
+    """
+
+    def __init__(self, session: zenoh.Session, keys: Keys, supervisor: Supervisor) -> None:
+        self.session = session
+        self.keys = keys
+        self.supervisor = supervisor
+        self._told: dict[str, float] = {}  # process name -> when last told
+
+    def tell(self, started: bool) -> None:
+        now = time.monotonic()
+        for departure in self.supervisor.departures:
+            last = self._told.get(departure.name)
+            if last is not None and (started or now - last < GONE_RETELL_S):
+                continue
+            self._told[departure.name] = now
+            if departure.name.startswith("agent-"):
+                key = self.keys.robot_alive(departure.name.removeprefix("agent-"))
+            elif departure.name == "view":
+                key = self.keys.observer_alive(VIEWER_ID)
+            else:
+                continue
+            token = self.session.liveliness().declare_token(key)
+            time.sleep(GONE_NOTICE_S)  # undeclared at once, the token is never seen to appear
+            token.undeclare()
 
 
 def agent_failures(team: Team) -> dict[str, str]:
@@ -180,6 +223,11 @@ class Progress:
         self._printed: tuple[ObjectState, float] | None = None
         self._newest: ObjectState | None = None
 
+    @property
+    def started(self) -> bool:
+        """Whether the run has begun (its first object state has come)."""
+        return self._wall0 is not None
+
     def on_message(self, _key: str, message: Message) -> None:
         if isinstance(message, ObjectState):
             if self._wall0 is None:
@@ -252,9 +300,15 @@ def run_scenario(scenario: Scenario, source: str, options: RunOptions) -> tuple[
     token = session.liveliness().declare_token(keys.observer_alive(RECORDER_ID))
     wall0 = time.monotonic()
     supervisor = Supervisor(team)
+    notice = GoneNotice(session, keys, supervisor)
     interrupted = False
+
+    def every() -> None:
+        notice.tell(started=progress.started)
+        progress.show()
+
     try:
-        failure = supervisor.watch(simulator, progress.show)
+        failure = supervisor.watch(simulator, every)
         if failure is None:
             for p in team.processes[1:]:  # agents end on their own when the run ends; the view is stopped
                 if p.spec.name != "view":

@@ -39,15 +39,17 @@ def _run(scenario: Path, out: Path, *flags: str, env: dict[str, str] | None = No
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
-def _kill_agents_before_the_start(run: subprocess.Popen[str], out: Path, ids: list[str]) -> float:
-    """SIGKILL the agents of ``ids`` once each holds its liveliness token and has found the simulator, while
-    the coordinator is held stopped so that the run cannot begin before; returns when the coordinator goes
-    on (monotonic s)."""
+def _kill_agents_before_the_start(
+    run: subprocess.Popen[str], out: Path, ids: list[str], at_once: bool = False
+) -> float:
+    """SIGKILL the agents of ``ids`` once each holds its liveliness token and has found the simulator (or, if
+    ``at_once``, as soon as its process runs: before it declared anything), while the coordinator is held
+    stopped so that the run cannot begin before; returns when the coordinator goes on (monotonic s)."""
     coordinator = child_pid(run.pid, "coordinator")
     os.kill(coordinator, signal.SIGSTOP)
     try:
         pids = [child_pid(run.pid, f"--id={robot_id}") for robot_id in ids]
-        for robot_id in ids:
+        for robot_id in [] if at_once else ids:
             wait_for_text(out / "logs" / f"agent-{robot_id}.log", "simulator found")
         for pid in pids:
             os.kill(pid, signal.SIGKILL)
@@ -66,17 +68,20 @@ def _finish(run: subprocess.Popen[str], timeout_s: float) -> str:
     return stderr
 
 
-def test_an_agent_killed_before_the_start_is_not_waited_for_and_the_others_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize("at_once", [False, True], ids=["after-its-token", "before-its-token"])
+def test_an_agent_killed_before_the_start_is_not_waited_for_and_the_others_run(
+    tmp_path: Path, at_once: bool
+) -> None:
     out = tmp_path / "out"
     run = _run(_pushers(tmp_path / "three.toml", ["r1", "r2", "r3"]), out)
-    killed_at = _kill_agents_before_the_start(run, out, ["r2"])
+    killed_at = _kill_agents_before_the_start(run, out, ["r2"], at_once)
     stderr = _finish(run, timeout_s=90.0)
     took_s = time.monotonic() - killed_at
     assert run.returncode == 0, stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert {r["id"] for r in metrics["robots"]} == {"r1", "r3"}
     dropped = [e for e in metrics["events"] if e["kind"] == "robot_dropped" and e["subject"] == "r2"]
-    assert dropped and "liveliness token vanished" in dropped[0]["detail"]
+    assert dropped and "liveliness token vanished" in dropped[0]["detail"]  # or the launcher said it died
     assert metrics["problems"] == []
     assert took_s < 45.0  # no timeout of tens of seconds: the start and a 2 s run of two pushers
 
