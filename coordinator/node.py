@@ -174,6 +174,10 @@ class CoordinatorNode:
         if plan.held:
             self.counters["held_allocations"] += 1
             log.warning("step %d: the QP ended %s; the last allocation is held", tick.step, plan.log.status)
+        for robot_id, place in planner.placed:
+            log.info("step %d: %s names no face: placed on %s at %+.2f m", tick.step, robot_id, place.face,
+                     place.offset_m)  # fmt: skip
+        planner.placed.clear()
         mark(Phase.PLANNED, tick.step)
         self._pub_allocation.put(encode(plan.allocation))
         return plan

@@ -32,6 +32,7 @@ from coordinator.allocation import (
     achieved_wrench,
 )
 from coordinator.object_model import N_PSI, N_THETA
+from coordinator.placement import Place, place_robot
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
 from protocol.messages import (
@@ -43,8 +44,8 @@ from protocol.messages import (
     CoordinatorLog,
     RobotAllocation,
 )
-from protocol.schema import Choice
-from protocol.trajectory import Trajectory
+from protocol.schema import UNPLACED, Choice
+from protocol.trajectory import Trajectory, TrajectorySample
 
 CONTROLLERS = tuple(k.value for k in ControllerKind)
 ALLOCATORS = tuple(k.value for k in AllocatorKind)
@@ -206,6 +207,33 @@ class Planner:
         self._newcomers: set[str] = set()
         """robots first reported once the team was pushing, that have not pushed yet (``_slots``)"""
         self._team_pushed = False
+        self._places: dict[str, Place] = {}
+        """where the coordinator placed each robot that names no face"""
+        self.placed: list[tuple[str, Place]] = []
+        """the placements made, in order, for the node to log"""
+
+    def _placed(self, reports: list[RobotReport], step_heading: np.ndarray) -> list[RobotReport]:
+        """``reports`` with the robots that name no face (``UNPLACED``) at the place the coordinator gave
+        them, placing the new ones (``coordinator.placement``) beside every other robot."""
+        unplaced = [r for r in reports if r.face == UNPLACED]
+        if not unplaced:
+            return reports
+        for r in unplaced:
+            if r.robot_id in self._places:
+                continue
+            taken = [(Place(o.face, o.nominal_offset_m), o.width_m) for o in reports if o.face != UNPLACED]
+            taken += [(p, 0.0) for rid, p in self._places.items() if rid != r.robot_id]
+            c = self.config
+            self._places[r.robot_id] = place = place_robot(
+                self.footprint, step_heading, taken, r.width_m, c.robot_spacing_m, c.side_clearance_m,
+                c.edge_margin_m)  # fmt: skip
+            self.placed.append((r.robot_id, place))
+        return [
+            replace(r, face=self._places[r.robot_id].face, nominal_offset_m=self._places[r.robot_id].offset_m)
+            if r.face == UNPLACED
+            else r
+            for r in reports
+        ]
 
     def _note_newcomers(self, reports: list[RobotReport]) -> None:
         """Keep who joined once the team was pushing and has not pushed yet."""
@@ -320,6 +348,8 @@ class Planner:
         warnings: list[str] = []
         desired = self.trajectory.sample(sim_time_s)
         reports = sorted(reports, key=lambda r: r.robot_id)
+        if any(r.face == UNPLACED for r in reports):
+            reports = self._placed(reports, self._heading(desired, q))
         self._note_newcomers(reports)
         slots = self._slots(reports)
         judged = [self._site(r, slots[r.robot_id], q, dt_s, warnings) for r in reports]
@@ -363,6 +393,14 @@ class Planner:
             tuple(warnings),
             held=not result.solved,
         )
+
+    @staticmethod
+    def _heading(desired: TrajectorySample, q: np.ndarray) -> np.ndarray:
+        """(2,) the way the object is to go, object frame: the desired velocity, else toward the desired
+        position (zero when it is there and at rest)."""
+        way = desired.qd[:2] if np.linalg.norm(desired.qd[:2]) > 1e-6 else desired.q[:2] - q[:2]
+        yaw = float(q[2]) if np.isfinite(q[2]) else 0.0
+        return rotation(yaw).T @ np.nan_to_num(np.asarray(way, float))
 
     def _allocation(
         self, step: int, t: float, sites: list[ContactSite], result: AllocationResult

@@ -17,6 +17,7 @@ from protocol.schema import (
     FACES,
     PARTICIPANT_ID,
     ROBOT_ID,
+    UNPLACED,
     Bool,
     Choice,
     Float,
@@ -303,8 +304,9 @@ class AgentStatus(Message):
     contact_normal: Vec2
     """unit normal of the push, world frame"""
     fallen: Annotated[bool, Bool()]
-    face: Annotated[str, Str(max_len=2, choices=FACES)]
-    """the face this robot is assigned to"""
+    face: Annotated[str, Str(max_len=2, choices=(*FACES, UNPLACED))]
+    """the face this robot is assigned to; ``UNPLACED`` (empty) when it names none and the coordinator
+    places it"""
     nominal_offset_m: Annotated[float, Float(-100.0, 100.0)]
     """its nominal point r_i0 along that face, m from the face centre"""
     force_limit_n: Annotated[float, Float(0.0, 1000.0)]

@@ -207,6 +207,8 @@ class Items(Spec):
 
 FACES = ("-x", "+x", "-y", "+y")
 """the footprint's faces, named by their outward normal"""
+UNPLACED = ""
+"""an agent's face when it names none: the coordinator places it (``coordinator.placement``)"""
 ROBOT_ID_PATTERN = r"[a-z][a-z0-9_]{0,31}"
 """a robot id: in messages, scenarios, key expressions and the router's agent users"""
 ROBOT_ID = Str(max_len=32, pattern=ROBOT_ID_PATTERN)

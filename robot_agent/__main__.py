@@ -15,6 +15,7 @@ import threading
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, number_list, on_stop_signal, setup_logging
 from protocol.scenario import RobotSpec, Roster, load_roster
+from protocol.schema import UNPLACED
 from protocol.session import SessionOptions, add_session_args, options_from_args
 from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
 from robot_agent.claim import AUTO_ID, first_free, ids_in_use
@@ -39,7 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
         "from its robot of this id (needed by --id auto)",
     )
     parser.add_argument("--robot", default="a1", choices=sorted(KINDS), help="robot kind (default: a1)")
-    parser.add_argument("--face", choices=("-x", "+x", "-y", "+y"), help="assigned face (default: -x)")
+    parser.add_argument(
+        "--face",
+        choices=("-x", "+x", "-y", "+y"),
+        help="assigned face (default: -x with --offset; with neither, the coordinator places the robot)",
+    )
     parser.add_argument("--offset", type=number(), help="assigned offset along the face, m (default: 0)")
     parser.add_argument(
         "--start",
@@ -85,7 +90,10 @@ def _config(args: argparse.Namespace, robot: RobotSpec | None) -> AgentConfig:
     """The agent's config from the flags, placed as ``robot`` says when it comes from a scenario."""
     if robot is None:
         placement = {name: getattr(args, name) for name in PLACEMENT}
+        named = placement["face"] is not None or placement["offset"] is not None
         placement = {n: PLACEMENT[n] if v is None else v for n, v in placement.items()}
+        if not named:  # no place of its own: the coordinator gives it one
+            placement["face"] = UNPLACED
     else:
         placement = {"face": robot.face, "offset": robot.offset_m, "start": robot.start,
                      "join_at": robot.join_at_s, "leave_at": robot.leave_at_s}  # fmt: skip

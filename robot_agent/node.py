@@ -39,6 +39,7 @@ from protocol.messages import (
     WorldTick,
 )
 from protocol.participant import Participant, ParticipantExit
+from protocol.schema import UNPLACED
 from protocol.session import SessionOptions
 from protocol.tick_trace import Phase, mark
 from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
@@ -110,6 +111,7 @@ class AgentConfig:
     robot_id: str
     kind: str = "pusher"
     face: str = "-x"
+    """its face; ``UNPLACED``: the coordinator places it (it follows its allocations' face and point)"""
     offset_m: float = 0.0
     start: tuple[float, float, float] = (0.0, 0.0, 0.0)
     join_at_s: float = 0.0
@@ -121,7 +123,8 @@ class AgentConfig:
 
     def __post_init__(self) -> None:
         robot_kind(self.kind)  # validates the name
-        face((-1, 1, -1, 1), self.face)  # validates the face name
+        if self.face != UNPLACED:
+            face((-1, 1, -1, 1), self.face)  # validates the face name
         if not 0.001 <= self.input_timeout_s <= 600:
             raise FieldError("input_timeout_s", f"must be in [0.001, 600] s, got {self.input_timeout_s}")
         if self.join_at_s < 0:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from coordinator.allocation import Allocator
+from coordinator.placement import Place
 from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.scenario import TrajectorySpec, load_scenario
 from protocol.trajectory import Trajectory
@@ -208,3 +209,13 @@ def test_a_robot_that_gives_less_than_it_was_allocated_shows_as_a_deficit() -> N
     as_allocated = adaptation_gap(None)  # only the rate limit's lag while the forces rise
     assert adaptation_gap(1.0) == pytest.approx(as_allocated, abs=1e-12)
     assert adaptation_gap(0.5) > 10 * as_allocated
+
+
+def test_a_robot_that_names_no_face_is_placed_and_its_allocation_says_where() -> None:
+    planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
+    team = [_report("r1", -0.2), _report("r2", 0.2), _report("r9", 0.0, in_contact=False, name="")]
+    plan = planner.plan(0, 5.0, np.zeros(3), np.zeros(3), team, 0.01)
+    placed = plan.allocation.for_robot("r9")
+    assert placed is not None and placed.face == "-x" and not placed.active
+    assert placed.contact_point_body == pytest.approx((0.0, 0.0))  # between r1 and r2, on the -x face
+    assert planner.placed == [("r9", Place("-x", 0.0))]

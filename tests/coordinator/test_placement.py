@@ -1,0 +1,34 @@
+"""A robot that names no place gets one from the coordinator: the face the object is to move away from, at
+the free spot farthest from the robots already there."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coordinator.placement import Place, place_robot
+
+FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)  # push_line's 0.8 x 0.6 box about its centre
+
+
+def _place(taken: list[tuple[Place, float]], heading=(1.0, 0.0)) -> Place:
+    return place_robot(FOOTPRINT, np.array(heading), taken, 0.18, 0.2, 0.02, 0.1)
+
+
+def test_an_empty_team_is_placed_behind_the_object_at_the_centre_of_the_face() -> None:
+    assert _place([]) == Place("-x", 0.0)
+    assert _place([], heading=(0.0, -2.0)) == Place("+y", 0.0)
+
+
+def test_a_newcomer_goes_between_robots_with_room_for_it() -> None:
+    team = [(Place("-x", -0.2), 0.18), (Place("-x", 0.2), 0.18)]
+    assert _place(team) == Place("-x", pytest.approx(0.0))
+
+
+def test_a_newcomer_takes_the_widest_room_left_on_the_face() -> None:
+    assert _place([(Place("-x", -0.2), 0.18)]).offset_m == pytest.approx(0.2)
+
+
+def test_a_full_face_sends_the_newcomer_to_a_side_face_never_the_front() -> None:
+    team = [(Place("-x", d), 0.18) for d in (-0.2, 0.0, 0.2)]
+    assert _place(team).face in ("-y", "+y")
