@@ -435,7 +435,8 @@ class SimulatorNode:
         """Stop waiting for ``robots`` (scheduled to join now): they are not spawned unless they ask again.
         Said in a world event once the run goes on (``_announce_given_up``), when the recorder is there."""
         for robot_id in robots:
-            self.spawns.give_up(robot_id)
+            for query, _ in self.spawns.give_up(robot_id):
+                query.reply(self.keys.spawn, encode(_refusal(robot_id, f"given up on: {why}", self.sim.step)))
             detail = f"not waited for: {why} before it was spawned"
             log.warning("%s %s", robot_id, detail)
             self._given_up.append((robot_id, detail))

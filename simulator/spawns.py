@@ -65,6 +65,11 @@ class SpawnQueue(Generic[H]):
         replicas race for an id."""
         return not self.unrequested(step, joined) or self.contested()
 
-    def give_up(self, robot_id: str) -> None:
-        """Stop waiting for ``robot_id``'s request (it did not ask within the join timeout)."""
+    def give_up(self, robot_id: str) -> list[tuple[H, SpawnRequest]]:
+        """Stop waiting for ``robot_id`` (it did not ask in time, or its agent went); returns its pending
+        requests, which leave the queue: they came from an agent that is gone, and are answered with a
+        refusal. A request it makes after this is handled as any other."""
         self._given_up.add(robot_id)
+        dropped = [p for p in self._pending if p[1].robot_id == robot_id]
+        self._pending = [p for p in self._pending if p[1].robot_id != robot_id]
+        return dropped

@@ -56,3 +56,11 @@ def test_a_robot_given_up_on_is_no_longer_waited_for() -> None:
     queue.give_up("r2")
     assert queue.may_spawn(0, joined=set())
     assert queue.expected(0, joined=set()) == ["r1"]
+
+
+def test_a_robot_given_up_on_after_it_asked_leaves_the_queue_and_is_never_spawned() -> None:
+    queue: SpawnQueue[str] = SpawnQueue({"r1": 0, "r2": 0})
+    queue.add("q1", _request("r1"))
+    queue.add("q2", _request("r2"))
+    assert [handle for handle, _ in queue.give_up("r2")] == ["q2"]  # answered with a refusal
+    assert [r.robot_id for _, r in queue.due(0)] == ["r1"]
