@@ -119,14 +119,15 @@ def test_view_without_its_extra_is_refused_before_anything_starts(tmp_path: Path
 def test_an_expected_observer_that_dies_before_the_start_is_not_waited_for(team: TeamRun) -> None:
     scenario = _pushers(team.tmp / "one.toml", ["r1"], duration_s=1.0)
     sim = team.simulator(scenario, "--expect", "watcher")
-    team.agent("r1", "--start=-1.3,0,0")
     watcher = team.team.start(ProcessSpec("watcher", "quadteam.recording.record", (
         str(scenario), "--out", str(team.tmp / "watched"), "--id", "watcher", "--connect", team.endpoint,
         "--namespace", team.namespace)))  # fmt: skip
-    wait_for_text(watcher.log_path, "recording")
-    wait_for_text(team.tmp / "logs" / "agent-r1.log", "simulator found")
+    # the simulator has seen the watcher's token once it waits for the robot alone; killed before it has,
+    # the watcher would be one never seen, which is waited for a whole start-up grace
+    wait_for_text(sim.log_path, "waiting for r1 to join")
     watcher.popen.kill()
     killed_at = time.monotonic()
+    team.agent("r1", "--start=-1.3,0,0")
     wait_for_text(sim.log_path, " started ", timeout_s=15.0)  # well within the simulator's start-up grace
     assert time.monotonic() - killed_at < 10.0
     assert team.team.wait(sim, timeout_s=60.0) == 0, team.logs()
