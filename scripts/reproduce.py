@@ -22,7 +22,7 @@ from pathlib import Path
 from protocol.process import interrupt_on_stop_signal
 from protocol.scenario import Scenario, load_scenario, scenario_toml
 from quadteam.report.compare import Prepared, Variation, comparison_jobs, finish_comparison
-from quadteam.report.findings import EXPERIMENTS, Finding
+from quadteam.report.findings import EXPERIMENTS, Experiment, Finding
 from quadteam.team.batch import RunOutcome, add_jobs_arg, run_batch
 from quadteam.team.run import RunFailed, RunOptions
 from robot_agent.kinds import KIND_NAMES
@@ -58,7 +58,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     seeds = ", ".join(map(str, args.seeds))
     lines = [f"# The paper's findings, reproduced with `{args.robots}` robots on seeds {seeds}", ""]
     # every run is prepared (and its variant file written) before the first one starts
-    plan: list[tuple[str, list[tuple[Scenario, Path, list[Prepared]]]]] = []
+    plan: list[tuple[Experiment, Scenario, list[tuple[Scenario, Path, list[Prepared]]]]] = []
     for experiment in (e for e in EXPERIMENTS if e.scenario in args.only):
         source = experiment.scenario_for(args.robots)
         written = load_scenario(resolve(source))
@@ -81,28 +81,26 @@ def _reproduce(args: argparse.Namespace) -> int:
                     comparison_jobs(scenario, variant_source, options, [variation], seed_dir),
                 )
             )
-        plan.append((experiment.scenario, by_seed))
-    jobs = [p.job for _, by_seed in plan for _, _, prepared in by_seed for p in prepared]
+        plan.append((experiment, written, by_seed))
+    jobs = [p.job for _, _, by_seed in plan for _, _, prepared in by_seed for p in prepared]
 
     def done(finished: int, outcome: RunOutcome) -> None:
-        state = "ran" if outcome.ok else f"failed: {outcome.error}"
         print(
-            f"{finished} of {len(jobs)} runs done ({outcome.job.out_dir} {state})",
+            f"{finished} of {len(jobs)} runs done ({outcome.job.out_dir} {outcome.verdict})",
             file=sys.stderr,
             flush=True,
         )
 
     outcomes = iter(run_batch(jobs, args.jobs, done))
     failed = 0
-    for name, by_seed in plan:
-        experiment = next(e for e in EXPERIMENTS if e.scenario == name)
+    for experiment, written, by_seed in plan:
         findings: list[list[Finding]] = []
         for scenario, seed_dir, prepared in by_seed:
             results = finish_comparison(scenario, prepared, [next(outcomes) for _ in prepared], seed_dir)
             findings.append(experiment.findings({v.settings[0][1]: report for v, report in results}))
         header = " | ".join(f"seed {k}" for k in args.seeds)
         lines += [
-            f"## {by_seed[0][0].name}",
+            f"## {written.name}",
             "",
             f"| claim | {header} | holds |",
             "|---|" + "---|" * (len(args.seeds) + 1),

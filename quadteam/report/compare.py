@@ -148,8 +148,8 @@ def run_comparison(
     names = {p.job.out_dir: p.variant.name for p in prepared}
 
     def done(finished: int, outcome: RunOutcome) -> None:
-        state = "ran" if outcome.ok else f"failed: {outcome.error}"
-        log.info("%d of %d variants done: %s %s", finished, len(prepared), names[outcome.job.out_dir], state)
+        name = names[outcome.job.out_dir]
+        log.info("%d of %d variants done: %s %s", finished, len(prepared), name, outcome.verdict)
 
     outcomes = run_batch([p.job for p in prepared], jobs, done, show_progress=options.progress)
     return finish_comparison(scenario, prepared, outcomes, out_dir)

@@ -214,7 +214,7 @@ def run_sweep(
 
     def done(finished: int, outcome: RunOutcome) -> None:
         seed = drawn[batch.index(outcome.job)][0]
-        progress.show(finished, f" (seed {seed} {'ran' if outcome.ok else 'failed: ' + str(outcome.error)})")
+        progress.show(finished, f" (seed {seed} {outcome.verdict})")
 
     outcomes = run_batch(batch, jobs, done, show_progress=options.progress)
     entries = [

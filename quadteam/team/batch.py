@@ -101,6 +101,11 @@ class RunOutcome:
     def ok(self) -> bool:
         return self.returncode == 0
 
+    @property
+    def verdict(self) -> str:
+        """``ran``, or ``failed: <error>``: how a progress line says it ended."""
+        return "ran" if self.ok else f"failed: {self.error}"
+
 
 def last_error(log: Path) -> str:
     """The message of ``log``'s last ERROR line (``HH:MM:SS name ERROR message``), or its last line."""
