@@ -16,13 +16,14 @@ commands.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
-from protocol.geometry import face, rotation
+from protocol.geometry import face
 from protocol.messages import AgentMode, RobotAllocation
 
 REENGAGE_YAW_RAD = 0.5
@@ -63,14 +64,17 @@ class ContactTarget:
     """the pre-contact base position, standoff out along the normal"""
 
     def offsets(self, position: np.ndarray, yaw_rad: float) -> Offsets:
-        """Where the base at ``position`` (2,) heading ``yaw_rad`` is relative to this target."""
-        position = np.asarray(position, float)
-        rel = position - self.touching
+        """Where the base at ``position`` (2,) heading ``yaw_rad`` is relative to this target (plain floats:
+        a handful of products of 2-vectors)."""
+        p_x, p_y = np.asarray(position, float).tolist()[:2]
+        (touch_x, touch_y), (pre_x, pre_y) = self.touching.tolist(), self.pre.tolist()
+        (n_x, n_y), (t_x, t_y) = self.normal.tolist(), self.tangent.tolist()
+        rel_x, rel_y = p_x - touch_x, p_y - touch_y
         return Offsets(
-            along_m=float(rel @ self.normal),
-            lateral_m=float(rel @ self.tangent),
+            along_m=rel_x * n_x + rel_y * n_y,
+            lateral_m=rel_x * t_x + rel_y * t_y,
             yaw_err_rad=math.remainder(self.yaw_rad - yaw_rad, 2 * math.pi),
-            to_pre_m=float(np.linalg.norm(position - self.pre)),
+            to_pre_m=math.hypot(p_x - pre_x, p_y - pre_y),
         )
 
 
@@ -89,6 +93,13 @@ class Offsets:
     """the distance to ``pre``"""
 
 
+@functools.lru_cache(maxsize=64)
+def _face_tangent(footprint: tuple[float, ...], name: str) -> tuple[float, float]:
+    """The tangent t (x, y) of the footprint's face ``name``, object frame."""
+    t_x, t_y = face(footprint, name).tangent.tolist()
+    return t_x, t_y
+
+
 def contact_target(
     footprint: tuple[float, ...],
     allocation: RobotAllocation,
@@ -98,23 +109,29 @@ def contact_target(
     standoff_m: float,
 ) -> ContactTarget:
     """The target of ``allocation`` on the object at ``object_pose``/``object_vel`` (3,) (x, y, yaw of p),
-    for a plate ``reach_m`` ahead of the base."""
-    pose = np.asarray(object_pose, float)
-    rot = rotation(float(pose[2]))
-    normal = rot @ np.asarray(allocation.direction_body)
-    tangent = rot @ face(footprint, allocation.face).tangent
-    point = pose[:2] + rot @ np.asarray(allocation.contact_point_body)
-    rel = point - pose[:2]
-    velocity = np.asarray(object_vel[:2], float) + object_vel[2] * np.array([-rel[1], rel[0]])
-    touching = point - reach_m * normal
+    for a plate ``reach_m`` ahead of the base.
+
+    With R = R(yaw) the object's rotation: n = R n_b, t = R t_b, c = p + R c_b, the contact point's velocity
+    v_p + omega (-r_y, r_x) with r = R c_b, touching = c - reach n, pre = touching - standoff n. In plain
+    floats (2-vectors: cheaper than numpy calls).
+    """
+    x, y, yaw = np.asarray(object_pose, float).tolist()[:3]
+    v_x, v_y, omega = np.asarray(object_vel, float).tolist()[:3]
+    c, s = math.cos(yaw), math.sin(yaw)
+    nb_x, nb_y = allocation.direction_body
+    tb_x, tb_y = _face_tangent(tuple(footprint), allocation.face)
+    cb_x, cb_y = allocation.contact_point_body
+    n_x, n_y = c * nb_x - s * nb_y, s * nb_x + c * nb_y
+    r_x, r_y = c * cb_x - s * cb_y, s * cb_x + c * cb_y
+    touch_x, touch_y = x + r_x - reach_m * n_x, y + r_y - reach_m * n_y
     return ContactTarget(
-        normal=normal,
-        tangent=tangent,
-        contact_point=point,
-        contact_velocity=velocity,
-        yaw_rad=math.atan2(normal[1], normal[0]),
-        touching=touching,
-        pre=touching - standoff_m * normal,
+        normal=np.array((n_x, n_y)),
+        tangent=np.array((c * tb_x - s * tb_y, s * tb_x + c * tb_y)),
+        contact_point=np.array((x + r_x, y + r_y)),
+        contact_velocity=np.array((v_x - omega * r_y, v_y + omega * r_x)),
+        yaw_rad=math.atan2(n_y, n_x),
+        touching=np.array((touch_x, touch_y)),
+        pre=np.array((touch_x - standoff_m * n_x, touch_y - standoff_m * n_y)),
     )
 
 

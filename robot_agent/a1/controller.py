@@ -169,11 +169,12 @@ class A1Controller:
         """Update mu_b from the feet the last command stood on, and hand it to the MPC (in 0.01 steps, so the
         QP's friction rows are rebuilt a few times while it changes, not every solve)."""
         loco = self.locomotion
-        f, v = loco.applied_forces, body.foot_vel  # (4, 3) each
-        ratio = np.hypot(f[:, 0], f[:, 1]) / np.maximum(f[:, 2], 1e-9)  # (4,)
-        speed = np.hypot(v[:, 0], v[:, 1])  # (4,)
+        forces, velocities = loco.applied_forces.tolist(), body.foot_vel.tolist()  # (4, 3) each
+        # r = ||f_xy|| / f_z and ||v_xy|| per foot, in plain floats (four feet)
+        ratio = [math.hypot(f_x, f_y) / max(f_z, 1e-9) for f_x, f_y, f_z in forces]
+        speed = [math.hypot(v_x, v_y) for v_x, v_y, _ in velocities]
         # without the feet's sensors, a foot carries what it was told to
-        load = f[:, 2] if foot_force_n is None else foot_force_n
+        load = [f_z for _, _, f_z in forces] if foot_force_n is None else foot_force_n
         self.friction.update(loco.stance_age_s, loco.stance_left_s, load, speed, ratio, dt_s)
         loco.mpc.set_friction(math.floor(self.friction.mu * 100.0 + 1e-9) / 100.0)
 

@@ -24,6 +24,7 @@ is not counted for ``refractory_s``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,6 +79,11 @@ class FrictionParams:
             raise FieldError("slip_ticks", f"must be >= 1, got {self.slip_ticks}")
 
 
+def _floats(x: np.ndarray | Sequence[float]) -> list[float]:
+    """(4,) as Python floats: an array's ``tolist``, a sequence as it is."""
+    return x.tolist() if isinstance(x, np.ndarray) else list(x)
+
+
 class FrictionBelief:
     """mu_b and what it is learnt from; ``update`` once per control tick."""
 
@@ -96,15 +102,17 @@ class FrictionBelief:
         self._since_slip_s = np.inf
 
     def tested(
-        self, stance_age_s: np.ndarray, stance_left_s: np.ndarray, foot_force_n: np.ndarray
+        self,
+        stance_age_s: np.ndarray | Sequence[float],
+        stance_left_s: np.ndarray | Sequence[float],
+        foot_force_n: np.ndarray | Sequence[float],
     ) -> list[bool]:
         """(4,): the feet whose velocity says whether they slip (see the module docstring)."""
         p = self.params
         return [
             age >= p.settle_s and left >= p.lift_s and load >= p.load_n
             for age, left, load in zip(
-                np.asarray(stance_age_s).tolist(), np.asarray(stance_left_s).tolist(),
-                np.asarray(foot_force_n).tolist(), strict=True,
+                _floats(stance_age_s), _floats(stance_left_s), _floats(foot_force_n), strict=True
             )
         ]  # fmt: skip
 
@@ -112,9 +120,9 @@ class FrictionBelief:
         self,
         stance_age_s: np.ndarray,
         stance_left_s: np.ndarray,
-        foot_force_n: np.ndarray,
-        foot_speed_mps: np.ndarray,
-        ratio: np.ndarray,
+        foot_force_n: np.ndarray | Sequence[float],
+        foot_speed_mps: np.ndarray | Sequence[float],
+        ratio: np.ndarray | Sequence[float],
         dt_s: float,
     ) -> bool:
         """One tick; returns whether a foot slipped.
@@ -126,9 +134,9 @@ class FrictionBelief:
         """
         p = self.params
         tested = self.tested(stance_age_s, stance_left_s, foot_force_n)
-        ratio = np.asarray(ratio, float).tolist()
+        ratio = _floats(ratio)
         least_ratio = p.slip_ratio_share * self.mu
-        speeds = np.asarray(foot_speed_mps).tolist()
+        speeds = _floats(foot_speed_mps)
         self._fast_ticks = [
             n + 1 if on and speed > p.slip_speed_mps and r >= least_ratio else 0
             for n, on, speed, r in zip(self._fast_ticks, tested, speeds, ratio, strict=True)

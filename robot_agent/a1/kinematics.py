@@ -44,12 +44,14 @@ class BodyState(NamedTuple):
     """(4, 3) gravity + Coriolis joint torques of each leg (what holds a leg still in the air), N m"""
 
 
+def _rpy(r: list[float]) -> tuple[float, float, float]:
+    """Z-Y-X Euler angles (roll, pitch, yaw) of a rotation matrix given as its nine entries, row by row."""
+    return math.atan2(r[7], r[8]), -math.asin(min(max(r[6], -1.0), 1.0)), math.atan2(r[3], r[0])
+
+
 def rpy_from_rotation(rot: np.ndarray) -> np.ndarray:
     """Z-Y-X Euler angles (roll, pitch, yaw) of a rotation matrix (3, 3). (3,)"""
-    r = rot.tolist()
-    return np.array(
-        [math.atan2(r[2][1], r[2][2]), -math.asin(min(max(r[2][0], -1.0), 1.0)), math.atan2(r[1][0], r[0][0])]
-    )
+    return np.array(_rpy(np.asarray(rot, float).reshape(9).tolist()))
 
 
 class RobotModel:
@@ -71,8 +73,8 @@ class RobotModel:
         # mj_jacSite writes each foot's (3, nv) rows in place: contiguous views of _jac
         self._jac_rows = [(self._jac[3 * i : 3 * i + 3], site) for i, site in enumerate(sites)]
         leg, row, col = np.ogrid[0:4, 0:3, 0:3]
-        self._leg_blocks = (3 * leg + row, 6 + 3 * leg + col)
-        """index of each leg's own (3, 3) block in _jac: its foot's rows, its three joints' columns"""
+        self._leg_blocks = (3 * leg + row) * m.nv + 6 + 3 * leg + col
+        """(4, 3, 3) flat index of each leg's own block in _jac: its foot's rows, its joints' columns"""
         self._bias = np.zeros(m.nv)
         self.home_q = self.model.qpos0[7:].copy()  # (12,)
 
@@ -102,20 +104,24 @@ class RobotModel:
         mujoco.mj_rne(m, d, 0, self._bias)
         for rows, site in self._jac_rows:
             mujoco.mj_jacSite(m, d, rows, None, site)
-        jac = self._jac
-        rot = d.xmat[self._trunk].reshape(3, 3).copy()
+        # the trunk's rotation as nine floats: its angles and the world angular velocity R omega_b are a few
+        # products each, cheaper in plain floats than numpy calls on (3,) and (3, 3)
+        r = d.xmat[self._trunk].tolist()
+        w_x, w_y, w_z = d.qvel[3:6].tolist()
         # crb: inertia about subtree_com of the root, [Ixx Iyy Izz Ixy Ixz Iyz, m c, m]
         xx, yy, zz, xy, xz, yz = d.crb[self._trunk, :6].tolist()
+        omega_world = (r[0] * w_x + r[1] * w_y + r[2] * w_z, r[3] * w_x + r[4] * w_y + r[5] * w_z,
+                       r[6] * w_x + r[7] * w_y + r[8] * w_z)  # fmt: skip
         return BodyState(
             position=d.xpos[self._trunk].copy(),
-            rotation=rot,
-            rpy=rpy_from_rotation(rot),
+            rotation=np.array(r).reshape(3, 3),
+            rpy=np.array(_rpy(r)),
             lin_vel=np.array(base_lin_vel, float),
-            ang_vel=rot @ d.qvel[3:6],
+            ang_vel=np.array(omega_world),
             com=d.subtree_com[self._trunk].copy(),
             inertia=np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]),
             foot_pos=d.site_xpos[self._sites],
-            foot_vel=(jac @ d.qvel).reshape(4, 3),
-            leg_jac=jac[self._leg_blocks],
+            foot_vel=(self._jac @ d.qvel).reshape(4, 3),
+            leg_jac=self._jac.take(self._leg_blocks),
             leg_bias=self._bias[6:].reshape(4, 3).copy(),
         )

@@ -10,6 +10,7 @@ damping toward the joint velocity that realises v_des.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -52,13 +53,18 @@ class LegCommand(NamedTuple):
     """(12,) N m"""
 
 
+def _rows(x: np.ndarray | Sequence[Sequence[float]]) -> list:
+    """Nested Python floats of an array, or the sequence itself (legs are read element by element)."""
+    return x.tolist() if isinstance(x, np.ndarray) else x
+
+
 def leg_command(
-    stance: np.ndarray,
+    stance: np.ndarray | Sequence[bool],
     forces: np.ndarray,
     foot_pos: np.ndarray,
     foot_vel: np.ndarray,
-    foot_pos_des: np.ndarray,
-    foot_vel_des: np.ndarray,
+    foot_pos_des: np.ndarray | Sequence[Sequence[float]],
+    foot_vel_des: np.ndarray | Sequence[Sequence[float]],
     leg_jac: np.ndarray,
     leg_bias: np.ndarray,
     joint_q: np.ndarray,
@@ -70,22 +76,61 @@ def leg_command(
 
     stance: (4,) bool; forces: (4, 3) ground reaction forces (world); foot_pos, foot_vel, foot_pos_des,
     foot_vel_des: (4, 3) world; leg_jac: (4, 3, 3); leg_bias: (4, 3); joint_q, joint_dq, joint_damping: (12,).
+    Per leg, with f the leg's force (3,) and J its Jacobian (3, 3):
+
+        tau = J^T f + tau_bias + D dq,
+        dq_des = J^-1 (v_des - v_base),   v_base = v - J dq   (swing legs; 0 for stance legs),
+
+    J^-1 r by the adjugate, J^-1 = adj(J) / det(J). Each leg is a few dozen multiplications, in plain
+    floats: a numpy call on a (3,) or (3, 3) array costs about as much as twenty float operations.
     """
-    stance_3 = stance[:, None]  # (4, 1)
-    f_swing = np.multiply(gains.swing_kp, foot_pos_des - foot_pos)
-    f_swing += np.multiply(gains.swing_kd, foot_vel_des - foot_vel)  # (4, 3)
-    f_leg = np.where(stance_3, -forces, f_swing)  # (4, 3)
-    tau = np.einsum("lji,lj->li", leg_jac, f_leg)  # J^T f per leg
-    tau += leg_bias
-    tau += (joint_damping * joint_dq).reshape(4, 3)
-    if stance.all():
-        dq_des = np.zeros(12)
-        kd = np.full(12, gains.stance_joint_kd)
-    else:
-        # the joint velocity that moves the foot at v_des given the body's own motion: v = J dq + v_base
-        dq_leg = joint_dq.reshape(4, 3)
-        v_base = foot_vel - np.einsum("lij,lj->li", leg_jac, dq_leg)
-        dq_des = np.linalg.solve(leg_jac, (foot_vel_des - v_base)[..., None])  # (4, 3, 1)
-        dq_des = np.where(stance_3, 0.0, dq_des[..., 0]).reshape(12)
-        kd = np.where(stance_3, gains.stance_joint_kd, gains.swing_joint_kd).repeat(3)
-    return LegCommand(q=np.array(joint_q, float), dq=dq_des, kp=np.zeros(12), kd=kd, tau=tau.reshape(12))
+    kp_x, kp_y, kp_z = gains.swing_kp
+    kd_x, kd_y, kd_z = gains.swing_kd
+    down = _rows(stance)
+    trotting = not all(down)
+    f_all, p_all, v_all = _rows(forces), _rows(foot_pos), _rows(foot_vel)
+    p_des_all, v_des_all = _rows(foot_pos_des), _rows(foot_vel_des)
+    jac_all, bias_all = _rows(leg_jac), _rows(leg_bias)
+    dq, damping = _rows(joint_dq), _rows(joint_damping)
+    tau: list[float] = []
+    dq_des: list[float] = []
+    kd: list[float] = []
+    for leg in range(4):
+        (a, b, c), (d, e, f), (g, h, k) = jac_all[leg]
+        dq_0, dq_1, dq_2 = dq[3 * leg : 3 * leg + 3]
+        d_0, d_1, d_2 = damping[3 * leg : 3 * leg + 3]
+        bias_0, bias_1, bias_2 = bias_all[leg]
+        v_x, v_y, v_z = v_all[leg]
+        vd_x, vd_y, vd_z = v_des_all[leg]
+        if down[leg]:
+            f_x, f_y, f_z = f_all[leg]
+            f_x, f_y, f_z = -f_x, -f_y, -f_z
+        else:
+            p_x, p_y, p_z = p_all[leg]
+            pd_x, pd_y, pd_z = p_des_all[leg]
+            f_x = kp_x * (pd_x - p_x) + kd_x * (vd_x - v_x)
+            f_y = kp_y * (pd_y - p_y) + kd_y * (vd_y - v_y)
+            f_z = kp_z * (pd_z - p_z) + kd_z * (vd_z - v_z)
+        tau += (
+            a * f_x + d * f_y + g * f_z + bias_0 + d_0 * dq_0,
+            b * f_x + e * f_y + h * f_z + bias_1 + d_1 * dq_1,
+            c * f_x + f * f_y + k * f_z + bias_2 + d_2 * dq_2,
+        )
+        if down[leg] or not trotting:
+            dq_des += (0.0, 0.0, 0.0)
+            kd += (gains.stance_joint_kd,) * 3
+            continue
+        # r = v_des - v_base = v_des - v + J dq
+        r_0 = vd_x - v_x + a * dq_0 + b * dq_1 + c * dq_2
+        r_1 = vd_y - v_y + d * dq_0 + e * dq_1 + f * dq_2
+        r_2 = vd_z - v_z + g * dq_0 + h * dq_1 + k * dq_2
+        c_00, c_01, c_02 = e * k - f * h, f * g - d * k, d * h - e * g  # cofactors of J's first row
+        inv_det = 1.0 / (a * c_00 + b * c_01 + c * c_02)
+        dq_des += (
+            (c_00 * r_0 + (c * h - b * k) * r_1 + (b * f - c * e) * r_2) * inv_det,
+            (c_01 * r_0 + (a * k - c * g) * r_1 + (c * d - a * f) * r_2) * inv_det,
+            (c_02 * r_0 + (b * g - a * h) * r_1 + (a * e - b * d) * r_2) * inv_det,
+        )
+        kd += (gains.swing_joint_kd,) * 3
+    return LegCommand(q=np.array(joint_q, float), dq=np.array(dq_des), kp=np.zeros(12), kd=np.array(kd),
+                      tau=np.array(tau))  # fmt: skip

@@ -107,7 +107,8 @@ class Locomotion:
         """(4,) each leg's time since touchdown and to lift-off at the last tick (Gait.stance_times), s"""
         self.last_solution: MpcSolution | None = None
         """the latest MPC solve (its forces, iterations, status and timing)"""
-        self._nominal = np.asarray(params.nominal_feet_body, float)
+        self._nominal = [tuple(map(float, foot)) for foot in params.nominal_feet_body]
+        """each foot's rest position, trunk yaw frame (x, y, z floats)"""
 
     def _switch_gait(self, wanted: Gait) -> None:
         if wanted is self.gait:
@@ -140,6 +141,29 @@ class Locomotion:
         x_ref[:, 11] = 0.0
         return x0, x_ref
 
+    def _swing_targets(
+        self, body: BodyState, cmd: BaseCommand, stance: list[bool], progress: list[float]
+    ) -> tuple[list, list]:
+        """Every foot's desired position and velocity (4 x 3 nested floats, world): a swing foot's point on
+        its lift-off to foothold trajectory (``swing``), a stance foot where it is, at rest."""
+        foot_pos = body.foot_pos.tolist()
+        vel_des = [(0.0, 0.0, 0.0)] * 4
+        if all(stance):
+            return foot_pos, vel_des
+        p, gait = self.params, self.gait
+        swing_s, stance_s = gait.swing_s, gait.stance_s
+        base, yaw = body.position.tolist(), float(body.rpy[2])
+        velocity, velocity_des = body.lin_vel.tolist(), np.asarray(cmd.velocity, float).tolist()
+        lift_off = self._lift_off.tolist()
+        for leg, (down, s) in enumerate(zip(stance, progress, strict=True)):
+            if down:
+                continue
+            x, y = foothold(base, yaw, self._nominal[leg], velocity, velocity_des, cmd.yaw_rate,
+                            (1.0 - s) * swing_s, stance_s, p.com_height_m, p.swing)  # fmt: skip
+            start = lift_off[leg]
+            foot_pos[leg], vel_des[leg] = swing_point(start, (x, y, start[2]), s, swing_s, p.swing.height_m)
+        return foot_pos, vel_des
+
     def update(
         self, body: BodyState, joint_q: np.ndarray, joint_dq: np.ndarray, cmd: BaseCommand, dt_s: float
     ) -> LegCommand:
@@ -159,24 +183,13 @@ class Locomotion:
                 x0, x_ref, contact, body.foot_pos - body.com, body.inertia, self.mass_kg
             )
             self._forces = self.last_solution.forces[0]
-        swinging = ~stance
         forces = np.where(stance[:, None], self._forces, 0.0)
         self.applied_forces = forces
-        if swinging.any():  # every leg's trajectory in one array operation, kept for the swinging ones
-            swing_s, stance_s = gait.swing_s, gait.stance_s
-            target = self._lift_off.copy()
-            target[:, :2] = foothold(
-                body.position, float(body.rpy[2]), self._nominal, body.lin_vel[:2], cmd.velocity,
-                cmd.yaw_rate, (1.0 - progress) * swing_s, stance_s, p.com_height_m, p.swing,
-            )  # fmt: skip
-            pos, vel = swing_point(self._lift_off, target, progress, swing_s, p.swing.height_m)
-            pos_des = np.where(swinging[:, None], pos, body.foot_pos)
-            vel_des = np.where(swinging[:, None], vel, 0.0)
-        else:
-            pos_des, vel_des = body.foot_pos, np.zeros((4, 3))
+        legs_down = stance.tolist()
+        pos_des, vel_des = self._swing_targets(body, cmd, legs_down, progress.tolist())
         self._t_s += dt_s
         self._tick += 1
         return leg_command(
-            stance, forces, body.foot_pos, body.foot_vel, pos_des, vel_des, body.leg_jac, body.leg_bias,
+            legs_down, forces, body.foot_pos, body.foot_vel, pos_des, vel_des, body.leg_jac, body.leg_bias,
             joint_q, joint_dq, self.joint_damping, p.legs,
         )  # fmt: skip

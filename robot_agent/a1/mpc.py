@@ -113,35 +113,19 @@ def continuous_model(
     return a, b
 
 
-def expm(m: np.ndarray) -> np.ndarray:
-    """Matrix exponential: scaling and squaring of a Taylor series of up to 16 terms.
-
-    The series stops as soon as a term vanishes, which makes it exact and cheap for the MPC's block
-    [[A, B], [0, 0]]: that matrix is nilpotent (its cube is zero), so expm is I + M + M^2 / 2.
-    """
-    norm = float(np.abs(m).sum(axis=0).max())  # the 1-norm
-    squarings = max(0, math.ceil(math.log2(norm)) + 1) if norm > 0.5 else 0
-    scaled = m / 2.0**squarings if squarings else m
-    result = np.eye(len(m)) + scaled
-    term = scaled
-    for k in range(2, 17):
-        term = term @ scaled
-        term /= k
-        if not term.any():
-            break
-        result += term
-    for _ in range(squarings):
-        result = result @ result
-    return result
-
-
 def discretise(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order hold: A_d (n, n), B_d (n, m) from expm([[A, B], [0, 0]] dt)."""
-    n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a, b
-    e = expm(block * dt_s)
-    return e[:n, :n], e[:n, n:]
+    """Zero-order hold: A_d (n, n), B_d (n, m) of expm([[A, B], [0, 0]] dt), for the MPC's A with A^3 = 0.
+
+    The block M = [[A, B], [0, 0]] dt has M^k = [[A^k, A^(k-1) B], [0, 0]] dt^k, and A^2 B = 0 too (B drives
+    only the rates, which A^2 maps to nothing), so the exponential's series ends after three terms:
+        A_d = I + A dt + A^2 dt^2 / 2,   B_d = B dt + A B dt^2 / 2.
+    """
+    a2 = a @ a
+    if (a2 @ a).any() or (a2 @ b).any():
+        raise ValueError("the model's A must have A^3 = 0 and A^2 B = 0 (see ConvexMpc)")
+    a_d = a * dt_s + a2 * (0.5 * dt_s * dt_s)
+    a_d.flat[:: len(a) + 1] += 1.0
+    return a_d, b * dt_s + (a @ b) * (0.5 * dt_s * dt_s)
 
 
 def reaction_state(force_on_object_w: np.ndarray, mass_kg: float) -> np.ndarray:

@@ -8,6 +8,8 @@ import pytest
 from robot_agent.a1.gait import STAND, TROT, Gait
 from robot_agent.a1.swing import SwingParams, foothold, swing_point
 
+from helpers import numpy_kernels
+
 
 def test_trot_moves_diagonal_pairs_together_and_never_lifts_a_pair_at_once() -> None:
     table = TROT.horizon(0.0, 0.01, 200)  # (N, 4): FR, FL, RR, RL
@@ -47,7 +49,7 @@ def test_swing_starts_and_ends_at_rest_on_its_points_with_the_apex_halfway() -> 
     eps = 1e-6
     p1, v = swing_point(a, b, 0.3, 0.2, 0.08)
     p2, _ = swing_point(a, b, 0.3 + eps, 0.2, 0.08)
-    np.testing.assert_allclose((p2 - p1) / (eps * 0.2), v, rtol=1e-4)
+    np.testing.assert_allclose((np.array(p2) - p1) / (eps * 0.2), v, rtol=1e-4)
 
 
 def test_foothold_at_rest_is_under_the_hip_and_moves_ahead_with_speed() -> None:
@@ -71,21 +73,24 @@ def test_the_gait_state_of_one_phase_computation_is_what_the_separate_queries_gi
             np.testing.assert_array_equal(state.progress, gait.swing_progress(float(t)))
 
 
-def test_footholds_and_swing_points_of_all_legs_at_once_are_each_legs_own() -> None:
+def test_the_plain_float_footholds_and_swing_points_equal_the_numpy_array_forms_on_random_feet() -> None:
     rng = np.random.default_rng(5)
-    nominal = rng.normal(scale=0.2, size=(4, 3))
-    lift_off, touch_down = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
-    t_td, progress = rng.uniform(0.0, 0.16, 4), np.array([-0.1, 0.3, 0.8, 1.2])  # outside [0, 1] clips
-    base, v, v_des = np.array([0.3, -0.1, 0.27]), np.array([0.4, 0.1]), np.array([0.5, -0.05])
-    args = (0.24, 0.25, SwingParams())
-    together = foothold(base, 0.7, nominal, v, v_des, 0.3, t_td, *args)
-    pos, vel = swing_point(lift_off, touch_down, progress, 0.16, 0.08)
-    for leg in range(4):
-        alone = foothold(base, 0.7, nominal[leg], v, v_des, 0.3, float(t_td[leg]), *args)
-        np.testing.assert_allclose(together[leg], alone, rtol=0, atol=1e-15)
-        p, w = swing_point(lift_off[leg], touch_down[leg], float(progress[leg]), 0.16, 0.08)
-        np.testing.assert_allclose(pos[leg], p, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(vel[leg], w, rtol=0, atol=1e-15)
+    params = SwingParams(raibert_gain=0.05, max_offset_m=0.1)
+    for _ in range(50):
+        nominal = rng.normal(scale=0.2, size=(4, 3))
+        lift_off, touch_down = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+        t_td, progress = rng.uniform(0.0, 0.16, 4), rng.uniform(-0.2, 1.2, 4)  # outside [0, 1] clips
+        base, v, v_des = rng.normal(size=3), rng.normal(size=2), rng.normal(size=2)
+        yaw, rate = rng.uniform(-np.pi, np.pi), rng.normal()
+        args = (0.24, 0.25, params)
+        together = numpy_kernels.foothold(base, yaw, nominal, v, v_des, rate, t_td, *args)
+        pos, vel = numpy_kernels.swing_point(lift_off, touch_down, progress, 0.16, 0.08)
+        for leg in range(4):
+            alone = foothold(base, yaw, nominal[leg], v, v_des, rate, float(t_td[leg]), *args)
+            np.testing.assert_allclose(alone, together[leg], rtol=0, atol=1e-12)
+            p, w = swing_point(lift_off[leg], touch_down[leg], float(progress[leg]), 0.16, 0.08)
+            np.testing.assert_allclose(p, pos[leg], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(w, vel[leg], rtol=0, atol=1e-12)
 
 
 def test_a_turning_foothold_is_the_nominal_foot_turned_by_the_yaw_at_touchdown_and_half_a_stance() -> None:

@@ -73,3 +73,24 @@ def test_foot_velocities_are_the_time_derivative_of_the_foot_positions() -> None
     trunk_only = model.update(pos, quat, lin_vel, np.zeros(3), q, np.zeros(12))
     legs = np.einsum("lij,lj->li", body.leg_jac, dq.reshape(4, 3))
     np.testing.assert_allclose(body.foot_vel, trunk_only.foot_vel + legs, atol=1e-12)
+
+
+def test_the_plain_float_readout_equals_the_matrix_forms_on_random_states() -> None:
+    """rpy, R omega_b and each leg's Jacobian block (nine floats, a flat index) are the matrix forms."""
+    model = RobotModel()
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        quat = rng.normal(size=4)
+        quat /= np.linalg.norm(quat)
+        omega_body = rng.normal(size=3)
+        q, dq = model.home_q + rng.uniform(-0.3, 0.3, 12), rng.normal(size=12)
+        body = model.update(rng.normal(size=3), quat, rng.normal(size=3), omega_body, q, dq)
+        roll, pitch, yaw = body.rpy
+        rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])
+        ry = np.array([[np.cos(pitch), 0, np.sin(pitch)], [0, 1, 0], [-np.sin(pitch), 0, np.cos(pitch)]])
+        rx = np.array([[1, 0, 0], [0, np.cos(roll), -np.sin(roll)], [0, np.sin(roll), np.cos(roll)]])
+        np.testing.assert_allclose(rz @ ry @ rx, body.rotation, rtol=0, atol=1e-12)  # Z-Y-X
+        np.testing.assert_allclose(body.ang_vel, body.rotation @ omega_body, rtol=0, atol=1e-12)
+        for leg in range(4):
+            block = model._jac[3 * leg : 3 * leg + 3, 6 + 3 * leg : 9 + 3 * leg]
+            np.testing.assert_array_equal(body.leg_jac[leg], block)

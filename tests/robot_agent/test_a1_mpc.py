@@ -15,9 +15,10 @@ from robot_agent.a1.mpc import (
     MpcParams,
     continuous_model,
     discretise,
-    expm,
     reaction_state,
 )
+
+from helpers import numpy_kernels
 
 
 @pytest.fixture(scope="module")
@@ -51,10 +52,25 @@ def test_zero_order_hold_matches_a_fine_euler_integration(standing) -> None:
     np.testing.assert_allclose(a_d @ x0 + b_d @ u, x, rtol=1e-4, atol=1e-6)
 
 
-def test_matrix_exponential_matches_its_series_definition_on_a_rotation() -> None:
-    theta = 2.5  # large enough to need scaling and squaring
-    m = np.array([[0.0, -theta], [theta, 0.0]])
-    np.testing.assert_allclose(expm(m), [[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+def test_the_closed_form_zero_order_hold_equals_the_series_exponential_on_random_models(standing) -> None:
+    _, mass = standing
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        root = rng.normal(size=(3, 3))
+        inertia = root @ root.T + np.eye(3)  # symmetric positive definite
+        a, b = continuous_model(rng.uniform(-np.pi, np.pi), inertia, rng.normal(scale=0.2, size=(4, 3)), mass)
+        dt = rng.uniform(0.01, 0.1)
+        a_d, b_d = discretise(a, b, dt)
+        a_ref, b_ref = numpy_kernels.discretise(a, b, dt)
+        np.testing.assert_allclose(a_d, a_ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b_d, b_ref, rtol=0, atol=1e-12)
+
+
+def test_the_zero_order_hold_refuses_a_model_whose_series_does_not_end() -> None:
+    a = np.zeros((15, 15))
+    a[0, 1] = a[1, 0] = 1.0  # an oscillator: A^3 != 0
+    with pytest.raises(ValueError, match="A\\^3 = 0"):
+        discretise(a, np.zeros((15, 12)), 0.04)
 
 
 def test_reaction_states_enter_the_horizontal_velocity_rows() -> None:

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from robot_agent.a1.leg_control import LegGains, leg_command
+
+from helpers import numpy_kernels
 
 RNG = np.random.default_rng(3)
 
@@ -67,3 +70,21 @@ def test_a_swing_leg_is_pulled_to_its_target_by_the_cartesian_pd_and_a_stance_le
         v_base = legs["foot_vel"][leg] - legs["leg_jac"][leg] @ legs["joint_dq"][joints]
         np.testing.assert_allclose(legs["leg_jac"][leg] @ cmd.dq[joints] + v_base, vel_des, atol=1e-9)
         assert np.all(cmd.kd[joints] == gains.swing_joint_kd)
+
+
+@pytest.mark.parametrize("stance", [(True, True, True, True), (True, False, False, True), (False,) * 4,
+                                    (False, True, True, True)])  # fmt: skip
+def test_the_plain_float_leg_command_equals_the_numpy_array_form_on_random_legs(stance) -> None:
+    gains = LegGains(swing_kp=(500.0, 600.0, 700.0), swing_kd=(8.0, 10.0, 12.0), stance_joint_kd=0.2)
+    stance = np.array(stance)
+    for _ in range(20):
+        legs = _legs()
+        forces, target, vel_des = RNG.normal(scale=40.0, size=(3, 4, 3))
+        args = (stance, forces, legs["foot_pos"], legs["foot_vel"], target, vel_des, legs["leg_jac"],
+                legs["leg_bias"])  # fmt: skip
+        dq, damping = legs["joint_dq"], legs["joint_damping"]
+        cmd = leg_command(*args, legs["joint_q"], dq, damping, gains)
+        tau, dq_des, kd = numpy_kernels.leg_command(*args, dq, damping, gains)
+        np.testing.assert_allclose(cmd.tau, tau, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(cmd.dq, dq_des, rtol=1e-12, atol=1e-12)
+        np.testing.assert_array_equal(cmd.kd, kd)

@@ -12,6 +12,8 @@ from protocol.messages import AgentMode, RobotAllocation
 from robot_agent.modes import REENGAGE_YAW_RAD, contact_target, next_mode
 from robot_agent.pusher.control import PusherGains
 
+from helpers import numpy_kernels
+
 FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)
 LIMITS = PusherGains()
 REACH = 0.1
@@ -92,3 +94,23 @@ def test_an_engage_gone_astray_approaches_again(offset: tuple[float, float], yaw
         next_mode(AgentMode.ENGAGE, target.offsets(target.touching, 0.0), False, 0.0, LIMITS)
         == AgentMode.ENGAGE
     )
+
+
+@pytest.mark.parametrize("face_name", ["-x", "+x", "-y", "+y"])
+def test_the_plain_float_target_and_offsets_equal_the_numpy_array_forms_on_random_poses(face_name) -> None:
+    rng = np.random.default_rng(6)
+    for _ in range(30):
+        allocation = _allocation(face_name, offset=rng.uniform(-0.2, 0.2))
+        pose, vel = rng.normal(size=3) * (1.0, 1.0, 3.0), rng.normal(size=3)
+        target = contact_target(FOOTPRINT, allocation, pose, vel, REACH, LIMITS.standoff_m)
+        ref = numpy_kernels.contact_target(FOOTPRINT, face_name, np.array(allocation.direction_body),
+                                           np.array(allocation.contact_point_body), pose, vel, REACH,
+                                           LIMITS.standoff_m)  # fmt: skip
+        for name, value in ref.items():
+            np.testing.assert_allclose(getattr(target, name), value, rtol=0, atol=1e-12, err_msg=name)
+        position, yaw = rng.normal(size=2), rng.uniform(-np.pi, np.pi)
+        offsets = target.offsets(position, yaw)
+        rel = position - ref["touching"]
+        assert offsets.along_m == pytest.approx(rel @ ref["normal"], abs=1e-12)
+        assert offsets.lateral_m == pytest.approx(rel @ ref["tangent"], abs=1e-12)
+        assert offsets.to_pre_m == pytest.approx(np.linalg.norm(position - ref["pre"]), abs=1e-12)
