@@ -199,9 +199,12 @@ class A1Controller:
         g = self.gains
         body = self.model.update(base_position, base_quat, base_lin_vel, base_ang_vel, joint_q, joint_dq)
         yaw = float(body.rpy[2])
-        heading = np.array([math.cos(yaw), math.sin(yaw)])
-        plate_point = body.position[:2] + self.plate_reach_m * heading
-        press_n = max(0.0, -float(np.asarray(plate_force_w)[:2] @ heading))  # the object pushes back
+        cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+        heading = np.array((cos_yaw, sin_yaw))
+        x, y = body.position.tolist()[:2]
+        plate_point = np.array((x + self.plate_reach_m * cos_yaw, y + self.plate_reach_m * sin_yaw))
+        f_x, f_y = np.asarray(plate_force_w, float).tolist()[:2]
+        press_n = max(0.0, -(f_x * cos_yaw + f_y * sin_yaw))  # the object pushes back
         in_contact = self.contact.update(press_n, dt_s)
         self._t_s += dt_s
         tilt = math.acos(min(max(float(body.rotation[2, 2]), -1.0), 1.0))
@@ -250,28 +253,39 @@ class A1Controller:
         yaw_rate = float(min(max(g.yaw_gain * yaw_err, -g.max_yaw_rate), g.max_yaw_rate)) + float(
             object_vel[2]
         )
-        reaction = np.zeros(2)
+        # the planar commands in plain floats (2-vectors: cheaper than numpy calls)
+        p_x, p_y = p.tolist()
+        (n_x, n_y), (t_x, t_y) = n_w.tolist(), t_w.tolist()
+        cv_x, cv_y = c_vel.tolist()
+        reaction = (0.0, 0.0)
         if self.mode == AgentMode.APPROACH:
-            step = target.pre - p
-            speed = min(g.max_speed_mps, g.approach_gain * float(np.linalg.norm(step)))
-            velocity = c_vel + speed * step / max(float(np.linalg.norm(step)), 1e-9)
-            position = target.pre
+            pre_x, pre_y = target.pre.tolist()
+            step_x, step_y = pre_x - p_x, pre_y - p_y
+            distance = math.hypot(step_x, step_y)
+            speed = min(g.max_speed_mps, g.approach_gain * distance)
+            scale = speed / max(distance, 1e-9)
+            velocity = (cv_x + scale * step_x, cv_y + scale * step_y)
+            position = (pre_x, pre_y)
         elif self.mode == AgentMode.ENGAGE:
-            velocity = c_vel + g.engage_speed_mps * n_w
-            position = p - lateral * t_w
+            velocity = (cv_x + g.engage_speed_mps * n_x, cv_y + g.engage_speed_mps * n_y)
+            position = (p_x - lateral * t_x, p_y - lateral * t_y)
         else:
             force_n = max(allocation.force_n if allocation.active else 0.0, g.preload_n)
             press_n = self.contact.press_n
             reaction_n, self._force_integral_n = push_reaction_n(
                 force_n, press_n, self._force_integral_n, in_contact, g, dt_s
             )
-            reaction = reaction_state(reaction_n * n_w, self.model.mass_kg)
+            reaction = reaction_state((reaction_n * n_x, reaction_n * n_y), self.model.mass_kg)
             shortfall = g.admittance_mps_per_n * (force_n - press_n)
             if press_n < g.contact.off_n:
                 shortfall = max(shortfall, g.regain_speed_mps)
-            velocity = c_vel + float(min(max(shortfall, -g.max_admittance_mps), g.max_admittance_mps)) * n_w
-            speed = float(np.linalg.norm(velocity))
+            closing = float(min(max(shortfall, -g.max_admittance_mps), g.max_admittance_mps))
+            velocity = (cv_x + closing * n_x, cv_y + closing * n_y)
+            speed = math.hypot(*velocity)
             if speed > g.max_push_speed_mps:
-                velocity = velocity * (g.max_push_speed_mps / speed)
-            position = p - lateral * t_w
-        return BaseCommand(position, yaw_des, velocity, yaw_rate, TROT, reaction)
+                scale = g.max_push_speed_mps / speed
+                velocity = (velocity[0] * scale, velocity[1] * scale)
+            position = (p_x - lateral * t_x, p_y - lateral * t_y)
+        return BaseCommand(
+            np.array(position), yaw_des, np.array(velocity), yaw_rate, TROT, np.array(reaction)
+        )

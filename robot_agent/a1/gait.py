@@ -6,6 +6,7 @@ phase ``phi_i = frac(t / T + offset_i)`` is below ``duty``, and swings for the r
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -15,16 +16,17 @@ from protocol.errors import FieldError
 
 
 class GaitState(NamedTuple):
-    """Every leg's place in the gait at one moment (legs FR, FL, RR, RL), from one phase computation."""
+    """Every leg's place in the gait at one moment (legs FR, FL, RR, RL), from one phase computation; the
+    times and progress as four Python floats each (what their users read leg by leg)."""
 
     stance: np.ndarray
     """(4,) bool: in stance"""
-    age_s: np.ndarray
-    """(4,) time since touchdown, s (0 in swing)"""
-    left_s: np.ndarray
-    """(4,) time to lift-off, s (0 in swing; infinite for a gait of duty 1)"""
-    progress: np.ndarray
-    """(4,) how far through its swing, in [0, 1] (0 in stance)"""
+    age_s: tuple[float, float, float, float]
+    """time since touchdown, s (0 in swing)"""
+    left_s: tuple[float, float, float, float]
+    """time to lift-off, s (0 in swing; infinite for a gait of duty 1)"""
+    progress: tuple[float, float, float, float]
+    """how far through its swing, in [0, 1] (0 in stance)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,16 +91,16 @@ class Gait:
         phi_i = frac(t / T + offset_i) in plain floats: four legs are cheaper in Python than in numpy calls.
         """
         if self.duty >= 1.0:
-            return GaitState(np.ones(4, bool), np.full(4, float(t_s)), np.full(4, np.inf), np.zeros(4))
+            return GaitState(np.ones(4, bool), (float(t_s),) * 4, (math.inf,) * 4, (0.0,) * 4)
         cycles, period, duty = t_s / self.period_s, self.period_s, self.duty
         phases = [(cycles + offset) % 1.0 for offset in self.offsets]
         stance = [phi < duty for phi in phases]
         legs = list(zip(phases, stance, strict=True))
         return GaitState(
             np.array(stance),
-            np.array([phi * period if down else 0.0 for phi, down in legs]),
-            np.array([(duty - phi) * period if down else 0.0 for phi, down in legs]),
-            np.array([0.0 if down else (phi - duty) / (1.0 - duty) for phi, down in legs]),
+            tuple(phi * period if down else 0.0 for phi, down in legs),
+            tuple((duty - phi) * period if down else 0.0 for phi, down in legs),
+            tuple(0.0 if down else (phi - duty) / (1.0 - duty) for phi, down in legs),
         )
 
     def swing_progress(self, t_s: float) -> np.ndarray:

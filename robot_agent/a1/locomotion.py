@@ -6,6 +6,8 @@ the manipulation reaction) and returns the motor command.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -98,51 +100,54 @@ class Locomotion:
         self.gait: Gait = STAND
         self._t_s = 0.0
         self._tick = 0
-        self._stance = np.ones(4, bool)
+        self._stance = [True] * 4
         self._lift_off = np.zeros((4, 3))
         self._forces = np.zeros((4, 3))
         self.applied_forces = np.zeros((4, 3))
         """(4, 3) the ground reaction forces the stance legs were last told to apply (0 in swing), world, N"""
-        self.stance_age_s, self.stance_left_s = np.zeros(4), np.zeros(4)
-        """(4,) each leg's time since touchdown and to lift-off at the last tick (Gait.stance_times), s"""
+        self.stance_age_s, self.stance_left_s = (0.0,) * 4, (0.0,) * 4
+        """each leg's time since touchdown and to lift-off at the last tick (Gait.stance_times), s"""
         self.last_solution: MpcSolution | None = None
         """the latest MPC solve (its forces, iterations, status and timing)"""
+        self._horizon_t = params.mpc.dt_s * np.arange(1, params.mpc.horizon + 1)
+        """(N,) the MPC's prediction times t_k = k dt, s"""
         self._nominal = [tuple(map(float, foot)) for foot in params.nominal_feet_body]
         """each foot's rest position, trunk yaw frame (x, y, z floats)"""
 
     def _switch_gait(self, wanted: Gait) -> None:
         if wanted is self.gait:
             return
-        if wanted is STAND and not self._stance.all():
+        if wanted is STAND and not all(self._stance):
             return  # wait for a moment with every foot down
         self.gait = wanted
         self._t_s = 0.0
 
     def _reference(self, body: BodyState, cmd: BaseCommand) -> tuple[np.ndarray, np.ndarray]:
-        """x0 (15,) and X_ref (N, 15) of the MPC."""
+        """x0 (15,) and X_ref (N, 15) of the MPC: x_ref_k = (0, 0, yaw + e_yaw + omega t_k, c + e_p + v t_k,
+        h, 0, 0, omega, v, 0, g, f_r/m) at t_k = k dt, k = 1..N, with the pose errors e clipped (floats)."""
         p = self.params
-        n, dt = p.mpc.horizon, p.mpc.dt_s
-        x0 = np.zeros(N_STATES)
-        x0[0:3], x0[3:6], x0[6:9], x0[9:12] = body.rpy, body.com, body.ang_vel, body.lin_vel
-        x0[12] = -GRAVITY_MPS2
-        x0[13:15] = cmd.reaction
-        com_offset = body.com[:2] - body.position[:2]
-        pos_err = np.clip(cmd.position - body.position[:2], -p.max_position_error_m, p.max_position_error_m)
-        yaw_err = np.clip(np.remainder(cmd.yaw - body.rpy[2] + np.pi, 2 * np.pi) - np.pi,
-                          -p.max_yaw_error_rad, p.max_yaw_error_rad)  # fmt: skip
-        t = dt * np.arange(1, n + 1)  # (N,)
-        x_ref = np.tile(x0, (n, 1))  # (N, 15): g and f_r/m carry over
+        x0 = np.concatenate((body.rpy, body.com, body.ang_vel, body.lin_vel, (-GRAVITY_MPS2,), cmd.reaction))
+        (p_x, p_y), (c_x, c_y) = body.position.tolist()[:2], body.com.tolist()[:2]
+        (want_x, want_y), (v_x, v_y) = cmd.position.tolist(), cmd.velocity.tolist()
+        yaw, limit = float(body.rpy[2]), p.max_position_error_m
+        err_x, err_y = min(max(want_x - p_x, -limit), limit), min(max(want_y - p_y, -limit), limit)
+        turn = p.max_yaw_error_rad
+        yaw_err = min(max(math.remainder(cmd.yaw - yaw, 2 * math.pi), -turn), turn)
+        t = self._horizon_t  # (N,)
+        x_ref = np.empty((p.mpc.horizon, N_STATES))
+        x_ref[:] = x0  # g and f_r/m carry over
         x_ref[:, 0:2] = 0.0
-        x_ref[:, 2] = body.rpy[2] + yaw_err + cmd.yaw_rate * t
-        x_ref[:, 3:5] = body.position[:2] + com_offset + pos_err + np.outer(t, cmd.velocity)
+        x_ref[:, 2] = yaw + yaw_err + cmd.yaw_rate * t
+        x_ref[:, 3] = p_x + (c_x - p_x) + err_x + v_x * t
+        x_ref[:, 4] = p_y + (c_y - p_y) + err_y + v_y * t
         x_ref[:, 5] = p.com_height_m
         x_ref[:, 6:9] = (0.0, 0.0, cmd.yaw_rate)
-        x_ref[:, 9:11] = cmd.velocity
+        x_ref[:, 9:11] = (v_x, v_y)
         x_ref[:, 11] = 0.0
         return x0, x_ref
 
     def _swing_targets(
-        self, body: BodyState, cmd: BaseCommand, stance: list[bool], progress: list[float]
+        self, body: BodyState, cmd: BaseCommand, stance: list[bool], progress: Sequence[float]
     ) -> tuple[list, list]:
         """Every foot's desired position and velocity (4 x 3 nested floats, world): a swing foot's point on
         its lift-off to foothold trajectory (``swing``), a stance foot where it is, at rest."""
@@ -172,9 +177,11 @@ class Locomotion:
         self._switch_gait(cmd.gait)
         gait = self.gait
         stance, self.stance_age_s, self.stance_left_s, progress = gait.state(self._t_s)  # (4,) each
-        lifted = self._stance & ~stance
-        self._lift_off = np.where(lifted[:, None], body.foot_pos, self._lift_off)
-        self._stance = stance
+        legs_down = stance.tolist()
+        for leg, (was_down, down) in enumerate(zip(self._stance, legs_down, strict=True)):
+            if was_down and not down:  # lifted this tick
+                self._lift_off[leg] = body.foot_pos[leg]
+        self._stance = legs_down
         if self._tick % p.mpc_every == 0:
             x0, x_ref = self._reference(body, cmd)
             contact = gait.horizon(self._t_s, p.mpc.dt_s, p.mpc.horizon)
@@ -185,8 +192,7 @@ class Locomotion:
             self._forces = self.last_solution.forces[0]
         forces = np.where(stance[:, None], self._forces, 0.0)
         self.applied_forces = forces
-        legs_down = stance.tolist()
-        pos_des, vel_des = self._swing_targets(body, cmd, legs_down, progress.tolist())
+        pos_des, vel_des = self._swing_targets(body, cmd, legs_down, progress)
         self._t_s += dt_s
         self._tick += 1
         return leg_command(

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -128,9 +129,9 @@ def discretise(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray, n
     return a_d, b * dt_s + (a @ b) * (0.5 * dt_s * dt_s)
 
 
-def reaction_state(force_on_object_w: np.ndarray, mass_kg: float) -> np.ndarray:
-    """f_r^w / m (2,): the reaction the robot feels when it pushes the object with ``force_on_object_w``."""
-    return -np.asarray(force_on_object_w[:2], float) / mass_kg
+def reaction_state(force_on_object_w: Sequence[float], mass_kg: float) -> tuple[float, float]:
+    """f_r^w / m (x, y): the reaction the robot feels when it pushes the object with ``force_on_object_w``."""
+    return -float(force_on_object_w[0]) / mass_kg, -float(force_on_object_w[1]) / mass_kg
 
 
 def binomials(n: int) -> np.ndarray:
