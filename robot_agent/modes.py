@@ -115,8 +115,8 @@ def contact_target(
     v_p + omega (-r_y, r_x) with r = R c_b, touching = c - reach n, pre = touching - standoff n. In plain
     floats (2-vectors: cheaper than numpy calls).
     """
-    x, y, yaw = np.asarray(object_pose, float).tolist()[:3]
-    v_x, v_y, omega = np.asarray(object_vel, float).tolist()[:3]
+    x, y, yaw = map(float, object_pose[:3])
+    v_x, v_y, omega = map(float, object_vel[:3])
     c, s = math.cos(yaw), math.sin(yaw)
     nb_x, nb_y = allocation.direction_body
     tb_x, tb_y = _face_tangent(tuple(footprint), allocation.face)

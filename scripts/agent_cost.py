@@ -71,8 +71,10 @@ def record(path: Path, seconds: float = 4.4) -> None:
     path.write_bytes(pickle.dumps((info, reply, allocation, sim.control_period_s, ticks)))
 
 
-def replay(path: Path, start: int, stop: int) -> list[tuple[str, ...]]:
-    """Run the agent over the recorded ticks [0, stop); callgrind dumps ``ticks`` for [start, stop)."""
+def replay(path: Path, start: int, stop: int, sign: bool = True) -> list[tuple[float, ...]]:
+    """Run the agent over the recorded ticks [0, stop); callgrind dumps ``ticks`` for [start, stop).
+
+    ``sign``: sign and encode each decision as the node does (without: the behaviour alone)."""
     from protocol.codec import encode
     from protocol.command_mac import CommandKey
     from robot_agent.a1.behaviour import A1Behaviour
@@ -81,26 +83,25 @@ def replay(path: Path, start: int, stop: int) -> list[tuple[str, ...]]:
     mark = callgrind_mark()
     key = CommandKey.from_hex(reply.command_key)
     behaviour = A1Behaviour(info, reply)
-    modes, behaviour_cpu, agent_cpu, taus = [], [], [], []
+    behaviour_cpu, agent_cpu, taus = [], [], []
     for step, (state, obj) in enumerate(ticks[:stop]):
         if step == start and mark is not None:
             mark.mark(b"startup")
         t0 = time.process_time()
         d = behaviour.update(state, obj, allocation, dt_s)
         t1 = time.process_time()
-        command = key.sign(robot_id="r1", step=step, q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau)
-        encode(command)
+        if sign:
+            encode(key.sign(robot_id="r1", step=step, q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau))
         t2 = time.process_time()
         if step >= start:
             behaviour_cpu.append(t1 - t0)
             agent_cpu.append(t2 - t0)
-        modes.append(d.mode.value)
-        taus.append(command.tau)
+        taus.append(d.tau)  # converted after the measured ticks
     if mark is not None:
         mark.mark(b"ticks")
     print(f"ticks {start}-{stop}: behaviour {1e6 * np.mean(behaviour_cpu):.0f} us, "
           f"own work {1e6 * np.mean(agent_cpu):.0f} us per tick (CPU, mean)")  # fmt: skip
-    return taus
+    return [tuple(np.asarray(tau, float).tolist()) for tau in taus]
 
 
 def main() -> None:
@@ -113,11 +114,12 @@ def main() -> None:
     rep.add_argument("--from", dest="start", type=int, default=1500)
     rep.add_argument("--to", dest="stop", type=int, default=2100)
     rep.add_argument("--taus", type=Path, help="write every tick's tau here (to compare two runs)")
+    rep.add_argument("--no-sign", action="store_true", help="the behaviour alone, no signing or encoding")
     args = parser.parse_args()
     if args.verb == "record":
         record(args.path)
     else:
-        taus = replay(args.path, args.start, args.stop)
+        taus = replay(args.path, args.start, args.stop, sign=not args.no_sign)
         if args.taus:
             args.taus.write_bytes(pickle.dumps(taus))
 

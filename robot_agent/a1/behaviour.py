@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from protocol.errors import FieldError
 from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
 from robot_agent.a1.controller import A1Controller
@@ -20,11 +18,11 @@ class A1Behaviour:
     def update(
         self, state: RobotState, obj: ObjectState, allocation: RobotAllocation | None, dt_s: float
     ) -> Decision:
+        # the messages' tuples of floats as they are: the controller reads them element by element or copies
+        # them into its MuJoCo model's arrays, so an array of each would be one conversion more
         out = self.controller.update(
-            np.array(state.base_position), np.array(state.base_quat), np.array(state.base_lin_vel),
-            np.array(state.base_ang_vel), np.array(state.joint_q), np.array(state.joint_dq),
-            np.array(state.plate_force), np.array(obj.pose), np.array(obj.velocity), allocation, dt_s,
-            np.array(state.foot_force),
+            state.base_position, state.base_quat, state.base_lin_vel, state.base_ang_vel, state.joint_q,
+            state.joint_dq, state.plate_force, obj.pose, obj.velocity, allocation, dt_s, state.foot_force,
         )  # fmt: skip
         c = out.command
         return Decision(

@@ -27,6 +27,7 @@ pushing a fixed box). Fallen, it reports 0.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -165,7 +166,7 @@ class A1Controller:
             return 0.0
         return self.gains.push_share * self.friction.mu * self.model.mass_kg * GRAVITY_MPS2
 
-    def _learn_friction(self, body: BodyState, foot_force_n: np.ndarray | None, dt_s: float) -> None:
+    def _learn_friction(self, body: BodyState, foot_force_n: Sequence[float] | None, dt_s: float) -> None:
         """Update mu_b from the feet the last command stood on, and hand it to the MPC (in 0.01 steps, so the
         QP's friction rows are rebuilt a few times while it changes, not every solve)."""
         loco = self.locomotion
@@ -180,22 +181,22 @@ class A1Controller:
 
     def update(
         self,
-        base_position: np.ndarray,
-        base_quat: np.ndarray,
-        base_lin_vel: np.ndarray,
-        base_ang_vel: np.ndarray,
-        joint_q: np.ndarray,
-        joint_dq: np.ndarray,
-        plate_force_w: np.ndarray,
-        object_pose: np.ndarray,
-        object_vel: np.ndarray,
+        base_position: Sequence[float],
+        base_quat: Sequence[float],
+        base_lin_vel: Sequence[float],
+        base_ang_vel: Sequence[float],
+        joint_q: Sequence[float],
+        joint_dq: Sequence[float],
+        plate_force_w: Sequence[float],
+        object_pose: Sequence[float],
+        object_vel: Sequence[float],
         allocation: RobotAllocation | None,
         dt_s: float,
-        foot_force_n: np.ndarray | None = None,
+        foot_force_n: Sequence[float] | None = None,
     ) -> A1Output:
-        """One tick from the measured state (RobotState's fields), the object's state at p (3,), (3,) and the
-        allocation; plate_force_w (3,) is the contact force on the plate, world frame; foot_force_n (4,) the
-        feet's normal forces, N (RobotState.foot_force)."""
+        """One tick from the measured state (RobotState's fields, tuples or arrays), the object's state at p
+        (3,), (3,) and the allocation; plate_force_w (3,) is the contact force on the plate, world frame;
+        foot_force_n (4,) the feet's normal forces, N (RobotState.foot_force)."""
         g = self.gains
         body = self.model.update(base_position, base_quat, base_lin_vel, base_ang_vel, joint_q, joint_dq)
         yaw = float(body.rpy[2])
@@ -203,7 +204,7 @@ class A1Controller:
         heading = np.array((cos_yaw, sin_yaw))
         x, y = body.position.tolist()[:2]
         plate_point = np.array((x + self.plate_reach_m * cos_yaw, y + self.plate_reach_m * sin_yaw))
-        f_x, f_y = np.asarray(plate_force_w, float).tolist()[:2]
+        f_x, f_y = float(plate_force_w[0]), float(plate_force_w[1])
         press_n = max(0.0, -(f_x * cos_yaw + f_y * sin_yaw))  # the object pushes back
         in_contact = self.contact.update(press_n, dt_s)
         self._t_s += dt_s
