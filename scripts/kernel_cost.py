@@ -1,16 +1,18 @@
 """The A1 agent's kernels one by one: instructions and CPU time per tick, numpy forms against plain floats.
 
-    git archive 653fbae | tar -x -C /tmp/numpy_tree                 # a tree with the numpy kernels
+    mkdir /tmp/numpy_tree && git archive 653fbae | tar -x -C /tmp/numpy_tree    # the numpy kernels
     python scripts/agent_cost.py record /tmp/push.pkl
     python scripts/kernel_cost.py capture /tmp/push.pkl /tmp/calls.pkl --tree /tmp/numpy_tree
     valgrind --tool=callgrind --callgrind-out-file=/tmp/k.%p \\
-        python scripts/kernel_cost.py run /tmp/calls.pkl --tree /tmp/numpy_tree   # or --tree . ; --numba
+        python scripts/kernel_cost.py run /tmp/calls.pkl --tree /tmp/numpy_tree --repeat 0
+    python scripts/kernel_cost.py run /tmp/calls.pkl --tree .             # CPU times; --numba: numba's
 
 ``capture`` replays ticks 1500-2100 of the recorded push through the given tree's behaviour and keeps every
 kernel call's arguments. ``run`` calls each kernel of the given tree on them (``--numba``: the numba
 candidates below instead, if numba is installed), once to warm up, then once between two callgrind marks
-(``scripts/agent_cost.py``: each dump's name is the kernel's), then prints the CPU time per tick (best of 7).
-The arguments are the numpy tree's; the float kernels are called the way ``Locomotion`` calls them.
+(``scripts/agent_cost.py``: each dump's name is the kernel's), then prints the CPU time per tick (best of
+``--repeat`` runs; 0 for none, under valgrind). The arguments are the numpy tree's; the float kernels are
+called the way ``Locomotion`` calls them.
 """
 
 from __future__ import annotations
@@ -205,7 +207,7 @@ def numba_kernels(calls: dict[str, list]) -> dict[str, Callable[[], None]]:
     return {"leg_command (numba)": leg, "swing targets (numba)": swing_targets}
 
 
-def run(calls_path: Path, floats: bool, use_numba: bool) -> None:
+def run(calls_path: Path, floats: bool, use_numba: bool, repeat: int) -> None:
     sys.path.insert(0, str(Path(__file__).parent))
     from agent_cost import callgrind_mark
 
@@ -220,8 +222,8 @@ def run(calls_path: Path, floats: bool, use_numba: bool) -> None:
         f()
         if mark is not None:
             mark.mark(name.encode())
-    for name, f in segments.items():
-        best = min(timeit.repeat(f, number=1, repeat=7))
+    for name, f in segments.items() if repeat > 0 else ():
+        best = min(timeit.repeat(f, number=1, repeat=repeat))
         print(f"{name}: {1e6 * best / (LAST - FIRST):.1f} us per tick")
 
 
@@ -234,6 +236,9 @@ def main() -> None:
     rn = sub.add_parser("run")
     rn.add_argument("calls", type=Path)
     rn.add_argument("--numba", action="store_true")
+    rn.add_argument(
+        "--repeat", type=int, default=7, help="CPU timing: best of this many (0: none, e.g. under valgrind)"
+    )
     for p in (cap, rn):
         p.add_argument("--tree", type=Path, required=True, help="the source tree whose kernels to import")
     args = parser.parse_args()
@@ -244,7 +249,7 @@ def main() -> None:
         from robot_agent.a1 import swing
 
         floats = "Sequence" in swing.foothold.__annotations__.get("base_xy", "")
-        run(args.calls, floats, args.numba)
+        run(args.calls, floats, args.numba, args.repeat)
 
 
 if __name__ == "__main__":
