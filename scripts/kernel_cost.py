@@ -163,7 +163,20 @@ def numba_kernels(calls: dict[str, list]) -> dict[str, Callable[[], None]]:
                 for b in range(3):
                     s += jac[i, a, b] * dq[3 * i + b]
                 r[a] = s
-            dq_des[3 * i : 3 * i + 3] = np.linalg.solve(jac[i], r)
+            j00, j01, j02 = jac[i, 0, 0], jac[i, 0, 1], jac[i, 0, 2]
+            j10, j11, j12 = jac[i, 1, 0], jac[i, 1, 1], jac[i, 1, 2]
+            j20, j21, j22 = jac[i, 2, 0], jac[i, 2, 1], jac[i, 2, 2]
+            c0, c1, c2 = j11 * j22 - j12 * j21, j12 * j20 - j10 * j22, j10 * j21 - j11 * j20
+            inv_det = 1.0 / (j00 * c0 + j01 * c1 + j02 * c2)  # J^-1 = adj(J) / det(J), as the float kernel
+            dq_des[3 * i] = (
+                c0 * r[0] + (j02 * j21 - j01 * j22) * r[1] + (j01 * j12 - j02 * j11) * r[2]
+            ) * inv_det
+            dq_des[3 * i + 1] = (
+                c1 * r[0] + (j00 * j22 - j02 * j20) * r[1] + (j02 * j10 - j00 * j12) * r[2]
+            ) * inv_det
+            dq_des[3 * i + 2] = (
+                c2 * r[0] + (j01 * j20 - j00 * j21) * r[1] + (j00 * j11 - j01 * j10) * r[2]
+            ) * inv_det
             kd_out[3 * i : 3 * i + 3] = swing_kd
         return tau, dq_des, kd_out
 
