@@ -95,8 +95,9 @@ class RobotModel:
         feet's velocities are one product J qvel (12,) of the stacked Jacobians.
         """
         m, d = self.model, self.data
-        d.qpos[:3], d.qpos[3:7], d.qpos[7:] = base_position, base_quat, joint_q
-        d.qvel[:3], d.qvel[3:6], d.qvel[6:] = base_lin_vel, base_ang_vel_body, joint_dq
+        # one conversion each for the whole qpos (19,) and qvel (18,)
+        d.qpos[:] = (*base_position, *base_quat, *joint_q)
+        d.qvel[:] = (*base_lin_vel, *base_ang_vel_body, *joint_dq)
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_crb(m, d)
@@ -116,7 +117,7 @@ class RobotModel:
             position=d.xpos[self._trunk].copy(),
             rotation=np.array(r).reshape(3, 3),
             rpy=np.array(_rpy(r)),
-            lin_vel=np.array(base_lin_vel, float),
+            lin_vel=d.qvel[:3].copy(),
             ang_vel=np.array(omega_world),
             com=d.subtree_com[self._trunk].copy(),
             inertia=np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]),
