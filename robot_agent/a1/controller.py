@@ -27,6 +27,7 @@ pushing a fixed box). Fallen, it reports 0.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -171,42 +172,46 @@ class A1Controller:
             return 0.0
         return force_limit_n(self.gains, self.friction.mu, self.model.mass_kg)
 
-    def _learn_friction(self, body: BodyState, foot_force_n: np.ndarray | None, dt_s: float) -> None:
+    def _learn_friction(self, body: BodyState, foot_force_n: Sequence[float] | None, dt_s: float) -> None:
         """Update mu_b from the feet the last command stood on, and hand it to the MPC (in 0.01 steps, so the
         QP's friction rows are rebuilt a few times while it changes, not every solve)."""
         loco = self.locomotion
-        f, v = loco.applied_forces, body.foot_vel  # (4, 3) each
-        ratio = np.hypot(f[:, 0], f[:, 1]) / np.maximum(f[:, 2], 1e-9)  # (4,)
-        speed = np.hypot(v[:, 0], v[:, 1])  # (4,)
+        forces, velocities = loco.applied_forces.tolist(), body.foot_vel.tolist()  # (4, 3) each
+        # r = ||f_xy|| / f_z and ||v_xy|| per foot, in plain floats (four feet)
+        ratio = [math.hypot(f_x, f_y) / max(f_z, 1e-9) for f_x, f_y, f_z in forces]
+        speed = [math.hypot(v_x, v_y) for v_x, v_y, _ in velocities]
         # without the feet's sensors, a foot carries what it was told to
-        load = f[:, 2] if foot_force_n is None else foot_force_n
+        load = [f_z for _, _, f_z in forces] if foot_force_n is None else foot_force_n
         self.friction.update(loco.stance_age_s, loco.stance_left_s, load, speed, ratio, dt_s)
         loco.mpc.set_friction(math.floor(self.friction.mu * 100.0 + 1e-9) / 100.0)
 
     def update(
         self,
-        base_position: np.ndarray,
-        base_quat: np.ndarray,
-        base_lin_vel: np.ndarray,
-        base_ang_vel: np.ndarray,
-        joint_q: np.ndarray,
-        joint_dq: np.ndarray,
-        plate_force_w: np.ndarray,
-        object_pose: np.ndarray,
-        object_vel: np.ndarray,
+        base_position: Sequence[float],
+        base_quat: Sequence[float],
+        base_lin_vel: Sequence[float],
+        base_ang_vel: Sequence[float],
+        joint_q: Sequence[float],
+        joint_dq: Sequence[float],
+        plate_force_w: Sequence[float],
+        object_pose: Sequence[float],
+        object_vel: Sequence[float],
         allocation: RobotAllocation | None,
         dt_s: float,
-        foot_force_n: np.ndarray | None = None,
+        foot_force_n: Sequence[float] | None = None,
     ) -> A1Output:
-        """One tick from the measured state (RobotState's fields), the object's state at p (3,), (3,) and the
-        allocation; plate_force_w (3,) is the contact force on the plate, world frame; foot_force_n (4,) the
-        feet's normal forces, N (RobotState.foot_force)."""
+        """One tick from the measured state (RobotState's fields, tuples or arrays), the object's state at p
+        (3,), (3,) and the allocation; plate_force_w (3,) is the contact force on the plate, world frame;
+        foot_force_n (4,) the feet's normal forces, N (RobotState.foot_force)."""
         g = self.gains
         body = self.model.update(base_position, base_quat, base_lin_vel, base_ang_vel, joint_q, joint_dq)
         yaw = float(body.rpy[2])
-        heading = np.array([math.cos(yaw), math.sin(yaw)])
-        plate_point = body.position[:2] + self.plate_reach_m * heading
-        press_n = max(0.0, -float(np.asarray(plate_force_w)[:2] @ heading))  # the object pushes back
+        cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+        heading = np.array((cos_yaw, sin_yaw))
+        x, y = body.position.tolist()[:2]
+        plate_point = np.array((x + self.plate_reach_m * cos_yaw, y + self.plate_reach_m * sin_yaw))
+        f_x, f_y = float(plate_force_w[0]), float(plate_force_w[1])
+        press_n = max(0.0, -(f_x * cos_yaw + f_y * sin_yaw))  # the object pushes back
         in_contact = self.contact.update(press_n, dt_s)
         self._t_s += dt_s
         tilt = math.acos(min(max(float(body.rotation[2, 2]), -1.0), 1.0))
@@ -255,28 +260,39 @@ class A1Controller:
         yaw_rate = float(min(max(g.yaw_gain * yaw_err, -g.max_yaw_rate), g.max_yaw_rate)) + float(
             object_vel[2]
         )
-        reaction = np.zeros(2)
+        # the planar commands in plain floats (2-vectors: cheaper than numpy calls)
+        p_x, p_y = p.tolist()
+        (n_x, n_y), (t_x, t_y) = n_w.tolist(), t_w.tolist()
+        cv_x, cv_y = c_vel.tolist()
+        reaction = (0.0, 0.0)
         if self.mode == AgentMode.APPROACH:
-            step = target.pre - p
-            speed = min(g.max_speed_mps, g.approach_gain * float(np.linalg.norm(step)))
-            velocity = c_vel + speed * step / max(float(np.linalg.norm(step)), 1e-9)
-            position = target.pre
+            pre_x, pre_y = target.pre.tolist()
+            step_x, step_y = pre_x - p_x, pre_y - p_y
+            distance = math.hypot(step_x, step_y)
+            speed = min(g.max_speed_mps, g.approach_gain * distance)
+            scale = speed / max(distance, 1e-9)
+            velocity = (cv_x + scale * step_x, cv_y + scale * step_y)
+            position = (pre_x, pre_y)
         elif self.mode == AgentMode.ENGAGE:
-            velocity = c_vel + g.engage_speed_mps * n_w
-            position = p - lateral * t_w
+            velocity = (cv_x + g.engage_speed_mps * n_x, cv_y + g.engage_speed_mps * n_y)
+            position = (p_x - lateral * t_x, p_y - lateral * t_y)
         else:
             force_n = max(allocation.force_n if allocation.active else 0.0, g.preload_n)
             press_n = self.contact.press_n
             reaction_n, self._force_integral_n = push_reaction_n(
                 force_n, press_n, self._force_integral_n, in_contact, g, dt_s
             )
-            reaction = reaction_state(reaction_n * n_w, self.model.mass_kg)
+            reaction = reaction_state((reaction_n * n_x, reaction_n * n_y), self.model.mass_kg)
             shortfall = g.admittance_mps_per_n * (force_n - press_n)
             if press_n < g.contact.off_n:
                 shortfall = max(shortfall, g.regain_speed_mps)
-            velocity = c_vel + float(min(max(shortfall, -g.max_admittance_mps), g.max_admittance_mps)) * n_w
-            speed = float(np.linalg.norm(velocity))
+            closing = float(min(max(shortfall, -g.max_admittance_mps), g.max_admittance_mps))
+            velocity = (cv_x + closing * n_x, cv_y + closing * n_y)
+            speed = math.hypot(*velocity)
             if speed > g.max_push_speed_mps:
-                velocity = velocity * (g.max_push_speed_mps / speed)
-            position = p - lateral * t_w
-        return BaseCommand(position, yaw_des, velocity, yaw_rate, TROT, reaction)
+                scale = g.max_push_speed_mps / speed
+                velocity = (velocity[0] * scale, velocity[1] * scale)
+            position = (p_x - lateral * t_x, p_y - lateral * t_y)
+        return BaseCommand(
+            np.array(position), yaw_des, np.array(velocity), yaw_rate, TROT, np.array(reaction)
+        )
