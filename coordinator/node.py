@@ -137,30 +137,30 @@ class CoordinatorNode:
             for status in reports:
                 self._book.add(status)
 
-    def _wait_reports(self, step: int, robots: tuple[str, ...]) -> list[RobotReport] | None:
+    def _wait_reports(self, step: int, wanted: dict[str, int]) -> list[RobotReport] | None:
         """The reports to plan tick ``step`` with (``coordinator.reports``), after waiting at most
-        ``report_timeout_s`` for the report of ``step - 1`` of every one of ``robots``; None when the run is
-        over or cannot go on."""
+        ``report_timeout_s`` for the report of every robot of ``wanted`` at the step it names; None when the
+        run is over or cannot go on."""
         deadline = time.monotonic() + self.config.report_timeout_s
         statuses: list[AgentStatus] = []
         while True:
             self._take_reports(statuses)
             with self._lock:
-                ready = self._book.ready(step, robots)
+                ready = self._book.ready(wanted)
             if ready or self._interrupted():
                 break
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 with self._lock:
-                    missing = self._book.missing(step, robots)
+                    missing = self._book.missing(wanted)
                 self.counters["missing_reports"] += len(missing)
-                log.warning("step %d: no report of step %d from %s", step, step - 1, list(missing))
+                log.warning("step %d: no report from %s", step, [f"{r} of step {wanted[r]}" for r in missing])
                 break
             statuses = self._statuses.wait(remaining)
         if self._interrupted():
             return None
         with self._lock:
-            selection = self._book.select(step, robots)
+            selection = self._book.select(step, wanted)
         self.counters["older_reports_used"] += selection.older_used
         return [RobotReport.from_status(status) for status in selection.reports]
 
@@ -218,14 +218,17 @@ class CoordinatorNode:
                 if not self.node.simulator_alive:
                     raise CoordinatorExit("the simulator went away without ending the run")
                 continue
-            with self._lock:  # the tick before listed the robots that reported (this tick's own: after)
-                self._book.listed(tick.step - 1, tick.reported)
+            reported = dict(zip(tick.reported, tick.report_steps, strict=True))
+            with self._lock:  # the robots that reported were listed at those ticks (this tick's own: after)
+                for robot_id, report_step in reported.items():
+                    self._book.listed(report_step, (robot_id,))
             if tick.step < answer_from:
                 continue  # put for another planner: nothing to answer
             self.node.cpu.tick(tick.step)
             plan: Plan | None = None
             if tick.step % decimation == 0:
-                reports = self._wait_reports(tick.step, tuple(r for r in tick.robots if r in tick.reported))
+                wanted = {r: s for r, s in reported.items() if r in tick.robots}
+                reports = self._wait_reports(tick.step, wanted)
                 if reports is None:
                     continue  # stopping, or the run is over: the next tick is the None that ends the loop
                 plan = self._plan(planner, tick, reports, dt_s)

@@ -1,11 +1,12 @@
 """What the coordinator plans a tick with: which robot reports (the report book), and in real time when it
 plans (pure; the node adds the locking).
 
-At tick ``step`` the coordinator wants each robot's report of ``step - 1``: the node waits for those its plan
-tick lists as reported (the previous tick asked for them) among the robots it lists. A robot listed recently
-but not by this tick, or whose report does not come, is planned for with its newest report when that is at
-most ``max_age_steps`` old, without waiting for it; older than that, it is not planned for (its allocation
-then ramps out). A robot that left the world is never planned for again.
+At tick ``step`` the coordinator wants each robot's report of the last tick it answered before ``step``
+(``step - 1`` for a robot that answers every tick; one deciding at 250 Hz of a 500 Hz clock answers every
+other one): the node waits for those its plan tick lists as reported, at the steps it names. A robot listed
+recently but not by this tick, or whose report does not come, is planned for with its newest report when
+that is at most ``max_age_steps`` old, without waiting for it; older than that, it is not planned for (its
+allocation then ramps out). A robot that left the world is never planned for again.
 
 Whether a message has arrived *yet* is a race: every decision here is made from the plan ticks seen, in
 order, and then the node waits for what is sure to come.
@@ -81,32 +82,34 @@ class ReportBook:
     def has(self, robot_id: str, step: int) -> bool:
         return step in self._reports.get(robot_id, {})
 
-    def missing(self, step: int, robots: tuple[str, ...]) -> tuple[str, ...]:
-        """The robots tick ``step`` listed whose report of ``step - 1`` has not come."""
-        return tuple(r for r in robots if not self.has(r, step - 1))
+    def missing(self, wanted: dict[str, int]) -> tuple[str, ...]:
+        """The robots of ``wanted`` (robot -> the step of the report a plan waits for) whose report has not
+        come."""
+        return tuple(r for r, s in wanted.items() if not self.has(r, s))
 
-    def ready(self, step: int, robots: tuple[str, ...]) -> bool:
-        """Whether every robot tick ``step`` listed has sent its report of ``step - 1``."""
-        return not self.missing(step, robots)
+    def ready(self, wanted: dict[str, int]) -> bool:
+        """Whether every robot of ``wanted`` has sent the report of the step it names."""
+        return not self.missing(wanted)
 
-    def select(self, step: int, robots: tuple[str, ...]) -> Selection:
-        """The reports for tick ``step`` (module docstring), then forget what no later tick needs."""
-        wanted = step - 1
+    def select(self, step: int, wanted: dict[str, int]) -> Selection:
+        """The reports for tick ``step`` (module docstring): each robot's of ``wanted`` at the step named,
+        then forget what no later tick needs."""
         recent = [
-            r for r, s in self._last_listed.items() if r not in robots and step - s <= self.max_age_steps
+            r for r, s in self._last_listed.items() if r not in wanted and step - s <= self.max_age_steps
         ]
         reports, older = [], 0
-        for robot_id in sorted((*robots, *recent)):
+        for robot_id in sorted((*wanted, *recent)):
             history = self._reports.get(robot_id, {})
-            status = history.get(wanted)
-            if status is None and history and wanted - max(history) <= self.max_age_steps:
+            status = history.get(wanted.get(robot_id, step - 1))
+            if status is None and history and step - 1 - max(history) <= self.max_age_steps:
                 status, older = history[max(history)], older + 1
             if status is not None:
                 reports.append(status)
-        missing = self.missing(step, robots)
+        missing = self.missing(wanted)
+        oldest_wanted = min(wanted.values(), default=step - 1)
         for history in self._reports.values():  # what is older than this tick's is never needed again
             newest = max(history, default=None)
-            for s in [s for s in history if s < wanted and s != newest]:
+            for s in [s for s in history if s < oldest_wanted and s != newest]:
                 del history[s]
         return Selection(tuple(reports), older, missing)
 

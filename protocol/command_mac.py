@@ -78,6 +78,7 @@ class CommandKey:
         self,
         robot_id: str,
         step: int,
+        next_step: int,
         q: tuple[float, ...],
         dq: tuple[float, ...],
         kp: tuple[float, ...],
@@ -85,7 +86,8 @@ class CommandKey:
         tau: tuple[float, ...],
     ) -> RobotCommand:
         """A command carrying its MAC under this key (validated like any message)."""
-        unsigned = RobotCommand(robot_id=robot_id, step=step, mac=UNSIGNED, q=q, dq=dq, kp=kp, kd=kd, tau=tau)
+        unsigned = RobotCommand(robot_id=robot_id, step=step, next_step=next_step, mac=UNSIGNED, q=q, dq=dq,
+                                kp=kp, kd=kd, tau=tau)  # fmt: skip
         return unsigned.evolve(mac=self.mac(unsigned))  # the vectors are checked once
 
     def verifies(self, command: RobotCommand) -> bool:
@@ -100,7 +102,7 @@ UNSIGNED = "0" * 64
 def signed_bytes(command: RobotCommand) -> bytes:
     """The canonical encoding the MAC covers: every field of the command but ``mac``, in a fixed order."""
     return msgpack.packb(
-        [DOMAIN, command.robot_id, command.step, list(command.q), list(command.dq), list(command.kp),
-         list(command.kd), list(command.tau)],
+        [DOMAIN, command.robot_id, command.step, command.next_step, list(command.q), list(command.dq),
+         list(command.kp), list(command.kd), list(command.tau)],
         use_bin_type=True,
     )  # fmt: skip

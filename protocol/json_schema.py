@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from protocol.schema import Bool, Choice, Float, Floats, Int, Items, Record, Spec, Str, Strs
+from protocol.schema import Bool, Choice, Float, Floats, Int, Ints, Items, Record, Spec, Str, Strs
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
@@ -38,7 +38,7 @@ def _field(spec: Spec) -> dict[str, Any]:
     if isinstance(spec, Floats):
         low, high = (spec.n, spec.n) if spec.n is not None else (spec.min_n, spec.max_n)
         return {"type": "array", "items": {"type": "number"}, "minItems": low, "maxItems": high}
-    if isinstance(spec, Strs):
+    if isinstance(spec, Strs | Ints):
         return {"type": "array", "items": _field(spec.item), "maxItems": spec.max_n}
     if isinstance(spec, Items):
         return {"type": "array", "items": _object(spec.record), "maxItems": spec.max_n}

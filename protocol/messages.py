@@ -23,14 +23,15 @@ from protocol.schema import (
     Float,
     Floats,
     Int,
+    Ints,
     Items,
     Record,
     Str,
     Strs,
 )
 
-SCHEMA_VERSION = 3
-"""3: PlanTick"""
+SCHEMA_VERSION = 4
+"""4: each robot answers at its own control rate (``RobotCommand.next_step``)"""
 
 Step = Annotated[int, Int(0)]
 TimeS = Annotated[float, Float(0.0)]
@@ -52,26 +53,30 @@ class Message(Record):
 
 @dataclass(frozen=True, slots=True)
 class WorldTick(Message):
-    """The simulator's clock: published last at every control tick, after the states of that step.
+    """The simulator's clock, put at every tick someone answers (a robot, a planner) and at 100 Hz for those
+    who watch: after the object's state of that step and before the robot states.
 
     ``allocation_step`` is the step stamp of the newest allocation a barrier participant had published when
     it answered the previous tick (-1: none yet). An agent acts on exactly that allocation, waiting for it if
     it has not arrived, which keeps lockstep runs deterministic whatever the network's timing.
 
-    ``reports_due``: each robot answers this tick with its AgentStatus as well as its command. The simulator
-    asks for reports on the tick before each plan (the coordinator plans from the previous step's reports)
-    and at 100 Hz for those who watch (``simulator.barrier.reports_due``); always in real time. An agent
-    also reports whenever its mode changes, so no transition is missed in between.
+    ``reporting``: the robots that answer this tick with their AgentStatus as well as their command. A robot
+    reports at the last tick it answers before each plan (the coordinator plans from the newest reports) and
+    before each 100 Hz sample of those who watch (``simulator.barrier.reports_due``); in real time every
+    robot is listed and the agent reports at the coordinator's rate. An agent also reports whenever its mode
+    changes, so no transition is missed in between.
     """
 
     KIND = "world_tick"
     step: Step
+    previous_step: Annotated[int, Int(-1)]
+    """the step of the tick put before this one (-1: none), so that a reader can tell that it missed none"""
     sim_time_s: TimeS
     allocation_step: Annotated[int, Int(-1)]
     robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
-    """the robots in the lockstep barrier that missed no deadline since their last answer (so their reports
-    of the previous step exist, if it asked for them); each answers this tick with a command"""
-    reports_due: Annotated[bool, Bool()] = True
+    """the robots in the lockstep barrier that missed no deadline since their last answer (so the reports
+    they were asked for exist); each due at this tick answers it with a command"""
+    reporting: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,8 +86,9 @@ class PlanTick(Message):
     planner running at 100 Hz is woken at 100 Hz, not at every control tick.
 
     ``step``, ``allocation_step`` and ``robots`` are the WorldTick's; ``pose`` and ``velocity`` the object's
-    state of this step (its ObjectState's). ``reported``: the robots whose reports (AgentStatus) of
-    ``step - 1`` the previous tick asked for, among the ones it listed: those the plan waits for.
+    state of this step (its ObjectState's). ``reported``: the robots asked for a report (AgentStatus) at the
+    last tick each answered before this one, among the ones it lists: those the plan waits for;
+    ``report_steps``: the step of each one's report (a robot at 250 Hz answers every other tick).
     """
 
     KIND = "plan_tick"
@@ -91,10 +97,20 @@ class PlanTick(Message):
     allocation_step: Annotated[int, Int(-1)]
     robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
     reported: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
+    report_steps: Annotated[tuple[int, ...], Ints(Int(0), max_n=64)]
     pose: Vec3
     """the object's [x_p (m), y_p (m), yaw (rad)] at this step"""
     velocity: Vec3
     """[xd_p (m/s), yd_p (m/s), yaw rate (rad/s)] of the point p at this step"""
+
+    def _check(self, path: str) -> None:
+        if len(self.report_steps) != len(self.reported):
+            got = len(self.report_steps)
+            want = len(self.reported)
+            raise FieldError(f"{path}.report_steps", f"expected {want} steps like reported, got {got}")
+        for i, step in enumerate(self.report_steps):
+            if step >= self.step:
+                raise FieldError(f"{path}.report_steps[{i}]", f"must be before step {self.step}, got {step}")
 
     def object_state(self) -> ObjectState:
         """The object's state this tick carries."""
@@ -152,7 +168,11 @@ class RobotState(Message):
 class RobotCommand(Message):
     """A motor command like Unitree's LowCmd; the motor applies tau + kp (q - q_meas) + kd (dq - dq_meas).
 
-    ``step`` is the control tick it answers (the lockstep barrier waits for it); ``mac`` authenticates it:
+    ``step`` is the control tick it answers (the lockstep barrier waits for it); ``next_step`` the next one
+    it answers: its motors hold this command until then, as a robot's motor boards hold the last command of
+    a controller slower than they are, and the simulator puts its state only on the ticks it answers (a
+    robot's control rate is its kind's, ``robot_agent.behaviour.RobotKind.control_rate_hz``). ``mac``
+    authenticates it:
     HMAC-SHA256 over the other fields, keyed by the secret the simulator handed to the session that spawned
     the robot (``protocol/command_mac.py``). The secret itself never travels in a command.
     """
@@ -160,6 +180,7 @@ class RobotCommand(Message):
     KIND = "robot_command"
     robot_id: RobotId
     step: Step
+    next_step: Step
     mac: Annotated[str, Str(max_len=64, pattern=r"[0-9a-f]{64}")]
     """HMAC-SHA256 of ``protocol.command_mac.signed_bytes``, 64 lower-case hex digits"""
     q: JointVec
@@ -169,6 +190,8 @@ class RobotCommand(Message):
     tau: JointVec
 
     def _check(self, path: str) -> None:
+        if self.next_step <= self.step:
+            raise FieldError(f"{path}.next_step", f"must be after step {self.step}, got {self.next_step}")
         n = len(self.q)
         for name in ("dq", "kp", "kd", "tau"):
             if len(getattr(self, name)) != n:

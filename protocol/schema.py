@@ -178,6 +178,24 @@ class Strs(Spec):
 
 
 @dataclass(frozen=True, slots=True)
+class Ints(Spec):
+    """A list of integers (each checked by ``item``), stored as a tuple."""
+
+    item: Int = Int()
+    max_n: int = 256
+
+    def check(self, value: Any, path: str) -> tuple[int, ...]:
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence):
+            raise FieldError(path, f"expected a list of integers, got {type(value).__name__}")
+        if len(value) > self.max_n:
+            raise FieldError(path, f"more than {self.max_n} items ({len(value)})")
+        return tuple(self.item.check(v, f"{path}[{i}]") for i, v in enumerate(value))
+
+    def to_wire(self, value: tuple[int, ...]) -> list[int]:
+        return list(value)
+
+
+@dataclass(frozen=True, slots=True)
 class Items(Spec):
     """A list of nested records of type ``record`` (a Record subclass), stored as a tuple."""
 

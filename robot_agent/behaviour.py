@@ -78,10 +78,28 @@ class KindFigures:
 
 @dataclass(frozen=True, slots=True)
 class RobotKind:
-    """A robot kind: how to describe it (MJCF text), how to build its behaviour once it is spawned, and its
-    figures (computed from its description and controller on first use: the A1's need its MuJoCo model)."""
+    """A robot kind: how to describe it (MJCF text), how to build its behaviour once it is spawned, its
+    figures (computed from its description and controller on first use: the A1's need its MuJoCo model), and
+    the rate its controller decides at (its motors hold each command until the next, at the physics rate)."""
 
     name: Kind
     mjcf: Callable[[], str]
     behaviour: Callable[[WorldInfo, SpawnReply], Behaviour]
     figures: Callable[[], KindFigures]
+    control_rate_hz: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
+            raise FieldError("control_rate_hz", f"must be a finite number > 0, got {self.control_rate_hz}")
+
+    def control_every(self, control_period_s: float) -> int:
+        """The world's control ticks between two decisions of this kind (at least 1)."""
+        return max(1, round(1.0 / (self.control_rate_hz * control_period_s)))
+
+
+def next_decision(step: int, every: int) -> int:
+    """The tick after ``step`` a robot deciding every ``every`` ticks answers next: the next one of the ticks
+    ``1 + k * every``. So robots of one kind answer the same ticks whenever each joined (a tick's states go
+    out in one burst for all of them), and a robot at the coordinator's rate answers the tick right after
+    each plan, which its allocation reaches at once."""
+    return step + 1 + (-step) % every

@@ -1,15 +1,18 @@
-"""The robot agent process: one per robot. Spawns its robot, then answers every control tick with a command.
+"""The robot agent process: one per robot. Spawns its robot, then answers its control ticks with commands.
 
 Start-up: declare the robot's liveliness token, wait for the simulator (``WorldInfo``), subscribe to the
-states it needs, then ask to be spawned with its own MJCF. Each tick it reads its robot's state stamped with
-that tick's step, runs its controller and publishes its command (which answers the tick), then its status
-when reports are due or its mode has changed. In lockstep reports are due when the tick asks
-(``WorldTick.reports_due``). In real time the simulator asks on every tick, as it cannot know when a planner
+states it needs, then ask to be spawned with its own MJCF. It decides at its kind's control rate
+(``RobotKind.control_rate_hz``: the A1 at 250 Hz, every other tick of the 500 Hz clock): each command names
+the next tick it answers, the simulator holds the command until then and puts the robot's state only on the
+ticks it answers. So the loop waits for its robot's state, reads that tick and the object's state (put just
+before it), runs its controller and publishes its command (which answers the tick), then its status when
+reports are due or its mode has changed. In lockstep reports are due when the tick lists the robot
+(``WorldTick.reporting``). In real time the simulator lists every robot, as it cannot know when a planner
 plans; the agent reports at the coordinator's default rate instead (``RealtimeReports``), as every message
 costs each process that sends or receives it CPU the team's ticks need.
 
 In lockstep it acts on the tick it has and the allocation the tick names, waiting for them. In real time it
-acts on the newest tick (older queued ones are skipped and counted) and the newest allocation it has.
+acts on the newest state (older queued ones are skipped and counted) and the newest allocation it has.
 """
 
 from __future__ import annotations
@@ -43,14 +46,16 @@ from protocol.schema import UNPLACED
 from protocol.session import SessionOptions
 from protocol.tick_trace import Phase, mark
 from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
+from robot_agent.behaviour import next_decision
 from robot_agent.kinds import robot_kind
 from robot_agent.safety import AllocationGate, SafetyConfig
 
 log = logging.getLogger("robot_agent")
 
 TICKS_KEPT = 64
-"""ticks a loop that fell behind finds waiting (it acts on the newest: the older ones are skipped)"""
+"""ticks and object states a loop that fell behind finds waiting"""
 STATES_KEPT = 8
+"""its robot's states a loop that fell behind finds waiting (it acts on the newest: the older are skipped)"""
 MAX_DT_TICKS = 10
 """a loop that skipped ticks (real time, or after a stall) advances its controller by the ticks that passed,
 up to this many: a longer gap is a stall, after which its state is stale anyway"""
@@ -141,8 +146,8 @@ class AgentNode:
         self.keys = k = options.keys
         rid = config.robot_id
         self._cond = threading.Condition()
-        self._state: RobotState | None = None
-        self._object: ObjectState | None = None
+        self._recent_ticks: dict[int, WorldTick] = {}
+        self._recent_objects: dict[int, ObjectState] = {}
         self._allocations: deque[Allocation] = deque(maxlen=16)
         self._end: str | None = None
         self._removed: str | None = None
@@ -150,7 +155,6 @@ class AgentNode:
         self._gate: AllocationGate | None = None
         self._robots_seen: set[str] = set()
         self._spawned_at: int | None = None  # the step its robot was spawned at
-        self._last_tick_step = -1  # the newest tick the loop has handled since its robot was spawned
         self.node = Participant(rid, options, log, STAT_NAMES, AgentExit)
         self.counters = self.node.counters
         self.session = self.node.session
@@ -160,7 +164,7 @@ class AgentNode:
         # what each tick needs, read by the loop itself: see protocol.loop_channel.LoopChannel
         self._ticks = self.node.loop_channel(k.tick, WorldTick, TICKS_KEPT)
         self._states = self.node.loop_channel(k.robot_state(rid), RobotState, STATES_KEPT)
-        self._objects = self.node.loop_channel(k.object_state, ObjectState, STATES_KEPT)
+        self._objects = self.node.loop_channel(k.object_state, ObjectState, TICKS_KEPT)
         self.node.subscribe(k.allocation, self._on_allocation)
         self.node.subscribe(k.world_events, self._on_event)
         self.node.watch_simulator(self._wake)
@@ -238,34 +242,46 @@ class AgentNode:
 
     # --- the loop -----------------------------------------------------------------------------------------
 
-    def _take_states(
-        self, states: list[RobotState] | None = None, objects: list[ObjectState] | None = None
-    ) -> None:
-        """Keep the newest robot and object states: of ``states`` and ``objects``, then of the rings."""
-        for state in (*(states or ()), *self._states.poll()):
-            if state.robot_id == self.config.robot_id:
-                self._state = state
-        for obj in (*(objects or ()), *self._objects.poll()):
-            self._object = obj
+    def _newest_state(self) -> RobotState | None:
+        """The newest state of the robot queued (older ones are skipped and counted); None when woken up with
+        none. The simulator puts it only on the ticks the robot answers, after that tick and the object's
+        state, so waiting for it is waiting for the robot's next tick."""
+        states = [s for s in self._states.wait() if s.robot_id == self.config.robot_id]
+        if not states:
+            return None
+        state = states[-1]
+        # states from before its robot was spawned (an agent started ahead of its join) are not its own
+        if (spawned := self._spawned_at) is not None and state.step >= spawned:
+            self.counters["skipped_ticks"] += sum(1 for s in states[:-1] if s.step >= spawned)
+        return state
 
-    def _wait_state(self, step: int) -> tuple[RobotState, ObjectState] | None:
-        """The robot's and the object's state of ``step``: put just before its tick, so already in their rings
-        unless a message was lost; then wait up to ``input_timeout_s``."""
+    def _inputs_of(self, step: int) -> tuple[WorldTick, ObjectState] | None:
+        """The tick and the object's state of ``step``: put just before the robot's state of that step, so
+        already in their rings unless a message was lost; then wait up to ``input_timeout_s``. Those of other
+        steps are kept a while: in real time the loop may find the next ones before the state they go with."""
         deadline = time.monotonic() + self.config.input_timeout_s
-        states: list[RobotState] = []
-        objects: list[ObjectState] = []
+        ticks, objects = self._ticks.poll(), self._objects.poll()
         while True:
-            self._take_states(states, objects)
-            state, obj = self._state, self._object
-            if state is not None and obj is not None and state.step >= step and obj.step >= step:
-                return state, obj
+            self._recent_ticks.update((t.step, t) for t in ticks)
+            self._recent_objects.update((o.step, o) for o in objects)
+            tick, obj = self._recent_ticks.get(step), self._recent_objects.get(step)
+            found = tick is not None and obj is not None
+            # each comes in order from its one publisher: once a newer one is here, this step's was lost (a
+            # ring that overflowed while the process was stopped), and waiting for it is pointless
+            lost = any(step not in recent and max(recent, default=-1) > step
+                       for recent in (self._recent_ticks, self._recent_objects))  # fmt: skip
+            if found or lost:
+                for recent in (self._recent_ticks, self._recent_objects):
+                    for old in [k for k in recent if k <= step]:
+                        del recent[old]
+                return (tick, obj) if found else None
             remaining = deadline - time.monotonic()
             if self._interrupted() or remaining <= 0:
                 return None
-            if state is None or state.step < step:
-                states, objects = self._states.wait(remaining), []
+            if tick is None:
+                ticks, objects = self._ticks.wait(remaining), self._objects.poll()
             else:
-                states, objects = [], self._objects.wait(remaining)
+                ticks, objects = [], self._objects.wait(remaining)
 
     def _interrupted(self) -> bool:
         """Whether the loop must stop waiting for an input: the run is over or cannot go on."""
@@ -308,9 +324,10 @@ class AgentNode:
         gate = self._gate = AllocationGate(self.config.safety, info.control_period_s)
         reported: tuple[str, bool, bool] | None = None  # what the last status said: mode, fallen, contact
         realtime_reports = RealtimeReports.at_rate(REALTIME_REPORT_RATE_HZ, info.control_period_s)
+        every = kind.control_every(info.control_period_s)
         decided_step: int | None = None  # the tick of the last decision
         while not self._stop:
-            tick = self._newest_tick()
+            state = self._newest_state()
             if self._end is not None:
                 log.info("run ended: %s", self._end)
                 return
@@ -318,22 +335,22 @@ class AgentNode:
                 raise AgentExit("the simulator went away without ending the run")
             if self._removed is not None:
                 raise AgentExit(f"the simulator removed robot {self.config.robot_id!r}: {self._removed}")
-            if tick is None or tick.step < reply.step:
+            if state is None or state.step < reply.step:
                 continue
-            mark(Phase.AGENT_TICK, tick.step)
-            self.node.cpu.tick(tick.step)
-            self._robots_seen.update(tick.robots)
-            if self.config.leave_at_s is not None and tick.sim_time_s >= self.config.leave_at_s - 1e-9:
-                log.info("leaving the team at %.3f s as scheduled", tick.sim_time_s)
+            mark(Phase.AGENT_TICK, state.step)
+            self.node.cpu.tick(state.step)
+            if self.config.leave_at_s is not None and state.sim_time_s >= self.config.leave_at_s - 1e-9:
+                log.info("leaving the team at %.3f s as scheduled", state.sim_time_s)
                 return
-            states = self._wait_state(tick.step)
-            if states is None:
+            inputs = self._inputs_of(state.step)
+            if inputs is None:
                 if self._interrupted():
-                    continue  # stopping, or the run is over: not a lost state
+                    continue  # stopping, or the run is over: not a lost input
                 self.counters["missing_states"] += 1
-                log.warning("no state for step %d", tick.step)
+                log.warning("no tick or object state for step %d", state.step)
                 continue
-            state, obj = states
+            tick, obj = inputs
+            self._robots_seen.update(tick.robots)
             if info.lockstep:
                 named = tick.allocation_step
             else:  # real time: the newest allocation wins
@@ -355,10 +372,10 @@ class AgentNode:
             rid = self.config.robot_id
             # the command first: the simulator waits for it, while the status is read at the next plan
             self._pub_cmd.put(encode(key.sign(
-                robot_id=rid, step=tick.step, q=decision.q, dq=decision.dq, kp=decision.kp, kd=decision.kd,
-                tau=decision.tau)))  # fmt: skip
+                robot_id=rid, step=tick.step, next_step=next_decision(tick.step, every), q=decision.q,
+                dq=decision.dq, kp=decision.kp, kd=decision.kd, tau=decision.tau)))  # fmt: skip
             shown = (decision.mode, decision.fallen, decision.in_contact)
-            due = tick.reports_due if info.lockstep else realtime_reports.due(tick.step)
+            due = rid in tick.reporting if info.lockstep else realtime_reports.due(tick.step)
             if due or shown != reported:  # a change of mode is reported at once, for observers
                 reported = shown
                 self._pub_status.put(encode(AgentStatus(
@@ -368,23 +385,6 @@ class AgentNode:
                     nominal_offset_m=self.config.offset_m, force_limit_n=decision.force_limit_n,
                     push_force_n=decision.push_force_n, width_m=kind.figures().width_m)))  # fmt: skip
             mark(Phase.AGENT_SENT, tick.step)
-
-    def _newest_tick(self) -> WorldTick | None:
-        """The newest queued tick, skipping older ones; None when woken up with no tick.
-
-        In lockstep only one tick is outstanding, unless this process was stopped and the barrier went on
-        without it: then answering the old ticks is useless, and the newest one re-admits it.
-        """
-        ticks = self._ticks.wait()
-        if not ticks:
-            return None
-        tick = ticks[-1]
-        # ticks from before its robot was spawned (an agent started ahead of its join) are not its own
-        if (spawned := self._spawned_at) is not None:
-            first = max(spawned, self._last_tick_step + 1)
-            self.counters["skipped_ticks"] += max(0, tick.step - first)
-            self._last_tick_step = tick.step
-        return tick
 
     def _check_robots(self, allocation: Allocation) -> None:
         """Count and log (once per allocation) force for robots the world has never had."""

@@ -51,7 +51,8 @@ def record(path: Path, seconds: float = 4.4) -> None:
     from protocol.codec import encode
     from protocol.command_mac import CommandKey
     from quadteam.bench.mpc import _spawn, flat_world, push_allocation
-    from robot_agent.a1.behaviour import A1Behaviour
+    from robot_agent.a1.behaviour import A1, A1Behaviour
+    from robot_agent.behaviour import next_decision
 
     sim = flat_world()
     reply = _spawn(sim)
@@ -60,15 +61,18 @@ def record(path: Path, seconds: float = 4.4) -> None:
     behaviour = A1Behaviour(info, reply)
     allocation = push_allocation(15.0)
     ticks = []
+    every = A1.control_every(sim.control_period_s)
     for step in range(round(seconds / sim.control_period_s)):
-        state, obj = sim.robot_state("r1"), sim.object_state()
-        ticks.append((state, obj))
-        d = behaviour.update(state, obj, allocation, sim.control_period_s)
-        command = key.sign(robot_id="r1", step=step, q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau)
-        encode(command)
-        sim.apply_command(command)
+        if step % every == 1 % every:  # the A1 decides at its control rate; its motors hold the command
+            state, obj = sim.robot_state("r1"), sim.object_state()
+            ticks.append((state, obj))
+            d = behaviour.update(state, obj, allocation, every * sim.control_period_s)
+            command = key.sign(robot_id="r1", step=step, next_step=next_decision(step, every), q=d.q, dq=d.dq,
+                               kp=d.kp, kd=d.kd, tau=d.tau)  # fmt: skip
+            encode(command)
+            sim.apply_command(command)
         sim.advance()
-    path.write_bytes(pickle.dumps((info, reply, allocation, sim.control_period_s, ticks)))
+    path.write_bytes(pickle.dumps((info, reply, allocation, every * sim.control_period_s, ticks)))
 
 
 def replay(path: Path, start: int, stop: int, sign: bool = True) -> list[tuple[float, ...]]:
@@ -91,7 +95,8 @@ def replay(path: Path, start: int, stop: int, sign: bool = True) -> list[tuple[f
         d = behaviour.update(state, obj, allocation, dt_s)
         t1 = time.process_time()
         if sign:
-            encode(key.sign(robot_id="r1", step=step, q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau))
+            encode(key.sign(robot_id="r1", step=step, next_step=step + 1, q=d.q, dq=d.dq, kp=d.kp, kd=d.kd,
+                            tau=d.tau))  # fmt: skip
         t2 = time.process_time()
         if step >= start:
             behaviour_cpu.append(t1 - t0)

@@ -73,15 +73,17 @@ class Barrier:
         asked, so whatever they published before answering it exists."""
         return frozenset(p for p, m in self.members.items() if m.consecutive_misses == 0)
 
+    def next_answer(self, participant: str, step: int) -> int | None:
+        """The tick ``participant`` answers after ``step``: the one it named; for one due at ``step`` itself,
+        as far on as its last answer named (None: unknown, it has not answered yet, or is not a member)."""
+        m = self.members.get(participant)
+        if m is None:
+            return None
+        return m.next_step if m.next_step > step else (step + m.spacing if m.spacing is not None else None)
+
     def answers_after(self, step: int, exclude: Collection[str]) -> list[int | None]:
-        """The tick each member not in ``exclude`` (the robots: these are the planners) answers after
-        ``step``: the one it named; for one due at ``step`` itself, as far on as its last answer named (None:
-        unknown, it has not answered yet)."""
-        return [
-            m.next_step if m.next_step > step else (step + m.spacing if m.spacing is not None else None)
-            for p, m in self.members.items()
-            if p not in exclude
-        ]
+        """``next_answer`` of every member not in ``exclude`` (the robots: these are the planners)."""
+        return [self.next_answer(p, step) for p in self.members if p not in exclude]
 
     def due(self, participant: str, step: int) -> bool:
         """Whether ``participant`` answers tick ``step``: it named that tick (or an earlier one), or it is not
@@ -116,15 +118,21 @@ REPORT_RATE_HZ = 100.0
 """the least rate of the robots' reports (simulated time), for those who watch the run: the coordinator's"""
 
 
-def reports_due(step: int, every: int, planners_next: Iterable[int | None]) -> bool:
-    """Whether the robots report (AgentStatus) at tick ``step`` of a lockstep run (``WorldTick.reports_due``).
+def reports_due(step: int, robot_next: int | None, every: int, planners_next: Iterable[int | None]) -> bool:
+    """Whether a robot answering tick ``step`` of a lockstep run, and next ``robot_next`` (None: not known),
+    reports (AgentStatus) at it (``WorldTick.reporting``).
 
     ``planners_next``: the tick each planner answers after ``step`` (``Barrier.answers_after``; None: not
-    known). A planner answering tick ``step + 1`` plans it from the reports of ``step``; between plans only
-    observers read them, at one tick in ``every``. Reporting only then spares each robot a message to every
-    reader on most ticks (the coordinator plans at 100 Hz of a 500 Hz clock).
+    known). A planner answering tick ``n`` plans from each robot's report of the last tick it answered before
+    ``n``: so a robot reports when a plan falls after this tick and no later than its next, and also when
+    one of the 100 Hz samples of those who watch (one tick in ``every``) does. Between them nobody reads a
+    report, and not sending it spares the robot a message to every reader (the coordinator plans at 100 Hz
+    of a 500 Hz clock).
     """
-    return (step + 1) % every == 0 or any(n is None or n == step + 1 for n in planners_next)
+    if robot_next is None:
+        return True
+    samples = robot_next // every > step // every
+    return samples or any(n is None or step < n <= robot_next for n in planners_next)
 
 
 def readmissible(answer_step: int, current_step: int, window_steps: int) -> bool:

@@ -51,8 +51,13 @@ from simulator.window import RecentSamples
 
 log = logging.getLogger("simulator")
 
-States = tuple[ObjectState, list[tuple[zenoh.Publisher, bytes]]]
-"""a tick's states: the object's, and every state encoded with the publisher it goes out on"""
+@dataclass(frozen=True, slots=True)
+class States:
+    """A tick's states, encoded: the object's, and each robot's whose state was built."""
+
+    obj: ObjectState
+    object_payload: bytes
+    robots: dict[str, bytes]
 
 TICK_TIMES_KEPT = 1000
 LATENCIES_KEPT = 100_000
@@ -135,7 +140,14 @@ class SimulatorNode:
         self._next_states: tuple[tuple[int, int], States] | None = None
         """the states of the next tick, built while the barrier waits: ((step, world version), states)"""
         self._report_every = max(1, round(1.0 / (REPORT_RATE_HZ * period)))
-        self._last_tick: WorldTick | None = None
+        self._answers_next: dict[str, int] = {}
+        """real time: the tick each robot named in its newest command (its state goes out from then on)"""
+        self._last_due: dict[str, int] = {}
+        """the newest tick each robot was due to answer"""
+        self._asked: dict[str, int] = {}
+        """the newest tick each robot was asked to report at"""
+        self._previous_tick = -1
+        """the step of the newest tick put"""
         self._tick_times: dict[int, float] = {}  # step -> wall time its tick was published
         self._latencies_s = RecentSamples(LATENCIES_KEPT)
         self.measures: dict[str, float] = {}
@@ -256,16 +268,19 @@ class SimulatorNode:
             self._reject(f"{payload.robot_id}: {exc}")
             return
         if not self.config.realtime:
-            if self.barrier.answer(payload.robot_id, payload.step):
+            if self.barrier.answer(payload.robot_id, payload.step, payload.next_step):
                 pass
             elif payload.robot_id not in self.barrier.members and self._readmissible(payload.step):
                 self.barrier.admit(payload.robot_id)  # a dropped robot that is answering again
-                self.barrier.answer(payload.robot_id, payload.step)
+                self.barrier.answer(payload.robot_id, payload.step, payload.next_step)
                 self._event(EventKind.ROBOT_JOINED, payload.robot_id, "re-admitted to the barrier")
             elif payload.step < self.tick_step:
                 self.counters["late_commands"] += 1
-        elif payload.step < self.tick_step - 1:
-            self.counters["late_commands"] += 1
+        else:
+            robot_id = payload.robot_id
+            self._answers_next[robot_id] = max(self._answers_next.get(robot_id, 0), payload.next_step)
+            if payload.step < self.tick_step - 1:
+                self.counters["late_commands"] += 1
 
     def _on_step_done_received(self, payload: StepDone) -> None:
         if payload.participant_id not in self.alive_nodes:
@@ -453,52 +468,76 @@ class SimulatorNode:
             return step % self._report_every == 0
         return any(self.barrier.due(node, step) for node in self.alive_nodes)
 
+    def _due(self, robot_id: str, step: int) -> bool:
+        """Whether ``robot_id`` answers tick ``step`` (so its state goes out): the tick its newest answer
+        named has come (a robot that has not answered yet, or was dropped, at every tick)."""
+        if self.config.realtime:
+            return self._answers_next.get(robot_id, 0) <= step
+        return self.barrier.due(robot_id, step)
+
     def _plan_tick(self, tick: WorldTick, obj: ObjectState) -> PlanTick:
-        """``tick`` for the planners, with the object's state ``obj`` and who reported at the tick before."""
-        last = self._last_tick
-        asked = last is not None and last.step == tick.step - 1 and last.reports_due
+        """``tick`` for the planners, with the object's state ``obj`` and who reported at the last tick each
+        answered before it (and was asked to), among the robots the tick lists."""
+        reported = tuple(r for r in tick.robots if (a := self._asked.get(r)) is not None
+                         and a == self._last_due.get(r) and a < tick.step)  # fmt: skip
         return PlanTick(step=tick.step, sim_time_s=tick.sim_time_s, allocation_step=tick.allocation_step,
-                        robots=tick.robots, reported=last.robots if asked else (), pose=obj.pose,
+                        robots=tick.robots, reported=reported,
+                        report_steps=tuple(self._asked[r] for r in reported), pose=obj.pose,
                         velocity=obj.velocity)  # fmt: skip
 
-    def _encoded_states(self) -> States:
-        """The object's state now; it and each robot's state encoded, with the publisher each goes out on."""
+    def _encoded_states(self, robots: list[str]) -> States:
+        """The object's state now and the states of ``robots``, encoded."""
         obj = self.sim.object_state()
-        outgoing = [(self._pub_object, encode(obj))]
-        outgoing += [(self._pub_robot[state.robot_id], encode(state)) for state in self.sim.robot_states()]
-        return obj, outgoing
+        states = self.sim.robot_states(robots)
+        return States(obj, encode(obj), {state.robot_id: encode(state) for state in states})
 
-    def _states_of_now(self) -> States:
-        """This tick's states: the ones built while the last barrier waited, unless the world has changed
-        since (a robot spawned or left, a load dropped: its bodies, and so its contacts, are new)."""
+    def _states_of_now(self, robots: list[str]) -> States:
+        """This tick's states of ``robots``: the ones built while the last barrier waited, unless the world
+        has changed since (a robot spawned or left, a load dropped: its bodies, and so its contacts, are new)
+        or a robot due now was not foreseen."""
         now = (self.sim.step, self.sim.world_version)
         built, self._next_states = self._next_states, None
-        if built is not None and built[0] == now:
+        if built is not None and built[0] == now and all(r in built[1].robots for r in robots):
             return built[1]
-        return self._encoded_states()
+        return self._encoded_states(robots)
+
+    def _reporting(self, step: int, due: list[str]) -> tuple[str, ...]:
+        """The robots of ``due`` asked to report at ``step`` (``simulator.barrier.reports_due``)."""
+        if self.config.realtime:
+            return tuple(due)
+        planners = self.barrier.answers_after(step, self.sim.robots)
+        every = self._report_every
+        return tuple(r for r in due if reports_due(step, self.barrier.next_answer(r, step), every, planners))
 
     def _publish_states(self) -> None:
-        """The object's and each robot's state, then the tick: all built first, then put in one burst, so
-        that they leave in one batch and no receiver is woken while the rest is still being built."""
+        """The object's state, the tick and the state of each robot due to answer it, then the plan tick: all
+        built first, then put in one burst, so that they leave in one batch and no receiver is woken while the
+        rest is still being built. A tick nobody answers and nobody samples puts nothing."""
         self.tick_step = step = self.sim.step
-        obj, outgoing = self._states_of_now()
+        due = [r for r in self.sim.robots if self._due(r, step)]
+        plan_due = self._plan_tick_due(step)
+        if not due and not plan_due and step % self._report_every:
+            return
+        states = self._states_of_now(due)
         # a robot that missed the last deadline may not have reported it: nobody must wait for that report
         in_time = self.barrier.in_time()
         in_barrier = tuple(sorted(r for r in self.sim.robots if r in in_time))
-        due = self.config.realtime or reports_due(
-            step, self._report_every, self.barrier.answers_after(step, self.sim.robots)
-        )
-        tick = WorldTick(step=step, sim_time_s=self.sim.sim_time_s,
+        reporting = self._reporting(step, due)
+        tick = WorldTick(step=step, previous_step=self._previous_tick, sim_time_s=self.sim.sim_time_s,
                          allocation_step=self.allocation_step, robots=in_barrier,
-                         reports_due=due)  # fmt: skip
-        outgoing.append((self._pub_tick, encode(tick)))
-        if self._plan_tick_due(step):
-            outgoing.append((self._pub_plan, encode(self._plan_tick(tick, obj))))
-        self._last_tick = tick
+                         reporting=reporting)  # fmt: skip
+        self._previous_tick = step
+        outgoing = [(self._pub_object, states.object_payload), (self._pub_tick, encode(tick))]
+        outgoing += [(self._pub_robot[r], states.robots[r]) for r in due]
+        if plan_due:
+            outgoing.append((self._pub_plan, encode(self._plan_tick(tick, states.obj))))
+        self._last_due.update(dict.fromkeys(due, step))
+        self._asked.update(dict.fromkeys(reporting, step))
         self._tick_times[tick.step] = time.monotonic()
         self._tick_times.pop(tick.step - TICK_TIMES_KEPT, None)
         for publisher, payload in outgoing:
             publisher.put(payload)
+        self.counters["ticks_put"] += 1
 
     def _advance(self) -> None:
         """One control tick of physics with the commands held now, then whatever follows it."""
@@ -514,7 +553,9 @@ class SimulatorNode:
             # the previous tick's commands drive this step while the robots decide; this tick's arrive only
             # in the barrier's wait below, after it
             self._advance()
-            self._next_states = ((self.sim.step, self.sim.world_version), self._encoded_states())
+            step = self.sim.step  # the states of the robots due next, as far as their last answers tell
+            foreseen = [r for r in self.sim.robots if (self.barrier.next_answer(r, step - 1) or step) <= step]
+            self._next_states = ((step, self.sim.world_version), self._encoded_states(foreseen))
             self._wait_barrier()
         else:
             self._wait_barrier()

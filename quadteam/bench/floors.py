@@ -2,8 +2,8 @@
 
 - ``physics_step``: MuJoCo's ``mj_step`` on the bench world with n A1s standing, nothing else;
 - ``inprocess_team``: the same team as a lockstep run (the world, level 1 and 2 every ``decimation`` ticks,
-  each robot's behaviour, the signed commands), in one process with no messaging: the floor a distributed run
-  is compared with (``distributed_over_inprocess``).
+  each robot's behaviour at its kind's control rate, the signed commands), in one process with no
+  messaging: the floor a distributed run is compared with (``distributed_over_inprocess``).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from protocol.messages import AgentMode, SpawnRequest
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.bench.stats import Percentiles
-from robot_agent.behaviour import Behaviour
+from robot_agent.behaviour import Behaviour, next_decision
 from robot_agent.kinds import robot_kind
 from simulator.simulation import Simulation
 
@@ -78,6 +78,8 @@ def inprocess_team(scenario: Scenario, kind: str, duration_s: float) -> InProces
     allocation = None
     ticks = round(duration_s / sim.control_period_s)
     plan_dt_s = PLANNING_DECIMATION * sim.control_period_s
+    every = robot_kind(kind).control_every(sim.control_period_s)
+    decided: dict[str, int] = {}
     start = time.perf_counter()
     for step in range(ticks):
         obj = sim.object_state()
@@ -86,14 +88,18 @@ def inprocess_team(scenario: Scenario, kind: str, duration_s: float) -> InProces
             plan = planner.plan(step, obj.sim_time_s, q, qd, list(reports.values()), plan_dt_s)
             allocation = plan.allocation
         for robot_id, behaviour in behaviours.items():
+            if robot_id in decided and step < next_decision(decided[robot_id], every):
+                continue  # its motors hold its last command, as the simulator's do between its ticks
+            dt_s = (step - decided.get(robot_id, step - 1)) * sim.control_period_s
+            decided[robot_id] = step
             mine = allocation.for_robot(robot_id) if allocation is not None else None
-            d = behaviour.update(sim.robot_state(robot_id), obj, mine, sim.control_period_s)
-            sim.apply_command(keys[robot_id].sign(robot_id=robot_id, step=step, q=d.q, dq=d.dq, kp=d.kp,
-                                                  kd=d.kd, tau=d.tau))  # fmt: skip
-            if (step + 1) % PLANNING_DECIMATION == 0:  # reported on the tick before a plan, as agents do
-                face_name, offset = faces[robot_id]
-                point = (float(d.contact_point[0]), float(d.contact_point[1]))
-                reports[robot_id] = RobotReport(robot_id, face_name, offset, d.mode == AgentMode.PUSH, point,
-                                                d.force_limit_n, d.push_force_n, width)  # fmt: skip
+            d = behaviour.update(sim.robot_state(robot_id), obj, mine, dt_s)
+            sim.apply_command(keys[robot_id].sign(robot_id=robot_id, step=step,
+                                                  next_step=next_decision(step, every), q=d.q, dq=d.dq,
+                                                  kp=d.kp, kd=d.kd, tau=d.tau))  # fmt: skip
+            face_name, offset = faces[robot_id]  # each plan reads the newest report, as the coordinator does
+            point = (float(d.contact_point[0]), float(d.contact_point[1]))
+            reports[robot_id] = RobotReport(robot_id, face_name, offset, d.mode == AgentMode.PUSH, point,
+                                            d.force_limit_n, d.push_force_n, width)  # fmt: skip
         sim.advance()
     return InProcessRun(ticks, ticks * sim.control_period_s, time.perf_counter() - start)

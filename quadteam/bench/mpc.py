@@ -30,13 +30,14 @@ from protocol.geometry import face
 from protocol.messages import RobotAllocation, SpawnReply, SpawnRequest
 from protocol.scenario import parse_scenario
 from quadteam.bench.stats import Percentiles
-from robot_agent.a1.behaviour import A1Behaviour
+from robot_agent.a1.behaviour import A1, A1Behaviour
 from robot_agent.a1.controller import A1Gains
 from robot_agent.a1.description import a1_mjcf
 from robot_agent.a1.kinematics import RobotModel
 from robot_agent.a1.leg_control import LegCommand
 from robot_agent.a1.locomotion import BaseCommand, Locomotion, stand_command, walk_command
 from robot_agent.a1.mpc import MpcTiming
+from robot_agent.behaviour import next_decision
 from simulator.simulation import Simulation
 
 START = (-2.0, 0.5, 0.0)
@@ -65,9 +66,14 @@ def flat_world(mass_kg: float = 4.0, mu: float = 0.3) -> Simulation:
 
 def _send(sim: Simulation, key: CommandKey, step: int, c: LegCommand) -> None:
     sim.apply_command(key.sign(
-        robot_id="r1", step=step, q=c.q, dq=c.dq, kp=c.kp, kd=c.kd,
-        tau=c.tau,
+        robot_id="r1", step=step, next_step=next_decision(step, _every(sim)), q=c.q, dq=c.dq, kp=c.kp,
+        kd=c.kd, tau=c.tau,
     ))  # fmt: skip
+
+
+def _every(sim: Simulation) -> int:
+    """The world's ticks between two of the A1's decisions."""
+    return A1.control_every(sim.control_period_s)
 
 
 def _spawn(sim: Simulation) -> SpawnReply:
@@ -81,7 +87,8 @@ class WalkRun:
     """The locomotion layer alone under a base command."""
 
     rows: np.ndarray
-    """(k, 10) per control tick: t, x, y, z, roll, pitch, yaw, v_x, v_y, yaw rate (world frame)"""
+    """(k, 10) per decision of the A1 (its control rate): t, x, y, z, roll, pitch, yaw, v_x, v_y, yaw rate
+    (world frame)"""
     mpc: tuple[MpcTiming, ...]
     """every MPC update's timing"""
 
@@ -93,13 +100,17 @@ def walk(seconds: float, command: Callable[[float], BaseCommand], mu: float = 0.
     model = RobotModel()
     loco = Locomotion(model.mass_kg, model.model.dof_damping[6:])
     rows, timings, seen = [], [], None
+    every = _every(sim)
     for step in range(round(seconds / sim.control_period_s)):
+        if step % every != 1 % every:  # the motors hold the last command, as the simulator's do
+            sim.advance()
+            continue
         s = sim.robot_state("r1")
         q, dq = np.array(s.joint_q), np.array(s.joint_dq)
         body = model.update(np.array(s.base_position), np.array(s.base_quat), np.array(s.base_lin_vel),
                             np.array(s.base_ang_vel), q, dq)  # fmt: skip
         t = step * sim.control_period_s
-        _send(sim, key, step, loco.update(body, q, dq, command(t), sim.control_period_s))
+        _send(sim, key, step, loco.update(body, q, dq, command(t), every * sim.control_period_s))
         if loco.last_solution is not seen:  # the MPC ran this tick
             seen = loco.last_solution
             timings.append(seen.timing)
@@ -147,13 +158,18 @@ def push(
     key = CommandKey.from_hex(reply.command_key)
     behaviour = A1Behaviour(sim.world_info(), reply)
     modes, ticks, cpu, agent_cpu, press, limits, height = [], [], [], [], [], [], np.inf
+    every = _every(sim)
     for step in range(round(seconds / sim.control_period_s)):
+        if step % every != 1 % every:  # the motors hold the last command, as the simulator's do
+            sim.advance()
+            continue
         state, obj = sim.robot_state("r1"), sim.object_state()
         height = min(height, state.base_position[2])
         start, start_cpu = time.perf_counter(), time.process_time()
-        d = behaviour.update(state, obj, allocation, sim.control_period_s)
+        d = behaviour.update(state, obj, allocation, every * sim.control_period_s)
         decided, decided_cpu = time.perf_counter(), time.process_time()
-        command = key.sign(robot_id="r1", step=step, q=d.q, dq=d.dq, kp=d.kp, kd=d.kd, tau=d.tau)
+        command = key.sign(robot_id="r1", step=step, next_step=next_decision(step, every), q=d.q, dq=d.dq,
+                           kp=d.kp, kd=d.kd, tau=d.tau)  # fmt: skip
         encode(command)  # what the agent's node puts on the wire
         agent_cpu.append(time.process_time() - start_cpu)
         ticks.append(decided - start)

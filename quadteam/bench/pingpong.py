@@ -84,13 +84,15 @@ def _tick_messages(step: int) -> tuple[bytes, bytes, bytes]:
                        base_quat=(1.0, 0.0, 0.0, 0.0), base_lin_vel=(0.0, 0.0, 0.0),
                        base_ang_vel=(0.0, 0.0, 0.0), joint_q=z, joint_dq=z, joint_tau=z,
                        foot_force=(1.0, 2.0, 3.0, 4.0), plate_force=(0.0, 0.0, 0.0))  # fmt: skip
-    tick = WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=(ROBOT,),
-                     reports_due=(step + 1) % REPORT_EVERY == 0)  # fmt: skip
+    tick = WorldTick(step=step, previous_step=step - 1, sim_time_s=0.002 * step, allocation_step=-1,
+                     robots=(ROBOT,),
+                     reporting=(ROBOT,) if (step + 1) % REPORT_EVERY == 0 else ())  # fmt: skip
     return encode(obj), encode(state), encode(tick)
 
 
 def _command(state: RobotState) -> bytes:
-    return encode(KEY.sign(robot_id=ROBOT, step=state.step, q=state.joint_q, dq=state.joint_dq,
+    return encode(KEY.sign(robot_id=ROBOT, step=state.step, next_step=state.step + 1, q=state.joint_q,
+                           dq=state.joint_dq,
                            kp=(20.0,) * JOINTS, kd=(0.5,) * JOINTS, tau=state.joint_tau))  # fmt: skip
 
 
@@ -152,7 +154,7 @@ def echo(listen: str) -> int:
                 state = newer
             if state is not None and state.step >= tick.step:
                 pub_cmd.put(_command(state))
-                if tick.reports_due:
+                if ROBOT in tick.reporting:
                     pub_status.put(_status(state))
     finally:
         for subscriber in (ping, ticks.subscriber, states.subscriber, objects.subscriber):

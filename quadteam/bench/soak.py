@@ -309,9 +309,10 @@ class WireCheck:
 
     ticks: int
     tick_gaps: int
-    """ticks that did not follow the previous one's step by exactly 1"""
+    """ticks that did not name the one seen before as the one put before them (``WorldTick.previous_step``)"""
     object_states: int
     expected_ticks: int
+    """the ticks the simulator put (its final ``ticks_put``; -1: it published no final counters)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -423,7 +424,7 @@ class Observer:
         if tick is None:
             return
         with self._lock:
-            if self.last_step is not None and tick.step != self.last_step + 1:
+            if tick.previous_step != (self.last_step if self.last_step is not None else -1):
                 self.tick_gaps += 1
             self.last_step = tick.step
             self.ticks += 1
@@ -557,7 +558,7 @@ class Soak:
         counters = {pid: s.as_dict() for pid, s in sorted(observer.stats.items())}
         events = Counter(e.kind for e in observer.events)
         loss_events = {k: events[k] for k in LOSS_EVENTS if events[k]}
-        expected = round(self.scenario.duration_s / DEFAULT_CONTROL_PERIOD_S)
+        expected = int(counters.get("simulator", {}).get("ticks_put", -1))
         wire = WireCheck(observer.ticks, observer.tick_gaps, observer.object_states, expected)
         exit_codes = {p.spec.name: p.popen.returncode for p in self.team.processes}
         found = losses(counters)

@@ -36,7 +36,9 @@ from quadteam.bench.lockstep import BenchResult, bench_scenario, format_results,
 from quadteam.bench.pingpong import lockstep_work, measure
 from quadteam.bench.targets import format_targets
 from quadteam.bench.tick_trace import TickPhases, format_tick_phases, traced_run
+from robot_agent.a1.behaviour import A1
 from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
+from simulator.simulation import DEFAULT_CONTROL_PERIOD_S
 
 if TYPE_CHECKING:
     from quadteam.bench.mpc import MpcBench  # MuJoCo and the A1: imported by run_suite when it runs
@@ -126,12 +128,14 @@ def run_suite(quick: bool, out: Path, progress: Callable[[str], None] = lambda _
     for kind, n in IN_PROCESS:
         progress(f"in-process run: {n} {kind}")
         floors[f"{kind}_{n}"] = inprocess_team(bench_scenario(kind, n, lengths.team_s), kind, lengths.team_s)
+    a1_every = A1.control_every(DEFAULT_CONTROL_PERIOD_S)  # the A1 decides every other tick
     figures = {
         "quick": quick,
         "mpc_update_ms": mpc.mpc_trot.total.to_json(),
         "mpc_solve_ms": mpc.mpc_trot.qp.to_json(),
         "agent_tick_ms": mpc.tick.to_json(),
         "agent_work_ms": mpc.agent_cpu.to_json(),
+        "agent_work_per_tick_ms": round(mpc.agent_cpu.mean_ms / a1_every, 4),
         "coordinator_tick_ms": allocation[3].tick.to_json(),
         "allocation_ms": {f"n{n}": t.allocation.to_json() for n, t in allocation.items()},
         "physics_step_ms": {f"r{n}": p.to_json() for n, p in physics.items()},
@@ -203,9 +207,10 @@ def format_markdown(f: dict[str, Any], runs: Sequence[BenchResult]) -> str:
     rows = [
         ("MPC update (model, condensing, QP), trotting", _cell(f["mpc_update_ms"])),
         ("MPC QP solve alone, trotting", _cell(f["mpc_solve_ms"])),
-        ("whole A1 agent tick", _cell(f["agent_tick_ms"])),
-        ("A1 agent's own work per tick (decision, signing, encoding), CPU; mean",
+        ("whole A1 agent decision (250 Hz: every other tick)", _cell(f["agent_tick_ms"])),
+        ("A1 agent's own work per decision (behaviour, signing, encoding), CPU; mean",
          f"{_cell(f['agent_work_ms'])}; {f['agent_work_ms']['mean']:.3f}"),
+        ("A1 agent's own work per 2 ms tick, mean", f"{f['agent_work_per_tick_ms']:.3f}"),
         ("whole coordinator tick, 3 robots", _cell(f["coordinator_tick_ms"])),
         *((f"allocation QP, {k[1:]} robots", _cell(v)) for k, v in f["allocation_ms"].items()),
         *((f"physics step, {k[1:]} A1s", _cell(v)) for k, v in f["physics_step_ms"].items()),

@@ -60,8 +60,8 @@ TARGETS = (
     Target("real-time factor, 12 pushers", ("real_time_factor", "pusher_12"), 0.6, True),
     Target("in-process real-time factor, 3 A1s", ("inprocess_real_time_factor", "a1_3"), 1.5, True),
     Target(
-        "A1 agent's own work per tick, mean ms",
-        ("agent_work_ms", "mean"),
+        "A1 agent's own work per 2 ms tick, mean ms",
+        ("agent_work_per_tick_ms",),
         0.35,
         False,
     ),

@@ -53,4 +53,8 @@ def a1_figures() -> KindFigures:
     )
 
 
-A1 = RobotKind(Kind.A1, a1_mjcf, A1Behaviour, a1_figures)
+A1_CONTROL_RATE_HZ = 250.0
+"""the A1's leg control (stance forces through J^T, swing PD) decides at 250 Hz, its MPC at every other
+decision (125 Hz, ``LocomotionParams.mpc_every``); its motors hold each command for the 4 ms between"""
+
+A1 = RobotKind(Kind.A1, a1_mjcf, A1Behaviour, a1_figures, A1_CONTROL_RATE_HZ)

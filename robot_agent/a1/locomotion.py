@@ -1,4 +1,4 @@
-"""Locomotion: the gait clock, the MPC (every ``mpc_every`` ticks), swing trajectories and leg control.
+"""Locomotion: the gait clock, the MPC (every ``mpc_every`` decisions), swing trajectories and leg control.
 
 Each tick it takes the measured state and a planar base command (a desired pose and velocity, the gait and
 the manipulation reaction) and returns the motor command.
@@ -25,11 +25,9 @@ from robot_agent.a1.swing import SwingParams, foothold, swing_point
 class LocomotionParams:
     """Timing and references of the locomotion controller."""
 
-    mpc_every: int = 5
-    """control ticks between MPC solves (5 ticks of 2 ms: 100 Hz, the rate DRCL-USC's and Quadruped-PyMPC's
-    convex MPCs run at). Against 167 Hz (every 3 ticks), measured: trot velocity error 0.032 against
-    0.031 m/s mean, stand drift 0.35 against 0.36 mm, push_line with two A1s 0.0214 against 0.0207 m final
-    error, no falls or contact losses either way"""
+    mpc_every: int = 2
+    """decisions between MPC solves: every other one of the A1's 250 Hz leg control, 125 Hz (the paper runs
+    its MPC at 150 Hz, DRCL-USC's and Quadruped-PyMPC's convex MPCs run at 100 Hz)"""
     com_height_m: float = 0.25
     """the COM's reference height (the trunk stands at about 0.27 m)"""
     max_position_error_m: float = 0.08

@@ -41,4 +41,9 @@ def pusher_figures() -> KindFigures:
     )
 
 
-PUSHER = RobotKind(Kind.PUSHER, pusher_mjcf, PusherBehaviour, pusher_figures)
+PUSHER_CONTROL_RATE_HZ = 100.0
+"""the pusher decides at the coordinator's rate; its motors hold the force it asks for through the 10 ms
+between: its damping held that long, kd T / m = 110 N s/m x 10 ms / 12 kg = 0.09, is far inside the bound of
+2 past which a held damping force overshoots"""
+
+PUSHER = RobotKind(Kind.PUSHER, pusher_mjcf, PusherBehaviour, pusher_figures, PUSHER_CONTROL_RATE_HZ)

@@ -59,7 +59,8 @@ class ScriptedSimulator:
     def put_tick(self, step: int, robots: tuple[str, ...] = (), reported: tuple[str, ...] = (),
                  pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:  # fmt: skip
         tick = PlanTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=robots,
-                        reported=reported, pose=pose, velocity=(0.0, 0.0, 0.0))  # fmt: skip
+                        reported=reported, report_steps=(step - 1,) * len(reported), pose=pose,
+                        velocity=(0.0, 0.0, 0.0))  # fmt: skip
         self.pub_tick.put(encode(tick))
 
     def put_status(self, robot_id: str, step: int) -> None:

@@ -18,14 +18,17 @@ def _status(robot_id: str, step: int) -> AgentStatus:
     return dataclasses.replace(BASE, robot_id=robot_id, step=step)
 
 
-def test_a_tick_waits_for_the_previous_steps_report_of_every_robot_it_lists() -> None:
+def test_a_tick_waits_for_the_report_of_every_robot_it_lists_at_the_step_it_names() -> None:
     book = ReportBook(max_age_steps=50)
+    wanted = {"r1": 99, "r2": 97}  # r2 answers every other tick: its last answer before 100 was 97
     book.add(_status("r1", 99))
-    assert not book.ready(100, ("r1", "r2"))
-    book.add(_status("r2", 99))
-    assert book.ready(100, ("r1", "r2"))
-    selection = book.select(100, ("r1", "r2"))
-    assert [(s.robot_id, s.step) for s in selection.reports] == [("r1", 99), ("r2", 99)]
+    book.add(_status("r2", 95))
+    assert not book.ready(wanted) and book.missing(wanted) == ("r2",)
+    book.add(_status("r2", 97))
+    assert book.ready(wanted)
+    book.add(_status("r1", 100))  # a newer one is not the one the plan waits for
+    selection = book.select(100, wanted)
+    assert [(s.robot_id, s.step) for s in selection.reports] == [("r1", 99), ("r2", 97)]
     assert selection.older_used == 0 and selection.missing == ()
 
 
@@ -35,12 +38,12 @@ def test_a_late_or_unlisted_robot_is_planned_with_its_newest_report_while_it_is_
     book.add(_status("r1", 99))
     book.add(_status("r2", 80))  # late: its report of step 99 never came
     book.add(_status("r3", 70))  # listed by no tick
-    selection = book.select(100, ("r1", "r2"))
+    selection = book.select(100, {"r1": 99, "r2": 99})
     assert [(s.robot_id, s.step) for s in selection.reports] == [("r1", 99), ("r2", 80)]
     assert selection.older_used == 1 and selection.missing == ("r2",)
     book.listed(100, ("r1",))  # r2 dropped from the barrier: still planned for, while its report is fresh
-    assert [s.robot_id for s in book.select(120, ("r1",)).reports] == ["r1", "r2"]
-    assert [s.robot_id for s in book.select(140, ("r1",)).reports] == ["r1"]  # r2's (step 80) is too old
+    assert [s.robot_id for s in book.select(120, {"r1": 119}).reports] == ["r1", "r2"]
+    assert [s.robot_id for s in book.select(140, {"r1": 139}).reports] == ["r1"]  # r2's (step 80) is too old
 
 
 def test_a_robot_that_left_is_never_planned_for_again() -> None:
@@ -48,15 +51,15 @@ def test_a_robot_that_left_is_never_planned_for_again() -> None:
     book.listed(99, ("r1",))
     book.add(_status("r1", 98))
     book.left("r1")
-    assert book.select(100, ()).reports == ()
+    assert book.select(100, {}).reports == ()
 
 
 def test_reports_no_later_tick_needs_are_forgotten_but_each_robots_newest_is_kept() -> None:
     book = ReportBook(max_age_steps=50)
     for step in range(90, 100):
         book.add(_status("r1", step))
-    book.select(100, ("r1",))
-    assert not book.has("r1", 97) and book.has("r1", 98) is False and book.has("r1", 99)
+    book.select(100, {"r1": 98})
+    assert not book.has("r1", 97) and book.has("r1", 98) and book.has("r1", 99)
 
 
 def test_in_real_time_each_robot_is_planned_with_its_newest_report_without_waiting() -> None:

@@ -1,7 +1,8 @@
 """Levels 1-3 in one process, without Zenoh: the simulator's world, pusher behaviours and the planner.
 
 The same data flows as over the wire (object state at p, robot states, agent reports, allocations) at the same
-rates (control 500 Hz, coordinator every 5 ticks), so the control laws can be checked quickly.
+rates (the pushers at their control rate, the coordinator every 5 ticks), so the control laws can be checked
+quickly.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from protocol.command_mac import CommandKey
 from protocol.messages import CoordinatorLog, SpawnRequest
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
+from robot_agent.behaviour import next_decision
 from robot_agent.pusher.behaviour import PUSHER
 from simulator.simulation import Simulation
 
@@ -67,6 +69,8 @@ def run_closed_loop(
     reports: dict[str, RobotReport] = {}
     allocation = None
     dt_plan = COORDINATOR_DECIMATION * sim.control_period_s
+    every = PUSHER.control_every(sim.control_period_s)
+    decided: dict[str, int] = {}
     for step in range(round((duration_s or scenario.duration_s) / sim.control_period_s)):
         obj = sim.object_state()
         run.t.append(obj.sim_time_s)
@@ -77,8 +81,12 @@ def run_closed_loop(
             allocation = plan.allocation
             run.logs.append(plan.log)
         for robot in scenario.robots:
+            if robot.id in decided and step < next_decision(decided[robot.id], every):
+                continue  # its motors hold its last command, as the simulator's do between its ticks
+            dt_s = (step - decided.get(robot.id, step - 1)) * sim.control_period_s
+            decided[robot.id] = step
             mine = allocation.for_robot(robot.id) if allocation else None
-            decision = behaviours[robot.id].update(sim.robot_state(robot.id), obj, mine, sim.control_period_s)
+            decision = behaviours[robot.id].update(sim.robot_state(robot.id), obj, mine, dt_s)
             run.modes[robot.id].append(decision.mode)
             pushing = decision.mode == "push"
             point = (float(decision.contact_point[0]), float(decision.contact_point[1]))
@@ -86,7 +94,8 @@ def run_closed_loop(
                 robot.id, robot.face, robot.offset_m, pushing, point, decision.force_limit_n
             )
             d = decision
-            sim.apply_command(keys[robot.id].sign(robot_id=robot.id, step=step, q=d.q, dq=d.dq, kp=d.kp,
-                                                  kd=d.kd, tau=d.tau))  # fmt: skip
+            sim.apply_command(keys[robot.id].sign(robot_id=robot.id, step=step,
+                                                  next_step=next_decision(step, every), q=d.q, dq=d.dq,
+                                                  kp=d.kp, kd=d.kd, tau=d.tau))  # fmt: skip
         sim.advance()
     return run

@@ -22,9 +22,10 @@ from protocol.messages import (
 )
 
 EXAMPLES: dict[str, Message] = {
-    "world_tick": WorldTick(step=12, sim_time_s=0.024, allocation_step=10, robots=("r1", "r2")),
+    "world_tick": WorldTick(step=12, previous_step=11, sim_time_s=0.024, allocation_step=10,
+                            robots=("r1", "r2"), reporting=("r2",)),
     "plan_tick": PlanTick(step=15, sim_time_s=0.03, allocation_step=10, robots=("r1", "r2"), reported=("r1",),
-                          pose=(0.5, 0.1, 0.02), velocity=(0.1, 0.0, 0.001)),
+                          report_steps=(13,), pose=(0.5, 0.1, 0.02), velocity=(0.1, 0.0, 0.001)),
     "object_state": ObjectState(step=12, sim_time_s=0.024, pose=(1.0, -0.5, 0.3), velocity=(0.1, 0.0, -0.02)),
     "robot_state": RobotState(
         robot_id="r1",
@@ -43,6 +44,7 @@ EXAMPLES: dict[str, Message] = {
     "robot_command": RobotCommand(
         robot_id="r1",
         step=12,
+        next_step=14,
         mac="ab" * 32,
         q=(0.0, 0.9, -1.8),
         dq=(0.0, 0.0, 0.0),

@@ -70,5 +70,6 @@ def write_log(path: Path, records: list[tuple[str, bytes]]) -> None:
 
 def ticks(n: int) -> list[tuple[str, bytes]]:
     """(key, payload) of ``n`` world ticks from step 0, for ``write_log``."""
-    made = (WorldTick(step=i, sim_time_s=0.002 * i, allocation_step=-1, robots=()) for i in range(n))
+    made = [WorldTick(step=i, previous_step=i - 1, sim_time_s=0.002 * i, allocation_step=-1, robots=(),
+                      reporting=()) for i in range(n)]  # fmt: skip
     return [("qt/world/tick", encode(t)) for t in made]

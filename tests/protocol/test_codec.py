@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import re
 
@@ -71,11 +72,23 @@ def test_wrong_schema_version_is_refused(version: int) -> None:
         decode(_pack(raw))
 
 
-def test_a_world_tick_without_reports_due_is_refused() -> None:
+def test_a_world_tick_without_its_reporting_robots_is_refused() -> None:
     raw = _raw("world_tick")
-    del raw["body"]["reports_due"]
-    with pytest.raises(DecodeError, match=r"world_tick\.reports_due: missing field"):
+    del raw["body"]["reporting"]
+    with pytest.raises(DecodeError, match=r"world_tick\.reporting: missing field"):
         decode(_pack(raw))
+
+
+def test_a_command_naming_a_next_step_not_after_its_own_is_refused() -> None:
+    with pytest.raises(FieldError, match=r"robot_command\.next_step: must be after step 12, got 12"):
+        dataclasses.replace(EXAMPLES["robot_command"], next_step=12)
+
+
+def test_a_plan_tick_whose_report_steps_do_not_match_its_reported_robots_is_refused() -> None:
+    with pytest.raises(FieldError, match=r"plan_tick\.report_steps: expected 1 steps like reported, got 2"):
+        dataclasses.replace(EXAMPLES["plan_tick"], report_steps=(13, 14))
+    with pytest.raises(FieldError, match=r"plan_tick\.report_steps\[0\]: must be before step 15, got 15"):
+        dataclasses.replace(EXAMPLES["plan_tick"], report_steps=(15,))
 
 
 def test_unknown_kind_is_refused() -> None:
@@ -205,7 +218,8 @@ def test_duplicate_robot_in_allocation_is_refused() -> None:
 def test_construction_validates_like_decoding() -> None:
     with pytest.raises(FieldError, match=re.escape("robot_command.kp[0]: gain must be >= 0")):
         RobotCommand(
-            robot_id="r1", step=0, mac="0" * 64, q=(0.0,), dq=(0.0,), kp=(-1.0,), kd=(0.0,), tau=(0.0,)
+            robot_id="r1", step=0, next_step=1, mac="0" * 64, q=(0.0,), dq=(0.0,), kp=(-1.0,), kd=(0.0,),
+            tau=(0.0,),
         )
 
 

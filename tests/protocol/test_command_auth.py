@@ -80,8 +80,10 @@ def test_an_observer_of_every_command_can_neither_forge_nor_replay_one_and_no_lo
                 return
             seen = captured[step - 5]
             intruder.put(encode(seen))  # replayed as it was
-            intruder.put(encode(dataclasses.replace(seen, step=step, tau=PUSH)))  # old MAC, new payload
-            intruder.put(encode(wrong_key.sign("r1", step, ZEROS, ZEROS, ZEROS, ZEROS, PUSH)))  # own key
+            changed = dataclasses.replace(seen, step=step, next_step=step + 1, tau=PUSH)
+            intruder.put(encode(changed))  # old MAC, new payload
+            forged = wrong_key.sign("r1", step, step + 1, ZEROS, ZEROS, ZEROS, ZEROS, PUSH)
+            intruder.put(encode(forged))  # its own key
             attacks.append(step)
 
         held += [observer.declare_subscriber(keys.robot_command("r1"), capture)]
@@ -99,7 +101,7 @@ def test_an_observer_of_every_command_can_neither_forge_nor_replay_one_and_no_lo
 
         def answer(sample: zenoh.Sample) -> None:
             tick = decode(sample.payload.to_bytes(), WorldTick)
-            commands.put(encode(key.sign("r1", tick.step, ZEROS, ZEROS, ZEROS, ZEROS, ZEROS)))
+            commands.put(encode(key.sign("r1", tick.step, tick.step + 1, ZEROS, ZEROS, ZEROS, ZEROS, ZEROS)))
 
         held += [agent.declare_subscriber(keys.tick, answer)]
         assert ended.wait(120.0), team.logs()

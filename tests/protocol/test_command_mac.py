@@ -21,12 +21,13 @@ KEY = CommandKey(bytes(range(32)))
 
 
 def _signed() -> RobotCommand:
-    return KEY.sign("r1", 12, q=(0.0, 0.9), dq=(0.0, 0.1), kp=(20.0, 20.0), kd=(0.5, 0.5), tau=(1.0, -1.0))
+    return KEY.sign("r1", 12, 13, q=(0.0, 0.9), dq=(0.0, 0.1), kp=(20.0, 20.0), kd=(0.5, 0.5),
+                    tau=(1.0, -1.0))  # fmt: skip
 
 
 def test_the_mac_is_hmac_sha256_of_the_documented_encoding() -> None:
     command = _signed()
-    body = [DOMAIN, "r1", 12, [0.0, 0.9], [0.0, 0.1], [20.0, 20.0], [0.5, 0.5], [1.0, -1.0]]
+    body = [DOMAIN, "r1", 12, 13, [0.0, 0.9], [0.0, 0.1], [20.0, 20.0], [0.5, 0.5], [1.0, -1.0]]
     expected = hmac.new(bytes(range(32)), msgpack.packb(body, use_bin_type=True), hashlib.sha256).hexdigest()
     assert signed_bytes(command) == msgpack.packb(body, use_bin_type=True)
     assert command.mac == expected and KEY.verifies(command)
@@ -40,7 +41,8 @@ def test_a_signed_command_survives_the_wire() -> None:
     "change",
     [
         {"robot_id": "r2"},
-        {"step": 13},
+        {"step": 11},
+        {"next_step": 14},
         {"q": (0.0, 0.91)},
         {"dq": (0.0, 0.0)},
         {"kp": (20.0, 21.0)},
@@ -54,7 +56,8 @@ def test_changing_any_field_under_the_old_mac_fails_verification(change: dict[st
 
 def test_a_mac_recomputed_under_another_key_fails_verification() -> None:
     command = _signed()
-    forged = CommandKey.generate().sign("r1", 12, command.q, command.dq, command.kp, command.kd, command.tau)
+    c = command
+    forged = CommandKey.generate().sign("r1", 12, 13, c.q, c.dq, c.kp, c.kd, c.tau)
     assert not KEY.verifies(forged)
 
 
@@ -97,4 +100,6 @@ def test_a_copy_with_a_change_checks_the_changed_fields_and_the_cross_field_rule
         command.evolve(colour="red")
     with pytest.raises(FieldError, match=r"robot_command\.kd: expected 2 numbers like q, got 3"):
         command.evolve(kd=(0.5, 0.5, 0.5))
-    assert command.evolve(step=13).step == 13 and command.step == 12
+    assert command.evolve(step=11).step == 11 and command.step == 12
+    with pytest.raises(FieldError, match=r"robot_command\.next_step: must be after step 13, got 13"):
+        command.evolve(step=13)

@@ -31,7 +31,8 @@ def participant() -> Iterator[Participant]:
 
 
 def _tick(step: int) -> bytes:
-    return encode(WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=()))
+    return encode(WorldTick(step=step, previous_step=step - 1, sim_time_s=0.002 * step, allocation_step=-1,
+                            robots=(), reporting=()))  # fmt: skip
 
 
 def _object(step: int) -> bytes:

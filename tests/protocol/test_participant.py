@@ -7,7 +7,8 @@ from protocol.participant import TickBacklog
 
 
 def _tick(step: int) -> WorldTick:
-    return WorldTick(step=step, sim_time_s=0.002 * step, allocation_step=-1, robots=("r1",))
+    return WorldTick(step=step, previous_step=step - 1, sim_time_s=0.002 * step, allocation_step=-1,
+                     robots=("r1",), reporting=())  # fmt: skip
 
 
 def test_next_in_order_returns_each_tick_while_the_backlog_is_short() -> None:

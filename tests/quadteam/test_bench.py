@@ -77,6 +77,7 @@ def _figures() -> dict:
     return {
         "quick": True,
         "mpc_update_ms": p, "mpc_solve_ms": p, "agent_tick_ms": p, "agent_work_ms": p,
+        "agent_work_per_tick_ms": 0.125,
         "coordinator_tick_ms": p,
         "allocation_ms": {"n2": p, "n3": p, "n6": p, "n12": p},
         "physics_step_ms": {"r1": p, "r3": p, "r6": p},
@@ -111,15 +112,15 @@ def test_bench_json_holds_every_figure_and_bench_md_shows_them(tmp_path: Path) -
     assert "| ceiling, a1_3: in-process x 2 cores (free messaging, every core busy) | 0.80 |" in md
     assert "| lockstep over raw at best: (raw + that work) / raw | 1.75 |" in md
     assert "| real-time factor, 3 A1s | >= 1 | 0.2 | no |" in md
-    assert "| A1 agent's own work per tick, mean ms | <= 0.35 | 0.25 | yes |" in md
+    assert "| A1 agent's own work per 2 ms tick, mean ms | <= 0.35 | 0.125 | yes |" in md
 
 
 def test_the_targets_show_an_earlier_runs_figures_beside_and_a_figure_it_lacks_as_unmet() -> None:
     now = {**_figures(), "real_time_factor": {"a1_3": 1.2}}
-    before = {"real_time_factor": {"a1_3": 0.45}}  # an older bench.json: no agent_work_ms
+    before = {"real_time_factor": {"a1_3": 0.45}}  # an older bench.json: no agent_work_per_tick_ms
     table = format_targets(now, before)
     assert "| real-time factor, 3 A1s | >= 1 | 0.45 | 1.2 | yes |" in table
-    assert "| A1 agent's own work per tick, mean ms | <= 0.35 | n/a | 0.25 | yes |" in table
+    assert "| A1 agent's own work per 2 ms tick, mean ms | <= 0.35 | n/a | 0.125 | yes |" in table
     assert "| real-time factor, 1 A1 (lockstep, over Zenoh) | >= 2 | n/a | n/a | no |" in table
     # a team's agents' CPU is shown per robot
     assert "| A1 agent's whole CPU per tick in a team of 3, ms | <= 0.6 | n/a | n/a | no |" in table

@@ -88,7 +88,7 @@ def test_the_mpc_bench_runs_and_reports_every_figure() -> None:
 
     table = format_mpc_bench(run_mpc_bench(0.3))  # machinery only: timings are never asserted
     rows = ("| standing 0.3 s |", "| trot 0.6 s at 0.5 m/s turning 0.3 rad/s |", "no fall",
-            "| MPC update, trot (60 updates) |", "| MPC update, standing (30 updates) |",  # every 5th tick
+            "| MPC update, trot (75 updates) |", "| MPC update, standing (38 updates) |",  # every 4th tick
             "| agent tick (A1Behaviour.update", "| agent tick, CPU", "| load average")  # fmt: skip
     for row in rows:
         assert row in table

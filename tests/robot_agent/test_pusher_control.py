@@ -8,6 +8,7 @@ import pytest
 from protocol.command_mac import CommandKey
 from protocol.geometry import face
 from protocol.messages import RobotAllocation, SpawnRequest
+from robot_agent.pusher.behaviour import PUSHER
 from robot_agent.pusher.control import PusherController
 from robot_agent.pusher.description import PusherParams, pusher_mjcf
 from simulator.simulation import Simulation
@@ -127,7 +128,11 @@ def _closed_loop(force_n: float, offset_m: float, seconds: float, mass: float = 
     controller = PusherController(sim.world_info().footprint_about_p)
     allocation = _allocation(force_n, offset_m)
     modes = []
+    every = PUSHER.control_every(sim.control_period_s)  # it decides at its kind's rate, as its agent does
     for step in range(round(seconds / sim.control_period_s)):
+        if step % every:
+            sim.advance()  # the motors hold its last command
+            continue
         state, obj = sim.robot_state("r1"), sim.object_state()
         out = controller.update(
             np.array(state.joint_q),
@@ -136,13 +141,13 @@ def _closed_loop(force_n: float, offset_m: float, seconds: float, mass: float = 
             np.array(obj.pose),
             np.array(obj.velocity),
             allocation,
-            sim.control_period_s,
+            every * sim.control_period_s,
         )
         modes.append(out.mode)
         zeros = (0.0,) * 3
-        sim.apply_command(
-            key.sign(robot_id="r1", step=step, q=zeros, dq=zeros, kp=zeros, kd=zeros, tau=tuple(out.tau))
-        )
+        command = key.sign(robot_id="r1", step=step, next_step=step + every, q=zeros, dq=zeros, kp=zeros,
+                           kd=zeros, tau=tuple(out.tau))  # fmt: skip
+        sim.apply_command(command)
         sim.advance()
     return sim, modes
 

@@ -108,13 +108,29 @@ def test_robots_report_on_the_tick_before_a_planners_next_answer() -> None:
     due = []
     for step in range(16):
         barrier.open(step)
-        if reports_due(step, 100, barrier.answers_after(step, exclude=robots)):
+        planners = barrier.answers_after(step, exclude=robots)
+        if reports_due(step, barrier.next_answer("r1", step), 100, planners):
             due.append(step)
         for member in robots:
             barrier.answer(member, step)
         if step % 5 == 0:  # plans every fifth tick, from the reports of the tick before
             assert barrier.answer("coordinator", step, next_step=step + 5)
-    assert due == [0, 4, 9, 14]  # 0: the coordinator's pace is not known before its first answer
+    assert due == [0, 4, 9, 14]  # 0: the paces are not known before the first answers
+
+
+def test_a_robot_answering_every_other_tick_reports_at_its_last_answer_before_each_plan() -> None:
+    barrier = _barrier("r1", "coordinator")
+    asked = []
+    for step in range(21):
+        barrier.open(step)
+        if "r1" in barrier.waiting:
+            if reports_due(step, barrier.next_answer("r1", step), 100, barrier.answers_after(step, {"r1"})):
+                asked.append(step)
+            barrier.answer("r1", step, next_step=step + 1 if step == 0 else step + 2)
+        if step % 5 == 0:
+            barrier.answer("coordinator", step, next_step=step + 5)
+    # answers at 0, 1, 3, 5, ...: the plans at 5, 10, 15, 20 read the reports of 3, 9, 13, 19
+    assert asked == [0, 3, 9, 13, 19]
 
 
 def test_a_planner_answering_every_tick_has_reports_every_tick() -> None:
@@ -124,16 +140,20 @@ def test_a_planner_answering_every_tick_has_reports_every_tick() -> None:
     assert barrier.answers_after(3, exclude={"r1"}) == [4]
     barrier.open(4)
     assert barrier.answers_after(4, exclude={"r1"}) == [5]  # due now; its last answer named the next tick
-    assert reports_due(4, 100, barrier.answers_after(4, exclude={"r1"}))
+    assert reports_due(4, 5, 100, barrier.answers_after(4, exclude={"r1"}))
 
 
 def test_without_a_planner_due_robots_report_once_every_few_ticks_for_observers() -> None:
-    assert [step for step in range(12) if reports_due(step, 5, [])] == [4, 9]
-    assert [step for step in range(12) if reports_due(step, 5, [20])] == [4, 9]
-    assert all(reports_due(step, 1, []) for step in range(5))  # a slow clock: every tick
+    assert [step for step in range(12) if reports_due(step, step + 1, 5, [])] == [4, 9]
+    assert [step for step in range(12) if reports_due(step, step + 1, 5, [20])] == [4, 9]
+    assert all(reports_due(step, step + 1, 1, []) for step in range(5))  # a slow clock: every tick
+    # a robot answering every third tick reports at its last answer before each sample
+    assert [step for step in range(0, 12, 3) if reports_due(step, step + 3, 5, [])] == [3, 9]
 
 
-def test_a_planner_that_has_not_answered_yet_has_reports_every_tick() -> None:
+def test_a_planner_or_a_robot_that_has_not_answered_yet_has_reports_every_tick() -> None:
     barrier = _barrier("r1", "coordinator")
     assert barrier.answers_after(7, exclude={"r1"}) == [None]
-    assert all(reports_due(step, 5, barrier.answers_after(step, exclude={"r1"})) for step in range(6))
+    assert all(reports_due(s, s + 1, 5, barrier.answers_after(s, exclude={"r1"})) for s in range(6))
+    assert barrier.next_answer("r1", 7) is None
+    assert all(reports_due(step, None, 5, []) for step in range(6))

@@ -30,7 +30,8 @@ def _request(
 def _command(robot_id: str, key: str, tau: tuple[float, ...], step: int = 0) -> RobotCommand:
     """A command signed with ``key`` (a spawn reply's ``command_key``)."""
     zeros = (0.0,) * len(tau)
-    return CommandKey.from_hex(key).sign(robot_id, step, q=zeros, dq=zeros, kp=zeros, kd=zeros, tau=tau)
+    key_ = CommandKey.from_hex(key)
+    return key_.sign(robot_id, step, step + 1, q=zeros, dq=zeros, kp=zeros, kd=zeros, tau=tau)
 
 
 def _sliding_sim() -> Simulation:

@@ -87,6 +87,11 @@ def _at_time(sim_time_s: float, action: Callable[[], None]) -> Callable[[str, Me
     return on_message
 
 
+def _newest_before(states: dict[int, ObjectState], step: int) -> ObjectState:
+    """The newest of ``states`` (by step) before ``step``: a tick nobody answers puts no state."""
+    return states[max(s for s in states if s < step)]
+
+
 def _statuses(messages: list[Message], robot_id: str) -> list[AgentStatus]:
     return [m for m in messages if isinstance(m, AgentStatus) and m.robot_id == robot_id]
 
@@ -120,8 +125,8 @@ def test_coordinator_killed_agent_goes_safe_within_0_1_s_and_resumes_when_it_res
     record_detection("agent pushing after the restarted coordinator's first allocation",
                      (back - first_after) * CONTROL_PERIOD_S, "s simulated")  # fmt: skip
     poses = {m.step: m for m in messages if isinstance(m, ObjectState)}
-    assert abs(poses[first_after - 1].velocity[0]) < 0.02  # nobody pushed it while the coordinator was away
-    assert poses[9 * 500 - 1].pose[0] > poses[first_after].pose[0] + 0.05  # pushed again once it was back
+    assert abs(_newest_before(poses, first_after).velocity[0]) < 0.02  # nobody pushed it while it was away
+    assert _newest_before(poses, 9 * 500).pose[0] > poses[first_after].pose[0] + 0.05  # pushed again after
 
 
 def test_simulator_killed_agent_and_coordinator_exit_at_once_saying_so(team: TeamRun) -> None:
@@ -215,7 +220,7 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
         for tau, dq, limit in zip(m.joint_tau, m.joint_dq, limits, strict=True)
     )
     ticks = {m.step: m for m in messages if isinstance(m, WorldTick)}
-    assert all("r2" not in ticks[s].robots for s in range(dropped.step + 1, back.step))
+    assert all("r2" not in t.robots for s, t in ticks.items() if dropped.step < s < back.step)
     allocations = [m for m in messages if isinstance(m, Allocation)]
     # a robot the tick no longer lists is planned for 0.1 s at most (50 ticks), on its last report
     assert all(m.for_robot("r2") is None for m in allocations if dropped.step + 60 < m.step <= back.step)
@@ -224,7 +229,10 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
         for m in allocations
         if m.step > back.step + 100
     )
-    assert messages[-1] is not None and len([m for m in messages if isinstance(m, ObjectState)]) == 5000
+    ticks_put = [m for m in messages if isinstance(m, WorldTick)]
+    assert [t.previous_step for t in ticks_put] == [-1, *(t.step for t in ticks_put[:-1])]  # the run went on
+    assert ticks_put[-1].step >= 5000 - 5
+    assert sum(isinstance(m, ObjectState) for m in messages) == len(ticks_put)
 
 
 def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_met(team: TeamRun) -> None:
@@ -245,12 +253,15 @@ def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_
     stats = {m.participant_id: m.as_dict() for m in messages if isinstance(m, ProcessStats)}  # the last ones
     for participant in ("r1", "coordinator"):
         assert stats[participant]["injected_dropped"] > 0 and stats[participant]["injected_delayed"] > 0
-    dropped = stats["r1"]["injected_dropped"] + stats["coordinator"]["injected_dropped"]
-    assert 0 < stats["simulator"]["missed_deadlines"] <= dropped * 3  # a lost answer costs one deadline
+    by_agent, by_coordinator = stats["r1"]["injected_dropped"], stats["coordinator"]["injected_dropped"]
+    dropped = by_agent + by_coordinator
+    # a lost command costs a deadline or two (the robot answers the next tick, put for it after the miss); a
+    # lost StepDone up to five: the barrier waits for the coordinator at each tick until its next plan tick
+    assert 0 < stats["simulator"]["missed_deadlines"] <= 2 * by_agent + 5 * by_coordinator
     record_detection(f"missed deadlines (0.05 s each) for {dropped:g} dropped publications",
                      stats["simulator"]["missed_deadlines"], "count")  # fmt: skip
-    poses = [m.pose for m in messages if isinstance(m, ObjectState)]
-    assert len(poses) == 1500 and poses[-1][0] > 0.05  # the run finished and the team pushed
+    states = [m for m in messages if isinstance(m, ObjectState)]
+    assert states[-1].step >= 1500 - 5 and states[-1].pose[0] > 0.05  # the run finished, and the team pushed
 
 
 def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_again_after(
@@ -332,8 +343,8 @@ def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_aga
     record_detection("agent pushing after the resumed coordinator's first allocation",
                      (back - first_after) * CONTROL_PERIOD_S, "s simulated")  # fmt: skip
     poses = {m.step: m for m in messages if isinstance(m, ObjectState)}
-    assert abs(poses[first_after - 1].velocity[0]) < 0.02  # nobody pushed it while the coordinator hung
-    assert poses[10 * 500 - 1].pose[0] > poses[first_after].pose[0] + 0.05  # pushed again once it was back
+    assert abs(_newest_before(poses, first_after).velocity[0]) < 0.02  # nobody pushed it while it hung
+    assert _newest_before(poses, 10 * 500).pose[0] > poses[first_after].pose[0] + 0.05  # pushed again after
     stats = {m.participant_id: m.as_dict() for m in messages if isinstance(m, ProcessStats)}
     assert stats["simulator"]["readmitted_nodes"] >= 1
 
@@ -357,9 +368,11 @@ def test_a_recorder_killed_mid_run_keeps_its_log_up_to_the_kill_and_the_run_goes
     codes = {p.spec.name: team.team.wait(p, 120.0) for p in team.team.processes if p is not recorder}
     assert set(codes.values()) == {0}, team.logs()  # an observer's death does not stop the run
     records = list(read_records(log))  # no summary section: read as a stream, up to the last whole record
-    steps = [m.step for m in (r.message() for r in records) if isinstance(m, WorldTick)]
-    assert steps == list(range(len(steps))) and len(steps) > 50  # every tick up to the kill, in order
+    ticks = [m for m in (r.message() for r in records) if isinstance(m, WorldTick)]
+    steps = [t.step for t in ticks]
+    # every tick put up to the kill, in order: each names the one before
+    assert [t.previous_step for t in ticks] == [-1, *steps[:-1]] and len(steps) > 50
     assert log.stat().st_size == size_at_kill
     record_detection("ticks kept in the killed recorder's log", len(steps), "count")
     metrics = compute_metrics(load_scenario(scenario), records)  # the report, from the cut log alone
-    assert metrics.sim_time_s == pytest.approx((len(steps) - 1) * CONTROL_PERIOD_S)
+    assert metrics.sim_time_s == pytest.approx(steps[-1] * CONTROL_PERIOD_S)

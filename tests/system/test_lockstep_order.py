@@ -1,9 +1,10 @@
 """Which command drives which step of the world, in each lockstep order, over Zenoh with the real simulator.
 
-The test process is the robot: it spawns a pusher and answers every tick with a command that has no gains and
-a feed-forward force that names its step. With kp = kd = 0 a motor applies exactly that force, and the state
-the simulator publishes reports the force its last physics step applied (``joint_tau``): so each state says
-which command drove the step that made it.
+The test process is the robot: it spawns a pusher and answers each state the simulator puts (every tick, or
+every few ticks when it names a later next step) with a command that has no gains and a feed-forward force
+that names its step. With kp = kd = 0 a motor applies exactly that force, and the state the simulator
+publishes reports the force its last physics step applied (``joint_tau``): so each state says which command
+drove the step that made it.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ import pytest
 
 from protocol.codec import decode, encode
 from protocol.command_mac import CommandKey
-from protocol.messages import RobotState, SpawnReply, SpawnRequest, WorldEvent, WorldTick
+from protocol.messages import EventKind, RobotState, SpawnReply, SpawnRequest, WorldEvent
 from protocol.session import open_session, reliable_publisher, wait_for_world
+from robot_agent.behaviour import next_decision
 from robot_agent.pusher.behaviour import PUSHER
 from simulator.lockstep import Lockstep
 
@@ -35,9 +37,12 @@ def _force_of(step: int) -> float:
 
 
 class ScriptedRobot:
-    """Robot r1 played by the test: spawns, then answers each tick with ``_force_of(step)`` on its x motor."""
+    """Robot r1 played by the test: spawns, then answers each state with ``_force_of(step)`` on its x motor,
+    naming as its next step the next of the ticks 1 + k * ``every``."""
 
-    def __init__(self, team: TeamRun) -> None:
+    def __init__(self, team: TeamRun, every: int = 1) -> None:
+        self.every = every
+        self.missed_deadlines = 0
         self.keys = team.session_options().keys
         self.session = open_session(team.session_options())
         self.states: dict[int, RobotState] = {}
@@ -50,7 +55,6 @@ class ScriptedRobot:
         self._pub = reliable_publisher(self.session, self.keys.robot_command("r1"))
         self._subs = [
             self.session.declare_subscriber(self.keys.robot_state("r1"), self._on_state),
-            self.session.declare_subscriber(self.keys.tick, self._on_tick),
             self.session.declare_subscriber(self.keys.world_events, self._on_event),
         ]
 
@@ -71,25 +75,25 @@ class ScriptedRobot:
 
     def _on_state(self, sample) -> None:
         state = decode(sample.payload.to_bytes(), RobotState)
-        with self._lock:
-            self.states[state.step] = state
-
-    def _on_tick(self, sample) -> None:
-        tick = decode(sample.payload.to_bytes(), WorldTick)
-        # the first tick may overtake the spawn reply's handling: it is answered once the key is known
+        # the first state may overtake the spawn reply's handling: it is answered once the key is known
         if not self._spawned.wait(10.0):
             return
         with self._lock:
+            self.states[state.step] = state
             key, n = self._key, self._joints
         assert key is not None
         zeros = (0.0,) * n
-        tau = (_force_of(tick.step), *zeros[1:])
-        self._pub.put(encode(key.sign(robot_id="r1", step=tick.step, q=zeros, dq=zeros, kp=zeros, kd=zeros,
-                                      tau=tau)))  # fmt: skip
+        tau = (_force_of(state.step), *zeros[1:])
+        next_step = next_decision(state.step, self.every)
+        self._pub.put(encode(key.sign(robot_id="r1", step=state.step, next_step=next_step, q=zeros, dq=zeros,
+                                      kp=zeros, kd=zeros, tau=tau)))  # fmt: skip
 
     def _on_event(self, sample) -> None:
-        if decode(sample.payload.to_bytes(), WorldEvent).kind == "run_end":
+        event = decode(sample.payload.to_bytes(), WorldEvent)
+        if event.kind == EventKind.RUN_END:
             self.ended.set()
+        elif event.kind == EventKind.DEADLINE_MISSED:
+            self.missed_deadlines += 1
 
     def close(self) -> None:
         for sub in self._subs:
@@ -98,17 +102,21 @@ class ScriptedRobot:
         self.session.close()
 
 
-def _applied_forces(team: TeamRun, order: Lockstep) -> dict[int, float]:
-    """Each state's step -> the x force the physics step that made it applied (N), in a run in ``order``."""
+def _applied_forces(team: TeamRun, order: Lockstep, every: int = 1) -> dict[int, float]:
+    """Each state's step -> the x force the physics step that made it applied (N), in a run in ``order``
+    with the robot answering every ``every`` ticks; checks that the simulator put the robot's state on the
+    ticks it answers and no other, and never waited for it in between."""
     team.simulator(write_scenario(team.tmp / "order.toml", RUN_S), f"--lockstep={order}")
-    robot = ScriptedRobot(team)
+    robot = ScriptedRobot(team, every)
     try:
         robot.spawn()
         assert robot.ended.wait(60.0), team.logs()
         assert set(team.wait_all(30.0).values()) == {0}, team.logs()
     finally:
         robot.close()
-    assert sorted(robot.states) == list(range(TICKS)), "a state of every tick, in order"
+    answered = [0, *range(1, TICKS, every)]
+    assert sorted(robot.states) == answered, "a state of every tick it answers, in order, and no other"
+    assert robot.missed_deadlines == 0, "the barrier waited for it at a tick it did not answer"
     return {step: state.joint_tau[0] for step, state in robot.states.items()}
 
 
@@ -125,3 +133,16 @@ def test_the_command_answering_tick_k_drives_the_step_its_order_names_and_no_oth
         assert applied[step] == pytest.approx(_force_of(step - 1 - delay), abs=1e-12), (
             f"{order}: the step to {step} applied {applied[step]} N"
         )
+
+
+@pytest.mark.parametrize("order", list(Lockstep))
+def test_a_robot_answering_every_third_tick_has_its_command_held_until_its_next(
+    team: TeamRun, order: Lockstep
+) -> None:
+    applied = _applied_forces(team, order, every=3)
+    # its answers are at 0, 1, 4, 7, ...: the step to its tick s (from s - 1, a tick it did not answer) is
+    # driven by its answer to s - 3 in either order, held for three steps (strict) or from one step on
+    # (pipelined); the step to 1 by its first answer in strict order, by nothing in pipelined
+    assert applied[1] == (_force_of(0) if order.delay_ticks == 0 else 0.0)
+    for step in range(4, TICKS, 3):
+        assert applied[step] == pytest.approx(_force_of(step - 3), abs=1e-12), f"{order}: the step to {step}"

@@ -6,6 +6,7 @@ The test process stands in for the coordinator: it is a lockstep participant tha
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import subprocess
 import sys
@@ -18,7 +19,16 @@ import pytest
 from protocol.codec import encode
 from protocol.command_mac import CommandKey
 from protocol.geometry import face
-from protocol.messages import AgentStatus, Allocation, ObjectState, RobotAllocation, WorldEvent, WorldTick
+from protocol.messages import (
+    AgentStatus,
+    Allocation,
+    ObjectState,
+    PlanTick,
+    RobotAllocation,
+    RobotState,
+    WorldEvent,
+    WorldTick,
+)
 from protocol.session import reliable_publisher
 from quadteam.recording.recorder import read_records
 
@@ -89,7 +99,7 @@ def test_an_allocation_for_a_robot_the_world_never_had_is_counted_and_the_team_p
     ghost = dataclasses.replace(push.robots[0], robot_id="r9", contact_offset_m=0.1)
     driver = _run(team, duration=3.0, allocation=dataclasses.replace(push, robots=(*push.robots, ghost)))
     unknown = driver.stats("r1")["unknown_robot_allocations"]
-    assert 1000 <= unknown <= 1500  # counted (and logged) once per allocation it acted on: every tick
+    assert 250 <= unknown <= 300  # counted (and logged) once per allocation it acted on: each decision
     assert driver.stats("r1")["rejected_messages"] == 0
     poses = driver.object_poses()
     assert len(poses) == 1500 and poses[-1][0] > 0.05  # its own share was still applied
@@ -140,7 +150,8 @@ def test_commands_from_a_session_that_did_not_spawn_the_robot_are_rejected(team:
         if tick.step % 50 == 10:
             zeros = (0.0,) * 3
             wrong_key = CommandKey.generate()
-            forged = wrong_key.sign("r1", tick.step, zeros, zeros, zeros, zeros, (40.0, 40.0, 15.0))
+            forged = wrong_key.sign(
+                "r1", tick.step, tick.step + 1, zeros, zeros, zeros, zeros, (40.0, 40.0, 15.0))
             driver.hijacker.put(encode(forged))
             sent.append(tick.step)
 
@@ -199,25 +210,26 @@ def test_quadteam_run_writes_metrics_and_a_log(tmp_path: Path) -> None:
     assert (out / "logs" / "simulator.log").exists()
 
 
-def test_robots_report_on_the_tick_before_each_plan_and_when_their_mode_changes(tmp_path: Path) -> None:
+def test_a_robot_reports_at_its_last_answer_before_each_plan_and_the_plan_waits_for_that_report(
+    tmp_path: Path,
+) -> None:
     path = write_scenario(tmp_path / "wire.toml", duration=1.0)
     _quadteam_run(path, tmp_path / "out")
     messages = [r.message() for r in read_records(tmp_path / "out" / "run.mcap")]
     ticks = [m for m in messages if isinstance(m, WorldTick)]
+    answered = [m.step for m in messages if isinstance(m, RobotState)]
+    plans = [m for m in messages if isinstance(m, PlanTick)]
     statuses = [m for m in messages if isinstance(m, AgentStatus)]
-    assert len(ticks) == 500
-    # the coordinator plans every fifth tick from the reports of the tick before (its pace is known from its
-    # first answer, to tick 0, on)
-    due = [t.step for t in ticks if t.reports_due]
-    assert due == [0] + [t.step for t in ticks if (t.step + 1) % 5 == 0]
-    assert {s.step for s in statuses} >= {t.step for t in ticks if t.reports_due}
-    shown = None
-    for status in statuses:  # any other report is a change of mode
-        now = (status.mode, status.fallen, status.in_contact)
-        assert (status.step + 1) % 5 == 0 or now != shown, f"status of step {status.step} changes nothing"
-        shown = now
-    assert any((s.step + 1) % 5 != 0 and s.step > 0 for s in statuses)  # it went from idle to approach
-    assert len(statuses) < 0.3 * len(ticks)
+    # the pusher (100 Hz) answers its first tick, then 1 + 5 k: right after each plan of the coordinator (5 k)
+    assert answered == [0, *range(1, 500, 5)]
+    assert [t.step for t in ticks] == sorted({0, *range(1, 500, 5), *range(0, 500, 5)})
+    assert all(t.previous_step == p.step for p, t in itertools.pairwise(ticks))  # none missed
+    # a plan falls before each of its next answers: every answer reports (one status each, a change of mode
+    # included), and each plan waits for the report of its last answer before it; but at tick 1, where the
+    # simulator foresees its next answer as far on as its last answer named (tick 1 from 0: no plan before)
+    assert [t.step for t in ticks if "r1" in t.reporting] == [0, *answered[2:]]
+    assert {s.step for s in statuses} >= {0, *answered[2:]} and {s.step for s in statuses} <= set(answered)
+    assert all(p.reported == ("r1",) and p.report_steps == (p.step - 4,) for p in plans if p.step >= 10)
 
 
 def test_killed_agent_is_dropped_at_once_and_its_robot_leaves(team: TeamRun) -> None:
@@ -292,6 +304,6 @@ def test_pipelined_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -
         _quadteam_run(path, out, "--lockstep", "pipelined")
         records = read_records(out / "run.mcap")
         poses.append([m.pose for m in (r.message() for r in records) if isinstance(m, ObjectState)])
-    assert len(poses[0]) == 1500
+    assert len(poses[0]) == 600  # the ticks the coordinator (5 k) and the 100 Hz pusher (1 + 5 k) answer
     assert poses[0][-1][0] > 0.05  # the coordinator made the pusher move it
     assert poses[0] == poses[1]
