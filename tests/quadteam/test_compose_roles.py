@@ -43,8 +43,9 @@ def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     logs = lambda: "\n".join(f"--- {p.spec.name}\n{p.tail(12)}" for p in team.processes)  # noqa: E731
     assert team.wait(simulator, 120.0) == 0, logs()
     assert team.wait(recorder, 15.0) == 0, logs()
-    codes = sorted(team.wait(a, 15.0) for a in agents)
-    assert codes == [0, 0, 1], logs()
+    codes = [team.wait(a, 15.0) for a in agents]
+    assert None not in codes, logs()  # every replica exits once the run is over
+    assert sorted(codes) == [0, 0, 1], logs()
     extra = next(a for a in agents if a.popen.returncode == 1)
     assert "every robot of scenario 'wire' (r1, r2) already has an agent" in extra.tail(), logs()
     metrics = json.loads((out / "metrics.json").read_text())

@@ -236,7 +236,7 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
 
 
 def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_met(team: TeamRun) -> None:
-    scenario = write_scenario(team.tmp / "wire.toml", duration=3.0)
+    scenario = write_scenario(team.tmp / "wire.toml", duration=4.0)  # the pusher reaches the box at 2.5 s
     faults = {FAULTS_ENV: "drop=0.02,delay=0.05,delay_s=0.005,seed=7"}
     # short waits everywhere: a lost message costs one deadline, not the lockstep's patient default
     team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder", "--deadline", "0.05")
@@ -261,7 +261,7 @@ def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_
     record_detection(f"missed deadlines (0.05 s each) for {dropped:g} dropped publications",
                      stats["simulator"]["missed_deadlines"], "count")  # fmt: skip
     states = [m for m in messages if isinstance(m, ObjectState)]
-    assert states[-1].step >= 1500 - 5 and states[-1].pose[0] > 0.05  # the run finished, and the team pushed
+    assert states[-1].step >= 2000 - 5 and states[-1].pose[0] > 0.05  # the run finished, and the team pushed
 
 
 def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_again_after(
@@ -284,22 +284,26 @@ def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_aga
     hang_at_3_s = _at_time(3.0, hang)
 
     newest_tick: list[float] = [0.0]
+    dropped_seen = threading.Event()
 
     def on_message(key: str, message: Message) -> None:
         hang_at_3_s(key, message)
         if isinstance(message, WorldTick):
             newest_tick[0] = message.sim_time_s
+        if isinstance(message, WorldEvent) and message.kind == "robot_dropped":
+            dropped_seen.set()  # the coordinator: the only one that hangs
         if stopped.is_set() and not safe_wall and isinstance(message, AgentStatus) and message.mode == "idle":
             safe_wall.append(time.monotonic())
 
     observer = Observer(team, on_message)
     try:
         assert stopped.wait(60.0), team.logs()
-        time.sleep(2.0)  # well past the deadline: the barrier goes on without it
-        # and long enough in simulated time for the object to come to rest, however slowly the machine runs
+        assert dropped_seen.wait(60.0), team.logs()  # past the deadlines: the barrier goes on without it
+        # long enough in simulated time for the object to come to rest, however fast or slowly the machine
+        # runs, and not so long that the run ends before the team has pushed again
         deadline = time.monotonic() + 60.0
         while newest_tick[0] < 4.0 and time.monotonic() < deadline:
-            time.sleep(0.1)
+            time.sleep(0.005)
         coordinator.popen.send_signal(signal.SIGCONT)
         codes = team.wait_all(timeout_s=120.0)
         assert set(codes.values()) == {0}, team.logs()  # no frozen run, and the coordinator carried on
