@@ -1,16 +1,16 @@
-"""The A1 agent's own work per tick, in instructions: record a push, replay its inputs under callgrind.
+"""The A1 agent's own work per decision, in instructions: record a push, replay its inputs under callgrind.
 
-    python scripts/agent_cost.py record /tmp/push.pkl    # the bench's 15 N push, every tick's inputs
+    python scripts/agent_cost.py record /tmp/push.pkl    # the bench's 15 N push, every decision's inputs
     valgrind --tool=callgrind --callgrind-out-file=/tmp/cg.%p \
         python scripts/agent_cost.py replay /tmp/push.pkl [--taus /tmp/taus.pkl]
 
-``replay`` runs a fresh A1Behaviour over the recorded RobotState/ObjectState of each tick (open loop: the
-inputs are the recording's whatever the behaviour decides, so every variant of the code sees the same ticks),
-signing and encoding each decision as the agent's node does. Between ``--from`` and ``--to`` (ticks
-1500-2100 by default: approach, engage and push, start-up left out) it asks callgrind for a dump
-(``CALLGRIND_DUMP_STATS_AT``, through a tiny helper compiled with the machine's C compiler, a no-op outside
-valgrind), so the dump named ``ticks`` holds exactly those ticks' instructions. Without a C compiler it
-prints CPU times only.
+``replay`` runs a fresh A1Behaviour over the recorded RobotState/ObjectState of each decision (the A1 decides
+at 250 Hz; open loop: the inputs are the recording's whatever the behaviour decides, so every variant of the
+code sees the same inputs), signing and encoding each decision as the agent's node does. Between ``--from``
+and ``--to`` (decisions 750-1050 by default, 3.0-4.2 s: approach, engage and push, start-up left out) it asks
+callgrind for a dump (``CALLGRIND_DUMP_STATS_AT``, through a tiny helper compiled with the machine's C
+compiler, a no-op outside valgrind), so the dump named ``ticks`` holds exactly those decisions'
+instructions. Without a C compiler it prints CPU times only.
 """
 
 from __future__ import annotations
@@ -104,8 +104,8 @@ def replay(path: Path, start: int, stop: int, sign: bool = True) -> list[tuple[f
         taus.append(d.tau)  # converted after the measured ticks
     if mark is not None:
         mark.mark(b"ticks")
-    print(f"ticks {start}-{stop}: behaviour {1e6 * np.mean(behaviour_cpu):.0f} us, "
-          f"own work {1e6 * np.mean(agent_cpu):.0f} us per tick (CPU, mean)")  # fmt: skip
+    print(f"decisions {start}-{stop}: behaviour {1e6 * np.mean(behaviour_cpu):.0f} us, "
+          f"own work {1e6 * np.mean(agent_cpu):.0f} us per decision (CPU, mean)")  # fmt: skip
     return [tuple(np.asarray(tau, float).tolist()) for tau in taus]
 
 
@@ -116,8 +116,8 @@ def main() -> None:
     rec.add_argument("path", type=Path)
     rep = sub.add_parser("replay")
     rep.add_argument("path", type=Path)
-    rep.add_argument("--from", dest="start", type=int, default=1500)
-    rep.add_argument("--to", dest="stop", type=int, default=2100)
+    rep.add_argument("--from", dest="start", type=int, default=750)
+    rep.add_argument("--to", dest="stop", type=int, default=1050)
     rep.add_argument("--taus", type=Path, help="write every tick's tau here (to compare two runs)")
     rep.add_argument("--no-sign", action="store_true", help="the behaviour alone, no signing or encoding")
     args = parser.parse_args()

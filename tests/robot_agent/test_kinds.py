@@ -1,7 +1,10 @@
 """The registry of robot kinds: one entry per kind, whose figures are what its own controller and
-description say."""
+description say, and the rate each decides at."""
 
 from __future__ import annotations
+
+import dataclasses
+import math
 
 import pytest
 
@@ -9,6 +12,7 @@ from protocol.errors import FieldError
 from protocol.robot_kind import Kind
 from robot_agent.a1.controller import A1Controller
 from robot_agent.a1.description import DEFAULT_PARAMS as A1_PARAMS
+from robot_agent.behaviour import next_decision
 from robot_agent.kinds import KIND_NAMES, KINDS, kind_figures, robot_kind
 from robot_agent.pusher.control import PusherController
 from robot_agent.pusher.description import DEFAULT_PARAMS as PUSHER_PARAMS
@@ -39,3 +43,29 @@ def test_a_kind_is_as_long_as_twice_its_plates_reach_and_the_pusher_as_wide_as_i
 def test_an_unknown_kind_is_refused_listing_the_valid_ones() -> None:
     with pytest.raises(FieldError, match=r"robot: unknown robot kind 'b2' \(valid: pusher, a1\)"):
         robot_kind("b2")
+
+
+def test_the_a1_decides_every_other_tick_and_the_pusher_at_the_coordinators_rate() -> None:
+    assert robot_kind("a1").control_every(0.002) == 2
+    assert robot_kind("pusher").control_every(0.002) == 5
+    assert robot_kind("a1").control_every(0.01) == 1  # a slow clock: at least every tick
+
+
+def test_robots_of_a_kind_answer_the_same_ticks_whenever_each_joined_right_after_each_plan() -> None:
+    def answers(first: int, every: int, until: int) -> list[int]:
+        steps = [first]
+        while steps[-1] < until:
+            steps.append(next_decision(steps[-1], every))
+        return steps
+
+    assert answers(0, 5, 30) == [0, 1, 6, 11, 16, 21, 26, 31]  # the coordinator plans at 0, 5, 10, ...
+    assert answers(13, 5, 30)[1:] == [16, 21, 26, 31]  # one spawned mid-run falls in step with the others
+    assert answers(0, 2, 9) == [0, 1, 3, 5, 7, 9] and answers(4, 2, 9) == [4, 5, 7, 9]
+    assert answers(7, 1, 10) == [7, 8, 9, 10]
+
+
+def test_a_kind_with_a_control_rate_that_is_not_a_positive_number_is_refused() -> None:
+    a1 = robot_kind("a1")
+    for rate in (0.0, -250.0, math.nan):
+        with pytest.raises(FieldError, match=r"control_rate_hz: must be a finite number > 0"):
+            dataclasses.replace(a1, control_rate_hz=rate)
