@@ -20,7 +20,9 @@ from helpers.worlds import write_scenario
 def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     team: Team, tmp_path: Path
 ) -> None:
-    scenario = write_scenario(tmp_path / "wire.toml", duration=1.0, late_join_at=0.0)  # robots r1, r2
+    # robots r1, r2; long enough that the replica that lost a race finds the run still going (a second of
+    # pushers takes a quarter of a second)
+    scenario = write_scenario(tmp_path / "wire.toml", duration=8.0, late_join_at=0.0)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     zenoh_flags = ("--namespace", "qt_roles", "--connect", endpoint)
     out = tmp_path / "results"
@@ -51,7 +53,7 @@ def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     metrics = json.loads((out / "metrics.json").read_text())
     assert sorted(r["id"] for r in metrics["robots"]) == ["r1", "r2"]
     assert all(r["joined_at"] == 0.0 for r in metrics["robots"])
-    assert metrics["sim_time_s"] == pytest.approx(1.0, abs=0.003)
+    assert metrics["sim_time_s"] == pytest.approx(8.0, abs=0.003)
     assert (out / "run.mcap").stat().st_size > 10_000
     assert load_scenario(out / "scenario.toml") == load_scenario(scenario)
 

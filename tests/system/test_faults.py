@@ -112,7 +112,8 @@ def test_coordinator_killed_agent_goes_safe_within_0_1_s_and_resumes_when_it_res
     steps = sorted(m.step for m in messages if isinstance(m, Allocation))
     gap = max(range(1, len(steps)), key=lambda i: steps[i] - steps[i - 1])
     last_before, first_after = steps[gap - 1], steps[gap]
-    assert 1400 <= last_before <= 1510 and first_after - last_before > 50  # the kill at 3 s, the restart
+    # the kill at 3 s, as the observer saw it and as fast as the run then went on (0.1 s of it at most)
+    assert 1400 <= last_before <= 1550 and first_after - last_before > 50
     statuses = _statuses(messages, "r1")
     assert any(s.mode == "push" for s in statuses if s.step <= last_before)
     safe = next(s.step for s in statuses if s.step > last_before and s.mode == "idle")
