@@ -159,6 +159,15 @@ class Floats(Spec):
         return list(value)
 
 
+def _list_of(item: Spec, max_n: int, what: str, value: Any, path: str) -> tuple[Any, ...]:
+    """``value`` as a tuple of at most ``max_n`` items, each checked by ``item`` (``what`` names them)."""
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence):
+        raise FieldError(path, f"expected a list of {what}, got {type(value).__name__}")
+    if len(value) > max_n:
+        raise FieldError(path, f"more than {max_n} items ({len(value)})")
+    return tuple(item.check(v, f"{path}[{i}]") for i, v in enumerate(value))
+
+
 @dataclass(frozen=True, slots=True)
 class Strs(Spec):
     """A list of strings (each checked by ``item``), stored as a tuple."""
@@ -167,11 +176,7 @@ class Strs(Spec):
     max_n: int = 256
 
     def check(self, value: Any, path: str) -> tuple[str, ...]:
-        if isinstance(value, str | bytes) or not isinstance(value, Sequence):
-            raise FieldError(path, f"expected a list of strings, got {type(value).__name__}")
-        if len(value) > self.max_n:
-            raise FieldError(path, f"more than {self.max_n} items ({len(value)})")
-        return tuple(self.item.check(v, f"{path}[{i}]") for i, v in enumerate(value))
+        return _list_of(self.item, self.max_n, "strings", value, path)
 
     def to_wire(self, value: tuple[str, ...]) -> list[str]:
         return list(value)
@@ -185,11 +190,7 @@ class Ints(Spec):
     max_n: int = 256
 
     def check(self, value: Any, path: str) -> tuple[int, ...]:
-        if isinstance(value, str | bytes) or not isinstance(value, Sequence):
-            raise FieldError(path, f"expected a list of integers, got {type(value).__name__}")
-        if len(value) > self.max_n:
-            raise FieldError(path, f"more than {self.max_n} items ({len(value)})")
-        return tuple(self.item.check(v, f"{path}[{i}]") for i, v in enumerate(value))
+        return _list_of(self.item, self.max_n, "integers", value, path)
 
     def to_wire(self, value: tuple[int, ...]) -> list[int]:
         return list(value)

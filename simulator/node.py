@@ -554,7 +554,8 @@ class SimulatorNode:
             # in the barrier's wait below, after it
             self._advance()
             step = self.sim.step  # the states of the robots due next, as far as their last answers tell
-            foreseen = [r for r in self.sim.robots if (self.barrier.next_answer(r, step - 1) or step) <= step]
+            answers = {r: self.barrier.next_answer(r, step - 1) for r in self.sim.robots}
+            foreseen = [r for r, n in answers.items() if n is None or n <= step]
             self._next_states = ((step, self.sim.world_version), self._encoded_states(foreseen))
             self._wait_barrier()
         else:

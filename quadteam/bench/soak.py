@@ -398,7 +398,8 @@ class Observer:
         self.ticks = 0
         self.tick_gaps = 0
         self.object_states = 0
-        self.last_step: int | None = None
+        self.last_step = -1
+        """the step of the newest tick seen (-1: none), which the next one must name as the one before"""
         self.events: list[WorldEvent] = []
         self.stats: dict[str, ProcessStats] = {}
         self.undecodable = 0
@@ -424,7 +425,7 @@ class Observer:
         if tick is None:
             return
         with self._lock:
-            if tick.previous_step != (self.last_step if self.last_step is not None else -1):
+            if tick.previous_step != self.last_step:
                 self.tick_gaps += 1
             self.last_step = tick.step
             self.ticks += 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,12 @@ def write_log(path: Path, records: list[tuple[str, bytes]]) -> None:
                 channels[key] = writer.register_channel(topic=key, message_encoding="msgpack", schema_id=0)
             writer.add_message(channels[key], log_time=i, data=payload, publish_time=i, sequence=i)
         writer.finish()
+
+
+def every_tick_put(ticks: Sequence[WorldTick]) -> bool:
+    """Whether ``ticks`` are every tick the simulator put from the start, in order: the first names none
+    before it, each other the one before it (``WorldTick.previous_step``)."""
+    return [t.previous_step for t in ticks] == [-1, *(t.step for t in ticks[:-1])]
 
 
 def ticks(n: int) -> list[tuple[str, bytes]]:

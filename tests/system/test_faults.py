@@ -33,7 +33,7 @@ from quadteam.team.launcher import Launched, ProcessSpec
 
 from helpers.detection import record_detection
 from helpers.driver import TeamRun
-from helpers.worlds import write_scenario
+from helpers.worlds import every_tick_put, write_scenario
 
 pytestmark = pytest.mark.system
 
@@ -231,7 +231,7 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
         if m.step > back.step + 100
     )
     ticks_put = [m for m in messages if isinstance(m, WorldTick)]
-    assert [t.previous_step for t in ticks_put] == [-1, *(t.step for t in ticks_put[:-1])]  # the run went on
+    assert every_tick_put(ticks_put)  # the run went on
     assert ticks_put[-1].step >= 5000 - 5
     assert sum(isinstance(m, ObjectState) for m in messages) == len(ticks_put)
 
@@ -376,7 +376,7 @@ def test_a_recorder_killed_mid_run_keeps_its_log_up_to_the_kill_and_the_run_goes
     ticks = [m for m in (r.message() for r in records) if isinstance(m, WorldTick)]
     steps = [t.step for t in ticks]
     # every tick put up to the kill, in order: each names the one before
-    assert [t.previous_step for t in ticks] == [-1, *steps[:-1]] and len(steps) > 50
+    assert every_tick_put(ticks) and len(steps) > 50
     assert log.stat().st_size == size_at_kill
     record_detection("ticks kept in the killed recorder's log", len(steps), "count")
     metrics = compute_metrics(load_scenario(scenario), records)  # the report, from the cut log alone

@@ -19,7 +19,7 @@ from quadteam.team.launcher import ProcessSpec
 
 from helpers.detection import record_detection
 from helpers.driver import TeamRun
-from helpers.worlds import write_scenario
+from helpers.worlds import every_tick_put, write_scenario
 
 pytestmark = pytest.mark.system
 
@@ -87,5 +87,5 @@ def test_robot_added_mid_run_and_one_killed_the_run_completes_and_tracks(tmp_pat
     assert metrics.final_position_error_m < 0.15
     messages = [r.message() for r in read_records(tmp_path / "run.mcap")]
     ticks = [m for m in messages if isinstance(m, WorldTick)]
-    assert [t.previous_step for t in ticks] == [-1, *(t.step for t in ticks[:-1])]  # every tick put, recorded
+    assert every_tick_put(ticks)
     assert sum(isinstance(m, ObjectState) for m in messages) == len(ticks) and ticks[-1].step >= 5000 - 5

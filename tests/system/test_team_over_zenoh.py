@@ -6,7 +6,6 @@ The test process stands in for the coordinator: it is a lockstep participant tha
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import json
 import subprocess
 import sys
@@ -35,7 +34,7 @@ from quadteam.recording.recorder import read_records
 from helpers.detection import record_detection
 from helpers.driver import Driver, TeamRun
 from helpers.routed import wait_for_log
-from helpers.worlds import write_scenario
+from helpers.worlds import every_tick_put, write_scenario
 
 pytestmark = pytest.mark.system
 
@@ -223,7 +222,7 @@ def test_a_robot_reports_at_its_last_answer_before_each_plan_and_the_plan_waits_
     # the pusher (100 Hz) answers its first tick, then 1 + 5 k: right after each plan of the coordinator (5 k)
     assert answered == [0, *range(1, 500, 5)]
     assert [t.step for t in ticks] == sorted({0, *range(1, 500, 5), *range(0, 500, 5)})
-    assert all(t.previous_step == p.step for p, t in itertools.pairwise(ticks))  # none missed
+    assert every_tick_put(ticks)  # none missed
     # a plan falls before each of its next answers: every answer reports (one status each, a change of mode
     # included), and each plan waits for the report of its last answer before it; but at tick 1, where the
     # simulator foresees its next answer as far on as its last answer named (tick 1 from 0: no plan before)
