@@ -103,3 +103,10 @@ def next_decision(step: int, every: int) -> int:
     out in one burst for all of them), and a robot at the coordinator's rate answers the tick right after
     each plan, which its allocation reaches at once."""
     return step + 1 + (-step) % every
+
+
+def decides_at(step: int, first_step: int, every: int) -> bool:
+    """Whether a robot whose first decision was at ``first_step`` decides at ``step``: its first tick, then
+    the ticks ``next_decision`` names. For loops that step the world themselves (the in-process harnesses);
+    an agent is told by its state's arrival."""
+    return step == first_step or (step > first_step and (step - 1) % every == 0)

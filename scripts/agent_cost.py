@@ -52,7 +52,7 @@ def record(path: Path, seconds: float = 4.4) -> None:
     from protocol.command_mac import CommandKey
     from quadteam.bench.mpc import _spawn, flat_world, push_allocation
     from robot_agent.a1.behaviour import A1, A1Behaviour
-    from robot_agent.behaviour import next_decision
+    from robot_agent.behaviour import decides_at, next_decision
 
     sim = flat_world()
     reply = _spawn(sim)
@@ -63,7 +63,7 @@ def record(path: Path, seconds: float = 4.4) -> None:
     ticks = []
     every = A1.control_every(sim.control_period_s)
     for step in range(round(seconds / sim.control_period_s)):
-        if step % every == 1 % every:  # the A1 decides at its control rate; its motors hold the command
+        if decides_at(step, 0, every):  # the A1 decides at its control rate; its motors hold the command
             state, obj = sim.robot_state("r1"), sim.object_state()
             ticks.append((state, obj))
             d = behaviour.update(state, obj, allocation, every * sim.control_period_s)

@@ -20,7 +20,7 @@ from protocol.messages import AgentMode, SpawnRequest
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.bench.stats import Percentiles
-from robot_agent.behaviour import Behaviour, next_decision
+from robot_agent.behaviour import Behaviour, decides_at, next_decision
 from robot_agent.kinds import robot_kind
 from simulator.simulation import Simulation
 
@@ -88,7 +88,7 @@ def inprocess_team(scenario: Scenario, kind: str, duration_s: float) -> InProces
             plan = planner.plan(step, obj.sim_time_s, q, qd, list(reports.values()), plan_dt_s)
             allocation = plan.allocation
         for robot_id, behaviour in behaviours.items():
-            if robot_id in decided and step < next_decision(decided[robot_id], every):
+            if not decides_at(step, 0, every):
                 continue  # its motors hold its last command, as the simulator's do between its ticks
             dt_s = (step - decided.get(robot_id, step - 1)) * sim.control_period_s
             decided[robot_id] = step

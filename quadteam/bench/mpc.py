@@ -37,7 +37,7 @@ from robot_agent.a1.kinematics import RobotModel
 from robot_agent.a1.leg_control import LegCommand
 from robot_agent.a1.locomotion import BaseCommand, Locomotion, stand_command, walk_command
 from robot_agent.a1.mpc import MpcTiming
-from robot_agent.behaviour import next_decision
+from robot_agent.behaviour import decides_at, next_decision
 from simulator.simulation import Simulation
 
 START = (-2.0, 0.5, 0.0)
@@ -102,7 +102,7 @@ def walk(seconds: float, command: Callable[[float], BaseCommand], mu: float = 0.
     rows, timings, seen = [], [], None
     every = _every(sim)
     for step in range(round(seconds / sim.control_period_s)):
-        if step % every != 1 % every:  # the motors hold the last command, as the simulator's do
+        if not decides_at(step, 0, every):  # the motors hold the last command, as the simulator's do
             sim.advance()
             continue
         s = sim.robot_state("r1")
@@ -160,7 +160,7 @@ def push(
     modes, ticks, cpu, agent_cpu, press, limits, height = [], [], [], [], [], [], np.inf
     every = _every(sim)
     for step in range(round(seconds / sim.control_period_s)):
-        if step % every != 1 % every:  # the motors hold the last command, as the simulator's do
+        if not decides_at(step, 0, every):  # the motors hold the last command, as the simulator's do
             sim.advance()
             continue
         state, obj = sim.robot_state("r1"), sim.object_state()

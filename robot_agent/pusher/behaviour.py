@@ -41,9 +41,10 @@ def pusher_figures() -> KindFigures:
     )
 
 
-PUSHER_CONTROL_RATE_HZ = 100.0
-"""the pusher decides at the coordinator's rate; its motors hold the force it asks for through the 10 ms
-between: its damping held that long, kd T / m = 110 N s/m x 10 ms / 12 kg = 0.09, is far inside the bound of
-2 past which a held damping force overshoots"""
+PUSHER_CONTROL_RATE_HZ = 250.0
+"""the pusher decides every other tick, as the A1 does: its contact regulation keeps the plate on the face
+through the box's jolts (a load dropped, a change of friction) only if it reacts within a few ms; at the
+coordinator's 100 Hz, its force held 10 ms at a time, it loses contact about three times as often
+(docs/sweeps/pusher.md)"""
 
 PUSHER = RobotKind(Kind.PUSHER, pusher_mjcf, PusherBehaviour, pusher_figures, PUSHER_CONTROL_RATE_HZ)

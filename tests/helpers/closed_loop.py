@@ -18,7 +18,7 @@ from protocol.command_mac import CommandKey
 from protocol.messages import CoordinatorLog, SpawnRequest
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
-from robot_agent.behaviour import next_decision
+from robot_agent.behaviour import decides_at, next_decision
 from robot_agent.pusher.behaviour import PUSHER
 from simulator.simulation import Simulation
 
@@ -81,7 +81,7 @@ def run_closed_loop(
             allocation = plan.allocation
             run.logs.append(plan.log)
         for robot in scenario.robots:
-            if robot.id in decided and step < next_decision(decided[robot.id], every):
+            if not decides_at(step, 0, every):
                 continue  # its motors hold its last command, as the simulator's do between its ticks
             dt_s = (step - decided.get(robot.id, step - 1)) * sim.control_period_s
             decided[robot.id] = step

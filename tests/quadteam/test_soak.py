@@ -108,8 +108,8 @@ def test_short_soak_memory_stays_flat_and_nothing_is_lost(tmp_path: Path) -> Non
     assert {"simulator", "coordinator", "agent-r1", "soak"} | {f"agent-r{k}" for k in range(2, 6)} <= names
     assert all(m.flat for m in report.memory)
     assert report.losses == {} and report.loss_events == {}
-    # every tick the simulator put was seen, with its object state (a 100 Hz team's: 2 in 5 of 10000)
-    assert report.wire.ticks == report.wire.expected_ticks == report.wire.object_states > 3000
+    # every tick the simulator put was seen, with its object state (pushers every other tick: 6 in 10)
+    assert report.wire.ticks == report.wire.expected_ticks == report.wire.object_states > 5000
     assert report.wire.tick_gaps == 0
     assert report.exit_codes["agent-r3"] == -9 and report.exit_codes["agent-r2"] == 0
     assert report.departed == [{"name": "agent-r3", "exit_code": -9}]

@@ -43,7 +43,7 @@ def test_short_pusher_sweep_two_at_once_writes_its_files_succeeds_and_runs_as_al
     assert main(["sweep", "--seed", "3", "--random", "1", "--robots", "pusher", "--duration", CI_DURATION_S,
                  "--out", str(alone), "--jobs", "1"]) == 0  # fmt: skip
     beside = _object_path(out / "seed-3")
-    assert len(beside) == 1600 and beside == _object_path(alone / "seed-3")  # 100 Hz pushers: 2 ticks in 5
+    assert len(beside) == 2400 and beside == _object_path(alone / "seed-3")  # 6 ticks in 10 put
 
 
 def test_success_rate_is_the_fraction_of_successes_and_json_is_strict(tmp_path: Path) -> None:

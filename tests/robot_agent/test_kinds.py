@@ -12,7 +12,7 @@ from protocol.errors import FieldError
 from protocol.robot_kind import Kind
 from robot_agent.a1.controller import A1Controller
 from robot_agent.a1.description import DEFAULT_PARAMS as A1_PARAMS
-from robot_agent.behaviour import next_decision
+from robot_agent.behaviour import decides_at, next_decision
 from robot_agent.kinds import KIND_NAMES, KINDS, kind_figures, robot_kind
 from robot_agent.pusher.control import PusherController
 from robot_agent.pusher.description import DEFAULT_PARAMS as PUSHER_PARAMS
@@ -45,9 +45,9 @@ def test_an_unknown_kind_is_refused_listing_the_valid_ones() -> None:
         robot_kind("b2")
 
 
-def test_the_a1_decides_every_other_tick_and_the_pusher_at_the_coordinators_rate() -> None:
+def test_the_a1_and_the_pusher_decide_every_other_tick() -> None:
     assert robot_kind("a1").control_every(0.002) == 2
-    assert robot_kind("pusher").control_every(0.002) == 5
+    assert robot_kind("pusher").control_every(0.002) == 2
     assert robot_kind("a1").control_every(0.01) == 1  # a slow clock: at least every tick
 
 
@@ -62,6 +62,14 @@ def test_robots_of_a_kind_answer_the_same_ticks_whenever_each_joined_right_after
     assert answers(13, 5, 30)[1:] == [16, 21, 26, 31]  # one spawned mid-run falls in step with the others
     assert answers(0, 2, 9) == [0, 1, 3, 5, 7, 9] and answers(4, 2, 9) == [4, 5, 7, 9]
     assert answers(7, 1, 10) == [7, 8, 9, 10]
+
+
+def test_a_loop_that_steps_the_world_itself_decides_at_the_ticks_an_agent_would_answer() -> None:
+    for first, every in ((0, 2), (0, 5), (13, 5), (4, 2), (7, 1)):
+        answers = [first]
+        while answers[-1] < 60:
+            answers.append(next_decision(answers[-1], every))
+        assert [s for s in range(61) if decides_at(s, first, every)] == [a for a in answers if a <= 60]
 
 
 def test_a_kind_with_a_control_rate_that_is_not_a_positive_number_is_refused() -> None:

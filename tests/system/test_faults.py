@@ -30,6 +30,7 @@ from protocol.session import open_session
 from quadteam.recording.recorder import Recorder, read_records
 from quadteam.report.metrics import compute_metrics
 from quadteam.team.launcher import Launched, ProcessSpec
+from robot_agent.pusher.behaviour import PUSHER
 
 from helpers.detection import record_detection
 from helpers.driver import TeamRun
@@ -337,7 +338,7 @@ def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_aga
         if status.mode != "idle":
             break
         safe = status.step
-    assert safe <= stale
+    assert safe < stale + PUSHER.control_every(CONTROL_PERIOD_S)  # its first decision from the stale tick on
     record_detection("agent safe after the allocation its ticks name", (safe - named) * CONTROL_PERIOD_S,
                      "s simulated")  # fmt: skip
     # the next allocation was due a coordinator period (5 ticks) after it: safe within 0.1 s of going without

@@ -98,7 +98,7 @@ def test_an_allocation_for_a_robot_the_world_never_had_is_counted_and_the_team_p
     ghost = dataclasses.replace(push.robots[0], robot_id="r9", contact_offset_m=0.1)
     driver = _run(team, duration=3.0, allocation=dataclasses.replace(push, robots=(*push.robots, ghost)))
     unknown = driver.stats("r1")["unknown_robot_allocations"]
-    assert 250 <= unknown <= 300  # counted (and logged) once per allocation it acted on: each decision
+    assert 700 <= unknown <= 750  # counted (and logged) once per allocation it acted on: each decision
     assert driver.stats("r1")["rejected_messages"] == 0
     poses = driver.object_poses()
     assert len(poses) == 1500 and poses[-1][0] > 0.05  # its own share was still applied
@@ -219,16 +219,19 @@ def test_a_robot_reports_at_its_last_answer_before_each_plan_and_the_plan_waits_
     answered = [m.step for m in messages if isinstance(m, RobotState)]
     plans = [m for m in messages if isinstance(m, PlanTick)]
     statuses = [m for m in messages if isinstance(m, AgentStatus)]
-    # the pusher (100 Hz) answers its first tick, then 1 + 5 k: right after each plan of the coordinator (5 k)
-    assert answered == [0, *range(1, 500, 5)]
-    assert [t.step for t in ticks] == sorted({0, *range(1, 500, 5), *range(0, 500, 5)})
+    # the pusher (every other tick) answers its first tick, then 1 + 2 k
+    assert answered == [0, *range(1, 500, 2)]
+    assert [t.step for t in ticks] == sorted({0, *range(1, 500, 2), *range(0, 500, 5)})
     assert every_tick_put(ticks)  # none missed
-    # a plan falls before each of its next answers: every answer reports (one status each, a change of mode
-    # included), and each plan waits for the report of its last answer before it; but at tick 1, where the
-    # simulator foresees its next answer as far on as its last answer named (tick 1 from 0: no plan before)
-    assert [t.step for t in ticks if "r1" in t.reporting] == [0, *answered[2:]]
-    assert {s.step for s in statuses} >= {0, *answered[2:]} and {s.step for s in statuses} <= set(answered)
-    assert all(p.reported == ("r1",) and p.report_steps == (p.step - 4,) for p in plans if p.step >= 10)
+    # each plan (5 k) waits for the report of the robot's last answer before it, and the robot is asked to
+    # report at exactly those answers (and its first), the last one for a plan at 500, after the run's end
+    last_before = {k: max(a for a in answered if a < k) for k in range(5, 501, 5)}
+    assert all(p.reported == ("r1",) and p.report_steps == (last_before[p.step],)
+               for p in plans if p.step >= 5)  # fmt: skip
+    assert [last_before[s] for s in (5, 10, 15)] == [3, 9, 13]
+    assert [t.step for t in ticks if "r1" in t.reporting] == [0, *sorted(set(last_before.values()))]
+    assert {s.step for s in statuses} >= {t.step for t in ticks if "r1" in t.reporting}
+    assert {s.step for s in statuses} <= set(answered)
 
 
 def test_killed_agent_is_dropped_at_once_and_its_robot_leaves(team: TeamRun) -> None:
@@ -303,6 +306,6 @@ def test_pipelined_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -
         _quadteam_run(path, out, "--lockstep", "pipelined")
         records = read_records(out / "run.mcap")
         poses.append([m.pose for m in (r.message() for r in records) if isinstance(m, ObjectState)])
-    assert len(poses[0]) == 600  # the ticks the coordinator (5 k) and the 100 Hz pusher (1 + 5 k) answer
+    assert len(poses[0]) == 900  # the ticks the coordinator (5 k) and the pusher (1 + 2 k) answer
     assert poses[0][-1][0] > 0.05  # the coordinator made the pusher move it
     assert poses[0] == poses[1]
