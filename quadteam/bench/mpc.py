@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -26,8 +27,9 @@ import numpy as np
 
 from protocol.codec import encode
 from protocol.command_mac import CommandKey
+from protocol.errors import FieldError
 from protocol.geometry import face
-from protocol.messages import RobotAllocation, SpawnReply, SpawnRequest
+from protocol.messages import RobotAllocation, RobotCommand, SpawnReply, SpawnRequest
 from protocol.scenario import parse_scenario
 from quadteam.bench.stats import Percentiles
 from robot_agent.a1.behaviour import A1, A1Behaviour
@@ -150,16 +152,27 @@ class PushRun:
 
 
 def push(
-    seconds: float, allocation: RobotAllocation | None, mass_kg: float = 4.0, mu: float = 0.3
+    seconds: float,
+    allocation: RobotAllocation | None,
+    mass_kg: float = 4.0,
+    mu: float = 0.3,
+    delay_ticks: int = 0,
 ) -> PushRun:
-    """Run the registered A1 behaviour against a box of ``mass_kg`` under a fixed ``allocation``."""
+    """Run the registered A1 behaviour against a box of ``mass_kg`` under a fixed ``allocation``; each
+    command acts from ``delay_ticks`` ticks after the tick it answers on (0: at once, as in strict lockstep;
+    a real-time team's latency is a few ticks)."""
+    if delay_ticks < 0:
+        raise FieldError("delay_ticks", f"must be >= 0, got {delay_ticks}")
     sim = flat_world(mass_kg, mu)
     reply = _spawn(sim)
     key = CommandKey.from_hex(reply.command_key)
     behaviour = A1Behaviour(sim.world_info(), reply)
     modes, ticks, cpu, agent_cpu, press, limits, height = [], [], [], [], [], [], np.inf
     every = _every(sim)
+    sent: deque[tuple[int, RobotCommand]] = deque()  # (the tick it acts from, the command)
     for step in range(round(seconds / sim.control_period_s)):
+        while sent and sent[0][0] <= step:
+            sim.apply_command(sent.popleft()[1])
         if not decides_at(step, 0, every):  # the motors hold the last command, as the simulator's do
             sim.advance()
             continue
@@ -177,7 +190,10 @@ def push(
         modes.append(d.mode)
         press.append(behaviour.controller.contact.press_n)
         limits.append(d.force_limit_n)
-        sim.apply_command(command)
+        if delay_ticks:
+            sent.append((step + delay_ticks, command))
+        else:
+            sim.apply_command(command)
         sim.advance()
     return PushRun(sim, tuple(modes), tuple(ticks), tuple(cpu), tuple(agent_cpu), tuple(press), tuple(limits),
                    float(height))  # fmt: skip

@@ -16,7 +16,7 @@ import numpy as np
 from protocol.errors import FieldError
 from robot_agent.a1.gait import STAND, TROT, Gait
 from robot_agent.a1.kinematics import BodyState
-from robot_agent.a1.leg_control import LegCommand, LegGains, leg_command
+from robot_agent.a1.leg_control import LegCommand, LegGains, leg_command, planted_foot_velocity
 from robot_agent.a1.mpc import GRAVITY_MPS2, N_STATES, ConvexMpc, MpcParams, MpcSolution
 from robot_agent.a1.swing import SwingParams, foothold, swing_point
 
@@ -193,7 +193,8 @@ class Locomotion:
         pos_des, vel_des = self._swing_targets(body, cmd, legs_down, progress)
         self._t_s += dt_s
         self._tick += 1
+        planted = planted_foot_velocity(body.foot_pos, body.position, cmd.velocity, cmd.yaw_rate)
         return leg_command(
-            legs_down, forces, body.foot_pos, body.foot_vel, pos_des, vel_des, body.leg_jac, body.leg_bias,
-            joint_q, joint_dq, self.joint_damping, p.legs,
+            legs_down, forces, body.foot_pos, body.foot_vel, pos_des, vel_des, planted, body.leg_jac,
+            body.leg_bias, joint_q, joint_dq, self.joint_damping, p.legs,
         )  # fmt: skip

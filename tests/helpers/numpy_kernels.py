@@ -24,23 +24,26 @@ def leg_command(
     foot_vel: np.ndarray,
     foot_pos_des: np.ndarray,
     foot_vel_des: np.ndarray,
+    planted_vel: np.ndarray,
     leg_jac: np.ndarray,
     leg_bias: np.ndarray,
     joint_dq: np.ndarray,
     joint_damping: np.ndarray,
     gains: LegGains,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """tau, dq_des, kd (12,) each: tau = J^T f + tau_bias + D dq, dq_des = J^-1 (v_des - (v - J dq))."""
+    """tau, dq_des, kd (12,) each: tau = J^T f + tau_bias + D J^-1 u, with u the planted foot's velocity
+    (stance) or v_des - (v - J dq) (swing); dq_des = J^-1 u on swing legs."""
     stance_3 = stance[:, None]
     f_swing = np.multiply(gains.swing_kp, foot_pos_des - foot_pos)
     f_swing += np.multiply(gains.swing_kd, foot_vel_des - foot_vel)
     f_leg = np.where(stance_3, -forces, f_swing)
-    tau = np.einsum("lji,lj->li", leg_jac, f_leg) + leg_bias + (joint_damping * joint_dq).reshape(4, 3)
+    v_base = foot_vel - np.einsum("lij,lj->li", leg_jac, joint_dq.reshape(4, 3))
+    u = np.where(stance_3, planted_vel, foot_vel_des - v_base)
+    ref = np.linalg.solve(leg_jac, u[..., None])[..., 0]  # (4, 3)
+    tau = np.einsum("lji,lj->li", leg_jac, f_leg) + leg_bias + joint_damping.reshape(4, 3) * ref
     if stance.all():
         return tau.reshape(12), np.zeros(12), np.full(12, gains.stance_joint_kd)
-    v_base = foot_vel - np.einsum("lij,lj->li", leg_jac, joint_dq.reshape(4, 3))
-    dq_des = np.linalg.solve(leg_jac, (foot_vel_des - v_base)[..., None])[..., 0]
-    dq_des = np.where(stance_3, 0.0, dq_des).reshape(12)
+    dq_des = np.where(stance_3, 0.0, ref).reshape(12)
     kd = np.where(stance_3, gains.stance_joint_kd, gains.swing_joint_kd).repeat(3)
     return tau.reshape(12), dq_des, kd
 

@@ -60,6 +60,15 @@ def test_it_approaches_engages_and_pushes_a_light_box() -> None:
     assert sim.robot_state("r1").base_position[2] > 0.22  # still up
 
 
+@pytest.mark.parametrize("delay_ticks", [2, 6])
+def test_it_pushes_on_with_its_commands_acting_ticks_late(delay_ticks: int) -> None:
+    # a real-time team's latency from state to command: 4 and 12 ms here
+    run = push(6.0, push_allocation(15.0), delay_ticks=delay_ticks)
+    assert run.modes[-1] == "push" and "fallen" not in run.modes
+    assert run.min_height_m > 0.22
+    assert run.sim.object_state().pose[0] > 0.1
+
+
 def test_an_off_centre_push_turns_the_object_and_the_robot_turns_with_it() -> None:
     run = push(6.0, push_allocation(15.0, offset_m=0.2))  # pushing +x left of the centre
     sim, modes = run.sim, run.modes
@@ -88,7 +97,7 @@ def test_the_mpc_bench_runs_and_reports_every_figure() -> None:
 
     table = format_mpc_bench(run_mpc_bench(0.3))  # machinery only: timings are never asserted
     rows = ("| standing 0.3 s |", "| trot 0.6 s at 0.5 m/s turning 0.3 rad/s |", "no fall",
-            "| MPC update, trot (75 updates) |", "| MPC update, standing (38 updates) |",  # every 4th tick
+            "| MPC update, trot (76 updates) |", "| MPC update, standing (38 updates) |",  # every 4th tick
             "| agent tick (A1Behaviour.update", "| agent tick, CPU", "| load average")  # fmt: skip
     for row in rows:
         assert row in table

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robot_agent.a1.leg_control import LegGains, leg_command
+from robot_agent.a1.leg_control import LegGains, leg_command, planted_foot_velocity
 
 from helpers import numpy_kernels
 
@@ -25,6 +25,7 @@ def _legs():
         joint_q=RNG.normal(size=12),
         joint_dq=RNG.normal(size=12),
         joint_damping=np.full(12, 2.0),
+        planted_vel=0.3 * RNG.normal(size=(4, 3)),
     )
 
 
@@ -33,16 +34,38 @@ def test_each_stance_leg_applies_its_own_force_through_its_own_jacobian() -> Non
     forces = np.array([[1.0, 2.0, 30.0], [-3.0, 0.5, 40.0], [4.0, -1.0, 50.0], [0.0, 2.5, 60.0]])
     stance = np.ones(4, bool)
     cmd = leg_command(stance, forces, legs["foot_pos"], legs["foot_vel"], legs["foot_pos"],
-                      np.zeros((4, 3)), legs["leg_jac"], legs["leg_bias"], legs["joint_q"], legs["joint_dq"],
-                      legs["joint_damping"], LegGains())  # fmt: skip
+                      np.zeros((4, 3)), legs["planted_vel"], legs["leg_jac"], legs["leg_bias"],
+                      legs["joint_q"], legs["joint_dq"], legs["joint_damping"], LegGains())  # fmt: skip
     for leg in range(4):
         joints = slice(3 * leg, 3 * leg + 3)  # FR 0-2, FL 3-5, RR 6-8, RL 9-11
+        # the passive damping is compensated at the joint velocity that moves the planted foot as commanded
+        dq_ref = np.linalg.solve(legs["leg_jac"][leg], legs["planted_vel"][leg])
         expected = (legs["leg_jac"][leg].T @ -forces[leg] + legs["leg_bias"][leg]
-                    + legs["joint_damping"][joints] * legs["joint_dq"][joints])  # fmt: skip
+                    + legs["joint_damping"][joints] * dq_ref)  # fmt: skip
         np.testing.assert_allclose(cmd.tau[joints], expected, atol=1e-12)
     np.testing.assert_array_equal(cmd.q, legs["joint_q"])
     np.testing.assert_array_equal(cmd.dq, 0.0)
     np.testing.assert_array_equal(cmd.kp, 0.0)
+
+
+def test_a_stance_legs_torque_does_not_feed_back_its_measured_joint_velocity() -> None:
+    legs = _legs()
+    stance = np.ones(4, bool)
+    forces = RNG.normal(scale=30.0, size=(4, 3))
+    taus = [leg_command(stance, forces, legs["foot_pos"], legs["foot_vel"], legs["foot_pos"],
+                        np.zeros((4, 3)), legs["planted_vel"], legs["leg_jac"], legs["leg_bias"],
+                        legs["joint_q"], dq, legs["joint_damping"], LegGains()).tau
+            for dq in (legs["joint_dq"], legs["joint_dq"] + RNG.normal(scale=5.0, size=12))]  # fmt: skip
+    np.testing.assert_array_equal(taus[0], taus[1])
+
+
+def test_a_planted_foot_moves_against_the_commanded_trunk_motion_relative_to_the_trunk() -> None:
+    base = np.array([1.0, 2.0, 0.27])
+    feet = base + np.array([[0.2, -0.1, -0.27], [0.2, 0.1, -0.27], [-0.2, -0.1, -0.27], [-0.2, 0.1, -0.27]])
+    velocity, yaw_rate = np.array([0.3, -0.1]), 0.5
+    planted = np.array(planted_foot_velocity(feet, base, velocity, yaw_rate))
+    trunk_at_foot = np.array([*velocity, 0.0]) + np.cross([0.0, 0.0, yaw_rate], feet - base)
+    np.testing.assert_allclose(planted, -trunk_at_foot, atol=1e-15)
 
 
 def test_a_swing_leg_is_pulled_to_its_target_by_the_cartesian_pd_and_a_stance_leg_is_not() -> None:
@@ -52,14 +75,17 @@ def test_a_swing_leg_is_pulled_to_its_target_by_the_cartesian_pd_and_a_stance_le
     target = legs["foot_pos"] + np.array([0.01, -0.02, 0.03])  # 1-3 cm off
     vel_des = np.array([0.2, 0.0, -0.1])
     cmd = leg_command(stance, np.zeros((4, 3)), legs["foot_pos"], legs["foot_vel"], target,
-                      np.tile(vel_des, (4, 1)), legs["leg_jac"], legs["leg_bias"], legs["joint_q"],
-                      legs["joint_dq"], legs["joint_damping"], gains)  # fmt: skip
+                      np.tile(vel_des, (4, 1)), legs["planted_vel"], legs["leg_jac"], legs["leg_bias"],
+                      legs["joint_q"], legs["joint_dq"], legs["joint_damping"], gains)  # fmt: skip
     for leg in range(4):
         joints = slice(3 * leg, 3 * leg + 3)
-        passive = legs["leg_bias"][leg] + legs["joint_damping"][joints] * legs["joint_dq"][joints]
         if stance[leg]:
+            dq_ref = np.linalg.solve(legs["leg_jac"][leg], legs["planted_vel"][leg])
+            passive = legs["leg_bias"][leg] + legs["joint_damping"][joints] * dq_ref
             np.testing.assert_allclose(cmd.tau[joints], passive, atol=1e-12)
             continue
+        # a swing leg's damping is compensated at the joint velocity the motor is told to track
+        passive = legs["leg_bias"][leg] + legs["joint_damping"][joints] * cmd.dq[joints]
         f = np.array(gains.swing_kp) * (target[leg] - legs["foot_pos"][leg]) + np.array(gains.swing_kd) * (
             vel_des - legs["foot_vel"][leg]
         )
@@ -80,8 +106,8 @@ def test_the_plain_float_leg_command_equals_the_numpy_array_form_on_random_legs(
     for _ in range(20):
         legs = _legs()
         forces, target, vel_des = RNG.normal(scale=40.0, size=(3, 4, 3))
-        args = (stance, forces, legs["foot_pos"], legs["foot_vel"], target, vel_des, legs["leg_jac"],
-                legs["leg_bias"])  # fmt: skip
+        args = (stance, forces, legs["foot_pos"], legs["foot_vel"], target, vel_des, legs["planted_vel"],
+                legs["leg_jac"], legs["leg_bias"])  # fmt: skip
         dq, damping = legs["joint_dq"], legs["joint_damping"]
         cmd = leg_command(*args, legs["joint_q"], dq, damping, gains)
         tau, dq_des, kd = numpy_kernels.leg_command(*args, dq, damping, gains)
