@@ -255,7 +255,10 @@ def _sweep(args: argparse.Namespace) -> int:
     except (FieldError, ValueError) as exc:
         log.error("%s", exc)
         return 2
-    except KeyboardInterrupt:
+    except RunInterrupted as exc:
+        log.error("interrupted: the teams were stopped; %s", exc)
+        return 130
+    except KeyboardInterrupt:  # before the runs started, or while the finished ones were read
         log.error("interrupted: the teams were stopped; the finished runs are in %s", out)
         return 130
     print(f"success rate {100 * result.success_rate:.0f} % of {len(result.entries)}: {out}/sweep.md")
@@ -326,7 +329,10 @@ def _compare(args: argparse.Namespace) -> int:
     except RunFailed as exc:
         log.error("run failed: %s", exc)
         return 1
-    except KeyboardInterrupt:
+    except RunInterrupted as exc:
+        log.error("interrupted: the teams were stopped; %s", exc)
+        return 130
+    except KeyboardInterrupt:  # before the runs started, or while the finished ones were reported
         log.error("interrupted: the teams were stopped")
         return 130
     print(f"comparison: {out}/summary.md")

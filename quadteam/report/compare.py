@@ -4,6 +4,10 @@
 variant runs as a ``quadteam run`` of its own (:mod:`quadteam.team.batch`, ``jobs`` at a time) into
 ``DIR/<variant>/`` (a full run report); ``DIR/summary.md`` then holds one table with a column per variant,
 and ``DIR/errors.png`` and ``DIR/paths.png`` overlay the variants' tracking errors and paths.
+
+A comparison stopped by a signal (Ctrl-C, SIGTERM) stops its teams and still writes these files, for the
+variants whose runs had finished: ``summary.md`` says first that it was interrupted and names the variants
+that did not finish (stopped mid-way or never started) and any that finished but failed.
 """
 
 from __future__ import annotations
@@ -22,8 +26,8 @@ from quadteam.report.metrics import write_json
 from quadteam.report.plots import plot_compare_errors, plot_compare_paths
 from quadteam.report.runs import COMPARISON
 from quadteam.report.summary import Report, metrics_rows, write_report
-from quadteam.team.batch import RunJob, RunOutcome, run_batch
-from quadteam.team.run import RunFailed, RunOptions
+from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, run_batch
+from quadteam.team.run import RunFailed, RunInterrupted, RunOptions
 from simulator.lockstep import Lockstep
 
 log = logging.getLogger("quadteam")
@@ -142,7 +146,9 @@ def run_comparison(
 ) -> list[tuple[Variant, Report]]:
     """Run every variant, ``jobs`` at a time, then write the comparison; RunFailed when a variant failed.
 
-    With one run at a time and ``options.progress``, each run's progress line shows.
+    With one run at a time and ``options.progress``, each run's progress line shows. A stop signal
+    (KeyboardInterrupt) stops the teams, writes the comparison of the variants that finished, then raises
+    RunInterrupted naming ``summary.md`` and how many variants finished.
     """
     prepared = comparison_jobs(scenario, source, options, variations, out_dir)
     names = {p.job.out_dir: p.variant.name for p in prepared}
@@ -151,24 +157,69 @@ def run_comparison(
         name = names[outcome.job.out_dir]
         log.info("%d of %d variants done: %s %s", finished, len(prepared), name, outcome.verdict)
 
-    outcomes = run_batch([p.job for p in prepared], jobs, done, show_progress=options.progress)
+    try:
+        outcomes: Sequence[RunOutcome] = run_batch(
+            [p.job for p in prepared], jobs, done, show_progress=options.progress
+        )
+    except BatchInterrupted as stopped:
+        if len(stopped.outcomes) < len(prepared):
+            raise interrupted_comparison(scenario, prepared, stopped.outcomes, out_dir) from None
+        outcomes = stopped.outcomes  # the stop came once every run had ended: it cut nothing
     return finish_comparison(scenario, prepared, outcomes, out_dir)
 
 
-def write_comparison(scenario: Scenario, results: Sequence[tuple[Variant, Report]], out_dir: Path) -> Path:
-    """``summary.md`` (one column per variant), ``comparison.json``, ``errors.png`` and ``paths.png``."""
+def interrupted_comparison(
+    scenario: Scenario, prepared: Sequence[Prepared], outcomes: Sequence[RunOutcome], out_dir: Path
+) -> RunInterrupted:
+    """Write the comparison of the variants that ran (``outcomes``: the runs that finished); the
+    RunInterrupted that names it and says how many of the variants finished."""
+    ended = {outcome.job.out_dir: outcome for outcome in outcomes}
+    results, unfinished, failed = [], [], []
+    for p in prepared:
+        outcome = ended.get(p.job.out_dir)
+        if outcome is None:
+            unfinished.append(p.variant.name)
+        elif not outcome.ok:
+            failed.append((p.variant.name, str(outcome.error)))
+        else:
+            results.append((p.variant, write_report(p.job.out_dir, p.scenario)))
+    summary = write_comparison(scenario, results, out_dir, unfinished, failed)
+    return RunInterrupted(
+        f"{len(ended)} of {len(prepared)} variants finished (not finished: {', '.join(unfinished)}); "
+        f"partial comparison: {summary}"
+    )
+
+
+def write_comparison(
+    scenario: Scenario,
+    results: Sequence[tuple[Variant, Report]],
+    out_dir: Path,
+    unfinished: Sequence[str] = (),
+    failed: Sequence[tuple[str, str]] = (),
+) -> Path:
+    """``summary.md`` (one column per variant), ``comparison.json``, ``errors.png`` and ``paths.png``.
+
+    ``unfinished``: the variants of an interrupted comparison that did not finish; ``summary.md`` then says
+    first that it was interrupted, naming them and the ``failed`` ones ((name, error): finished, failed).
+    Neither is in the table nor in ``comparison.json``.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     names = [variant.name for variant, _ in results]
     series = [(variant.name, report.series) for variant, report in results]
-    markers = results[0][1].markers if results else ()
-    plot_compare_errors(
-        series, markers, out_dir / "errors.png", f"{scenario.name}: tracking error by variant"
-    )
-    plot_compare_paths(scenario, series, out_dir / "paths.png", f"{scenario.name}: paths of p by variant")
+    if results:  # an interrupted comparison may have none
+        title = f"{scenario.name}: tracking error by variant"
+        plot_compare_errors(series, results[0][1].markers, out_dir / "errors.png", title)
+        plot_compare_paths(scenario, series, out_dir / "paths.png", f"{scenario.name}: paths of p by variant")
     rows = [metrics_rows(report.metrics) for _, report in results]
-    lines = [
-        f"# {scenario.name}: comparison",
-        "",
+    lines = [f"# {scenario.name}: comparison", ""]
+    if unfinished:
+        done = len(results) + len(failed)
+        note = f"**Interrupted**: {done} of {done + len(unfinished)} variants finished; not finished: "
+        note += ", ".join(f"`{n}`" for n in unfinished) + "."
+        if failed:
+            note += " Finished but failed: " + ", ".join(f"`{n}` ({error})" for n, error in failed) + "."
+        lines += [note, ""]
+    lines += [
         "| metric | " + " | ".join(f"`{n}`" for n in names) + " |",
         "|---|" + "---|" * len(names),
     ]
@@ -185,7 +236,8 @@ def write_comparison(scenario: Scenario, results: Sequence[tuple[Variant, Report
                 cells.append("-" if match is None else f"{match.position_rmse_m:.3f}")
             lines.append(f"| {phase} | " + " | ".join(cells) + " |")
     lines += ["", "Each variant's own report: " + ", ".join(f"[{n}]({n}/summary.md)" for n in names), ""]
-    lines += ["![errors.png](errors.png)", "![paths.png](paths.png)", ""]
+    if results:
+        lines += ["![errors.png](errors.png)", "![paths.png](paths.png)", ""]
     (out_dir / "summary.md").write_text("\n".join(lines))
     write_json(out_dir / COMPARISON, {variant.name: report.to_json() for variant, report in results})
     return out_dir / "summary.md"

@@ -51,7 +51,9 @@ def describe(folder: Path) -> str:
         if sweep.is_file():
             s = json.loads(sweep.read_text())
             rate = _figure(100 * s["success_rate"], 0)
-            return f"sweep of {len(s.get('scenarios', []))}: success rate {rate} %"
+            left = s.get("unfinished_seeds") or []
+            stopped = f" (interrupted, {len(left)} not finished)" if left else ""
+            return f"sweep of {len(s.get('scenarios', []))}{stopped}: success rate {rate} %"
         if comparison.is_file():
             variants = json.loads(comparison.read_text())
             return f"comparison of {len(variants)} variants: {', '.join(variants)}"

@@ -8,6 +8,11 @@ as a ``quadteam run`` of its own (:mod:`quadteam.team.batch`) into ``DIR/seed-<N
   seed (see :class:`SweepEntry`); strict JSON, a missing number is null;
 - ``DIR/sweep.md``: the same as a table.
 
+A sweep stopped by a signal (Ctrl-C, SIGTERM) stops its teams and still writes both files, for the seeds
+whose runs had finished: ``interrupted`` is true and ``unfinished_seeds`` lists the others (stopped mid-way
+or never started), which count neither as successes nor as failures; the success rate is over the finished
+seeds.
+
 A scenario succeeds when its final position error is within its kind's ``tracking_tolerance_m``
 (``robot_agent/kinds.py``: 0.10 m for pushers, 0.15 m for A1s) and no robot fell. The estimate errors are
 relative, at the end of the run:
@@ -33,10 +38,10 @@ from typing import Any
 from protocol.errors import FieldError
 from protocol.scenario import Scenario
 from quadteam.recording.runlog import RunLog, read_run_log
-from quadteam.team.batch import RunJob, RunOutcome, run_batch
+from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, run_batch
 from quadteam.team.feasibility import GRAVITY_MPS2
 from quadteam.team.generator import random_scenario
-from quadteam.team.run import DEFAULT_KIND, RunOptions
+from quadteam.team.run import DEFAULT_KIND, RunInterrupted, RunOptions
 from robot_agent.kinds import kind_figures
 
 
@@ -68,16 +73,22 @@ class SweepEntry:
 
 @dataclass(frozen=True, slots=True)
 class SweepResult:
-    """All the seeds' entries and where the files went."""
+    """The entries of the seeds whose runs finished, the seeds that did not, and where the files went."""
 
     robots: str
     controller: str
     entries: tuple[SweepEntry, ...]
     out_dir: Path
+    unfinished: tuple[int, ...] = ()
+    """the seeds whose runs did not finish: the sweep was stopped first (empty unless it was interrupted)"""
+
+    @property
+    def interrupted(self) -> bool:
+        return bool(self.unfinished)
 
     @property
     def success_rate(self) -> float:
-        """The fraction of the scenarios that succeeded, in [0, 1]."""
+        """The fraction of the finished scenarios that succeeded, in [0, 1]; NaN when none finished."""
         return sum(e.success for e in self.entries) / len(self.entries) if self.entries else math.nan
 
     @property
@@ -93,6 +104,8 @@ class SweepResult:
             "success_rate": _strict(self.success_rate),
             "median_final_position_error_m": _strict(self.median_final_position_error_m),
             "scenarios": [e.to_json() for e in self.entries],
+            "interrupted": self.interrupted,
+            "unfinished_seeds": list(self.unfinished),
         }
 
 
@@ -192,7 +205,9 @@ def run_sweep(
 
     ``duration_s``: overrides every scenario's duration (s of simulated time), e.g. for a short check.
     ``options.progress``: with one run at a time, each run's progress line and log on stderr.
-    A run that fails is an unsuccessful entry with its ``error``; the sweep goes on.
+    A run that fails is an unsuccessful entry with its ``error``; the sweep goes on. A stop signal
+    (KeyboardInterrupt) stops the teams, writes the files for the runs that finished, then raises
+    RunInterrupted naming ``sweep.md`` and how many seeds finished.
     """
     kind = options.robots or DEFAULT_KIND
     kind_figures(kind)
@@ -216,16 +231,41 @@ def run_sweep(
         seed = drawn[batch.index(outcome.job)][0]
         progress.show(finished, f" (seed {seed} {outcome.verdict})")
 
-    outcomes = run_batch(batch, jobs, done, show_progress=options.progress)
-    entries = [
-        evaluate(seed, scenario, kind, outcome.job.out_dir)
-        if outcome.ok
-        else _failed(seed, scenario, str(outcome.error))
-        for (seed, scenario), outcome in zip(drawn, outcomes, strict=True)
-    ]
-    result = SweepResult(kind, options.controller, tuple(entries), out_dir)
+    try:
+        outcomes: Sequence[RunOutcome] = run_batch(batch, jobs, done, show_progress=options.progress)
+    except BatchInterrupted as stopped:  # a stop that came once every run had ended cuts nothing
+        outcomes = stopped.outcomes
+    result = sweep_result(kind, options.controller, drawn, batch, outcomes, out_dir)
     write_sweep(result)
+    if result.interrupted:
+        raise RunInterrupted(
+            f"{len(result.entries)} of {len(drawn)} seeds finished (not finished: "
+            f"{', '.join(map(str, result.unfinished))}); partial sweep: {out_dir}/sweep.md"
+        )
     return result
+
+
+def sweep_result(
+    kind: str,
+    controller: str,
+    drawn: Sequence[tuple[int, Scenario]],
+    jobs: Sequence[RunJob],
+    outcomes: Sequence[RunOutcome],
+    out_dir: Path,
+) -> SweepResult:
+    """The sweep of the ``drawn`` seeds (run as ``jobs``, in that order) from the ``outcomes`` of the runs
+    that finished; a seed without an outcome is unfinished."""
+    ended = {outcome.job.out_dir: outcome for outcome in outcomes}
+    entries, unfinished = [], []
+    for (seed, scenario), job in zip(drawn, jobs, strict=True):
+        outcome = ended.get(job.out_dir)
+        if outcome is None:
+            unfinished.append(seed)
+        elif outcome.ok:
+            entries.append(evaluate(seed, scenario, kind, job.out_dir))
+        else:
+            entries.append(_failed(seed, scenario, str(outcome.error)))
+    return SweepResult(kind, controller, tuple(entries), out_dir, tuple(unfinished))
 
 
 def _failed(seed: int, scenario: Scenario, error: str) -> SweepEntry:
@@ -249,11 +289,23 @@ def write_sweep(result: SweepResult) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
     threshold = kind_figures(result.robots).tracking_tolerance_m
+    finished = len(result.entries)
+    total = finished + len(result.unfinished)
     lines = [
-        f"# Sweep: {len(result.entries)} random scenarios, robots `{result.robots}`, "
-        f"controller `{result.controller}`",
+        f"# Sweep: {total} random scenarios, robots `{result.robots}`, controller `{result.controller}`",
         "",
-        f"Success rate {100 * result.success_rate:.0f} % (final error within {threshold:.2f} m, no fall); "
+    ]
+    if result.interrupted:
+        lines += [
+            f"**Interrupted**: {finished} of {total} seeds finished; not finished "
+            f"(the sweep was stopped first, counted neither as successes nor as failures): seeds "
+            f"{', '.join(map(str, result.unfinished))}.",
+            "",
+        ]
+    of = f"of {finished} finished" if result.interrupted else f"of {finished}"
+    rate = "n/a" if not finished else f"{100 * result.success_rate:.0f} %"
+    lines += [
+        f"Success rate {rate} {of} (final error within {threshold:.2f} m, no fall); "
         f"median final error {_f(result.median_final_position_error_m)} m.",
         "",
         "| seed | mass (kg) | mu max | robots | final error (m) | RMSE (m) | mass estimate | mu m g estimate "
@@ -267,5 +319,6 @@ def write_sweep(result: SweepResult) -> Path:
             f"| {_pct(e.friction_estimate_error)} | {e.contact_losses} | {e.falls} "
             f"| {'yes' if e.success else 'no' + (f' ({e.error})' if e.error else '')} |"
         )
+    lines += [f"| {seed} |{' - |' * 9} not finished |" for seed in result.unfinished]
     (out / "sweep.md").write_text("\n".join(lines) + "\n")
     return out / "sweep.md"

@@ -155,6 +155,20 @@ class _Running:
             self._out.close()
 
 
+class BatchInterrupted(KeyboardInterrupt):
+    """A stop signal ended a batch: every running team was stopped and no more runs were started.
+
+    A KeyboardInterrupt, so a caller that only needs to stop still catches it as one; a caller that reports
+    what finished reads ``outcomes``.
+    """
+
+    def __init__(self, outcomes: Sequence[RunOutcome]) -> None:
+        super().__init__(f"{len(outcomes)} runs finished before the batch was stopped")
+        self.outcomes = tuple(outcomes)
+        """the runs that ended on their own before the batch was stopped, in the jobs' order (a run the
+        batch stopped is not among them: its figures are partial)"""
+
+
 def run_batch(
     jobs: Sequence[RunJob],
     parallel: int,
@@ -165,7 +179,8 @@ def run_batch(
 
     ``on_done(finished, outcome)`` is called as each run ends (``finished`` runs so far, this one included).
     ``show_progress``: with one run at a time, each run's progress line and log go to this process's stderr
-    (otherwise to ``DIR/logs/launcher.log``). KeyboardInterrupt stops every running team, then propagates.
+    (otherwise to ``DIR/logs/launcher.log``). A KeyboardInterrupt (SIGINT, or SIGTERM with
+    ``interrupt_on_stop_signal``) stops every running team, then BatchInterrupted says which runs finished.
     """
     if parallel < 1:
         raise FieldError("--jobs", f"must be >= 1, got {parallel}")
@@ -192,6 +207,14 @@ def run_batch(
                 finished += 1
                 if on_done is not None:
                     on_done(finished, outcome)
+    except KeyboardInterrupt:
+        # a run that had already ended on its own finished; the others are stopped mid-way
+        for r in running:
+            if r.popen.poll() is not None:
+                outcomes[r.index] = r.outcome()
+            else:
+                r.stop()
+        raise BatchInterrupted([o for o in outcomes if o is not None]) from None
     except BaseException:
         for r in running:
             r.stop()

@@ -51,8 +51,8 @@ class RunFailed(Exception):
 
 
 class RunInterrupted(Exception):
-    """A stop signal ended the run before its end; the report covers what was recorded. The message names
-    the run folder."""
+    """A stop signal ended a run, or a batch of runs (a sweep, a comparison), before its end; the report
+    covers what was recorded, or the runs that finished. The message names the folder."""
 
 
 VIEW_EXTRA_HINT = "pip install 'quadteam[view]'"

@@ -1,5 +1,6 @@
 """Runs side by side (quadteam.team.batch): each job is the `quadteam run` its options say, at most `parallel`
-run at once, outcomes come back in the jobs' order, failures name their error, an interrupt stops them all."""
+run at once, outcomes come back in the jobs' order, failures name their error, an interrupt stops them all
+and hands back the runs that had finished."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ import pytest
 
 from protocol.errors import FieldError
 from quadteam.cli import build_parser
-from quadteam.team.batch import RunJob, RunOutcome, last_error, run_batch
+from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, last_error, run_batch
 from quadteam.team.run import RunOptions
 from simulator.lockstep import Lockstep
 
@@ -142,3 +143,20 @@ def test_an_interrupted_batch_stops_every_running_run_and_starts_no_more(
 def test_outcome_ok_is_a_zero_exit(tmp_path: Path) -> None:
     job = RunJob("s", _options(tmp_path))
     assert RunOutcome(job, 0, None).ok and not RunOutcome(job, 130, "interrupted").ok
+
+
+@pytest.mark.system
+def test_an_interrupted_batch_hands_back_the_runs_that_finished_and_not_the_ones_it_stopped(
+    tmp_path: Path, fake_runs: None
+) -> None:
+    jobs = [RunJob("s", _options(tmp_path / f"job{i}"), seed=seed) for i, seed in enumerate((1, 3, 2, 3))]
+    timer = threading.Timer(5.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(BatchInterrupted) as stopped:
+            run_batch(jobs, 2)
+    finally:
+        timer.cancel()
+    # job0 ran and job2 failed on their own; job1 and job3 were stopped mid-way
+    assert [(o.job, o.ok) for o in stopped.value.outcomes] == [(jobs[0], True), (jobs[2], False)]
+    assert [(j.out_dir / "stopped").is_file() for j in jobs] == [False, True, False, True]

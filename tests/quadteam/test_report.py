@@ -1,4 +1,5 @@
-"""Reports: phases from synthetic series, ``--vary`` parsing, and one short team run reported end to end."""
+"""Reports: phases from synthetic series, ``--vary`` parsing, an interrupted comparison's summary, and one
+short team run reported end to end."""
 
 from __future__ import annotations
 
@@ -12,11 +13,12 @@ from protocol.messages import ObjectState, WorldEvent
 from protocol.scenario import load_scenario
 from quadteam.cli import main
 from quadteam.recording.runlog import RunLog
-from quadteam.report.compare import Variation, variants
+from quadteam.report.compare import Variation, comparison_jobs, interrupted_comparison, variants
 from quadteam.report.metrics import TrackingSeries
 from quadteam.report.phases import join_phases, terrain_phases
 from quadteam.report.summary import PLOTS, write_report
-from quadteam.team.run import Progress, RunOptions, run_scenario
+from quadteam.team.batch import RunOutcome
+from quadteam.team.run import Progress, RunInterrupted, RunOptions, run_scenario
 from scenarios import builtin_path
 
 from helpers.worlds import ticks, write_log, write_scenario
@@ -79,6 +81,22 @@ def test_variants_are_every_combination() -> None:
     found = variants([Variation.parse("controller=adaptive,pd"), Variation.parse("seed=0,1")])
     names = [v.name for v in found]
     assert names == [f"controller-{c}_seed-{s}" for c in ("adaptive", "pd") for s in (0, 1)]
+
+
+def test_an_interrupted_comparison_names_what_did_not_finish_and_leaves_it_out(tmp_path: Path) -> None:
+    scenario = load_scenario(builtin_path("push_line"))
+    variation = Variation("controller", ("adaptive", "pd"))
+    prepared = comparison_jobs(scenario, "push_line", RunOptions(), [variation], tmp_path)
+    # adaptive failed on its own; pd was stopped mid-way (or never started)
+    stopped = interrupted_comparison(scenario, prepared, [RunOutcome(prepared[0].job, 1, "broke")], tmp_path)
+    assert isinstance(stopped, RunInterrupted)
+    assert str(stopped) == (
+        f"1 of 2 variants finished (not finished: controller-pd); partial comparison: {tmp_path}/summary.md"
+    )
+    summary = (tmp_path / "summary.md").read_text().splitlines()
+    assert summary[2] == ("**Interrupted**: 1 of 2 variants finished; not finished: `controller-pd`. "
+                          "Finished but failed: `controller-adaptive` (broke).")  # fmt: skip
+    assert json.loads((tmp_path / "comparison.json").read_text()) == {}
 
 
 @pytest.mark.system

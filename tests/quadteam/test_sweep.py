@@ -1,4 +1,5 @@
-"""``quadteam sweep``: a short sweep of real pusher teams writes its files, and the success rate adds up."""
+"""``quadteam sweep``: a short sweep of real pusher teams writes its files, and the success rate adds up (over
+the seeds that finished, when the sweep was interrupted)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,12 @@ import pytest
 
 from quadteam.cli import main
 from quadteam.recording.runlog import read_run_log
-from quadteam.report.sweep import SweepEntry, SweepResult, write_sweep
+from quadteam.report.runs import describe
+from quadteam.report.sweep import SweepEntry, SweepResult, sweep_result, write_sweep
+from quadteam.team.batch import RunJob, RunOutcome
+from quadteam.team.run import RunOptions
+
+from helpers.worlds import scenario
 
 # seeds 2 and 3, four pushers each, cut to 8 s: seed 3 (a 4.5 kg box on an arc) ends 0.045 m off its path,
 # within the pusher's bar; seed 2 is only its companion (at 8 s it is still catching up)
@@ -55,6 +61,39 @@ def test_success_rate_is_the_fraction_of_successes_and_json_is_strict(tmp_path: 
     assert data["scenarios"][0]["mass_estimate_error"] is None
     assert data["median_final_position_error_m"] == 0.05
     assert "Success rate 50 %" in (tmp_path / "sweep.md").read_text()
+
+
+def test_an_interrupted_sweep_is_over_the_finished_seeds_and_lists_the_others(tmp_path: Path) -> None:
+    # seed 1 failed on its own, seed 2 was stopped mid-way, seed 3 never started: only seed 1 finished
+    drawn = [(seed, scenario()) for seed in (1, 2, 3)]
+    jobs = [RunJob("s", RunOptions(out_dir=tmp_path / f"seed-{seed}", progress=False)) for seed, _ in drawn]
+    result = sweep_result("pusher", "adaptive", drawn, jobs, [RunOutcome(jobs[0], 1, "broke")], tmp_path)
+    assert result.interrupted and result.unfinished == (2, 3)
+    assert [(e.seed, e.success, e.error) for e in result.entries] == [(1, False, "broke")]
+    assert result.success_rate == 0.0
+    write_sweep(result)
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    assert data["interrupted"] is True and data["unfinished_seeds"] == [2, 3]
+    assert [s["seed"] for s in data["scenarios"]] == [1] and data["success_rate"] == 0.0
+    md = (tmp_path / "sweep.md").read_text().splitlines()
+    assert md[0].startswith("# Sweep: 3 random scenarios")
+    assert md[2].startswith("**Interrupted**: 1 of 3 seeds finished;") and md[2].endswith("seeds 2, 3.")
+    assert md[4].startswith("Success rate 0 % of 1 finished (")
+    assert [row.split(" |")[0] for row in md if row.endswith("| not finished |")] == ["| 2", "| 3"]
+    assert describe(tmp_path) == "sweep of 1 (interrupted, 2 not finished): success rate 0 %"
+
+
+def test_a_sweep_stopped_before_any_seed_finished_has_no_success_rate(tmp_path: Path) -> None:
+    write_sweep(SweepResult("pusher", "adaptive", (), tmp_path, (4, 5)))
+    assert json.loads((tmp_path / "sweep.json").read_text())["success_rate"] is None
+    assert "Success rate n/a of 0 finished" in (tmp_path / "sweep.md").read_text()
+
+
+def test_a_finished_sweep_says_so_in_its_json(tmp_path: Path) -> None:
+    write_sweep(SweepResult("pusher", "adaptive", (_entry(1, True, 0.05),), tmp_path))
+    data = json.loads((tmp_path / "sweep.json").read_text())
+    assert data["interrupted"] is False and data["unfinished_seeds"] == []
+    assert "Interrupted" not in (tmp_path / "sweep.md").read_text()
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, caplog: pytest.LogCaptureFixture, capsys) -> None:
