@@ -157,16 +157,18 @@ def push(
     mass_kg: float = 4.0,
     mu: float = 0.3,
     delay_ticks: int = 0,
+    realtime: bool = False,
 ) -> PushRun:
     """Run the registered A1 behaviour against a box of ``mass_kg`` under a fixed ``allocation``; each
     command acts from ``delay_ticks`` ticks after the tick it answers on (0: at once, as in strict lockstep;
-    a real-time team's latency is a few ticks)."""
+    a real-time team's latency is a few ticks). ``realtime``: the behaviour is told the world runs in real
+    time, as a real-time agent is."""
     if delay_ticks < 0:
         raise FieldError("delay_ticks", f"must be >= 0, got {delay_ticks}")
     sim = flat_world(mass_kg, mu)
     reply = _spawn(sim)
     key = CommandKey.from_hex(reply.command_key)
-    behaviour = A1Behaviour(sim.world_info(), reply)
+    behaviour = A1Behaviour(sim.world_info(lockstep=not realtime), reply)
     modes, ticks, cpu, agent_cpu, press, limits, height = [], [], [], [], [], [], np.inf
     every = _every(sim)
     sent: deque[tuple[int, RobotCommand]] = deque()  # (the tick it acts from, the command)

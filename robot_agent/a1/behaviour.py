@@ -11,14 +11,24 @@ from robot_agent.a1.controller import A1Controller, A1Gains, force_limit_n
 from robot_agent.a1.description import DEFAULT_PARAMS, a1_mjcf, joint_names
 from robot_agent.a1.friction import DEFAULT_FRICTION
 from robot_agent.a1.kinematics import RobotModel
+from robot_agent.a1.leg_control import DampingReference, LegGains
+from robot_agent.a1.locomotion import LocomotionParams
 from robot_agent.behaviour import Decision, KindFigures, RobotKind
+
+
+def damping_reference(lockstep: bool) -> DampingReference:
+    """Where the legs compensate their joints' damping: at the measured joint velocity in lockstep, where a
+    command acts on the state it was decided on (pipelined: one tick later); at the commanded one in real
+    time, where it acts a few ticks late and the measured form would topple the robot (docs/a1.md)."""
+    return DampingReference.MEASURED if lockstep else DampingReference.COMMANDED
 
 
 class A1Behaviour:
     def __init__(self, info: WorldInfo, reply: SpawnReply) -> None:
         if tuple(reply.joint_names) != joint_names():
             raise FieldError("joint_names", f"expected the A1's {joint_names()}, got {reply.joint_names}")
-        self.controller = A1Controller(info.footprint_about_p)
+        legs = LegGains(damping_at=damping_reference(info.lockstep))
+        self.controller = A1Controller(info.footprint_about_p, locomotion=LocomotionParams(legs=legs))
 
     def update(
         self, state: RobotState, obj: ObjectState, allocation: RobotAllocation | None, dt_s: float

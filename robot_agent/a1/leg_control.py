@@ -1,26 +1,38 @@
 """Leg control at the control rate: stance legs apply the MPC's forces, swing legs track their trajectory.
 
-Stance:  tau = J^T (-f) + tau_bias + D dq_ref,   dq_ref = J^-1 u,   u = -(v_des + omega_des x r)
-Swing:   tau = J^T (Kp (p_des - p) + Kd (v_des - v)) + tau_bias + D dq_des
+Stance:  tau = J^T (-f) + tau_bias + D dq_ref
+Swing:   tau = J^T (Kp (p_des - p) + Kd (v_des - v)) + tau_bias + D dq_ref
 With J the foot Jacobian in world axes (3, 3) per leg, tau_bias the leg's gravity and Coriolis torques and D
 the joints' passive damping (2 N m s/rad on an A1's hip and knee: uncompensated, it drags the stance legs and
-pitches the trunk nose-down by about 0.1 rad at 0.3 m/s). The damping is compensated at the joint velocity
-the commanded motion needs (a planted foot's u, relative to the trunk at r from it, under the commanded trunk
-velocity and yaw rate; a swing foot's dq_des), not at the measured one: D times the measured velocity is
-positive velocity feedback, and held over a control period with one more of actuation delay it topples the
-robot (the bench's push, two ticks late); as a feed-forward no delay makes it unstable. The motor's own PD
-(at its faster rate) adds joint damping toward the joint velocity that realises v_des.
+pitches the trunk nose-down by about 0.1 rad at 0.3 m/s). ``DampingReference`` says at which joint velocity
+dq_ref the damping is compensated: the measured one, or the one the commanded motion needs (a planted foot's
+``J^-1 u``, u its velocity relative to the trunk under the commanded trunk velocity and yaw rate; a swing
+foot's dq_des). The measured one is positive velocity feedback: exact when the command acts at once, but
+held over a decision with any more actuation delay it topples the robot (docs/a1.md, "Actuation delay").
+The motor's own PD (at its faster rate) adds joint damping toward the joint velocity that realises v_des.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import Enum
 from typing import NamedTuple
 
 import numpy as np
 
 from protocol.errors import FieldError
+
+
+class DampingReference(Enum):
+    """The joint velocity at which the leg control compensates the joints' passive damping."""
+
+    MEASURED = "measured"
+    """the joints' measured velocity: exact, for a command that acts on the state it was decided on (strict
+    or pipelined lockstep, one tick late at most)"""
+    COMMANDED = "commanded"
+    """the velocity the commanded motion needs: a feed-forward, which no actuation delay destabilises (a
+    real-time team's commands act a few ticks late)"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,6 +44,7 @@ class LegGains:
     swing_joint_kd: float = 0.5
     stance_joint_kd: float = 0.0
     fallen_joint_kd: float = 1.0
+    damping_at: DampingReference = DampingReference.MEASURED
 
     def __post_init__(self) -> None:
         for name in ("swing_kp", "swing_kd"):
@@ -81,21 +94,22 @@ def leg_command(
 
     stance: (4,) bool; forces: (4, 3) ground reaction forces (world); foot_pos, foot_vel, foot_pos_des,
     foot_vel_des: (4, 3) world; planted_vel: (4, 3) world, each foot's velocity relative to the trunk were it
-    planted under the commanded motion (``planted_foot_velocity``; read for stance legs only); leg_jac:
-    (4, 3, 3); leg_bias: (4, 3); joint_q, joint_dq, joint_damping: (12,). Per leg, with f the leg's force (3,)
-    and J its Jacobian (3, 3):
+    planted under the commanded motion (``planted_foot_velocity``; read for stance legs under
+    ``DampingReference.COMMANDED`` only); leg_jac: (4, 3, 3); leg_bias: (4, 3); joint_q, joint_dq,
+    joint_damping: (12,). Per leg, with f the leg's force (3,) and J its Jacobian (3, 3):
 
-        tau = J^T f + tau_bias + D J^-1 u,
-        u = planted_vel (stance legs),   u = v_des - v_base, v_base = v - J dq (swing legs),
-        dq_des = J^-1 u (swing legs; 0 for stance legs),
+        tau = J^T f + tau_bias + D dq_ref,
+        dq_des = J^-1 (v_des - v_base),   v_base = v - J dq   (swing legs; 0 for stance legs),
+        dq_ref = dq (MEASURED);   J^-1 planted_vel (COMMANDED, stance legs);   dq_des (COMMANDED, swing legs),
 
-    J^-1 u by the adjugate, J^-1 = adj(J) / det(J). Each leg is a few dozen multiplications, in plain
+    J^-1 r by the adjugate, J^-1 = adj(J) / det(J). Each leg is a few dozen multiplications, in plain
     floats: a numpy call on a (3,) or (3, 3) array costs about as much as twenty float operations.
     """
     kp_x, kp_y, kp_z = gains.swing_kp
     kd_x, kd_y, kd_z = gains.swing_kd
     down = _rows(stance)
     trotting = not all(down)
+    commanded = gains.damping_at is DampingReference.COMMANDED
     f_all, p_all, v_all = _rows(forces), _rows(foot_pos), _rows(foot_vel)
     p_des_all, v_des_all, planted_all = _rows(foot_pos_des), _rows(foot_vel_des), _rows(planted_vel)
     jac_all, bias_all = _rows(leg_jac), _rows(leg_bias)
@@ -106,10 +120,13 @@ def leg_command(
     for leg in range(4):
         (a, b, c), (d, e, f), (g, h, k) = jac_all[leg]
         dq_0, dq_1, dq_2 = dq[3 * leg : 3 * leg + 3]
-        if down[leg]:
+        ref_0, ref_1, ref_2 = dq_0, dq_1, dq_2
+        swing = not down[leg]
+        if not swing:
             f_x, f_y, f_z = f_all[leg]
             f_x, f_y, f_z = -f_x, -f_y, -f_z
-            u_0, u_1, u_2 = planted_all[leg]
+            if commanded:
+                ref_0, ref_1, ref_2 = _solve(a, b, c, d, e, f, g, h, k, *planted_all[leg])
         else:
             p_x, p_y, p_z = p_all[leg]
             pd_x, pd_y, pd_z = p_des_all[leg]
@@ -118,15 +135,14 @@ def leg_command(
             f_x = kp_x * (pd_x - p_x) + kd_x * (vd_x - v_x)
             f_y = kp_y * (pd_y - p_y) + kd_y * (vd_y - v_y)
             f_z = kp_z * (pd_z - p_z) + kd_z * (vd_z - v_z)
+        if swing and trotting:
             # u = v_des - v_base = v_des - v + J dq
-            u_0 = vd_x - v_x + a * dq_0 + b * dq_1 + c * dq_2
-            u_1 = vd_y - v_y + d * dq_0 + e * dq_1 + f * dq_2
-            u_2 = vd_z - v_z + g * dq_0 + h * dq_1 + k * dq_2
-        c_00, c_01, c_02 = e * k - f * h, f * g - d * k, d * h - e * g  # cofactors of J's first row
-        inv_det = 1.0 / (a * c_00 + b * c_01 + c * c_02)
-        ref_0 = (c_00 * u_0 + (c * h - b * k) * u_1 + (b * f - c * e) * u_2) * inv_det
-        ref_1 = (c_01 * u_0 + (a * k - c * g) * u_1 + (c * d - a * f) * u_2) * inv_det
-        ref_2 = (c_02 * u_0 + (b * g - a * h) * u_1 + (a * e - b * d) * u_2) * inv_det
+            dq_swing = _solve(a, b, c, d, e, f, g, h, k,
+                              vd_x - v_x + a * dq_0 + b * dq_1 + c * dq_2,
+                              vd_y - v_y + d * dq_0 + e * dq_1 + f * dq_2,
+                              vd_z - v_z + g * dq_0 + h * dq_1 + k * dq_2)  # fmt: skip
+            if commanded:
+                ref_0, ref_1, ref_2 = dq_swing
         d_0, d_1, d_2 = damping[3 * leg : 3 * leg + 3]
         bias_0, bias_1, bias_2 = bias_all[leg]
         tau += (
@@ -134,14 +150,28 @@ def leg_command(
             b * f_x + e * f_y + h * f_z + bias_1 + d_1 * ref_1,
             c * f_x + f * f_y + k * f_z + bias_2 + d_2 * ref_2,
         )
-        if down[leg] or not trotting:
+        if swing and trotting:
+            dq_des += dq_swing
+            kd += (gains.swing_joint_kd,) * 3
+        else:
             dq_des += (0.0, 0.0, 0.0)
             kd += (gains.stance_joint_kd,) * 3
-        else:
-            dq_des += (ref_0, ref_1, ref_2)
-            kd += (gains.swing_joint_kd,) * 3
     return LegCommand(q=np.array(joint_q, float), dq=np.array(dq_des), kp=np.zeros(12), kd=np.array(kd),
                       tau=np.array(tau))  # fmt: skip
+
+
+def _solve(
+    a: float, b: float, c: float, d: float, e: float, f: float, g: float, h: float, k: float,
+    r_0: float, r_1: float, r_2: float,
+) -> tuple[float, float, float]:
+    """J^-1 r for J = ((a, b, c), (d, e, f), (g, h, k)), by the adjugate: adj(J) r / det(J)."""
+    c_00, c_01, c_02 = e * k - f * h, f * g - d * k, d * h - e * g  # cofactors of J's first row
+    inv_det = 1.0 / (a * c_00 + b * c_01 + c * c_02)
+    return (
+        (c_00 * r_0 + (c * h - b * k) * r_1 + (b * f - c * e) * r_2) * inv_det,
+        (c_01 * r_0 + (a * k - c * g) * r_1 + (c * d - a * f) * r_2) * inv_det,
+        (c_02 * r_0 + (b * g - a * h) * r_1 + (a * e - b * d) * r_2) * inv_det,
+    )
 
 
 def planted_foot_velocity(

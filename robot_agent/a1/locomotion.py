@@ -16,9 +16,18 @@ import numpy as np
 from protocol.errors import FieldError
 from robot_agent.a1.gait import STAND, TROT, Gait
 from robot_agent.a1.kinematics import BodyState
-from robot_agent.a1.leg_control import LegCommand, LegGains, leg_command, planted_foot_velocity
+from robot_agent.a1.leg_control import (
+    DampingReference,
+    LegCommand,
+    LegGains,
+    leg_command,
+    planted_foot_velocity,
+)
 from robot_agent.a1.mpc import GRAVITY_MPS2, N_STATES, ConvexMpc, MpcParams, MpcSolution
 from robot_agent.a1.swing import SwingParams, foothold, swing_point
+
+_UNREAD = ((0.0, 0.0, 0.0),) * 4
+"""the planted feet's velocities where the leg control does not read them"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,7 +202,8 @@ class Locomotion:
         pos_des, vel_des = self._swing_targets(body, cmd, legs_down, progress)
         self._t_s += dt_s
         self._tick += 1
-        planted = planted_foot_velocity(body.foot_pos, body.position, cmd.velocity, cmd.yaw_rate)
+        planted = (planted_foot_velocity(body.foot_pos, body.position, cmd.velocity, cmd.yaw_rate)
+                   if p.legs.damping_at is DampingReference.COMMANDED else _UNREAD)  # fmt: skip
         return leg_command(
             legs_down, forces, body.foot_pos, body.foot_vel, pos_des, vel_des, planted, body.leg_jac,
             body.leg_bias, joint_q, joint_dq, self.joint_damping, p.legs,

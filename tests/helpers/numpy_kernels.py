@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from protocol.geometry import face, rotation
-from robot_agent.a1.leg_control import LegGains
+from robot_agent.a1.leg_control import DampingReference, LegGains
 from robot_agent.a1.mpc import GRAVITY_MPS2
 from robot_agent.a1.swing import SwingParams
 
@@ -31,19 +31,25 @@ def leg_command(
     joint_damping: np.ndarray,
     gains: LegGains,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """tau, dq_des, kd (12,) each: tau = J^T f + tau_bias + D J^-1 u, with u the planted foot's velocity
-    (stance) or v_des - (v - J dq) (swing); dq_des = J^-1 u on swing legs."""
+    """tau, dq_des, kd (12,) each: tau = J^T f + tau_bias + D dq_ref, dq_des = J^-1 (v_des - (v - J dq)) on
+    swing legs; dq_ref = dq (MEASURED), or J^-1 planted_vel on stance legs and dq_des on swing legs
+    (COMMANDED)."""
     stance_3 = stance[:, None]
     f_swing = np.multiply(gains.swing_kp, foot_pos_des - foot_pos)
     f_swing += np.multiply(gains.swing_kd, foot_vel_des - foot_vel)
     f_leg = np.where(stance_3, -forces, f_swing)
     v_base = foot_vel - np.einsum("lij,lj->li", leg_jac, joint_dq.reshape(4, 3))
-    u = np.where(stance_3, planted_vel, foot_vel_des - v_base)
-    ref = np.linalg.solve(leg_jac, u[..., None])[..., 0]  # (4, 3)
+    trotting = not stance.all()
+    swing_dq = np.linalg.solve(leg_jac, (foot_vel_des - v_base)[..., None])[..., 0]  # (4, 3)
+    if gains.damping_at is DampingReference.MEASURED:
+        ref = joint_dq.reshape(4, 3)
+    else:
+        planted_dq = np.linalg.solve(leg_jac, planted_vel[..., None])[..., 0]
+        ref = np.where(stance_3, planted_dq, swing_dq)
     tau = np.einsum("lji,lj->li", leg_jac, f_leg) + leg_bias + joint_damping.reshape(4, 3) * ref
-    if stance.all():
+    if not trotting:
         return tau.reshape(12), np.zeros(12), np.full(12, gains.stance_joint_kd)
-    dq_des = np.where(stance_3, 0.0, ref).reshape(12)
+    dq_des = np.where(stance_3, 0.0, swing_dq).reshape(12)
     kd = np.where(stance_3, gains.stance_joint_kd, gains.swing_joint_kd).repeat(3)
     return tau.reshape(12), dq_des, kd
 

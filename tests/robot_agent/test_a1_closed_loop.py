@@ -61,12 +61,17 @@ def test_it_approaches_engages_and_pushes_a_light_box() -> None:
 
 
 @pytest.mark.parametrize("delay_ticks", [2, 6])
-def test_it_pushes_on_with_its_commands_acting_ticks_late(delay_ticks: int) -> None:
+def test_in_real_time_it_pushes_on_with_its_commands_acting_ticks_late(delay_ticks: int) -> None:
     # a real-time team's latency from state to command: 4 and 12 ms here
-    run = push(6.0, push_allocation(15.0), delay_ticks=delay_ticks)
+    run = push(6.0, push_allocation(15.0), delay_ticks=delay_ticks, realtime=True)
     assert run.modes[-1] == "push" and "fallen" not in run.modes
     assert run.min_height_m > 0.22
     assert run.sim.object_state().pose[0] > 0.1
+
+
+def test_in_lockstep_it_pushes_with_its_commands_one_tick_late_as_pipelined() -> None:
+    run = push(6.0, push_allocation(15.0), delay_ticks=1)
+    assert run.modes[-1] == "push" and run.min_height_m > 0.22
 
 
 def test_an_off_centre_push_turns_the_object_and_the_robot_turns_with_it() -> None:
