@@ -136,11 +136,17 @@ def leg_command(
             f_y = kp_y * (pd_y - p_y) + kd_y * (vd_y - v_y)
             f_z = kp_z * (pd_z - p_z) + kd_z * (vd_z - v_z)
         if swing and trotting:
-            # u = v_des - v_base = v_des - v + J dq
-            dq_swing = _solve(a, b, c, d, e, f, g, h, k,
-                              vd_x - v_x + a * dq_0 + b * dq_1 + c * dq_2,
-                              vd_y - v_y + d * dq_0 + e * dq_1 + f * dq_2,
-                              vd_z - v_z + g * dq_0 + h * dq_1 + k * dq_2)  # fmt: skip
+            # r = v_des - v_base = v_des - v + J dq; J^-1 r inline (the hot path: a call costs as much)
+            r_0 = vd_x - v_x + a * dq_0 + b * dq_1 + c * dq_2
+            r_1 = vd_y - v_y + d * dq_0 + e * dq_1 + f * dq_2
+            r_2 = vd_z - v_z + g * dq_0 + h * dq_1 + k * dq_2
+            c_00, c_01, c_02 = e * k - f * h, f * g - d * k, d * h - e * g  # cofactors of J's first row
+            inv_det = 1.0 / (a * c_00 + b * c_01 + c * c_02)
+            dq_swing = (
+                (c_00 * r_0 + (c * h - b * k) * r_1 + (b * f - c * e) * r_2) * inv_det,
+                (c_01 * r_0 + (a * k - c * g) * r_1 + (c * d - a * f) * r_2) * inv_det,
+                (c_02 * r_0 + (b * g - a * h) * r_1 + (a * e - b * d) * r_2) * inv_det,
+            )
             if commanded:
                 ref_0, ref_1, ref_2 = dq_swing
         d_0, d_1, d_2 = damping[3 * leg : 3 * leg + 3]
