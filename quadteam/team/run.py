@@ -309,29 +309,30 @@ def run_scenario(
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     team = Team(out / "logs")
     video = out / "video.mp4" if options.video else None
-    for spec in team_processes(scenario, source, options, endpoint, video):
-        # MuJoCo picks its OpenGL backend when imported: offscreen rendering needs EGL from the start
-        env = (
-            {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")} if video and spec.name == "simulator" else None
-        )
-        team.start(spec, env)
-    simulator = team.processes[0]
-    # Zenoh opens only now, after every child is started
-    session = open_session(SessionOptions(connect=(endpoint,), namespace=options.namespace))
-    progress = Progress(scenario, options.progress)
-    keys = Keys(options.namespace)
-    recorder = Recorder(session, keys, out / "run.mcap", progress.on_message, watched=("object/state",))
-    token = session.liveliness().declare_token(keys.observer_alive(RECORDER_ID))
+    session = recorder = token = supervisor = None
+    interrupted, failure = False, None
     wall0 = time.monotonic()
-    supervisor = Supervisor(team)
-    notice = GoneNotice(session, keys, supervisor)
-    interrupted = False
-
-    def every() -> None:
-        notice.tell(started=progress.started)
-        progress.show()
-
+    # from the first child on, a stop signal (KeyboardInterrupt) must reach the finally that stops the team
     try:
+        for spec in team_processes(scenario, source, options, endpoint, video):
+            # MuJoCo picks its OpenGL backend when imported: offscreen rendering needs EGL from the start
+            egl = video and spec.name == "simulator"
+            team.start(spec, {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")} if egl else None)
+        simulator = team.processes[0]
+        # Zenoh opens only now, after every child is started
+        session = open_session(SessionOptions(connect=(endpoint,), namespace=options.namespace))
+        progress = Progress(scenario, options.progress)
+        keys = Keys(options.namespace)
+        recorder = Recorder(session, keys, out / "run.mcap", progress.on_message, watched=("object/state",))
+        token = session.liveliness().declare_token(keys.observer_alive(RECORDER_ID))
+        wall0 = time.monotonic()
+        supervisor = Supervisor(team)
+        notice = GoneNotice(session, keys, supervisor)
+
+        def every() -> None:
+            notice.tell(started=progress.started)
+            progress.show()
+
         failure = supervisor.watch(simulator, every)
         if failure is None:
             for p in team.processes[1:]:  # agents end on their own when the run ends; the view is stopped
@@ -344,9 +345,14 @@ def run_scenario(
         interrupted, failure = True, None
     finally:
         team.stop()
-        token.undeclare()
-        recorder.close()
-        session.close()
+        if token is not None:
+            token.undeclare()
+        if recorder is not None:
+            recorder.close()
+        if session is not None:
+            session.close()
+    if supervisor is None:  # stopped while the team was starting: nothing was recorded
+        raise RunInterrupted(f"the team was stopped before the run began; its logs: {out}/logs")
     if failure is not None:
         raise RunFailed(failure)
     why = agent_failures(team)
