@@ -26,7 +26,7 @@ from quadteam.report.metrics import write_json
 from quadteam.report.plots import plot_compare_errors, plot_compare_paths
 from quadteam.report.runs import COMPARISON
 from quadteam.report.summary import Report, metrics_rows, write_report
-from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, run_batch
+from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, outcomes_by_job, run_batch
 from quadteam.team.run import RunFailed, RunInterrupted, RunOptions
 from simulator.lockstep import Lockstep
 
@@ -173,10 +173,8 @@ def interrupted_comparison(
 ) -> RunInterrupted:
     """Write the comparison of the variants that ran (``outcomes``: the runs that finished); the
     RunInterrupted that names it and says how many of the variants finished."""
-    ended = {outcome.job.out_dir: outcome for outcome in outcomes}
     results, unfinished, failed = [], [], []
-    for p in prepared:
-        outcome = ended.get(p.job.out_dir)
+    for p, outcome in zip(prepared, outcomes_by_job([p.job for p in prepared], outcomes), strict=True):
         if outcome is None:
             unfinished.append(p.variant.name)
         elif not outcome.ok:
@@ -185,8 +183,8 @@ def interrupted_comparison(
             results.append((p.variant, write_report(p.job.out_dir, p.scenario)))
     summary = write_comparison(scenario, results, out_dir, unfinished, failed)
     return RunInterrupted(
-        f"{len(ended)} of {len(prepared)} variants finished (not finished: {', '.join(unfinished)}); "
-        f"partial comparison: {summary}"
+        f"{len(prepared) - len(unfinished)} of {len(prepared)} variants finished "
+        f"(not finished: {', '.join(unfinished)}); partial comparison: {summary}"
     )
 
 

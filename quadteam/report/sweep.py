@@ -38,7 +38,7 @@ from typing import Any
 from protocol.errors import FieldError
 from protocol.scenario import Scenario
 from quadteam.recording.runlog import RunLog, read_run_log
-from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, run_batch
+from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, outcomes_by_job, run_batch
 from quadteam.team.feasibility import GRAVITY_MPS2
 from quadteam.team.generator import random_scenario
 from quadteam.team.run import DEFAULT_KIND, RunInterrupted, RunOptions
@@ -255,10 +255,8 @@ def sweep_result(
 ) -> SweepResult:
     """The sweep of the ``drawn`` seeds (run as ``jobs``, in that order) from the ``outcomes`` of the runs
     that finished; a seed without an outcome is unfinished."""
-    ended = {outcome.job.out_dir: outcome for outcome in outcomes}
     entries, unfinished = [], []
-    for (seed, scenario), job in zip(drawn, jobs, strict=True):
-        outcome = ended.get(job.out_dir)
+    for (seed, scenario), job, outcome in zip(drawn, jobs, outcomes_by_job(jobs, outcomes), strict=True):
         if outcome is None:
             unfinished.append(seed)
         elif outcome.ok:

@@ -155,6 +155,13 @@ class _Running:
             self._out.close()
 
 
+def outcomes_by_job(jobs: Sequence[RunJob], outcomes: Sequence[RunOutcome]) -> list[RunOutcome | None]:
+    """Each of ``jobs``' outcome among ``outcomes``, in the jobs' order; None for a run that did not finish
+    (an interrupted batch's)."""
+    ended = {outcome.job.out_dir: outcome for outcome in outcomes}
+    return [ended.get(job.out_dir) for job in jobs]
+
+
 class BatchInterrupted(KeyboardInterrupt):
     """A stop signal ended a batch: every running team was stopped and no more runs were started.
 

@@ -311,7 +311,6 @@ def run_scenario(
     video = out / "video.mp4" if options.video else None
     session = recorder = token = supervisor = None
     interrupted, failure = False, None
-    wall0 = time.monotonic()
     # from the first child on, a stop signal (KeyboardInterrupt) must reach the finally that stops the team
     try:
         for spec in team_processes(scenario, source, options, endpoint, video):
@@ -351,8 +350,9 @@ def run_scenario(
             recorder.close()
         if session is not None:
             session.close()
+    stopped_early = RunInterrupted(f"the team was stopped before the run began; its logs: {out}/logs")
     if supervisor is None:  # stopped while the team was starting: nothing was recorded
-        raise RunInterrupted(f"the team was stopped before the run began; its logs: {out}/logs")
+        raise stopped_early
     if failure is not None:
         raise RunFailed(failure)
     why = agent_failures(team)
@@ -360,7 +360,7 @@ def run_scenario(
         report = write_report(out, scenario, time.monotonic() - wall0, options.plots, why, interrupted)
     except LogError:  # stopped before anything was recorded
         if interrupted:
-            raise RunInterrupted(f"the team was stopped before the run began; its logs: {out}/logs") from None
+            raise stopped_early from None
         raise
     supervisor.add_to_metrics(out / "metrics.json")
     if interrupted:
