@@ -13,29 +13,15 @@ from pathlib import Path
 
 import pytest
 
-from helpers.children import wait_for_text
+from helpers.children import process_table, reaped, wait_for_text
 from helpers.worlds import write_scenario
 
 pytestmark = pytest.mark.system
 
 
-def _process_table() -> dict[int, tuple[int, str, bytes]]:
-    """Every process: pid -> (parent pid, start time in ticks, command line)."""
-    table = {}
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            table[int(entry.name)] = (int(fields[1]), fields[19], (entry / "cmdline").read_bytes())
-        except (OSError, IndexError, ValueError):
-            continue  # it exited while we looked
-    return table
-
-
 def _descendants(root: int) -> dict[int, str]:
     """The processes below ``root`` now: pid -> start time (to tell a reused pid from the same process)."""
-    table = _process_table()
+    table = process_table()
     found, frontier = {}, [root]
     while frontier:
         parent = frontier.pop()
@@ -50,7 +36,7 @@ def _left_behind(seen: dict[int, str], marker: Path) -> list[bytes]:
     """The command lines of the ``seen`` processes still alive, and of any naming ``marker``."""
     deadline = time.monotonic() + 10.0
     while True:
-        table = _process_table()
+        table = process_table()
         alive = [table[pid][2] for pid, start in seen.items() if pid in table and table[pid][1] == start]
         alive += [cmd for cmd in (c for _, _, c in table.values()) if str(marker).encode() in cmd]
         if not alive or time.monotonic() > deadline:
@@ -63,16 +49,12 @@ def _interrupt(command: list[str], second_started: Path, marker: Path) -> tuple[
     it while the second runs. Its exit code, its stderr and what it left running."""
     proc = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)  # fmt: skip
-    try:
+    with reaped(proc):
         wait_for_text(second_started, "", timeout_s=300.0)
         time.sleep(2.0)  # the second run under way
         seen = _descendants(proc.pid)
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     return proc.returncode, stderr, _left_behind(seen, marker)
 
 

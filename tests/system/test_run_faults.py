@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers.children import child_pid, wait_for_text
+from helpers.children import child_pid, reaped, wait_for_text
 from helpers.detection import record_detection
 from helpers.worlds import write_scenario
 
@@ -30,16 +30,12 @@ def test_an_agent_killed_mid_run_is_reported_and_the_run_completes(tmp_path: Pat
     scenario = write_scenario(tmp_path / "wire.toml", duration=4.0, late_join_at=0.0)
     out = tmp_path / "out"
     run = _start_run(scenario, out)
-    try:
+    with reaped(run):
         victim = child_pid(run.pid, "--id=r2")
         wait_for_text(out / "logs" / "simulator.log", " started ")
         time.sleep(1.0)
         os.kill(victim, signal.SIGKILL)
         _, stderr = run.communicate(timeout=120)
-    finally:
-        if run.poll() is None:
-            run.kill()
-            run.wait()
     assert run.returncode == 0, stderr
     assert "agent-r2 exited with code -9; the run goes on without it" in stderr
     metrics = json.loads((out / "metrics.json").read_text())
@@ -58,7 +54,7 @@ def test_the_simulator_killed_fails_the_run_naming_it_and_leaves_no_process(tmp_
     out = tmp_path / "out"
     run = _start_run(scenario, out)
     children: list[int] = []
-    try:
+    with reaped(run):
         children = [child_pid(run.pid, arg) for arg in ("simulator", "coordinator", "--id=r1")]
         wait_for_text(out / "logs" / "simulator.log", " started ")
         os.kill(children[0], signal.SIGKILL)
@@ -67,10 +63,6 @@ def test_the_simulator_killed_fails_the_run_naming_it_and_leaves_no_process(tmp_
         record_detection(
             "quadteam run exited after the simulator's kill", time.monotonic() - killed_at, "s wall"
         )
-    finally:
-        if run.poll() is None:
-            run.kill()
-            run.wait()
     assert run.returncode != 0
     assert "simulator exited with code -9: the run cannot go on without it" in stderr, stderr
     assert all(not Path(f"/proc/{pid}").exists() or "Z" in _state(pid) for pid in children)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers.children import wait_for_text
+from helpers.children import reaped, wait_for_text
 from helpers.worlds import write_scenario
 
 pytestmark = pytest.mark.system
@@ -29,15 +29,11 @@ def test_a_background_run_stopped_by_sigint_reports_what_it_recorded_and_names_t
     # as `quadteam run ... &` in a script: the shell starts it with SIGINT ignored
     run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # fmt: skip
-    try:
+    with reaped(run):
         wait_for_text(out / "logs" / "simulator.log", " started ")
         time.sleep(1.0)  # some of the run recorded
         run.send_signal(signal.SIGINT)
         _, stderr = run.communicate(timeout=60)
-    finally:
-        if run.poll() is None:
-            run.kill()
-            run.wait()
     assert run.returncode == 130, stderr
     assert f"{out}/summary.md" in stderr and "interrupted at" in stderr
     summary = (out / "summary.md").read_text().splitlines()

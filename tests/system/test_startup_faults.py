@@ -17,7 +17,7 @@ from protocol.scenario import RobotSpec
 from quadteam.team.launcher import ProcessSpec
 from scenarios.box_world import box_world, write_world
 
-from helpers.children import child_pid, wait_for_text
+from helpers.children import child_pid, reaped, wait_for_text
 from helpers.driver import TeamRun
 
 pytestmark = pytest.mark.system
@@ -59,12 +59,8 @@ def _kill_agents_before_the_start(
 
 
 def _finish(run: subprocess.Popen[str], timeout_s: float) -> str:
-    try:
+    with reaped(run):
         _, stderr = run.communicate(timeout=timeout_s)
-    finally:
-        if run.poll() is None:
-            run.kill()
-            run.wait()
     return stderr
 
 
