@@ -16,7 +16,8 @@
 # publish, and only under the namespace: a client without the password cannot connect (README, "Security").
 #
 # The coordinator computes the team's push forces; the simulator waits for it and for the recorder.
-# Agents run `--id auto`: each replica drives the first robot of the scenario that no other agent holds.
+# Agents run `--id auto`: each replica drives the first robot of the scenario that no other agent holds; one
+# that finds every robot held (scaled up beyond the scenario, or after the start) joins as an extra robot.
 
 x-quadteam: &quadteam
   image: localhost/quadteam:latest   # built once, by the router service
@@ -85,5 +86,5 @@ services:
     volumes:
       - "${SCENARIOS:-./scenarios}:/scenarios:ro"
       - "${ZENOH_SECRETS:-./deploy/secrets}/team.password:/run/quadteam/team.password:ro"
-    # a replica that finds no free robot exits 1: give up after a few tries
+    # a replica that finds no simulator to join exits 1: give up after a few tries
     restart: on-failure:3

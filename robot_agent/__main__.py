@@ -1,8 +1,9 @@
 """``quadteam agent --id r1``: one robot's agent; it spawns its robot and controls it.
 
 With ``--scenario``, the robot's face, offset, start and join and leave times come from that scenario's robot
-of the same id. ``--id auto --scenario S`` drives the first robot of S that no other agent holds
-(``robot_agent/claim.py``): replicas of one container need no hand-written ids.
+of the same id. ``--id auto --scenario S`` drives the first robot of S that no other agent holds, or, with
+every one held, joins as an extra robot that the coordinator places (``robot_agent/claim.py``): replicas of
+one container need no hand-written ids.
 """
 
 from __future__ import annotations
@@ -11,18 +12,24 @@ import argparse
 import logging
 import sys
 import threading
+import time
 
 from protocol.errors import FieldError
+from protocol.messages import WorldInfo
 from protocol.process import Parser, add_logging_args, number, number_list, on_stop_signal, setup_logging
-from protocol.scenario import RobotSpec, Roster, load_roster
+from protocol.scenario import RobotSpec, Roster, load_roster, load_task
 from protocol.schema import UNPLACED
 from protocol.session import SessionOptions, add_session_args, options_from_args
 from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
-from robot_agent.claim import AUTO_ID, first_free, ids_in_use
+from protocol.trajectory import Trajectory
+from robot_agent.claim import AUTO_ID, extra_id, first_free, ids_in_use, standby_pose
 from robot_agent.kinds import KIND_NAMES
 from robot_agent.node import AgentConfig, AgentExit, AgentNode, SpawnRefused
 from robot_agent.safety import SafetyConfig
 from scenarios import resolve
+
+WORLD_PROBE_PERIOD_S = 0.5
+"""between looks for a simulator, s, while an extra robot waits for one to place it"""
 
 # where the robot is and when it joins: from these flags, or from the scenario with --scenario
 PLACEMENT = {"face": "-x", "offset": 0.0, "start": (0.0, 0.0, 0.0), "join_at": 0.0, "leave_at": None}
@@ -127,28 +134,56 @@ def _drive(config: AgentConfig, options: SessionOptions, stopped: threading.Even
         node.close()
 
 
+def _extra_config(
+    args: argparse.Namespace, scenario: Roster, taken: set[str], world: WorldInfo
+) -> AgentConfig:
+    """An extra robot beside ``scenario``'s (``robot_agent.claim``): a new id, no face, at a stand-by pose."""
+    robot_id = extra_id(scenario, taken)
+    index = len(taken - {r.id for r in scenario.robots})
+    trajectory = Trajectory.from_spec(load_task(resolve(args.scenario)).trajectory)
+    t_s = world.step * world.control_period_s
+    start = standby_pose(trajectory, t_s, world.footprint_about_p, index)
+    placement = {"face": UNPLACED, "offset": 0.0, "start": start, "join_at": 0.0, "leave_at": None}
+    return _config(argparse.Namespace(**{**vars(args), **placement, "id": robot_id}), None)
+
+
 def _drive_first_free(scenario: Roster, args: argparse.Namespace, options: SessionOptions) -> None:
-    """Claim the first free robot of ``scenario`` and drive it; on losing a race for it, take the next."""
+    """Claim the first free robot of ``scenario`` and drive it; with none free, an extra robot; on losing a
+    race for an id, take the next."""
     log = logging.getLogger("robot_agent")
     lost: set[str] = set()
     stopped = threading.Event()
+    deadline = time.monotonic() + args.wait_timeout
     while not stopped.is_set():
-        held, in_world = ids_in_use(options)
-        robot = first_free(scenario, held | in_world | lost)
-        if robot is None:
+        seen = ids_in_use(options)
+        taken = seen.taken | lost
+        robot = first_free(scenario, taken)
+        if robot is not None:
+            config = _config(args, robot)
+            log.info("--id auto: driving robot %s of scenario %s", robot.id, scenario.name)
+        elif seen.world is not None:
+            config = _extra_config(args, scenario, taken, seen.world)
+            log.info("--id auto: every robot of scenario %s has an agent; joining as %s at %s",
+                     scenario.name, config.robot_id, [round(v, 3) for v in config.start])  # fmt: skip
+        elif time.monotonic() < deadline:  # an extra is placed in the world: wait for a simulator to answer
+            stopped.wait(WORLD_PROBE_PERIOD_S)
+            continue
+        else:
             ids = ", ".join(r.id for r in scenario.robots)
-            raise AgentExit(f"every robot of scenario {scenario.name!r} ({ids}) already has an agent")
-        log.info("--id auto: driving robot %s of scenario %s", robot.id, scenario.name)
+            raise AgentExit(
+                f"every robot of scenario {scenario.name!r} ({ids}) already has an agent, and no simulator "
+                f"answered in {args.wait_timeout:g} s to place an extra one"
+            )
         try:
-            _drive(_config(args, robot), options, stopped)
+            _drive(config, options, stopped)
             return
         except AgentExit as exc:
             # the refusal says so; a probe of a session just opened may not see the world yet (via a router)
-            taken = isinstance(exc, SpawnRefused) and exc.taken
-            if stopped.is_set() or not (taken or robot.id in ids_in_use(options)[1]):
+            taken_first = isinstance(exc, SpawnRefused) and exc.taken
+            if stopped.is_set() or not (taken_first or config.robot_id in ids_in_use(options).in_world):
                 raise
-            log.info("another agent spawned robot %s first; looking for the next free robot", robot.id)
-            lost.add(robot.id)
+            log.info("another agent spawned robot %s first; looking for the next free robot", config.robot_id)
+            lost.add(config.robot_id)
 
 
 def main(argv: list[str] | None = None) -> int:

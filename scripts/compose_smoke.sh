@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Run compose.yaml for real with podman: build the image, run a short two-robot scenario with
-# `docker-compose up --scale agent=2`, and check the report the recorder writes to the mounted results folder.
+# `docker-compose up --scale agent=2`, add a third replica once the run has begun (`--scale agent=3`: it joins
+# as an extra robot, r3), and check the report the recorder writes to the mounted results folder.
 #
 # Usage: scripts/compose_smoke.sh [WORKDIR]   (default: a new temporary folder; it keeps the results and logs)
 # Needs root, podman, runc, debootstrap and docker-compose (Debian: apt-get install podman runc debootstrap
@@ -50,7 +51,7 @@ trap cleanup EXIT
 
 for _ in $(seq 50); do [ -S "$work/podman.sock" ] && break; sleep 0.1; done
 
-# two robots, 2 s of simulated time: r1 pushes from -x, r2 from -y (built by scenarios/box_world.py, with the
+# two robots, 10 s of simulated time (the third replica takes a few seconds to come up): r1 pushes from -x, r2 from -y (built by scenarios/box_world.py, with the
 # Python that has the packages: $PYTHON, or python3 with the repository on its path)
 PYTHONPATH="$repo${PYTHONPATH:+:$PYTHONPATH}" "${PYTHON:-python3}" - "$work/scenarios/smoke.toml" <<'PY'
 import sys
@@ -61,7 +62,7 @@ from scenarios.box_world import box_world, write_world
 
 robots = [RobotSpec(id="r1", face="-x", offset_m=0.0, start=(-1.3, 0.0, 0.0), join_at_s=0.0),
           RobotSpec(id="r2", face="-y", offset_m=0.0, start=(0.0, -1.3, 1.5708), join_at_s=0.0)]
-write_world(box_world("compose_smoke", 2.0, robots, path_x_m=0.5), Path(sys.argv[1]))
+write_world(box_world("compose_smoke", 10.0, robots, path_x_m=0.8), Path(sys.argv[1]))
 PY
 
 t0=$(seconds)
@@ -71,6 +72,10 @@ echo "image build: $(elapsed "$t0") s"
 t0=$(seconds)
 compose up --detach --scale agent=2
 recorder=$(compose ps -q recorder)
+# a replica added while the team pushes
+for _ in $(seq 1200); do compose logs --no-color simulator 2>/dev/null | grep -q ' started ' && break; sleep 0.1; done
+sleep 1
+compose up --detach --no-recreate --scale agent=3 agent
 code=$(podman wait "$recorder")
 echo "run: $(elapsed "$t0") s (recorder exit code $code)"
 simulator_code=$(podman inspect --format '{{.State.ExitCode}}' "$(compose ps -q simulator)")
@@ -89,14 +94,19 @@ if not metrics_path.is_file():
     sys.exit(f"compose smoke: FAILED: no {metrics_path} ({'; '.join(problems)})")
 metrics = json.loads(metrics_path.read_text())
 robots = sorted((r["id"], r["joined_at"]) for r in metrics["robots"])
-if robots != [("r1", 0.0), ("r2", 0.0)]:
-    problems.append(f"robots: expected r1 and r2 joined at 0, got {robots}")
-if abs(metrics["sim_time_s"] - 2.0) > 0.003:
-    problems.append(f"sim_time_s: expected 2.0, got {metrics['sim_time_s']}")
+if [r for r, _ in robots] != ["r1", "r2", "r3"] or robots[0][1] != 0.0 or robots[1][1] != 0.0:
+    problems.append(f"robots: expected r1 and r2 joined at 0 and r3 later, got {robots}")
+elif not 0.0 < robots[2][1] < 9.0:
+    problems.append(f"r3: expected to join while the run went on, joined at {robots[2][1]} s")
+if metrics["missed_deadlines"] or metrics["late_commands"]:
+    problems.append(f"missed deadlines {metrics['missed_deadlines']}, late commands {metrics['late_commands']}")
+if abs(metrics["sim_time_s"] - 10.0) > 0.003:
+    problems.append(f"sim_time_s: expected 10.0, got {metrics['sim_time_s']}")
 if (results / "run.mcap").stat().st_size < 10_000:
     problems.append("run.mcap: smaller than 10 kB")
 if problems:
     sys.exit("compose smoke: FAILED: " + "; ".join(problems))
-print(f"compose smoke: OK: robots {[r for r, _ in robots]}, {metrics['sim_time_s']} s simulated, "
+print(f"compose smoke: OK: robots {[r for r, _ in robots]} (r3 joined at {robots[2][1]} s), "
+      f"{metrics['sim_time_s']} s simulated, "
       f"real-time factor {metrics['real_time_factor']:.2f}, report in {results}")
 PY

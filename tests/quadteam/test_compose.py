@@ -38,4 +38,4 @@ def test_compose_runs_a_two_robot_scenario_with_podman(tmp_path: Path) -> None:
     )  # fmt: skip
     logs = (tmp_path / "compose.log").read_text() if (tmp_path / "compose.log").exists() else ""
     assert result.returncode == 0, f"{result.stdout[-3000:]}\n{result.stderr[-3000:]}\n{logs[-3000:]}"
-    assert "compose smoke: OK: robots ['r1', 'r2']" in result.stdout
+    assert "compose smoke: OK: robots ['r1', 'r2', 'r3']" in result.stdout

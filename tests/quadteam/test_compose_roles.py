@@ -31,7 +31,8 @@ def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     recorder = team.start(
         ProcessSpec("record", "quadteam.recording.record", (str(scenario), "--out", str(out), *zenoh_flags))
     )
-    # three identical replicas for two robots, started together so that they race for the same ids
+    # three identical replicas for two robots, started together so that they race for the same ids: the one
+    # that finds both held joins as an extra robot, r3
     agents = [
         team.start(
             ProcessSpec(
@@ -47,12 +48,11 @@ def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     assert team.wait(recorder, 15.0) == 0, logs()
     codes = [team.wait(a, 15.0) for a in agents]
     assert None not in codes, logs()  # every replica exits once the run is over
-    assert sorted(codes) == [0, 0, 1], logs()
-    extra = next(a for a in agents if a.popen.returncode == 1)
-    assert "every robot of scenario 'wire' (r1, r2) already has an agent" in extra.tail(), logs()
+    assert codes == [0, 0, 0], logs()
+    assert sum("joining as r3" in a.tail(40) for a in agents) == 1, logs()
     metrics = json.loads((out / "metrics.json").read_text())
-    assert sorted(r["id"] for r in metrics["robots"]) == ["r1", "r2"]
-    assert all(r["joined_at"] == 0.0 for r in metrics["robots"])
+    assert sorted(r["id"] for r in metrics["robots"]) == ["r1", "r2", "r3"]
+    assert all(r["joined_at"] < 1.0 for r in metrics["robots"])
     assert metrics["sim_time_s"] == pytest.approx(8.0, abs=0.003)
     assert (out / "run.mcap").stat().st_size > 10_000
     assert load_scenario(out / "scenario.toml") == load_scenario(scenario)
