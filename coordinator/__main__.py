@@ -10,6 +10,7 @@ import logging
 import sys
 
 from coordinator.adaptive import AdaptiveGains
+from coordinator.faces import FaceRules
 from coordinator.node import CoordinatorConfig, CoordinatorExit, CoordinatorNode
 from coordinator.planner import ALLOCATORS, CONTROLLERS, PlannerConfig
 from protocol.errors import FieldError
@@ -33,6 +34,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=ALLOCATORS,
         default="qp",
         help="level 2: qp (eq. 20) or heuristic (contact offsets from the yaw error, eq. 28)",
+    )
+    parser.add_argument(
+        "--face-changes",
+        choices=("on", "off"),
+        default="on",
+        help="whether robots may be sent to another face when theirs cannot give the push "
+        "(coordinator/faces.py; default: on)",
     )
     parser.add_argument(
         "--heuristic-gain",
@@ -87,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
             force_limit_n=args.force_limit,
             heuristic_gain_m_per_rad=args.heuristic_gain,
             gains=AdaptiveGains(lambda_per_s=args.lambda_per_s),
+            face_rules=FaceRules() if args.face_changes == "on" else None,
         )
         config = CoordinatorConfig(
             rate_hz=args.rate, wait_timeout_s=args.wait_timeout, report_timeout_s=args.report_timeout

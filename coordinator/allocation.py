@@ -23,8 +23,10 @@ jump (``0 <= F_lo``). The tolerances are ones the problem can meet: the slack's 
 above the force weights, enough for a wrench error well under a millinewton (at 1e7 the QP is conditioned so
 badly that solves end at the iteration limit); the objective is scaled by the asked wrench's size, so a wrench
 far out of reach converges as fast as a small one. A solve that does not converge is tried once more from a
-cold start, then reported and its last answer held. The heuristic baseline (eq. 28) uses the same QP with d
-fixed: substituting w = d F leaves a QP in x = [F (n), sigma (3)] with moment arms ``r_i0 x n_i - d_i``
+cold start, then once more with the objective scaled from ``RETRY_SCALE_N`` up (a wrench of tens of newtons
+that no robot can give, while the robots' offset windows are millimetres wide, also ends at the iteration
+limit unscaled), then reported and its last answer held. The heuristic baseline (eq. 28) uses the same QP
+with d fixed: substituting w = d F leaves a QP in x = [F (n), sigma (3)] with moment arms ``r_i0 x n_i - d_i``
 (pinning w between equal bounds instead makes the solver crawl: tens of thousands of iterations).
 """
 
@@ -43,6 +45,8 @@ MIN_FORCE_FOR_OFFSET_N = 1e-3
 SOLVED = "PROXQP_SOLVED"
 OBJECTIVE_SCALE_N = 100.0
 """above this wrench (its largest entry, N or N m) the QP's objective is scaled down by its square"""
+RETRY_SCALE_N = 1.0
+"""the scale of the last try of a solve that did not converge"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -256,6 +260,10 @@ class Allocator:
                 # always-feasible problem (a contact window a few millimetres wide); a cold start solves it
                 self._qp = None
                 f_a, d_a, status = self._solve(a_sites, wrench_body, f_prev, d_prev, d_fixed)
+            if status != SOLVED:
+                self._qp = None
+                f_a, d_a, status = self._solve(a_sites, wrench_body, f_prev, d_prev, d_fixed, RETRY_SCALE_N)
+                self._qp = None  # the next tick starts again at the usual scale
             solved = status == SOLVED
             if not solved:  # hold the last answer, within this tick's bounds
                 f_a = np.clip(f_prev, [s.force_min_n for s in a_sites], [s.force_limit_n for s in a_sites])
@@ -275,6 +283,7 @@ class Allocator:
         f_prev: np.ndarray,
         d_prev: np.ndarray,
         d_fixed: np.ndarray | None,
+        scale_n: float = OBJECTIVE_SCALE_N,
     ) -> tuple[np.ndarray, np.ndarray, str]:
         n, w8 = len(sites), self.weights
         lifted = d_fixed is None
@@ -303,7 +312,7 @@ class Allocator:
             l_in, u_in = minima, limits
         # the same minimizer at any scale of the wrench, but multipliers the tolerance can meet: unscaled,
         # a wrench hundreds of newtons out of reach (slack weight x residual ~ 1e8) ended solves at max_iter
-        scale = 1.0 / max(1.0, max(map(abs, wrench.tolist())) / OBJECTIVE_SCALE_N) ** 2
+        scale = 1.0 / max(1.0, max(map(abs, wrench.tolist())) / scale_n) ** 2
         hess, grad = scale * hess, scale * grad
         shape = (nx, len(ineq))
         if self._qp is None or self._shape != shape:

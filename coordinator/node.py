@@ -178,6 +178,11 @@ class CoordinatorNode:
             log.info("step %d: %s names no face: placed on %s at %+.2f m", tick.step, robot_id, place.face,
                      place.offset_m)  # fmt: skip
         planner.placed.clear()
+        for change in planner.face_changes:
+            self.counters["face_changes"] += 1
+            log.info("step %d: %s sent from %s to %s at %+.2f m", tick.step, change.robot_id,
+                     change.from_face, change.place.face, change.place.offset_m)  # fmt: skip
+        planner.face_changes.clear()
         mark(Phase.PLANNED, tick.step)
         self._pub_allocation.put(encode(plan.allocation))
         return plan
@@ -188,7 +193,10 @@ class CoordinatorNode:
         self._book.max_age_steps = round(REPORT_MAX_AGE_S / info.control_period_s)
         dt_s = decimation * info.control_period_s
         planner = Planner(
-            self.planner_config, info.footprint_about_p, Trajectory.from_spec(self.task.trajectory)
+            self.planner_config,
+            info.footprint_about_p,
+            Trajectory.from_spec(self.task.trajectory),
+            self.task.duration_s,
         )
         log.info(
             "planning every %d ticks (%.0f Hz, %s): controller %s, allocator %s",

@@ -12,6 +12,7 @@ there, at least a gap (``Planner._slots``' spacing) from each, and, for a face n
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -32,6 +33,31 @@ class Place:
     offset_m: float
 
 
+def offset_on_face(
+    footprint: tuple[float, ...],
+    name: str,
+    taken: Sequence[tuple[Place, float]],
+    width_m: float,
+    spacing_m: float,
+    clearance_m: float,
+    edge_margin_m: float,
+) -> tuple[float, float]:
+    """(margin m, offset m) of the best spot for a robot ``width_m`` wide on face ``name``, beside ``taken``
+    ((place, width m) of the robots already placed, on any face): the point farthest from the robots on that
+    face beyond the gap each needs (its margin; >= 0: it fits), the centre winning ties; a free face's
+    centre, with an infinite margin."""
+    room = max(0.0, face(footprint, name).half_length_m - edge_margin_m)
+    others = [(p.offset_m, w) for p, w in taken if p.face == name]
+    if not others:
+        return math.inf, 0.0
+    candidates = np.arange(-room, room + 1e-9, GRID_M) if room > 0 else np.zeros(1)
+    # the margin to the nearest neighbour beyond the gap it needs; the centre wins ties
+    margins = np.min([np.abs(candidates - d) - max(spacing_m, 0.5 * (width_m + w) + clearance_m)
+                      for d, w in others], axis=0)  # fmt: skip
+    i = int(np.lexsort((np.abs(candidates), -np.round(margins, 9)))[0])
+    return float(margins[i]), float(np.round(candidates[i], 6))
+
+
 def place_robot(
     footprint: tuple[float, ...],
     heading_body: np.ndarray,
@@ -49,18 +75,11 @@ def place_robot(
     ranked = sorted(FACES, key=lambda name: -float(face(footprint, name).normal @ heading))
     best: tuple[float, Place] | None = None
     for name in ranked:
-        room = max(0.0, face(footprint, name).half_length_m - edge_margin_m)
-        others = [(p.offset_m, w) for p, w in taken if p.face == name]
-        if not others:
-            return Place(name, 0.0)
-        candidates = np.arange(-room, room + 1e-9, GRID_M) if room > 0 else np.zeros(1)
-        # the margin to the nearest neighbour beyond the gap it needs; the centre wins ties
-        margins = np.min([np.abs(candidates - d) - max(spacing_m, 0.5 * (width_m + w) + clearance_m)
-                          for d, w in others], axis=0)  # fmt: skip
-        i = int(np.lexsort((np.abs(candidates), -np.round(margins, 9)))[0])
-        if margins[i] >= -1e-9:
-            return Place(name, float(np.round(candidates[i], 6)))
+        spot = offset_on_face(footprint, name, taken, width_m, spacing_m, clearance_m, edge_margin_m)
+        margin, offset = spot
+        if margin >= -1e-9:
+            return Place(name, offset)
         if best is None:
-            best = (float(margins[i]), Place(name, float(np.round(candidates[i], 6))))
+            best = (margin, Place(name, offset))
     assert best is not None  # FACES is not empty
     return best[1]

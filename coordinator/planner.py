@@ -31,6 +31,7 @@ from coordinator.allocation import (
     ContactSite,
     achieved_wrench,
 )
+from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member, Spacing
 from coordinator.object_model import N_PSI, N_THETA
 from coordinator.placement import Place, place_robot
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
@@ -49,6 +50,10 @@ from protocol.schema import UNPLACED, Choice
 from protocol.trajectory import Trajectory, TrajectorySample
 
 CONTROLLERS = tuple(k.value for k in ControllerKind)
+PATH_AHEAD_STEP_S = 0.25
+"""the rest of the path is looked at this often, s (``coordinator.faces``)"""
+PATH_MOVING_MPS = 0.005
+"""the path moves the object where its desired speed exceeds this, m/s"""
 ALLOCATORS = tuple(k.value for k in AllocatorKind)
 
 
@@ -112,6 +117,8 @@ class PlannerConfig:
     """how fast any robot's allocated force may rise or fall (4 N per tick at 100 Hz): no jumps"""
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
     weights: AllocationWeights = field(default_factory=AllocationWeights)
+    face_rules: FaceRules | None = field(default_factory=FaceRules)
+    """when a robot is moved to another face (``coordinator.faces``); None: every robot keeps its face"""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller", Choice(ControllerKind).check(self.controller, "controller"))
@@ -189,8 +196,14 @@ class Plan:
 
 class Planner:
     def __init__(
-        self, config: PlannerConfig, footprint_about_p: tuple[float, ...], trajectory: Trajectory
+        self,
+        config: PlannerConfig,
+        footprint_about_p: tuple[float, ...],
+        trajectory: Trajectory,
+        run_end_s: float = math.inf,
     ) -> None:
+        """``run_end_s``: when the run ends (the scenario's duration), s: no face change starts too late to
+        end before it."""
         self.config = config
         self.footprint = footprint_about_p
         self.trajectory = trajectory
@@ -209,16 +222,22 @@ class Planner:
         """robots first reported once the team was pushing, that have not pushed yet (``_slots``)"""
         self._team_pushed = False
         self._places: dict[str, Place] = {}
-        """where the coordinator placed each robot that names no face"""
+        """where the coordinator placed each robot that names no face, or moved one to another face"""
         self.placed: list[tuple[str, Place]] = []
         """the placements made, in order, for the node to log"""
+        spacing = Spacing(config.robot_spacing_m, config.side_clearance_m, config.edge_margin_m)
+        rules = config.face_rules
+        self.faces = FaceChanger(rules, footprint_about_p, spacing, run_end_s) if rules is not None else None
+        self._transit: dict[str, bool] = {}
+        """robots moved to another face and not pushing there yet: whether each has let go of the old one"""
+        self.face_changes: list[FaceChange] = []
+        """the face changes made, in order, for the node to log"""
 
     def _placed(self, reports: list[RobotReport], step_heading: np.ndarray) -> list[RobotReport]:
-        """``reports`` with the robots that name no face (``UNPLACED``) at the place the coordinator gave
-        them, placing the new ones (``coordinator.placement``) beside every other robot."""
+        """``reports`` with the robots that name no face (``UNPLACED``), or that were moved to another face,
+        at the place the coordinator gave them, placing the new ones (``coordinator.placement``) beside every
+        other robot."""
         unplaced = [r for r in reports if r.face == UNPLACED]
-        if not unplaced:
-            return reports
         for r in unplaced:
             if r.robot_id in self._places:
                 continue
@@ -231,7 +250,7 @@ class Planner:
             self.placed.append((r.robot_id, place))
         return [
             replace(r, face=self._places[r.robot_id].face, nominal_offset_m=self._places[r.robot_id].offset_m)
-            if r.face == UNPLACED
+            if r.robot_id in self._places
             else r
             for r in reports
         ]
@@ -320,8 +339,10 @@ class Planner:
         warnings: list[str] = []
         desired = self.trajectory.sample(sim_time_s)
         reports = sorted(reports, key=lambda r: r.robot_id)
-        if any(r.face == UNPLACED for r in reports):
+        if self._places or any(r.face == UNPLACED for r in reports):
             reports = self._placed(reports, self._heading(desired, q))
+        if self._transit:
+            reports = self._in_transit(reports, sim_time_s)
         self._note_newcomers(reports)
         slots = self._slots(reports)
         judged = [self._site(r, slots[r.robot_id], q, dt_s, warnings) for r in reports]
@@ -359,12 +380,74 @@ class Planner:
         self._offset = {rid: float(d) for rid, d in zip(ids, result.offset_m, strict=True)}
         # robots being ramped out are not taken to give their allocation unless their plates say so
         self._last = _Asked(wrench_body, rot, sites, np.where(pushing, result.force_n, 0.0), result.offset_m)
+        if self.faces is not None and np.all(np.isfinite(q)):
+            error_body = rot.T @ (q[:2] - desired.q[:2])
+            self._change_faces(sim_time_s, wrench_body, reports, pushing, result, limits, error_body)
         return Plan(
             self._allocation(step, sim_time_s, sites, result),
             self._log(step, sim_time_s, desired.q, q, control, rot, sites, pushing, limits, result),
             tuple(warnings),
             held=not result.solved,
         )
+
+    def _in_transit(self, reports: list[RobotReport], sim_time_s: float) -> list[RobotReport]:
+        """``reports`` with the robots changing face not pushing: a robot still against its old face has not
+        let go of it; one that has, pushes again once its agent says so, on the new face."""
+        assert self.faces is not None
+        out = []
+        for r in reports:
+            if r.robot_id in self._transit:
+                if not r.pushing:
+                    self._transit[r.robot_id] = True
+                elif self._transit[r.robot_id]:
+                    del self._transit[r.robot_id]
+                    self.faces.arrived(r.robot_id, sim_time_s)
+                    out.append(r)
+                    continue
+                r = replace(r, pushing=False)
+            out.append(r)
+        present = {r.robot_id for r in reports}
+        for robot_id in [rid for rid in self._transit if rid not in present]:
+            del self._transit[robot_id]
+            self.faces.arrived(robot_id, sim_time_s)
+        return out
+
+    def _change_faces(
+        self,
+        sim_time_s: float,
+        asked_body: np.ndarray,
+        reports: list[RobotReport],
+        pushing: np.ndarray,
+        result: AllocationResult,
+        limits: tuple[float, ...],
+        error_body: np.ndarray,
+    ) -> None:
+        """Ask the face rule (``coordinator.faces``) whether a robot should move, after this tick's
+        allocation; a robot moved is placed on its new face and in transit until it pushes there."""
+        assert self.faces is not None
+        seats = [
+            Member(r.robot_id, r.face, r.nominal_offset_m, bool(p), float(f), limit, r.width_m)
+            for r, p, f, limit in zip(reports, pushing, result.force_n, limits, strict=True)
+        ]
+        changes = self.faces.update(
+            sim_time_s, asked_body, result.residual, error_body, seats, self._path_ahead
+        )
+        for change in changes:
+            self._places[change.robot_id] = change.place
+            self._transit[change.robot_id] = False
+            self._newcomers.add(change.robot_id)
+            self.face_changes.append(change)
+
+    def _path_ahead(self, t0_s: float, t1_s: float) -> np.ndarray:
+        """The unit directions the path moves the object in over [t0_s, t1_s], each in the object's desired
+        frame then, every ``PATH_AHEAD_STEP_S``; (0, 2) where it holds still. (k, 2)"""
+        directions = []
+        for t in np.arange(t0_s, t1_s + 1e-9, PATH_AHEAD_STEP_S):
+            d = self.trajectory.sample(float(t))
+            speed = float(np.hypot(d.qd[0], d.qd[1]))
+            if speed > PATH_MOVING_MPS:
+                directions.append(rotation(float(d.q[2])).T @ (d.qd[:2] / speed))
+        return np.array(directions).reshape(-1, 2)
 
     @staticmethod
     def _heading(desired: TrajectorySample, q: np.ndarray) -> np.ndarray:
@@ -420,6 +503,7 @@ class Planner:
             theta_hat=control.theta_hat,
             psi_hat=control.psi_hat,
             robots=tuple(s.robot_id for s in sites),
+            faces=tuple(s.face for s in sites),
             in_contact=tuple(float(p) for p in pushing),
             force_n=result.force_n,
             force_limit_n=limits,

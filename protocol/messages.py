@@ -30,7 +30,7 @@ from protocol.schema import (
     Strs,
 )
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 """4: each robot answers at its own control rate (``RobotCommand.next_step``)"""
 
 Step = Annotated[int, Int(0)]
@@ -450,6 +450,8 @@ class CoordinatorLog(Message):
     psi_hat: Annotated[tuple[float, ...], Floats(6)]
     """[mu m g, b_v, tau_c, b_w, mu g m r_x, mu g m r_y]"""
     robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
+    faces: Annotated[tuple[str, ...], Strs(Str(max_len=2, choices=FACES), max_n=64)]
+    """the face each robot is assigned this tick, by its agent or the coordinator (same order as robots)"""
     in_contact: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
     """1.0 for robots in contact, 0.0 otherwise (same order as robots)"""
     force_n: Annotated[tuple[float, ...], Floats(min_n=0, max_n=64)]
@@ -460,7 +462,7 @@ class CoordinatorLog(Message):
     status: Annotated[str, Str(max_len=64)]
 
     def _check(self, path: str) -> None:
-        for name in ("in_contact", "force_n", "force_limit_n", "offset_m"):
+        for name in ("faces", "in_contact", "force_n", "force_limit_n", "offset_m"):
             if len(getattr(self, name)) != len(self.robots):
                 raise FieldError(f"{path}.{name}", f"expected {len(self.robots)} numbers like robots")
 

@@ -193,6 +193,13 @@ def _add_law_args(parser: argparse.ArgumentParser) -> None:
         "--controller", choices=CONTROLLERS, default="adaptive", help="level 1: the object's wrench"
     )
     parser.add_argument("--allocator", choices=ALLOCATORS, default="qp", help="level 2: its share per robot")
+    parser.add_argument(
+        "--face-changes",
+        choices=("on", "off"),
+        default="on",
+        help="whether the coordinator may send robots to another face when theirs cannot give the push "
+        "(default: on)",
+    )
 
 
 def _add_robot_arg(parser: argparse.ArgumentParser, default: str | None, what: str) -> None:
@@ -244,6 +251,7 @@ def _sweep(args: argparse.Namespace) -> int:
             robots=args.robots,
             controller=args.controller,
             allocator=args.allocator,
+            face_changes=args.face_changes == "on",
             lockstep=args.lockstep,
             log_level=args.log_level,
             progress=not args.no_progress,
@@ -282,6 +290,7 @@ def _run(args: argparse.Namespace) -> int:
             deadline_s=args.deadline,
             controller=args.controller,
             allocator=args.allocator,
+            face_changes=args.face_changes == "on",
             progress=not args.no_progress,
             video=args.video,
             view_port=args.view,

@@ -8,7 +8,13 @@ contact point) and first at ``pre``, ``standoff_m`` out from it along the face n
 - ``engage`` -> ``push`` when the (debounced) contact is on;
 - ``push`` -> ``engage`` when contact has been off for longer than ``lost_after_s``;
 - ``engage`` -> ``approach`` when it is astray: more than ``reapproach_dist_m`` to the side of its contact
-  point, more than two standoffs behind it, or turned more than ``REENGAGE_YAW_RAD`` from the normal.
+  point, more than two standoffs behind it, or turned more than ``REENGAGE_YAW_RAD`` from the normal;
+- any mode -> ``approach`` when the allocation names another face (the coordinator moved the robot): the
+  contact it still feels is the old face's, so it is not believed until it has been lost once
+  (:class:`FaceFollower`).
+
+A base that cannot reach its lane in a straight line (it is beside or beyond the object) walks around it
+(:func:`detour_aim`, ``robot_agent.route``), clear of the object and of the robots at its faces.
 
 A kind's own controller decides ``idle`` (no allocation, settling) and ``fallen``, and what each mode
 commands.
@@ -25,6 +31,7 @@ import numpy as np
 
 from protocol.geometry import face
 from protocol.messages import AgentMode, RobotAllocation
+from robot_agent.route import crosses, inflate, inside, route
 
 REENGAGE_YAW_RAD = 0.5
 """engage gives up and approaches again when turned this far from the push direction, rad"""
@@ -156,6 +163,78 @@ def approach_aim(target: ContactTarget, offsets: Offsets, lining_up: bool) -> tu
     if (lining_up or side_m > FROM_THE_SIDE_M) and side_m > LINED_UP_M:
         return target.pre - APPROACH_LANE_M * target.normal, True
     return target.pre, False
+
+
+AIM_AHEAD_M = 0.05
+"""a walker heads for the first point of its route farther than this: the corner it has reached is passed"""
+
+
+@dataclass(frozen=True, slots=True)
+class Detour:
+    """Where a base walking around the object heads now."""
+
+    aim: np.ndarray
+    """(2,) world frame, m"""
+    near: bool
+    """it is still within the ring, next to the object and the robots at it: it keeps its heading (a turn
+    would sweep its plate across them) and only steps out"""
+
+
+def detour_aim(
+    target: ContactTarget,
+    offsets: Offsets,
+    footprint: tuple[float, ...],
+    object_pose: np.ndarray,
+    position: np.ndarray,
+    margin_m: float,
+) -> Detour | None:
+    """Where a base that cannot go straight to its lane heads instead; None when it can.
+
+    A base in its lane (at most ``FROM_THE_SIDE_M`` to the side of its contact point, and short of the face)
+    goes straight. Any other goes to where its lane meets the ring, the footprint inflated by ``margin_m``
+    (``robot_agent.route.ring_margin_m``); if the straight way there enters the ring, it heads for the next
+    point of the shortest route around it. From the ring it goes in along its lane: the ring is clear of the
+    robots at the faces, and a lane's entry farther out would stand in the way of the robots walking round.
+    """
+    if abs(offsets.lateral_m) <= FROM_THE_SIDE_M and offsets.along_m <= 0.0:
+        return None
+    x, y, yaw = (float(v) for v in object_pose[:3])
+    c, s = math.cos(yaw), math.sin(yaw)
+
+    def to_body(point: np.ndarray) -> tuple[float, float]:
+        dx, dy = float(point[0]) - x, float(point[1]) - y
+        return (c * dx + s * dy, -s * dx + c * dy)
+
+    here = to_body(position)
+    entry = to_body(target.contact_point - margin_m * target.normal)
+    rect = inflate(footprint, margin_m)
+    if not crosses(here, entry, rect):
+        return None
+    path = route(here, entry, rect)
+    aim = next((p for p in path if math.dist(p, here) > AIM_AHEAD_M), path[-1])
+    return Detour(np.array((x + c * aim[0] - s * aim[1], y + s * aim[0] + c * aim[1])), inside(here, rect))
+
+
+@dataclass(slots=True)
+class FaceFollower:
+    """Which face the robot's allocations name, and whether the contact it feels is on it.
+
+    When the face changes, the robot is still against the old one: its contact is not believed until it has
+    been lost once, so that the machine does not go on pushing where the coordinator no longer wants it.
+    """
+
+    face: str | None = None
+    leaving: bool = False
+
+    def update(self, allocated_face: str, in_contact: bool) -> tuple[bool, bool]:
+        """(whether the face changed at this tick, the contact to believe)."""
+        changed = self.face is not None and allocated_face != self.face
+        self.face = allocated_face
+        if changed:
+            self.leaving = True
+        if self.leaving and not in_contact:
+            self.leaving = False
+        return changed, in_contact and not self.leaving
 
 
 def next_mode(

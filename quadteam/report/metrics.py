@@ -1,6 +1,10 @@
 """The figures of merit of a run, computed from its recorded log and its scenario.
 
 Tracking errors compare the measured pose of p with the desired trajectory at the same simulated time.
+Arrival: how long after the path ends the object is within ``SETTLED_M`` and ``SETTLED_RAD`` of its final
+pose for good, and how fast it still moves at the end. Face changes come from the coordinator's log (the face
+it assigns each robot); a robot's push ending because it was sent to another face is a change, not a contact
+loss, and its transit lasts until it pushes again.
 """
 
 from __future__ import annotations
@@ -8,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +22,7 @@ from protocol.errors import DecodeError
 from protocol.messages import (
     AgentMode,
     AgentStatus,
+    CoordinatorLog,
     EventKind,
     ObjectState,
     ProcessStats,
@@ -48,6 +53,23 @@ def write_json(path: Path, data: Any) -> None:
 
 _LOST = (AgentMode.ENGAGE, AgentMode.APPROACH)
 """push to one of these is a contact loss"""
+
+
+SETTLED_M = 0.03
+SETTLED_RAD = 0.03
+"""the object has arrived once within these of its final desired pose (m, rad), for good"""
+
+
+@dataclass(frozen=True, slots=True)
+class FaceChangeRecord:
+    """A robot the coordinator sent from one face to another (s of simulated time)."""
+
+    robot: str
+    at_s: float
+    from_face: str
+    to_face: str
+    transit_s: float | None
+    """until it pushed on the new face; None if it never did before the run ended"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,6 +109,11 @@ class RunMetrics:
     late_commands: int = 0
     process_counters: dict[str, dict[str, float]] = field(default_factory=dict)
     """each process's last ProcessStats (rejected messages, safe ticks, injected faults...) by participant"""
+    settle_time_s: float | None = None
+    """after the path's end, s, until the object is within SETTLED_M and SETTLED_RAD for good (None: never)"""
+    final_speed_mps: float = math.nan
+    """of p at the end: about 0 when the object has come to rest"""
+    face_changes: list[FaceChangeRecord] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -137,6 +164,7 @@ def compute_metrics(
     events: list[WorldEvent] = []
     modes: dict[str, str] = {}
     fallen: dict[str, bool] = {}
+    faces = _FaceBook()
     contact_losses = falls = 0
     for record in records:
         try:
@@ -151,14 +179,19 @@ def compute_metrics(
             stats[message.participant_id] = message
         elif isinstance(message, WorldEvent):
             events.append(message)
+        elif isinstance(message, CoordinatorLog):
+            faces.on_log(message)
         elif isinstance(message, AgentStatus):
-            if modes.get(message.robot_id) == AgentMode.PUSH and message.mode in _LOST:
+            step_s = last_tick.sim_time_s / last_tick.step if last_tick and last_tick.step else 0.0
+            moving = faces.on_status(message, step_s)
+            if modes.get(message.robot_id) == AgentMode.PUSH and message.mode in _LOST and not moving:
                 contact_losses += 1
             if message.fallen and not fallen.get(message.robot_id, False):
                 falls += 1
             modes[message.robot_id] = message.mode
             fallen[message.robot_id] = message.fallen
-    series = tracking_series(states, Trajectory.from_spec(scenario.trajectory))
+    trajectory = Trajectory.from_spec(scenario.trajectory)
+    series = tracking_series(states, trajectory)
     pos, yaw = series.position_error, series.yaw_error
     sim_stats = stats["simulator"].as_dict() if "simulator" in stats else {}
     ends = [e.sim_time_s for e in events if e.kind == EventKind.RUN_END]
@@ -191,7 +224,60 @@ def compute_metrics(
         command_latency_p99_ms=sim_stats.get("command_latency_p99_ms", math.nan),
         late_commands=int(sim_stats.get("late_commands", 0)),
         process_counters={pid: s.as_dict() for pid, s in sorted(stats.items())},
+        settle_time_s=_settle_time(series, trajectory.end_s),
+        final_speed_mps=float(np.hypot(*states[-1].velocity[:2])) if states else math.nan,
+        face_changes=faces.changes,
     )
+
+
+def _settle_time(series: TrackingSeries, end_s: float) -> float | None:
+    """How long after ``end_s`` the errors fall within SETTLED_M and SETTLED_RAD for good, s; None if they
+    never do (or the run ended before the path)."""
+    outside = (series.position_error > SETTLED_M) | (np.abs(series.yaw_error) > SETTLED_RAD)
+    if not len(outside) or series.t[-1] < end_s or outside[-1]:
+        return None
+    last_out = np.flatnonzero(outside)
+    since = series.t[last_out[-1] + 1] if len(last_out) else series.t[0]
+    return max(0.0, float(since) - end_s)
+
+
+class _FaceBook:
+    """Each robot's face as the coordinator assigns it, its changes, and who is walking to a new face."""
+
+    def __init__(self) -> None:
+        self.face: dict[str, str] = {}
+        self._changes: list[FaceChangeRecord] = []
+        self._moving: dict[str, int] = {}
+        """robots sent to another face that have not pushed there yet: the index of their change"""
+        self._left: set[str] = set()
+        """of those, the ones whose agent has left its push since"""
+
+    def on_log(self, log: CoordinatorLog) -> None:
+        for robot, face in zip(log.robots, log.faces, strict=True):
+            old = self.face.get(robot)
+            if old is not None and face != old:
+                self._moving[robot] = len(self._changes)
+                self._changes.append(FaceChangeRecord(robot, log.sim_time_s, old, face, None))
+                self._left.discard(robot)
+            self.face[robot] = face
+
+    def on_status(self, status: AgentStatus, step_s: float) -> bool:
+        """Whether ``status``'s robot is on its way to another face (its push ended for that); ``step_s``:
+        the control period."""
+        index = self._moving.get(status.robot_id)
+        if index is None:
+            return False
+        if status.mode != AgentMode.PUSH:
+            self._left.add(status.robot_id)
+        elif status.robot_id in self._left:
+            change = self._changes[index]
+            self._changes[index] = replace(change, transit_s=status.step * step_s - change.at_s)
+            del self._moving[status.robot_id]
+        return True
+
+    @property
+    def changes(self) -> list[FaceChangeRecord]:
+        return list(self._changes)
 
 
 def _rms(values: np.ndarray) -> float:

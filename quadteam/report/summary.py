@@ -191,12 +191,16 @@ def _pct(fraction: float) -> str:
 
 def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
     """The figures a person reads first, as (label, value) rows."""
+    settled = metrics.settle_time_s is not None
     return [
         ("position RMSE (m)", _f(metrics.position_rmse_m)),
         ("final position error (m)", _f(metrics.final_position_error_m)),
         ("max position error (m)", _f(metrics.max_position_error_m)),
         ("yaw RMSE (rad)", _f(metrics.yaw_rmse_rad)),
         ("final yaw error (rad)", _f(metrics.final_yaw_error_rad)),
+        ("settled after the path's end (s)", _f(metrics.settle_time_s, 1) if settled else "never"),
+        ("final speed (m/s)", _f(metrics.final_speed_mps)),
+        ("face changes", str(len(metrics.face_changes))),
         ("contact losses", str(metrics.contact_losses)),
         ("falls", str(metrics.falls)),
         ("missed deadlines", str(metrics.missed_deadlines)),
@@ -248,6 +252,12 @@ def summary_markdown(scenario: Scenario, report: Report) -> str:
         lines += ["## Phases", "", *phases_table(report.phases), ""]
     lines += ["## Robots", "", "| robot | kind | joined (s) | left (s) |", "|---|---|---|---|"]
     lines += [f"| {r.id} | {r.kind} | {_f(r.joined_at, 2)} | {_f(r.left_at, 2)} |" for r in m.robots]
+    if m.face_changes:
+        lines += ["", "## Face changes", "", "| t (s) | robot | from | to | transit (s) |"]
+        lines.append("|---|---|---|---|---|")
+        lines += [f"| {c.at_s:.2f} | {c.robot} | {c.from_face} | {c.to_face} | "
+                  f"{_f(c.transit_s, 1) if c.transit_s is not None else 'did not arrive'} |"
+                  for c in m.face_changes]  # fmt: skip
     shown = [e for e in m.events if e["kind"] not in (EventKind.STARTED, EventKind.RUN_END)]
     if shown:
         lines += ["", "## Events", "", "| t (s) | event | subject | detail |", "|---|---|---|---|"]

@@ -141,6 +141,8 @@ class RunOptions:
     deadline_s: float = 2.0
     controller: str = "adaptive"
     allocator: str = "qp"
+    face_changes: bool = True
+    """the coordinator may send robots to another face (``coordinator.faces``)"""
     coordinator: bool = True
     """False runs the simulator and agents only (a test or a user then plays the coordinator)"""
     progress: bool = True
@@ -198,7 +200,8 @@ def team_processes(
         specs[0] = ProcessSpec("simulator", "simulator", tuple(sim))
         specs.append(ProcessSpec("coordinator", "coordinator", (
             source, f"--controller={options.controller}", f"--allocator={options.allocator}",
-            f"--connect={endpoint}", *common)))  # fmt: skip
+            f"--face-changes={'on' if options.face_changes else 'off'}", f"--connect={endpoint}",
+            *common)))  # fmt: skip
     if options.view_port is not None:  # waited for at start like the recorder, so it sees the whole run
         sim.append(f"--expect={VIEWER_ID}")
         specs[0] = ProcessSpec("simulator", "simulator", tuple(sim))

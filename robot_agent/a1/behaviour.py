@@ -8,7 +8,7 @@ from protocol.errors import FieldError
 from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
 from protocol.robot_kind import Kind
 from robot_agent.a1.controller import A1Controller, A1Gains, force_limit_n
-from robot_agent.a1.description import DEFAULT_PARAMS, a1_mjcf, joint_names
+from robot_agent.a1.description import A1_WIDTH_M, DEFAULT_PARAMS, a1_mjcf, joint_names
 from robot_agent.a1.friction import DEFAULT_FRICTION
 from robot_agent.a1.kinematics import RobotModel
 from robot_agent.a1.leg_control import DampingReference, LegGains
@@ -44,10 +44,6 @@ class A1Behaviour:
             out.mode, c.q, c.dq, c.kp, c.kd, c.tau, out.in_contact, out.contact_point, out.contact_normal,
             out.force_limit_n, out.fallen, self.controller.contact.press_n,
         )  # fmt: skip
-
-
-A1_WIDTH_M = 0.30
-"""the A1's trunk with its legs in, across its push direction"""
 
 
 @cache

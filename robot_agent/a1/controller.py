@@ -3,7 +3,7 @@
 Modes:
 - ``idle``: no allocation (or still settling after the spawn): stand still where it is;
 - ``approach``: trot to the pre-contact pose, ``standoff_m`` out from its contact point along the face normal,
-  facing the face;
+  facing the face; around the object when it is on another side (``robot_agent.route``);
 - ``engage``: trot in along the normal at ``engage_speed_mps`` relative to the object until the push plate
   senses contact (the debounced flag of ``robot_agent.contact`` on the filtered plate force);
 - ``push``: the allocated force enters the MPC as the reaction f_r^w / m = -F n / m (eq. 30); along the face
@@ -35,7 +35,7 @@ import numpy as np
 
 from protocol.errors import FieldError
 from protocol.messages import AgentMode, RobotAllocation
-from robot_agent.a1.description import DEFAULT_PARAMS
+from robot_agent.a1.description import A1_WIDTH_M, DEFAULT_PARAMS
 from robot_agent.a1.friction import DEFAULT_FRICTION, FrictionBelief, FrictionParams
 from robot_agent.a1.gait import TROT
 from robot_agent.a1.kinematics import BodyState, RobotModel
@@ -43,7 +43,8 @@ from robot_agent.a1.leg_control import LegCommand
 from robot_agent.a1.locomotion import BaseCommand, Locomotion, LocomotionParams, stand_command
 from robot_agent.a1.mpc import GRAVITY_MPS2, reaction_state
 from robot_agent.contact import ContactDebounce, ContactState
-from robot_agent.modes import contact_target, next_mode
+from robot_agent.modes import FaceFollower, contact_target, detour_aim, next_mode
+from robot_agent.route import ring_margin_m
 
 A1_CONTACT = ContactDebounce(on_n=0.6, off_n=0.3, off_after_s=0.1, filter_s=0.05)
 """the plate's debounced contact: on above 0.6 N filtered (0.05 s), off under 0.3 N for 0.1 s"""
@@ -159,6 +160,8 @@ class A1Controller:
         self._t_s = 0.0
         self._hold: tuple[np.ndarray, float] | None = None
         self._no_contact_s = 0.0
+        self._faces = FaceFollower()
+        self._ring_margin_m = ring_margin_m(2 * plate_reach_m, A1_WIDTH_M)
         self.contact = ContactState(gains.contact)
         self.friction = FrictionBelief(friction)
         self._force_integral_n = 0.0
@@ -252,8 +255,11 @@ class A1Controller:
         n_w, t_w, c_vel, yaw_des = target.normal, target.tangent, target.contact_velocity, target.yaw_rad
         offsets = target.offsets(p, yaw)
         yaw_err, lateral = offsets.yaw_err_rad, offsets.lateral_m
-        self._no_contact_s = 0.0 if in_contact else self._no_contact_s + dt_s
-        self.mode = next_mode(self.mode, offsets, in_contact, self._no_contact_s, g)
+        moved, on_face = self._faces.update(allocation.face, in_contact)
+        if moved:
+            self.mode = AgentMode.APPROACH
+        self._no_contact_s = 0.0 if on_face else self._no_contact_s + dt_s
+        self.mode = next_mode(self.mode, offsets, on_face, self._no_contact_s, g)
 
         if self.mode != AgentMode.PUSH:
             self._force_integral_n = 0.0
@@ -266,7 +272,10 @@ class A1Controller:
         cv_x, cv_y = c_vel.tolist()
         reaction = (0.0, 0.0)
         if self.mode == AgentMode.APPROACH:
-            pre_x, pre_y = target.pre.tolist()
+            detour = detour_aim(target, offsets, self.footprint, object_pose, p, self._ring_margin_m)
+            pre_x, pre_y = (target.pre if detour is None else detour.aim).tolist()
+            if detour is not None and detour.near:  # step out first, without sweeping the plate round
+                yaw_des, yaw_rate = yaw, 0.0
             step_x, step_y = pre_x - p_x, pre_y - p_y
             distance = math.hypot(step_x, step_y)
             speed = min(g.max_speed_mps, g.approach_gain * distance)

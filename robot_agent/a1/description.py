@@ -102,6 +102,9 @@ class A1Params:
 
 DEFAULT_PARAMS = A1Params()
 
+A1_WIDTH_M = 0.30
+"""the A1's trunk with its legs in, across its push direction"""
+
 
 def joint_names() -> tuple[str, ...]:
     """The 12 joint (and motor) names in the order of states and commands: FR_abduction ... RL_knee."""

@@ -7,7 +7,7 @@ motor command (world-frame force on the x/y slides and torque on the yaw hinge).
 Modes (the machine is ``robot_agent.modes``'s, shared with every kind):
 - ``idle``: no allocation for this robot: hold where it is, with zero push force;
 - ``approach``: drive to the pre-contact pose, ``standoff_m`` out from the contact point along the face
-  normal, facing the face;
+  normal, facing the face; around the object when it is on another side (``robot_agent.route``);
 - ``engage``: close in along the normal at ``engage_speed_mps`` relative to the object until the plate
   touches (the debounced flag of ``robot_agent.contact``: the raw press, > 1 N against a 1.5 N preload,
   chattered);
@@ -26,8 +26,9 @@ import numpy as np
 from protocol.errors import FieldError
 from protocol.messages import AgentMode, RobotAllocation
 from robot_agent.contact import ContactDebounce, ContactState
-from robot_agent.modes import approach_aim, contact_target, next_mode
+from robot_agent.modes import FaceFollower, approach_aim, contact_target, detour_aim, next_mode
 from robot_agent.pusher.description import DEFAULT_PARAMS, PusherParams
+from robot_agent.route import ring_margin_m
 
 PUSHER_CONTACT = ContactDebounce(on_n=1.0, off_n=0.5, off_after_s=0.05, filter_s=0.02)
 """the plate's debounced contact: on above 1 N filtered (0.02 s), off under 0.5 N for 0.05 s"""
@@ -97,6 +98,8 @@ class PusherController:
         self._hold: np.ndarray | None = None
         self._no_contact_s = 0.0
         self._lining_up = False
+        self._faces = FaceFollower()
+        self._ring_margin_m = ring_margin_m(2 * params.plate_reach_m, 2 * params.half_width_m)
         self.contact = ContactState(gains.contact)
 
     @property
@@ -132,12 +135,20 @@ class PusherController:
         n_w, t_w, c_vel = target.normal, target.tangent, target.contact_velocity
         offsets = target.offsets(q[:2], float(q[2]))
         yaw_err, lateral = offsets.yaw_err_rad, offsets.lateral_m
-        self._no_contact_s = 0.0 if in_contact else self._no_contact_s + dt_s
-        self.mode = next_mode(self.mode, offsets, in_contact, self._no_contact_s, g)
+        moved, on_face = self._faces.update(allocation.face, in_contact)
+        if moved:
+            self.mode = AgentMode.APPROACH
+        self._no_contact_s = 0.0 if on_face else self._no_contact_s + dt_s
+        self.mode = next_mode(self.mode, offsets, on_face, self._no_contact_s, g)
 
         yaw_vel_des = object_vel[2]
         if self.mode == AgentMode.APPROACH:
-            aim, self._lining_up = approach_aim(target, offsets, self._lining_up)
+            detour = detour_aim(target, offsets, self.footprint, object_pose, q[:2], self._ring_margin_m)
+            if detour is None:
+                aim, self._lining_up = approach_aim(target, offsets, self._lining_up)
+            else:
+                aim = detour.aim
+                yaw_err = 0.0 if detour.near else yaw_err
             tau = self._track(
                 q, dq, np.array([aim[0], aim[1], q[2] + yaw_err]), np.array([*c_vel, yaw_vel_des])
             )

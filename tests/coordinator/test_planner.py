@@ -221,3 +221,46 @@ def test_a_robot_that_names_no_face_is_placed_and_its_allocation_says_where() ->
     assert placed is not None and placed.face == "-x" and not placed.active
     assert placed.contact_point_body == pytest.approx((0.0, 0.0))  # between r1 and r2, on the -x face
     assert planner.placed == [("r9", Place("-x", 0.0))]
+
+
+def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushes_there() -> None:
+    """The path holds still and the object is 0.1 m short of it sideways: two robots on -x cannot push it
+    there, so the planner sends robots to -y; the allocation names the new face at once and gives the robot
+    no force while it still touches -x, walks round, and until its agent pushes again."""
+    planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
+    q, t = np.array([1.0, -0.1, 0.0]), 12.0  # the path ended at (1, 0) at 10 s
+    team = [_report("r1", -0.15, point=(1.0, -0.25)), _report("r2", 0.15, point=(1.0, 0.05))]
+    moved = None
+    for k in range(400):
+        plan = planner.plan(k, t + 0.01 * k, q, np.zeros(3), team, 0.01)
+        if planner.face_changes:
+            moved = planner.face_changes[0]
+            break
+    assert moved is not None and moved.place.face == "-y" and moved.from_face == "-x"
+    assert planner.faces is not None and moved.robot_id in planner.faces.in_transit
+    robot = moved.robot_id
+    on_minus_y = (1.0 + 0.4 + moved.place.offset_m * -1.0, -0.1 - 0.3)  # -y's tangent is -x; world frame
+    phases = [
+        ("still against -x", True, None),
+        ("walking round", False, None),
+        ("pushing on -y", True, on_minus_y),
+    ]
+    for name, pushing, point in phases:
+        reports = [dataclasses.replace(r, pushing=pushing, contact_point=point or r.contact_point)
+                   if r.robot_id == robot else r for r in team]  # fmt: skip
+        for _ in range(20):
+            k += 1
+            plan = planner.plan(k, t + 0.01 * k, q, np.zeros(3), reports, 0.01)
+        mine = plan.allocation.for_robot(robot)
+        assert mine.face == "-y", name
+        assert (mine.force_n > 0.0) == (name == "pushing on -y"), name
+    assert robot not in planner.faces.in_transit
+
+
+def test_with_face_changes_off_every_robot_keeps_its_face() -> None:
+    planner = Planner(PlannerConfig(face_rules=None), FOOTPRINT, STILL)
+    q = np.array([1.0, -0.1, 0.0])
+    team = [_report("r1", -0.15, point=(1.0, -0.25)), _report("r2", 0.15, point=(1.0, 0.05))]
+    for k in range(1000):
+        plan = planner.plan(k, 12.0 + 0.01 * k, q, np.zeros(3), team, 0.01)
+    assert {a.face for a in plan.allocation.robots} == {"-x"}

@@ -11,6 +11,7 @@ import itertools
 import math
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from coordinator.planner import Planner, PlannerConfig, RobotReport
@@ -21,6 +22,7 @@ from protocol.trajectory import Trajectory
 from robot_agent.behaviour import decides_at, next_decision
 from robot_agent.pusher.behaviour import PUSHER
 from simulator.simulation import Simulation
+from simulator.world import OBJECT_BODY
 
 COORDINATOR_DECIMATION = 5
 
@@ -34,6 +36,8 @@ class ClosedLoopRun:
     pose: list[tuple[float, ...]] = field(default_factory=list)
     logs: list[CoordinatorLog] = field(default_factory=list)
     modes: dict[str, list[str]] = field(default_factory=dict)
+    approach_touches: list[tuple[float, str]] = field(default_factory=list)
+    """(t, robot) whenever a robot touched the object while approaching (walking to a face), every 10 ticks"""
 
     def errors(self, index: int) -> tuple[float, float]:
         """Position (m) and absolute yaw (rad) error at sample ``index``."""
@@ -64,7 +68,7 @@ def run_closed_loop(
         behaviours[robot.id] = PUSHER.behaviour(info, reply)
         keys[robot.id] = CommandKey.from_hex(reply.command_key)
     trajectory = Trajectory.from_spec(scenario.trajectory)
-    planner = Planner(config, info.footprint_about_p, trajectory)
+    planner = Planner(config, info.footprint_about_p, trajectory, duration_s or scenario.duration_s)
     run = ClosedLoopRun(trajectory, modes={r.id: [] for r in scenario.robots})
     reports: dict[str, RobotReport] = {}
     allocation = None
@@ -98,4 +102,22 @@ def run_closed_loop(
                                                   next_step=next_decision(step, every), q=d.q, dq=d.dq,
                                                   kp=d.kp, kd=d.kd, tau=d.tau))  # fmt: skip
         sim.advance()
+        if step % 10 == 0:
+            approaching = {r for r, m in run.modes.items() if m and m[-1] == "approach"}
+            run.approach_touches += [(obj.sim_time_s, r) for r in sorted(touching_object(sim) & approaching)]
     return run
+
+
+def touching_object(sim: Simulation) -> set[str]:
+    """The robots any of whose geoms touches the object's body now."""
+    m, d = sim.model, sim.data
+    obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+    roots = {slot.root_body: robot_id for robot_id, slot in sim.robots.items()}
+    touching = set()
+    for k in range(d.ncon):
+        a, b = (int(m.geom_bodyid[g]) for g in d.contact[k].geom)
+        for mine, other in ((a, b), (b, a)):
+            robot = roots.get(int(m.body_rootid[mine]))
+            if robot is not None and other == obj:
+                touching.add(robot)
+    return touching

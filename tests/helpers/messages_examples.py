@@ -130,6 +130,7 @@ EXAMPLES: dict[str, Message] = {
         theta_hat=(5.0, 0.0, 0.0, 1.0),
         psi_hat=(10.0, 0.0, 0.0, 0.0, 0.5, -0.2),
         robots=("r1", "r2"),
+        faces=("-x", "+y"),
         in_contact=(1.0, 0.0),
         force_n=(10.0, 0.0),
         force_limit_n=(40.0, 36.0),

@@ -10,14 +10,18 @@ import pytest
 from protocol.geometry import face
 from protocol.messages import AgentMode, RobotAllocation
 from robot_agent.modes import (
+    AIM_AHEAD_M,
     APPROACH_LANE_M,
     REENGAGE_YAW_RAD,
     ContactTarget,
+    FaceFollower,
     approach_aim,
     contact_target,
+    detour_aim,
     next_mode,
 )
 from robot_agent.pusher.control import PusherGains
+from robot_agent.route import inflate, ring_margin_m
 
 from helpers import numpy_kernels
 
@@ -117,6 +121,60 @@ def test_a_base_coming_from_the_side_lines_up_behind_its_lane_before_heading_in(
     # a base starting just behind its place (a scenario's start) heads straight in
     aim, lining_up = approach_aim(target, target.offsets(np.array([-1.3, 0.15]), 0.0), False)
     assert not lining_up and np.allclose(aim, target.pre)
+
+
+MARGIN = ring_margin_m(0.54, 0.18)
+
+
+def _depth(point: np.ndarray, rect: tuple[float, ...]) -> float:
+    """How far inside ``rect`` a point is (m; <= 0 outside)."""
+    return min(point[0] - rect[0], rect[1] - point[0], point[1] - rect[2], rect[3] - point[1])
+
+
+def test_a_base_in_its_lane_needs_no_detour() -> None:
+    target = _target(face_name="-x")
+    assert (
+        detour_aim(target, target.offsets(target.pre, 0.0), FOOTPRINT, np.zeros(3), target.pre, MARGIN)
+        is None
+    )
+    behind = target.pre - np.array([1.0, 0.3])
+    assert detour_aim(target, target.offsets(behind, 0.0), FOOTPRINT, np.zeros(3), behind, MARGIN) is None
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7])
+def test_a_base_sent_to_the_far_face_walks_round_the_ring_never_through_it(yaw: float) -> None:
+    """From the -x face to the +x face: step out, round two corners, into the +x lane; on the way, no aim is
+    across the inflated footprint (in the object frame)."""
+    pose = np.array([0.3, -0.2, yaw])
+    rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    target = _target(pose=tuple(pose), face_name="+x")
+    rect = inflate(FOOTPRINT, MARGIN)
+    base = pose[:2] + rot @ np.array([-0.4 - REACH, 0.1])  # against the -x face
+    leaving = detour_aim(target, target.offsets(base, yaw), FOOTPRINT, pose, base, MARGIN)
+    assert leaving is not None and leaving.near  # it keeps its heading while next to the object
+    for _ in range(400):
+        detour = detour_aim(target, target.offsets(base, yaw), FOOTPRINT, pose, base, MARGIN)
+        if detour is None:
+            break
+        here, aim = (rot.T @ (v - pose[:2]) for v in (base, detour.aim))
+        # never deeper into the ring than it is (it steps out of it first), but for the corner it is passing
+        legs = [here + u * (aim - here) for u in np.linspace(0.0, 1.0, 21)]
+        assert max(_depth(v, rect) for v in legs) <= max(_depth(here, rect), AIM_AHEAD_M) + 1e-9
+        assert detour.near == (_depth(here, rect) > 0)
+        step = detour.aim - base
+        base = base + min(0.05, float(np.linalg.norm(step))) * step / max(float(np.linalg.norm(step)), 1e-12)
+    else:
+        pytest.fail("the detour never ended")
+    assert rot.T @ (base - pose[:2]) @ np.array([1.0, 0.0]) > 0.4  # it ended beyond the +x face
+
+
+def test_a_face_change_is_not_believed_touching_until_the_old_face_is_let_go() -> None:
+    follower = FaceFollower()
+    assert follower.update("-x", True) == (False, True)
+    assert follower.update("+y", True) == (True, False)  # still against -x: not the new face's contact
+    assert follower.update("+y", True) == (False, False)
+    assert follower.update("+y", False) == (False, False)
+    assert follower.update("+y", True) == (False, True)  # touched again: on +y now
 
 
 @pytest.mark.parametrize("face_name", ["-x", "+x", "-y", "+y"])

@@ -1,0 +1,260 @@
+"""When a robot changes face, which robot, and to which face: the coordinator's decision (pure: no messages).
+
+A push can only press along a face's inward normal, so a team on one face cannot move the object sideways,
+nor pull it back when it has gone past its target; the allocation then leaves part of the wrench undone (its
+residual, asked minus achieved). Static friction holds an object at rest whatever that part is, so the
+error it leaves stays for good: the team must push from another side. The rule:
+
+- **When**: the residual's force (object frame) has stayed above ``FaceRules.residual_n`` and above
+  ``residual_share`` of the asked force (most of the push is missing, not a side part of it while the team
+  gives the rest) for ``persist_s`` of simulated time, while the object is more than ``error_m`` off its
+  desired position the way that force would move it (a residual the tracking does without, as while a path
+  turns and the object yaws into it, is no reason to move anyone); no robot is changing face, ``dwell_s``
+  has passed since the last change ended (so the team settles between changes and a change cannot
+  chatter), and ``transit_s`` is left before the run ends (a robot still walking round at the end has only
+  stopped pushing).
+- **To which face**: the one whose inward normal points most along the residual's force, if it points within
+  ``max_angle_rad`` of it, a robot fits there (``coordinator.placement.offset_on_face``), and the rest of the
+  path has a use for it (below); else the next.
+- **How many**: as many as it takes, with the robots already there, to give ``spare_margin`` times the asked
+  force's share along the new face's normal with their force limits, as many as fit there. An object at rest
+  held by static friction moves only under the whole breakaway force, which one robot may not have (four
+  pushers of 36 N on -x, a 12 kg box 0.07 m off sideways on mu 0.7: three must go to -y). They set off
+  ``stagger_s`` apart, so that they walk round in file rather than into each other.
+- **Which robots**: once the path holds still, any: static friction holds the object whatever the robots
+  that leave gave. While it moves, those on a face the rest of the path has no use for, or whose force the
+  robots that stay on their face can take over (their limits less their forces cover it, with
+  ``spare_margin``). Among those, first those on a face of no use, then the ones that give least now, then
+  the ones nearest the new face (the shortest walk round), then by id: deterministic.
+- **Until when**: a robot is in transit from the change until it pushes on the new face; the planner
+  allocates it nothing meanwhile and the robots at work keep the object on track. The next change waits for
+  every robot of this one.
+
+The rest of the path: a face is of use while the path moves if its push points within ``max_angle_rad`` of
+the way the object is to go, in the object's frame (the desired velocity turned by the desired yaw), at some
+instant of the next ``horizon_s``. A residual while the path turns is often one the tracking works off by
+yawing the object, and a robot that goes to the face it asks for would be on the wrong side for the rest of
+the path (qp_vs_heuristic: sent from +y to -y at the turn, the box ended 0.73 m off against 0.02 m). Once
+the path holds still, every face is of use.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from coordinator.placement import Place, offset_on_face
+from protocol.errors import FieldError
+from protocol.geometry import face
+from protocol.schema import FACES
+
+
+@dataclass(frozen=True, slots=True)
+class FaceRules:
+    """When the coordinator moves a robot to another face (N, s, rad)."""
+
+    residual_n: float = 4.0
+    """the force the allocation must leave undone for a change, N"""
+    residual_share: float = 0.5
+    """and at least this share of the asked force"""
+    error_m: float = 0.03
+    """how far off its desired position the object must be, along that force, m"""
+    persist_s: float = 1.5
+    """for this long without a break, s of simulated time"""
+    dwell_s: float = 2.0
+    """after a change ends, before the next may start, s"""
+    max_angle_rad: float = 1.0
+    """the new face's normal within this angle of the residual's force"""
+    spare_margin: float = 1.2
+    """the robots staying on a face must have this many times the leaving robot's force to spare"""
+    horizon_s: float = 5.0
+    """how far ahead of now the path's use for a face is looked at, s"""
+    stagger_s: float = 1.5
+    """between the departures of robots sent to one face together, s"""
+    transit_s: float = 8.0
+    """no change starts later than this before the run ends, s: about a walk half round and an engagement"""
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise FieldError(name, f"must be a finite number >= 0, got {value}")
+
+
+@dataclass(frozen=True, slots=True)
+class Member:
+    """A robot as the face rule sees it this tick."""
+
+    robot_id: str
+    face: str
+    offset_m: float
+    """its nominal place along the face, m"""
+    pushing: bool
+    force_n: float
+    """what it was allocated this tick, N"""
+    limit_n: float
+    width_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class FaceChange:
+    """A robot sent from one face to another, at simulated time ``sim_time_s``."""
+
+    robot_id: str
+    from_face: str
+    place: Place
+    sim_time_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Spacing:
+    """How robots share a face (``coordinator.slots``), for placing the one that arrives."""
+
+    spacing_m: float
+    clearance_m: float
+    edge_margin_m: float
+
+
+class FaceChanger:
+    """The rule's state: since when the residual has been large, the robots in transit, when the last change
+    ended."""
+
+    def __init__(
+        self, rules: FaceRules, footprint: tuple[float, ...], spacing: Spacing, run_end_s: float = math.inf
+    ) -> None:
+        self.rules = rules
+        self.run_end_s = run_end_s
+        self.footprint = footprint
+        self.spacing = spacing
+        self.in_transit: dict[str, FaceChange] = {}
+        """the robots of the last change that do not push on their new face yet, departed or not"""
+        self._queued: list[FaceChange] = []
+        """the robots of the last change that have not set off yet, each at its ``sim_time_s``"""
+        self._large_since: float | None = None
+        self._ended_at = -math.inf
+
+    def arrived(self, robot_id: str, sim_time_s: float) -> None:
+        """A robot in transit pushes on its new face (or is gone): its change has ended."""
+        if self.in_transit.pop(robot_id, None) is not None:
+            self._ended_at = sim_time_s
+
+    def update(
+        self,
+        sim_time_s: float,
+        asked_body: np.ndarray,
+        residual_body: np.ndarray,
+        error_body: np.ndarray,
+        seats: Sequence[Member],
+        path_ahead: Callable[[float, float], np.ndarray],
+    ) -> tuple[FaceChange, ...]:
+        """The changes to make after this tick's allocation, asked ``asked_body`` (3,: N, N, N m), left
+        ``residual_body`` of it undone with the object's position off its desired one by ``error_body``
+        (2,: q - q_d, m), all object frame (none, mostly). ``path_ahead(t0, t1)``: the unit directions
+        (k, 2) the path moves the object in over [t0, t1], each in the object's desired frame then (none,
+        (0, 2), where it holds still)."""
+        present = {s.robot_id for s in seats}
+        for robot_id in [r for r in self.in_transit if r not in present]:
+            self.arrived(robot_id, sim_time_s)
+        due = tuple(c for c in self._queued if c.sim_time_s <= sim_time_s + 1e-9 and c.robot_id in present)
+        self._queued = [c for c in self._queued if c.sim_time_s > sim_time_s + 1e-9 and c.robot_id in present]
+        if due:
+            return due
+        force = np.asarray(residual_body, float)[:2]
+        size = float(np.linalg.norm(force))
+        share = size / max(float(np.linalg.norm(np.asarray(asked_body, float)[:2])), 1e-9)
+        behind = -float(np.asarray(error_body, float)[:2] @ force) / size if size > 0 else 0.0
+        if size <= self.rules.residual_n or share < self.rules.residual_share or behind <= self.rules.error_m:
+            self._large_since = None
+            return ()
+        if self._large_since is None:
+            self._large_since = sim_time_s
+        if (
+            self.in_transit
+            or sim_time_s > self.run_end_s - self.rules.transit_s
+            or sim_time_s - self._large_since < self.rules.persist_s - 1e-9
+            or sim_time_s - self._ended_at < self.rules.dwell_s - 1e-9
+        ):
+            return ()
+        ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
+        changes = self._choose(np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead)
+        self.in_transit = {c.robot_id: c for c in changes}
+        self._queued = list(changes[1:])
+        if changes:
+            self._large_since = None
+        return changes[:1]
+
+    def _choose(
+        self,
+        asked: np.ndarray,
+        force: np.ndarray,
+        seats: Sequence[Member],
+        sim_time_s: float,
+        ahead: np.ndarray,
+    ) -> tuple[FaceChange, ...]:
+        """The face and robots of the module docstring's rule, for an ``asked`` force (2,) of which ``force``
+        (2,) is left undone, the path moving along ``ahead`` (k, 2): as many robots as it takes, with those
+        already there, to give the asked force's share along the face's normal (``spare_margin`` times it),
+        as many as fit there."""
+        cos_max = math.cos(self.rules.max_angle_rad)
+        direction = force / float(np.linalg.norm(force))
+        alignment = {name: float(face(self.footprint, name).normal @ direction) for name in FACES}
+        of_use = {name: len(ahead) == 0 or float(np.max(ahead @ face(self.footprint, name).normal)) >= cos_max
+                  for name in FACES}  # fmt: skip
+        for name in sorted(FACES, key=lambda n: -alignment[n]):
+            if alignment[name] < cos_max:
+                return ()
+            if not of_use[name]:
+                continue
+            normal = face(self.footprint, name).normal
+            there = sum(s.limit_n for s in seats if s.face == name and s.pushing)
+            needed = self.rules.spare_margin * max(float(normal @ asked), float(normal @ force)) - there
+            candidates = [s for s in seats if s.face != name and s.pushing]
+            candidates.sort(
+                key=lambda s: (of_use[s.face], round(s.force_n, 6), self._walk_m(s, name), s.robot_id)
+            )
+            changes: list[FaceChange] = []
+            placed = list(seats)
+            for mover in candidates:
+                leaving = {c.robot_id for c in changes} | {mover.robot_id}
+                if not self._may_leave(mover, seats, of_use, leaving, still=len(ahead) == 0):
+                    continue
+                others = [
+                    (Place(s.face, s.offset_m), s.width_m) for s in placed if s.robot_id != mover.robot_id
+                ]
+                sp = self.spacing
+                margin, offset = offset_on_face(self.footprint, name, others, mover.width_m, sp.spacing_m,
+                                                sp.clearance_m, sp.edge_margin_m)  # fmt: skip
+                if margin < -1e-9:
+                    break  # the face is full
+                departs = sim_time_s + len(changes) * self.rules.stagger_s
+                changes.append(FaceChange(mover.robot_id, mover.face, Place(name, offset), departs))
+                placed = [s if s.robot_id != mover.robot_id else replace(s, face=name, offset_m=offset)
+                          for s in placed]  # fmt: skip
+                needed -= mover.limit_n
+                if needed <= 0.0:
+                    break
+            if changes:
+                return tuple(changes)
+        return ()
+
+    def _may_leave(
+        self, mover: Member, seats: Sequence[Member], of_use: dict[str, bool], leaving: set[str], still: bool
+    ) -> bool:
+        """Whether ``mover`` may leave its face: the path holds ``still`` from now on, it has no use for the
+        face, or the robots staying on it (all but ``leaving``) can take over the force of those that leave
+        it."""
+        if still or not of_use[mover.face]:
+            return True
+        on_face = [s for s in seats if s.face == mover.face and s.pushing]
+        spare = sum(s.limit_n - s.force_n for s in on_face if s.robot_id not in leaving)
+        return spare >= self.rules.spare_margin * sum(s.force_n for s in on_face if s.robot_id in leaving)
+
+    def _walk_m(self, seat: Member, name: str) -> float:
+        """How far apart the robot's place and the new face's centre are, round the footprint (m): adjacent
+        faces before the opposite one."""
+        here = face(self.footprint, seat.face).point(seat.offset_m)
+        there = face(self.footprint, name).centre
+        return float(np.abs(here - there).sum())

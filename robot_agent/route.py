@@ -1,0 +1,140 @@
+"""The way around the object to another face: the shortest path clear of it and of the robots at it.
+
+A robot sent to a face it cannot reach in a straight line (the coordinator moved it to another face, or it
+starts on the far side) walks around the object's footprint inflated by a ring wide enough to pass the robots
+pushing at the faces: the ring's margin is the depth of a robot at a face (its length) plus the walker's half
+width and a clearance (:func:`ring_margin_m`). The shortest path from a point to another outside a convex
+polygon runs along straight segments between the polygon's corners, so the route is the shortest path in the
+visibility graph of the two points and the ring's four corners (Dijkstra over six nodes). A point inside the
+ring (a robot leaving the face it pushed on) first steps straight out through the nearest side.
+
+Everything is in the object frame, about p (the footprint's frame): the object moves slowly next to a robot
+walking, and the route is planned again at every decision from where the object is then. Pure: no messages.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+from collections.abc import Sequence
+
+Point = tuple[float, float]
+Rect = tuple[float, float, float, float]
+"""(x_min, x_max, y_min, y_max), m"""
+
+CLEARANCE_M = 0.15
+"""between the walker's side and a robot at a face, m (one about to engage stands a standoff farther out)"""
+_INSIDE_EPS_M = 1e-9
+"""a segment along the ring's side, or a point on it, is outside"""
+
+
+def ring_margin_m(robot_length_m: float, robot_width_m: float) -> float:
+    """How far out from the footprint a walker's centre keeps, m: a robot at a face reaches about its length
+    out from it (its plate on the face, its body behind), plus the walker's half width and ``CLEARANCE_M``."""
+    return robot_length_m + 0.5 * robot_width_m + CLEARANCE_M
+
+
+def inflate(footprint: Sequence[float], margin_m: float) -> Rect:
+    """The footprint (x_min, x_max, y_min, y_max) grown by ``margin_m`` on every side."""
+    x0, x1, y0, y1 = footprint
+    return (x0 - margin_m, x1 + margin_m, y0 - margin_m, y1 + margin_m)
+
+
+def inside(point: Point, rect: Rect) -> bool:
+    """Whether ``point`` lies in the open interior of ``rect``."""
+    x, y = point
+    e = _INSIDE_EPS_M
+    return rect[0] + e < x < rect[1] - e and rect[2] + e < y < rect[3] - e
+
+
+def crosses(a: Point, b: Point, rect: Rect) -> bool:
+    """Whether the segment a-b passes through the open interior of ``rect`` (Liang-Barsky clipping against
+    the rectangle shrunk by a hair, so that a segment along a side does not count)."""
+    e = _INSIDE_EPS_M
+    lo_x, hi_x, lo_y, hi_y = rect[0] + e, rect[1] - e, rect[2] + e, rect[3] - e
+    if lo_x >= hi_x or lo_y >= hi_y:
+        return False
+    (ax, ay), (bx, by) = a, b
+    dx, dy = bx - ax, by - ay
+    t0, t1 = 0.0, 1.0
+    for p, q in ((-dx, ax - lo_x), (dx, hi_x - ax), (-dy, ay - lo_y), (dy, hi_y - ay)):
+        if p == 0.0:
+            if q <= 0.0:
+                return False  # parallel to this side and outside it (or on it)
+            continue
+        t = q / p
+        if p < 0.0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 >= t1:
+            return False
+    return True
+
+
+def step_out(point: Point, rect: Rect) -> Point:
+    """Where a point inside ``rect`` leaves it: straight out through the nearest side (itself if outside)."""
+    if not inside(point, rect):
+        return point
+    x, y = point
+    exits = ((x - rect[0], (rect[0], y)), (rect[1] - x, (rect[1], y)),
+             (y - rect[2], (x, rect[2])), (rect[3] - y, (x, rect[3])))  # fmt: skip
+    return min(exits, key=lambda e: e[0])[1]
+
+
+def route(start: Point, goal: Point, rect: Rect) -> list[Point]:
+    """The shortest path from ``start`` to ``goal`` that does not enter ``rect``'s interior, as the points
+    to head for in turn (``goal`` last; ``start`` not included). (m, object frame)
+
+    A start or goal inside ``rect`` is joined to it by a straight step through the nearest side
+    (:func:`step_out`): the leg off the face a robot leaves, and the lane into the face it goes to.
+    """
+    exit_, entry = step_out(start, rect), step_out(goal, rect)
+    corners = [(rect[0], rect[2]), (rect[1], rect[2]), (rect[1], rect[3]), (rect[0], rect[3])]
+    nodes = [exit_, *corners, entry]
+    target = len(nodes) - 1
+    best = [math.inf] * len(nodes)
+    previous = [-1] * len(nodes)
+    best[0] = 0.0
+    queue = [(0.0, 0)]
+    while queue:
+        cost, i = heapq.heappop(queue)
+        if cost > best[i]:
+            continue
+        if i == target:
+            break
+        for j in range(1, len(nodes)):
+            if j != i and not crosses(nodes[i], nodes[j], rect):
+                c = cost + math.dist(nodes[i], nodes[j])
+                if c < best[j] - 1e-12:
+                    best[j], previous[j] = c, i
+                    heapq.heappush(queue, (c, j))
+    path: list[Point] = []
+    i = target
+    while i > 0:
+        path.append(nodes[i])
+        i = previous[i]
+    path.reverse()
+    if exit_ != start:
+        path.insert(0, exit_)
+    if entry != goal:
+        path.append(goal)
+    return _without_repeats(path, start)
+
+
+def _without_repeats(path: list[Point], start: Point) -> list[Point]:
+    """``path`` without points that repeat the one before them (or ``start``)."""
+    kept: list[Point] = []
+    last = start
+    for point in path:
+        if math.dist(point, last) > 1e-12:
+            kept.append(point)
+            last = point
+    return kept
+
+
+def path_length_m(start: Point, path: Sequence[Point]) -> float:
+    """The length of the polyline ``start``, ``path``..., m."""
+    points = [start, *path]
+    return sum(math.dist(a, b) for a, b in itertools.pairwise(points))

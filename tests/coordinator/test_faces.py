@@ -1,0 +1,113 @@
+"""coordinator.faces: when a robot changes face, which robot, to which face (pure, hand-made teams)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coordinator.faces import FaceChanger, FaceRules, Member, Spacing
+from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M
+
+FOOTPRINT = (-0.45, 0.45, -0.3, 0.3)
+SPACING = Spacing(ROBOT_SPACING_M, SIDE_CLEARANCE_M, EDGE_MARGIN_M)
+RULES = FaceRules()
+DT = 0.01
+STILL = lambda t0, t1: np.zeros((0, 2))  # noqa: E731
+"""a path that holds still from now on"""
+ALONG_X = lambda t0, t1: np.array([[1.0, 0.0]])  # noqa: E731
+"""a path that goes on along the object's +x"""
+SIDEWAYS = np.array([0.0, 60.0, 0.0])
+"""a residual force the -x face cannot give: +y, N"""
+BEHIND_IN_Y = np.array([0.0, -0.1])
+"""the object 0.1 m short of its desired position along +y"""
+
+
+def _team(*faces: str, force_n: float = 0.0) -> list[Member]:
+    return [
+        Member(f"r{i + 1}", f, 0.2 * (i % 2) - 0.1, True, force_n, 36.0, 0.18) for i, f in enumerate(faces)
+    ]
+
+
+def _run(changer: FaceChanger, seconds: float, residual, error, team, ahead=STILL, t0: float = 0.0):
+    """Ticks of the rule from ``t0``; every change made, with its time."""
+    made = []
+    undone = np.asarray(residual, float)  # asked, and all of it undone: nobody can push that way
+    for k in range(round(seconds / DT)):
+        made += changer.update(t0 + k * DT, undone, undone, np.asarray(error, float), team, ahead)
+    return made
+
+
+def test_a_residual_the_object_does_not_lag_along_moves_nobody() -> None:
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+    assert _run(changer, 10.0, SIDEWAYS, [0.0, 0.0], _team("-x", "-x")) == []
+    assert _run(changer, 10.0, [0.0, 2.0, 0.0], BEHIND_IN_Y, _team("-x", "-x")) == []  # under residual_n
+
+
+def test_a_lasting_sideways_residual_at_rest_sends_robots_to_the_face_that_pushes_that_way() -> None:
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+    assert _run(changer, RULES.persist_s - 0.05, SIDEWAYS, BEHIND_IN_Y, _team("-x", "-x")) == []
+    changes = _run(changer, 0.1, SIDEWAYS, BEHIND_IN_Y, _team("-x", "-x"), t0=RULES.persist_s - 0.05)
+    assert len(changes) == 1 and changes[0].from_face == "-x" and changes[0].place.face == "-y"
+
+
+def test_as_many_robots_go_as_the_residual_needs_and_they_set_off_apart() -> None:
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+    team = _team("-x", "-x", "-x", "-x")
+    changes = _run(changer, 8.0, [0.0, 80.0, 0.0], BEHIND_IN_Y, team)
+    # 1.2 x 80 N at 36 N each: three robots, each placed apart on -y, leaving stagger_s apart
+    assert [c.place.face for c in changes] == ["-y"] * 3
+    assert len({c.robot_id for c in changes}) == 3 and len({c.place.offset_m for c in changes}) == 3
+    times = [c.sim_time_s for c in changes]
+    assert np.allclose(np.diff(times), RULES.stagger_s)
+
+
+def test_no_robot_leaves_a_face_the_path_still_needs_nor_goes_to_one_it_does_not() -> None:
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+    assert _run(changer, 10.0, SIDEWAYS, BEHIND_IN_Y, _team("-x", "-x"), ahead=ALONG_X) == []
+    # a robot on +y (pushing -y) while the path goes on along +x: its face is of no use, the other one is
+    team = _team("-x", "+y")
+    changes = _run(changer, 10.0, SIDEWAYS, BEHIND_IN_Y, team, ahead=lambda t0, t1: np.array([[0.6, 0.8]]))
+    assert [(c.robot_id, c.from_face, c.place.face) for c in changes[:1]] == [("r2", "+y", "-y")]
+
+
+def test_a_robot_whose_face_mates_cannot_take_over_its_push_stays() -> None:
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+    busy = [Member("r1", "-x", -0.1, True, 30.0, 36.0, 0.18), Member("r2", "-x", 0.1, True, 30.0, 36.0, 0.18)]
+    # the path goes on along the robots' push (their face is of use) and each gives 30 of its 36 N
+    ahead = lambda t0, t1: np.array([[1.0, 0.0], [0.6, 0.8]])  # noqa: E731
+    assert _run(changer, 10.0, SIDEWAYS, BEHIND_IN_Y, busy, ahead=ahead) == []
+
+
+def test_the_next_change_waits_for_every_robot_of_the_last_to_arrive_and_a_dwell() -> None:
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+    team = _team("-x", "-x", "-x")
+    first = _run(changer, 2.0, SIDEWAYS, BEHIND_IN_Y, team)
+    second = _run(changer, 20.0, SIDEWAYS, BEHIND_IN_Y, team, t0=2.0)  # 1.2 x 60 N: two robots of 36 N
+    assert len(first) == 1 and len(second) == 1
+    changer.arrived(first[0].robot_id, 21.0)
+    assert _run(changer, 1.0, SIDEWAYS, BEHIND_IN_Y, team, t0=21.0) == []  # one is still on its way
+    changer.arrived(second[0].robot_id, 22.0)
+    assert changer.in_transit == {}
+    assert _run(changer, RULES.dwell_s - 0.1, SIDEWAYS, BEHIND_IN_Y, team, t0=22.0) == []
+    assert _run(changer, 1.0, SIDEWAYS, BEHIND_IN_Y, team, t0=22.0 + RULES.dwell_s) != []
+
+
+def test_a_full_face_takes_nobody() -> None:
+    narrow = (-0.45, 0.45, -0.1, 0.1)  # -y is 0.9 m long, and three robots already stand on it
+    team = [Member("r1", "-x", 0.0, True, 0.0, 36.0, 0.18)]
+    team += [Member(f"r{i + 2}", "-y", d, True, 36.0, 36.0, 0.18) for i, d in enumerate((-0.25, 0.0, 0.25))]
+    changer = FaceChanger(RULES, narrow, SPACING)
+    assert _run(changer, 5.0, SIDEWAYS, BEHIND_IN_Y, team) == []
+
+
+@pytest.mark.parametrize("name", ["residual_n", "persist_s", "stagger_s"])
+def test_rules_refuse_a_negative_or_nan_value(name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        FaceRules(**{name: -1.0})
+    with pytest.raises(ValueError, match=name):
+        FaceRules(**{name: float("nan")})
+
+
+def test_no_change_starts_too_late_to_end_before_the_run_does() -> None:
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING, run_end_s=RULES.transit_s + 1.0)
+    assert _run(changer, 5.0, SIDEWAYS, BEHIND_IN_Y, _team("-x", "-x"), t0=1.5) == []

@@ -1,0 +1,91 @@
+"""robot_agent.route: the shortest way around the object's inflated footprint, never through it."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from robot_agent.route import crosses, inflate, inside, path_length_m, ring_margin_m, route, step_out
+
+RECT = (-1.0, 1.0, -1.0, 1.0)
+
+
+def _clear(start: tuple[float, float], path: list[tuple[float, float]], rect) -> bool:
+    """Whether every leg of the polyline stays out of the rectangle's interior (checked by sampling too)."""
+    points = [start, *path]
+    for a, b in itertools.pairwise(points):
+        if crosses(a, b, rect):
+            return False
+        for u in np.linspace(0.0, 1.0, 101):
+            if inside((a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])), rect):
+                return False
+    return True
+
+
+def test_a_segment_through_the_rectangle_crosses_and_one_along_a_side_or_past_a_corner_does_not() -> None:
+    assert crosses((-2.0, 0.0), (2.0, 0.0), RECT)
+    assert crosses((-2.0, 0.5), (0.0, 0.0), RECT)
+    assert not crosses((-1.0, -2.0), (-1.0, 2.0), RECT)  # along the -x side
+    assert not crosses((-2.0, 0.0), (0.0, 2.0), RECT)  # through the corner (-1, 1) only
+    assert not crosses((-3.0, 2.0), (3.0, 2.0), RECT)
+    assert not crosses((-3.0, -3.0), (-2.0, 3.0), RECT)
+
+
+def test_the_route_from_one_side_to_the_opposite_one_is_the_shortest_one_round_two_corners() -> None:
+    path = route((-3.0, 0.0), (3.0, 0.0), RECT)
+    assert len(path) == 3 and path[-1] == (3.0, 0.0)
+    assert path_length_m((-3.0, 0.0), path) == pytest.approx(2 * math.sqrt(5.0) + 2.0)
+    assert _clear((-3.0, 0.0), path, RECT)
+
+
+def test_the_route_goes_round_the_short_way() -> None:
+    path = route((-3.0, 0.4), (3.0, 0.4), RECT)
+    assert all(y > 0.0 for _, y in path)  # over the top, the side it starts nearer
+    path = route((-3.0, -0.4), (0.5, -1.2), RECT)
+    assert path == [(-1.0, -1.0), (0.5, -1.2)]
+
+
+def test_a_clear_goal_is_reached_in_a_straight_line() -> None:
+    assert route((-3.0, 2.0), (3.0, 2.5), RECT) == [(3.0, 2.5)]
+
+
+def test_a_start_inside_the_ring_steps_straight_out_through_the_nearest_side_first() -> None:
+    start = (-0.8, 0.3)  # next to the -x side
+    assert step_out(start, RECT) == (-1.0, 0.3)
+    path = route(start, (0.3, 3.0), RECT)
+    assert path[0] == (-1.0, 0.3) and path[1] == (-1.0, 1.0) and path[-1] == (0.3, 3.0)
+    assert _clear(path[0], path[1:], RECT)
+
+
+def test_a_goal_inside_the_ring_is_entered_straight_through_its_side() -> None:
+    path = route((-3.0, 0.0), (0.0, 0.8), RECT)  # the goal: a lane into the +y side
+    assert path[-2:] == [(0.0, 1.0), (0.0, 0.8)]
+    assert _clear((-3.0, 0.0), path[:-1], RECT)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_random_routes_never_enter_the_ring_and_go_round_it_at_most_once(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    half = rng.uniform(0.2, 0.8, size=4)
+    rect = inflate((-half[0], half[1], -half[2], half[3]), 0.7)
+
+    def outside_point() -> tuple[float, float]:
+        while True:
+            p = (float(rng.uniform(-3, 3)), float(rng.uniform(-3, 3)))
+            if not inside(p, rect):
+                return p
+
+    start, goal = outside_point(), outside_point()
+    path = route(start, goal, rect)
+    assert path[-1] == goal and _clear(start, path, rect)
+    perimeter = 2 * (rect[1] - rect[0] + rect[3] - rect[2])
+    assert path_length_m(start, path) <= math.dist(start, goal) + perimeter
+
+
+def test_the_ring_passes_a_robot_at_a_face_with_room_to_spare() -> None:
+    # a pusher at a face reaches 0.52 m out (plate reach 0.27 m, body half length 0.25 m)
+    margin = ring_margin_m(0.54, 0.18)
+    assert margin - 0.5 * 0.18 > 0.52
