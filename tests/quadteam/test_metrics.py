@@ -4,7 +4,16 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from quadteam.report.metrics import RunMetrics
+import pytest
+
+from protocol.codec import encode
+from protocol.scenario import load_scenario
+from protocol.trajectory import Trajectory
+from quadteam.recording.recorder import Record
+from quadteam.report.metrics import RunMetrics, compute_metrics
+from scenarios import builtin_path
+
+from helpers.messages_examples import EXAMPLES
 
 CLEAN = RunMetrics(
     scenario="test", seed=0, sim_time_s=5.0, wall_time_s=9.0, real_time_factor=0.55, position_rmse_m=0.05,
@@ -23,3 +32,42 @@ def test_a_missed_deadline_or_a_late_command_warns_that_the_run_may_not_repeat()
         assert warning is not None and "may not repeat" in warning and "--deadline" in warning
     counted = replace(CLEAN, missed_deadlines=2).lockstep_warning()
     assert counted is not None and counted.startswith("2 missed deadlines and 0 late commands")
+
+
+def _records(*messages) -> list[Record]:
+    return [Record(f"quadteam/{m.KIND}", i, encode(m)) for i, m in enumerate(messages)]
+
+
+def test_a_face_change_is_counted_with_its_transit_and_is_not_a_contact_loss() -> None:
+    """r2 is sent from -x to -y at 2 s, leaves its push and pushes on -y at 5 s (3 s in transit); r1 loses
+    contact at 3 s: one contact loss, r1's."""
+    scenario = load_scenario(builtin_path("sideways_correction"))
+    tick, log, status = EXAMPLES["world_tick"], EXAMPLES["coordinator_log"], EXAMPLES["agent_status"]
+    r1, r2 = (replace(status, robot_id=r) for r in ("r1", "r2"))
+    messages = [
+        replace(tick, step=500, previous_step=499, sim_time_s=1.0),
+        replace(r1, step=400), replace(r2, step=400),
+        replace(log, sim_time_s=1.0, faces=("-x", "-x")),
+        replace(log, sim_time_s=2.0, faces=("-x", "-y")),
+        replace(r2, step=1100, mode="approach"),
+        replace(r1, step=1500, mode="engage"),
+        replace(r2, step=2500, mode="push", face="-x"),
+    ]  # fmt: skip
+    metrics = compute_metrics(scenario, _records(*messages))
+    assert metrics.contact_losses == 1
+    assert [(c.robot, c.from_face, c.to_face) for c in metrics.face_changes] == [("r2", "-x", "-y")]
+    assert metrics.face_changes[0].at_s == 2.0 and metrics.face_changes[0].transit_s == pytest.approx(3.0)
+
+
+def test_the_settle_time_counts_from_the_path_end_to_the_last_time_the_object_was_off() -> None:
+    scenario = load_scenario(builtin_path("sideways_correction"))
+    end = Trajectory.from_spec(scenario.trajectory).end_s
+    goal = Trajectory.from_spec(scenario.trajectory).sample(end).q
+    state = EXAMPLES["object_state"]
+    off = [(end - 1.0, 0.10), (end + 1.0, 0.05), (end + 2.0, 0.02), (end + 3.0, 0.01)]
+    states = [replace(state, step=round(t / 0.002), sim_time_s=t, pose=(goal[0] - e, goal[1], goal[2]),
+                      velocity=(0.0, 0.0, 0.0)) for t, e in off]  # fmt: skip
+    metrics = compute_metrics(scenario, _records(*states))
+    assert metrics.settle_time_s == pytest.approx(2.0) and metrics.final_speed_mps == 0.0
+    never = compute_metrics(scenario, _records(*states[:2]))
+    assert never.settle_time_s is None
