@@ -1,13 +1,15 @@
 """Where a robot that names no place of its own pushes: a face and an offset the coordinator gives it.
 
-An agent started by hand without ``--face`` or ``--scenario`` reports no face (``UNPLACED``); the coordinator
-places it once, when it first reports, and the allocations it sends that robot carry the face and contact
-point, which the agent's behaviour follows. Pure: no messages, no clocks.
+An agent started by hand without ``--face``, or for a scenario robot that names none, reports no face
+(``UNPLACED``); the coordinator places it once, when it first reports, and the allocations it sends that
+robot carry the face and contact point, which the agent's behaviour follows. Pure: no messages, no clocks.
 
 The face: the one whose inward normal points most along the way the object is to go (the desired velocity,
 else the desired position's offset from where the object is, in the object frame); among faces that point
-the same way, the one with room. The offset: on that face, the point farthest from the robots already
-there, at least a gap (``Planner._slots``' spacing) from each, and, for a face nobody pushes on, its centre.
+the same way, the one with room. The offset: on that face, among the points at least a gap
+(``Planner._slots``' spacing) from every robot already there, the one nearest the robot's own place along
+the face (robots placed together do not cross each other's way in); for a robot whose place is not known,
+the point farthest from the others, and for a face nobody pushes on, its centre.
 """
 
 from __future__ import annotations
@@ -41,20 +43,31 @@ def offset_on_face(
     spacing_m: float,
     clearance_m: float,
     edge_margin_m: float,
+    position_body: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """(margin m, offset m) of the best spot for a robot ``width_m`` wide on face ``name``, beside ``taken``
-    ((place, width m) of the robots already placed, on any face): the point farthest from the robots on that
-    face beyond the gap each needs (its margin; >= 0: it fits), the centre winning ties; a free face's
-    centre, with an infinite margin."""
-    room = max(0.0, face(footprint, name).half_length_m - edge_margin_m)
+    ((place, width m) of the robots already placed, on any face), the margin being how far the spot is
+    beyond the gap its nearest neighbour needs (>= 0: it fits; infinite on a free face). With
+    ``position_body`` (2,: where the robot is, object frame), the fitting spot nearest its projection on the
+    face; without (or if none fits), the point farthest from the robots on that face, the centre winning
+    ties, and a free face's centre."""
+    f = face(footprint, name)
+    room = max(0.0, f.half_length_m - edge_margin_m)
     others = [(p.offset_m, w) for p, w in taken if p.face == name]
+    candidates = np.arange(-room, room + 1e-9, GRID_M) if room > 0 else np.zeros(1)
+    if others:
+        gaps = [np.abs(candidates - d) - max(spacing_m, 0.5 * (width_m + w) + clearance_m) for d, w in others]
+        margins = np.min(gaps, axis=0)
+    else:
+        margins = np.full(len(candidates), math.inf)
+    fits = margins >= -1e-9
+    if position_body is not None and fits.any():
+        along = float((np.asarray(position_body, float) - f.centre) @ f.tangent)
+        i = int(np.argmin(np.where(fits, np.abs(candidates - along), math.inf)))
+        return float(margins[i]), float(np.round(candidates[i], 6))
     if not others:
         return math.inf, 0.0
-    candidates = np.arange(-room, room + 1e-9, GRID_M) if room > 0 else np.zeros(1)
-    # the margin to the nearest neighbour beyond the gap it needs; the centre wins ties
-    margins = np.min([np.abs(candidates - d) - max(spacing_m, 0.5 * (width_m + w) + clearance_m)
-                      for d, w in others], axis=0)  # fmt: skip
-    i = int(np.lexsort((np.abs(candidates), -np.round(margins, 9)))[0])
+    i = int(np.lexsort((np.abs(candidates), -np.round(margins, 9)))[0])  # the centre wins ties
     return float(margins[i]), float(np.round(candidates[i], 6))
 
 
@@ -66,17 +79,20 @@ def place_robot(
     spacing_m: float,
     clearance_m: float,
     edge_margin_m: float,
+    position_body: np.ndarray | None = None,
 ) -> Place:
     """The place of a robot ``width_m`` wide, the object to go along ``heading_body`` (2,) (object frame; any
-    length, zero: +x), beside ``taken`` ((place, width m) of the robots already placed)."""
+    length, zero: +x), beside ``taken`` ((place, width m) of the robots already placed); the robot is at
+    ``position_body`` (2,, object frame) if known."""
     heading = np.asarray(heading_body, float)
     norm = float(np.linalg.norm(heading))
     heading = heading / norm if norm > 1e-9 else np.array([1.0, 0.0])
     ranked = sorted(FACES, key=lambda name: -float(face(footprint, name).normal @ heading))
     best: tuple[float, Place] | None = None
     for name in ranked:
-        spot = offset_on_face(footprint, name, taken, width_m, spacing_m, clearance_m, edge_margin_m)
-        margin, offset = spot
+        margin, offset = offset_on_face(
+            footprint, name, taken, width_m, spacing_m, clearance_m, edge_margin_m, position_body
+        )
         if margin >= -1e-9:
             return Place(name, offset)
         if best is None:

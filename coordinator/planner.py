@@ -233,20 +233,25 @@ class Planner:
         self.face_changes: list[FaceChange] = []
         """the face changes made, in order, for the node to log"""
 
-    def _placed(self, reports: list[RobotReport], step_heading: np.ndarray) -> list[RobotReport]:
+    def _placed(
+        self, reports: list[RobotReport], step_heading: np.ndarray, q: np.ndarray
+    ) -> list[RobotReport]:
         """``reports`` with the robots that name no face (``UNPLACED``), or that were moved to another face,
         at the place the coordinator gave them, placing the new ones (``coordinator.placement``) beside every
-        other robot."""
+        other robot, nearest where each is (its plate, as it reports it)."""
         unplaced = [r for r in reports if r.face == UNPLACED]
+        yaw = float(q[2]) if np.all(np.isfinite(q)) else None
         for r in unplaced:
             if r.robot_id in self._places:
                 continue
-            taken = [(Place(o.face, o.nominal_offset_m), o.width_m) for o in reports if o.face != UNPLACED]
+            taken = [(Place(o.face, o.nominal_offset_m), o.width_m)
+                     for o in reports if o.face != UNPLACED and o.robot_id not in self._places]  # fmt: skip
             taken += [(p, 0.0) for rid, p in self._places.items() if rid != r.robot_id]
+            where = None if yaw is None else rotation(yaw).T @ (np.asarray(r.contact_point) - q[:2])
             c = self.config
             self._places[r.robot_id] = place = place_robot(
                 self.footprint, step_heading, taken, r.width_m, c.robot_spacing_m, c.side_clearance_m,
-                c.edge_margin_m)  # fmt: skip
+                c.edge_margin_m, where)  # fmt: skip
             self.placed.append((r.robot_id, place))
         return [
             replace(r, face=self._places[r.robot_id].face, nominal_offset_m=self._places[r.robot_id].offset_m)
@@ -340,7 +345,7 @@ class Planner:
         desired = self.trajectory.sample(sim_time_s)
         reports = sorted(reports, key=lambda r: r.robot_id)
         if self._places or any(r.face == UNPLACED for r in reports):
-            reports = self._placed(reports, self._heading(desired, q))
+            reports = self._placed(reports, self._heading(desired, q), q)
         if self._transit:
             reports = self._in_transit(reports, sim_time_s)
         self._note_newcomers(reports)

@@ -27,7 +27,7 @@ from typing import Any
 
 from protocol.errors import ScenarioError
 from protocol.robot_kind import Kind
-from protocol.schema import FACES, ROBOT_ID_PATTERN
+from protocol.schema import FACES, ROBOT_ID_PATTERN, UNPLACED
 
 SHAPES = ("box", "composite")
 TRAJECTORY_KINDS = ("waypoints", "line", "arc", "figure8")
@@ -380,10 +380,12 @@ class TrajectorySpec:
 class RobotSpec:
     """One robot of the team.
 
-    ``id``: ``[a-z][a-z0-9_]{0,31}``. ``face``: the footprint face it pushes on, "-x", "+x", "-y" or "+y".
+    ``id``: ``[a-z][a-z0-9_]{0,31}``. ``face``: the footprint face it pushes on, "-x", "+x", "-y" or "+y";
+    ``UNPLACED`` (a file's robot without ``face``): the coordinator gives it a face and an offset.
     ``offset_m``: along that face from its centre, m (|offset| < half the face length, checked by
-    :class:`Scenario`). ``start``: (x, y, yaw) where it starts in the world, m and rad. ``join_at_s``: s,
-    >= 0 (and < the scenario's duration); ``leave_at_s``: s, > ``join_at_s``, or None if it never leaves.
+    :class:`Scenario`; 0 for a robot without a face). ``start``: (x, y, yaw) where it starts in the world,
+    m and rad. ``join_at_s``: s, >= 0 (and < the scenario's duration); ``leave_at_s``: s, > ``join_at_s``,
+    or None if it never leaves.
     """
 
     id: str
@@ -396,8 +398,13 @@ class RobotSpec:
     def __post_init__(self) -> None:
         if not _ROBOT_ID.fullmatch(_string("id", self.id)):
             raise ScenarioError("id", f"must match [a-z][a-z0-9_]{{0,31}}, got {self.id!r}")
-        _choice("face", self.face, FACES)
+        if self.face != UNPLACED:
+            _choice("face", self.face, FACES)
         _set(self, "offset_m", _real("offset", self.offset_m))
+        if self.face == UNPLACED and self.offset_m != 0.0:
+            raise ScenarioError(
+                "offset", "a robot without a face is placed by the coordinator: give it no offset"
+            )
         _set(self, "start", _vector("start", self.start, 3))
         _set(self, "join_at_s", _non_negative("join_at", self.join_at_s))
         if self.leave_at_s is not None:
@@ -479,9 +486,9 @@ class Scenario:
                     f"duplicate id {robot.id!r} (first used by robot[{first_index[robot.id]}])",
                 )
             first_index[robot.id] = i
-            # A face normal to x runs along y, and the other way round.
+            # A face normal to x runs along y, and the other way round (a robot without a face has none yet)
             face_length = self.object.size[1] if robot.face in ("-x", "+x") else self.object.size[0]
-            if abs(robot.offset_m) >= face_length / 2:
+            if robot.face != UNPLACED and abs(robot.offset_m) >= face_length / 2:
                 raise ScenarioError(
                     f"robot[{i}].offset",
                     f"|offset| must be < {face_length / 2:g} (half the length of face {robot.face}), "
@@ -607,12 +614,17 @@ def _parse_trajectory(table: Mapping[str, Any]) -> TrajectorySpec:
 
 
 def _parse_robot(path: str, table: Mapping[str, Any]) -> RobotSpec:
-    _check_keys(path, table, ("id", "face", "offset", "start", "join_at"), ("leave_at",))
+    """A ``[[robot]]``: with ``face`` and ``offset``, or with neither (the coordinator places it)."""
+    _check_keys(path, table, ("id", "start", "join_at"), ("face", "offset", "leave_at"))
+    if ("face" in table) != ("offset" in table):
+        given, missing = ("face", "offset") if "face" in table else ("offset", "face")
+        why = f"needed with {given} (give both, or neither for a robot the coordinator places)"
+        raise ScenarioError(f"{path}.{missing}", why)
     with _within(path):
         return RobotSpec(
             id=table["id"],
-            face=table["face"],
-            offset_m=table["offset"],
+            face=table.get("face", UNPLACED),
+            offset_m=table.get("offset", 0.0),
             start=table["start"],
             join_at_s=table["join_at"],
             leave_at_s=table.get("leave_at"),
@@ -832,9 +844,9 @@ def scenario_toml(scenario: Scenario, header: str = "") -> str:
     pairs += [("times", t.times_s), ("yaw", t.yaw)]
     lines += _pairs("[trajectory]", pairs)
     for robot in scenario.robots:
-        lines += _pairs("[[robot]]", [("id", robot.id), ("face", robot.face), ("offset", robot.offset_m),
-                                      ("start", robot.start), ("join_at", robot.join_at_s),
-                                      ("leave_at", robot.leave_at_s)])  # fmt: skip
+        place = [("face", robot.face), ("offset", robot.offset_m)] if robot.face != UNPLACED else []
+        when = [("start", robot.start), ("join_at", robot.join_at_s), ("leave_at", robot.leave_at_s)]
+        lines += _pairs("[[robot]]", [("id", robot.id), *place, *when])
     for event in scenario.events:
         lines += _pairs("[[event]]", [("at", event.at_s), ("kind", "drop_load"), ("mass", event.mass_kg),
                                       ("position", event.position), ("size", event.size)])  # fmt: skip

@@ -11,7 +11,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import pairwise
 
 import numpy as np
@@ -20,6 +20,7 @@ from coordinator.slots import Seat, slots
 from protocol.errors import ScenarioError
 from protocol.geometry import face
 from protocol.scenario import ObjectSpec, RobotSpec, Scenario
+from protocol.schema import FACES, UNPLACED
 from protocol.trajectory import Trajectory
 
 GRAVITY_MPS2 = 9.81
@@ -47,7 +48,8 @@ def check_team_fits(scenario: Scenario, robot_width_m: float, robot_length_m: fl
     footprint = scenario.object.footprint_about_p()
     by_face: dict[str, list[tuple[int, RobotSpec]]] = {}
     for i, robot in enumerate(scenario.robots):
-        by_face.setdefault(robot.face, []).append((i, robot))
+        if robot.face != UNPLACED:  # the coordinator places the others where there is room
+            by_face.setdefault(robot.face, []).append((i, robot))
     for face_name, members in by_face.items():
         length = 2 * face(footprint, face_name).half_length_m
         names = _join_names([robot.id for _, robot in members])
@@ -264,7 +266,9 @@ def push_shortfall(
         if norm < 1e-9:
             continue
         present = [
-            r for r in scenario.robots if r.join_at_s <= t and (r.leave_at_s is None or t < r.leave_at_s)
+            _placed(r, footprint, to_body @ sample.qd)
+            for r in scenario.robots
+            if r.join_at_s <= t and (r.leave_at_s is None or t < r.leave_at_s)
         ]
         if present:
             slot = slots(footprint, (Seat(r.id, r.face, r.offset_m, width_m) for r in present))
@@ -326,5 +330,16 @@ def push_direction_warnings(
     ]
 
 
-# a robot on a face pushes along the face's inward normal
-_PUSH_DIRECTION = {"-x": "+x", "+x": "-x", "-y": "+y", "+y": "-y"}
+# a robot on a face pushes along the face's inward normal; one without a face, where it is placed
+_PUSH_DIRECTION = {"-x": "+x", "+x": "-x", "-y": "+y", "+y": "-y", UNPLACED: "where the coordinator puts it"}
+
+
+def _placed(robot: RobotSpec, footprint: tuple[float, ...], velocity_body: np.ndarray) -> RobotSpec:
+    """``robot`` as the check takes it: a robot without a face on the one whose inward normal points most
+    along the desired velocity (object frame), at its centre, as the coordinator's placement would put a
+    first robot (``coordinator.placement``)."""
+    if robot.face != UNPLACED:
+        return robot
+    way = np.asarray(velocity_body, float)[:2]
+    best = max(FACES, key=lambda name: float(face(footprint, name).normal @ way))
+    return replace(robot, face=best, offset_m=0.0)

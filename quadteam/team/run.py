@@ -28,6 +28,7 @@ from protocol.keys import COORDINATOR_ID, RECORDER_ID, VIEWER_ID, Keys
 from protocol.messages import Message, ObjectState
 from protocol.robot_kind import Kind
 from protocol.scenario import RobotSpec, Scenario
+from protocol.schema import UNPLACED
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import LogError, Recorder
@@ -215,9 +216,10 @@ def agent_process(robot: RobotSpec, options: RunOptions, endpoint: str) -> Proce
     """The agent process of one scenario robot, connecting to ``endpoint`` (also for robots added later)."""
     common = f"--namespace={options.namespace} --log-level={options.log_level}".split()
     x, y, yaw = robot.start
-    agent = [f"--id={robot.id}", f"--robot={options.robots}", f"--face={robot.face}",
-             f"--offset={robot.offset_m}", f"--start={x},{y},{yaw}", f"--join-at={robot.join_at_s}",
-             f"--connect={endpoint}", *common]  # fmt: skip
+    # a robot without a face names none: the coordinator places it
+    place = [f"--face={robot.face}", f"--offset={robot.offset_m}"] if robot.face != UNPLACED else []
+    agent = [f"--id={robot.id}", f"--robot={options.robots}", *place, f"--start={x},{y},{yaw}",
+             f"--join-at={robot.join_at_s}", f"--connect={endpoint}", *common]  # fmt: skip
     if robot.leave_at_s is not None:
         agent.append(f"--leave-at={robot.leave_at_s}")
     return ProcessSpec(f"agent-{robot.id}", "robot_agent", tuple(agent))

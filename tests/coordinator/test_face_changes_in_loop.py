@@ -4,12 +4,14 @@ robots the coordinator sends round to another face, who walk round without touch
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import pytest
 
 from coordinator.planner import PlannerConfig
 from protocol.messages import AgentMode
 from protocol.scenario import load_scenario
+from protocol.schema import UNPLACED
 from robot_agent.pusher.behaviour import PUSHER
 from scenarios import builtin_path
 
@@ -53,3 +55,12 @@ def test_a_robot_walking_round_never_touches_the_object(runs) -> None:
     stray = [(t, r) for t, r in run.approach_touches
              if not any(0.0 <= t - end <= LEAVING_S for end in pushed_until[r])]  # fmt: skip
     assert stray == []
+
+
+def test_a_team_whose_scenario_names_no_faces_is_placed_by_the_coordinator_and_tracks() -> None:
+    pushed = load_scenario(builtin_path("push_line"))
+    faceless = replace(pushed, robots=tuple(replace(r, face=UNPLACED, offset_m=0.0) for r in pushed.robots))
+    run = run_closed_loop(faceless, PlannerConfig())
+    placed = {log.faces for log in run.logs if len(log.faces) == 2}
+    assert placed == {("-x", "-x")}  # both behind the face the path pushes on
+    assert run.final_errors()[0] < 0.05 and run.contact_losses() == 0

@@ -1,5 +1,5 @@
 """A robot that names no place gets one from the coordinator: the face the object is to move away from, at
-the free spot farthest from the robots already there."""
+the free spot nearest the robot, or, where it is not known, farthest from the robots already there."""
 
 from __future__ import annotations
 
@@ -32,3 +32,15 @@ def test_a_newcomer_takes_the_widest_room_left_on_the_face() -> None:
 def test_a_full_face_sends_the_newcomer_to_a_side_face_never_the_front() -> None:
     team = [(Place("-x", d), 0.18) for d in (-0.2, 0.0, 0.2)]
     assert _place(team).face in ("-y", "+y")
+
+
+def test_a_robot_whose_place_is_known_takes_the_fitting_spot_nearest_it() -> None:
+    def near(taken, where):
+        return place_robot(FOOTPRINT, np.array((1.0, 0.0)), taken, 0.18, 0.2, 0.02, 0.1, np.array(where))
+
+    # two robots placed one after the other from behind either end of -x take those ends: they do not cross
+    first = near([], (-1.3, -0.35))
+    second = near([(first, 0.18)], (-1.3, 0.35))
+    assert first == Place("-x", pytest.approx(-0.2)) and second == Place("-x", pytest.approx(0.2))
+    # next to a robot already there, the nearest spot a gap away
+    assert near([(Place("-x", 0.0), 0.18)], (-1.0, 0.05)).offset_m == pytest.approx(0.2)

@@ -128,7 +128,8 @@ INVALID = {
     # missing keys
     "missing duration": (removing("duration"), "duration", "missing required key"),
     "missing object mass": (removing("object", "mass"), "object.mass", "missing required key"),
-    "missing robot face": (removing("robot", 0, "face"), "robot[0].face", "missing required key"),
+    "robot face without offset": (removing("robot", 0, "face"), "robot[0].face", "needed with offset"),
+    "robot offset without face": (removing("robot", 0, "offset"), "robot[0].offset", "needed with face"),
     "missing trajectory times": (removing("trajectory", "times"), "trajectory.times", "missing required key"),
     "missing trajectory kind": (removing("trajectory", "kind"), "trajectory.kind", "missing required key"),
     "missing terrain": (removing("terrain"), "terrain", "missing required key"),
@@ -567,3 +568,24 @@ def test_a_shorter_duration_cuts_the_events_joins_and_leaves_after_it() -> None:
     kept = written.with_overrides(duration_s=25.0)
     assert kept.robots == written.robots and kept.events == written.events
     assert cut_notes(written, kept) == []
+
+
+def test_a_robot_without_face_and_offset_is_placed_by_the_coordinator_and_written_back_so() -> None:
+    from protocol.scenario import scenario_toml
+    from protocol.schema import UNPLACED
+
+    document = heavy_join()
+    del document["robot"][0]["face"], document["robot"][0]["offset"]
+    scenario = parse_scenario(document)
+    assert (scenario.robots[0].face, scenario.robots[0].offset_m) == (UNPLACED, 0.0)
+    text = scenario_toml(scenario)
+    assert "face" not in text.split("[[robot]]")[1].split("[[")[0]
+    assert parse_scenario(tomllib.loads(text)) == scenario
+
+
+def test_a_robot_without_a_face_may_not_name_an_offset() -> None:
+    from protocol.scenario import RobotSpec
+    from protocol.schema import UNPLACED
+
+    with pytest.raises(ScenarioError, match="offset: a robot without a face is placed by the coordinator"):
+        RobotSpec("r1", UNPLACED, 0.2, (-1.0, 0.0, 0.0), 0.0)

@@ -51,3 +51,19 @@ def test_a_finished_comparison_is_listed_with_its_variants(tmp_path: Path) -> No
     (folder / "comparison.json").write_text(json.dumps({"controller-adaptive": {}, "controller-pd": {}}))
     (entry,) = list_runs(tmp_path)
     assert entry.summary == "comparison of 2 variants: controller-adaptive, controller-pd"
+
+
+def test_an_agent_for_a_robot_without_a_face_names_none_so_the_coordinator_places_it() -> None:
+    from protocol.scenario import RobotSpec
+    from protocol.schema import UNPLACED
+    from quadteam.team.run import RunOptions, agent_process
+
+    endpoint = "tcp/127.0.0.1:7447"
+    free = agent_process(
+        RobotSpec("r1", UNPLACED, 0.0, (-1.0, 0.0, 0.0), 0.0), RunOptions(robots="pusher"), endpoint
+    )
+    assert not [a for a in free.args if a.startswith(("--face", "--offset"))]
+    placed = agent_process(
+        RobotSpec("r1", "-y", 0.1, (0.0, -1.0, 1.57), 0.0), RunOptions(robots="pusher"), endpoint
+    )
+    assert "--face=-y" in placed.args and "--offset=0.1" in placed.args
