@@ -51,8 +51,10 @@ def test_replicas_with_id_auto_take_distinct_robots_and_the_recorder_reports(
     assert codes == [0, 0, 0], logs()
     assert sum("joining as r3" in a.tail(40) for a in agents) == 1, logs()
     metrics = json.loads((out / "metrics.json").read_text())
-    assert sorted(r["id"] for r in metrics["robots"]) == ["r1", "r2", "r3"]
-    assert all(r["joined_at"] < 1.0 for r in metrics["robots"])
+    joined = {r["id"]: r["joined_at"] for r in metrics["robots"]}
+    assert sorted(joined) == ["r1", "r2", "r3"]
+    # the scenario's robots at the start; the extra one as soon as it has lost its races, while the run goes
+    assert joined["r1"] == joined["r2"] == 0.0 and 0.0 <= joined["r3"] < 8.0
     assert metrics["sim_time_s"] == pytest.approx(8.0, abs=0.003)
     assert (out / "run.mcap").stat().st_size > 10_000
     assert load_scenario(out / "scenario.toml") == load_scenario(scenario)
