@@ -22,6 +22,7 @@ from matplotlib.patches import Polygon, Rectangle
 from coordinator.object_model import N_PSI, N_THETA
 from protocol.messages import EventKind
 from protocol.scenario import Scenario
+from protocol.schema import FACES
 from quadteam.recording.runlog import RunLog
 from quadteam.report.metrics import TrackingSeries
 from quadteam.report.phases import Phase
@@ -176,6 +177,32 @@ def plot_allocation(run: RunLog, markers: Sequence[Marker], path: Path, title: s
         ax_d.plot(robot.alloc_t, offset, color=colors(j + 1), label=f"{rid} (in contact)")
     labels = ("allocated force F_i (N)", "contact offset d_i (m)")
     return _finish_stacked(fig, ax_f, ax_d, markers, labels, title, path)
+
+
+def plot_faces(run: RunLog, markers: Sequence[Marker], path: Path, title: str) -> Path:
+    """The face each robot is assigned over time (from the coordinator's log), bold while it pushes: where
+    the coordinator sent robots to another face, and how long each took to push there."""
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    colors = plt.get_cmap("tab10")
+    rows = {name: k for k, name in enumerate(FACES)}
+    ids = run.robot_ids()
+    for j, rid in enumerate(ids):
+        seen = [(log.sim_time_s, rows[log.faces[i]], log.in_contact[i] > 0.5)
+                for log in run.coordinator for i, r in enumerate(log.robots) if r == rid]  # fmt: skip
+        if not seen:
+            continue
+        t, row, pushing = (np.array(v, dtype=float) for v in zip(*seen, strict=True))
+        level = row + 0.25 * (j - (len(ids) - 1) / 2) / max(1, len(ids))  # robots on one face side by side
+        ax.step(t, level, where="post", color=colors(j + 1), linewidth=1.0, alpha=0.5)
+        ax.plot(t, np.where(pushing > 0.5, level, np.nan), color=colors(j + 1), linewidth=3.0, label=rid)
+    ax.set_yticks(range(len(FACES)), [f"face {name}" for name in FACES])
+    ax.set_ylim(-0.5, len(FACES) - 0.5)
+    _draw_markers(ax, markers, legend=True)
+    ax.set_xlabel("simulated time (s)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    return _save(fig, path)
 
 
 def true_mass(scenario: Scenario, t: np.ndarray) -> np.ndarray:

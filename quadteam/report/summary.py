@@ -29,6 +29,7 @@ from quadteam.report.plots import (
     plot_allocation,
     plot_errors,
     plot_estimates,
+    plot_faces,
     plot_path,
 )
 from quadteam.report.shortfall import team_shortfall
@@ -36,6 +37,8 @@ from quadteam.report.shortfall import team_shortfall
 LOG_NAME = "run.mcap"
 SCENARIO_NAME = "scenario.toml"
 PLOTS = ("path.png", "errors.png", "allocation.png", "estimates.png")
+FACES_PLOT = "faces.png"
+"""drawn only for a run in which the coordinator sent robots to another face"""
 INTERRUPTED = "interrupted at"
 
 
@@ -158,6 +161,8 @@ def write_report(
         plot_errors(series, markers, out / "errors.png", f"{title}: tracking error of p")
     if plots and run.coordinator:
         plot_allocation(run, markers, out / "allocation.png", f"{title}: allocation per robot")
+        if metrics.face_changes:  # a team that kept its faces gets no plot of them
+            plot_faces(run, markers, out / FACES_PLOT, f"{title}: faces the robots push on")
         plot_estimates(scenario, run, markers, out / "estimates.png", f"{title}: parameter estimates")
     (out / "summary.md").write_text(summary_markdown(scenario, report))
     return report
@@ -265,5 +270,5 @@ def summary_markdown(scenario: Scenario, report: Report) -> str:
     if (report.out_dir / "video.mp4").is_file():
         lines += ["", "## Video", "", "[video.mp4](video.mp4): the run as the simulator rendered it"]
     lines += ["", "## Plots", ""]
-    lines += [f"![{name}]({name})" for name in PLOTS if (report.out_dir / name).is_file()]
+    lines += [f"![{name}]({name})" for name in (*PLOTS, FACES_PLOT) if (report.out_dir / name).is_file()]
     return "\n".join(lines) + "\n"

@@ -71,3 +71,14 @@ def test_the_settle_time_counts_from_the_path_end_to_the_last_time_the_object_wa
     assert metrics.settle_time_s == pytest.approx(2.0) and metrics.final_speed_mps == 0.0
     never = compute_metrics(scenario, _records(*states[:2]))
     assert never.settle_time_s is None
+
+
+def test_the_faces_plot_draws_each_robots_face_over_time(tmp_path) -> None:
+    from quadteam.recording.runlog import RunLog
+    from quadteam.report.plots import plot_faces
+
+    log = EXAMPLES["coordinator_log"]
+    run = RunLog(coordinator=[replace(log, sim_time_s=t, faces=faces) for t, faces in
+                              ((1.0, ("-x", "-x")), (2.0, ("-x", "-y")), (6.0, ("-x", "-y")))])  # fmt: skip
+    path = plot_faces(run, (), tmp_path / "faces.png", "faces")
+    assert path.stat().st_size > 10_000
