@@ -238,7 +238,9 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
 
 
 def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_met(team: TeamRun) -> None:
-    scenario = write_scenario(team.tmp / "wire.toml", duration=4.0)  # the pusher reaches the box at 2.5 s
+    # the pusher reaches the box at 2.5 s; 3.5 s more to push, as the lost messages slow it down on a loaded
+    # machine (with 4 s in all, one clean-clone CI run of 2 ended with the box not moved)
+    scenario = write_scenario(team.tmp / "wire.toml", duration=6.0)
     faults = {FAULTS_ENV: "drop=0.02,delay=0.05,delay_s=0.005,seed=7"}
     # short waits everywhere: a lost message costs one deadline, not the lockstep's patient default
     team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder", "--deadline", "0.05")
@@ -263,7 +265,7 @@ def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_
     record_detection(f"missed deadlines (0.05 s each) for {dropped:g} dropped publications",
                      stats["simulator"]["missed_deadlines"], "count")  # fmt: skip
     states = [m for m in messages if isinstance(m, ObjectState)]
-    assert states[-1].step >= 2000 - 5 and states[-1].pose[0] > 0.05  # the run finished, and the team pushed
+    assert states[-1].step >= 3000 - 5 and states[-1].pose[0] > 0.05  # the run finished, and the team pushed
 
 
 def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_again_after(
