@@ -48,7 +48,7 @@ import numpy as np
 
 from coordinator.placement import Place, offset_on_face
 from protocol.errors import FieldError
-from protocol.geometry import face
+from protocol.geometry import face, faces_toward
 from protocol.schema import FACES
 
 
@@ -203,7 +203,7 @@ class FaceChanger:
         alignment = {name: float(face(self.footprint, name).normal @ direction) for name in FACES}
         of_use = {name: len(ahead) == 0 or float(np.max(ahead @ face(self.footprint, name).normal)) >= cos_max
                   for name in FACES}  # fmt: skip
-        for name in sorted(FACES, key=lambda n: -alignment[n]):
+        for name in faces_toward(self.footprint, direction):
             if alignment[name] < cos_max:
                 return ()
             if not of_use[name]:

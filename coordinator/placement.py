@@ -20,8 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from protocol.geometry import face
-from protocol.schema import FACES
+from protocol.geometry import face, faces_toward
 
 GRID_M = 0.01
 """the offsets tried along a face, m apart"""
@@ -87,7 +86,7 @@ def place_robot(
     heading = np.asarray(heading_body, float)
     norm = float(np.linalg.norm(heading))
     heading = heading / norm if norm > 1e-9 else np.array([1.0, 0.0])
-    ranked = sorted(FACES, key=lambda name: -float(face(footprint, name).normal @ heading))
+    ranked = faces_toward(footprint, heading)
     best: tuple[float, Place] | None = None
     for name in ranked:
         margin, offset = offset_on_face(

@@ -46,6 +46,13 @@ def face(footprint_about_p: tuple[float, ...], name: str) -> Face:
     return Face(name, np.array(centre), n, np.array([-n[1], n[0]]), half)
 
 
+def faces_toward(footprint_about_p: tuple[float, ...], direction: np.ndarray) -> tuple[str, ...]:
+    """The footprint's faces, those whose inward normal (a push from them) points most along ``direction``
+    (2,: object frame, any length) first; ties in ``FACES`` order."""
+    way = np.asarray(direction, float)[:2]
+    return tuple(sorted(FACES, key=lambda name: -float(face(footprint_about_p, name).normal @ way)))
+
+
 def rotation(yaw: float) -> np.ndarray:
     """R(yaw), planar rotation from the object frame to the world. (2, 2)"""
     c, s = math.cos(yaw), math.sin(yaw)

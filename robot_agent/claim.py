@@ -21,10 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from protocol.codec import decode
-from protocol.geometry import face, rotation
+from protocol.geometry import face, faces_toward, rotation
 from protocol.messages import WorldInfo
 from protocol.scenario import RobotSpec, Roster
-from protocol.schema import FACES
 from protocol.session import SessionOptions, open_session
 from protocol.trajectory import Trajectory
 
@@ -105,7 +104,7 @@ def standby_pose(
     heading = to_body @ np.asarray(sample.qd[:2], float)
     if float(np.linalg.norm(heading)) < 1e-9:
         heading = np.array([1.0, 0.0])
-    trailing = max(FACES, key=lambda name: float(face(footprint_about_p, name).normal @ heading))
+    trailing = faces_toward(footprint_about_p, heading)[0]
     f = face(footprint_about_p, trailing)
     side = (index + 1) // 2 * (1 if index % 2 else -1)
     point_body = f.centre - STANDBY_BEHIND_M * f.normal + side * STANDBY_SPACING_M * f.tangent

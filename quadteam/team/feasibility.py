@@ -18,9 +18,9 @@ import numpy as np
 
 from coordinator.slots import Seat, slots
 from protocol.errors import ScenarioError
-from protocol.geometry import face
+from protocol.geometry import face, faces_toward
 from protocol.scenario import ObjectSpec, RobotSpec, Scenario
-from protocol.schema import FACES, UNPLACED
+from protocol.schema import UNPLACED
 from protocol.trajectory import Trajectory
 
 GRAVITY_MPS2 = 9.81
@@ -340,6 +340,4 @@ def _placed(robot: RobotSpec, footprint: tuple[float, ...], velocity_body: np.nd
     first robot (``coordinator.placement``)."""
     if robot.face != UNPLACED:
         return robot
-    way = np.asarray(velocity_body, float)[:2]
-    best = max(FACES, key=lambda name: float(face(footprint, name).normal @ way))
-    return replace(robot, face=best, offset_m=0.0)
+    return replace(robot, face=faces_toward(footprint, velocity_body)[0], offset_m=0.0)
