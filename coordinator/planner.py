@@ -413,8 +413,7 @@ class Planner:
             out.append(r)
         present = {r.robot_id for r in reports}
         for robot_id in [rid for rid in self._transit if rid not in present]:
-            del self._transit[robot_id]
-            self.faces.arrived(robot_id, sim_time_s)
+            del self._transit[robot_id]  # the face rule ends its change itself (FaceChanger.update)
         return out
 
     def _change_faces(
