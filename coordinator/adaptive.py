@@ -62,6 +62,26 @@ stop at the force given even where the team could push harder. And at rest the f
 back would otherwise teach the law that its friction had vanished. The bound and the asymmetry depart from the
 argument above, which holds while the object slides.
 
+Arrival at rest (beyond the paper). Three things keep an object from coming to rest at its target.
+- A small error asks for a small breakaway force. At rest the Coulomb column is evaluated at qd_r = -lambda e,
+  smoothed over a boundary layer: over 0.02 m/s it asked 0.45 of the breakaway force at e = 0.01 m, so the
+  object stopped short and its estimate wound up to twice the truth before it broke away and slid past. At
+  rest the layer is ``STICTION_LAYER`` (0.004 m/s: the whole force beyond about 0.01 m,
+  :func:`coulomb_layers`), and the estimate rises no higher than what breaks the object away: static
+  friction is the same force whatever the error, and the layer (the sign function's boundary layer of
+  sliding control) keeps it from chattering about the target.
+- The breakaway force asked along a direction no robot pushes. A resting object moves only along the force
+  beyond static friction; with qd_r pointing partly across the faces pushed on, the push along them fell short
+  of breaking it away. At rest the Coulomb term points along P qd_r (:func:`friction_velocity`), and the share
+  across is asked in proportion to how much of qd_r points there (:func:`breakaway_across`): the allocation
+  cannot give it, and its residual tells the face rule a push from another side is needed.
+- A large error closed fast. With qd_r = qd_d - lambda e, an object 0.4 m off at rest is asked to close it at
+  0.4 m/s; the robots' lag then carries it past the target, where a team on one face cannot pull it back. The
+  reference saturates the error along the object's axes (:func:`saturated_error`): ``qd_r = qd_d - lambda
+  sigma(e)`` with ``sigma = L tanh(e / L)`` per axis, exact derivative in qdd_r. The argument above holds for
+  any smooth qd_r with its exact qdd_r, so s still converges, and s = 0 gives ``ed = -lambda sigma(e)``,
+  which closes each axis' error at most at lambda L.
+
 Identifiability: the mass column is driven by the reference acceleration, the Coulomb column by the
 direction of motion. At constant velocity only the sliding force (mu m g, loads included) and its moment are
 excited; m_hat moves only while the path accelerates. Tracking does not need the estimates to converge.
@@ -75,6 +95,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coordinator.object_model import (
+    COULOMB_LAYER_MPS,
+    COULOMB_LAYER_RPS,
     N_PSI,
     N_THETA,
     coriolis_matrix,
@@ -102,6 +124,9 @@ class AdaptiveGains:
     gamma_psi: tuple[float, ...] = (60.0, 10.0, 20.0, 5.0, 20.0, 20.0)
     dead_zone: float = 0.01
     """|eps| below which the estimates are frozen (m/s-like units of s)"""
+    error_limit: tuple[float, float] = (0.25, 0.25)
+    """(m, rad) the position and yaw errors beyond which the reference velocity stops growing: an error is
+    closed at most at lambda times these (:func:`composite_error`)"""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.lambda_per_s) and self.lambda_per_s > 0):
@@ -111,6 +136,8 @@ class AdaptiveGains:
         _positive_vector("gamma_psi", self.gamma_psi, N_PSI)
         if not (math.isfinite(self.dead_zone) and self.dead_zone >= 0):
             raise FieldError("dead_zone", f"must be >= 0, got {self.dead_zone}")
+        if len(self.error_limit) != 2 or not all(not math.isnan(v) and v > 0 for v in self.error_limit):
+            raise FieldError("error_limit", f"expected 2 numbers > 0 (inf: no limit), got {self.error_limit}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,13 +189,55 @@ def tracking_error(q: np.ndarray, qd: np.ndarray, desired: TrajectorySample) -> 
     return e, qd - desired.qd
 
 
+def saturated_error(
+    e: np.ndarray, ed: np.ndarray, limit: tuple[float, float], yaw: float, yaw_rate: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``sigma(e)`` and its rate for the errors e, ed (3,), ``limit = (L, L_w)`` (m, rad). Each (3,).
+
+    The planar error is saturated along the object's own axes (``yaw``, rad): with ``e_b = R^T e[:2]``,
+    ``sigma[:2] = R sat_L(e_b)``, ``sat_L(x) = L tanh(x / L)`` for each axis, so an error across a face the
+    team cannot push on does not shrink the part along one it can; the yaw ``sigma[2] = sat_Lw(e[2])``. The
+    rate is the exact time derivative (``yaw_rate``, rad/s, turns the axes): ``w S sigma[:2] + R sat'(e_b)
+    R^T (ed[:2] - w S e[:2])``, S the quarter turn. Linear (sigma = e) well inside the limits and for
+    infinite ones.
+    """
+    limit_m, limit_rad = limit
+    sigma, rate = e.copy(), ed.copy()
+    if math.isfinite(limit_m):
+        c, s = math.cos(yaw), math.sin(yaw)
+        rot = np.array([[c, -s], [s, c]])
+        e_b = rot.T @ e[:2]
+        turn = np.array([-e[1], e[0]])  # S e
+        sigma[:2] = rot @ (limit_m * np.tanh(e_b / limit_m))
+        slope = 1.0 / np.cosh(e_b / limit_m) ** 2
+        along = rot @ (slope * (rot.T @ (ed[:2] - yaw_rate * turn)))
+        rate[:2] = yaw_rate * np.array([-sigma[1], sigma[0]]) + along
+    if math.isfinite(limit_rad):
+        sigma[2] = limit_rad * math.tanh(e[2] / limit_rad)
+        rate[2] = ed[2] / math.cosh(e[2] / limit_rad) ** 2
+    return sigma, rate
+
+
 def composite_error(
-    q: np.ndarray, qd: np.ndarray, desired: TrajectorySample, lambda_per_s: float
+    q: np.ndarray,
+    qd: np.ndarray,
+    desired: TrajectorySample,
+    lambda_per_s: float,
+    error_limit: tuple[float, float] = (math.inf, math.inf),
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """s (eq. 10), qd_r (eq. 11) and qdd_r for measured ``q``, ``qd`` (3,). Each (3,)."""
+    """s, qd_r and qdd_r for measured ``q``, ``qd`` (3,). Each (3,).
+
+    With the error saturated to ``sigma(e)`` along the object's axes (:func:`saturated_error`;
+    ``error_limit`` (m, rad), infinite for the paper's eq. 10-11): ``s = ed + lambda sigma(e)``, ``qd_r = qd_d
+    - lambda sigma(e)``, ``qdd_r = qdd_d - lambda sigma(e)'``. The reference velocity that closes an error is
+    then at most lambda L along each axis (m/s, rad/s) however large the error, and s -> 0 still gives ``ed =
+    -lambda sigma(e)``, along which each component of the error in the object's axes falls to 0 (e_b .
+    sat(e_b) > 0: |e_b| decreases, up to the axes' turning, which vanishes with the yaw error).
+    """
     e, ed = tracking_error(q, qd, desired)
-    s = ed + lambda_per_s * e
-    return s, qd - s, desired.qdd - lambda_per_s * ed
+    sigma, rate = saturated_error(e, ed, error_limit, float(q[2]), float(qd[2]))
+    s = ed + lambda_per_s * sigma
+    return s, qd - s, desired.qdd - lambda_per_s * rate
 
 
 FRICTION_BLEND_MPS = 0.03
@@ -203,14 +272,53 @@ def team_capacity(capacity: np.ndarray, direction: np.ndarray) -> float:
     return float(np.maximum(forces @ _planar_unit(direction), 0.0).sum())
 
 
-def friction_velocity(qd: np.ndarray, qd_r: np.ndarray, blend_mps: float = FRICTION_BLEND_MPS) -> np.ndarray:
-    """The velocity the friction regressor is evaluated at: ``qd + b / (|v| + b) qd_r``, v = qd[:2]. (3,)
+STICTION_LAYER = 0.004
+"""the boundary layer (m/s, rad/s) of the Coulomb terms at rest, on the reference velocity lambda sigma(e):
+the breakaway force is asked in full for errors beyond about 0.01 m or 0.01 rad (lambda = 1 1/s)"""
+
+
+def coulomb_layers(qd: np.ndarray) -> tuple[float, float]:
+    """The Coulomb terms' boundary layers at ``qd`` (3,): ``COULOMB_LAYER_MPS`` and ``_RPS`` while the object
+    slides, blended by :func:`rest_weight` to ``STICTION_LAYER`` at rest. (m/s, rad/s)"""
+    rest = rest_weight(qd)
+    return (
+        COULOMB_LAYER_MPS + rest * (STICTION_LAYER - COULOMB_LAYER_MPS),
+        COULOMB_LAYER_RPS + rest * (STICTION_LAYER - COULOMB_LAYER_RPS),
+    )
+
+
+def friction_velocity(
+    qd: np.ndarray,
+    qd_r: np.ndarray,
+    reachable: np.ndarray | None = None,
+    blend_mps: float = FRICTION_BLEND_MPS,
+) -> np.ndarray:
+    """The velocity the friction regressor is evaluated at: ``qd + b / (|v| + b) P qd_r``, v = qd[:2]. (3,)
 
     Sliding (|v| >> b) it is the measured velocity, so ``Y_Psi Psi`` is the true friction and V' = -s^T K_D s
-    holds; at rest it is qd_r, which points toward the target and so asks for the breakaway force; in between
-    it blends continuously, so the compensation does not switch.
+    holds; at rest it is the part of qd_r the team can push along (``reachable``: P (3, 3), None for all of
+    it), which points toward the target and so asks for the breakaway force where a push can break the object
+    away: a resting object moves only along the force beyond static friction, so a breakaway force asked
+    across a face nobody pushes on would be missing from the push that can move it. In between it blends
+    continuously, so the compensation does not switch.
     """
-    return qd + rest_weight(qd, blend_mps) * qd_r
+    toward = qd_r if reachable is None else np.asarray(reachable, float) @ qd_r
+    return qd + rest_weight(qd, blend_mps) * toward
+
+
+def breakaway_across(qd: np.ndarray, qd_r: np.ndarray, reachable: np.ndarray, layer_mps: float) -> np.ndarray:
+    """The Coulomb column's share across the faces pushed on (planar, world; (2,)): ``b / (|v| + b) (I - P)
+    qd_r / sqrt(|qd_r|^2 + layer^2)``, P ``reachable`` (3, 3).
+
+    With the breakaway force asked in full along ``P qd_r`` (:func:`friction_velocity`), this asks the rest of
+    the breakaway force the reference velocity points at, in the share it points across the faces: no robot
+    gives it, and the allocation's residual, which tells the face rule that a push from another side is
+    needed, holds it in proportion to how much of the error lies across (a small error across beside a
+    large one along a face asks little). Zero once the object slides, and when P = I.
+    """
+    across = (qd_r - reachable @ qd_r)[:2]
+    v_r = qd_r[:2]
+    return rest_weight(qd) * across / math.sqrt(float(v_r @ v_r) + layer_mps**2)
 
 
 def nominal_inertia(theta: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -273,10 +381,14 @@ class AdaptiveController:
         frame (N; its push direction times its limit), which bounds the friction estimates' growth at rest.
         """
         g = self.gains
-        s, qd_r, qdd_r = composite_error(q, qd, desired, g.lambda_per_s)
+        s, qd_r, qdd_r = composite_error(q, qd, desired, g.lambda_per_s, g.error_limit)
         y_theta = regressor(q, qd, qd_r, qdd_r)  # (3, 4)
-        friction_at = friction_velocity(qd, qd_r)
-        y_psi = friction_regressor(q, friction_at, self.r_prior)  # (3, 6): compensation and adaptation
+        friction_at = friction_velocity(qd, qd_r, reachable)
+        layers = coulomb_layers(qd)
+        # (3, 6): the compensation and the adaptation
+        y_psi = friction_regressor(q, friction_at, self.r_prior, *layers)
+        if reachable is not None:
+            y_psi[:2, 0] += breakaway_across(qd, qd_r, np.asarray(reachable, float), layers[0])
         k_d = np.asarray(g.k_d)
         wrench = y_theta @ self.theta_hat + y_psi @ self.psi_hat - k_d * s
         h_hat = nominal_inertia(self.theta_hat, q)
@@ -303,7 +415,8 @@ class AdaptiveController:
 
 @dataclass(slots=True)
 class PDController:
-    """The paper's baseline: level 1 is ``tau = -K_D s`` only, no model and no adaptation."""
+    """The paper's baseline: level 1 is ``tau = -K_D s`` only, no model and no adaptation, with the paper's s
+    (eq. 10: the error unsaturated, whatever ``gains.error_limit`` says)."""
 
     gains: AdaptiveGains = field(default_factory=AdaptiveGains)
 

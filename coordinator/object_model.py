@@ -30,6 +30,9 @@ import numpy as np
 
 N_THETA = 4
 N_PSI = 6
+COULOMB_LAYER_MPS, COULOMB_LAYER_RPS = 0.02, 0.05
+"""the speed of p (m/s) and the yaw rate (rad/s) over which the Coulomb force and torque are smoothed from
+one direction to the other: a boundary layer, so the compensation does not chatter as the velocity turns"""
 
 
 def rho(theta: np.ndarray, yaw: float) -> np.ndarray:
@@ -73,8 +76,8 @@ def friction_regressor(
     q: np.ndarray,
     qd: np.ndarray,
     r_prior: tuple[float, float] = (0.0, 0.0),
-    eps_v: float = 0.02,
-    eps_w: float = 0.05,
+    eps_v: float = COULOMB_LAYER_MPS,
+    eps_w: float = COULOMB_LAYER_RPS,
 ) -> np.ndarray:
     """Y_Psi with ``f_k = Y_Psi Psi`` (eq. 13): the resisting wrench the pushers must overcome at q. (3, 6)
 
@@ -97,7 +100,9 @@ def friction_regressor(
     )
 
 
-def friction_damping(qd: np.ndarray, psi: np.ndarray, eps_v: float = 0.02, eps_w: float = 0.05) -> np.ndarray:
+def friction_damping(
+    qd: np.ndarray, psi: np.ndarray, eps_v: float = COULOMB_LAYER_MPS, eps_w: float = COULOMB_LAYER_RPS
+) -> np.ndarray:
     """The dissipative part of d(Y_Psi(qd) Psi)/d qd: how much more the friction resists a small change of
     velocity at qd. (3, 3), symmetric positive semi-definite for psi[:4] >= 0.
 

@@ -42,3 +42,19 @@ def test_sliding_force_estimate_converges_within_a_quarter_of_the_truth_while_pu
     assert abs(by_time[6.9].psi_hat[0] - before_drop) < 0.25 * before_drop
     assert abs(run.logs[-1].psi_hat[0] - after_drop) < 0.25 * after_drop
     assert run.final_errors()[0] < 0.05
+
+
+# the same box, its target 0.25 m ahead within a second: the robots reach it as it rests far short, and it
+# has to be broken away from static friction and brought to rest at the target with no face behind it to
+# pull it back
+SHORT = {**BOX, "name": "left_short", "duration": 16.0, "event": [],
+         "trajectory": {"kind": "line", "points": [[0.0, 0.0, 0.0], [0.25, 0.0, 0.0]], "times": [1.0, 2.0],
+                        "yaw": "given"}}  # fmt: skip
+
+
+def test_a_box_at_rest_short_of_its_target_is_pushed_there_and_comes_to_rest_on_it() -> None:
+    run = run_closed_loop(parse_scenario(SHORT), PlannerConfig())
+    ahead = [run.pose[i][0] - 0.25 for i in range(len(run.t)) if run.t[i] > 2.0]
+    assert max(ahead) < 0.02  # no overshoot the robots on -x could not undo
+    position, yaw = run.final_errors()
+    assert position < 0.015 and yaw < 0.03

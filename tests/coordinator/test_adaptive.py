@@ -13,7 +13,9 @@ from coordinator.adaptive import (
     ParameterBounds,
     PDController,
     composite_error,
+    coulomb_layers,
     friction_velocity,
+    saturated_error,
 )
 from coordinator.object_model import (
     coriolis_matrix,
@@ -58,7 +60,7 @@ def _derivative(t: float, x: np.ndarray) -> np.ndarray:
 def _lyapunov(t: float, x: np.ndarray) -> float:
     """V of eq. 17."""
     q, qd = x[:3], x[3:6]
-    s, _, _ = composite_error(q, qd, TRAJECTORY.sample(t), GAINS.lambda_per_s)
+    s, _, _ = composite_error(q, qd, TRAJECTORY.sample(t), GAINS.lambda_per_s, GAINS.error_limit)
     theta_err, psi_err = x[6:10] - THETA, x[10:16] - VISCOUS
     return 0.5 * float(s @ inertia_matrix(THETA, q) @ s + theta_err @ (theta_err / GAINS.gamma_theta)
                        + psi_err @ (psi_err / GAINS.gamma_psi))  # fmt: skip
@@ -146,7 +148,8 @@ def test_no_adaptation_inside_the_dead_zone() -> None:
 
 def test_pd_baseline_is_minus_kd_s() -> None:
     sample = TrajectorySample(np.zeros(3), np.zeros(3), np.zeros(3))
-    out = PDController(AdaptiveGains(lambda_per_s=2.0, k_d=(10.0, 10.0, 5.0))).step(
+    gains = AdaptiveGains(lambda_per_s=2.0, k_d=(10.0, 10.0, 5.0), error_limit=(0.01, 0.01))  # not its s
+    out = PDController(gains).step(
         np.array([0.1, -0.2, 0.05]), np.array([0.0, 0.1, 0.0]), sample, 0.01)  # fmt: skip
     np.testing.assert_allclose(out.wrench, [-10 * 0.2, -10 * (0.1 - 0.4), -5 * 0.1])
 
@@ -230,8 +233,10 @@ def _held_at_rest(
     for k in range(round(seconds / dt)):
         out = controller.step(q, qd, desired_at(k * dt), dt, delta, None, capacity)
         delta = out.wrench - delivered(out.wrench)
-    _, qd_r, _ = composite_error(q, qd, desired_at(seconds), controller.gains.lambda_per_s)
-    asked = friction_regressor(q, friction_velocity(qd, qd_r)) @ controller.psi_hat
+    gains = controller.gains
+    _, qd_r, _ = composite_error(q, qd, desired_at(seconds), gains.lambda_per_s, gains.error_limit)
+    y_psi = friction_regressor(q, friction_velocity(qd, qd_r), (0.0, 0.0), *coulomb_layers(qd))
+    asked = y_psi @ controller.psi_hat
     return controller.psi_hat, float(asked[0])
 
 
@@ -281,3 +286,73 @@ def test_at_rest_a_deficit_that_explains_more_than_the_error_does_not_lower_the_
     sliding = AdaptiveController(psi_hat=learnt.copy())
     moving = sliding.step(np.zeros(3), np.array([0.3, 0.0, 0.0]), ahead, 0.01, np.array([1000.0, 0.0, 0.0]))
     assert moving.psi_hat[0] < learnt[0]
+
+
+def _resting(error: tuple[float, float, float], sliding_n: float = 40.0, reachable=None) -> np.ndarray:
+    """The wrench asked for an object at rest with ``error`` (q - q_d) once it has learnt ``sliding_n`` of
+    pure Coulomb friction under p. (3,)"""
+    controller = AdaptiveController(psi_hat=np.array([sliding_n, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    target = TrajectorySample(-np.array(error), np.zeros(3), np.zeros(3))
+    return controller.step(np.zeros(3), np.zeros(3), target, 0.01, None, reachable).wrench
+
+
+@pytest.mark.parametrize("error_m", [0.015, 0.03, 0.3])
+def test_at_rest_an_error_beyond_a_centimetre_asks_the_whole_breakaway_force_toward_the_target(
+    error_m: float,
+) -> None:
+    # static friction holds the object until the push exceeds mu m g, whatever the error is: a compensation
+    # that shrank with the error would leave it short, its estimate winding up until it broke away and slid on
+    wrench = _resting((-error_m, 0.0, 0.0))
+    gains = AdaptiveGains()
+    feedback = gains.k_d[0] * gains.lambda_per_s * error_m  # K_D lambda sigma(e) <= K_D lambda e
+    assert 0.97 * 40.0 < wrench[0] <= 40.0 + feedback + 1e-9
+    assert abs(wrench[1]) < 1e-9
+
+
+def test_within_its_boundary_layer_the_breakaway_fades_so_the_object_stays_put_at_its_target() -> None:
+    assert _resting((-0.002, 0.0, 0.0))[0] < 0.5 * 40.0
+    assert abs(_resting((0.0, 0.0, 0.0))[0]) < 1e-9
+
+
+def test_at_rest_the_breakaway_is_asked_in_full_along_the_face_pushed_on_and_only_in_share_across() -> None:
+    along_x = np.diag([1.0, 0.0, 1.0])  # a team on -x: it pushes along x and turns the object
+    wrench = _resting((-0.03, -0.03, 0.0), reachable=along_x)
+    assert wrench[0] > 0.97 * 40.0  # the whole breakaway where a push can break the object away
+    # across, the share of the breakaway the error points there (cos 45 deg): no robot gives it, the residual
+    # holds it
+    assert wrench[1] == pytest.approx(40.0 * math.sqrt(0.5) + 40.0 * 0.03, rel=0.03)
+    # unprojected, the breakaway follows the error's direction and leaves the push along x short of it
+    assert _resting((-0.03, -0.03, 0.0))[0] < 0.8 * 40.0
+
+
+def test_the_reference_velocity_that_closes_a_large_error_is_bounded_along_each_of_the_objects_axes() -> None:
+    gains = AdaptiveGains()
+    yaw = 0.6
+    c, si = math.cos(yaw), math.sin(yaw)
+    # 2 m and -3 m off along the object's axes
+    q, qd = np.array([2.0 * c + 3.0 * si, 2.0 * si - 3.0 * c, yaw]), np.zeros(3)
+    s, qd_r, _ = composite_error(q, qd, TrajectorySample(np.zeros(3), np.zeros(3), np.zeros(3)),
+                                 gains.lambda_per_s, gains.error_limit)  # fmt: skip
+    in_body = np.array([[c, si], [-si, c]]) @ qd_r[:2]
+    bound = gains.lambda_per_s * np.array(gains.error_limit)
+    assert np.all(np.abs(in_body) <= bound[0] + 1e-12) and abs(qd_r[2]) <= bound[1] + 1e-12
+    assert np.all(np.abs(in_body) > 0.95 * bound[0])  # each axis closes its own error at the bound
+    # a small error is the paper's: s = ed + lambda e
+    small = np.array([0.004, -0.003, 0.002])
+    s, _, _ = composite_error(small, qd, TrajectorySample(np.zeros(3), np.zeros(3), np.zeros(3)),
+                              gains.lambda_per_s, gains.error_limit)  # fmt: skip
+    np.testing.assert_allclose(s, gains.lambda_per_s * small, rtol=1e-2)
+
+
+def test_the_saturated_errors_rate_is_its_time_derivative_while_the_object_turns() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        e, ed = rng.normal(size=3) * 0.2, rng.normal(size=3) * 0.1
+        yaw, rate = rng.uniform(-3.0, 3.0), rng.normal() * 0.3
+        h = 1e-6
+
+        def sigma(t: float, e=e, ed=ed, yaw=yaw, rate=rate) -> np.ndarray:
+            return saturated_error(e + ed * t, ed, (0.1, 0.1), yaw + rate * t, rate)[0]
+
+        numeric = (sigma(h) - sigma(-h)) / (2 * h)
+        np.testing.assert_allclose(saturated_error(e, ed, (0.1, 0.1), yaw, rate)[1], numeric, atol=1e-7)
