@@ -4,8 +4,8 @@ An agent started by hand without ``--face``, or for a scenario robot that names 
 (``UNPLACED``); the coordinator places it once, when it first reports, and the allocations it sends that
 robot carry the face and contact point, which the agent's behaviour follows. Pure: no messages, no clocks.
 
-The face: the one whose inward normal points most along the way the object is to go (the desired velocity,
-else the desired position's offset from where the object is, in the object frame); among faces that point
+The face: the one whose inward normal points most along the way the object is to go (:func:`way_to_go`, in
+the object frame); among faces that point
 the same way, the one with room. The offset: on that face, among the points at least a gap
 (``Planner._slots``' spacing) from every robot already there, the one nearest the robot's own place along
 the face (robots placed together do not cross each other's way in); for a robot whose place is not known,
@@ -21,9 +21,28 @@ from dataclasses import dataclass
 import numpy as np
 
 from protocol.geometry import face, faces_toward
+from protocol.trajectory import Trajectory
 
+START_LOOK_S = 1.0
+"""before the path moves, the way to go is where its first this many seconds of motion lead"""
 GRID_M = 0.01
 """the offsets tried along a face, m apart"""
+
+
+def way_to_go(trajectory: Trajectory, sim_time_s: float, q: np.ndarray) -> np.ndarray:
+    """(2,) world, any length: the way the object at ``q`` (3,) is to go at ``sim_time_s``. While the path
+    moves, its desired velocity; before it starts, where its first ``START_LOOK_S`` of motion lead (a team
+    placed while the path waits is placed for the motion to come); after it ends, or where it never moves,
+    toward the desired position (zero there)."""
+    desired = trajectory.sample(sim_time_s)
+    if float(np.linalg.norm(desired.qd[:2])) > 1e-6:
+        return np.asarray(desired.qd[:2], float)
+    if sim_time_s < trajectory.start_s:
+        start = trajectory.sample(trajectory.start_s).q[:2]
+        ahead = trajectory.sample(min(trajectory.end_s, trajectory.start_s + START_LOOK_S)).q[:2] - start
+        if float(np.linalg.norm(ahead)) > 1e-9:
+            return np.asarray(ahead, float)
+    return np.nan_to_num(np.asarray(desired.q[:2] - q[:2], float))
 
 
 @dataclass(frozen=True, slots=True)

@@ -33,7 +33,7 @@ from coordinator.allocation import (
 )
 from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member, Spacing
 from coordinator.object_model import N_PSI, N_THETA
-from coordinator.placement import Place, place_robot
+from coordinator.placement import Place, place_robot, way_to_go
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
@@ -47,7 +47,7 @@ from protocol.messages import (
     RobotAllocation,
 )
 from protocol.schema import UNPLACED, Choice
-from protocol.trajectory import Trajectory, TrajectorySample
+from protocol.trajectory import Trajectory
 
 CONTROLLERS = tuple(k.value for k in ControllerKind)
 PATH_AHEAD_STEP_S = 0.25
@@ -345,7 +345,7 @@ class Planner:
         desired = self.trajectory.sample(sim_time_s)
         reports = sorted(reports, key=lambda r: r.robot_id)
         if self._places or any(r.face == UNPLACED for r in reports):
-            reports = self._placed(reports, self._heading(desired, q), q)
+            reports = self._placed(reports, self._heading(sim_time_s, q), q)
         if self._transit:
             reports = self._in_transit(reports, sim_time_s)
         self._note_newcomers(reports)
@@ -453,13 +453,10 @@ class Planner:
                 directions.append(rotation(float(d.q[2])).T @ (d.qd[:2] / speed))
         return np.array(directions).reshape(-1, 2)
 
-    @staticmethod
-    def _heading(desired: TrajectorySample, q: np.ndarray) -> np.ndarray:
-        """(2,) the way the object is to go, object frame: the desired velocity, else toward the desired
-        position (zero when it is there and at rest)."""
-        way = desired.qd[:2] if np.linalg.norm(desired.qd[:2]) > 1e-6 else desired.q[:2] - q[:2]
+    def _heading(self, sim_time_s: float, q: np.ndarray) -> np.ndarray:
+        """(2,) the way the object is to go (``placement.way_to_go``), object frame."""
         yaw = float(q[2]) if np.isfinite(q[2]) else 0.0
-        return rotation(yaw).T @ np.nan_to_num(np.asarray(way, float))
+        return rotation(yaw).T @ way_to_go(self.trajectory, sim_time_s, q)
 
     def _allocation(
         self, step: int, t: float, sites: list[ContactSite], result: AllocationResult

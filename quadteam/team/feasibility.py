@@ -16,9 +16,10 @@ from itertools import pairwise
 
 import numpy as np
 
-from coordinator.slots import Seat, slots
+from coordinator.placement import Place, place_robot, way_to_go
+from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import ScenarioError
-from protocol.geometry import face, faces_toward
+from protocol.geometry import face
 from protocol.scenario import ObjectSpec, RobotSpec, Scenario
 from protocol.schema import UNPLACED
 from protocol.trajectory import Trajectory
@@ -254,6 +255,7 @@ def push_shortfall(
     mu_max = max(patch.friction for patch in scenario.terrain)
     worst = PushShortfall(trajectory.start_s, 0.0, (0.0, 0.0, 0.0), float(trajectory.sample(0.0).q[2]),
                           (0.0, 0.0, 0.0))  # fmt: skip
+    team = placed_team(scenario, width_m)
     for t in np.linspace(trajectory.start_s, trajectory.end_s, samples)[1:-1]:
         sample = trajectory.sample(float(t))
         c, s = math.cos(sample.q[2]), math.sin(sample.q[2])
@@ -265,11 +267,7 @@ def push_shortfall(
         norm = float(np.linalg.norm(needed))
         if norm < 1e-9:
             continue
-        present = [
-            _placed(r, footprint, to_body @ sample.qd)
-            for r in scenario.robots
-            if r.join_at_s <= t and (r.leave_at_s is None or t < r.leave_at_s)
-        ]
+        present = [r for r in team if r.join_at_s <= t and (r.leave_at_s is None or t < r.leave_at_s)]
         if present:
             slot = slots(footprint, (Seat(r.id, r.face, r.offset_m, width_m) for r in present))
             columns = [
@@ -334,10 +332,23 @@ def push_direction_warnings(
 _PUSH_DIRECTION = {"-x": "+x", "+x": "-x", "-y": "+y", "+y": "-y", UNPLACED: "where the coordinator puts it"}
 
 
-def _placed(robot: RobotSpec, footprint: tuple[float, ...], velocity_body: np.ndarray) -> RobotSpec:
-    """``robot`` as the check takes it: a robot without a face on the one whose inward normal points most
-    along the desired velocity (object frame), at its centre, as the coordinator's placement would put a
-    first robot (``coordinator.placement``)."""
-    if robot.face != UNPLACED:
-        return robot
-    return replace(robot, face=faces_toward(footprint, velocity_body)[0], offset_m=0.0)
+def placed_team(scenario: Scenario, width_m: float = 0.0) -> tuple[RobotSpec, ...]:
+    """The scenario's robots as the checks take them: a robot without a face where the coordinator's
+    placement (``coordinator.placement``) puts robots ``width_m`` wide when it joins, beside the robots
+    placed before it (in the order they join, then by id, as the coordinator sees them): on the face the way
+    the object is to go then points at, nearest its start."""
+    trajectory = Trajectory.from_spec(scenario.trajectory)
+    footprint = scenario.object.footprint_about_p()
+    placed = {r.id: r for r in scenario.robots if r.face != UNPLACED}
+    for robot in sorted(scenario.robots, key=lambda r: (r.join_at_s, r.id)):
+        if robot.face != UNPLACED:
+            continue
+        q = trajectory.sample(robot.join_at_s).q
+        c, s = math.cos(q[2]), math.sin(q[2])
+        to_body = np.array([[c, s], [-s, c]])
+        taken = [(Place(r.face, r.offset_m), width_m) for r in placed.values()]
+        where = to_body @ (np.asarray(robot.start[:2]) - q[:2])
+        place = place_robot(footprint, to_body @ way_to_go(trajectory, robot.join_at_s, q), taken, width_m,
+                            ROBOT_SPACING_M, SIDE_CLEARANCE_M, EDGE_MARGIN_M, where)  # fmt: skip
+        placed[robot.id] = replace(robot, face=place.face, offset_m=place.offset_m)
+    return tuple(placed[r.id] for r in scenario.robots)

@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coordinator.placement import Place, place_robot
+from coordinator.placement import Place, place_robot, way_to_go
+from protocol.scenario import TrajectorySpec
+from protocol.trajectory import Trajectory
 
 FOOTPRINT = (-0.4, 0.4, -0.3, 0.3)  # push_line's 0.8 x 0.6 box about its centre
 
@@ -44,3 +46,17 @@ def test_a_robot_whose_place_is_known_takes_the_fitting_spot_nearest_it() -> Non
     assert first == Place("-x", pytest.approx(-0.2)) and second == Place("-x", pytest.approx(0.2))
     # next to a robot already there, the nearest spot a gap away
     assert near([(Place("-x", 0.0), 0.18)], (-1.0, 0.05)).offset_m == pytest.approx(0.2)
+
+
+def test_while_the_path_waits_the_way_to_go_is_where_its_motion_will_lead() -> None:
+    # the path holds its first pose until 1 s, then moves the box sideways, toward +y
+    path = Trajectory.from_spec(TrajectorySpec(kind="line", times_s=(1.0, 11.0), yaw="given",
+                                               points=((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))))  # fmt: skip
+    at_start = np.zeros(3)
+    way = way_to_go(path, 0.0, at_start)
+    assert way[1] > 0 and abs(way[0]) < 1e-9
+    assert _place([], heading=way) == Place("-y", 0.0)  # not -x, the face behind a box at rest
+    assert way_to_go(path, 5.0, at_start)[1] > 0  # moving: the desired velocity
+    # after the path: toward the target from where the box is, nothing once it is there
+    np.testing.assert_allclose(way_to_go(path, 12.0, np.array([0.0, 0.8, 0.0])), [0.0, 0.2], atol=1e-9)
+    np.testing.assert_allclose(way_to_go(path, 12.0, np.array([0.0, 1.0, 0.0])), [0.0, 0.0], atol=1e-9)

@@ -124,3 +124,22 @@ def test_every_built_in_scenario_passes_the_checks_for_the_kinds_it_is_run_with(
         kinds = [Kind.PUSHER] if path.stem == "three_pushers" else list(Kind)  # three abreast: pushers only
         for kind in kinds:
             check_team_fits(scenario, kind_figures(kind).width_m, kind_figures(kind).length_m)
+
+
+def test_robots_without_faces_are_checked_where_the_coordinator_will_place_them() -> None:
+    from protocol.geometry import face
+    from protocol.scenario import RobotSpec, TrajectorySpec
+    from protocol.schema import UNPLACED
+    from quadteam.team.feasibility import placed_team
+
+    # push_line's box moved sideways, toward +y, by two robots that start beside its -y face, ends apart
+    scenario = load_scenario(scenarios.builtin_path("push_line"))
+    sideways = TrajectorySpec(kind="line", times_s=(1.0, 21.0), yaw="given", points=((0, 0, 0), (0, 1.5, 0)))
+    robots = tuple(
+        RobotSpec(f"r{i}", UNPLACED, 0.0, (x, -1.2, math.pi / 2), 0.0) for i, x in ((1, -0.3), (2, 0.3))
+    )
+    team = placed_team(replace(scenario, trajectory=sideways, robots=robots), PUSHER_WIDTH_M)
+    assert [r.face for r in team] == ["-y", "-y"]  # the face the motion to come pushes on, not -x at rest
+    side = face(scenario.object.footprint_about_p(), "-y")
+    # each nearest its start (the box is at the origin, unturned): they do not cross
+    assert side.point(team[0].offset_m)[0] < -0.1 and side.point(team[1].offset_m)[0] > 0.1
