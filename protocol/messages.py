@@ -30,7 +30,7 @@ from protocol.schema import (
     Strs,
 )
 
-SCHEMA_VERSION = 5
+SCHEMA_VERSION = 6
 """4: each robot answers at its own control rate (``RobotCommand.next_step``)"""
 
 Step = Annotated[int, Int(0)]
@@ -309,6 +309,8 @@ class EventKind(StrEnum):
     ROBOT_DROPPED = "robot_dropped"
     """a participant taken out of the barrier after missed deadlines (a robot stays, its motors damped)"""
     LOAD_DROPPED = "load_dropped"
+    ROBOT_TOUCHED = "robot_touched"
+    """a robot's body, not its push plate, began touching the object (``simulator.touches``)"""
     DEADLINE_MISSED = "deadline_missed"
     RUN_END = "run_end"
 

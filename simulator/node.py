@@ -47,6 +47,7 @@ from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
 from simulator.spawns import SpawnQueue
 from simulator.startup import Roll, StartupWait
+from simulator.touches import CLEAR_S, TouchWatch
 from simulator.window import RecentSamples
 
 log = logging.getLogger("simulator")
@@ -126,6 +127,7 @@ class SimulatorNode:
             {r.id: round(r.join_at_s / period) for r in scenario.robots}
         )
         self.counters: Counter[str] = Counter()
+        self.touches = TouchWatch(max(1, round(CLEAR_S / period)))
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
         self.alive_robots: set[str] = set()
         self.alive_nodes: set[str] = set()
@@ -308,6 +310,7 @@ class SimulatorNode:
             if robot_id in self.sim.robots:
                 self.barrier.drop(robot_id, "liveliness token gone")
                 self.sim.remove_robot(robot_id)
+                self.touches.forget(robot_id)
                 self._pub_robot.pop(robot_id).undeclare()
                 self._event(
                     EventKind.ROBOT_LEFT,
@@ -543,6 +546,9 @@ class SimulatorNode:
         """One control tick of physics with the commands held now, then whatever follows it."""
         for load in self.sim.advance():
             self._event(EventKind.LOAD_DROPPED, load.name, load.describe())
+        touching = self.sim.body_touches()
+        for robot in self.touches.update(self.sim.step, touching):
+            self._event(EventKind.ROBOT_TOUCHED, robot, f"its {touching[robot]} touched the object")
         if self.on_tick is not None:
             self.on_tick(self.sim)
 

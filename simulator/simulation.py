@@ -109,6 +109,8 @@ class Simulation:
         """counts the rebuilds: a measurement taken at another version saw other bodies"""
         self._roles_of: tuple[int, tuple[str, ...]] | None = None
         self._roles: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0, int),) * 3
+        self._bodies_of: tuple[int, tuple[str, ...]] | None = None
+        self._bodies: tuple[np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, bool))
         self._resolve()
 
     @property
@@ -250,6 +252,36 @@ class Simulation:
             self._roles = (owner, plate, foot)
             self._roles_of = (self.world_version, tuple(self.robots))
         return self._roles
+
+    def _touch_roles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per geom (ngeom,): the index in ``robots`` of the robot whose body it is, push plate excluded (-1:
+        none), and whether it is the object's. Cached per world."""
+        if self._bodies_of != (self.world_version, tuple(self.robots)):
+            m = self.model
+            roots = m.body_rootid[m.geom_bodyid]
+            body = np.full(m.ngeom, -1)
+            for index, slot in enumerate(self.robots.values()):
+                body[roots == slot.root_body] = index
+                body[list(slot.plate_geoms)] = -1
+            self._bodies = (body, m.geom_bodyid == self._object_body)
+            self._bodies_of = (self.world_version, tuple(self.robots))
+        return self._bodies
+
+    def body_touches(self) -> dict[str, str]:
+        """The robots any of whose geoms but the push plate touches the object now: robot id -> the name of
+        one such geom (the first contact's, without the robot's prefix)."""
+        body, is_object = self._touch_roles()
+        pairs = self.data.contact.geom[: self.data.ncon]  # (ncon, 2)
+        if not len(pairs):
+            return {}
+        touches: dict[str, str] = {}
+        ids = list(self.robots)
+        for a, b in pairs[(is_object[pairs].any(axis=1)) & ((body[pairs] >= 0).any(axis=1))].tolist():
+            mine = a if body[a] >= 0 else b
+            robot = ids[int(body[mine])]
+            name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, mine) or f"geom {mine}"
+            touches.setdefault(robot, name.removeprefix(f"{robot}/"))
+        return touches
 
     def _contact_forces(self, ids: list[str]) -> list[tuple[np.ndarray, np.ndarray]]:
         """Each of robots ``ids``' net world-frame force on its push plate (3,) and the normal force on each

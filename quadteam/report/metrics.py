@@ -73,6 +73,20 @@ class FaceChangeRecord:
 
 
 @dataclass(frozen=True, slots=True)
+class TouchRecord:
+    """A robot's body, not its push plate, touching the object (``simulator.touches``; s simulated)."""
+
+    robot: str
+    at_s: float
+    mode: str
+    """the robot's agent mode then, as it last reported it"""
+    changing_face: bool
+    """whether it was on its way to another face the coordinator sent it to"""
+    part: str
+    """what touched, as the simulator named it"""
+
+
+@dataclass(frozen=True, slots=True)
 class RobotRecord:
     """One robot's membership of the team during the run."""
 
@@ -114,6 +128,12 @@ class RunMetrics:
     final_speed_mps: float = math.nan
     """of p at the end: about 0 when the object has come to rest"""
     face_changes: list[FaceChangeRecord] = field(default_factory=list)
+    touches: list[TouchRecord] = field(default_factory=list)
+
+    @property
+    def touches_changing_face(self) -> int:
+        """Touches by robots walking round to another face, which should keep clear of the object."""
+        return sum(t.changing_face for t in self.touches)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -165,6 +185,7 @@ def compute_metrics(
     modes: dict[str, str] = {}
     fallen: dict[str, bool] = {}
     faces = _FaceBook()
+    touches: list[TouchRecord] = []
     contact_losses = falls = 0
     for record in records:
         try:
@@ -179,6 +200,11 @@ def compute_metrics(
             stats[message.participant_id] = message
         elif isinstance(message, WorldEvent):
             events.append(message)
+            if message.kind == EventKind.ROBOT_TOUCHED:
+                robot = message.subject
+                part = message.detail.removeprefix("its ").removesuffix(" touched the object")
+                touches.append(TouchRecord(robot, message.sim_time_s, modes.get(robot, AgentMode.IDLE),
+                                           faces.changing(robot), part))  # fmt: skip
         elif isinstance(message, CoordinatorLog):
             faces.on_log(message)
         elif isinstance(message, AgentStatus):
@@ -227,6 +253,7 @@ def compute_metrics(
         settle_time_s=_settle_time(series, trajectory.end_s),
         final_speed_mps=float(np.hypot(*states[-1].velocity[:2])) if states else math.nan,
         face_changes=faces.changes,
+        touches=touches,
     )
 
 
@@ -274,6 +301,10 @@ class _FaceBook:
             self._changes[index] = replace(change, transit_s=status.step * step_s - change.at_s)
             del self._moving[status.robot_id]
         return True
+
+    def changing(self, robot: str) -> bool:
+        """Whether ``robot`` has been sent to another face and has not pushed there yet."""
+        return robot in self._moving
 
     @property
     def changes(self) -> list[FaceChangeRecord]:

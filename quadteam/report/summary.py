@@ -206,6 +206,7 @@ def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
         ("settled after the path's end (s)", _f(metrics.settle_time_s, 1) if settled else "never"),
         ("final speed (m/s)", _f(metrics.final_speed_mps)),
         ("face changes", str(len(metrics.face_changes))),
+        ("body touches (while changing face)", f"{len(metrics.touches)} ({metrics.touches_changing_face})"),
         ("contact losses", str(metrics.contact_losses)),
         ("falls", str(metrics.falls)),
         ("missed deadlines", str(metrics.missed_deadlines)),
@@ -263,7 +264,13 @@ def summary_markdown(scenario: Scenario, report: Report) -> str:
         lines += [f"| {c.at_s:.2f} | {c.robot} | {c.from_face} | {c.to_face} | "
                   f"{_f(c.transit_s, 1) if c.transit_s is not None else 'did not arrive'} |"
                   for c in m.face_changes]  # fmt: skip
-    shown = [e for e in m.events if e["kind"] not in (EventKind.STARTED, EventKind.RUN_END)]
+    if m.touches:
+        lines += ["", "## Body touches", "", "What touched the object other than a push plate.", ""]
+        lines += ["| t (s) | robot | its mode | changing face | part |", "|---|---|---|---|---|"]
+        lines += [f"| {c.at_s:.2f} | {c.robot} | {c.mode} | {'yes' if c.changing_face else 'no'} | {c.part} |"
+                  for c in m.touches]  # fmt: skip
+    hidden = (EventKind.STARTED, EventKind.RUN_END, EventKind.ROBOT_TOUCHED)  # touches have their table
+    shown = [e for e in m.events if e["kind"] not in hidden]
     if shown:
         lines += ["", "## Events", "", "| t (s) | event | subject | detail |", "|---|---|---|---|"]
         lines += [f"| {e['t']:.2f} | {e['kind']} | {e['subject']} | {e['detail']} |" for e in shown]

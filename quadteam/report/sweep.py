@@ -44,6 +44,11 @@ from quadteam.team.generator import random_scenario
 from quadteam.team.run import DEFAULT_KIND, RunInterrupted, RunOptions
 from robot_agent.kinds import kind_figures
 
+ARRIVED_M, ARRIVED_RAD = 0.05, 0.05
+"""how near its final desired pose an object must end to have arrived (m, rad)"""
+AT_REST_MPS = 0.01
+"""and how slowly p may still move (m/s)"""
+
 
 @dataclass(frozen=True, slots=True)
 class SweepEntry:
@@ -66,6 +71,24 @@ class SweepEntry:
     success: bool
     error: str | None = None
     """why the run failed, when it did"""
+    final_yaw_error_rad: float | None = None
+    final_speed_mps: float | None = None
+    face_changes: int = 0
+    touches_changing_face: int = 0
+    """body touches of the object by robots walking round to another face (``simulator.touches``)"""
+
+    @property
+    def arrived(self) -> bool:
+        """At rest within ARRIVED_M and ARRIVED_RAD of the final pose, no fall."""
+        return (
+            self.falls == 0
+            and self.final_position_error_m is not None
+            and self.final_position_error_m <= ARRIVED_M
+            and self.final_yaw_error_rad is not None
+            and self.final_yaw_error_rad <= ARRIVED_RAD
+            and self.final_speed_mps is not None
+            and self.final_speed_mps <= AT_REST_MPS
+        )
 
     def to_json(self) -> dict[str, Any]:
         return {k: _strict(v) for k, v in dataclasses.asdict(self).items()}
@@ -92,6 +115,11 @@ class SweepResult:
         return sum(e.success for e in self.entries) / len(self.entries) if self.entries else math.nan
 
     @property
+    def arrived_rate(self) -> float:
+        """The fraction of the finished scenarios whose object arrived (``SweepEntry.arrived``); NaN: none."""
+        return sum(e.arrived for e in self.entries) / len(self.entries) if self.entries else math.nan
+
+    @property
     def median_final_position_error_m(self) -> float | None:
         errors = [e.final_position_error_m for e in self.entries if e.final_position_error_m is not None]
         return statistics.median(errors) if errors else None
@@ -102,6 +130,7 @@ class SweepResult:
             "controller": self.controller,
             "success_error_m": kind_figures(self.robots).tracking_tolerance_m,
             "success_rate": _strict(self.success_rate),
+            "arrived_rate": _strict(self.arrived_rate),
             "median_final_position_error_m": _strict(self.median_final_position_error_m),
             "scenarios": [e.to_json() for e in self.entries],
             "interrupted": self.interrupted,
@@ -161,6 +190,10 @@ def evaluate(seed: int, scenario: Scenario, kind: str, run_dir: Path) -> SweepEn
         contact_losses=int(metrics["contact_losses"]),
         falls=falls,
         success=final is not None and final <= kind_figures(kind).tracking_tolerance_m and falls == 0,
+        final_yaw_error_rad=_finite(float(metrics["final_yaw_error_rad"] or math.nan)),
+        final_speed_mps=_finite(float(metrics.get("final_speed_mps") or math.nan)),
+        face_changes=len(metrics.get("face_changes", [])),
+        touches_changing_face=sum(bool(t["changing_face"]) for t in metrics.get("touches", [])),
     )
 
 
@@ -302,21 +335,25 @@ def write_sweep(result: SweepResult) -> Path:
         ]
     of = f"of {finished} finished" if result.interrupted else f"of {finished}"
     rate = "n/a" if not finished else f"{100 * result.success_rate:.0f} %"
+    arrived = "n/a" if not finished else f"{100 * result.arrived_rate:.0f} %"
     lines += [
         f"Success rate {rate} {of} (final error within {threshold:.2f} m, no fall); "
-        f"median final error {_f(result.median_final_position_error_m)} m.",
+        f"median final error {_f(result.median_final_position_error_m)} m. Arrived {arrived} {of} (at rest "
+        f"within {ARRIVED_M:.2f} m and {ARRIVED_RAD:.2f} rad of the final pose, no fall).",
         "",
-        "| seed | mass (kg) | mu max | robots | final error (m) | RMSE (m) | mass estimate | mu m g estimate "
-        "| contact losses | falls | success |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| seed | mass (kg) | mu max | robots | final error (m) | final yaw error (rad) | RMSE (m) "
+        "| mass estimate | mu m g estimate | face changes | touches changing face | contact losses | falls "
+        "| arrived | success |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in result.entries:
         lines.append(
             f"| [{e.seed}](seed-{e.seed}/summary.md) | {e.mass_kg:.2f} | {e.mu:.2f} | {e.robots} "
-            f"| {_f(e.final_position_error_m)} | {_f(e.position_rmse_m)} | {_pct(e.mass_estimate_error)} "
-            f"| {_pct(e.friction_estimate_error)} | {e.contact_losses} | {e.falls} "
+            f"| {_f(e.final_position_error_m)} | {_f(e.final_yaw_error_rad)} | {_f(e.position_rmse_m)} "
+            f"| {_pct(e.mass_estimate_error)} | {_pct(e.friction_estimate_error)} | {e.face_changes} "
+            f"| {e.touches_changing_face} | {e.contact_losses} | {e.falls} | {'yes' if e.arrived else 'no'} "
             f"| {'yes' if e.success else 'no' + (f' ({e.error})' if e.error else '')} |"
         )
-    lines += [f"| {seed} |{' - |' * 9} not finished |" for seed in result.unfinished]
+    lines += [f"| {seed} |{' - |' * 13} not finished |" for seed in result.unfinished]
     (out / "sweep.md").write_text("\n".join(lines) + "\n")
     return out / "sweep.md"

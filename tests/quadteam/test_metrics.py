@@ -7,10 +7,12 @@ from dataclasses import replace
 import pytest
 
 from protocol.codec import encode
+from protocol.messages import EventKind, WorldEvent
 from protocol.scenario import load_scenario
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Record
 from quadteam.report.metrics import RunMetrics, compute_metrics
+from quadteam.report.summary import metrics_rows
 from scenarios import builtin_path
 
 from helpers.messages_examples import EXAMPLES
@@ -82,3 +84,27 @@ def test_the_faces_plot_draws_each_robots_face_over_time(tmp_path) -> None:
                               ((1.0, ("-x", "-x")), (2.0, ("-x", "-y")), (6.0, ("-x", "-y")))])  # fmt: skip
     path = plot_faces(run, (), tmp_path / "faces.png", "faces")
     assert path.stat().st_size > 10_000
+
+
+def test_a_body_touch_is_told_apart_by_what_the_robot_was_doing() -> None:
+    """r2, sent from -x to -y at 2 s, bumps the box on its way round at 3 s; r1 brushes it while pushing at
+    4 s: two touches, one while changing face, each in the summary's table."""
+    scenario = load_scenario(builtin_path("sideways_correction"))
+    tick, log, status = EXAMPLES["world_tick"], EXAMPLES["coordinator_log"], EXAMPLES["agent_status"]
+    r1, r2 = (replace(status, robot_id=r) for r in ("r1", "r2"))
+    touched = WorldEvent(step=0, sim_time_s=0.0, kind=EventKind.ROBOT_TOUCHED, subject="r2",
+                         detail="its chassis touched the object")  # fmt: skip
+    messages = [
+        replace(tick, step=500, previous_step=499, sim_time_s=1.0),
+        replace(r1, step=400, mode="push"), replace(r2, step=400, mode="push"),
+        replace(log, sim_time_s=1.0, faces=("-x", "-x")),
+        replace(log, sim_time_s=2.0, faces=("-x", "-y")),
+        replace(r2, step=1100, mode="approach"),
+        replace(touched, step=1500, sim_time_s=3.0),
+        replace(touched, step=2000, sim_time_s=4.0, subject="r1", detail="its FR_calf touched the object"),
+    ]  # fmt: skip
+    metrics = compute_metrics(scenario, _records(*messages))
+    assert [(t.robot, t.at_s, t.mode, t.changing_face, t.part) for t in metrics.touches] == [
+        ("r2", 3.0, "approach", True, "chassis"), ("r1", 4.0, "push", False, "FR_calf")]  # fmt: skip
+    assert metrics.touches_changing_face == 1
+    assert ("body touches (while changing face)", "2 (1)") in metrics_rows(metrics)

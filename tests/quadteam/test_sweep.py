@@ -105,3 +105,18 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, caplog: pytest.LogCapt
         main(["sweep", "--random", "2", "--robots", "tank", "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip()
     assert bad_kind.value.code == 2 and "invalid choice: 'tank'" in err and "\n" not in err
+
+
+def test_an_object_has_arrived_only_at_rest_near_its_final_pose_with_no_robot_down() -> None:
+    from dataclasses import replace
+
+    arrived = replace(_entry(1, True, 0.03), final_yaw_error_rad=0.02, final_speed_mps=0.001)
+    assert arrived.arrived
+    assert not replace(arrived, final_position_error_m=0.06).arrived
+    assert not replace(arrived, final_yaw_error_rad=0.06).arrived
+    assert not replace(arrived, final_speed_mps=0.05).arrived  # still sliding through
+    assert not replace(arrived, falls=1).arrived
+    assert not replace(arrived, final_yaw_error_rad=None).arrived
+    sliding = replace(arrived, seed=2, final_speed_mps=0.05)
+    result = SweepResult("pusher", "adaptive", (arrived, sliding), Path())
+    assert result.arrived_rate == 0.5 and result.to_json()["arrived_rate"] == 0.5

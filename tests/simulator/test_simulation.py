@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 
 import mujoco
@@ -261,3 +262,18 @@ def test_plate_force_reports_the_push_on_the_object() -> None:
     # the box sticks (friction 2.0), so the plate feels the whole push minus the chassis' joint damping
     assert state.plate_force[0] == pytest.approx(-20.0, abs=0.5)
     assert abs(state.plate_force[1]) < 0.1
+
+
+def test_a_body_against_the_object_is_a_touch_and_a_pushing_plate_is_not() -> None:
+    sim = Simulation(scenario(terrain=[{"friction": 2.0, "region": [-20.0, 20.0, -20.0, 20.0]}]))
+    pushing = sim.add_robot(_request(pose=(-0.4 - 0.27 - 0.002, 0.0, 0.0))).command_key
+    # r2 side-on beside the -x face (0.09 m its half width), driven into it: its chassis, not its
+    # plate, meets the box
+    sideways = sim.add_robot(_request("r2", pose=(-0.4 - 0.09 - 0.002, 0.35, math.pi / 2))).command_key
+    for step in range(50):
+        sim.apply_command(_command("r1", pushing, (20.0, 0.0, 0.0), step))
+        sim.apply_command(_command("r2", sideways, (20.0, 0.0, 0.0), step))  # its x slide: world x
+        sim.advance()
+    assert np.linalg.norm(sim.robot_state("r1").plate_force) > 5.0  # r1 presses on the box with its plate
+    touches = sim.body_touches()
+    assert set(touches) == {"r2"} and not touches["r2"].startswith("push_plate")

@@ -1,0 +1,40 @@
+"""When a robot's body, not its push plate, touches the object: the judge's count of bumps (pure).
+
+A robot walking round the object to another face, or approaching it, should not touch it; one pushing may
+brush it with a leg. The simulator, which alone sees every contact, reports the start of each touch as a
+world event (``EventKind.ROBOT_TOUCHED``), and the run's metrics say what the robot was doing then. A body
+in contact for many ticks, or one that chatters on and off, is one touch: a robot's next touch counts only
+once it has been clear of the object for ``clear_steps`` control ticks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+CLEAR_S = 0.2
+"""how long a robot must stay clear of the object before its next touch counts as another, s"""
+
+
+class TouchWatch:
+    """The robots whose bodies begin to touch the object, tick by tick."""
+
+    def __init__(self, clear_steps: int) -> None:
+        if clear_steps < 1:
+            raise ValueError(f"clear_steps: must be >= 1, got {clear_steps}")
+        self.clear_steps = clear_steps
+        self._last: dict[str, int] = {}
+        """each robot's last step in contact"""
+
+    def update(self, step: int, touching: Iterable[str]) -> list[str]:
+        """The robots (sorted) whose touch starts at ``step``, given those touching the object now."""
+        started = []
+        for robot in sorted(set(touching)):
+            last = self._last.get(robot)
+            if last is None or step - last > self.clear_steps:
+                started.append(robot)
+            self._last[robot] = step
+        return started
+
+    def forget(self, robot: str) -> None:
+        """``robot`` has left the world: a robot of that id joining later starts clear."""
+        self._last.pop(robot, None)
