@@ -5,10 +5,12 @@ tests/system/test_paper_findings_short.py)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
+from coordinator.adaptive import AdaptiveGains
 from coordinator.allocation import Allocator
 from coordinator.placement import Place
 from coordinator.planner import Planner, PlannerConfig, RobotReport
@@ -22,6 +24,8 @@ from helpers.messages_examples import EXAMPLES
 FOOTPRINT = (0.0, 0.8, -0.3, 0.3)  # p at the middle of the -x face
 LINE = TrajectorySpec(kind="line", times_s=(0.0, 10.0), points=((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)))
 STILL = Trajectory.from_spec(LINE)
+PAPER_GAINS = AdaptiveGains(error_limit=(math.inf, math.inf))
+"""the paper's unsaturated reference: an object far behind is asked more than any robot gives"""
 
 
 def _report(
@@ -151,7 +155,7 @@ def test_a_robot_whose_contact_flickers_is_ramped_not_dropped_and_no_force_jumps
 
 
 def test_a_robot_that_stops_pushing_is_ramped_out_at_the_force_rate() -> None:
-    planner = Planner(PlannerConfig(force_rate_n_per_s=400.0), FOOTPRINT, STILL)
+    planner = Planner(PlannerConfig(force_rate_n_per_s=400.0, gains=PAPER_GAINS), FOOTPRINT, STILL)
     q, t = np.zeros(3), 9.0  # 0.9 m behind: both robots are asked their limit
     for k in range(30):
         planner.plan(k, t, q, np.zeros(3), [_report("r1", -0.15), _report("r2", 0.15)], 0.01)
@@ -164,7 +168,7 @@ def test_a_robot_that_stops_pushing_is_ramped_out_at_the_force_rate() -> None:
 
 
 def test_each_robot_is_asked_no_more_than_the_force_it_reports() -> None:
-    planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
+    planner = Planner(PlannerConfig(gains=PAPER_GAINS), FOOTPRINT, STILL)  # 0.9 m behind: more than both give
     for k in range(40):
         reports = [_report("r1", -0.15, limit_n=12.0), _report("r2", 0.15, limit_n=30.0)]
         plan = planner.plan(k, 9.0, np.zeros(3), np.zeros(3), reports, 0.01)
@@ -224,11 +228,11 @@ def test_a_robot_that_names_no_face_is_placed_and_its_allocation_says_where() ->
 
 
 def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushes_there() -> None:
-    """The path holds still and the object is 0.1 m short of it sideways: two robots on -x cannot push it
+    """The path holds still and the object is 0.2 m short of it sideways: two robots on -x cannot push it
     there, so the planner sends robots to -y; the allocation names the new face at once and gives the robot
     no force while it still touches -x, walks round, and until its agent pushes again."""
     planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
-    q, t = np.array([1.0, -0.1, 0.0]), 12.0  # the path ended at (1, 0) at 10 s
+    q, t = np.array([1.0, -0.2, 0.0]), 12.0  # the path ended at (1, 0) at 10 s
     team = [_report("r1", -0.15, point=(1.0, -0.25)), _report("r2", 0.15, point=(1.0, 0.05))]
     moved = None
     for k in range(400):
@@ -239,7 +243,7 @@ def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushe
     assert moved is not None and moved.place.face == "-y" and moved.from_face == "-x"
     assert planner.faces is not None and moved.robot_id in planner.faces.in_transit
     robot = moved.robot_id
-    on_minus_y = (1.0 + 0.4 + moved.place.offset_m * -1.0, -0.1 - 0.3)  # -y's tangent is -x; world frame
+    on_minus_y = (1.0 + 0.4 + moved.place.offset_m * -1.0, -0.2 - 0.3)  # -y's tangent is -x; world frame
     phases = [
         ("still against -x", True, None),
         ("walking round", False, None),

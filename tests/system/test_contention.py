@@ -47,7 +47,8 @@ def test_a_team_beside_a_cpu_hog_on_every_core_ends_bit_identical_to_the_quiet_r
         for hog in hogs:
             hog.kill()
             hog.wait()
-    assert len(quiet) == 900 and quiet[-1][0] > 0.05  # every tick put (the coordinator's and the pusher's)
+    # every tick put (the coordinator's and the pusher's), and the box moved: the pusher reaches it at 2.7 s
+    assert len(quiet) == 900 and quiet[-1][0] > 0.01
     assert busy == quiet
     assert metrics["missed_deadlines"] == 0 and metrics["late_commands"] == 0
     fired = {(p, c): v for p, counters in metrics["process_counters"].items() for c, v in counters.items()

@@ -279,7 +279,9 @@ def test_realtime_mode_is_paced_by_the_wall_clock(team: TeamRun) -> None:
 def test_realtime_run_tracks_the_path_as_lockstep_does_and_plans_at_the_coordinators_rate(
     tmp_path: Path,
 ) -> None:
-    path = write_scenario(tmp_path / "wire.toml", duration=6.0)  # 1 m along x in 4 s, then 2 s to settle
+    # 1 m along x in 4 s, then 5 s to settle: the pusher reaches the box at 2.7 s, 0.8 m behind, and the law
+    # closes an error at most at 0.25 m/s more than the path's speed (coordinator/adaptive.py)
+    path = write_scenario(tmp_path / "wire.toml", duration=9.0)
     metrics = {}
     for mode, extra in (("lockstep", ()), ("realtime", ("--realtime",))):
         _quadteam_run(path, tmp_path / mode, *extra)
@@ -288,14 +290,14 @@ def test_realtime_run_tracks_the_path_as_lockstep_does_and_plans_at_the_coordina
     messages = [r.message() for r in read_records(tmp_path / "realtime" / "run.mcap")]
     plans = [m.step for m in messages if isinstance(m, Allocation)]
     record_detection("real-time final error over lockstep's", realtime - lockstep, "m")
-    record_detection("real-time plans of the 600 periods", len(plans), "plans")
-    record_detection("real-time late commands", metrics["realtime"]["late_commands"], "of 3000 ticks")
-    assert lockstep < 0.1  # the lockstep run tracks (0.048 m); a team that never pushed ends 1 m off
+    record_detection("real-time plans of the 900 periods", len(plans), "plans")
+    record_detection("real-time late commands", metrics["realtime"]["late_commands"], "of 4500 ticks")
+    assert lockstep < 0.1  # the lockstep run tracks; a team that never pushed ends 1 m off
     assert abs(realtime - lockstep) < 0.05, metrics["realtime"]["process_counters"]
     # at most one plan per period of 5 ticks, and nearly every period planned (91 % on a 2-core machine
     # shared with another team's run; a coordinator that waited for reports planned 3 times in 22 s)
     assert len({step // 5 for step in plans}) == len(plans) == len(set(plans))
-    assert len(plans) > 0.75 * 600, metrics["realtime"]["process_counters"]["coordinator"]
+    assert len(plans) > 0.75 * 900, metrics["realtime"]["process_counters"]["coordinator"]
 
 
 def test_pipelined_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -> None:
@@ -307,5 +309,5 @@ def test_pipelined_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -
         records = read_records(out / "run.mcap")
         poses.append([m.pose for m in (r.message() for r in records) if isinstance(m, ObjectState)])
     assert len(poses[0]) == 900  # the ticks the coordinator (5 k) and the pusher (1 + 2 k) answer
-    assert poses[0][-1][0] > 0.05  # the coordinator made the pusher move it
+    assert poses[0][-1][0] > 0.01  # the coordinator made the pusher move it (it reaches the box at 2.7 s)
     assert poses[0] == poses[1]
