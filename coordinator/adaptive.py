@@ -106,6 +106,7 @@ from coordinator.object_model import (
     regressor,
 )
 from protocol.errors import FieldError
+from protocol.geometry import rotation
 from protocol.trajectory import TrajectorySample
 
 
@@ -204,8 +205,7 @@ def saturated_error(
     limit_m, limit_rad = limit
     sigma, rate = e.copy(), ed.copy()
     if math.isfinite(limit_m):
-        c, s = math.cos(yaw), math.sin(yaw)
-        rot = np.array([[c, -s], [s, c]])
+        rot = rotation(yaw)
         e_b = rot.T @ e[:2]
         turn = np.array([-e[1], e[0]])  # S e
         sigma[:2] = rot @ (limit_m * np.tanh(e_b / limit_m))

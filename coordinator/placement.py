@@ -5,11 +5,10 @@ An agent started by hand without ``--face``, or for a scenario robot that names 
 robot carry the face and contact point, which the agent's behaviour follows. Pure: no messages, no clocks.
 
 The face: the one whose inward normal points most along the way the object is to go (:func:`way_to_go`, in
-the object frame); among faces that point
-the same way, the one with room. The offset: on that face, among the points at least a gap
-(``Planner._slots``' spacing) from every robot already there, the one nearest the robot's own place along
-the face (robots placed together do not cross each other's way in); for a robot whose place is not known,
-the point farthest from the others, and for a face nobody pushes on, its centre.
+the object frame); among faces that point the same way, the one with room. The offset: on that face, among
+the points at least a gap (``Planner._slots``' spacing) from every robot already there, the one nearest the
+robot's own place along the face (robots placed together do not cross each other's way in); for a robot
+whose place is not known, the point farthest from the others, and for a face nobody pushes on, its centre.
 """
 
 from __future__ import annotations

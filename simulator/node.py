@@ -47,7 +47,7 @@ from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
 from simulator.spawns import SpawnQueue
 from simulator.startup import Roll, StartupWait
-from simulator.touches import CLEAR_S, TouchWatch
+from simulator.touches import CLEAR_S, TouchWatch, touch_detail
 from simulator.window import RecentSamples
 
 log = logging.getLogger("simulator")
@@ -548,7 +548,7 @@ class SimulatorNode:
             self._event(EventKind.LOAD_DROPPED, load.name, load.describe())
         touching = self.sim.body_touches()
         for robot in self.touches.update(self.sim.step, touching):
-            self._event(EventKind.ROBOT_TOUCHED, robot, f"its {touching[robot]} touched the object")
+            self._event(EventKind.ROBOT_TOUCHED, robot, touch_detail(touching[robot]))
         if self.on_tick is not None:
             self.on_tick(self.sim)
 

@@ -78,6 +78,27 @@ class DroppedLoad:
 Addition = AttachedRobot | DroppedLoad
 
 
+@dataclass(frozen=True, slots=True)
+class _GeomRoles:
+    """Per geom of the world (each (ngeom,)): what it is to the contact measurements."""
+
+    owner: np.ndarray
+    """the index in ``Simulation.robots`` of the robot whose plate or foot it is (-1: none)"""
+    plate: np.ndarray
+    """whether it is a push plate"""
+    foot: np.ndarray
+    """which of its robot's feet it is (-1: none)"""
+    body: np.ndarray
+    """the index of the robot it belongs to, its push plate excluded (-1: none): what may bump the object"""
+    is_object: np.ndarray
+    """whether it is the object's"""
+
+    @classmethod
+    def empty(cls) -> _GeomRoles:
+        none = np.zeros(0, int)
+        return cls(none, np.zeros(0, bool), none, none, np.zeros(0, bool))
+
+
 class Simulation:
     """One scenario's world, advanced one control tick (``decimation`` physics steps) at a time."""
 
@@ -108,9 +129,7 @@ class Simulation:
         self.world_version = 0
         """counts the rebuilds: a measurement taken at another version saw other bodies"""
         self._roles_of: tuple[int, tuple[str, ...]] | None = None
-        self._roles: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0, int),) * 3
-        self._bodies_of: tuple[int, tuple[str, ...]] | None = None
-        self._bodies: tuple[np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, bool))
+        self._roles = _GeomRoles.empty()
         self._resolve()
 
     @property
@@ -237,50 +256,41 @@ class Simulation:
             velocity=(vel[3], vel[4], vel[2]),
         )
 
-    def _contact_roles(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per geom of the world (ngeom,): the index in ``robots`` of the robot it belongs to (-1: none),
-        whether it is that robot's push plate, and which of its feet it is (-1: none). Cached per world."""
+    def _contact_roles(self) -> _GeomRoles:
+        """What each geom of the world is to the contact measurements. Cached per world."""
         if self._roles_of != (self.world_version, tuple(self.robots)):
-            owner = np.full(self.model.ngeom, -1)
-            plate = np.zeros(self.model.ngeom, bool)
-            foot = np.full(self.model.ngeom, -1)
-            for index, slot in enumerate(self.robots.values()):
-                for g in slot.plate_geoms:
-                    owner[g], plate[g] = index, True
-                for k, g in enumerate(slot.foot_geoms):
-                    owner[g], foot[g] = index, k
-            self._roles = (owner, plate, foot)
-            self._roles_of = (self.world_version, tuple(self.robots))
-        return self._roles
-
-    def _touch_roles(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per geom (ngeom,): the index in ``robots`` of the robot whose body it is, push plate excluded (-1:
-        none), and whether it is the object's. Cached per world."""
-        if self._bodies_of != (self.world_version, tuple(self.robots)):
             m = self.model
-            roots = m.body_rootid[m.geom_bodyid]
+            owner = np.full(m.ngeom, -1)
+            plate = np.zeros(m.ngeom, bool)
+            foot = np.full(m.ngeom, -1)
             body = np.full(m.ngeom, -1)
+            roots = m.body_rootid[m.geom_bodyid]
             for index, slot in enumerate(self.robots.values()):
                 body[roots == slot.root_body] = index
-                body[list(slot.plate_geoms)] = -1
-            self._bodies = (body, m.geom_bodyid == self._object_body)
-            self._bodies_of = (self.world_version, tuple(self.robots))
-        return self._bodies
+                for g in slot.plate_geoms:
+                    owner[g], plate[g], body[g] = index, True, -1
+                for k, g in enumerate(slot.foot_geoms):
+                    owner[g], foot[g] = index, k
+            self._roles = _GeomRoles(owner, plate, foot, body, m.geom_bodyid == self._object_body)
+            self._roles_of = (self.world_version, tuple(self.robots))
+        return self._roles
 
     def body_touches(self) -> dict[str, str]:
         """The robots any of whose geoms but the push plate touches the object now: robot id -> the name of
         one such geom (the first contact's, without the robot's prefix)."""
-        body, is_object = self._touch_roles()
+        roles = self._contact_roles()
+        body = roles.body
         pairs = self.data.contact.geom[: self.data.ncon]  # (ncon, 2)
         if not len(pairs):
             return {}
         touches: dict[str, str] = {}
         ids = list(self.robots)
-        for a, b in pairs[(is_object[pairs].any(axis=1)) & ((body[pairs] >= 0).any(axis=1))].tolist():
+        for a, b in pairs[(roles.is_object[pairs].any(axis=1)) & ((body[pairs] >= 0).any(axis=1))].tolist():
             mine = a if body[a] >= 0 else b
             robot = ids[int(body[mine])]
-            name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, mine) or f"geom {mine}"
-            touches.setdefault(robot, name.removeprefix(f"{robot}/"))
+            if robot not in touches:
+                name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, mine) or f"geom {mine}"
+                touches[robot] = name.removeprefix(f"{robot}/")
         return touches
 
     def _contact_forces(self, ids: list[str]) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -290,7 +300,8 @@ class Simulation:
         With elliptic cones a contact's force in its own frame is ``efc_force[efc_address : +dim]`` (what
         ``mj_contactForce`` copies), normal first; the contact frame's normal points from geom1 to geom2.
         """
-        owner, plate, foot = self._contact_roles()
+        roles = self._contact_roles()
+        owner, plate, foot = roles.owner, roles.plate, roles.foot
         index = {robot_id: i for i, robot_id in enumerate(self.robots)}
         wanted = np.zeros(len(index) + 1, bool)  # by owner; the last entry is owner -1, no robot's
         wanted[[index[r] for r in ids]] = True

@@ -13,6 +13,18 @@ from collections.abc import Iterable
 
 CLEAR_S = 0.2
 """how long a robot must stay clear of the object before its next touch counts as another, s"""
+_SAYS = "its {} touched the object"
+
+
+def touch_detail(part: str) -> str:
+    """The ``robot_touched`` event's detail for ``part``, the geom that touched as the simulator names it."""
+    return _SAYS.format(part)
+
+
+def touched_part(detail: str) -> str:
+    """The part a ``robot_touched`` event's detail names (:func:`touch_detail` read back)."""
+    head, tail = _SAYS.split("{}")
+    return detail.removeprefix(head).removesuffix(tail)
 
 
 class TouchWatch:

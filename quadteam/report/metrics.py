@@ -32,6 +32,7 @@ from protocol.messages import (
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Record
+from simulator.touches import touched_part
 
 
 def strict_json(value: Any) -> Any:
@@ -202,9 +203,8 @@ def compute_metrics(
             events.append(message)
             if message.kind == EventKind.ROBOT_TOUCHED:
                 robot = message.subject
-                part = message.detail.removeprefix("its ").removesuffix(" touched the object")
                 touches.append(TouchRecord(robot, message.sim_time_s, modes.get(robot, AgentMode.IDLE),
-                                           faces.changing(robot), part))  # fmt: skip
+                                           faces.changing(robot), touched_part(message.detail)))  # fmt: skip
         elif isinstance(message, CoordinatorLog):
             faces.on_log(message)
         elif isinstance(message, AgentStatus):

@@ -19,7 +19,7 @@ import numpy as np
 from coordinator.placement import Place, place_robot, way_to_go
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import ScenarioError
-from protocol.geometry import face
+from protocol.geometry import face, rotation
 from protocol.scenario import ObjectSpec, RobotSpec, Scenario
 from protocol.schema import UNPLACED
 from protocol.trajectory import Trajectory
@@ -344,8 +344,7 @@ def placed_team(scenario: Scenario, width_m: float = 0.0) -> tuple[RobotSpec, ..
         if robot.face != UNPLACED:
             continue
         q = trajectory.sample(robot.join_at_s).q
-        c, s = math.cos(q[2]), math.sin(q[2])
-        to_body = np.array([[c, s], [-s, c]])
+        to_body = rotation(float(q[2])).T
         taken = [(Place(r.face, r.offset_m), width_m) for r in placed.values()]
         where = to_body @ (np.asarray(robot.start[:2]) - q[:2])
         place = place_robot(footprint, to_body @ way_to_go(trajectory, robot.join_at_s, q), taken, width_m,

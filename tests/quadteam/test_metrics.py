@@ -14,6 +14,7 @@ from quadteam.recording.recorder import Record
 from quadteam.report.metrics import RunMetrics, compute_metrics
 from quadteam.report.summary import metrics_rows
 from scenarios import builtin_path
+from simulator.touches import touch_detail
 
 from helpers.messages_examples import EXAMPLES
 
@@ -93,7 +94,7 @@ def test_a_body_touch_is_told_apart_by_what_the_robot_was_doing() -> None:
     tick, log, status = EXAMPLES["world_tick"], EXAMPLES["coordinator_log"], EXAMPLES["agent_status"]
     r1, r2 = (replace(status, robot_id=r) for r in ("r1", "r2"))
     touched = WorldEvent(step=0, sim_time_s=0.0, kind=EventKind.ROBOT_TOUCHED, subject="r2",
-                         detail="its chassis touched the object")  # fmt: skip
+                         detail=touch_detail("chassis"))  # fmt: skip
     messages = [
         replace(tick, step=500, previous_step=499, sim_time_s=1.0),
         replace(r1, step=400, mode="push"), replace(r2, step=400, mode="push"),
@@ -101,7 +102,7 @@ def test_a_body_touch_is_told_apart_by_what_the_robot_was_doing() -> None:
         replace(log, sim_time_s=2.0, faces=("-x", "-y")),
         replace(r2, step=1100, mode="approach"),
         replace(touched, step=1500, sim_time_s=3.0),
-        replace(touched, step=2000, sim_time_s=4.0, subject="r1", detail="its FR_calf touched the object"),
+        replace(touched, step=2000, sim_time_s=4.0, subject="r1", detail=touch_detail("FR_calf")),
     ]  # fmt: skip
     metrics = compute_metrics(scenario, _records(*messages))
     assert [(t.robot, t.at_s, t.mode, t.changing_face, t.part) for t in metrics.touches] == [
