@@ -21,7 +21,9 @@ from helpers.driver import TeamRun
 
 pytestmark = pytest.mark.system
 
-DURATION_S = 12.0
+DURATION_S = 22.0
+"""push_line's whole task, its path ending at 21 s: the team is judged where the box comes to rest, not at a
+moment of the path whose error depends on when (in wall time) the newcomer happened to join"""
 JOIN_AFTER_START_S = 1.0
 """wall seconds after the run starts that the newcomer's process is started (about as much simulated time)"""
 
@@ -104,7 +106,7 @@ def alone(tmp_path_factory: pytest.TempPathFactory) -> Outcome:
 
 def _assert_seamless(joined: Outcome, alone: Outcome, newcomer_id: str) -> None:
     assert joined.newcomer_exit == 0, joined.sim_log[-3000:]
-    assert joined.joined_at_s is not None and 0.5 < joined.joined_at_s < DURATION_S - 6.0
+    assert joined.joined_at_s is not None and 0.5 < joined.joined_at_s < 6.0
     assert joined.metrics["missed_deadlines"] == 0 and joined.metrics["late_commands"] == 0
     # (two --id auto agents may race for r1: the simulator refuses one, which takes r2; not the newcomer's)
     assert not [line for line in joined.sim_log.splitlines() if "rejected" in line and newcomer_id in line]
