@@ -46,7 +46,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from coordinator.placement import Place, offset_on_face
+from coordinator.placement import Place, Spacing, offset_on_face
 from protocol.errors import FieldError
 from protocol.geometry import face, faces_toward
 from protocol.schema import FACES
@@ -107,15 +107,6 @@ class FaceChange:
     from_face: str
     place: Place
     sim_time_s: float
-
-
-@dataclass(frozen=True, slots=True)
-class Spacing:
-    """How robots share a face (``coordinator.slots``), for placing the one that arrives."""
-
-    spacing_m: float
-    clearance_m: float
-    edge_margin_m: float
 
 
 class FaceChanger:
@@ -224,9 +215,7 @@ class FaceChanger:
                 others = [
                     (Place(s.face, s.offset_m), s.width_m) for s in placed if s.robot_id != mover.robot_id
                 ]
-                sp = self.spacing
-                margin, offset = offset_on_face(self.footprint, name, others, mover.width_m, sp.spacing_m,
-                                                sp.clearance_m, sp.edge_margin_m)  # fmt: skip
+                margin, offset = offset_on_face(self.footprint, name, others, mover.width_m, self.spacing)
                 if margin < -1e-9:
                     break  # the face is full
                 departs = sim_time_s + len(changes) * self.rules.stagger_s

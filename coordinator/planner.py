@@ -31,9 +31,10 @@ from coordinator.allocation import (
     ContactSite,
     achieved_wrench,
 )
-from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member, Spacing
+from coordinator.demand import path_demand
+from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member
 from coordinator.object_model import N_PSI, N_THETA
-from coordinator.placement import Place, place_robot, way_to_go
+from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team, way_to_go
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
@@ -233,32 +234,46 @@ class Planner:
         self.face_changes: list[FaceChange] = []
         """the face changes made, in order, for the node to log"""
 
-    def _placed(
-        self, reports: list[RobotReport], step_heading: np.ndarray, q: np.ndarray
-    ) -> list[RobotReport]:
+    def _placed(self, reports: list[RobotReport], sim_time_s: float, q: np.ndarray) -> list[RobotReport]:
         """``reports`` with the robots that name no face (``UNPLACED``), or that were moved to another face,
-        at the place the coordinator gave them, placing the new ones (``coordinator.placement``) beside every
-        other robot, nearest where each is (its plate, as it reports it)."""
-        unplaced = [r for r in reports if r.face == UNPLACED]
-        yaw = float(q[2]) if np.all(np.isfinite(q)) else None
-        for r in unplaced:
-            if r.robot_id in self._places:
-                continue
-            taken = [(Place(o.face, o.nominal_offset_m), o.width_m)
-                     for o in reports if o.face != UNPLACED and o.robot_id not in self._places]  # fmt: skip
-            taken += [(p, 0.0) for rid, p in self._places.items() if rid != r.robot_id]
-            where = None if yaw is None else rotation(yaw).T @ (np.asarray(r.contact_point) - q[:2])
+        at the place the coordinator gave them, placing the new ones together (``placement.place_team``)
+        beside every other robot, for the rest of the path, from where each is (its plate, as it reports
+        it)."""
+        new = [r for r in reports if r.face == UNPLACED and r.robot_id not in self._places]
+        if new:
+            yaw = float(q[2]) if np.all(np.isfinite(q)) else None
+            heading = self._heading(sim_time_s, q)
+            demand = path_demand(self.footprint, self.trajectory, sim_time_s)
             c = self.config
-            self._places[r.robot_id] = place = place_robot(
-                self.footprint, step_heading, taken, r.width_m, c.robot_spacing_m, c.side_clearance_m,
-                c.edge_margin_m, where)  # fmt: skip
-            self.placed.append((r.robot_id, place))
+            spacing = Spacing(c.robot_spacing_m, c.side_clearance_m, c.edge_margin_m)
+            known = {o.robot_id: o for o in reports}
+            named = [o for o in reports if o.face != UNPLACED and o.robot_id not in self._places]
+            taken = [self._member(o, Place(o.face, o.nominal_offset_m)) for o in named]
+            # a robot placed before that reports no more keeps its room, and gives nothing
+            taken += [self._member(known[rid], p) if rid in known else Placed(p, 0.0, 0.0)
+                      for rid, p in self._places.items()]  # fmt: skip
+            to_body = None if yaw is None else rotation(yaw).T
+            arriving = [Newcomer(r.width_m, self._limit_n(r),
+                                 None if to_body is None else to_body @ (np.asarray(r.contact_point) - q[:2]))
+                        for r in new]  # fmt: skip
+            places = place_team(self.footprint, heading, taken, arriving, spacing, demand)
+            for r, place in zip(new, places, strict=True):
+                self._places[r.robot_id] = place
+                self.placed.append((r.robot_id, place))
         return [
             replace(r, face=self._places[r.robot_id].face, nominal_offset_m=self._places[r.robot_id].offset_m)
             if r.robot_id in self._places
             else r
             for r in reports
         ]
+
+    def _limit_n(self, report: RobotReport) -> float:
+        """The most the robot may be asked, N: its own limit, under the configured ceiling."""
+        return min(report.force_limit_n, self.config.force_limit_n)
+
+    def _member(self, report: RobotReport, place: Place) -> Placed:
+        """A robot as placement sees it, at ``place``."""
+        return Placed(place, report.width_m, self._limit_n(report))
 
     def _note_newcomers(self, reports: list[RobotReport]) -> None:
         """Keep who joined once the team was pushing and has not pushed yet."""
@@ -311,7 +326,7 @@ class Planner:
         # the force window: the robot's own limit, and at most force_rate * dt_s from its last force;
         # a robot that does not push is ramped out (its force only falls) and leaves the QP at zero
         last, step = self._force.get(report.robot_id, 0.0), self.config.force_rate_n_per_s * dt_s
-        limit = min(report.force_limit_n, self.config.force_limit_n)
+        limit = self._limit_n(report)
         if pushing:
             high = min(limit, last + step)
             low = min(max(0.0, last - step), high)
@@ -345,7 +360,7 @@ class Planner:
         desired = self.trajectory.sample(sim_time_s)
         reports = sorted(reports, key=lambda r: r.robot_id)
         if self._places or any(r.face == UNPLACED for r in reports):
-            reports = self._placed(reports, self._heading(sim_time_s, q), q)
+            reports = self._placed(reports, sim_time_s, q)
         if self._transit:
             reports = self._in_transit(reports, sim_time_s)
         self._note_newcomers(reports)

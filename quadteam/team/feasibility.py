@@ -16,7 +16,8 @@ from itertools import pairwise
 
 import numpy as np
 
-from coordinator.placement import Place, place_robot, way_to_go
+from coordinator.demand import GRID, path_demand, sliding_wrench
+from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team, way_to_go
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import ScenarioError
 from protocol.geometry import face, rotation
@@ -28,9 +29,6 @@ GRAVITY_MPS2 = 9.81
 PUSH_WARNING_FRACTION = 0.1
 """warn when more than this fraction of the wrench a path needs is out of the team's reach"""
 _FIT_SLACK_M = 1e-9
-# Footprint grid of the friction model: enough points that the wrench of a turn is within a few percent.
-_GRID = (9, 7)
-_REST_SPEED_MPS = 1e-4
 
 
 def check_team_fits(scenario: Scenario, robot_width_m: float, robot_length_m: float | None = None) -> None:
@@ -187,7 +185,7 @@ def _pressure_grid(obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
     w(x, y) = 1 + 12 (c_x x / L_x^2 + c_y y / L_y^2) about the box centre, clipped at 0 (a COM far off
     centre lifts the far edge).
     """
-    nx, ny = _GRID
+    nx, ny = GRID
     lx, ly = obj.size[0], obj.size[1]
     gx = (np.arange(nx) + 0.5) / nx * lx - lx / 2
     gy = (np.arange(ny) + 0.5) / ny * ly - ly / 2
@@ -203,27 +201,20 @@ def needed_wrench(
 ) -> np.ndarray:
     """The push wrench (F_x, F_y, M), N and N m, object frame about p, that moves the object as asked.
 
-    Quasi-static Coulomb sliding of the footprint (pressure from :func:`_pressure_grid`) plus the inertia of
-    a box of ``mass_kg`` about the COM: w = -margin sum_k mu m g w_k v_k / |v_k| + [m a_c; I w_dot + r_c x
-    m a_c], v_k = v_p + omega z x r_k. ``qd_body``, ``qdd_body``: (3,) velocity and acceleration of p in the
-    object frame (m/s, rad/s; m/s^2, rad/s^2). ``margin`` scales the friction part.
+    ``margin`` times the quasi-static Coulomb sliding of the footprint (``coordinator.demand.sliding_wrench``
+    with the pressure of :func:`_pressure_grid` and mu m g), plus the inertia of a box of ``mass_kg`` about
+    the COM, [m a_c; I w_dot + r_c x m a_c]. ``qd_body``, ``qdd_body``: (3,) velocity and acceleration of p
+    in the object frame (m/s, rad/s; m/s^2, rad/s^2).
     """
     points, weight = _pressure_grid(obj)
+    sliding = sliding_wrench(points, weight, qd_body, mu * mass_kg * GRAVITY_MPS2)
     omega = qd_body[2]
-    velocity = qd_body[:2] + omega * np.stack([-points[:, 1], points[:, 0]], axis=1)  # (k, 2)
-    speed = np.linalg.norm(velocity, axis=1)  # (k,)
-    moving = speed > _REST_SPEED_MPS
-    friction = np.zeros_like(velocity)
-    friction[moving] = (
-        -(mu * mass_kg * GRAVITY_MPS2 * weight[moving] / speed[moving])[:, None] * velocity[moving]
-    )
-    moment = float(np.sum(points[:, 0] * friction[:, 1] - points[:, 1] * friction[:, 0]))
     com = np.array(obj.com_offset) - np.array(obj.reference_point)  # (2,)
     alpha = qdd_body[2]
     a_com = qdd_body[:2] + alpha * np.array([-com[1], com[0]]) - omega**2 * com  # (2,)
     inertia = mass_kg * (obj.size[0] ** 2 + obj.size[1] ** 2) / 12
-    force = -margin * friction.sum(axis=0) + mass_kg * a_com
-    torque = -margin * moment + inertia * alpha + mass_kg * float(com[0] * a_com[1] - com[1] * a_com[0])
+    force = margin * sliding[:2] + mass_kg * a_com
+    torque = margin * sliding[2] + inertia * alpha + mass_kg * float(com[0] * a_com[1] - com[1] * a_com[0])
     return np.array([force[0], force[1], torque])
 
 
@@ -333,21 +324,27 @@ _PUSH_DIRECTION = {"-x": "+x", "+x": "-x", "-y": "+y", "+y": "-y", UNPLACED: "wh
 
 
 def placed_team(scenario: Scenario, width_m: float = 0.0) -> tuple[RobotSpec, ...]:
-    """The scenario's robots as the checks take them: a robot without a face where the coordinator's
-    placement (``coordinator.placement``) puts robots ``width_m`` wide when it joins, beside the robots
-    placed before it (in the order they join, then by id, as the coordinator sees them): on the face the way
-    the object is to go then points at, nearest its start."""
+    """The scenario's robots as the checks take them: robots without a face where the coordinator's
+    placement (``coordinator.placement.place_team``) puts robots ``width_m`` wide, all of one push limit,
+    when they join, together with those joining at the same time and beside the robots placed before (in
+    the order they join, then by id, as the coordinator sees them): for the rest of the path, from their
+    starts."""
     trajectory = Trajectory.from_spec(scenario.trajectory)
     footprint = scenario.object.footprint_about_p()
+    spacing = Spacing(ROBOT_SPACING_M, SIDE_CLEARANCE_M, EDGE_MARGIN_M)
     placed = {r.id: r for r in scenario.robots if r.face != UNPLACED}
-    for robot in sorted(scenario.robots, key=lambda r: (r.join_at_s, r.id)):
-        if robot.face != UNPLACED:
-            continue
-        q = trajectory.sample(robot.join_at_s).q
+    unplaced = sorted((r for r in scenario.robots if r.face == UNPLACED), key=lambda r: (r.join_at_s, r.id))
+    for join_at_s, group in itertools.groupby(unplaced, key=lambda r: r.join_at_s):
+        robots = list(group)
+        q = trajectory.sample(join_at_s).q
         to_body = rotation(float(q[2])).T
-        taken = [(Place(r.face, r.offset_m), width_m) for r in placed.values()]
-        where = to_body @ (np.asarray(robot.start[:2]) - q[:2])
-        place = place_robot(footprint, to_body @ way_to_go(trajectory, robot.join_at_s, q), taken, width_m,
-                            ROBOT_SPACING_M, SIDE_CLEARANCE_M, EDGE_MARGIN_M, where)  # fmt: skip
-        placed[robot.id] = replace(robot, face=place.face, offset_m=place.offset_m)
+        # equal limits: which places serve the path best does not depend on their size
+        taken = [Placed(Place(r.face, r.offset_m), width_m, 1.0) for r in placed.values()]
+        arriving = [Newcomer(width_m, 1.0, to_body @ (np.asarray(r.start[:2]) - q[:2])) for r in robots]
+        heading = to_body @ way_to_go(trajectory, join_at_s, q)
+        demand = path_demand(footprint, trajectory, join_at_s)
+        for robot, place in zip(
+            robots, place_team(footprint, heading, taken, arriving, spacing, demand), strict=True
+        ):
+            placed[robot.id] = replace(robot, face=place.face, offset_m=place.offset_m)
     return tuple(placed[r.id] for r in scenario.robots)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coordinator.faces import FaceChanger, FaceRules, Member, Spacing
+from coordinator.faces import FaceChanger, FaceRules, Member
+from coordinator.placement import Spacing
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M
 
 FOOTPRINT = (-0.45, 0.45, -0.3, 0.3)

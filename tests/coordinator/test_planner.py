@@ -227,6 +227,21 @@ def test_a_robot_that_names_no_face_is_placed_and_its_allocation_says_where() ->
     assert planner.placed == [("r9", Place("-x", 0.0))]
 
 
+def test_robots_that_name_no_face_are_placed_for_the_whole_path_not_only_where_it_goes_first() -> None:
+    """The path leaves straight ahead for 2 s, then heads 1 rad off the box's axis at constant yaw: the way
+    to go now says -x for both, the rest of the path needs one beside the box."""
+    turned = (0.2 + 1.5 * math.cos(1.0), 1.5 * math.sin(1.0), 0.0)
+    spec = TrajectorySpec(kind="waypoints", times_s=(0.0, 2.0, 20.0), yaw="given",
+                          points=((0.0, 0.0, 0.0), (0.2, 0.0, 0.0), turned))  # fmt: skip
+    planner = Planner(PlannerConfig(), FOOTPRINT, Trajectory.from_spec(spec))
+    behind = (("r1", -0.2), ("r2", 0.2))
+    team = [_report(r, 0.0, in_contact=False, point=(-0.6, y), name="") for r, y in behind]
+    heading = planner._heading(0.5, np.zeros(3))
+    assert heading[0] > 5 * abs(heading[1])  # about straight ahead now
+    planner.plan(0, 0.5, np.zeros(3), np.zeros(3), team, 0.01)
+    assert sorted(place.face for _, place in planner.placed) == ["-x", "-y"]
+
+
 def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushes_there() -> None:
     """The path holds still and the object is 0.2 m short of it sideways: two robots on -x cannot push it
     there, so the planner sends robots to -y; the allocation names the new face at once and gives the robot
