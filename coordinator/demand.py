@@ -24,7 +24,7 @@ from protocol.trajectory import Trajectory
 
 GRID = (9, 7)
 """footprint points along x and y: enough that the moment of a turn is within a few percent"""
-SAMPLES = 21
+SAMPLES = 11
 """instants of the rest of the path at which its demand is taken"""
 REST_SPEED_MPS = 1e-4
 """a footprint point slower than this does not slide"""
