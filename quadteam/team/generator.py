@@ -10,11 +10,12 @@ The distribution (:class:`Distribution` holds its ranges; every draw is uniform 
   centred on the path between 30 % and 90 % of its length.
 - trajectory: starts at the object's initial pose, holds it until t = 1 s, moves for 12-20 s at a mean
   speed of 0.06-0.10 m/s (the quintic time scaling peaks at 1.875 times the mean: 0.11-0.19 m/s), then
-  holds 2-4 s more (durations 15-25 s). One of: a line (40 %) along the object's +x (60 %) or up to 0.5 rad
-  off it, turning the yaw by up to 0.8 rad (50 %); an arc with the yaw along the path (40 %) turning by
-  0.2-0.8 rad either way; an arc at constant yaw (20 %) leaving up to 0.4 rad off the object's +x and
-  turning 0.2-0.8 rad, at most 0.8 rad off +x at its end. A turn is cut so the peak yaw rate stays under
-  0.1 rad/s.
+  holds 6-10 s more for the object to come to rest at its target (durations 19-31 s). One of: a line
+  (40 %) along the object's +x (60 %) or up to 1 rad off it (a sideways correction a team on one face
+  cannot give), turning the yaw by up to 0.8 rad (50 %); an arc with the yaw along the path (40 %) turning
+  by 0.2-2.1 rad (up to 120 degrees) either way; an arc at constant yaw (20 %) leaving up to 0.4 rad off the
+  object's +x and turning 0.2-2.1 rad, at most 0.8 rad off +x at its end. A turn is cut so the peak yaw
+  rate stays under 0.2 rad/s and an arc's radius is at least the object's footprint diagonal.
 - loads: with probability 0.5, one or two loads of 0.5-3 kg dropped between 20 % and 60 % of the motion,
   at least 0.15 m inside the footprint's edges and off the composite's block.
 - robots: 2-4 of the kind, sized to the path: two behind the -x face (one if only one fits), at the ends
@@ -23,6 +24,9 @@ The distribution (:class:`Distribution` holds its ranges; every draw is uniform 
   either end or the middle of that face). With probability 0.3, when the team has fewer than 4, one more
   joins between 3 s and 40 % of the duration. Robots start ``standoff_m`` (per kind) behind their contact
   point, facing it; a robot joining late starts 0.3 m farther, behind where the object is meant to be then.
+  With probability 0.3 the robots name no face: they start as above and the coordinator places them
+  (``coordinator.placement``: where the team is strongest over the rest of the path, nearest where each
+  starts), not necessarily on the faces they were drawn on.
 
 A draw is kept only if it is feasible, otherwise everything is drawn again from the same generator:
 - the robots fit on their faces and their starts are clear
@@ -30,7 +34,7 @@ A draw is kept only if it is feasible, otherwise everything is drawn again from 
 - the push limits sum to at least 1.5 mu_max (m + all loads) g + (m + all loads) a_max;
 - at every instant the robots present can give, within their push limits and at their nominal contact
   points, all but 5 % of the wrench the path needs with the friction scaled by 1.5
-  (:func:`quadteam.team.feasibility.push_shortfall`).
+  (:func:`quadteam.team.feasibility.push_shortfall`), with the faces drawn (before any are dropped).
 So mass and friction are drawn as above but the kept scenarios lean to lighter objects on slippery ground
 for a kind that pushes less. The same seed and kind always give the same bytes.
 """
@@ -38,7 +42,7 @@ for a kind that pushes less. The same seed and kind always give the same bytes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -58,6 +62,7 @@ from protocol.scenario import (
     scenario_toml,
     solid_box_inertia,
 )
+from protocol.schema import UNPLACED
 from protocol.trajectory import Trajectory
 from quadteam.team.feasibility import GRAVITY_MPS2, check_team_fits, push_shortfall
 from robot_agent.behaviour import KindFigures
@@ -105,23 +110,33 @@ class Distribution:
     patch_side_m: Range = Range(1.0, 3.0)
     motion_s: Range = Range(12.0, 20.0)
     start_s: float = 1.0
-    hold_after_s: Range = Range(2.0, 4.0)
+    hold_after_s: Range = Range(6.0, 10.0)
     mean_speed_mps: Range = Range(0.06, 0.10)
-    max_turn_rad: float = 0.8
-    max_yaw_rate_rps: float = 0.1
+    max_turn_rad: float = 2.1
+    """the largest turn of the path's heading (120 degrees)"""
+    max_off_axis_rad: float = 0.8
+    """the farthest a path at constant yaw heads off the object's +x, at its end"""
+    max_line_off_rad: float = 1.0
+    """the farthest a line heads off the object's +x"""
+    max_yaw_rate_rps: float = 0.2
+    min_radius_diagonals: float = 1.0
+    """an arc's radius is at least this many of the object's footprint diagonals"""
     load_probability: float = 0.5
     load_mass_kg: Range = Range(0.5, 3.0)
     join_probability: float = 0.3
+    faceless_probability: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in ("composite_probability", "patch_probability", "load_probability", "join_probability"):
+        for name in ("composite_probability", "patch_probability", "load_probability", "join_probability",
+                     "faceless_probability"):  # fmt: skip
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise FieldError(name, f"must be in [0, 1], got {getattr(self, name)}")
         if not 0.0 <= self.com_fraction_of_half_size < 1.0:
             raise FieldError(
                 "com_fraction_of_half_size", f"must be in [0, 1), got {self.com_fraction_of_half_size}"
             )
-        for name in ("start_s", "max_turn_rad", "max_yaw_rate_rps"):
+        for name in ("start_s", "max_turn_rad", "max_off_axis_rad", "max_line_off_rad", "max_yaw_rate_rps",
+                     "min_radius_diagonals"):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
 
@@ -181,7 +196,12 @@ def _draw(
         if late is not None:
             team = (*team, late)
     scenario = _scenario(name, kind, duration, seed, obj, terrain, trajectory, team, events)
-    return scenario if scenario is not None and _feasible(scenario, spec) else None
+    if scenario is None or not _feasible(scenario, spec):
+        return None
+    if rng.uniform() < dist.faceless_probability:
+        faceless = tuple(replace(r, face=UNPLACED, offset_m=0.0) for r in team)
+        return _scenario(name, kind, duration, seed, obj, terrain, trajectory, faceless, events)
+    return scenario
 
 
 def _draw_object(rng: np.random.Generator, dist: Distribution) -> ObjectSpec:
@@ -222,19 +242,24 @@ def _draw_trajectory(
     x0, y0, yaw0 = obj.initial_pose
     choice = rng.uniform()
     if choice < 0.4:
-        off = 0.0 if rng.uniform() < 0.6 else rng.uniform(-0.5, 0.5)
-        turn = rng.uniform(-max_turn, max_turn) if rng.uniform() < 0.5 else 0.0
+        off = 0.0 if rng.uniform() < 0.6 else rng.uniform(-dist.max_line_off_rad, dist.max_line_off_rad)
+        line_turn = min(max_turn, dist.max_off_axis_rad)
+        turn = rng.uniform(-line_turn, line_turn) if rng.uniform() < 0.5 else 0.0
         heading = yaw0 + off
         end = (_r(x0 + length * math.cos(heading)), _r(y0 + length * math.sin(heading)), _r(yaw0 + turn))
         spec = TrajectorySpec(kind="line", times_s=(t0, t1), yaw="given", points=((x0, y0, yaw0), end))
         return spec, duration
-    sweep = rng.uniform(min(0.2, max_turn), max_turn) * (1 if rng.uniform() < 0.5 else -1)
+    # a turn tighter than the object is long swings its far end faster than the robots behind it can follow
+    max_sweep = min(max_turn, length / (dist.min_radius_diagonals * math.hypot(obj.size[0], obj.size[1])))
+    sweep = rng.uniform(min(0.2, max_sweep), max_sweep) * (1 if rng.uniform() < 0.5 else -1)
     if choice < 0.8:
         heading, yaw_mode = yaw0, "tangent"
     else:
         off = rng.uniform(-0.4, 0.4)
-        if abs(off + sweep) > dist.max_turn_rad:
+        if abs(off + sweep) > dist.max_off_axis_rad:
             sweep = -sweep
+        if abs(off + sweep) > dist.max_off_axis_rad:
+            sweep = math.copysign(dist.max_off_axis_rad - abs(off), sweep)
         heading, yaw_mode = yaw0 + off, "given"
     sweep = _r(sweep)
     radius = _r(length / abs(sweep), 6)
@@ -393,7 +418,8 @@ def _scenario(name, kind, duration, seed, obj, terrain, trajectory, robots, even
 
 
 def _shortfall(scenario: Scenario, spec: KindFigures) -> float:
-    return push_shortfall(scenario, spec.push_limit_n, FORCE_MARGIN, samples=SAMPLES).fraction
+    worst = push_shortfall(scenario, spec.push_limit_n, FORCE_MARGIN, samples=SAMPLES, width_m=spec.width_m)
+    return worst.fraction
 
 
 def _worst_mass_kg(scenario: Scenario) -> float:
@@ -435,8 +461,10 @@ def check_generated(scenario: Scenario, kind: str) -> None:
     check_team_fits(scenario, spec.width_m)
     assert MIN_ROBOTS <= len(scenario.robots) <= MAX_ROBOTS, f"{len(scenario.robots)} robots"
     assert _enough_force(scenario, spec), "push limits below 1.5 mu_max M g + M a_max"
-    shortfall = _shortfall(scenario, spec)
-    assert shortfall <= MAX_SHORTFALL, f"the team leaves out {shortfall:.0%} of the wrench"
+    # a faceless team passed with the faces it was drawn on, which the file no longer names
+    if all(r.face != UNPLACED for r in scenario.robots):
+        shortfall = _shortfall(scenario, spec)
+        assert shortfall <= MAX_SHORTFALL, f"the team leaves out {shortfall:.0%} of the wrench"
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -449,9 +477,10 @@ def _header(seed: int, kind: str) -> str:
             f"# Generated by `quadteam scenarios random --seed {seed} --robots {kind}`",
             "# (quadteam/team/generator.py).",
             "# Drawn from its documented distribution: box or composite 0.6-1.2 m, 3-20 kg, COM up to 35 %",
-            "# of the half-size off centre, p anywhere on it; ground and patches of mu 0.3-0.8; a line or an",
-            "# arc turning up to 0.8 rad at 0.06-0.10 m/s; loads dropped; 2-4 robots on the faces that can",
-            "# push it, one maybe joining late. Kept only when feasible (push limits >= 1.5 x the worst",
-            "# sliding force).",
+            "# of the half-size off centre, p anywhere on it; ground and patches of mu 0.3-0.8; a line up to",
+            "# 1 rad off the object's axis or an arc turning up to 2.1 rad, at 0.06-0.10 m/s, then a 6-10 s",
+            "# hold; loads dropped; 2-4 robots on the faces that can push it (or placed by the coordinator),",
+            "# one maybe joining late. Kept only when feasible (push limits >= 1.5 x the worst sliding",
+            "# force).",
         ]
     )

@@ -7,6 +7,7 @@ import math
 import pytest
 
 from protocol.scenario import load_scenario
+from protocol.schema import UNPLACED
 from protocol.trajectory import Trajectory
 from quadteam.team.generator import DISTRIBUTION, MAX_ROBOTS, MIN_ROBOTS, check_generated, random_scenario
 
@@ -55,7 +56,7 @@ def test_draws_stay_inside_the_distribution(generated, kind: str) -> None:
         for c, size in zip(obj.com_offset, obj.size[:2], strict=True):
             assert abs(c) <= d.com_fraction_of_half_size * size / 2 + 1e-3
         assert all(d.friction.low <= p.friction <= d.friction.high for p in s.terrain)
-        assert 15.0 <= s.duration_s <= 25.0
+        assert 19.0 <= s.duration_s <= 31.0
         assert MIN_ROBOTS <= len(s.robots) <= MAX_ROBOTS
         path = Trajectory.from_spec(s.trajectory)
         assert path.start_s == d.start_s
@@ -63,6 +64,9 @@ def test_draws_stay_inside_the_distribution(generated, kind: str) -> None:
         assert math.dist(q0[:2], obj.initial_pose[:2]) < 1e-4 and abs(q0[2] - obj.initial_pose[2]) < 1e-4
         turn = abs(path.sample(s.duration_s).q[2] - q0[2])
         assert turn <= d.max_turn_rad + 1e-6
+        if s.trajectory.kind == "arc":
+            # no tighter than the object is across (its footprint's diagonal)
+            assert s.trajectory.radius_m >= math.hypot(*obj.size[:2]) - 1e-3
         rates = [path.sample(path.start_s + f * path.duration_s).qd for f in (0.25, 0.5, 0.75)]
         assert all(abs(r[2]) <= d.max_yaw_rate_rps + 1e-6 and math.hypot(*r[:2]) <= 0.2 for r in rates)
 
@@ -74,6 +78,17 @@ def test_distribution_is_exercised(generated) -> None:
     assert any(r.join_at_s > 0 for s in scenarios for r in s.robots)
     assert any(s.object.shape == "composite" for s in scenarios)
     assert {len(s.robots) for s in scenarios} >= {3, 4}
+    # teams the coordinator places, turns past 1.2 rad, and lines heading well off the object's axis
+    assert any(all(r.face == UNPLACED for r in s.robots) for s in scenarios)
+    assert any(s.trajectory.kind == "arc" and abs(s.trajectory.sweep_rad) > 1.2 for s in scenarios)
+    lines = [s for s in scenarios if s.trajectory.kind == "line"]
+    assert any(abs(_heading_off_axis(s)) > 0.6 for s in lines)
+
+
+def _heading_off_axis(scenario) -> float:
+    """How far a line heads off the object's +x, rad."""
+    (x0, y0, yaw0), (x1, y1, _) = scenario.trajectory.points
+    return math.remainder(math.atan2(y1 - y0, x1 - x0) - yaw0, 2 * math.pi)
 
 
 @pytest.mark.parametrize(("seed", "kind", "problem"), [(-1, "pusher", "seed"), (1, "tank", "robot:")])
