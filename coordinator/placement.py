@@ -10,8 +10,9 @@ are unknown, but the directions its footprint's sliding asks for along the path 
 the whole path within the robots' limits (:func:`team_strength`, an LP). A path that heads 1 rad off the
 object's axis needs pushes from behind and from the side at once: robots placed by the way the object goes
 now would all go behind, and the box would slide off sideways. Faces that serve alike are ranked by the way
-the object is to go now (:func:`way_to_go`); while no face yet makes the team strong (its first robot, on a
-path no single face can push along), the one that leaves the least of the path's directions out.
+the object is to go now (``Trajectory.way_to_go``); while no face yet makes the team strong (its first
+robot, on a path no single face can push along), the one that leaves the least of the path's directions
+out.
 
 The offset: on that face, among the points at least a gap (``Planner._slots``' spacing) from every robot
 already there, the one nearest the robot's own place along the face (robots placed together do not cross
@@ -32,10 +33,7 @@ from scipy.optimize import linprog
 from coordinator.demand import half_diagonal_m
 from coordinator.slots import Seat, slots
 from protocol.geometry import face, faces_toward
-from protocol.trajectory import Trajectory
 
-START_LOOK_S = 1.0
-"""before the path moves, the way to go is where its first this many seconds of motion lead"""
 GRID_M = 0.01
 """the offsets tried along a face, m apart"""
 TIE_SHARE = 0.02
@@ -47,22 +45,6 @@ LEFT_OUT_SHARE = 0.05
 push across the object by turning it a little)"""
 STRONG_N = 1e-6
 """a team below this strength (N of mu m g) cannot push along the whole path"""
-
-
-def way_to_go(trajectory: Trajectory, sim_time_s: float, q: np.ndarray) -> np.ndarray:
-    """(2,) world, any length: the way the object at ``q`` (3,) is to go at ``sim_time_s``. While the path
-    moves, its desired velocity; before it starts, where its first ``START_LOOK_S`` of motion lead (a team
-    placed while the path waits is placed for the motion to come); after it ends, or where it never moves,
-    toward the desired position (zero there)."""
-    desired = trajectory.sample(sim_time_s)
-    if float(np.linalg.norm(desired.qd[:2])) > 1e-6:
-        return np.asarray(desired.qd[:2], float)
-    if sim_time_s < trajectory.start_s:
-        start = trajectory.sample(trajectory.start_s).q[:2]
-        ahead = trajectory.sample(min(trajectory.end_s, trajectory.start_s + START_LOOK_S)).q[:2] - start
-        if float(np.linalg.norm(ahead)) > 1e-9:
-            return np.asarray(ahead, float)
-    return np.nan_to_num(np.asarray(desired.q[:2] - q[:2], float))
 
 
 @dataclass(frozen=True, slots=True)
@@ -261,7 +243,8 @@ def place_robot(
     """The place of a robot ``width_m`` wide that pushes up to ``limit_n``, beside ``taken`` (the robots
     already placed); the robot is at ``position_body`` (2,, object frame) if known. ``demand`` (k, 3): the
     rest of the path's (``coordinator.demand.path_demand``); ``heading_body`` (2,, object frame, any length,
-    zero: +x): the way the object is to go now (``way_to_go``), which ranks places that serve it alike.
+    zero: +x): the way the object is to go now (``Trajectory.way_to_go``), which ranks places that serve it
+    alike.
 
     The places tried: on each face where the robot fits, its best spot (:func:`offset_on_face`) and the
     face's centre and ends, where they fit. Of these, in the heading's order of faces, each face's best spot

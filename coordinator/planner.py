@@ -34,7 +34,7 @@ from coordinator.allocation import (
 from coordinator.demand import path_demand
 from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member
 from coordinator.object_model import N_PSI, N_THETA
-from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team, way_to_go
+from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
@@ -469,9 +469,9 @@ class Planner:
         return np.array(directions).reshape(-1, 2)
 
     def _heading(self, sim_time_s: float, q: np.ndarray) -> np.ndarray:
-        """(2,) the way the object is to go (``placement.way_to_go``), object frame."""
+        """(2,) the way the object is to go (``Trajectory.way_to_go``), object frame."""
         yaw = float(q[2]) if np.isfinite(q[2]) else 0.0
-        return rotation(yaw).T @ way_to_go(self.trajectory, sim_time_s, q)
+        return rotation(yaw).T @ self.trajectory.way_to_go(sim_time_s, q)
 
     def _allocation(
         self, step: int, t: float, sites: list[ContactSite], result: AllocationResult

@@ -37,6 +37,9 @@ import numpy as np
 from protocol.errors import FieldError
 from protocol.scenario import TrajectorySpec
 
+START_LOOK_S = 1.0
+"""before the path moves, the way to go is where its first this many seconds of motion lead"""
+
 # Below this speed (m/s, or m per unit of path parameter) the velocity's direction is rounding noise.
 _REST_SPEED = 1e-9
 
@@ -96,6 +99,21 @@ class Trajectory(ABC):
         if not math.isfinite(t_s):
             raise FieldError("t_s", f"must be finite, got {t_s}")
         return self._sample(t_s)
+
+    def way_to_go(self, t_s: float, q: np.ndarray) -> np.ndarray:
+        """(2,) world, any length: the way an object at ``q`` (3,) is to go at ``t_s``. While the path moves,
+        its desired velocity; before it starts, where its first ``START_LOOK_S`` of motion lead (a team placed
+        while the path waits is placed for the motion to come); after it ends, or where it never moves,
+        toward the desired position (zero there)."""
+        desired = self.sample(t_s)
+        if float(np.linalg.norm(desired.qd[:2])) > 1e-6:
+            return np.asarray(desired.qd[:2], float)
+        if t_s < self.start_s:
+            start = self.sample(self.start_s).q[:2]
+            ahead = self.sample(min(self.end_s, self.start_s + START_LOOK_S)).q[:2] - start
+            if float(np.linalg.norm(ahead)) > 1e-9:
+                return np.asarray(ahead, float)
+        return np.nan_to_num(np.asarray(desired.q[:2] - q[:2], float))
 
     @abstractmethod
     def _sample(self, t_s: float) -> TrajectorySample: ...

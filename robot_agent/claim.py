@@ -92,17 +92,17 @@ def standby_pose(
 ) -> tuple[float, float, float]:
     """Where the ``index``-th extra robot (0, 1, ...) is spawned at time ``t_s``: (x, y, yaw), m, m, rad.
 
-    Behind the face the desired motion pushes on (the face whose inward normal points most along the desired
-    velocity at ``t_s``, else the object's +x), ``STANDBY_BEHIND_M`` out from its centre, facing the object;
-    extras alternate to either side of that line, ``STANDBY_SPACING_M`` apart. Placed from the desired pose
+    Behind the face the desired motion pushes on (the face whose inward normal points most along the way to
+    go, ``Trajectory.way_to_go``, at ``t_s``; once the path has ended, -x), ``STANDBY_BEHIND_M`` out from
+    its centre, facing the object; extras alternate to either side of that line, ``STANDBY_SPACING_M``
+    apart. Placed from the desired pose
     q_d(t_s): the object is near it while the team tracks, and the agent does not see the object before it is
     spawned.
     """
     sample = trajectory.sample(t_s)
     x, y, yaw = (float(v) for v in sample.q)
-    to_body = rotation(yaw).T
-    heading = to_body @ np.asarray(sample.qd[:2], float)
-    if float(np.linalg.norm(heading)) < 1e-9:
+    heading = rotation(yaw).T @ trajectory.way_to_go(t_s, sample.q)
+    if float(np.linalg.norm(heading)) < 1e-9:  # the path has ended: behind the object's -x face
         heading = np.array([1.0, 0.0])
     trailing = faces_toward(footprint_about_p, heading)[0]
     f = face(footprint_about_p, trailing)

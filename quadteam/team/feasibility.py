@@ -17,7 +17,7 @@ from itertools import pairwise
 import numpy as np
 
 from coordinator.demand import GRID, path_demand, sliding_wrench
-from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team, way_to_go
+from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import ScenarioError
 from protocol.geometry import face, rotation
@@ -341,7 +341,7 @@ def placed_team(scenario: Scenario, width_m: float = 0.0) -> tuple[RobotSpec, ..
         # equal limits: which places serve the path best does not depend on their size
         taken = [Placed(Place(r.face, r.offset_m), width_m, 1.0) for r in placed.values()]
         arriving = [Newcomer(width_m, 1.0, to_body @ (np.asarray(r.start[:2]) - q[:2])) for r in robots]
-        heading = to_body @ way_to_go(trajectory, join_at_s, q)
+        heading = to_body @ trajectory.way_to_go(join_at_s, q)
         demand = path_demand(footprint, trajectory, join_at_s)
         for robot, place in zip(
             robots, place_team(footprint, heading, taken, arriving, spacing, demand), strict=True

@@ -18,7 +18,6 @@ from coordinator.placement import (
     place_robot,
     place_team,
     team_strength,
-    way_to_go,
 )
 from protocol.scenario import TrajectorySpec
 from protocol.trajectory import Trajectory
@@ -79,13 +78,13 @@ def test_while_the_path_waits_the_way_to_go_is_where_its_motion_will_lead() -> N
     path = Trajectory.from_spec(TrajectorySpec(kind="line", times_s=(1.0, 11.0), yaw="given",
                                                points=((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))))  # fmt: skip
     at_start = np.zeros(3)
-    way = way_to_go(path, 0.0, at_start)
+    way = path.way_to_go(0.0, at_start)
     assert way[1] > 0 and abs(way[0]) < 1e-9
     assert _place([], heading=way) == Place("-y", 0.0)  # not -x, the face behind a box at rest
-    assert way_to_go(path, 5.0, at_start)[1] > 0  # moving: the desired velocity
+    assert path.way_to_go(5.0, at_start)[1] > 0  # moving: the desired velocity
     # after the path: toward the target from where the box is, nothing once it is there
-    np.testing.assert_allclose(way_to_go(path, 12.0, np.array([0.0, 0.8, 0.0])), [0.0, 0.2], atol=1e-9)
-    np.testing.assert_allclose(way_to_go(path, 12.0, np.array([0.0, 1.0, 0.0])), [0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(path.way_to_go(12.0, np.array([0.0, 0.8, 0.0])), [0.0, 0.2], atol=1e-9)
+    np.testing.assert_allclose(path.way_to_go(12.0, np.array([0.0, 1.0, 0.0])), [0.0, 0.0], atol=1e-9)
 
 
 def test_a_team_is_as_strong_as_the_heaviest_sliding_object_it_can_push_along_the_whole_path() -> None:

@@ -67,3 +67,12 @@ def test_standby_pose_after_the_path_ends_is_behind_the_final_pose() -> None:
     q = _line(0.0).sample(30.0).q
     body = rotation(float(q[2])).T @ (np.array([x, y]) - q[:2])
     assert body[0] == pytest.approx(-0.3 - STANDBY_BEHIND_M) and body[1] == pytest.approx(0.0)
+
+
+def test_standby_pose_before_the_path_moves_is_behind_the_face_its_motion_will_push_on() -> None:
+    # the path holds its first pose until 1 s, then goes along the object's +y (world heading 0.3 + pi/2)
+    end = (1.0 + 2.0 * math.cos(0.3 + math.pi / 2), 2.0 + 2.0 * math.sin(0.3 + math.pi / 2), 0.3)
+    spec = TrajectorySpec(kind="line", times_s=(1.0, 11.0), points=((1.0, 2.0, 0.3), end))
+    x, y, _ = standby_pose(Trajectory.from_spec(spec), 0.0, FOOTPRINT, 0)
+    body = rotation(0.3).T @ (np.array([x, y]) - np.array([1.0, 2.0]))
+    assert body[1] == pytest.approx(-0.2 - STANDBY_BEHIND_M) and body[0] == pytest.approx(0.0)  # not -x
