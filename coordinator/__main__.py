@@ -13,6 +13,7 @@ from coordinator.adaptive import AdaptiveGains
 from coordinator.faces import FaceRules
 from coordinator.node import CoordinatorConfig, CoordinatorExit, CoordinatorNode
 from coordinator.planner import ALLOCATORS, CONTROLLERS, PlannerConfig
+from coordinator.steering import SteeringRules
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_task
@@ -41,6 +42,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="on",
         help="whether robots may be sent to another face when theirs cannot give the push "
         "(coordinator/faces.py; default: on)",
+    )
+    parser.add_argument(
+        "--steering",
+        choices=("on", "off"),
+        default="on",
+        help="whether the object may be turned toward its path where no face change can give the push "
+        "across (coordinator/steering.py; default: on)",
     )
     parser.add_argument(
         "--heuristic-gain",
@@ -96,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             heuristic_gain_m_per_rad=args.heuristic_gain,
             gains=AdaptiveGains(lambda_per_s=args.lambda_per_s),
             face_rules=FaceRules() if args.face_changes == "on" else None,
+            steering=SteeringRules() if args.steering == "on" else None,
         )
         config = CoordinatorConfig(
             rate_hz=args.rate, wait_timeout_s=args.wait_timeout, report_timeout_s=args.report_timeout

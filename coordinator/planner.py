@@ -36,6 +36,7 @@ from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member
 from coordinator.object_model import N_PSI, N_THETA
 from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
+from coordinator.steering import Steering, SteeringRules
 from protocol.errors import FieldError
 from protocol.geometry import face, rotation
 from protocol.messages import (
@@ -47,7 +48,7 @@ from protocol.messages import (
     CoordinatorLog,
     RobotAllocation,
 )
-from protocol.schema import UNPLACED, Choice
+from protocol.schema import FACES, UNPLACED, Choice
 from protocol.trajectory import Trajectory
 
 CONTROLLERS = tuple(k.value for k in ControllerKind)
@@ -120,6 +121,9 @@ class PlannerConfig:
     weights: AllocationWeights = field(default_factory=AllocationWeights)
     face_rules: FaceRules | None = field(default_factory=FaceRules)
     """when a robot is moved to another face (``coordinator.faces``); None: every robot keeps its face"""
+    steering: SteeringRules | None = field(default_factory=SteeringRules)
+    """when the reference yaw is turned toward the path where no face change can help
+    (``coordinator.steering``); None: never"""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller", Choice(ControllerKind).check(self.controller, "controller"))
@@ -233,6 +237,7 @@ class Planner:
         """robots moved to another face and not pushing there yet: whether each has let go of the old one"""
         self.face_changes: list[FaceChange] = []
         """the face changes made, in order, for the node to log"""
+        self.steering = Steering(config.steering) if config.steering is not None else None
 
     def _placed(self, reports: list[RobotReport], sim_time_s: float, q: np.ndarray) -> list[RobotReport]:
         """``reports`` with the robots that name no face (``UNPLACED``), or that were moved to another face,
@@ -357,7 +362,8 @@ class Planner:
     ) -> Plan:
         """Level 1 then level 2 for the object at (q, qd) (3,) world frame, at p."""
         warnings: list[str] = []
-        desired = self.trajectory.sample(sim_time_s)
+        path = self.trajectory.sample(sim_time_s)
+        desired = path if self.steering is None else self.steering.reshape(path)
         reports = sorted(reports, key=lambda r: r.robot_id)
         if self._places or any(r.face == UNPLACED for r in reports):
             reports = self._placed(reports, sim_time_s, q)
@@ -400,12 +406,18 @@ class Planner:
         self._offset = {rid: float(d) for rid, d in zip(ids, result.offset_m, strict=True)}
         # robots being ramped out are not taken to give their allocation unless their plates say so
         self._last = _Asked(wrench_body, rot, sites, np.where(pushing, result.force_n, 0.0), result.offset_m)
-        if self.faces is not None and np.all(np.isfinite(q)):
-            error_body = rot.T @ (q[:2] - desired.q[:2])
-            self._change_faces(sim_time_s, wrench_body, reports, pushing, result, limits, error_body)
+        if np.all(np.isfinite(q)):
+            error_body = rot.T @ (q[:2] - path.q[:2])
+            if self.faces is not None:
+                self._change_faces(sim_time_s, wrench_body, reports, pushing, result, limits, error_body)
+            if self.steering is not None:
+                moving = float(np.hypot(path.qd[0], path.qd[1])) > PATH_MOVING_MPS
+                self.steering.update(
+                    sim_time_s, dt_s, error_body, self._steer_along(reports, pushing), moving
+                )
         return Plan(
             self._allocation(step, sim_time_s, sites, result),
-            self._log(step, sim_time_s, desired.q, q, control, rot, sites, pushing, limits, result),
+            self._log(step, sim_time_s, path.q, q, control, rot, sites, pushing, limits, result),
             tuple(warnings),
             held=not result.solved,
         )
@@ -456,6 +468,16 @@ class Planner:
             self._transit[change.robot_id] = False
             self._newcomers.add(change.robot_id)
             self.face_changes.append(change)
+
+    def _steer_along(self, reports: list[RobotReport], pushing: np.ndarray) -> np.ndarray | None:
+        """The way the team pushes (2,, object frame: its one face's inward normal) where only steering can
+        close an error across it (``coordinator.steering``), else None: the pushing robots are all on one
+        face, and no face change can help, because the team is one robot or every face has a robot (and
+        no change is under way)."""
+        faces = {r.face for r, p in zip(reports, pushing, strict=True) if p}
+        if len(faces) != 1 or self._transit or (len(reports) > 1 and {r.face for r in reports} != set(FACES)):
+            return None
+        return face(self.footprint, faces.pop()).normal
 
     def _path_ahead(self, t0_s: float, t1_s: float) -> np.ndarray:
         """The unit directions the path moves the object in over [t0_s, t1_s], each in the object's desired
@@ -510,6 +532,7 @@ class Planner:
             controller=self.config.controller,
             allocator=self.config.allocator,
             desired_pose=q_d,
+            steer_rad=0.0 if self.steering is None else self.steering.offset_rad,
             measured_pose=np.nan_to_num(q),
             composite_error=control.composite_error,
             adaptation_error=control.adaptation_error,

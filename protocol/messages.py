@@ -30,8 +30,8 @@ from protocol.schema import (
     Strs,
 )
 
-SCHEMA_VERSION = 6
-"""4: each robot answers at its own control rate (``RobotCommand.next_step``)"""
+SCHEMA_VERSION = 7
+"""7: the coordinator's log says how far it steers the reference yaw (``CoordinatorLog.steer_rad``)"""
 
 Step = Annotated[int, Int(0)]
 TimeS = Annotated[float, Float(0.0)]
@@ -437,6 +437,9 @@ class CoordinatorLog(Message):
     controller: Annotated[ControllerKind, Choice(ControllerKind)]
     allocator: Annotated[AllocatorKind, Choice(AllocatorKind)]
     desired_pose: Vec3
+    """the path's, q_d(t)"""
+    steer_rad: Annotated[float, Float(-math.pi, math.pi)]
+    """the turn of the reference yaw the law tracks, beyond the path's (``coordinator.steering``; 0: none)"""
     measured_pose: Vec3
     composite_error: Vec3
     """s of eq. 10"""

@@ -200,6 +200,13 @@ def _add_law_args(parser: argparse.ArgumentParser) -> None:
         help="whether the coordinator may send robots to another face when theirs cannot give the push "
         "(default: on)",
     )
+    parser.add_argument(
+        "--steering",
+        choices=("on", "off"),
+        default="on",
+        help="whether the coordinator may turn the object toward its path where no face change can give the "
+        "push across (default: on)",
+    )
 
 
 def _add_robot_arg(parser: argparse.ArgumentParser, default: str | None, what: str) -> None:
@@ -252,6 +259,7 @@ def _sweep(args: argparse.Namespace) -> int:
             controller=args.controller,
             allocator=args.allocator,
             face_changes=args.face_changes == "on",
+            steering=args.steering == "on",
             lockstep=args.lockstep,
             log_level=args.log_level,
             progress=not args.no_progress,
@@ -291,6 +299,7 @@ def _run(args: argparse.Namespace) -> int:
             controller=args.controller,
             allocator=args.allocator,
             face_changes=args.face_changes == "on",
+            steering=args.steering == "on",
             progress=not args.no_progress,
             video=args.video,
             view_port=args.view,

@@ -61,6 +61,21 @@ SETTLED_RAD = 0.03
 """the object has arrived once within these of its final desired pose (m, rad), for good"""
 
 
+STEER_SHOWN_RAD = 1e-3
+"""a turn of the reference yaw smaller than this is not counted as steering"""
+
+
+@dataclass(frozen=True, slots=True)
+class SteerRecord:
+    """A spell of steering by yaw (``coordinator.steering``): the coordinator turned the reference yaw from
+    ``start_s`` to ``end_s`` (s of simulated time; None: until the run ended), by up to ``peak_rad``
+    (signed: + turns the object counter-clockwise)."""
+
+    start_s: float
+    end_s: float | None
+    peak_rad: float
+
+
 @dataclass(frozen=True, slots=True)
 class FaceChangeRecord:
     """A robot the coordinator sent from one face to another (s of simulated time)."""
@@ -130,6 +145,7 @@ class RunMetrics:
     """of p at the end: about 0 when the object has come to rest"""
     face_changes: list[FaceChangeRecord] = field(default_factory=list)
     touches: list[TouchRecord] = field(default_factory=list)
+    steering: list[SteerRecord] = field(default_factory=list)
 
     @property
     def touches_changing_face(self) -> int:
@@ -186,6 +202,7 @@ def compute_metrics(
     modes: dict[str, str] = {}
     fallen: dict[str, bool] = {}
     faces = _FaceBook()
+    steering: list[SteerRecord] = []
     touches: list[TouchRecord] = []
     contact_losses = falls = 0
     for record in records:
@@ -207,6 +224,7 @@ def compute_metrics(
                                            faces.changing(robot), touched_part(message.detail)))  # fmt: skip
         elif isinstance(message, CoordinatorLog):
             faces.on_log(message)
+            _on_steer(steering, message)
         elif isinstance(message, AgentStatus):
             step_s = last_tick.sim_time_s / last_tick.step if last_tick and last_tick.step else 0.0
             moving = faces.on_status(message, step_s)
@@ -254,6 +272,7 @@ def compute_metrics(
         final_speed_mps=float(np.hypot(*states[-1].velocity[:2])) if states else math.nan,
         face_changes=faces.changes,
         touches=touches,
+        steering=steering,
     )
 
 
@@ -266,6 +285,18 @@ def _settle_time(series: TrackingSeries, end_s: float) -> float | None:
     last_out = np.flatnonzero(outside)
     since = series.t[last_out[-1] + 1] if len(last_out) else series.t[0]
     return max(0.0, float(since) - end_s)
+
+
+def _on_steer(spells: list[SteerRecord], log: CoordinatorLog) -> None:
+    """Open, extend or close the last of ``spells`` with ``log``'s turn of the reference yaw."""
+    open_spell = bool(spells) and spells[-1].end_s is None
+    if abs(log.steer_rad) > STEER_SHOWN_RAD:
+        if not open_spell:
+            spells.append(SteerRecord(log.sim_time_s, None, log.steer_rad))
+        elif abs(log.steer_rad) > abs(spells[-1].peak_rad):
+            spells[-1] = replace(spells[-1], peak_rad=log.steer_rad)
+    elif open_spell:
+        spells[-1] = replace(spells[-1], end_s=log.sim_time_s)
 
 
 class _FaceBook:

@@ -206,6 +206,7 @@ def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
         ("settled after the path's end (s)", _f(metrics.settle_time_s, 1) if settled else "never"),
         ("final speed (m/s)", _f(metrics.final_speed_mps)),
         ("face changes", str(len(metrics.face_changes))),
+        ("steering by yaw (spells)", str(len(metrics.steering))),
         ("body touches (while changing face)", f"{len(metrics.touches)} ({metrics.touches_changing_face})"),
         ("contact losses", str(metrics.contact_losses)),
         ("falls", str(metrics.falls)),
@@ -264,6 +265,12 @@ def summary_markdown(scenario: Scenario, report: Report) -> str:
         lines += [f"| {c.at_s:.2f} | {c.robot} | {c.from_face} | {c.to_face} | "
                   f"{_f(c.transit_s, 1) if c.transit_s is not None else 'did not arrive'} |"
                   for c in m.face_changes]  # fmt: skip
+    if m.steering:
+        lines += ["", "## Steering by yaw", "",
+                  "No face change could give the push across: the reference yaw was turned toward the path.",
+                  "", "| from (s) | to (s) | largest turn (rad) |", "|---|---|---|"]  # fmt: skip
+        lines += [f"| {c.start_s:.2f} | {_f(c.end_s, 2) if c.end_s is not None else 'the end'} "
+                  f"| {c.peak_rad:+.3f} |" for c in m.steering]  # fmt: skip
     if m.touches:
         lines += ["", "## Body touches", "", "What touched the object other than a push plate.", ""]
         lines += ["| t (s) | robot | its mode | changing face | part |", "|---|---|---|---|---|"]

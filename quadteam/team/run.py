@@ -144,6 +144,8 @@ class RunOptions:
     allocator: str = "qp"
     face_changes: bool = True
     """the coordinator may send robots to another face (``coordinator.faces``)"""
+    steering: bool = True
+    """the coordinator may turn the object toward its path (``coordinator.steering``)"""
     coordinator: bool = True
     """False runs the simulator and agents only (a test or a user then plays the coordinator)"""
     progress: bool = True
@@ -201,7 +203,8 @@ def team_processes(
         specs[0] = ProcessSpec("simulator", "simulator", tuple(sim))
         specs.append(ProcessSpec("coordinator", "coordinator", (
             source, f"--controller={options.controller}", f"--allocator={options.allocator}",
-            f"--face-changes={'on' if options.face_changes else 'off'}", f"--connect={endpoint}",
+            f"--face-changes={'on' if options.face_changes else 'off'}",
+            f"--steering={'on' if options.steering else 'off'}", f"--connect={endpoint}",
             *common)))  # fmt: skip
     if options.view_port is not None:  # waited for at start like the recorder, so it sees the whole run
         sim.append(f"--expect={VIEWER_ID}")

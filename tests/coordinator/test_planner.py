@@ -242,6 +242,17 @@ def test_robots_that_name_no_face_are_placed_for_the_whole_path_not_only_where_i
     assert sorted(place.face for _, place in planner.placed) == ["-x", "-y"]
 
 
+def test_only_a_team_that_no_face_change_can_help_is_steered_by_yaw() -> None:
+    planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
+    assert planner._steer_along([_report("r1", 0.0)], np.array([True])) == pytest.approx((1.0, 0.0))
+    two = [_report("r1", -0.2), _report("r2", 0.2)]
+    assert planner._steer_along(two, np.array([True, True])) is None  # -y, +y and +x are free to go to
+    everywhere = [_report(f"r{i}", 0.0, name=n) for i, n in enumerate(("-x", "+x", "-y", "+y"))]
+    on_minus_x = np.array([r.face == "-x" for r in everywhere])
+    assert planner._steer_along(everywhere, on_minus_x) == pytest.approx((1.0, 0.0))
+    assert planner._steer_along(everywhere, np.ones(4, bool)) is None  # pushing from all sides
+
+
 def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushes_there() -> None:
     """The path holds still and the object is 0.2 m short of it sideways: two robots on -x cannot push it
     there, so the planner sends robots to -y; the allocation names the new face at once and gives the robot

@@ -121,6 +121,7 @@ EXAMPLES: dict[str, Message] = {
         controller="adaptive",
         allocator="qp",
         desired_pose=(0.0, 0.0, 0.0),
+        steer_rad=0.0,
         measured_pose=(0.01, 0.0, 0.0),
         composite_error=(0.01, 0.0, 0.0),
         adaptation_error=(0.008, 0.0, 0.0),

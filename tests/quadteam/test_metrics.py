@@ -62,6 +62,17 @@ def test_a_face_change_is_counted_with_its_transit_and_is_not_a_contact_loss() -
     assert metrics.face_changes[0].at_s == 2.0 and metrics.face_changes[0].transit_s == pytest.approx(3.0)
 
 
+def test_each_spell_of_steering_by_yaw_is_reported_with_its_largest_turn() -> None:
+    scenario = load_scenario(builtin_path("sideways_correction"))
+    log = EXAMPLES["coordinator_log"]
+    turns = [(1.0, 0.0), (2.0, 0.05), (3.0, 0.2), (4.0, 0.1), (5.0, 0.0), (6.0, -0.08)]
+    logs = [replace(log, sim_time_s=t, steer_rad=a) for t, a in turns]
+    metrics = compute_metrics(scenario, _records(*logs))
+    spells = [(c.start_s, c.end_s, c.peak_rad) for c in metrics.steering]
+    assert spells == [(2.0, 5.0, 0.2), (6.0, None, -0.08)]
+    assert dict(metrics_rows(metrics))["steering by yaw (spells)"] == "2"
+
+
 def test_the_settle_time_counts_from_the_path_end_to_the_last_time_the_object_was_off() -> None:
     scenario = load_scenario(builtin_path("sideways_correction"))
     end = Trajectory.from_spec(scenario.trajectory).end_s

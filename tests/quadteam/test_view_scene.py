@@ -176,7 +176,8 @@ def test_the_plots_carry_the_tracking_error_and_the_estimates_of_the_coordinator
     scene.on_message(
         CoordinatorLog(
             step=50, sim_time_s=0.1, controller="adaptive", allocator="qp", desired_pose=(1.0, 0.0, 0.1),
-            measured_pose=(0.7, 0.4, 0.0), composite_error=(0.0,) * 3, adaptation_error=(0.0,) * 3,
+            steer_rad=0.0, measured_pose=(0.7, 0.4, 0.0), composite_error=(0.0,) * 3,
+            adaptation_error=(0.0,) * 3,
             wrench=(0.0,) * 3, wrench_achieved=(0.0,) * 3, residual=(0.0,) * 3,
             theta_hat=(4.5, 0.0, 0.0, 0.3), psi_hat=(12.0, 0.0, 0.0, 0.0, 0.0, 0.0), robots=("r1",),
             faces=("-x",), in_contact=(1.0,), force_n=(20.0,), force_limit_n=(36.0,), offset_m=(0.0,),
