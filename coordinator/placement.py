@@ -14,10 +14,11 @@ the object is to go now (``Trajectory.way_to_go``); while no face yet makes the 
 robot, on a path no single face can push along), the one that leaves the least of the path's directions
 out.
 
-The offset: on that face, among the points at least a gap (``Planner._slots``' spacing) from every robot
-already there, the one nearest the robot's own place along the face (robots placed together do not cross
-each other's way in); for a robot whose place is not known, the point farthest from the others, and for a
-face nobody pushes on, its centre.
+The offset: on each face, the spots at least a gap (``Planner._slots``' spacing) from every robot already
+there are its best one (:func:`offset_on_face`: nearest the robot's own place along the face, or, where that
+is not known, farthest from the others) and the face's centre and ends; the strength decides among them,
+the best spot first. Robots placed together (:func:`place_team`) are then handed the places that make them
+walk least, so that their ways in do not cross.
 """
 
 from __future__ import annotations
