@@ -157,6 +157,33 @@ def _columns(
     return np.array(columns).reshape(-1, 3).T, np.array(owner, int)
 
 
+def _left_out_rows(
+    a: np.ndarray, w: np.ndarray, t: int, k: int, share: float, scaled: bool
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The LP rows (and right-hand sides) of instant ``t`` of ``k`` that bound what the pushes A F_t
+    (``a``: (3, n)) leave out of the wrench asked, ``|x w_t - A F_t|_1 <= share x |w_t|_1``, through the
+    residual's bounds e_t. Variables: F_0..F_{k-1} (n each), e_0..e_{k-1} (3 each), then x: the scale S
+    of ``w`` (``scaled``, x w_t is asked) or the share left out z (w_t itself is asked)."""
+    n = a.shape[1]
+    size = k * (n + 3) + 1
+    f_cols, e_cols = slice(t * n, (t + 1) * n), slice(k * n + 3 * t, k * n + 3 * t + 3)
+    rows, rhs = [], []
+    for sign in (1.0, -1.0):  # +-(asked - A F_t) <= e_t
+        row = np.zeros((3, size))
+        row[:, f_cols] = -sign * a
+        row[:, e_cols] = -np.eye(3)
+        if scaled:
+            row[:, -1] = sign * w
+        rows.append(row)
+        rhs.append(np.zeros(3) if scaled else -sign * w)
+    left_out = np.zeros((1, size))
+    left_out[0, e_cols] = 1.0
+    left_out[0, -1] = -share * float(np.abs(w).sum())
+    rows.append(left_out)
+    rhs.append(np.zeros(1))
+    return rows, rhs
+
+
 def team_strength(
     footprint: tuple[float, ...], demand: np.ndarray, team: Sequence[Placed], spacing: Spacing
 ) -> float:
@@ -169,28 +196,15 @@ def team_strength(
         return 0.0
     a, owner = _columns(footprint, team, spacing)
     k, n, m = len(demand), a.shape[1], len(team)
-    # variables: F_t (n each, instant by instant), the residual's bounds e_t (3 each), then S
     size = k * (n + 3) + 1
     rows, rhs = [], []
     for t in range(k):
-        f_cols, e_cols = slice(t * n, (t + 1) * n), slice(k * n + 3 * t, k * n + 3 * t + 3)
-        for sign in (1.0, -1.0):  # +-(S w_t - A F_t) <= e_t
-            row = np.zeros((3, size))
-            row[:, f_cols] = -sign * a
-            row[:, e_cols] = -np.eye(3)
-            row[:, -1] = sign * demand[t]
-            rows.append(row)
-            rhs.append(np.zeros(3))
-        left_out = np.zeros((1, size))
-        left_out[0, e_cols] = 1.0
-        left_out[0, -1] = -LEFT_OUT_SHARE * float(np.abs(demand[t]).sum())
-        rows.append(left_out)
-        rhs.append([0.0])
+        block, bounds = _left_out_rows(a, demand[t], t, k, LEFT_OUT_SHARE, scaled=True)
         limits = np.zeros((m, size))
         for i in range(m):
             limits[i, t * n + np.flatnonzero(owner == i)] = 1.0
-        rows.append(limits)
-        rhs.append([p.limit_n for p in team])
+        rows += [*block, limits]
+        rhs += [*bounds, np.array([p.limit_n for p in team])]
     cost = np.zeros(size)
     cost[-1] = -1.0
     result = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), bounds=(0, None), method="highs")
@@ -208,24 +222,13 @@ def direction_shortfall(
     if not team:
         return 1.0
     a, _ = _columns(footprint, team, spacing)
-    k, n = len(demand), a.shape[1]
-    # variables: F_t (n each), the residual's bounds e_t (3 each), then z; |w_t - A F_t| <= e_t
-    size = k * (n + 3) + 1
+    k = len(demand)
     rows, rhs = [], []
     for t in range(k):
-        f_cols, e_cols = slice(t * n, (t + 1) * n), slice(k * n + 3 * t, k * n + 3 * t + 3)
-        for sign in (1.0, -1.0):
-            row = np.zeros((3, size))
-            row[:, f_cols] = -sign * a
-            row[:, e_cols] = -np.eye(3)
-            rows.append(row)
-            rhs.append(-sign * demand[t])
-        share = np.zeros((1, size))
-        share[0, e_cols] = 1.0
-        share[0, -1] = -float(np.abs(demand[t]).sum())
-        rows.append(share)
-        rhs.append([0.0])
-    cost = np.zeros(size)
+        block, bounds = _left_out_rows(a, demand[t], t, k, 1.0, scaled=False)
+        rows += block
+        rhs += bounds
+    cost = np.zeros(rows[0].shape[1])
     cost[-1] = 1.0
     result = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), bounds=(0, None), method="highs")
     return float(result.x[-1]) if result.status == 0 else 1.0
@@ -330,6 +333,6 @@ def place_team(
     for order in itertools.permutations(range(len(places))):
         alike = all((n.width_m, n.limit_n) == (newcomers[j].width_m, newcomers[j].limit_n)
                     for n, j in zip(newcomers, order, strict=True))  # fmt: skip
-        if alike and cost(order) < best_cost - 1e-9:
-            best, best_cost = order, cost(order)
+        if alike and (walked := cost(order)) < best_cost - 1e-9:
+            best, best_cost = order, walked
     return [places[j] for j in best]
