@@ -75,6 +75,8 @@ class RunJob:
         o = self.options
         argv = [sys.executable, "-m", "quadteam", "run", self.source, f"--out={self.out_dir}",
                 f"--controller={o.controller}", f"--allocator={o.allocator}",
+                f"--face-changes={'on' if o.face_changes else 'off'}",
+                f"--steering={'on' if o.steering else 'off'}",
                 f"--lockstep={o.lockstep.value}", f"--deadline={o.deadline_s!r}",
                 f"--namespace={o.namespace}", f"--log-level={o.log_level}"]  # fmt: skip
         if o.robots is not None:  # None: the scenario's own kind

@@ -28,7 +28,7 @@ def _options(out: Path, **changes: object) -> RunOptions:
 def test_a_job_is_the_quadteam_run_its_options_say(tmp_path: Path) -> None:
     options = _options(tmp_path / "r", robots="pusher", controller="pd", allocator="heuristic",
                        lockstep=Lockstep.PIPELINED, deadline_s=3.5, namespace="team_b",
-                       log_level="warning")  # fmt: skip
+                       log_level="warning", face_changes=False, steering=False)  # fmt: skip
     argv = RunJob("push_line", options, seed=7, duration_s=12.5).argv()
     assert argv[:4] == [sys.executable, "-m", "quadteam", "run"]
     args = build_parser().parse_args(argv[3:])
@@ -37,7 +37,10 @@ def test_a_job_is_the_quadteam_run_its_options_say(tmp_path: Path) -> None:
         "pusher", "pd", "heuristic", Lockstep.PIPELINED,
     )  # fmt: skip
     assert (args.deadline, args.namespace, args.log_level) == (3.5, "team_b", "warning")
+    assert (args.face_changes, args.steering) == ("off", "off")
     assert args.no_progress
+    default = build_parser().parse_args(RunJob("push_line", _options(tmp_path / "d")).argv()[3:])
+    assert (default.face_changes, default.steering) == ("on", "on")
     assert not build_parser().parse_args(RunJob("push_line", options).argv(progress=True)[3:]).no_progress
     own_kind = RunJob("push_line", dataclasses.replace(options, robots=None)).argv()
     assert build_parser().parse_args(own_kind[3:]).robots is None  # the scenario's own kind
