@@ -11,8 +11,11 @@ error it leaves stays for good: the team must push from another side. The rule:
   desired position the way that force would move it (a residual the tracking does without, as while a path
   turns and the object yaws into it, is no reason to move anyone); no robot is changing face, ``dwell_s``
   has passed since the last change ended (so the team settles between changes and a change cannot
-  chatter), and ``transit_s`` is left before the run ends (a robot still walking round at the end has only
-  stopped pushing).
+  chatter), and every robot the change sends can reach its new face before the run ends (its departure plus
+  ``transit_s``): a robot still walking round at the end has only stopped pushing, and a face left half
+  manned, once the path holds still, breaks the object away from one side only (random pusher scenario 17,
+  0.04 m off at the path's end: two of three robots sent from -x to -y, the last one 1.5 s behind the first,
+  and the first alone turned the box 0.4 rad).
 - **To which face**: the one whose inward normal points most along the residual's force, if it points within
   ``max_angle_rad`` of it, a robot fits there (``coordinator.placement.offset_on_face``), and the rest of the
   path has a use for it (below); else the next.
@@ -75,7 +78,8 @@ class FaceRules:
     stagger_s: float = 1.5
     """between the departures of robots sent to one face together, s"""
     transit_s: float = 8.0
-    """no change starts later than this before the run ends, s: about a walk half round and an engagement"""
+    """how long a robot sent to another face takes to push there, s: about a walk half round and an
+    engagement; a change whose last robot would not arrive before the run ends does not start"""
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -164,13 +168,14 @@ class FaceChanger:
             self._large_since = sim_time_s
         if (
             self.in_transit
-            or sim_time_s > self.run_end_s - self.rules.transit_s
             or sim_time_s - self._large_since < self.rules.persist_s - 1e-9
             or sim_time_s - self._ended_at < self.rules.dwell_s - 1e-9
         ):
             return ()
         ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
         changes = self._choose(np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead)
+        if changes and changes[-1].sim_time_s + self.rules.transit_s > self.run_end_s:
+            return ()  # it could not end before the run does
         self.in_transit = {c.robot_id: c for c in changes}
         self._queued = list(changes[1:])
         if changes:

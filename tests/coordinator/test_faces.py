@@ -112,3 +112,14 @@ def test_rules_refuse_a_negative_or_nan_value(name: str) -> None:
 def test_no_change_starts_too_late_to_end_before_the_run_does() -> None:
     changer = FaceChanger(RULES, FOOTPRINT, SPACING, run_end_s=RULES.transit_s + 1.0)
     assert _run(changer, 5.0, SIDEWAYS, BEHIND_IN_Y, _team("-x", "-x"), t0=1.5) == []
+
+
+def test_a_change_whose_last_robot_could_not_arrive_before_the_run_ends_does_not_start() -> None:
+    # 80 N across takes three robots, the last setting off 2 x stagger_s after the first: the change, due at
+    # persist_s, ends at persist_s + 2 stagger_s + transit_s
+    ends_at = RULES.persist_s + 2 * RULES.stagger_s + RULES.transit_s
+    team = _team("-x", "-x", "-x", "-x")
+    late = FaceChanger(RULES, FOOTPRINT, SPACING, run_end_s=ends_at - 0.1)
+    assert _run(late, 8.0, [0.0, 80.0, 0.0], BEHIND_IN_Y, team) == []  # one robot alone would have had time
+    in_time = FaceChanger(RULES, FOOTPRINT, SPACING, run_end_s=ends_at + 0.1)
+    assert len(_run(in_time, 8.0, [0.0, 80.0, 0.0], BEHIND_IN_Y, team)) == 3
