@@ -30,7 +30,7 @@ from protocol.schema import (
     Strs,
 )
 
-SCHEMA_VERSION = 7
+SCHEMA_VERSION = 8
 """7: the coordinator's log says how far it steers the reference yaw (``CoordinatorLog.steer_rad``)"""
 
 Step = Annotated[int, Int(0)]
@@ -311,6 +311,8 @@ class EventKind(StrEnum):
     LOAD_DROPPED = "load_dropped"
     ROBOT_TOUCHED = "robot_touched"
     """a robot's body, not its push plate, began touching the object (``simulator.touches``)"""
+    OBSTACLE_TOUCHED = "obstacle_touched"
+    """the object (subject ``object``) or a robot began touching an obstacle; the detail names which"""
     DEADLINE_MISSED = "deadline_missed"
     RUN_END = "run_end"
 

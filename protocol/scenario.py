@@ -25,7 +25,10 @@ from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from protocol.errors import ScenarioError
+from protocol.obstacles import Obstacle, Rect, outline_hits
 from protocol.robot_kind import Kind
 from protocol.schema import FACES, ROBOT_ID_PATTERN, UNPLACED
 
@@ -38,6 +41,8 @@ MAX_DURATION_S = 3600.0
 DEFAULT_LOAD_SIZE = (0.2, 0.2, 0.2)
 
 _ROBOT_ID = re.compile(ROBOT_ID_PATTERN)
+_POINT = (-1e-3, 1e-3, -1e-3, 1e-3)
+"""a robot's start as an outline: the point it spawns at"""
 # Relative slack for the inertia triangle inequality: a flat plate has Izz = Ixx + Iyy exactly, which
 # rounding must not turn into a rejection.
 _TRIANGLE_SLACK = 1e-12
@@ -236,6 +241,15 @@ class ObjectSpec:
         half_x, half_y = self.size[0] / 2, self.size[1] / 2
         px, py = self.reference_point
         return (-half_x - px, half_x - px, -half_y - py, half_y - py)
+
+    def outline_about_p(self) -> tuple[Rect, ...]:
+        """The whole footprint, body frame about p: the main box's rectangle, then each part's, m."""
+        px, py = self.reference_point
+        parts = tuple(
+            (x - sx / 2 - px, x + sx / 2 - px, y - sy / 2 - py, y + sy / 2 - py)
+            for (sx, sy, _), (x, y, _) in ((part.size, part.position) for part in self.parts)
+        )
+        return (self.footprint_about_p(), *parts)
 
 
 @dataclass(frozen=True, slots=True)
@@ -453,6 +467,7 @@ class Scenario:
     robots: tuple[RobotSpec, ...]
     events: tuple[LoadDrop, ...] = ()
     robot_kind: Kind | None = None
+    obstacles: tuple[Obstacle, ...] = ()
 
     def __post_init__(self) -> None:
         _string("name", self.name)
@@ -474,6 +489,19 @@ class Scenario:
             _bounded(f"event[{i}].at", event.at_s, 0, self.duration_s, closed_low=True)
             _check_in_footprint(f"event[{i}].position", event.position, self.object.size)
         _set(self, "events", tuple(sorted(events, key=lambda event: event.at_s)))
+        _set(self, "obstacles", _items("obstacle", self.obstacles, Obstacle))
+        if self.obstacles:
+            self._check_course()
+
+    def _check_course(self) -> None:
+        """The object and the robots start clear of every obstacle (the path: :mod:`protocol.course`)."""
+        outline = self.object.outline_about_p()
+        for i, obstacle in enumerate(self.obstacles):
+            if outline_hits(np.array([self.object.initial_pose]), outline, obstacle)[0]:
+                raise ScenarioError(f"obstacle[{i}]", f"the object starts inside it ({obstacle.describe()})")
+            for k, robot in enumerate(self.robots):
+                if outline_hits(np.array([robot.start]), [_POINT], obstacle)[0]:
+                    raise ScenarioError(f"robot[{k}].start", f"inside obstacle[{i}] ({obstacle.describe()})")
 
     def _check_robots(self) -> None:
         if not self.robots:
@@ -643,12 +671,24 @@ def _parse_event(path: str, table: Mapping[str, Any]) -> LoadDrop:
         )
 
 
+def _parse_obstacle(path: str, table: Mapping[str, Any]) -> Obstacle:
+    _check_keys(path, table, ("shape", "center"), ("size", "radius", "yaw"))
+    with _within(path):
+        return Obstacle(
+            shape=table["shape"],
+            center=table["center"],
+            size=table.get("size"),
+            radius_m=table.get("radius"),
+            yaw_rad=table.get("yaw", 0.0),
+        )
+
+
 def _parse(data: Mapping[str, Any]) -> Scenario:
     _check_keys(
         "",
         data,
         ("name", "duration", "seed", "object", "terrain", "trajectory", "robot"),
-        ("event", "robot_kind"),
+        ("event", "robot_kind", "obstacle"),
     )
     return Scenario(
         name=data["name"],
@@ -668,6 +708,10 @@ def _parse(data: Mapping[str, Any]) -> Scenario:
             for i, t in enumerate(_array_of_tables("event", data.get("event", [])))
         ),
         robot_kind=data.get("robot_kind"),
+        obstacles=tuple(
+            _parse_obstacle(f"obstacle[{i}]", t)
+            for i, t in enumerate(_array_of_tables("obstacle", data.get("obstacle", [])))
+        ),
     )
 
 
@@ -850,4 +894,9 @@ def scenario_toml(scenario: Scenario, header: str = "") -> str:
     for event in scenario.events:
         lines += _pairs("[[event]]", [("at", event.at_s), ("kind", "drop_load"), ("mass", event.mass_kg),
                                       ("position", event.position), ("size", event.size)])  # fmt: skip
+    for obstacle in scenario.obstacles:
+        yaw = obstacle.yaw_rad if obstacle.size is not None else None
+        lines += _pairs("[[obstacle]]", [("shape", obstacle.shape.value), ("center", obstacle.center),
+                                         ("size", obstacle.size), ("radius", obstacle.radius_m),
+                                         ("yaw", yaw)])  # fmt: skip
     return "\n".join(lines) + "\n"

@@ -11,6 +11,7 @@ from datetime import datetime
 from importlib.metadata import version
 from pathlib import Path
 
+from protocol.course import check_path_clear
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, interrupt_on_stop_signal, number, setup_logging
 from protocol.scenario import check_trajectory_ends_in_time, cut_notes, load_scenario
@@ -286,6 +287,7 @@ def _run(args: argparse.Namespace) -> int:
     try:
         written = load_scenario(resolve(args.scenario))
         check_trajectory_ends_in_time(written)  # the file as written: --duration may cut a run short
+        check_path_clear(written)
         scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         cuts = cut_notes(written, scenario)
         options = RunOptions(
@@ -334,6 +336,7 @@ def _compare(args: argparse.Namespace) -> int:
     try:
         written = load_scenario(resolve(args.scenario))
         check_trajectory_ends_in_time(written)
+        check_path_clear(written)
         scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         variations = [Variation.parse(text) for text in args.vary]
         options = RunOptions(robots=args.robots, lockstep=args.lockstep, log_level=args.log_level,

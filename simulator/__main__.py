@@ -7,6 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
+from protocol.course import check_path_clear
 from protocol.errors import FieldError
 from protocol.process import Parser, add_logging_args, number, on_stop_signal, setup_logging
 from protocol.scenario import load_scenario
@@ -82,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     log = logging.getLogger("simulator")
     try:
         written = load_scenario(resolve(args.scenario))
+        check_path_clear(written)
         scenario = written.with_overrides(seed=args.seed, duration_s=args.duration)
         config = SimulatorConfig(
             realtime=args.realtime,

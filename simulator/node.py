@@ -47,10 +47,11 @@ from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
 from simulator.spawns import SpawnQueue
 from simulator.startup import Roll, StartupWait
-from simulator.touches import CLEAR_S, TouchWatch, touch_detail
+from simulator.touches import CLEAR_S, TouchWatch, obstacle_detail, touch_detail
 from simulator.window import RecentSamples
 
 log = logging.getLogger("simulator")
+
 
 @dataclass(frozen=True, slots=True)
 class States:
@@ -59,6 +60,7 @@ class States:
     obj: ObjectState
     object_payload: bytes
     robots: dict[str, bytes]
+
 
 TICK_TIMES_KEPT = 1000
 LATENCIES_KEPT = 100_000
@@ -128,6 +130,8 @@ class SimulatorNode:
         )
         self.counters: Counter[str] = Counter()
         self.touches = TouchWatch(max(1, round(CLEAR_S / period)))
+        self.bumps = TouchWatch(max(1, round(CLEAR_S / period)))
+        """what touches an obstacle: the object, or a robot"""
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
         self.alive_robots: set[str] = set()
         self.alive_nodes: set[str] = set()
@@ -311,6 +315,7 @@ class SimulatorNode:
                 self.barrier.drop(robot_id, "liveliness token gone")
                 self.sim.remove_robot(robot_id)
                 self.touches.forget(robot_id)
+                self.bumps.forget(robot_id)
                 self._pub_robot.pop(robot_id).undeclare()
                 self._event(
                     EventKind.ROBOT_LEFT,
@@ -549,6 +554,12 @@ class SimulatorNode:
         touching = self.sim.body_touches()
         for robot in self.touches.update(self.sim.step, touching):
             self._event(EventKind.ROBOT_TOUCHED, robot, touch_detail(touching[robot]))
+        bumping = self.sim.obstacle_touches()
+        for who in self.bumps.update(self.sim.step, bumping):
+            index = bumping[who]
+            self._event(
+                EventKind.OBSTACLE_TOUCHED, who, obstacle_detail(index, self.scenario.obstacles[index])
+            )
         if self.on_tick is not None:
             self.on_tick(self.sim)
 

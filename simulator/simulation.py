@@ -24,7 +24,8 @@ from simulator.robots import (
     parse_robot,
     set_initial_pose,
 )
-from simulator.world import OBJECT_BODY, REFERENCE_SITE, add_load, build_world_spec, load_name
+from simulator.touches import OBJECT_SUBJECT
+from simulator.world import OBJECT_BODY, REFERENCE_SITE, add_load, build_world_spec, load_name, obstacle_name
 
 DEFAULT_PHYSICS_DT_S = 0.001
 DEFAULT_DECIMATION = 2  # physics steps per control tick: 500 Hz control on 1 kHz physics
@@ -92,11 +93,15 @@ class _GeomRoles:
     """the index of the robot it belongs to, its push plate excluded (-1: none): what may bump the object"""
     is_object: np.ndarray
     """whether it is the object's"""
+    robot: np.ndarray
+    """the index of the robot it belongs to, its push plate included (-1: none)"""
+    obstacle: np.ndarray
+    """which of the scenario's obstacles it is (-1: none)"""
 
     @classmethod
     def empty(cls) -> _GeomRoles:
         none = np.zeros(0, int)
-        return cls(none, np.zeros(0, bool), none, none, np.zeros(0, bool))
+        return cls(none, np.zeros(0, bool), none, none, np.zeros(0, bool), none, none)
 
 
 class Simulation:
@@ -271,7 +276,13 @@ class Simulation:
                     owner[g], plate[g], body[g] = index, True, -1
                 for k, g in enumerate(slot.foot_geoms):
                     owner[g], foot[g] = index, k
-            self._roles = _GeomRoles(owner, plate, foot, body, m.geom_bodyid == self._object_body)
+            robot = body.copy()
+            robot[plate] = owner[plate]
+            obstacle = np.full(m.ngeom, -1)
+            for index in range(len(self.scenario.obstacles)):
+                obstacle[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, obstacle_name(index))] = index
+            is_object = m.geom_bodyid == self._object_body
+            self._roles = _GeomRoles(owner, plate, foot, body, is_object, robot, obstacle)
             self._roles_of = (self.world_version, tuple(self.robots))
         return self._roles
 
@@ -291,6 +302,26 @@ class Simulation:
             if robot not in touches:
                 name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, mine) or f"geom {mine}"
                 touches[robot] = name.removeprefix(f"{robot}/")
+        return touches
+
+    def obstacle_touches(self) -> dict[str, int]:
+        """What touches an obstacle now: a robot's id (any of its geoms, push plate included), or
+        ``OBJECT_SUBJECT`` for the object and the loads dropped on it -> the index of one obstacle it touches
+        (the first contact's)."""
+        if not self.scenario.obstacles:
+            return {}
+        roles = self._contact_roles()
+        pairs = self.data.contact.geom[: self.data.ncon]  # (ncon, 2)
+        touches: dict[str, int] = {}
+        ids = list(self.robots)
+        for a, b in pairs[(roles.obstacle[pairs] >= 0).any(axis=1)].tolist():
+            index, other = (
+                (int(roles.obstacle[a]), b) if roles.obstacle[a] >= 0 else (int(roles.obstacle[b]), a)
+            )
+            # all else that moves is the object or a load on it (the terrain is fixed to the world, as the
+            # obstacles are, and never collides with them)
+            who = ids[int(roles.robot[other])] if roles.robot[other] >= 0 else OBJECT_SUBJECT
+            touches.setdefault(who, index)
         return touches
 
     def _contact_forces(self, ids: list[str]) -> list[tuple[np.ndarray, np.ndarray]]:

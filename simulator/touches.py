@@ -1,16 +1,22 @@
-"""When a robot's body, not its push plate, touches the object: the judge's count of bumps (pure).
+"""Touches that should not happen, the judge's count of bumps (pure): a robot's body, not its push plate,
+touching the object, and anything touching an obstacle.
 
 A robot walking round the object to another face, or approaching it, should not touch it; one pushing may
-brush it with a leg. The simulator, which alone sees every contact, reports the start of each touch as a
-world event (``EventKind.ROBOT_TOUCHED``), and the run's metrics say what the robot was doing then. A body
-in contact for many ticks, or one that chatters on and off, is one touch: a robot's next touch counts only
-once it has been clear of the object for ``clear_steps`` control ticks.
+brush it with a leg. Neither the object nor a robot should touch an obstacle. The simulator, which alone
+sees every contact, reports the start of each touch as a world event (``EventKind.ROBOT_TOUCHED``,
+``EventKind.OBSTACLE_TOUCHED``), and the run's metrics say what the robot was doing then. A body in contact
+for many ticks, or one that chatters on and off, is one touch: its next touch counts only once it has been
+clear for ``clear_steps`` control ticks.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 
+from protocol.obstacles import Obstacle
+
+OBJECT_SUBJECT = "object"
+"""the ``obstacle_touched`` event's subject when the object (or a load on it) touched the obstacle"""
 CLEAR_S = 0.2
 """how long a robot must stay clear of the object before its next touch counts as another, s"""
 _SAYS = "its {} touched the object"
@@ -27,8 +33,19 @@ def touched_part(detail: str) -> str:
     return detail.removeprefix(head).removesuffix(tail)
 
 
+def obstacle_detail(index: int, obstacle: Obstacle) -> str:
+    """The ``obstacle_touched`` event's detail: which obstacle of the scenario (``index``, 0 first)."""
+    return f"obstacle {index} ({obstacle.describe()})"
+
+
+def touched_obstacle(detail: str) -> int:
+    """The obstacle's index an ``obstacle_touched`` event's detail names (:func:`obstacle_detail` read
+    back)."""
+    return int(detail.split()[1])
+
+
 class TouchWatch:
-    """The robots whose bodies begin to touch the object, tick by tick."""
+    """What begins to touch (the robots' bodies the object, or anything an obstacle), tick by tick."""
 
     def __init__(self, clear_steps: int) -> None:
         if clear_steps < 1:
@@ -38,7 +55,7 @@ class TouchWatch:
         """each robot's last step in contact"""
 
     def update(self, step: int, touching: Iterable[str]) -> list[str]:
-        """The robots (sorted) whose touch starts at ``step``, given those touching the object now."""
+        """Those (sorted) whose touch starts at ``step``, given those touching now."""
         started = []
         for robot in sorted(set(touching)):
             last = self._last.get(robot)

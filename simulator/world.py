@@ -1,4 +1,4 @@
-"""Building the MuJoCo world of a scenario with MjSpec: terrain patches, the object, the loads.
+"""Building the MuJoCo world of a scenario with MjSpec: terrain patches, obstacles, the object, the loads.
 
 Contact conventions (what makes the scenario's frictions the ones that act):
 - terrain cells have geom priority 2, so a cell's friction governs every contact on it (MuJoCo would otherwise
@@ -6,7 +6,9 @@ Contact conventions (what makes the scenario's frictions the ones that act):
 - the object and loads have priority 0; a robot's push plate has priority 2 and friction 0 (the paper
   assumes a frictionless robot-object contact);
 - collision bits: terrain 1, object and loads 1|2, robots' bodies 2 and feet 1|2, so a pusher floating on its
-  planar joints never touches the ground while legged robots' feet do.
+  planar joints never touches the ground while legged robots' feet do; obstacles 1|2, so everything that
+  moves bumps them (they and the terrain are both fixed to the world, and MuJoCo never collides geoms of one
+  body).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from itertools import pairwise
 import mujoco
 import numpy as np
 
+from protocol.obstacles import OBSTACLE_HEIGHT_M, Obstacle, ObstacleShape
 from protocol.scenario import LoadDrop, ObjectSpec, Scenario, TerrainPatch
 
 TERRAIN_PRIORITY = 2
@@ -94,6 +97,30 @@ def _add_terrain(spec: mujoco.MjSpec, scenario: Scenario) -> None:
     )
 
 
+def obstacle_name(index: int) -> str:
+    """The geom name of the scenario's ``index``-th obstacle (0 first)."""
+    return f"obstacle_{index}"
+
+
+def _add_obstacle(spec: mujoco.MjSpec, index: int, obstacle: Obstacle) -> None:
+    half_x, half_y = obstacle.half_extents()
+    if obstacle.shape == ObstacleShape.CYLINDER:
+        kind, size = mujoco.mjtGeom.mjGEOM_CYLINDER, [half_x, OBSTACLE_HEIGHT_M / 2, 0.0]
+    else:
+        kind, size = mujoco.mjtGeom.mjGEOM_BOX, [half_x, half_y, OBSTACLE_HEIGHT_M / 2]
+    spec.worldbody.add_geom(
+        name=obstacle_name(index),
+        type=kind,
+        size=size,
+        pos=[obstacle.center[0], obstacle.center[1], OBSTACLE_HEIGHT_M / 2],
+        quat=yaw_quat(obstacle.yaw_rad),
+        contype=OBJECT_BITS,
+        conaffinity=OBJECT_BITS,
+        friction=[0.5, 0.005, 0.0001],
+        rgba=[0.55, 0.55, 0.6, 1.0],
+    )
+
+
 def object_centre_pose(obj: ObjectSpec) -> tuple[np.ndarray, float]:
     """World position of the object's geometric centre and its yaw, from the initial pose of p."""
     x_p, y_p, yaw = obj.initial_pose
@@ -142,6 +169,8 @@ def build_world_spec(scenario: Scenario, physics_dt_s: float) -> mujoco.MjSpec:
     spec.visual.global_.offheight = 720
     spec.worldbody.add_light(name="sun", pos=[0, 0, 6], dir=[0, 0, -1])
     _add_terrain(spec, scenario)
+    for index, obstacle in enumerate(scenario.obstacles):
+        _add_obstacle(spec, index, obstacle)
     _add_object(spec, scenario.object)
     return spec
 

@@ -32,7 +32,7 @@ from protocol.messages import (
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Record
-from simulator.touches import touched_part
+from simulator.touches import OBJECT_SUBJECT, touched_obstacle, touched_part
 
 
 def strict_json(value: Any) -> Any:
@@ -103,6 +103,17 @@ class TouchRecord:
 
 
 @dataclass(frozen=True, slots=True)
+class ObstacleTouch:
+    """The object (``who`` is ``object``) or a robot touching an obstacle (``simulator.touches``; s
+    simulated)."""
+
+    who: str
+    at_s: float
+    obstacle: int
+    """its index in the scenario's obstacles (0 first)"""
+
+
+@dataclass(frozen=True, slots=True)
 class RobotRecord:
     """One robot's membership of the team during the run."""
 
@@ -146,6 +157,15 @@ class RunMetrics:
     face_changes: list[FaceChangeRecord] = field(default_factory=list)
     touches: list[TouchRecord] = field(default_factory=list)
     steering: list[SteerRecord] = field(default_factory=list)
+    obstacles: int = 0
+    """how many obstacles the course has"""
+    obstacle_touches: list[ObstacleTouch] = field(default_factory=list)
+
+    @property
+    def obstacle_touches_by(self) -> tuple[int, int]:
+        """How many times the object, and the robots, began to touch an obstacle."""
+        by_object = sum(t.who == OBJECT_SUBJECT for t in self.obstacle_touches)
+        return by_object, len(self.obstacle_touches) - by_object
 
     @property
     def touches_changing_face(self) -> int:
@@ -204,6 +224,7 @@ def compute_metrics(
     faces = _FaceBook()
     steering: list[SteerRecord] = []
     touches: list[TouchRecord] = []
+    bumps: list[ObstacleTouch] = []
     contact_losses = falls = 0
     for record in records:
         try:
@@ -222,6 +243,10 @@ def compute_metrics(
                 robot = message.subject
                 touches.append(TouchRecord(robot, message.sim_time_s, modes.get(robot, AgentMode.IDLE),
                                            faces.changing(robot), touched_part(message.detail)))  # fmt: skip
+            elif message.kind == EventKind.OBSTACLE_TOUCHED:
+                bumps.append(
+                    ObstacleTouch(message.subject, message.sim_time_s, touched_obstacle(message.detail))
+                )
         elif isinstance(message, CoordinatorLog):
             faces.on_log(message)
             _on_steer(steering, message)
@@ -273,6 +298,8 @@ def compute_metrics(
         face_changes=faces.changes,
         touches=touches,
         steering=steering,
+        obstacles=len(scenario.obstacles),
+        obstacle_touches=bumps,
     )
 
 

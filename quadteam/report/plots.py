@@ -17,10 +17,11 @@ matplotlib.use("Agg")  # headless: before pyplot is imported
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.patches import Polygon, Rectangle
+from matplotlib.patches import Circle, Polygon, Rectangle
 
 from coordinator.object_model import N_PSI, N_THETA
 from protocol.messages import EventKind
+from protocol.obstacles import ObstacleShape
 from protocol.scenario import Scenario
 from protocol.schema import FACES
 from quadteam.recording.runlog import RunLog
@@ -129,6 +130,12 @@ def plot_path(scenario: Scenario, run: RunLog, series: TrackingSeries, path: Pat
             shade = cmap(0.15 + 0.5 * frictions.index(patch.friction) / max(1, len(frictions) - 1))
             ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, color=shade, alpha=0.5, zorder=0,
                                    label=f"ground μ = {patch.friction:g}"))  # fmt: skip
+    for k, obstacle in enumerate(scenario.obstacles):
+        style = {"color": "0.45", "zorder": 1, "label": "obstacle" if k == 0 else None}
+        if obstacle.shape == ObstacleShape.CYLINDER:
+            ax.add_patch(Circle(obstacle.center, obstacle.half_extents()[0], **style))
+        else:
+            ax.add_patch(Polygon(obstacle.corners(), closed=True, **style))
     ax.plot(series.q_d[:, 0], series.q_d[:, 1], "k--", linewidth=1.5, label="desired path of p")
     ax.plot(series.q[:, 0], series.q[:, 1], color="tab:blue", linewidth=2.0, label="measured path of p")
     n = len(series.t)

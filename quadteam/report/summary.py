@@ -197,6 +197,8 @@ def _pct(fraction: float) -> str:
 def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
     """The figures a person reads first, as (label, value) rows."""
     settled = metrics.settle_time_s is not None
+    bumps = metrics.obstacle_touches_by
+    course = [("obstacle touches (object, robots)", f"{bumps[0]}, {bumps[1]}")] if metrics.obstacles else []
     return [
         ("position RMSE (m)", _f(metrics.position_rmse_m)),
         ("final position error (m)", _f(metrics.final_position_error_m)),
@@ -208,6 +210,7 @@ def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
         ("face changes", str(len(metrics.face_changes))),
         ("steering by yaw (spells)", str(len(metrics.steering))),
         ("body touches (while changing face)", f"{len(metrics.touches)} ({metrics.touches_changing_face})"),
+        *course,
         ("contact losses", str(metrics.contact_losses)),
         ("falls", str(metrics.falls)),
         ("missed deadlines", str(metrics.missed_deadlines)),
@@ -276,7 +279,11 @@ def summary_markdown(scenario: Scenario, report: Report) -> str:
         lines += ["| t (s) | robot | its mode | changing face | part |", "|---|---|---|---|---|"]
         lines += [f"| {c.at_s:.2f} | {c.robot} | {c.mode} | {'yes' if c.changing_face else 'no'} | {c.part} |"
                   for c in m.touches]  # fmt: skip
-    hidden = (EventKind.STARTED, EventKind.RUN_END, EventKind.ROBOT_TOUCHED)  # touches have their table
+    if m.obstacle_touches:
+        lines += ["", "## Obstacle touches", "", "| t (s) | what | obstacle |", "|---|---|---|"]
+        lines += [f"| {c.at_s:.2f} | {c.who} | {c.obstacle} |" for c in m.obstacle_touches]
+    # touches have their tables
+    hidden = (EventKind.STARTED, EventKind.RUN_END, EventKind.ROBOT_TOUCHED, EventKind.OBSTACLE_TOUCHED)
     shown = [e for e in m.events if e["kind"] not in hidden]
     if shown:
         lines += ["", "## Events", "", "| t (s) | event | subject | detail |", "|---|---|---|---|"]

@@ -7,7 +7,8 @@ frame (:meth:`TeamScene.frame`) draws that newest state:
   as a translucent ghost, every robot in its real geometry at its measured joint angles (labelled, red when
   fallen), and each active robot's allocated force as an arrow whose head touches its contact point
   (0.01 m per N). Robots that leave are deleted.
-- ``/scene/static``: the terrain patches (shaded by friction, the scenario's) and the whole desired path.
+- ``/scene/static``: the terrain patches (shaded by friction, the scenario's), the obstacles and the whole
+  desired path.
 - ``/tf`` (``foxglove.FrameTransforms``): ``world`` to ``object`` (the reference point p) and to each
   robot's ``<id>/base``, so the 3D panel can follow any of them.
 - ``/object/pose`` (``foxglove.PoseInFrame``): the pose of p.
@@ -30,6 +31,7 @@ from foxglove.messages import (
     ArrowPrimitive,
     Color,
     CubePrimitive,
+    CylinderPrimitive,
     FrameTransform,
     FrameTransforms,
     LinePrimitive,
@@ -58,6 +60,7 @@ from protocol.messages import (
     RobotState,
     WorldEvent,
 )
+from protocol.obstacles import OBSTACLE_HEIGHT_M, ObstacleShape
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.view.shapes import RobotShapes
@@ -77,6 +80,7 @@ _FORCE_RGBA = (0.90, 0.15, 0.10, 1.0)
 _CONTACT_RGBA = (1.00, 0.85, 0.10, 1.0)
 _FALLEN_RGBA = (0.90, 0.10, 0.10, 1.0)
 _LABEL_RGBA = (1.0, 1.0, 1.0, 1.0)
+_OBSTACLE_RGBA = (0.55, 0.55, 0.60, 1.0)
 
 TRACKING_SCHEMA: dict[str, Any] = {
     "type": "object",
@@ -223,6 +227,23 @@ class TeamScene:
 
     # --- output ------------------------------------------------------------------------------------------
 
+    def _obstacles(self, stamp: Timestamp) -> list[SceneEntity]:
+        """The course's obstacles as they stand in the simulator's world (none: no entity)."""
+        cubes, cylinders = [], []
+        for obstacle in self._scenario.obstacles:
+            half_x, half_y = obstacle.half_extents()
+            at = _planar_pose(*obstacle.center, OBSTACLE_HEIGHT_M / 2, obstacle.yaw_rad)
+            size = Vector3(x=2 * half_x, y=2 * half_y, z=OBSTACLE_HEIGHT_M)
+            if obstacle.shape == ObstacleShape.CYLINDER:
+                cylinders.append(CylinderPrimitive(pose=at, size=size, bottom_scale=1.0, top_scale=1.0,
+                                                   color=_color(_OBSTACLE_RGBA)))  # fmt: skip
+            else:
+                cubes.append(CubePrimitive(pose=at, size=size, color=_color(_OBSTACLE_RGBA)))
+        if not (cubes or cylinders):
+            return []
+        return [SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id="obstacles", cubes=cubes,
+                            cylinders=cylinders)]  # fmt: skip
+
     def static(self, stamp_ns: int) -> SceneUpdate:
         """The terrain patches and the whole desired path: they do not change during a run."""
         stamp = timestamp(stamp_ns)
@@ -252,8 +273,10 @@ class TeamScene:
             for patch in self._scenario.terrain
             for x0, x1, y0, y1 in (patch.region,)
         ]
+        course = self._obstacles(stamp)
         return SceneUpdate(
             entities=[
+                *course,
                 SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id="terrain", cubes=patches, texts=texts),
                 SceneEntity(
                     timestamp=stamp,

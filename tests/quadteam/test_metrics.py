@@ -8,13 +8,14 @@ import pytest
 
 from protocol.codec import encode
 from protocol.messages import EventKind, WorldEvent
+from protocol.obstacles import Obstacle, ObstacleShape
 from protocol.scenario import load_scenario
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Record
 from quadteam.report.metrics import RunMetrics, compute_metrics
 from quadteam.report.summary import metrics_rows
 from scenarios import builtin_path
-from simulator.touches import touch_detail
+from simulator.touches import OBJECT_SUBJECT, obstacle_detail, touch_detail
 
 from helpers.messages_examples import EXAMPLES
 
@@ -120,3 +121,42 @@ def test_a_body_touch_is_told_apart_by_what_the_robot_was_doing() -> None:
         ("r2", 3.0, "approach", True, "chassis"), ("r1", 4.0, "push", False, "FR_calf")]  # fmt: skip
     assert metrics.touches_changing_face == 1
     assert ("body touches (while changing face)", "2 (1)") in metrics_rows(metrics)
+
+
+def test_obstacle_touches_are_counted_for_the_object_and_for_the_robots() -> None:
+    written = load_scenario(builtin_path("sideways_correction"))
+    wall = Obstacle(ObstacleShape.BOX, (1.0, -2.0), size=(0.5, 0.5))
+    scenario = replace(written, obstacles=(wall, Obstacle(ObstacleShape.CYLINDER, (3.0, -2.0), radius_m=0.2)))
+    bump = WorldEvent(step=0, sim_time_s=0.0, kind=EventKind.OBSTACLE_TOUCHED, subject=OBJECT_SUBJECT,
+                      detail=obstacle_detail(1, scenario.obstacles[1]))  # fmt: skip
+    messages = [replace(bump, step=100, sim_time_s=0.2),
+                replace(bump, step=900, sim_time_s=1.8, subject="r2", detail=obstacle_detail(0, wall)),
+                replace(bump, step=1000, sim_time_s=2.0)]  # fmt: skip
+    metrics = compute_metrics(scenario, _records(*messages))
+    assert [(t.who, t.at_s, t.obstacle) for t in metrics.obstacle_touches] == [
+        ("object", 0.2, 1), ("r2", 1.8, 0), ("object", 2.0, 1)]  # fmt: skip
+    assert ("obstacle touches (object, robots)", "2, 1") in metrics_rows(metrics)
+    # a course of no obstacle says nothing of them
+    assert not any("obstacle" in label for label, _ in metrics_rows(compute_metrics(written, _records())))
+
+
+def test_the_path_plot_draws_the_obstacles(tmp_path, monkeypatch) -> None:
+    import numpy as np
+    from matplotlib.patches import Circle, Polygon
+
+    from quadteam.recording.runlog import RunLog
+    from quadteam.report import plots
+    from quadteam.report.metrics import TrackingSeries
+
+    wall = Obstacle(ObstacleShape.BOX, (1.0, -2.0), size=(0.5, 0.5), yaw_rad=0.2)
+    pillar = Obstacle(ObstacleShape.CYLINDER, (3.0, -2.0), radius_m=0.2)
+    scenario = replace(load_scenario(builtin_path("sideways_correction")), obstacles=(wall, pillar))
+    drawn = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path: drawn.append(fig) or path)
+    q = np.zeros((3, 3))
+    plots.plot_path(scenario, RunLog(), TrackingSeries(np.arange(3.0), q, q), tmp_path / "path.png", "path")
+    patches = drawn[0].axes[0].patches
+    obstacles = [p for p in patches if p.get_label() == "obstacle" or p.get_facecolor()[:3] == (0.45,) * 3]
+    assert any(isinstance(p, Circle) and p.center == (3.0, -2.0) and p.radius == 0.2 for p in obstacles)
+    boxes = [p for p in obstacles if isinstance(p, Polygon)]
+    assert len(boxes) == 1 and np.allclose(boxes[0].get_xy()[:4], wall.corners())

@@ -208,6 +208,22 @@ def test_the_static_scene_has_each_terrain_patch_and_the_whole_path() -> None:
     assert (points[0]["x"], points[-1]["x"]) == pytest.approx((0.0, 1.0))
 
 
+def test_the_static_scene_stands_each_obstacle_where_the_simulator_does() -> None:
+    course = [{"shape": "box", "center": [0.5, 1.0], "size": [0.6, 0.2], "yaw": 0.4},
+              {"shape": "cylinder", "center": [2.0, -1.5], "radius": 0.3}]  # fmt: skip
+    static = TeamScene(scenario(obstacle=course), MJCF).static(0).encode()
+    entities = {e["id"]: e for e in as_dict(SCENE, static)["entities"]}
+    (wall,), (pillar,) = entities["obstacles"]["cubes"], entities["obstacles"]["cylinders"]
+    turn = wall["pose"]["orientation"]
+    assert (wall["pose"]["position"]["x"], wall["pose"]["position"]["y"]) == pytest.approx((0.5, 1.0))
+    assert (wall["size"]["x"], wall["size"]["y"], 2 * math.atan2(turn["z"], turn["w"])) == pytest.approx(
+        (0.6, 0.2, 0.4)
+    )
+    assert (pillar["pose"]["position"]["x"], pillar["size"]["x"]) == pytest.approx((2.0, 0.6))
+    no_course = as_dict(SCENE, TeamScene(scenario(), MJCF).static(0).encode())["entities"]
+    assert "obstacles" not in {e["id"] for e in no_course}
+
+
 def test_the_shipped_foxglove_layout_is_current_and_plots_only_fields_the_view_publishes() -> None:
     shipped = Path(__file__).parents[2] / "docs" / "foxglove" / "layout.json"
     assert shipped.read_text() == layout_json(), (

@@ -277,3 +277,27 @@ def test_a_body_against_the_object_is_a_touch_and_a_pushing_plate_is_not() -> No
     assert np.linalg.norm(sim.robot_state("r1").plate_force) > 5.0  # r1 presses on the box with its plate
     touches = sim.body_touches()
     assert set(touches) == {"r2"} and not touches["r2"].startswith("push_plate")
+
+
+def test_the_object_and_a_robot_touching_an_obstacle_are_told_apart_and_named_with_the_obstacle() -> None:
+    # a wall 0.15 m beyond the box's +y face, a pillar far off: the box is thrown at the wall, a pusher
+    # spawned 0.1 m from the pillar is driven into it
+    course = [{"shape": "box", "center": [0.0, 0.55], "size": [0.6, 0.2], "yaw": 0.0},
+              {"shape": "cylinder", "center": [3.0, -2.0], "radius": 0.3}]  # fmt: skip
+    sim = Simulation(scenario(obstacle=course))
+    assert sim.obstacle_touches() == {}
+    key = sim.add_robot(_request(pose=(3.0 - 0.3 - 0.27 - 0.1, -2.0, 0.0))).command_key
+    address = sim.model.jnt_dofadr[mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, "object_free")]
+    sim.data.qvel[address + 1] = 2.0  # the box slides toward +y (friction stops it after 0.5 m)
+    seen: dict[str, int] = {}
+    for step in range(200):
+        sim.apply_command(_command("r1", key, (30.0, 0.0, 0.0), step))
+        sim.advance()
+        seen |= sim.obstacle_touches()
+    assert seen == {"object": 0, "r1": 1}
+
+
+def test_a_world_without_obstacles_reports_no_obstacle_touch() -> None:
+    sim = Simulation(scenario())
+    sim.advance()
+    assert sim.obstacle_touches() == {}
