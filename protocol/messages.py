@@ -13,6 +13,7 @@ from enum import StrEnum
 from typing import Annotated, ClassVar
 
 from protocol.errors import FieldError
+from protocol.obstacles import Obstacle, ObstacleShape
 from protocol.schema import (
     FACES,
     PARTICIPANT_ID,
@@ -41,6 +42,7 @@ Vec3 = Annotated[tuple[float, ...], Floats(3)]
 JointVec = Annotated[tuple[float, ...], Floats(min_n=1, max_n=32)]
 
 MAX_MJCF_CHARS = 2_000_000
+MAX_OBSTACLES = 64
 
 
 class Message(Record):
@@ -391,6 +393,26 @@ class WorldInfo(Message):
     """(x_min, x_max, y_min, y_max) of the object's footprint, object frame, p at the origin, m"""
     object_height_m: Annotated[float, Float(0.0, 100.0)]
     robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
+    obstacle_shapes: Annotated[
+        tuple[str, ...], Strs(Str(max_len=16, choices=tuple(ObstacleShape)), max_n=MAX_OBSTACLES)
+    ] = ()
+    """the course's obstacles (the map), by shape"""
+    obstacle_geometry: Annotated[tuple[float, ...], Floats(min_n=0, max_n=5 * MAX_OBSTACLES)] = ()
+    """five numbers per obstacle (``protocol.obstacles.Obstacle.geometry``): centre x, y (m, world), half
+    extents x, y (m; a cylinder's radius twice), yaw (rad)"""
+
+    def _check(self, path: str) -> None:
+        if len(self.obstacle_geometry) != 5 * len(self.obstacle_shapes):
+            raise FieldError(
+                f"{path}.obstacle_geometry",
+                f"expected 5 numbers per obstacle ({5 * len(self.obstacle_shapes)}), "
+                f"got {len(self.obstacle_geometry)}",
+            )
+
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """The course's obstacles."""
+        return tuple(Obstacle.from_geometry(ObstacleShape(shape), self.obstacle_geometry[5 * i : 5 * i + 5])
+                     for i, shape in enumerate(self.obstacle_shapes))  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)

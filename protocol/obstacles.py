@@ -31,6 +31,8 @@ class ObstacleShape(StrEnum):
 
 
 MAX_OBSTACLE_SIZE_M = 100.0
+_SIDES = 8
+"""a cylinder as a polygon (:meth:`Obstacle.polygon`): the octagon around it"""
 OBSTACLE_HEIGHT_M = 0.8
 """how tall every obstacle stands: above any object a team pushes and an A1's body, so nothing rides over
 one"""
@@ -104,6 +106,28 @@ class Obstacle:
         half_x, half_y = (h + grown_by_m for h in self.half_extents())
         pose = np.array([[self.center[0], self.center[1], self.yaw_rad]])
         return _corners(pose, (-half_x, half_x, -half_y, half_y))[0]
+
+    def polygon(self, grown_by_m: float = 0.0) -> np.ndarray:
+        """The obstacle grown by ``grown_by_m`` as a convex polygon that holds it, world, counter-clockwise
+        (k, 2): a box's corners, or the octagon around a cylinder's circle."""
+        if self.shape == ObstacleShape.BOX:
+            return self.corners(grown_by_m)
+        radius = (self.half_extents()[0] + grown_by_m) / math.cos(math.pi / _SIDES)
+        angles = (np.arange(_SIDES) + 0.5) * (2 * math.pi / _SIDES)
+        return np.asarray(self.center) + radius * np.stack([np.cos(angles), np.sin(angles)], -1)
+
+    def geometry(self) -> tuple[float, float, float, float, float]:
+        """(centre x, centre y, half extent x, half extent y, yaw), m and rad: how a message carries it
+        (:meth:`from_geometry`)."""
+        return (*self.center, *self.half_extents(), self.yaw_rad)
+
+    @classmethod
+    def from_geometry(cls, shape: ObstacleShape, geometry: Sequence[float]) -> Obstacle:
+        """The obstacle a message's :meth:`geometry` describes."""
+        x, y, half_x, half_y, yaw = (float(v) for v in geometry)
+        if ObstacleShape(shape) == ObstacleShape.CYLINDER:
+            return cls(ObstacleShape.CYLINDER, (x, y), radius_m=half_x)
+        return cls(ObstacleShape.BOX, (x, y), size=(2 * half_x, 2 * half_y), yaw_rad=yaw)
 
     def half_extents(self) -> tuple[float, float]:
         """Half the box's (x, y) size, or the cylinder's radius twice, m."""

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -31,7 +32,7 @@ import numpy as np
 
 from protocol.geometry import face
 from protocol.messages import AgentMode, RobotAllocation
-from robot_agent.route import crosses, inflate, inside, route
+from robot_agent.route import blocked, enters, inflate, inside, route
 
 REENGAGE_YAW_RAD = 0.5
 """engage gives up and approaches again when turned this far from the push direction, rad"""
@@ -187,16 +188,20 @@ def detour_aim(
     object_pose: np.ndarray,
     position: np.ndarray,
     margin_m: float,
+    obstacles: Sequence[np.ndarray] = (),
 ) -> Detour | None:
     """Where a base that cannot go straight to its lane heads instead; None when it can.
 
     A base in its lane (at most ``FROM_THE_SIDE_M`` to the side of its contact point, and short of the face)
-    goes straight. Any other goes to where its lane meets the ring, the footprint inflated by ``margin_m``
-    (``robot_agent.route.ring_margin_m``); if the straight way there enters the ring, it heads for the next
-    point of the shortest route around it. From the ring it goes in along its lane: the ring is clear of the
-    robots at the faces, and a lane's entry farther out would stand in the way of the robots walking round.
+    goes straight, unless an obstacle stands in the way. Any other goes to where its lane meets the ring, the
+    footprint inflated by ``margin_m`` (``robot_agent.route.ring_margin_m``); if the straight way there
+    enters the ring or one of ``obstacles`` (world polygons (k, 2), grown by
+    ``robot_agent.route.obstacle_margin_m``), it heads for the next point of the shortest route around them.
+    From the ring it goes in along its lane: the ring is clear of the robots at the faces, and a lane's entry
+    farther out would stand in the way of the robots walking round.
     """
-    if abs(offsets.lateral_m) <= FROM_THE_SIDE_M and offsets.along_m <= 0.0:
+    in_lane = abs(offsets.lateral_m) <= FROM_THE_SIDE_M and offsets.along_m <= 0.0
+    if in_lane and not obstacles:
         return None
     x, y, yaw = (float(v) for v in object_pose[:3])
     c, s = math.cos(yaw), math.sin(yaw)
@@ -208,9 +213,12 @@ def detour_aim(
     here = to_body(position)
     entry = to_body(target.contact_point - margin_m * target.normal)
     rect = inflate(footprint, margin_m)
-    if not crosses(here, entry, rect):
+    polygons = tuple(tuple(to_body(corner) for corner in polygon) for polygon in obstacles)
+    if in_lane and not any(enters(here, entry, polygon) for polygon in polygons):
+        return None  # straight in along its lane, no obstacle in the way
+    if not blocked(here, entry, rect, polygons):
         return None
-    path = route(here, entry, rect)
+    path = route(here, entry, rect, polygons)
     aim = next((p for p in path if math.dist(p, here) > AIM_AHEAD_M), path[-1])
     return Detour(np.array((x + c * aim[0] - s * aim[1], y + s * aim[0] + c * aim[1])), inside(here, rect))
 

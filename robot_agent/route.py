@@ -1,12 +1,15 @@
-"""The way around the object to another face: the shortest path clear of it and of the robots at it.
+"""The way around the object to another face: the shortest path clear of it, of the robots at it, and of
+the course's obstacles.
 
 A robot sent to a face it cannot reach in a straight line (the coordinator moved it to another face, or it
 starts on the far side) walks around the object's footprint inflated by a ring wide enough to pass the robots
 pushing at the faces: the ring's margin is the depth of a robot at a face (its length) plus the walker's half
-width and a clearance (:func:`ring_margin_m`). The shortest path from a point to another outside a convex
-polygon runs along straight segments between the polygon's corners, so the route is the shortest path in the
-visibility graph of the two points and the ring's four corners (Dijkstra over six nodes). A point inside the
-ring (a robot leaving the face it pushed on) first steps straight out through the nearest side.
+width and a clearance (:func:`ring_margin_m`). Each obstacle is a convex polygon grown by the walker's half
+width and the clearance (:func:`obstacle_margin_m`; a cylinder as the octagon around its grown circle). The
+shortest path from a point to another among convex polygons runs along straight segments between their
+corners, so the route is the shortest path in the visibility graph of the two points, the ring's four
+corners and the obstacles' (Dijkstra). A point inside the ring (a robot leaving the face it pushed on) first
+steps straight out through the nearest side.
 
 Everything is in the object frame, about p (the footprint's frame): the object moves slowly next to a robot
 walking, and the route is planned again at every decision from where the object is then. Pure: no messages.
@@ -22,6 +25,8 @@ from collections.abc import Sequence
 Point = tuple[float, float]
 Rect = tuple[float, float, float, float]
 """(x_min, x_max, y_min, y_max), m"""
+Polygon = tuple[Point, ...]
+"""a convex polygon's corners, counter-clockwise, m"""
 
 CLEARANCE_M = 0.15
 """between the walker's side and a robot at a face, m (one about to engage stands a standoff farther out)"""
@@ -33,6 +38,38 @@ def ring_margin_m(robot_length_m: float, robot_width_m: float) -> float:
     """How far out from the footprint a walker's centre keeps, m: a robot at a face reaches about its length
     out from it (its plate on the face, its body behind), plus the walker's half width and ``CLEARANCE_M``."""
     return robot_length_m + 0.5 * robot_width_m + CLEARANCE_M
+
+
+def obstacle_margin_m(robot_width_m: float) -> float:
+    """How far from an obstacle a walker's centre keeps, m: its half width (it walks along its route, past
+    the obstacle's side) plus ``CLEARANCE_M``."""
+    return 0.5 * robot_width_m + CLEARANCE_M
+
+
+def enters(a: Point, b: Point, polygon: Polygon) -> bool:
+    """Whether the segment a-b passes through the open interior of the convex ``polygon`` (Cyrus-Beck
+    clipping against each side pushed in by a hair, so that a segment along a side does not count)."""
+    (ax, ay), (bx, by) = a, b
+    dx, dy = bx - ax, by - ay
+    t0, t1 = 0.0, 1.0
+    for (px, py), (qx, qy) in itertools.pairwise((*polygon, polygon[0])):
+        # inward normal of side p-q of a counter-clockwise polygon, and the point's depth along it
+        nx, ny = -(qy - py), qx - px
+        length = math.hypot(nx, ny)
+        depth = ((ax - px) * nx + (ay - py) * ny) / length - _INSIDE_EPS_M
+        rate = (dx * nx + dy * ny) / length
+        if rate == 0.0:
+            if depth <= 0.0:
+                return False
+            continue
+        t = -depth / rate
+        if rate > 0.0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 >= t1:
+            return False
+    return True
 
 
 def inflate(footprint: Sequence[float], margin_m: float) -> Rect:
@@ -83,15 +120,29 @@ def step_out(point: Point, rect: Rect) -> Point:
     return min(exits, key=lambda e: e[0])[1]
 
 
-def route(start: Point, goal: Point, rect: Rect) -> list[Point]:
-    """The shortest path from ``start`` to ``goal`` that does not enter ``rect``'s interior, as the points
-    to head for in turn (``goal`` last; ``start`` not included). (m, object frame)
+def blocked(a: Point, b: Point, rect: Rect, obstacles: Sequence[Polygon] = ()) -> bool:
+    """Whether the segment a-b enters ``rect`` or any of ``obstacles``."""
+    return crosses(a, b, rect) or any(enters(a, b, polygon) for polygon in obstacles)
+
+
+def route(start: Point, goal: Point, rect: Rect, obstacles: Sequence[Polygon] = ()) -> list[Point]:
+    """The shortest path from ``start`` to ``goal`` that enters neither ``rect``'s interior nor any of
+    ``obstacles``, as the points to head for in turn (``goal`` last; ``start`` not included). (m, object
+    frame)
 
     A start or goal inside ``rect`` is joined to it by a straight step through the nearest side
-    (:func:`step_out`): the leg off the face a robot leaves, and the lane into the face it goes to.
+    (:func:`step_out`): the leg off the face a robot leaves, and the lane into the face it goes to. Corners
+    inside the ring or an obstacle are no way through; where the obstacles leave no way at all, the route is
+    the one around the ring alone. An obstacle whose grown polygon holds the start or the goal (a robot
+    closer to it than its margin, or a face's lane beside it) cannot be kept clear of by that margin, and is
+    left out.
     """
     exit_, entry = step_out(start, rect), step_out(goal, rect)
     corners = [(rect[0], rect[2]), (rect[1], rect[2]), (rect[1], rect[3]), (rect[0], rect[3])]
+    obstacles = [p for p in obstacles if not (_within(exit_, p) or _within(entry, p))]
+    if obstacles:
+        corners += [c for polygon in obstacles for c in polygon if not inside(c, rect)]
+        corners = [c for c in corners if not any(_within(c, polygon) for polygon in obstacles)]
     nodes = [exit_, *corners, entry]
     target = len(nodes) - 1
     best = [math.inf] * len(nodes)
@@ -105,11 +156,13 @@ def route(start: Point, goal: Point, rect: Rect) -> list[Point]:
         if i == target:
             break
         for j in range(1, len(nodes)):
-            if j != i and not crosses(nodes[i], nodes[j], rect):
+            if j != i and not blocked(nodes[i], nodes[j], rect, obstacles):
                 c = cost + math.dist(nodes[i], nodes[j])
                 if c < best[j] - 1e-12:
                     best[j], previous[j] = c, i
                     heapq.heappush(queue, (c, j))
+    if obstacles and best[target] == math.inf:
+        return route(start, goal, rect)
     path: list[Point] = []
     i = target
     while i > 0:
@@ -121,6 +174,13 @@ def route(start: Point, goal: Point, rect: Rect) -> list[Point]:
     if entry != goal:
         path.append(goal)
     return _without_repeats(path, start)
+
+
+def _within(point: Point, polygon: Polygon) -> bool:
+    """Whether ``point`` lies in the open interior of the convex ``polygon`` (counter-clockwise)."""
+    x, y = point
+    return all((qx - px) * (y - py) - (qy - py) * (x - px) > _INSIDE_EPS_M
+               for (px, py), (qx, qy) in itertools.pairwise((*polygon, polygon[0])))  # fmt: skip
 
 
 def _without_repeats(path: list[Point], start: Point) -> list[Point]:

@@ -399,6 +399,8 @@ class Simulation:
             footprint_about_p=self.scenario.object.footprint_about_p(),
             object_height_m=self.scenario.object.size[2],
             robots=tuple(self.robots),
+            obstacle_shapes=tuple(o.shape.value for o in self.scenario.obstacles),
+            obstacle_geometry=tuple(v for o in self.scenario.obstacles for v in o.geometry()),
         )
 
 

@@ -28,7 +28,9 @@ class A1Behaviour:
         if tuple(reply.joint_names) != joint_names():
             raise FieldError("joint_names", f"expected the A1's {joint_names()}, got {reply.joint_names}")
         legs = LegGains(damping_at=damping_reference(info.lockstep))
-        self.controller = A1Controller(info.footprint_about_p, locomotion=LocomotionParams(legs=legs))
+        self.controller = A1Controller(
+            info.footprint_about_p, locomotion=LocomotionParams(legs=legs), obstacles=info.obstacles()
+        )
 
     def update(
         self, state: RobotState, obj: ObjectState, allocation: RobotAllocation | None, dt_s: float

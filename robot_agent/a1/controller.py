@@ -35,6 +35,7 @@ import numpy as np
 
 from protocol.errors import FieldError
 from protocol.messages import AgentMode, RobotAllocation
+from protocol.obstacles import Obstacle
 from robot_agent.a1.description import A1_WIDTH_M, DEFAULT_PARAMS
 from robot_agent.a1.friction import DEFAULT_FRICTION, FrictionBelief, FrictionParams
 from robot_agent.a1.gait import TROT
@@ -44,7 +45,7 @@ from robot_agent.a1.locomotion import BaseCommand, Locomotion, LocomotionParams,
 from robot_agent.a1.mpc import GRAVITY_MPS2, reaction_state
 from robot_agent.contact import ContactDebounce, ContactState
 from robot_agent.modes import FaceFollower, contact_target, detour_aim, next_mode
-from robot_agent.route import ring_margin_m
+from robot_agent.route import obstacle_margin_m, ring_margin_m
 
 A1_CONTACT = ContactDebounce(on_n=0.6, off_n=0.3, off_after_s=0.1, filter_s=0.05)
 """the plate's debounced contact: on above 0.6 N filtered (0.05 s), off under 0.3 N for 0.1 s"""
@@ -147,6 +148,7 @@ class A1Controller:
         locomotion: LocomotionParams | None = None,
         plate_reach_m: float = DEFAULT_PARAMS.plate_reach_m,
         friction: FrictionParams = DEFAULT_FRICTION,
+        obstacles: Sequence[Obstacle] = (),
     ) -> None:
         self.footprint = footprint_about_p
         self.model = model if model is not None else RobotModel()
@@ -162,6 +164,9 @@ class A1Controller:
         self._no_contact_s = 0.0
         self._faces = FaceFollower()
         self._ring_margin_m = ring_margin_m(2 * plate_reach_m, A1_WIDTH_M)
+        clear_m = obstacle_margin_m(A1_WIDTH_M)
+        self._obstacles = tuple(o.polygon(clear_m) for o in obstacles)
+        """the course's obstacles, grown by how far the robot's centre keeps from them (world polygons)"""
         self.contact = ContactState(gains.contact)
         self.friction = FrictionBelief(friction)
         self._force_integral_n = 0.0
@@ -272,7 +277,9 @@ class A1Controller:
         cv_x, cv_y = c_vel.tolist()
         reaction = (0.0, 0.0)
         if self.mode == AgentMode.APPROACH:
-            detour = detour_aim(target, offsets, self.footprint, object_pose, p, self._ring_margin_m)
+            detour = detour_aim(
+                target, offsets, self.footprint, object_pose, p, self._ring_margin_m, self._obstacles
+            )
             pre_x, pre_y = (target.pre if detour is None else detour.aim).tolist()
             if detour is not None and detour.near:  # step out first, without sweeping the plate round
                 yaw_des, yaw_rate = yaw, 0.0

@@ -13,7 +13,7 @@ from robot_agent.pusher.description import DEFAULT_PARAMS, pusher_mjcf
 
 class PusherBehaviour:
     def __init__(self, info: WorldInfo, reply: SpawnReply) -> None:
-        self.controller = PusherController(info.footprint_about_p)
+        self.controller = PusherController(info.footprint_about_p, obstacles=info.obstacles())
         self._zeros = np.zeros(len(reply.joint_names))
 
     def update(

@@ -19,16 +19,18 @@ Modes (the machine is ``robot_agent.modes``'s, shared with every kind):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from protocol.errors import FieldError
 from protocol.messages import AgentMode, RobotAllocation
+from protocol.obstacles import Obstacle
 from robot_agent.contact import ContactDebounce, ContactState
 from robot_agent.modes import FaceFollower, approach_aim, contact_target, detour_aim, next_mode
 from robot_agent.pusher.description import DEFAULT_PARAMS, PusherParams
-from robot_agent.route import ring_margin_m
+from robot_agent.route import obstacle_margin_m, ring_margin_m
 
 PUSHER_CONTACT = ContactDebounce(on_n=1.0, off_n=0.5, off_after_s=0.05, filter_s=0.02)
 """the plate's debounced contact: on above 1 N filtered (0.02 s), off under 0.5 N for 0.05 s"""
@@ -90,6 +92,7 @@ class PusherController:
         footprint_about_p: tuple[float, ...],
         params: PusherParams = DEFAULT_PARAMS,
         gains: PusherGains = PusherGains(),
+        obstacles: Sequence[Obstacle] = (),
     ) -> None:
         self.footprint = footprint_about_p
         self.params = params
@@ -100,6 +103,9 @@ class PusherController:
         self._lining_up = False
         self._faces = FaceFollower()
         self._ring_margin_m = ring_margin_m(2 * params.plate_reach_m, 2 * params.half_width_m)
+        clear_m = obstacle_margin_m(2 * params.half_width_m)
+        self._obstacles = tuple(o.polygon(clear_m) for o in obstacles)
+        """the course's obstacles, grown by how far the robot's centre keeps from them (world polygons)"""
         self.contact = ContactState(gains.contact)
 
     @property
@@ -143,7 +149,9 @@ class PusherController:
 
         yaw_vel_des = object_vel[2]
         if self.mode == AgentMode.APPROACH:
-            detour = detour_aim(target, offsets, self.footprint, object_pose, q[:2], self._ring_margin_m)
+            detour = detour_aim(
+                target, offsets, self.footprint, object_pose, q[:2], self._ring_margin_m, self._obstacles
+            )
             if detour is None:
                 aim, self._lining_up = approach_aim(target, offsets, self._lining_up)
             else:

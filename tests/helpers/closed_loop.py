@@ -38,6 +38,8 @@ class ClosedLoopRun:
     modes: dict[str, list[str]] = field(default_factory=dict)
     approach_touches: list[tuple[float, str]] = field(default_factory=list)
     """(t, robot) whenever a robot touched the object while approaching (walking to a face), every 10 ticks"""
+    obstacle_touches: list[tuple[float, str]] = field(default_factory=list)
+    """(t, the robot or ``object``) whenever something touched an obstacle, every 10 ticks"""
 
     def errors(self, index: int) -> tuple[float, float]:
         """Position (m) and absolute yaw (rad) error at sample ``index``."""
@@ -105,6 +107,7 @@ def run_closed_loop(
         if step % 10 == 0:
             approaching = {r for r, m in run.modes.items() if m and m[-1] == "approach"}
             run.approach_touches += [(obj.sim_time_s, r) for r in sorted(touching_object(sim) & approaching)]
+            run.obstacle_touches += [(obj.sim_time_s, who) for who in sorted(sim.obstacle_touches())]
     return run
 
 

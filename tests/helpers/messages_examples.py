@@ -111,6 +111,8 @@ EXAMPLES: dict[str, Message] = {
         footprint_about_p=(0.0, 1.0, -0.3, 0.3),
         object_height_m=0.4,
         robots=("r1", "r2"),
+        obstacle_shapes=("box", "cylinder"),
+        obstacle_geometry=(2.0, 0.8, 0.3, 0.6, 0.3, 4.0, -1.0, 0.4, 0.4, 0.0),
     ),
     "world_event": WorldEvent(
         step=5, sim_time_s=0.01, kind="robot_joined", subject="r3", detail="pusher spawned"

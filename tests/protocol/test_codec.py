@@ -117,6 +117,19 @@ def test_joint_vectors_of_unequal_length_are_refused() -> None:
         decode(_pack(raw))
 
 
+def test_world_info_obstacles_come_five_numbers_each_and_of_a_known_shape() -> None:
+    raw = _raw("world_info")
+    raw["body"]["obstacle_geometry"] = raw["body"]["obstacle_geometry"][:-1]
+    with pytest.raises(DecodeError, match=r"world_info.obstacle_geometry: expected 5 numbers per obstacle"):
+        decode(_pack(raw))
+    raw = _raw("world_info")
+    raw["body"]["obstacle_shapes"] = ["box", "cone"]
+    with pytest.raises(DecodeError, match=r"world_info.obstacle_shapes\[1\]"):
+        decode(_pack(raw))
+    described = [o.describe() for o in EXAMPLES["world_info"].obstacles()]
+    assert described == ["box 0.6 x 1.2 m at (2, 0.8)", "cylinder of radius 0.4 m at (4, -1)"]
+
+
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_non_finite_number_is_named_with_its_index(bad: float) -> None:
     raw = _raw("robot_state")

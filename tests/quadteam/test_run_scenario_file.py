@@ -53,16 +53,18 @@ def test_three_pushers_runs_as_its_file_says_cut_by_duration_and_ends_with_a_sho
 
 
 @pytest.mark.system
-def test_a_robot_walking_into_an_obstacle_is_counted_and_the_object_beside_one_is_not(tmp_path: Path) -> None:
+def test_a_robot_started_against_an_obstacle_is_counted_and_the_object_beside_one_is_not(
+    tmp_path: Path,
+) -> None:
     from dataclasses import replace
 
     from protocol.obstacles import Obstacle, ObstacleShape
     from protocol.scenario import scenario_toml
     from quadteam.cli import main
 
-    # push_line's r1 starts at (-1.3, -0.35) and walks straight to its place behind the -x face: a pillar
-    # stands in its way; another stands 5 cm beside the box's -y face, which the path turns away from
-    course = (Obstacle(ObstacleShape.CYLINDER, (-0.95, -0.3), radius_m=0.1),
+    # push_line's r1 starts at (-1.3, -0.35) facing +x, its side 0.09 m from its centre: a pillar's edge 2 cm
+    # into it; another pillar stands 5 cm beside the box's -y face, which the path turns away from
+    course = (Obstacle(ObstacleShape.CYLINDER, (-1.3, -0.52), radius_m=0.1),
               Obstacle(ObstacleShape.CYLINDER, (0.0, -0.45), radius_m=0.1))  # fmt: skip
     path = tmp_path / "course.toml"
     path.write_text(scenario_toml(replace(load_scenario(builtin_path("push_line")), obstacles=course)))
@@ -70,5 +72,5 @@ def test_a_robot_walking_into_an_obstacle_is_counted_and_the_object_beside_one_i
     argv = ["run", str(path), "--robot", "pusher", "--duration", "4", "--no-progress", "--out", str(out)]
     assert main(argv) == 0
     touches = json.loads((out / "metrics.json").read_text())["obstacle_touches"]
-    assert {(t["who"], t["obstacle"]) for t in touches} == {("r1", 0)}
-    assert "| obstacle touches (object, robots) | 0, " in (out / "summary.md").read_text()
+    assert [(t["who"], t["obstacle"]) for t in touches] == [("r1", 0)]
+    assert "| obstacle touches (object, robots) | 0, 1 |" in (out / "summary.md").read_text()

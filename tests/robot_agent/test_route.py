@@ -8,7 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from robot_agent.route import crosses, inflate, inside, path_length_m, ring_margin_m, route, step_out
+from robot_agent.route import (
+    crosses,
+    enters,
+    inflate,
+    inside,
+    path_length_m,
+    ring_margin_m,
+    route,
+    step_out,
+)
 
 RECT = (-1.0, 1.0, -1.0, 1.0)
 
@@ -89,3 +98,62 @@ def test_the_ring_passes_a_robot_at_a_face_with_room_to_spare() -> None:
     # a pusher at a face reaches 0.52 m out (plate reach 0.27 m, body half length 0.25 m)
     margin = ring_margin_m(0.54, 0.18)
     assert margin - 0.5 * 0.18 > 0.52
+
+
+def _polygon_clear(start: tuple[float, float], path: list[tuple[float, float]], polygon) -> bool:
+    """Whether every leg of the polyline stays out of the convex polygon's interior, by sampling: the oracle
+    for ``enters``."""
+    corners = np.asarray(polygon)
+    edges = np.roll(corners, -1, axis=0) - corners
+    for a, b in itertools.pairwise([start, *path]):
+        for u in np.linspace(0.0, 1.0, 401):
+            point = np.array([a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])])
+            rel = point - corners
+            if np.all(edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0] > 1e-6):
+                return False
+    return True
+
+
+PILLAR = tuple((-2.0 + 0.4 * math.cos(a), 0.4 * math.sin(a)) for a in np.arange(8) * math.pi / 4)
+"""an octagon of circumradius 0.4 m between a robot at (-3, 0) and the ring's -x side"""
+
+
+def test_a_segment_through_an_obstacle_enters_it_and_one_along_a_side_or_beside_it_does_not() -> None:
+    square = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
+    assert enters((-1.0, 0.5), (2.0, 0.5), square) and enters((0.5, 0.5), (0.6, 0.6), square)
+    assert not enters((-1.0, 0.0), (2.0, 0.0), square)  # along a side
+    assert not enters((-1.0, 1.5), (2.0, 1.5), square) and not enters((1.5, -1.0), (2.5, 2.0), square)
+
+
+def test_the_way_to_the_object_goes_round_an_obstacle_in_it_and_no_farther_than_it_must() -> None:
+    start, goal = (-3.0, 0.0), (-1.0, 0.0)  # goal: on the ring's -x side
+    assert route(start, goal, RECT) == [goal]
+    path = route(start, goal, RECT, [PILLAR])
+    assert path[-1] == goal and len(path) > 1
+    assert _polygon_clear(start, path, PILLAR) and _clear(start, path, RECT)
+    # round the octagon's nearer corners: its half width each way, not a long way round
+    assert path_length_m(start, path) < math.dist(start, goal) + 2 * 0.4
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_random_routes_round_the_ring_never_enter_an_obstacle_beside_it(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    rect = inflate((-0.5, 0.5, -0.3, 0.3), 0.7)
+    centre = np.array([rng.uniform(-2.5, 2.5), rng.uniform(-2.5, 2.5)])
+    size = rng.uniform(0.2, 0.8, 2)
+    turn = rng.uniform(-3.0, 3.0)
+    c, s = math.cos(turn), math.sin(turn)
+    box = tuple(tuple(centre + np.array([[c, -s], [s, c]]) @ (size * corner))
+                for corner in np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) / 2)  # fmt: skip
+
+    def outside_point() -> tuple[float, float]:
+        while True:
+            p = (float(rng.uniform(-3, 3)), float(rng.uniform(-3, 3)))
+            if not inside(p, rect) and _polygon_clear(p, [p], box):
+                return p
+
+    start, goal = outside_point(), outside_point()
+    path = route(start, goal, rect, [box])
+    assert path[-1] == goal and _clear(start, path, rect)
+    if not any(inside(corner, rect) for corner in box):  # else it may have no way but the ring's alone
+        assert _polygon_clear(start, path, box)
