@@ -50,23 +50,17 @@ along the path falls below the sliding force (push_line would end 0.25 m behind)
 Static friction (beyond the paper's model, which has only sliding friction). At rest friction holds whatever
 it is given, up to mu m g. The filter carries its stiffness D_hat (``object_model.friction_damping``: stiff at
 rest, and while sliding stiff only across the motion), so a resting object explains none of a deficit, eps
-keeps the error, and the friction estimates rise until the push breaks the object away. At rest they rise no
-further than what the team gave (:func:`held_at_rest`: the wrench asked last tick less the deficit measured
-after it): the force terms (Coulomb, viscous) stop once the friction force they ask for along the direction
-it is compensated in reaches the force delivered along it, the torque terms once the friction torque they ask
-for reaches the moment delivered. Static friction held that much and no more is known. While the team gives
-what it is asked the bound rises with each push (the law asks the estimate plus the feedback K_D s), so the
-estimates still climb to the breakaway force; where the team cannot give more (its limits, a direction no
-face pushes along, a moment it cannot give without moving the object off its position) they stop. Without
-the bound a stalled team winds them up without limit: in heavy_join two 36 N robots stalled against an 18 kg
-box take the Coulomb estimate to 940 N (true 88 N), ask the QP for 600 N, and the error still grows after the
-third robot joins; a team on -x resting past its target, asked to pull back, took the Coulomb torque estimate
-from 2 to 20 N m while it gave no moment at all (random pusher scenario 30). The force bound is on the
-Coulomb and viscous terms together: on one alone, the other winds up. Without the stiffness the deficit would
-explain the stall, and the estimates would not rise to what the team can push. And at rest the friction
-estimates do not fall (a falling step is scaled by ``1 - b / (|v| + b)``): an object stopped past its target
-and asked to be pulled back would otherwise teach the law that its friction had vanished. The bound and the
-asymmetry depart from the argument above, which holds while the object slides.
+keeps the error, and the friction estimates rise until the push breaks the object away. At rest they stop
+rising once the friction force they ask for (Coulomb and viscous, along the direction it is compensated in)
+reaches the largest force the pushing robots can give together along it (``capacity``): beyond that no push
+can test them. Without that bound a stalled team winds them up without limit: in heavy_join two 36 N robots
+stalled against an 18 kg box take the Coulomb estimate to 940 N (true 88 N), ask the QP for 600 N, and the
+error still grows after the third robot joins. The bound is on the Coulomb and viscous terms together: on one
+alone, the other winds up. Without the stiffness the deficit would explain the stall, and the estimates would
+stop at the force given even where the team could push harder. And at rest the friction estimates do not fall
+(a falling step is scaled by ``1 - b / (|v| + b)``): an object stopped past its target and asked to be pulled
+back would otherwise teach the law that its friction had vanished. The bound and the asymmetry depart from the
+argument above, which holds while the object slides.
 
 Arrival at rest (beyond the paper). Three things keep an object from coming to rest at its target.
 - A small error asks for a small breakaway force. At rest the Coulomb column is evaluated at qd_r = -lambda e,
@@ -271,25 +265,11 @@ def compensated_n(y_psi: np.ndarray, psi: np.ndarray, direction: np.ndarray) -> 
     return float((y_psi[:2] @ psi) @ _planar_unit(direction))
 
 
-def held_at_rest(
-    y_psi: np.ndarray, psi: np.ndarray, friction_at: np.ndarray, delivered: np.ndarray
-) -> np.ndarray:
-    """Which friction estimates already ask for what the team ``delivered`` (3,: the wrench it gave over the
-    last tick, world, N and N m), as a mask over Psi (6,) for the regressor ``y_psi`` (3, 6) at
-    ``friction_at`` (3,): the force terms (Coulomb, viscous) once the force they ask along ``friction_at``
-    reaches the delivered force's share along it (0 if it points against), the torque terms (Coulomb,
-    viscous) once the torque they ask reaches the delivered moment of that sign. The moment columns of the
-    sliding force (signed) are never masked.
-
-    A resting object held by static friction says only that friction holds what it was given: estimates past
-    that are not evidence but windup, whether the team could give more (it may next tick, and they rise
-    with it) or not (its limits, or a direction no face pushes along)."""
-    mask = np.zeros(N_PSI, bool)
-    along = _planar_unit(friction_at)
-    mask[:2] = compensated_n(y_psi, psi, friction_at) >= max(0.0, float(np.asarray(delivered)[:2] @ along))
-    sign = math.copysign(1.0, float(y_psi[2, 2]))  # the way the Coulomb torque is compensated
-    mask[2:4] = sign * float(y_psi[2, 2:4] @ psi[2:4]) >= max(0.0, sign * float(delivered[2]))
-    return mask
+def team_capacity(capacity: np.ndarray, direction: np.ndarray) -> float:
+    """The largest force the robots can give together along ``direction`` (its first two entries, world),
+    N: ``sum_i max(0, f_i . u)`` for their largest forces f_i (k, 2); 0 for no robot or no direction."""
+    forces = np.asarray(capacity, float).reshape(-1, 2)
+    return float(np.maximum(forces @ _planar_unit(direction), 0.0).sum())
 
 
 STICTION_LAYER = 0.004
@@ -361,9 +341,6 @@ class AdaptiveController:
     psi_hat: np.ndarray = field(default_factory=lambda: np.zeros(N_PSI))
     s_delta: np.ndarray = field(default_factory=lambda: np.zeros(3))
     """(3,) the part of s that the deficits delivered so far explain"""
-    asked: np.ndarray | None = None
-    """(3,) the wrench of the last step, world (None before the first); less the deficit reported after it,
-    what the team gave"""
     r_prior: tuple[float, float] = (0.0, 0.0)
     """r_p assumed for the centre of pressure before any learning: p minus the footprint's centroid, body
     frame, m (see object_model); known from the outline, not the truth"""
@@ -393,14 +370,15 @@ class AdaptiveController:
         dt_s: float,
         deficit: np.ndarray | None = None,
         reachable: np.ndarray | None = None,
+        capacity: np.ndarray | None = None,
     ) -> ControlOutput:
         """The wrench for this tick (eq. 14), then one explicit Euler step of the adaptation on P eps.
 
         ``deficit`` (3,): delta over the last ``dt_s``, the wrench asked at the previous tick minus what the
         team delivered of it, world frame (N, N, N m); None or zeros when all was delivered. s_delta takes one
         implicit Euler step of ``H_hat s_delta' + (C_hat + K_D + D_hat) s_delta = -delta`` (stable at
-        any dt_s); the wrench last asked less it is what the team gave, which bounds the friction estimates'
-        growth at rest (:func:`held_at_rest`). ``reachable`` (3, 3): P.
+        any dt_s). ``reachable`` (3, 3): P. ``capacity`` (k, 2): each pushing robot's largest force, world
+        frame (N; its push direction times its limit), which bounds the friction estimates' growth at rest.
         """
         g = self.gains
         s, qd_r, qdd_r = composite_error(q, qd, desired, g.lambda_per_s, g.error_limit)
@@ -427,12 +405,11 @@ class AdaptiveController:
             # at rest an object says only that friction holds what it is given: its estimates do not fall
             rest = rest_weight(qd)
             psi_step[:4] = np.where(psi_step[:4] < 0, (1.0 - rest) * psi_step[:4], psi_step[:4])
-            # nor rise past what the team gave (nothing before the first wrench)
-            given = np.zeros(3) if self.asked is None else self.asked - delta
-            held = held_at_rest(y_psi, self.psi_hat, friction_at, given) & (psi_step > 0)
-            psi_step[held] *= 1.0 - rest
+            if capacity is not None and compensated_n(y_psi, self.psi_hat, friction_at) >= team_capacity(
+                capacity, friction_at
+            ):  # nor rise once they ask for more than the team can push
+                psi_step[:2] = np.where(psi_step[:2] > 0, (1.0 - rest) * psi_step[:2], psi_step[:2])
             self.theta_hat, self.psi_hat = self.bounds.project(theta, self.psi_hat + psi_step)
-        self.asked = wrench
         return ControlOutput(wrench, s, eps, self.theta_hat.copy(), self.psi_hat.copy())
 
 
@@ -451,6 +428,7 @@ class PDController:
         dt_s: float,
         deficit: np.ndarray | None = None,
         reachable: np.ndarray | None = None,
+        capacity: np.ndarray | None = None,
     ) -> ControlOutput:
         s, _, _ = composite_error(q, qd, desired, self.gains.lambda_per_s)
         return ControlOutput(-np.asarray(self.gains.k_d) * s, s, s, np.zeros(N_THETA), np.zeros(N_PSI))

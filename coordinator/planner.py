@@ -386,7 +386,10 @@ class Planner:
         else:
             reachable = reachable_projector(sites, pushing, float(q[2]))
             deficit = self._last.deficit(reports) if self._last is not None else None
-            control = self.controller.step(q, qd, desired, dt_s, deficit, reachable)
+            # each pushing robot's largest force, world frame (k, 2)
+            strongest = [s.normal * limit for s, p, limit in zip(sites, pushing, limits, strict=True) if p]
+            capacity = np.array(strongest).reshape(-1, 2) @ rotation(q[2]).T
+            control = self.controller.step(q, qd, desired, dt_s, deficit, reachable, capacity)
         rot = rotation(q[2]) if np.isfinite(q[2]) else np.eye(2)
         wrench_body = np.array([*(rot.T @ control.wrench[:2]), control.wrench[2]])
         ids = [r.robot_id for r in reports]

@@ -223,52 +223,39 @@ def test_mass_estimate_moves_toward_the_truth_on_an_accelerating_path() -> None:
     assert abs(controller.theta_hat[0] - THETA[0]) < 0.5 * abs(start - THETA[0])
 
 
-def _held_at_rest(controller: AdaptiveController, desired_at, delivered, seconds: float, dt: float = 0.01):
+def _held_at_rest(
+    controller: AdaptiveController, desired_at, delivered, seconds: float, capacity=None, dt: float = 0.01
+):
     """The object held still by static friction at the origin while the law asks for ``desired_at(t)``; the
     team gives ``delivered(wrench)`` and the law hears of the rest as the deficit. Returns the final Psi and
-    the friction wrench (N, N, N m) the estimates then ask for."""
+    the friction force (N, along x) the estimates then ask for."""
     q, qd, delta = np.zeros(3), np.zeros(3), np.zeros(3)
     for k in range(round(seconds / dt)):
-        out = controller.step(q, qd, desired_at(k * dt), dt, delta, None)
+        out = controller.step(q, qd, desired_at(k * dt), dt, delta, None, capacity)
         delta = out.wrench - delivered(out.wrench)
     gains = controller.gains
     _, qd_r, _ = composite_error(q, qd, desired_at(seconds), gains.lambda_per_s, gains.error_limit)
     y_psi = friction_regressor(q, friction_velocity(qd, qd_r), (0.0, 0.0), *coulomb_layers(qd))
-    return controller.psi_hat, y_psi @ controller.psi_hat
+    asked = y_psi @ controller.psi_hat
+    return controller.psi_hat, float(asked[0])
 
 
-def test_a_stalled_object_raises_the_friction_estimate_no_higher_than_the_team_gives() -> None:
+def test_a_stalled_object_raises_the_friction_estimate_no_higher_than_the_team_can_push() -> None:
     # heavy_join before a third robot joins: two robots give at most 72 N, friction holds up to 88 N, and the
-    # path runs away at 0.1 m/s; the object never moves: beyond 72 N no push of theirs tests the estimates
+    # path runs away at 0.1 m/s; the object never moves: beyond 72 N no push of theirs can test the estimates
     def away(t: float) -> TrajectorySample:
         return TrajectorySample(np.array([0.1 * t, 0.0, 0.0]), np.array([0.1, 0.0, 0.0]), np.zeros(3))
 
-    def robots_of(limit_n: float):
-        return lambda wrench: np.array([min(max(wrench[0], 0.0), limit_n), 0.0, 0.0])
+    def two_robots(wrench: np.ndarray) -> np.ndarray:
+        return np.array([min(max(wrench[0], 0.0), 72.0), 0.0, 0.0])
 
-    _, friction = _held_at_rest(AdaptiveController(), away, robots_of(72.0), 20.0)
-    assert friction[0] == pytest.approx(72.0, rel=0.05)  # unbounded: 1,286 N of Coulomb term alone
-    # a team that gives more each time it is asked more learns on: the estimates climb with what it gives
-    _, friction = _held_at_rest(AdaptiveController(), away, robots_of(144.0), 20.0)
-    assert friction[0] > 100.0
-
-
-def test_at_rest_the_friction_torque_estimate_rises_no_higher_than_the_moment_the_team_gives() -> None:
-    # the object rests 0.1 rad short of its target yaw; friction holds it against any moment below 30 N m
-    def turned(t: float) -> TrajectorySample:
-        return TrajectorySample(np.array([0.0, 0.0, 0.1]), np.zeros(3), np.zeros(3))
-
-    def moment_of(limit_nm: float):
-        return lambda wrench: np.array([0.0, 0.0, min(max(wrench[2], 0.0), limit_nm)])
-
-    # with 5 N m of Coulomb torque learnt while it turned. A team that can give no moment without moving the
-    # object off its position gives none: the object says nothing of its torque (unbounded: 10 N m in 10 s)
-    learnt = np.array([40.0, 0.0, 5.0, 0.0, 0.0, 0.0])
-    psi, _ = _held_at_rest(AdaptiveController(psi_hat=learnt.copy()), turned, moment_of(0.0), 10.0)
-    np.testing.assert_array_equal(psi, learnt)
-    # one that gives up to 8 N m: the estimates ask for that much and stop (unbounded: 17 N m)
-    _, friction = _held_at_rest(AdaptiveController(psi_hat=learnt.copy()), turned, moment_of(8.0), 10.0)
-    assert friction[2] == pytest.approx(8.0, rel=0.05)
+    strongest = np.array([[36.0, 0.0]] * 2)
+    _, friction_n = _held_at_rest(AdaptiveController(), away, two_robots, 20.0, strongest)
+    # the estimates stop there (the viscous term's share still grows with the reference velocity)
+    assert friction_n == pytest.approx(72.0, rel=0.15)  # unbounded: 1,286 N of Coulomb term alone
+    # a team that could push harder than it does learns on: the estimates climb past what it gives
+    _, friction_n = _held_at_rest(AdaptiveController(), away, two_robots, 20.0, 2 * strongest)
+    assert friction_n > 100.0
 
 
 def test_friction_estimates_do_not_fall_while_the_object_rests_past_its_target() -> None:
