@@ -4,10 +4,10 @@ An obstacle is a world box (centre, full extents, yaw) or an upright cylinder (c
 ground; the simulator adds it as a fixed body and reports every contact with it. The object's outline is its
 footprint: the main box and each part's box, rectangles in the object's frame about p. Overlap of two
 rectangles is the separating-axis test over their four edge normals; of a rectangle and a circle, whether the
-circle's centre lies within its radius of the rectangle. ``clearance_m`` grows every obstacle by that much
-(the room a check asks for); 0 asks only that the shapes do not overlap (touching edges do not count).
-
-Vectorised over poses: ``poses`` (n, 3) rows of (x, y, yaw) of p in the world, m and rad.
+circle's centre lies within its radius of the rectangle. A :class:`Clearance` grows every obstacle by
+``room_m`` (a box's sides pushed out, its corners kept square; a circle's radius) and answers for one pose at
+a time, in plain Python: a planner asks it for many single poses, where array code costs more than it saves
+(a pose in microseconds). Touching edges do not overlap.
 """
 
 from __future__ import annotations
@@ -104,8 +104,7 @@ class Obstacle:
     def corners(self, grown_by_m: float = 0.0) -> np.ndarray:
         """A box's corners in the world, counter-clockwise (4, 2), its sides pushed out by ``grown_by_m``."""
         half_x, half_y = (h + grown_by_m for h in self.half_extents())
-        pose = np.array([[self.center[0], self.center[1], self.yaw_rad]])
-        return _corners(pose, (-half_x, half_x, -half_y, half_y))[0]
+        return np.array(_rect_corners(*self.center, self.yaw_rad, (-half_x, half_x, -half_y, half_y)))
 
     def polygon(self, grown_by_m: float = 0.0) -> np.ndarray:
         """The obstacle grown by ``grown_by_m`` as a convex polygon that holds it, world, counter-clockwise
@@ -138,58 +137,64 @@ class Obstacle:
         return self.size[0] / 2, self.size[1] / 2
 
 
-def _corners(poses: np.ndarray, rect: Rect) -> np.ndarray:
-    """The world corners (n, 4, 2) of ``rect`` (body frame about p) at each pose (n, 3)."""
+def _rect_corners(x: float, y: float, yaw: float, rect: Rect) -> list[tuple[float, float]]:
+    """The world corners of ``rect`` (body frame about p) at pose (x, y, yaw), counter-clockwise."""
+    c, s = math.cos(yaw), math.sin(yaw)
     x0, x1, y0, y1 = rect
-    local = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (n, 2, 2)
-    return poses[:, None, :2] + np.einsum("nij,kj->nki", rot, local)
+    return [(x + c * u - s * v, y + s * u + c * v) for u, v in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))]
 
 
-def _separated(a: np.ndarray, b: np.ndarray, axes: np.ndarray) -> np.ndarray:
-    """Whether the convex polygons a (n, k, 2) and b (n, m, 2) have a gap along any of ``axes`` (n, j, 2):
-    (n,)."""
-    pa = np.einsum("nkd,njd->njk", a, axes)
-    pb = np.einsum("nkd,njd->njk", b, axes)
-    return np.any((pa.max(-1) <= pb.min(-1)) | (pb.max(-1) <= pa.min(-1)), axis=-1)
+def _apart(a: list[tuple[float, float]], b: list[tuple[float, float]], axis: tuple[float, float]) -> bool:
+    """Whether the polygons a and b have a gap (or only touch) along ``axis``."""
+    pa = [px * axis[0] + py * axis[1] for px, py in a]
+    pb = [px * axis[0] + py * axis[1] for px, py in b]
+    return max(pa) <= min(pb) or max(pb) <= min(pa)
 
 
-def _box_hits(corners: np.ndarray, obstacle: Obstacle, clearance_m: float) -> np.ndarray:
-    """Whether rectangles with ``corners`` (n, 4, 2) overlap the box ``obstacle`` grown by ``clearance_m``
-    (its edges pushed out, its corners kept square: a bound a little past the rounded one). (n,)"""
-    box = np.broadcast_to(obstacle.corners(clearance_m), corners.shape)
-    edges = np.concatenate([corners[:, 1:3] - corners[:, 0:2], box[:, 1:3] - box[:, 0:2]], axis=1)
-    axes = np.stack([-edges[..., 1], edges[..., 0]], -1)  # the edges' normals (n, 4, 2)
-    return ~_separated(corners, box, axes)
+class Clearance:
+    """Which obstacle, grown by ``room_m``, an ``outline`` (rectangles about p, body frame, m) overlaps at a
+    pose of p."""
 
+    def __init__(self, outline: Sequence[Rect], obstacles: Sequence[Obstacle], room_m: float = 0.0) -> None:
+        self.outline = tuple(outline)
+        self._reach = max(math.hypot(x, y) for rect in self.outline for x in rect[:2] for y in rect[2:])
+        self._grown: list[tuple[Obstacle, float, list[tuple[float, float]]]] = []
+        """each obstacle, its bounding radius grown by room_m, and a box's grown corners"""
+        for obstacle in obstacles:
+            half_x, half_y = (h + room_m for h in obstacle.half_extents())
+            if obstacle.shape == ObstacleShape.CYLINDER:
+                self._grown.append((obstacle, half_x, []))
+            else:
+                corners = [(float(px), float(py)) for px, py in obstacle.corners(room_m)]
+                self._grown.append((obstacle, math.hypot(half_x, half_y), corners))
 
-def _circle_hits(corners: np.ndarray, obstacle: Obstacle, clearance_m: float) -> np.ndarray:
-    """Whether rectangles with ``corners`` (n, 4, 2) come within ``radius + clearance_m`` of the cylinder's
-    axis (strictly). (n,)"""
-    centre = np.asarray(obstacle.center, float)
-    origin, ex, ey = corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 3] - corners[:, 0]
-    rel = centre - origin
-    u = np.clip(np.einsum("nd,nd->n", rel, ex) / np.einsum("nd,nd->n", ex, ex), 0.0, 1.0)
-    v = np.clip(np.einsum("nd,nd->n", rel, ey) / np.einsum("nd,nd->n", ey, ey), 0.0, 1.0)
-    nearest = origin + u[:, None] * ex + v[:, None] * ey
-    return np.hypot(*(nearest - centre).T) < obstacle.half_extents()[0] + clearance_m
+    def hit(self, x: float, y: float, yaw: float) -> int | None:
+        """The index of the first obstacle the outline overlaps at pose (x, y, yaw); None when it clears
+        them all."""
+        for index, (obstacle, bound, corners) in enumerate(self._grown):
+            cx, cy = obstacle.center
+            if math.hypot(x - cx, y - cy) >= self._reach + bound:
+                continue  # too far apart to touch
+            for rect in self.outline:
+                if self._overlaps(x, y, yaw, rect, obstacle, bound, corners):
+                    return index
+        return None
 
-
-def outline_hits(
-    poses: np.ndarray, outline: Sequence[Rect], obstacle: Obstacle, clearance_m: float = 0.0
-) -> np.ndarray:
-    """Whether the outline (rectangles, body frame about p) at each of ``poses`` (n, 3) overlaps
-    ``obstacle`` grown by ``clearance_m`` (m). (n,) bool"""
-    poses = np.atleast_2d(np.asarray(poses, float))
-    hits = np.zeros(len(poses), bool)
-    for rect in outline:
-        corners = _corners(poses, rect)
+    @staticmethod
+    def _overlaps(
+        x: float, y: float, yaw: float, rect: Rect, obstacle: Obstacle, bound: float,
+        corners: list[tuple[float, float]],
+    ) -> bool:  # fmt: skip
+        c, s = math.cos(yaw), math.sin(yaw)
         if obstacle.shape == ObstacleShape.CYLINDER:
-            hits |= _circle_hits(corners, obstacle, clearance_m)
-        else:
-            hits |= _box_hits(corners, obstacle, clearance_m)
-    return hits
+            # the circle's centre in the rectangle's frame, and the rectangle's point nearest it
+            dx, dy = obstacle.center[0] - x, obstacle.center[1] - y
+            u, v = c * dx + s * dy, -s * dx + c * dy
+            nu, nv = min(max(u, rect[0]), rect[1]), min(max(v, rect[2]), rect[3])
+            return math.hypot(u - nu, v - nv) < bound
+        mine = _rect_corners(x, y, yaw, rect)
+        cb, sb = math.cos(obstacle.yaw_rad), math.sin(obstacle.yaw_rad)
+        return not any(_apart(mine, corners, axis) for axis in ((c, s), (-s, c), (cb, sb), (-sb, cb)))
 
 
 SAMPLE_STEP_M = 0.02
@@ -197,14 +202,17 @@ SAMPLE_STEP_M = 0.02
 
 
 def first_hit(
-    times_s: np.ndarray, poses: np.ndarray, outline: Sequence[Rect], obstacles: Sequence[Obstacle]
+    times_s: Sequence[float],
+    poses: Sequence[Sequence[float]],
+    outline: Sequence[Rect],
+    obstacles: Sequence[Obstacle],
 ) -> tuple[int, float] | None:
     """The first obstacle (its index) the outline meets along a path sampled at ``times_s`` (n,) as
     ``poses`` (n, 3), and when (s); None when it clears them all. Sample the path finely enough that no
     point of the outline moves more than ``SAMPLE_STEP_M`` between two samples."""
-    best: tuple[int, float] | None = None
-    for i, obstacle in enumerate(obstacles):
-        hits = np.flatnonzero(outline_hits(poses, outline, obstacle))
-        if len(hits) and (best is None or times_s[hits[0]] < best[1]):
-            best = (i, float(times_s[hits[0]]))
-    return best
+    clearance = Clearance(outline, obstacles)
+    for t, (x, y, yaw) in zip(times_s, poses, strict=True):
+        index = clearance.hit(float(x), float(y), float(yaw))
+        if index is not None:
+            return index, float(t)
+    return None

@@ -25,10 +25,8 @@ from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from protocol.errors import ScenarioError
-from protocol.obstacles import Obstacle, Rect, outline_hits
+from protocol.obstacles import Clearance, Obstacle, Rect
 from protocol.robot_kind import Kind
 from protocol.schema import FACES, ROBOT_ID_PATTERN, UNPLACED
 
@@ -495,13 +493,16 @@ class Scenario:
 
     def _check_course(self) -> None:
         """The object and the robots start clear of every obstacle (the path: :mod:`protocol.course`)."""
-        outline = self.object.outline_about_p()
-        for i, obstacle in enumerate(self.obstacles):
-            if outline_hits(np.array([self.object.initial_pose]), outline, obstacle)[0]:
-                raise ScenarioError(f"obstacle[{i}]", f"the object starts inside it ({obstacle.describe()})")
-            for k, robot in enumerate(self.robots):
-                if outline_hits(np.array([robot.start]), [_POINT], obstacle)[0]:
-                    raise ScenarioError(f"robot[{k}].start", f"inside obstacle[{i}] ({obstacle.describe()})")
+        i = Clearance(self.object.outline_about_p(), self.obstacles).hit(*self.object.initial_pose)
+        if i is not None:
+            what = self.obstacles[i].describe()
+            raise ScenarioError(f"obstacle[{i}]", f"the object starts inside it ({what})")
+        at_a_point = Clearance([_POINT], self.obstacles)
+        for k, robot in enumerate(self.robots):
+            i = at_a_point.hit(*robot.start)
+            if i is not None:
+                what = self.obstacles[i].describe()
+                raise ScenarioError(f"robot[{k}].start", f"inside obstacle[{i}] ({what})")
 
     def _check_robots(self) -> None:
         if not self.robots:

@@ -13,7 +13,7 @@ from test_scenario import heavy_join
 
 from protocol.course import check_path_clear
 from protocol.errors import ScenarioError
-from protocol.obstacles import Obstacle, ObstacleShape, outline_hits
+from protocol.obstacles import Clearance, Obstacle, ObstacleShape
 from protocol.scenario import parse_scenario, scenario_toml
 
 RECT = (-0.5, 0.5, -0.3, 0.3)
@@ -50,7 +50,7 @@ def test_overlap_agrees_with_sampled_points_at_random_poses(shape: ObstacleShape
         else:
             obstacle = Obstacle(shape, (0.0, 0.0), radius_m=float(rng.uniform(0.1, 0.6)))
         pose = np.array([*rng.uniform(-1.2, 1.2, 2), rng.uniform(-3, 3)])
-        said = bool(outline_hits(pose[None], [RECT], obstacle)[0])
+        said = Clearance([RECT], [obstacle]).hit(*pose) is not None
         inside = _inside(_rect_points(pose, RECT), obstacle)
         # the grid's spacing (1.7 cm) decides nothing within a spacing of the boundary
         near = _inside(_rect_points(pose, RECT, 20), _grown(obstacle, -0.02)).any()
@@ -69,15 +69,11 @@ def _grown(obstacle: Obstacle, by_m: float) -> Obstacle:
                     obstacle.size[1] + 2 * by_m), yaw_rad=obstacle.yaw_rad)  # fmt: skip
 
 
-def test_touching_edges_do_not_overlap_and_a_clearance_asks_for_room() -> None:
+def test_touching_edges_do_not_overlap_and_room_is_asked_for() -> None:
     box = Obstacle(ObstacleShape.BOX, (1.0, 0.0), size=(1.0, 1.0))  # its -x edge at x = 0.5, RECT's +x edge
-    def at(x: float) -> np.ndarray:
-        return np.array([[x, 0.0, 0.0]])
-
-    assert not outline_hits(at(0.0), [RECT], box)[0]
-    assert outline_hits(at(0.001), [RECT], box)[0]
-    assert outline_hits(at(-0.05), [RECT], box, clearance_m=0.1)[0]
-    assert not outline_hits(at(-0.15), [RECT], box, clearance_m=0.1)[0]
+    exact, roomy = Clearance([RECT], [box]), Clearance([RECT], [box], room_m=0.1)
+    assert exact.hit(0.0, 0.0, 0.0) is None and exact.hit(0.001, 0.0, 0.0) == 0
+    assert roomy.hit(-0.05, 0.0, 0.0) == 0 and roomy.hit(-0.15, 0.0, 0.0) is None
 
 
 def _with(*obstacles: dict[str, Any], **trajectory: Any) -> dict[str, Any]:
