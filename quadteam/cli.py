@@ -104,6 +104,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_robot_arg(random, DEFAULT_KIND, "robot kind it is drawn for")
     random.add_argument("--out", type=Path, help="the file to write (default: standard output)")
+    plan = _command(
+        scenario_sub, "plan",
+        "write a scenario with its trajectory planned through its obstacles to a goal pose (OMPL)",
+    )  # fmt: skip
+    plan.add_argument("scenario", help="a built-in scenario's name or a scenario file")
+    plan.add_argument("--goal", type=float, nargs=3, required=True, metavar=("X", "Y", "YAW"),
+                      help="where p must end: m, m, rad")  # fmt: skip
+    _add_robot_arg(plan, None, "robot kind whose room at a face is kept from the obstacles")
+    plan.add_argument("--room", type=number(float, 0.0), help="m kept between the footprint and every "
+                      "obstacle (default: the robot kind's length)")  # fmt: skip
+    plan.add_argument("--speed", type=number(float, 1e-3), default=0.1, help="m/s of p (default: 0.1)")
+    plan.add_argument("--yaw-rate", type=number(float, 1e-3), default=0.1, help="rad/s (default: 0.1)")
+    plan.add_argument("--hold", type=number(float, 0.0), default=8.0, help="s at the goal (default: 8)")
+    plan.add_argument("--out", type=Path, help="the file to write (default: standard output)")
     sweep = _command(sub, "sweep", "run random scenarios, --jobs at a time, and report the success rate")
     sweep.add_argument(
         "--random", type=number(int, 1), required=True, metavar="N", help="how many random scenarios"
@@ -229,6 +243,30 @@ def _list_scenarios() -> int:
         robots = f"{len(scenario.robots)} x {scenario.robot_kind or DEFAULT_KIND}"
         print(f"{name:20s} {scenario.duration_s:5.1f} s  {scenario.object.mass_kg:5.1f} kg  {robots:10s}"
               f"  {builtin_description(name)}")  # fmt: skip
+    return 0
+
+
+def _plan_scenario(args: argparse.Namespace) -> int:
+    from protocol.scenario import scenario_toml
+    from quadteam.team.course import plan_course  # OMPL: only for this command
+    from quadteam.team.run import team_kind
+    from robot_agent.kinds import kind_figures
+
+    try:
+        scenario = load_scenario(resolve(args.scenario))
+        room = args.room if args.room is not None else kind_figures(team_kind(scenario, args.robots)).length_m
+        planned = plan_course(scenario, tuple(args.goal), room, args.speed, args.yaw_rate, args.hold)
+    except (FieldError, ValueError) as exc:
+        print(f"quadteam scenarios plan: {exc}", file=sys.stderr)
+        return 2
+    figures = f"{planned.length_m:.2f} m in {planned.path_s:.1f} s, {room:g} m kept from every obstacle"
+    note = f"# {scenario.name}, its trajectory planned to {tuple(args.goal)}: {figures}"
+    text = scenario_toml(planned.scenario, note)
+    if args.out is None:
+        sys.stdout.write(text)
+    else:
+        args.out.write_text(text)
+        print(f"{args.out}: {planned.length_m:.2f} m in {planned.path_s:.1f} s", file=sys.stderr)
     return 0
 
 
@@ -440,6 +478,8 @@ def main(argv: list[str] | None = None) -> int:
         os.execv(sys.executable, [sys.executable, "-m", PROCESS_COMMANDS[argv[0]], *argv[1:]])
     args = build_parser().parse_args(argv)
     if args.command == "scenarios":
+        if args.scenarios_command == "plan":
+            return _plan_scenario(args)
         return _random_scenario(args) if args.scenarios_command == "random" else _list_scenarios()
     if args.command == "runs":
         return _list_runs(args.dir)

@@ -1,0 +1,224 @@
+"""The object's way through the course: a path of its footprint from its pose to a goal that clears every
+obstacle with room for the robots that push it, planned with OMPL over SE(2), and timed for the team.
+
+The planner is RRT-Connect over the poses of p, run ``attempts`` times, the shortest of the simplified paths
+kept (RRT-Connect finds a way fast, not the shortest: one run went round a wall rather than through the gap
+beside it; RRT*, which shortens as it goes, took 10 min for that course in these Python callbacks). Its
+samples are uniform: a gap less than about 0.3 m wider than the footprint and the room on both sides is a
+narrow passage it rarely finds, and the way round is taken instead. A pose is
+valid when the footprint (its parts included) lies
+clear of every obstacle grown by ``room_m`` (the depth of a robot at a face: the team pushes from outside the
+footprint; ``protocol.obstacles.Clearance``), checked along each motion at steps no point of the footprint
+moves more than ``protocol.obstacles.SAMPLE_STEP_M``. The solution is shortcut (OMPL's simplifier); its yaw
+is then turned evenly from the start's to the goal's along the path, where that keeps it clear (RRT's yaws
+are random draws: one path turned a box three quarters round for a quarter turn asked), and the path is
+densified to points at most ``WAYPOINT_STEP_M`` apart, so that the smooth trajectory through them
+(``protocol.trajectory``, quintic between waypoints) hugs the polyline that was checked.
+:func:`timed_trajectory` gives each leg the time its length takes at ``speed_mps`` or its turn at
+``yaw_rate_rps``, whichever is longer.
+
+Deterministic: OMPL draws from one random generator per process, seeded once (:func:`seed_planning`) before
+any plan; the planning stops after a number of the planner's iterations, never on wall time, which would make
+the path depend on the machine's speed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from protocol.errors import FieldError
+from protocol.obstacles import SAMPLE_STEP_M, Clearance, Obstacle, Rect
+from protocol.scenario import TrajectorySpec
+
+WAYPOINT_STEP_M = 0.25
+"""the longest leg between two waypoints of a planned path, m"""
+MARGIN_M = 1.0
+"""how far past the start, the goal and the obstacles the planner may take the object, m"""
+
+
+class NoPath(FieldError):
+    """No collision-free path was found: the goal is blocked, or the gaps are too narrow for the object and
+    the robots' room."""
+
+
+@dataclass(frozen=True, slots=True)
+class PathRequest:
+    """Where the object (``outline``: rectangles about p, body frame, m) goes, among ``obstacles``.
+
+    ``start``, ``goal``: poses (x, y, yaw) of p, m and rad. ``room_m``: how far every obstacle is kept from
+    the footprint, m (>= 0)."""
+
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    outline: tuple[Rect, ...]
+    obstacles: tuple[Obstacle, ...]
+    room_m: float = 0.0
+    motion_step_m: float = 0.05
+    """how far the footprint's farthest point moves between two poses the planner checks along a motion, m;
+    the path it returns is checked again at ``SAMPLE_STEP_M``"""
+    attempts: int = 8
+    """plans made one after another (each from the generator's next draws); the shortest is kept"""
+    max_iterations: int = 200_000
+    """the planner's iterations in one attempt before it gives up finding a path"""
+
+    def __post_init__(self) -> None:
+        for name in ("start", "goal"):
+            pose = getattr(self, name)
+            if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+                raise FieldError(name, f"expected a finite pose (x, y, yaw), got {pose}")
+        if not self.outline:
+            raise FieldError("outline", "needs at least one rectangle")
+        if not (math.isfinite(self.room_m) and self.room_m >= 0):
+            raise FieldError("room_m", f"must be a finite number >= 0, got {self.room_m}")
+        for name in ("attempts", "max_iterations"):
+            if getattr(self, name) < 1:
+                raise FieldError(name, f"must be >= 1, got {getattr(self, name)}")
+
+    def clearance(self) -> Clearance:
+        return Clearance(self.outline, self.obstacles, self.room_m)
+
+    def reach_m(self) -> float:
+        """How far the footprint reaches from p, m."""
+        return max(math.hypot(x, y) for rect in self.outline for x in rect[:2] for y in rect[2:])
+
+
+_seeded: list[int] = []
+
+
+def seed_planning(seed: int) -> None:
+    """Seed OMPL's random generator, once per process and before any plan (a later seed would not take)."""
+    if _seeded:
+        if _seeded[0] != seed:
+            raise FieldError("seed", f"planning in this process was seeded with {_seeded[0]}, not {seed}")
+        return
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    ou.RNG.setSeed(seed + 1)  # OMPL takes no seed 0
+    _seeded.append(seed)
+
+
+def plan_path(request: PathRequest) -> np.ndarray:
+    """The planned path's waypoints (k, 3), start first and goal last, yaw unwrapped along it; raises
+    :class:`NoPath` when the start or the goal is not clear, or no path is found."""
+    clearance = request.clearance()
+    for name in ("start", "goal"):
+        if clearance.hit(*getattr(request, name)) is not None:
+            where = getattr(request, name)
+            raise NoPath(name, f"the object at {where} is within {request.room_m:g} m of an obstacle")
+    states = np.array(_solve(request, clearance))
+    states[:, 2] = np.unwrap(states[:, 2])
+    even = even_yaw(states)
+    dense = densify(even, SAMPLE_STEP_M / max(request.reach_m(), 1.0))
+    if all(clearance.hit(*pose) is None for pose in dense):
+        states = even
+    return densify(states, WAYPOINT_STEP_M)
+
+
+def even_yaw(states: np.ndarray) -> np.ndarray:
+    """``states`` (k, 3) with the yaw turned from the first's to the last's (the short way) in proportion to
+    the distance along the path."""
+    out = states.copy()
+    along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(states[:, :2], axis=0).T))])
+    turn = math.remainder(float(states[-1, 2] - states[0, 2]), 2 * math.pi)
+    out[:, 2] = states[0, 2] + turn * (along / along[-1] if along[-1] > 0 else np.linspace(0, 1, len(states)))
+    return out
+
+
+def _solve(request: PathRequest, clearance: Clearance) -> list[tuple[float, float, float]]:
+    """RRT-Connect over SE(2) between the request's poses, shortcut; its states in order."""
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    points = [request.start[:2], request.goal[:2], *(o.center for o in request.obstacles)]
+    reach = request.reach_m() + request.room_m + MARGIN_M
+    extent = max((max(o.half_extents()) for o in request.obstacles), default=0.0)
+    lo = np.min(points, axis=0) - reach - extent
+    hi = np.max(points, axis=0) + reach + extent
+    space = ob.SE2StateSpace()
+    bounds = ob.RealVectorBounds(2)
+    for axis in range(2):
+        bounds.setLow(axis, float(lo[axis]))
+        bounds.setHigh(axis, float(hi[axis]))
+    space.setBounds(bounds)
+    setup = og.SimpleSetup(space)
+    setup.setStateValidityChecker(lambda s: clearance.hit(s.getX(), s.getY(), s.getYaw()) is None)
+    info = setup.getSpaceInformation()
+    # a motion is checked every SAMPLE_STEP_M of the footprint's farthest point: OMPL's resolution is a
+    # fraction of the space's extent, in which a turn counts half its angle
+    step = 0.5 * request.motion_step_m / max(request.reach_m(), 1.0)
+    info.setStateValidityCheckingResolution(step / space.getMaximumExtent())
+    start, goal = space.allocState(), space.allocState()
+    for state, (x, y, yaw) in ((start, request.start), (goal, request.goal)):
+        state.setX(float(x))
+        state.setY(float(y))
+        state.setYaw(float(yaw))
+    setup.setStartAndGoalStates(start, goal)
+    best: list[tuple[float, float, float]] = []
+    for _ in range(request.attempts):
+        setup.clear()
+        setup.setPlanner(og.RRTConnect(info))
+        # iterations, not wall time (the planner asks once per iteration)
+        calls = itertools.count(1)
+        enough = ob.PlannerTerminationCondition(lambda calls=calls: next(calls) > request.max_iterations)
+        found = ob.exactSolnPlannerTerminationCondition(setup.getProblemDefinition())
+        setup.solve(ob.plannerOrTerminationCondition(found, enough))
+        if not setup.haveExactSolutionPath():
+            continue
+        setup.simplifySolution()
+        path = setup.getSolutionPath()
+        states = [(path.getState(i).getX(), path.getState(i).getY(), path.getState(i).getYaw())
+                  for i in range(path.getStateCount())]  # fmt: skip
+        if not best or _length(states, request.reach_m()) < _length(best, request.reach_m()):
+            best = states
+    setup.clear()  # nothing of OMPL's outlives the plan
+    if not best:
+        raise NoPath("goal", f"no path clear of the obstacles by {request.room_m:g} m was found")
+    return best
+
+
+def _length(states: Sequence[tuple[float, float, float]], reach_m: float) -> float:
+    """How far the footprint's farthest point travels along ``states`` at most, m: p's way plus the turns'
+    arcs at the reach."""
+    poses = np.array(states)
+    turns = np.abs([math.remainder(float(d), 2 * math.pi) for d in np.diff(poses[:, 2])])
+    return float(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum() + reach_m * turns.sum())
+
+
+def densify(waypoints: np.ndarray, step_m: float) -> np.ndarray:
+    """``waypoints`` (k, 3) with points added on each leg, evenly, so that none is longer than ``step_m``
+    (position, m) or turns more than ``step_m`` rad. (m, 3)"""
+    out = [waypoints[0]]
+    for a, b in itertools.pairwise(waypoints):
+        n = max(1, math.ceil(max(float(np.hypot(*(b[:2] - a[:2]))), abs(float(b[2] - a[2]))) / step_m))
+        out += [a + (b - a) * (k / n) for k in range(1, n + 1)]
+    return np.array(out)
+
+
+def timed_trajectory(
+    waypoints: np.ndarray, start_s: float, speed_mps: float, yaw_rate_rps: float
+) -> TrajectorySpec:
+    """The waypoints (k, 3) as a trajectory of p starting at ``start_s``: each leg takes its length at
+    ``speed_mps`` or its turn at ``yaw_rate_rps``, whichever is longer."""
+    if not (speed_mps > 0 and yaw_rate_rps > 0):
+        raise FieldError("speed_mps", f"speed and yaw rate must be > 0, got {speed_mps}, {yaw_rate_rps}")
+    legs = np.diff(waypoints, axis=0)
+    durations = np.maximum(np.hypot(legs[:, 0], legs[:, 1]) / speed_mps, np.abs(legs[:, 2]) / yaw_rate_rps)
+    times = start_s + np.concatenate([[0.0], np.cumsum(np.maximum(durations, 1e-3))])
+    return TrajectorySpec(
+        kind="waypoints",
+        times_s=tuple(float(t) for t in times),
+        yaw="given",
+        points=tuple((float(x), float(y), float(yaw)) for x, y, yaw in waypoints),
+    )
+
+
+def path_length_m(waypoints: Sequence[Sequence[float]]) -> float:
+    """The length of the path of p, m."""
+    points = np.asarray(waypoints, float)[:, :2]
+    return float(np.hypot(*np.diff(points, axis=0).T).sum())
