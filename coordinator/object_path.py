@@ -1,25 +1,24 @@
 """The object's way through the course: a path of its footprint from its pose to a goal that clears every
 obstacle with room for the robots that push it, planned with OMPL over SE(2), and timed for the team.
 
-The planner is RRT-Connect over the poses of p, run ``attempts`` times, the shortest of the simplified paths
-kept (RRT-Connect finds a way fast, not the shortest: one run went round a wall rather than through the gap
-beside it; RRT*, which shortens as it goes, took 10 min for that course in these Python callbacks). Its
-samples are uniform: a gap less than about 0.3 m wider than the footprint and the room on both sides is a
-narrow passage it rarely finds, and the way round is taken instead. A pose is
-valid when the footprint (its parts included) lies
-clear of every obstacle grown by ``room_m`` (the depth of a robot at a face: the team pushes from outside the
-footprint; ``protocol.obstacles.Clearance``), checked along each motion at steps no point of the footprint
-moves more than ``protocol.obstacles.SAMPLE_STEP_M``. The solution is shortcut (OMPL's simplifier); its yaw
-is then turned evenly from the start's to the goal's along the path, where that keeps it clear (RRT's yaws
-are random draws: one path turned a box three quarters round for a quarter turn asked), and the path is
-densified to points at most ``WAYPOINT_STEP_M`` apart, so that the smooth trajectory through them
-(``protocol.trajectory``, quintic between waypoints) hugs the polyline that was checked.
-:func:`timed_trajectory` gives each leg the time its length takes at ``speed_mps`` or its turn at
+A pose of p is valid when the footprint (its parts included) lies clear of every obstacle grown by
+``room_m`` (the depth of a robot at a face: the team pushes from outside the footprint;
+``protocol.obstacles.Clearance``), checked along each motion every ``motion_step_m`` of the footprint's
+farthest point, and the path returned again every ``SAMPLE_STEP_M``. The planner is
+RRT-Connect, run ``attempts`` times and the shortest of the simplified (shortcut) paths kept: it finds a way
+fast but not the shortest one (round a wall rather than through a gap beside it), and RRT*, which shortens
+as it goes, needs far more validity checks than these Python callbacks afford. Its samples are uniform, so a
+gap less than about 0.3 m wider than the footprint and the room on both sides is a narrow passage it rarely
+finds, and the way round is taken instead. The path's yaw is then turned evenly from the start's to the
+goal's along it, where that keeps it clear (RRT's yaws are random draws, and can turn the object the long
+way round), and the path is densified to points at most ``WAYPOINT_STEP_M`` apart, so that the smooth
+trajectory through them (``protocol.trajectory``, quintic between waypoints) hugs the polyline that was
+checked. :func:`timed_trajectory` gives each leg the time its length takes at ``speed_mps`` or its turn at
 ``yaw_rate_rps``, whichever is longer.
 
 Deterministic: OMPL draws from one random generator per process, seeded once (:func:`seed_planning`) before
-any plan; the planning stops after a number of the planner's iterations, never on wall time, which would make
-the path depend on the machine's speed.
+any plan; each attempt stops on its first solution or after ``max_iterations``, never on wall time, which
+would make the path depend on the machine's speed.
 """
 
 from __future__ import annotations
@@ -113,10 +112,14 @@ def plan_path(request: PathRequest) -> np.ndarray:
             raise NoPath(name, f"the object at {where} is within {request.room_m:g} m of an obstacle")
     states = np.array(_solve(request, clearance))
     states[:, 2] = np.unwrap(states[:, 2])
+    step = SAMPLE_STEP_M / max(request.reach_m(), 1.0)
     even = even_yaw(states)
-    dense = densify(even, SAMPLE_STEP_M / max(request.reach_m(), 1.0))
-    if all(clearance.hit(*pose) is None for pose in dense):
+    if all(clearance.hit(*pose) is None for pose in densify(even, step)):
         states = even
+    elif any(clearance.hit(*pose) is not None for pose in densify(states, step)):
+        raise NoPath(
+            "goal", f"the path found comes within {request.room_m:g} m of an obstacle between its checks"
+        )
     return densify(states, WAYPOINT_STEP_M)
 
 
