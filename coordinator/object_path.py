@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from protocol.errors import FieldError
-from protocol.obstacles import SAMPLE_STEP_M, Clearance, Obstacle, Rect
+from protocol.obstacles import SAMPLE_STEP_M, Clearance, Obstacle, Rect, reach_m
 from protocol.scenario import TrajectorySpec
 
 WAYPOINT_STEP_M = 0.25
@@ -83,7 +83,7 @@ class PathRequest:
 
     def reach_m(self) -> float:
         """How far the footprint reaches from p, m."""
-        return max(math.hypot(x, y) for rect in self.outline for x in rect[:2] for y in rect[2:])
+        return reach_m(self.outline)
 
 
 _seeded: list[int] = []
@@ -139,10 +139,11 @@ def _solve(request: PathRequest, clearance: Clearance) -> list[tuple[float, floa
     from ompl import geometric as og
 
     points = [request.start[:2], request.goal[:2], *(o.center for o in request.obstacles)]
-    reach = request.reach_m() + request.room_m + MARGIN_M
+    reach = request.reach_m()
+    pad = reach + request.room_m + MARGIN_M
     extent = max((max(o.half_extents()) for o in request.obstacles), default=0.0)
-    lo = np.min(points, axis=0) - reach - extent
-    hi = np.max(points, axis=0) + reach + extent
+    lo = np.min(points, axis=0) - pad - extent
+    hi = np.max(points, axis=0) + pad + extent
     space = ob.SE2StateSpace()
     bounds = ob.RealVectorBounds(2)
     for axis in range(2):
@@ -154,7 +155,7 @@ def _solve(request: PathRequest, clearance: Clearance) -> list[tuple[float, floa
     info = setup.getSpaceInformation()
     # a motion is checked every SAMPLE_STEP_M of the footprint's farthest point: OMPL's resolution is a
     # fraction of the space's extent, in which a turn counts half its angle
-    step = 0.5 * request.motion_step_m / max(request.reach_m(), 1.0)
+    step = 0.5 * request.motion_step_m / max(reach, 1.0)
     info.setStateValidityCheckingResolution(step / space.getMaximumExtent())
     start, goal = space.allocState(), space.allocState()
     for state, (x, y, yaw) in ((start, request.start), (goal, request.goal)):
@@ -177,7 +178,7 @@ def _solve(request: PathRequest, clearance: Clearance) -> list[tuple[float, floa
         path = setup.getSolutionPath()
         states = [(path.getState(i).getX(), path.getState(i).getY(), path.getState(i).getYaw())
                   for i in range(path.getStateCount())]  # fmt: skip
-        if not best or _length(states, request.reach_m()) < _length(best, request.reach_m()):
+        if not best or _length(states, reach) < _length(best, reach):
             best = states
     setup.clear()  # nothing of OMPL's outlives the plan
     if not best:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from protocol.errors import ScenarioError
-from protocol.obstacles import SAMPLE_STEP_M, first_hit
+from protocol.obstacles import SAMPLE_STEP_M, first_hit, reach_m
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 
@@ -28,7 +28,7 @@ def check_path_clear(scenario: Scenario) -> None:
         return
     outline = scenario.object.outline_about_p()
     path = Trajectory.from_spec(scenario.trajectory)
-    reach = max(math.hypot(x, y) for rect in outline for x in rect[:2] for y in rect[2:])
+    reach = reach_m(outline)
     probe = np.linspace(path.start_s, path.end_s, max(2, math.ceil(path.duration_s / _PROBE_S) + 1))
     poses = np.array([path.sample(float(t)).q for t in probe])
     # how far a point of the outline moves between two probes at most: p's step plus the yaw's at the reach

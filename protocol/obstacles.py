@@ -137,6 +137,11 @@ class Obstacle:
         return self.size[0] / 2, self.size[1] / 2
 
 
+def reach_m(outline: Sequence[Rect]) -> float:
+    """How far the outline (rectangles about p) reaches from p, m: its farthest corner."""
+    return max(math.hypot(x, y) for rect in outline for x in rect[:2] for y in rect[2:])
+
+
 def _rect_corners(x: float, y: float, yaw: float, rect: Rect) -> list[tuple[float, float]]:
     """The world corners of ``rect`` (body frame about p) at pose (x, y, yaw), counter-clockwise."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -157,7 +162,7 @@ class Clearance:
 
     def __init__(self, outline: Sequence[Rect], obstacles: Sequence[Obstacle], room_m: float = 0.0) -> None:
         self.outline = tuple(outline)
-        self._reach = max(math.hypot(x, y) for rect in self.outline for x in rect[:2] for y in rect[2:])
+        self._reach = reach_m(self.outline)
         self._grown: list[tuple[Obstacle, float, list[tuple[float, float]]]] = []
         """each obstacle, its bounding radius grown by room_m, and a box's grown corners"""
         for obstacle in obstacles:
