@@ -162,6 +162,15 @@ def reachable_projector(sites: list[ContactSite], pushing: np.ndarray, yaw: floa
     return basis @ basis.T
 
 
+def _off_face(report: RobotReport, q: np.ndarray, footprint: tuple[float, ...]) -> tuple[np.ndarray, float]:
+    """Where ``report``'s robot says it touches, object frame about p (2,), and how far that is off its face
+    (m): out along the normal or past an end, whichever is more."""
+    f = face(footprint, report.face)
+    local = rotation(q[2]).T @ (np.asarray(report.contact_point) - q[:2])
+    rel = local - f.centre
+    return local, max(abs(float(rel @ f.normal)), abs(float(rel @ f.tangent)) - f.half_length_m)
+
+
 @dataclass(frozen=True, slots=True)
 class _Asked:
     """One tick's asked wrench and where it was allocated, to measure the next tick's deficit against."""
@@ -317,15 +326,11 @@ class Planner:
         lo, hi = slot[0] - report.nominal_offset_m, slot[1] - report.nominal_offset_m
         previous, rate = self._offset.get(report.robot_id, 0.0), self.config.offset_rate_mps * dt_s
         if pushing:
-            # where the robot says it touches, in the object frame about p
-            local = rotation(q[2]).T @ (np.asarray(report.contact_point) - q[:2])
-            rel = local - f.centre
-            off_face = abs(float(rel @ f.normal))
-            past_end = abs(float(rel @ f.tangent)) - f.half_length_m
-            if off_face > self.config.contact_tolerance_m or past_end > self.config.contact_tolerance_m:
+            local, off_m = _off_face(report, q, self.footprint)
+            if off_m > self.config.contact_tolerance_m:
                 warnings.append(
                     f"{report.robot_id} reports contact at {local.round(3).tolist()} (object frame), "
-                    f"{max(off_face, past_end):.2f} m off face {report.face}: not believed"
+                    f"{off_m:.2f} m off face {report.face}: not believed"
                 )
                 pushing = False
         # the force window: the robot's own limit, and at most force_rate * dt_s from its last force;
@@ -368,7 +373,7 @@ class Planner:
         if self._places or any(r.face == UNPLACED for r in reports):
             reports = self._placed(reports, sim_time_s, q)
         if self._transit:
-            reports = self._in_transit(reports, sim_time_s)
+            reports = self._in_transit(reports, sim_time_s, q)
         self._note_newcomers(reports)
         slots = self._slots(reports)
         judged = [self._site(r, slots[r.robot_id], q, dt_s, warnings) for r in reports]
@@ -422,16 +427,17 @@ class Planner:
             held=not result.solved,
         )
 
-    def _in_transit(self, reports: list[RobotReport], sim_time_s: float) -> list[RobotReport]:
+    def _in_transit(self, reports: list[RobotReport], sim_time_s: float, q: np.ndarray) -> list[RobotReport]:
         """``reports`` with the robots changing face not pushing: a robot still against its old face has not
-        let go of it; one that has, pushes again once its agent says so, on the new face."""
+        let go of it; one that has, pushes again once its agent says so with its plate on the new face (a
+        plate that brushes another robot on the way round has not arrived)."""
         assert self.faces is not None
         out = []
         for r in reports:
             if r.robot_id in self._transit:
                 if not r.pushing:
                     self._transit[r.robot_id] = True
-                elif self._transit[r.robot_id]:
+                elif self._transit[r.robot_id] and self._on_face(r, q):
                     del self._transit[r.robot_id]
                     self.faces.arrived(r.robot_id, sim_time_s)
                     out.append(r)
@@ -442,6 +448,12 @@ class Planner:
         for robot_id in [rid for rid in self._transit if rid not in present]:
             del self._transit[robot_id]  # the face rule ends its change itself (FaceChanger.update)
         return out
+
+    def _on_face(self, report: RobotReport, q: np.ndarray) -> bool:
+        """Whether the robot's reported contact point is within ``contact_tolerance_m`` of its face."""
+        return bool(np.all(np.isfinite(q))) and _off_face(report, q, self.footprint)[1] <= (
+            self.config.contact_tolerance_m
+        )
 
     def _change_faces(
         self,

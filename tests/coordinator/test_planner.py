@@ -256,7 +256,8 @@ def test_only_a_team_that_no_face_change_can_help_is_steered_by_yaw() -> None:
 def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushes_there() -> None:
     """The path holds still and the object is 0.2 m short of it sideways: two robots on -x cannot push it
     there, so the planner sends robots to -y; the allocation names the new face at once and gives the robot
-    no force while it still touches -x, walks round, and until its agent pushes again."""
+    no force while it still touches -x, walks round, brushes a robot behind -x on its way, and until its
+    agent pushes again with its plate on -y."""
     planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
     q, t = np.array([1.0, -0.2, 0.0]), 12.0  # the path ended at (1, 0) at 10 s
     team = [_report("r1", -0.15, point=(1.0, -0.25)), _report("r2", 0.15, point=(1.0, 0.05))]
@@ -273,6 +274,7 @@ def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushe
     phases = [
         ("still against -x", True, None),
         ("walking round", False, None),
+        ("brushing a robot behind -x", True, (0.4, -0.2)),
         ("pushing on -y", True, on_minus_y),
     ]
     for name, pushing, point in phases:
@@ -284,7 +286,7 @@ def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushe
         mine = plan.allocation.for_robot(robot)
         assert mine.face == "-y", name
         assert (mine.force_n > 0.0) == (name == "pushing on -y"), name
-    assert robot not in planner.faces.in_transit
+        assert (robot in planner.faces.in_transit) == (name != "pushing on -y"), name
 
 
 def test_with_face_changes_off_every_robot_keeps_its_face() -> None:
