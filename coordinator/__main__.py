@@ -1,6 +1,7 @@
 """``quadteam coordinator SCENARIO``: levels 1 and 2, the object controller and the force allocation.
 
-It reads only the scenario's task (name, duration, desired trajectory), never the object's truth.
+It reads only the scenario's task (name, duration, seed, desired trajectory or goal, obstacles), never the
+object's truth. A goal's way is planned at the start and again when the object strays (``coordinator.goal``).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import sys
 
 from coordinator.adaptive import AdaptiveGains
 from coordinator.faces import FaceRules
+from coordinator.goal import GoalRules
 from coordinator.node import CoordinatorConfig, CoordinatorExit, CoordinatorNode
 from coordinator.planner import ALLOCATORS, CONTROLLERS, PlannerConfig
 from coordinator.steering import SteeringRules
@@ -73,6 +75,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="composite error gain lambda, 1/s",
     )
     parser.add_argument(
+        "--path-room",
+        type=number(float, 0),
+        default=GoalRules().room_m,
+        help="a goal's way keeps the object this far from every obstacle, m: a robot's depth at a face "
+        "(default: %(default)s, the A1's length)",
+    )
+    parser.add_argument(
         "--report-timeout",
         type=number(float, 0, above=True),
         default=CoordinatorConfig().report_timeout_s,
@@ -105,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             gains=AdaptiveGains(lambda_per_s=args.lambda_per_s),
             face_rules=FaceRules() if args.face_changes == "on" else None,
             steering=SteeringRules() if args.steering == "on" else None,
+            goal_rules=GoalRules(room_m=args.path_room),
         )
         config = CoordinatorConfig(
             rate_hz=args.rate, wait_timeout_s=args.wait_timeout, report_timeout_s=args.report_timeout

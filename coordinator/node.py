@@ -28,13 +28,24 @@ from dataclasses import dataclass
 import numpy as np
 import zenoh
 
+from coordinator.goal import Course, plan_to_goal
+from coordinator.object_path import NoPath, seed_planning
 from coordinator.planner import Plan, Planner, PlannerConfig, RobotReport
 from coordinator.reports import RealtimePlans, ReportBook
 from protocol.codec import encode
 from protocol.errors import FieldError
 from protocol.keys import COORDINATOR_ID
 from protocol.loop_channel import on_own_robot_key
-from protocol.messages import AgentStatus, EventKind, PlanTick, StepDone, WorldEvent
+from protocol.messages import (
+    AgentStatus,
+    EventKind,
+    PathPlan,
+    PlanReason,
+    PlanTick,
+    StepDone,
+    WorldEvent,
+    WorldInfo,
+)
 from protocol.participant import Participant, ParticipantExit, TickBacklog
 from protocol.scenario import Task
 from protocol.session import SessionOptions
@@ -60,8 +71,8 @@ class CoordinatorExit(ParticipantExit):
     """The coordinator cannot go on; the message says why."""
 
 
-STAT_NAMES = ("rejected_messages", "missing_reports", "rejected_reports",
-              "older_reports_used", "held_allocations", "stale_reports", "skipped_plans")  # fmt: skip
+STAT_NAMES = ("rejected_messages", "missing_reports", "rejected_reports", "older_reports_used",
+              "held_allocations", "stale_reports", "skipped_plans", "replans")  # fmt: skip
 """the counters the coordinator's ProcessStats carries"""
 
 
@@ -101,6 +112,9 @@ class CoordinatorNode:
         self.counters = self.node.counters
         self._pub_allocation = self.node.publisher(k.allocation)
         self._pub_log = self.node.publisher(k.coordinator_log)
+        self._pub_plan = self.node.publisher(k.path_plan)
+        self._plans: list[PathPlan] = []
+        """the plans of the way to the goal not yet put"""
         self._pub_done = self.node.publisher(k.step_done(PARTICIPANT_ID))
         # read by the loop itself (protocol.loop_channel.LoopChannel)
         self._ticks = self.node.loop_channel(k.plan_tick, PlanTick, TICKS_KEPT)
@@ -183,8 +197,17 @@ class CoordinatorNode:
             log.info("step %d: %s sent from %s to %s at %+.2f m", tick.step, change.robot_id,
                      change.from_face, change.place.face, change.place.offset_m)  # fmt: skip
         planner.face_changes.clear()
+        for path in planner.replans:
+            self.counters["replans"] += 1
+            log.info("step %d: the object strayed from its path: planned again, %.2f m to the goal",
+                     tick.step, path.length_m)  # fmt: skip
+        self._plans += planner.replans
+        planner.replans.clear()
         mark(Phase.PLANNED, tick.step)
         self._pub_allocation.put(encode(plan.allocation))
+        for path in self._plans:  # after the allocation: nobody in the run waits for it
+            self._pub_plan.put(encode(path))
+        self._plans.clear()
         return plan
 
     def run(self) -> None:
@@ -192,12 +215,7 @@ class CoordinatorNode:
         decimation = max(1, round(1.0 / (self.config.rate_hz * info.control_period_s)))
         self._book.max_age_steps = round(REPORT_MAX_AGE_S / info.control_period_s)
         dt_s = decimation * info.control_period_s
-        planner = Planner(
-            self.planner_config,
-            info.footprint_about_p,
-            Trajectory.from_spec(self.task.trajectory),
-            self.task.duration_s,
-        )
+        planner = self._planner(info)
         log.info(
             "planning every %d ticks (%.0f Hz, %s): controller %s, allocator %s",
             decimation,
@@ -211,6 +229,29 @@ class CoordinatorNode:
             self._run_lockstep(planner, decimation, dt_s)
         else:
             self._run_realtime(planner, decimation, info.control_period_s)
+
+    def _planner(self, info: WorldInfo) -> Planner:
+        """The planner of the task's trajectory or, for a goal, of the way planned to it from where the
+        object is (``coordinator.goal``; put with the first allocation, when every observer listens)."""
+        if self.task.trajectory is not None:
+            trajectory = Trajectory.from_spec(self.task.trajectory)
+            return Planner(self.planner_config, info.footprint_about_p, trajectory, self.task.duration_s)
+        assert self.task.goal is not None
+        course = Course(self.task.goal.pose, self.task.obstacles, (info.footprint_about_p,),
+                        self.planner_config.goal_rules)  # fmt: skip
+        seed_planning(self.task.seed)
+        started = time.monotonic()
+        try:
+            plan = plan_to_goal(course, info.object_pose, info.step, info.step * info.control_period_s, 0,
+                                PlanReason.START)  # fmt: skip
+        except NoPath as exc:
+            raise CoordinatorExit(f"no way to the goal {self.task.goal.pose}: {exc}") from exc
+        log.info("planned the way to the goal: %.2f m, %d waypoints, %.1f s (%.2f s to plan)",
+                 plan.length_m, len(plan.times_s), plan.times_s[-1] - plan.times_s[0],
+                 time.monotonic() - started)  # fmt: skip
+        self._plans.append(plan)
+        trajectory = Trajectory.from_spec(plan.trajectory())
+        return Planner(self.planner_config, info.footprint_about_p, trajectory, self.task.duration_s, course)
 
     def _run_lockstep(self, planner: Planner, decimation: int, dt_s: float) -> None:
         """Plan every ``decimation`` ticks with the reports each plan tick names, waiting for them, and answer

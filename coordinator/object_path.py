@@ -1,18 +1,18 @@
 """The object's way through the course: a path of its footprint from its pose to a goal that clears every
 obstacle with room for the robots that push it, planned with OMPL over SE(2), and timed for the team.
 
-A pose of p is valid when the footprint (its parts included) lies clear of every obstacle grown by
-``room_m`` (the depth of a robot at a face: the team pushes from outside the footprint;
+A pose of p is valid when the footprint (its parts included) lies clear of every obstacle grown by ``room_m``
+(the depth of a robot at a face: the team pushes from outside the footprint;
 ``protocol.obstacles.Clearance``), checked along each motion every ``motion_step_m`` of the footprint's
-farthest point, and the path returned again every ``SAMPLE_STEP_M``. The planner is
-RRT-Connect, run ``attempts`` times and the shortest of the simplified (shortcut) paths kept: it finds a way
-fast but not the shortest one (round a wall rather than through a gap beside it), and RRT*, which shortens
-as it goes, needs far more validity checks than these Python callbacks afford. Its samples are uniform, so a
-gap less than about 0.3 m wider than the footprint and the room on both sides is a narrow passage it rarely
-finds, and the way round is taken instead. The path's yaw is then turned evenly from the start's to the
-goal's along it, where that keeps it clear (RRT's yaws are random draws, and can turn the object the long
-way round), and the path is densified to points at most ``WAYPOINT_STEP_M`` apart, so that the smooth
-trajectory through them (``protocol.trajectory``, quintic between waypoints) hugs the polyline that was
+farthest point, and the path returned again every ``SAMPLE_STEP_M``. The planner is RRT-Connect, run
+``attempts`` times, and the shortest of the simplified (shortcut) paths that passes the second check is kept:
+it finds a way fast but not the shortest one (round a wall rather than through a gap beside it), and RRT*,
+which shortens as it goes, needs far more validity checks than these Python callbacks afford. Its samples are
+uniform, so a gap less than about 0.3 m wider than the footprint and the room on both sides is a narrow
+passage it rarely finds, and the way round is taken instead. The path's yaw is then turned evenly from the
+start's to the goal's along it, where that keeps it clear (RRT's yaws are random draws, and can turn the
+object the long way round), and the path is densified to points at most ``WAYPOINT_STEP_M`` apart, so that the
+smooth trajectory through them (``protocol.trajectory``, quintic between waypoints) hugs the polyline that was
 checked. :func:`timed_trajectory` gives each leg the time its length takes at ``speed_mps`` or its turn at
 ``yaw_rate_rps``, whichever is longer.
 
@@ -110,17 +110,16 @@ def plan_path(request: PathRequest) -> np.ndarray:
         if clearance.hit(*getattr(request, name)) is not None:
             where = getattr(request, name)
             raise NoPath(name, f"the object at {where} is within {request.room_m:g} m of an obstacle")
-    states = np.array(_solve(request, clearance))
-    states[:, 2] = np.unwrap(states[:, 2])
     step = SAMPLE_STEP_M / max(request.reach_m(), 1.0)
-    even = even_yaw(states)
-    if all(clearance.hit(*pose) is None for pose in densify(even, step)):
-        states = even
-    elif any(clearance.hit(*pose) is not None for pose in densify(states, step)):
-        raise NoPath(
-            "goal", f"the path found comes within {request.room_m:g} m of an obstacle between its checks"
-        )
-    return densify(states, WAYPOINT_STEP_M)
+    for found in _solve(request, clearance):
+        states = np.array(found)
+        states[:, 2] = np.unwrap(states[:, 2])
+        for path in (even_yaw(states), states):
+            if all(clearance.hit(*pose) is None for pose in densify(path, step)):
+                return densify(path, WAYPOINT_STEP_M)
+    raise NoPath(
+        "goal", f"every path found comes within {request.room_m:g} m of an obstacle between its checks"
+    )
 
 
 def even_yaw(states: np.ndarray) -> np.ndarray:
@@ -133,8 +132,9 @@ def even_yaw(states: np.ndarray) -> np.ndarray:
     return out
 
 
-def _solve(request: PathRequest, clearance: Clearance) -> list[tuple[float, float, float]]:
-    """RRT-Connect over SE(2) between the request's poses, shortcut; its states in order."""
+def _solve(request: PathRequest, clearance: Clearance) -> list[list[tuple[float, float, float]]]:
+    """RRT-Connect over SE(2) between the request's poses, each attempt's path shortcut, the shortest first;
+    each path's states in order."""
     from ompl import base as ob
     from ompl import geometric as og
 
@@ -163,7 +163,7 @@ def _solve(request: PathRequest, clearance: Clearance) -> list[tuple[float, floa
         state.setY(float(y))
         state.setYaw(float(yaw))
     setup.setStartAndGoalStates(start, goal)
-    best: list[tuple[float, float, float]] = []
+    paths: list[list[tuple[float, float, float]]] = []
     for _ in range(request.attempts):
         setup.clear()
         setup.setPlanner(og.RRTConnect(info))
@@ -178,12 +178,11 @@ def _solve(request: PathRequest, clearance: Clearance) -> list[tuple[float, floa
         path = setup.getSolutionPath()
         states = [(path.getState(i).getX(), path.getState(i).getY(), path.getState(i).getYaw())
                   for i in range(path.getStateCount())]  # fmt: skip
-        if not best or _length(states, reach) < _length(best, reach):
-            best = states
+        paths.append(states)
     setup.clear()  # nothing of OMPL's outlives the plan
-    if not best:
+    if not paths:
         raise NoPath("goal", f"no path clear of the obstacles by {request.room_m:g} m was found")
-    return best
+    return sorted(paths, key=lambda states: _length(states, reach))  # stable: ties keep their order
 
 
 def _length(states: Sequence[tuple[float, float, float]], reach_m: float) -> float:

@@ -33,7 +33,9 @@ from coordinator.allocation import (
 )
 from coordinator.demand import path_demand
 from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member
+from coordinator.goal import Course, GoalRules, Replanning, plan_to_goal
 from coordinator.object_model import N_PSI, N_THETA
+from coordinator.object_path import NoPath
 from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from coordinator.steering import Steering, SteeringRules
@@ -46,6 +48,8 @@ from protocol.messages import (
     AllocatorKind,
     ControllerKind,
     CoordinatorLog,
+    PathPlan,
+    PlanReason,
     RobotAllocation,
 )
 from protocol.schema import FACES, UNPLACED, Choice
@@ -124,6 +128,8 @@ class PlannerConfig:
     steering: SteeringRules | None = field(default_factory=SteeringRules)
     """when the reference yaw is turned toward the path where no face change can help
     (``coordinator.steering``); None: never"""
+    goal_rules: GoalRules = field(default_factory=GoalRules)
+    """how a task's goal is planned to, and planned again (``coordinator.goal``)"""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller", Choice(ControllerKind).check(self.controller, "controller"))
@@ -215,12 +221,21 @@ class Planner:
         footprint_about_p: tuple[float, ...],
         trajectory: Trajectory,
         run_end_s: float = math.inf,
+        course: Course | None = None,
     ) -> None:
         """``run_end_s``: when the run ends (the scenario's duration), s: no face change starts too late to
-        end before it."""
+        end before it. ``course``: the goal ``trajectory`` was planned to (``coordinator.goal``), planned
+        again when the object strays; None: a given trajectory, followed as it is."""
         self.config = config
         self.footprint = footprint_about_p
         self.trajectory = trajectory
+        self.course = course
+        self._replanning = Replanning(course.rules) if course is not None else None
+        if self._replanning is not None:
+            self._replanning.planned(trajectory.start_s)
+        self.plans_made = 1 if course is not None else 0
+        self.replans: list[PathPlan] = []
+        """the plans made again, in order, for the node to publish"""
         self.controller = (
             AdaptiveController.with_centroid_prior(config.gains, footprint_about_p)
             if config.controller == ControllerKind.ADAPTIVE
@@ -368,6 +383,10 @@ class Planner:
         """Level 1 then level 2 for the object at (q, qd) (3,) world frame, at p."""
         warnings: list[str] = []
         path = self.trajectory.sample(sim_time_s)
+        may_replan = self._replanning is not None and np.all(np.isfinite(q))
+        if may_replan and self._replanning.due(sim_time_s, q[:2], path.q[:2]):
+            self._replan(step, sim_time_s, q, warnings)
+            path = self.trajectory.sample(sim_time_s)
         desired = path if self.steering is None else self.steering.reshape(path)
         reports = sorted(reports, key=lambda r: r.robot_id)
         if self._places or any(r.face == UNPLACED for r in reports):
@@ -426,6 +445,21 @@ class Planner:
             tuple(warnings),
             held=not result.solved,
         )
+
+    def _replan(self, step: int, sim_time_s: float, q: np.ndarray, warnings: list[str]) -> None:
+        """Plan the way to the goal again from the object's pose ``q`` (3,), and follow it from now; with no
+        way found, keep the plan (and try again once ``min_interval_s`` has gone)."""
+        assert self.course is not None and self._replanning is not None
+        self._replanning.planned(sim_time_s)
+        pose = (float(q[0]), float(q[1]), float(q[2]))
+        try:
+            plan = plan_to_goal(self.course, pose, step, sim_time_s, self.plans_made, PlanReason.STRAYED)
+        except NoPath as exc:
+            warnings.append(f"the object strayed from its path, and no new one was found: {exc}")
+            return
+        self.trajectory = Trajectory.from_spec(plan.trajectory())
+        self.plans_made += 1
+        self.replans.append(plan)
 
     def _in_transit(self, reports: list[RobotReport], sim_time_s: float, q: np.ndarray) -> list[RobotReport]:
         """``reports`` with the robots changing face not pushing: a robot still against its old face has not

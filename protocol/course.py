@@ -24,8 +24,8 @@ def check_path_clear(scenario: Scenario) -> None:
     """Raise ScenarioError naming ``obstacle[i]`` if the trajectory takes the object's footprint (its parts
     included) into an obstacle, and when. The path is sampled so that no point of the footprint moves more
     than ``SAMPLE_STEP_M`` between two samples."""
-    if not scenario.obstacles:
-        return
+    if not scenario.obstacles or scenario.trajectory is None:
+        return  # a goal's way is planned clear by the coordinator
     outline = scenario.object.outline_about_p()
     path = Trajectory.from_spec(scenario.trajectory)
     reach = reach_m(outline)

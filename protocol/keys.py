@@ -63,6 +63,11 @@ class Keys:
     def coordinator_log(self) -> str:
         return self._k("team", "coordinator_log")
 
+    @property
+    def path_plan(self) -> str:
+        """the coordinator's plans of the object's way to its goal (``PathPlan``)"""
+        return self._k("team", "path_plan")
+
     def robot_state(self, robot_id: str) -> str:
         return self._k("robot", robot_id, "state")
 

@@ -10,10 +10,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import StrEnum
+from itertools import pairwise
 from typing import Annotated, ClassVar
 
 from protocol.errors import FieldError
 from protocol.obstacles import Obstacle, ObstacleShape
+from protocol.scenario import TrajectorySpec
 from protocol.schema import (
     FACES,
     PARTICIPANT_ID,
@@ -31,8 +33,8 @@ from protocol.schema import (
     Strs,
 )
 
-SCHEMA_VERSION = 8
-"""7: the coordinator's log says how far it steers the reference yaw (``CoordinatorLog.steer_rad``)"""
+SCHEMA_VERSION = 9
+"""9: the world info says where the object is, and the coordinator publishes its plans (``PathPlan``)"""
 
 Step = Annotated[int, Int(0)]
 TimeS = Annotated[float, Float(0.0)]
@@ -392,6 +394,8 @@ class WorldInfo(Message):
     footprint_about_p: Annotated[tuple[float, ...], Floats(4)]
     """(x_min, x_max, y_min, y_max) of the object's footprint, object frame, p at the origin, m"""
     object_height_m: Annotated[float, Float(0.0, 100.0)]
+    object_pose: Vec3
+    """where p is at ``step`` (x, y, yaw; m, rad), from the object's state: a plan to the goal starts there"""
     robots: Annotated[tuple[str, ...], Strs(ROBOT_ID, max_n=64)]
     obstacle_shapes: Annotated[
         tuple[str, ...], Strs(Str(max_len=16, choices=tuple(ObstacleShape)), max_n=MAX_OBSTACLES)
@@ -496,6 +500,51 @@ class CoordinatorLog(Message):
                 raise FieldError(f"{path}.{name}", f"expected {len(self.robots)} numbers like robots")
 
 
+class PlanReason(StrEnum):
+    """Why the coordinator planned the object's way to its goal (again)."""
+
+    START = "start"
+    STRAYED = "strayed"
+    """the object came further off the plan than the replanning bound"""
+    TEAM_CHANGED = "team_changed"
+    """a robot joined or left, and with it what the team can push"""
+
+
+MAX_PLAN_POINTS = 2000
+
+
+@dataclass(frozen=True, slots=True)
+class PathPlan(Message):
+    """The object's way to its goal as the coordinator planned it (``coordinator.course``): the waypoints of
+    p (x, y, yaw; m, rad) at ``times_s``, the desired trajectory from ``sim_time_s`` until the next plan."""
+
+    KIND = "path_plan"
+    MAX_BYTES = 128 * 1024
+    step: Step
+    sim_time_s: TimeS
+    index: Annotated[int, Int(0)]
+    """0 for the first plan, one more for each replan"""
+    reason: Annotated[PlanReason, Choice(PlanReason)]
+    times_s: Annotated[tuple[float, ...], Floats(min_n=2, max_n=MAX_PLAN_POINTS)]
+    points: Annotated[tuple[float, ...], Floats(min_n=6, max_n=3 * MAX_PLAN_POINTS)]
+    """three numbers per waypoint: x, y, yaw"""
+    length_m: Annotated[float, Float(0.0)]
+    """of the path of p"""
+
+    def _check(self, path: str) -> None:
+        if len(self.points) != 3 * len(self.times_s):
+            raise FieldError(f"{path}.points", f"expected 3 numbers per time ({3 * len(self.times_s)}), "
+                             f"got {len(self.points)}")  # fmt: skip
+        if any(b <= a for a, b in pairwise(self.times_s)):
+            raise FieldError(f"{path}.times_s", "must be strictly increasing")
+
+    def trajectory(self) -> TrajectorySpec:
+        """The desired trajectory the plan gives: through its waypoints at its times."""
+        p = self.points
+        waypoints = tuple((p[i], p[i + 1], p[i + 2]) for i in range(0, len(p), 3))
+        return TrajectorySpec(kind="waypoints", times_s=self.times_s, yaw="given", points=waypoints)
+
+
 MESSAGE_TYPES: tuple[type[Message], ...] = (
     WorldTick,
     PlanTick,
@@ -511,4 +560,5 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     WorldEvent,
     ProcessStats,
     CoordinatorLog,
+    PathPlan,
 )

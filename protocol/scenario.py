@@ -388,6 +388,30 @@ class TrajectorySpec:
             _set(self, "laps", _integer("laps", self.laps, 1))
 
 
+DEFAULT_GOAL_TOLERANCE = (0.05, 0.05)
+"""how near the goal the object must come to rest, (m, rad)"""
+
+
+@dataclass(frozen=True, slots=True)
+class GoalSpec:
+    """Where the object's reference point p must end (``[goal]``, instead of a ``[trajectory]``): the
+    coordinator plans the way there through the obstacles (``coordinator.course``).
+
+    ``pose``: (x, y, yaw) of p, m and rad. ``tolerance``: (m, rad), > 0, how near the pose the object must
+    come to rest. ``time_limit_s``: by when, s of simulated time, > 0 and at most the scenario's duration.
+    """
+
+    pose: tuple[float, float, float]
+    time_limit_s: float
+    tolerance: tuple[float, float] = DEFAULT_GOAL_TOLERANCE
+
+    def __post_init__(self) -> None:
+        _set(self, "pose", _vector("pose", self.pose, 3))
+        _set(self, "time_limit_s", _bounded("time_limit", self.time_limit_s, 0, MAX_DURATION_S))
+        tolerance = _vector("tolerance", self.tolerance, 2)
+        _set(self, "tolerance", tuple(_positive(f"tolerance[{i}]", t) for i, t in enumerate(tolerance)))
+
+
 @dataclass(frozen=True, slots=True)
 class RobotSpec:
     """One robot of the team.
@@ -446,6 +470,18 @@ class LoadDrop:
         _set(self, "size", _box_size("size", self.size))
 
 
+def _check_path_or_goal(trajectory: object, goal: object) -> None:
+    """A scenario (or a task) has a trajectory or a goal, exactly one."""
+    if trajectory is None and goal is None:
+        raise ScenarioError("trajectory", "needs a [trajectory] or a [goal]")
+    if trajectory is not None and goal is not None:
+        raise ScenarioError("goal", "a scenario has a [trajectory] or a [goal], not both")
+    if trajectory is not None and not isinstance(trajectory, TrajectorySpec):
+        raise ScenarioError("trajectory", f"expected a TrajectorySpec, got {_type_name(trajectory)}")
+    if goal is not None and not isinstance(goal, GoalSpec):
+        raise ScenarioError("goal", f"expected a GoalSpec, got {_type_name(goal)}")
+
+
 @dataclass(frozen=True, slots=True)
 class Scenario:
     """One run. ``duration_s``: simulated time, s, in (0, 3600]. ``seed``: int >= 0 for every random draw.
@@ -461,11 +497,13 @@ class Scenario:
     seed: int
     object: ObjectSpec
     terrain: tuple[TerrainPatch, ...]
-    trajectory: TrajectorySpec
+    trajectory: TrajectorySpec | None
+    """the desired trajectory of p, or None when the scenario has a ``goal`` instead"""
     robots: tuple[RobotSpec, ...]
     events: tuple[LoadDrop, ...] = ()
     robot_kind: Kind | None = None
     obstacles: tuple[Obstacle, ...] = ()
+    goal: GoalSpec | None = None
 
     def __post_init__(self) -> None:
         _string("name", self.name)
@@ -475,8 +513,12 @@ class Scenario:
         _integer("seed", self.seed, 0)
         if not isinstance(self.object, ObjectSpec):
             raise ScenarioError("object", f"expected an ObjectSpec, got {_type_name(self.object)}")
-        if not isinstance(self.trajectory, TrajectorySpec):
-            raise ScenarioError("trajectory", f"expected a TrajectorySpec, got {_type_name(self.trajectory)}")
+        _check_path_or_goal(self.trajectory, self.goal)
+        if self.goal is not None and self.goal.time_limit_s > self.duration_s:
+            limit = self.goal.time_limit_s
+            raise ScenarioError(
+                "goal.time_limit", f"{limit:g} s is after the duration ({self.duration_s:g} s)"
+            )
         _set(self, "terrain", _items("terrain", self.terrain, TerrainPatch))
         if not self.terrain:
             raise ScenarioError("terrain", "needs at least one [[terrain]] patch")
@@ -492,11 +534,16 @@ class Scenario:
             self._check_course()
 
     def _check_course(self) -> None:
-        """The object and the robots start clear of every obstacle (the path: :mod:`protocol.course`)."""
-        i = Clearance(self.object.outline_about_p(), self.obstacles).hit(*self.object.initial_pose)
+        """The object and the robots start clear of every obstacle, and the object fits at its goal (the
+        path: :mod:`protocol.course`)."""
+        footprint = Clearance(self.object.outline_about_p(), self.obstacles)
+        i = footprint.hit(*self.object.initial_pose)
         if i is not None:
             what = self.obstacles[i].describe()
             raise ScenarioError(f"obstacle[{i}]", f"the object starts inside it ({what})")
+        if self.goal is not None and (i := footprint.hit(*self.goal.pose)) is not None:
+            what = self.obstacles[i].describe()
+            raise ScenarioError("goal.pose", f"the object at its goal would stand in obstacle[{i}] ({what})")
         at_a_point = Clearance([_POINT], self.obstacles)
         for k, robot in enumerate(self.robots):
             i = at_a_point.hit(*robot.start)
@@ -537,7 +584,7 @@ class Scenario:
 
         A duration shorter than the scenario's timeline cuts it (:func:`cut_notes` says what went): events
         after it are dropped, robots that would join at or after it are dropped, and a ``leave_at`` at or
-        after it is dropped (the robot stays to the end).
+        after it is dropped (the robot stays to the end), and a goal's time limit after it comes down to it.
         """
         changes: dict[str, Any] = {} if seed is None else {"seed": seed}
         if duration_s is not None:
@@ -549,6 +596,8 @@ class Scenario:
             )
             events = tuple(e for e in self.events if e.at_s <= end)
             changes |= {"duration_s": end, "robots": robots, "events": events}
+            if self.goal is not None and self.goal.time_limit_s > end:
+                changes["goal"] = replace(self.goal, time_limit_s=end)
         return replace(self, **changes)
 
 
@@ -688,8 +737,8 @@ def _parse(data: Mapping[str, Any]) -> Scenario:
     _check_keys(
         "",
         data,
-        ("name", "duration", "seed", "object", "terrain", "trajectory", "robot"),
-        ("event", "robot_kind", "obstacle"),
+        ("name", "duration", "seed", "object", "terrain", "robot"),
+        ("trajectory", "goal", "event", "robot_kind", "obstacle"),
     )
     return Scenario(
         name=data["name"],
@@ -700,7 +749,7 @@ def _parse(data: Mapping[str, Any]) -> Scenario:
             _parse_terrain(f"terrain[{i}]", t)
             for i, t in enumerate(_array_of_tables("terrain", data["terrain"]))
         ),
-        trajectory=_parse_trajectory(_table("trajectory", data["trajectory"])),
+        trajectory=_parse_path(data),
         robots=tuple(
             _parse_robot(f"robot[{i}]", t) for i, t in enumerate(_array_of_tables("robot", data["robot"]))
         ),
@@ -709,11 +758,35 @@ def _parse(data: Mapping[str, Any]) -> Scenario:
             for i, t in enumerate(_array_of_tables("event", data.get("event", [])))
         ),
         robot_kind=data.get("robot_kind"),
-        obstacles=tuple(
-            _parse_obstacle(f"obstacle[{i}]", t)
-            for i, t in enumerate(_array_of_tables("obstacle", data.get("obstacle", [])))
-        ),
+        obstacles=_parse_obstacles(data),
+        goal=_parse_goal(data),
     )
+
+
+def _parse_obstacles(data: Mapping[str, Any]) -> tuple[Obstacle, ...]:
+    return tuple(
+        _parse_obstacle(f"obstacle[{i}]", t)
+        for i, t in enumerate(_array_of_tables("obstacle", data.get("obstacle", [])))
+    )
+
+
+def _parse_path(data: Mapping[str, Any]) -> TrajectorySpec | None:
+    """The document's ``[trajectory]``, None without one."""
+    return _parse_trajectory(_table("trajectory", data["trajectory"])) if "trajectory" in data else None
+
+
+def _parse_goal(data: Mapping[str, Any]) -> GoalSpec | None:
+    """The document's ``[goal]``, None without one."""
+    if "goal" not in data:
+        return None
+    table = _table("goal", data["goal"])
+    _check_keys("goal", table, ("pose", "time_limit"), ("tolerance",))
+    with _within("goal"):
+        return GoalSpec(
+            pose=table["pose"],
+            time_limit_s=table["time_limit"],
+            tolerance=table.get("tolerance", DEFAULT_GOAL_TOLERANCE),
+        )
 
 
 def parse_scenario(data: Mapping[str, Any], source: str = "<scenario>") -> Scenario:
@@ -733,7 +806,7 @@ def check_trajectory_ends_in_time(scenario: Scenario) -> None:
     a run folder's ``scenario.toml`` that says the duration that ran) is a valid scenario. ``quadteam run``
     and ``quadteam compare`` check the file as written, before their overrides.
     """
-    times = scenario.trajectory.times_s
+    times = scenario.trajectory.times_s if scenario.trajectory is not None else ()
     if times and times[-1] > scenario.duration_s:
         raise ScenarioError(
             f"trajectory.times[{len(times) - 1}]",
@@ -780,7 +853,8 @@ def _read_toml(path: Path) -> dict[str, Any]:
 
 @dataclass(frozen=True, slots=True)
 class Task:
-    """What a scenario tells the team (the coordinator): its name, duration and desired trajectory.
+    """What a scenario tells the team (the coordinator): its name, duration, desired trajectory or goal, and
+    the course's obstacles (the map).
 
     Built by :func:`load_task`, which never parses the object's table, so its ground truth (mass, COM,
     inertia) and the terrain's friction are not read by the processes that must not know them.
@@ -788,19 +862,26 @@ class Task:
 
     name: str
     duration_s: float
-    trajectory: TrajectorySpec
+    trajectory: TrajectorySpec | None
+    goal: GoalSpec | None = None
+    obstacles: tuple[Obstacle, ...] = ()
+    seed: int = 0
+    """the scenario's, which seeds the coordinator's path planner"""
+
+    def __post_init__(self) -> None:
+        _check_path_or_goal(self.trajectory, self.goal)
+        _integer("seed", self.seed, 0)
 
 
 def load_task(path: str | Path) -> Task:
     """The task part of a scenario file, validated like :func:`load_scenario` does."""
     data = _read_toml(Path(path))
-    for key in ("name", "duration", "trajectory"):
+    for key in ("name", "duration", "seed"):
         if key not in data:
             raise ScenarioError(key, "missing required key")
     name = _string("name", data["name"])
     duration = _bounded("duration", data["duration"], 0.0, MAX_DURATION_S)
-    trajectory = _parse_trajectory(_table("trajectory", data["trajectory"]))
-    return Task(name=name, duration_s=duration, trajectory=trajectory)
+    return Task(name, duration, _parse_path(data), _parse_goal(data), _parse_obstacles(data), data["seed"])
 
 
 @dataclass(frozen=True, slots=True)
@@ -875,19 +956,23 @@ def scenario_toml(scenario: Scenario, header: str = "") -> str:
         lines += _pairs("[[object.part]]", [("size", part.size), ("position", part.position)])
     for patch in scenario.terrain:
         lines += _pairs("[[terrain]]", [("friction", patch.friction), ("region", patch.region)])
-    t = scenario.trajectory
-    pairs: list[tuple[str, object]] = [("kind", t.kind)]
-    if t.kind in ("line", "waypoints"):
-        pairs += [("points", t.points)]
-    else:
-        pairs += [("center", t.center), ("radius", t.radius_m), ("start_angle", t.start_angle_rad),
-                  ("sweep", t.sweep_rad), ("amplitude", t.amplitude)]  # fmt: skip
-        if t.kind == "figure8":
-            pairs.append(("laps", t.laps))
-        if t.yaw == "given":
-            pairs.append(("yaw0", t.yaw0_rad))
-    pairs += [("times", t.times_s), ("yaw", t.yaw)]
-    lines += _pairs("[trajectory]", pairs)
+    if (t := scenario.trajectory) is not None:
+        pairs: list[tuple[str, object]] = [("kind", t.kind)]
+        if t.kind in ("line", "waypoints"):
+            pairs += [("points", t.points)]
+        else:
+            pairs += [("center", t.center), ("radius", t.radius_m), ("start_angle", t.start_angle_rad),
+                      ("sweep", t.sweep_rad), ("amplitude", t.amplitude)]  # fmt: skip
+            if t.kind == "figure8":
+                pairs.append(("laps", t.laps))
+            if t.yaw == "given":
+                pairs.append(("yaw0", t.yaw0_rad))
+        pairs += [("times", t.times_s), ("yaw", t.yaw)]
+        lines += _pairs("[trajectory]", pairs)
+    if (g := scenario.goal) is not None:
+        lines += _pairs(
+            "[goal]", [("pose", g.pose), ("tolerance", g.tolerance), ("time_limit", g.time_limit_s)]
+        )
     for robot in scenario.robots:
         place = [("face", robot.face), ("offset", robot.offset_m)] if robot.face != UNPLACED else []
         when = [("start", robot.start), ("join_at", robot.join_at_s), ("leave_at", robot.leave_at_s)]

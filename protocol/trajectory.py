@@ -28,6 +28,8 @@ of the current segment, which assumes the path does not turn by more than π awa
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -370,3 +372,20 @@ class _PathTrajectory(Trajectory):
             np.array([velocity[0], velocity[1], yaw_d]),
             np.array([acceleration[0], acceleration[1], yaw_dd]),
         )
+
+
+class Replanned(Trajectory):
+    """A trajectory planned again along the way (a goal's, ``coordinator.goal``): each of ``pieces`` is the
+    desired trajectory from its ``from_s`` (s) until the next piece's; the first also before its own."""
+
+    def __init__(self, pieces: list[tuple[float, Trajectory]]) -> None:
+        if not pieces:
+            raise FieldError("pieces", "needs at least one trajectory")
+        if any(b[0] < a[0] for a, b in itertools.pairwise(pieces)):
+            raise FieldError("pieces", "must be in the order they were planned")
+        super().__init__(pieces[0][1].start_s, pieces[-1][1].end_s)
+        self._from_s = [from_s for from_s, _ in pieces]
+        self._pieces = [piece for _, piece in pieces]
+
+    def _sample(self, t_s: float) -> TrajectorySample:
+        return self._pieces[max(0, bisect.bisect_right(self._from_s, t_s) - 1)].sample(t_s)

@@ -109,8 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
         "write a scenario with its trajectory planned through its obstacles to a goal pose (OMPL)",
     )  # fmt: skip
     plan.add_argument("scenario", help="a built-in scenario's name or a scenario file")
-    plan.add_argument("--goal", type=float, nargs=3, required=True, metavar=("X", "Y", "YAW"),
-                      help="where p must end: m, m, rad")  # fmt: skip
+    plan.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "YAW"),
+                      help="where p must end: m, m, rad (default: the scenario's [goal])")  # fmt: skip
     _add_robot_arg(plan, None, "robot kind whose room at a face is kept from the obstacles")
     plan.add_argument("--room", type=number(float, 0.0), help="m kept between the footprint and every "
                       "obstacle (default: the robot kind's length)")  # fmt: skip
@@ -254,13 +254,16 @@ def _plan_scenario(args: argparse.Namespace) -> int:
 
     try:
         scenario = load_scenario(resolve(args.scenario))
+        if args.goal is None and scenario.goal is None:
+            raise FieldError("--goal", "needed: the scenario has no [goal]")
+        goal = tuple(args.goal) if args.goal is not None else scenario.goal.pose
         room = args.room if args.room is not None else kind_figures(team_kind(scenario, args.robots)).length_m
-        planned = plan_course(scenario, tuple(args.goal), room, args.speed, args.yaw_rate, args.hold)
+        planned = plan_course(scenario, goal, room, args.speed, args.yaw_rate, args.hold)
     except (FieldError, ValueError) as exc:
         print(f"quadteam scenarios plan: {exc}", file=sys.stderr)
         return 2
     figures = f"{planned.length_m:.2f} m in {planned.path_s:.1f} s, {room:g} m kept from every obstacle"
-    note = f"# {scenario.name}, its trajectory planned to {tuple(args.goal)}: {figures}"
+    note = f"# {scenario.name}, its trajectory planned to {goal}: {figures}"
     text = scenario_toml(planned.scenario, note)
     if args.out is None:
         sys.stdout.write(text)

@@ -17,7 +17,7 @@ import time
 from protocol.errors import FieldError
 from protocol.messages import WorldInfo
 from protocol.process import Parser, add_logging_args, number, number_list, on_stop_signal, setup_logging
-from protocol.scenario import RobotSpec, Roster, load_roster, load_task
+from protocol.scenario import RobotSpec, Roster, TrajectorySpec, load_roster, load_task
 from protocol.schema import UNPLACED
 from protocol.session import SessionOptions, add_session_args, options_from_args
 from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
@@ -140,7 +140,10 @@ def _extra_config(
     """An extra robot beside ``scenario``'s (``robot_agent.claim``): a new id, no face, at a stand-by pose."""
     robot_id = extra_id(scenario, taken)
     index = len(taken - {r.id for r in scenario.robots})
-    trajectory = Trajectory.from_spec(load_task(resolve(args.scenario)).trajectory)
+    spec = load_task(resolve(args.scenario)).trajectory
+    # a goal's way is the coordinator's: the extra stands behind the object where it is
+    hold = TrajectorySpec(kind="line", times_s=(0.0, 1.0), points=(world.object_pose, world.object_pose))
+    trajectory = Trajectory.from_spec(spec if spec is not None else hold)
     t_s = world.step * world.control_period_s
     start = standby_pose(trajectory, t_s, world.footprint_about_p, index)
     placement = {"face": UNPLACED, "offset": 0.0, "start": start, "join_at": 0.0, "leave_at": None}

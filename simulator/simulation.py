@@ -398,6 +398,7 @@ class Simulation:
             lockstep=lockstep,
             footprint_about_p=self.scenario.object.footprint_about_p(),
             object_height_m=self.scenario.object.size[2],
+            object_pose=self.object_state().pose,
             robots=tuple(self.robots),
             obstacle_shapes=tuple(o.shape.value for o in self.scenario.obstacles),
             obstacle_geometry=tuple(v for o in self.scenario.obstacles for v in o.geometry()),

@@ -74,7 +74,9 @@ class Video:
         self.path = path
         self.config = config
         self._writer = writer
-        self._trajectory = Trajectory.from_spec(sim.scenario.trajectory)
+        # a goal's way is the coordinator's plan, which the simulator does not hear: no ghost then
+        spec = sim.scenario.trajectory
+        self._trajectory = Trajectory.from_spec(spec) if spec is not None else None
         self._every = max(1, round(1.0 / (config.fps * sim.control_period_s)))
         self._renderer: Any = None
         self._model: Any = None
@@ -111,12 +113,19 @@ class Video:
         self._ensure_renderer()
         self._frame_team()
         self._renderer.update_scene(sim.data, self._camera)
-        add_ghost(self._renderer.scene, self.sim.scenario, self._trajectory.sample(sim.sim_time_s).q)
-        frame = self._renderer.render()
         state = sim.object_state()
-        q_d = self._trajectory.sample(state.sim_time_s).q
-        error = math.hypot(state.pose[0] - q_d[0], state.pose[1] - q_d[1])
-        text = f"t = {state.sim_time_s:5.2f} s   position error {error:.3f} m   blue ghost = desired pose"
+        if self._trajectory is not None:
+            q_d = self._trajectory.sample(state.sim_time_s).q
+            add_ghost(self._renderer.scene, self.sim.scenario, q_d)
+            error = math.hypot(state.pose[0] - q_d[0], state.pose[1] - q_d[1])
+            text = f"t = {state.sim_time_s:5.2f} s   position error {error:.3f} m   blue ghost = desired pose"
+        else:
+            goal = sim.scenario.goal
+            assert goal is not None
+            add_ghost(self._renderer.scene, self.sim.scenario, np.array(goal.pose))
+            error = math.hypot(state.pose[0] - goal.pose[0], state.pose[1] - goal.pose[1])
+            text = f"t = {state.sim_time_s:5.2f} s   {error:.3f} m to the goal   blue ghost = goal"
+        frame = self._renderer.render()
         self._writer.append_data(draw_text(frame, text))
         self.frames += 1
 

@@ -1,8 +1,8 @@
 """A recorded run as time series: what the report's tables and plots are drawn from.
 
 ``read_run_log`` decodes a run's ``run.mcap`` once and keeps the messages a report needs: the object's state
-at p, the coordinator's decisions, the agents' reports (contact points), the robots' base positions (for the
-terrain under their feet) and the world's events.
+at p, the coordinator's decisions and plans, the agents' reports (contact points), the robots' base positions
+(for the terrain under their feet) and the world's events.
 """
 
 from __future__ import annotations
@@ -20,13 +20,14 @@ from protocol.messages import (
     CoordinatorLog,
     EventKind,
     ObjectState,
+    PathPlan,
     RobotState,
     WorldEvent,
 )
 from protocol.scenario import Scenario
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Record, read_records
-from quadteam.report.metrics import TrackingSeries, tracking_series
+from quadteam.report.metrics import TrackingSeries, desired_path, tracking_series
 
 # Robot states come at 500 Hz per robot; the terrain under a robot's feet does not need more than 50 Hz.
 ROBOT_STATE_DECIMATION = 10
@@ -63,11 +64,17 @@ class RunLog:
     statuses: list[AgentStatus] = field(default_factory=list)
     robot_states: list[RobotState] = field(default_factory=list)
     events: list[WorldEvent] = field(default_factory=list)
+    plans: list[PathPlan] = field(default_factory=list)
+    """the coordinator's plans of the way to a goal, in order"""
     records: list[Record] = field(default_factory=list)
     """the records the metrics read (every one but the unused channels and the skipped robot states)"""
 
     def tracking(self, scenario: Scenario) -> TrackingSeries:
-        return tracking_series(self.states, Trajectory.from_spec(scenario.trajectory))
+        return tracking_series(self.states, self.desired_path(scenario))
+
+    def desired_path(self, scenario: Scenario) -> Trajectory:
+        """The trajectory the run tracked (``quadteam.report.metrics.desired_path``)."""
+        return desired_path(scenario, self.plans)
 
     @property
     def controller(self) -> str:
@@ -150,6 +157,8 @@ def parse_records(records: Iterable[Record]) -> RunLog:
             run.events.append(message)
         elif isinstance(message, RobotState):
             run.robot_states.append(message)
+        elif isinstance(message, PathPlan):
+            run.plans.append(message)
     run.states.sort(key=lambda s: s.sim_time_s)
     run.coordinator.sort(key=lambda c: c.sim_time_s)
     return run

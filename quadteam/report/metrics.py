@@ -1,6 +1,8 @@
 """The figures of merit of a run, computed from its recorded log and its scenario.
 
-Tracking errors compare the measured pose of p with the desired trajectory at the same simulated time.
+Tracking errors compare the measured pose of p with the desired trajectory at the same simulated time: the
+scenario's, or for a goal the coordinator's plans (:func:`desired_path`), each from when it was made; a goal
+run also says whether the object came to rest at the goal in time (``GoalRecord``).
 Arrival: how long after the path ends the object is within ``SETTLED_M`` and ``SETTLED_RAD`` of its final
 pose for good, and how fast it still moves at the end. Face changes come from the coordinator's log (the face
 it assigns each robot); a robot's push ending because it was sent to another face is a change, not a contact
@@ -11,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -25,12 +27,13 @@ from protocol.messages import (
     CoordinatorLog,
     EventKind,
     ObjectState,
+    PathPlan,
     ProcessStats,
     WorldEvent,
     WorldTick,
 )
-from protocol.scenario import Scenario
-from protocol.trajectory import Trajectory
+from protocol.scenario import GoalSpec, Scenario, TrajectorySpec
+from protocol.trajectory import Replanned, Trajectory
 from quadteam.recording.recorder import Record
 from simulator.touches import OBJECT_SUBJECT, touched_obstacle, touched_part
 
@@ -59,6 +62,10 @@ _LOST = (AgentMode.ENGAGE, AgentMode.APPROACH)
 SETTLED_M = 0.03
 SETTLED_RAD = 0.03
 """the object has arrived once within these of its final desired pose (m, rad), for good"""
+
+
+AT_REST_MPS = 0.01
+"""p moving slower than this has come to rest (m/s)"""
 
 
 STEER_SHOWN_RAD = 1e-3
@@ -114,6 +121,32 @@ class ObstacleTouch:
 
 
 @dataclass(frozen=True, slots=True)
+class GoalRecord:
+    """How a run with a goal went (``coordinator.goal``): its plans, and whether and when the object got
+    there. Errors are from the goal pose; times s of simulated time."""
+
+    pose: tuple[float, float, float]
+    tolerance: tuple[float, float]
+    time_limit_s: float
+    reached: bool
+    """within tolerance for good from ``reached_at_s`` on, by the time limit, at rest at the end, and the
+    object never touched an obstacle"""
+    reached_at_s: float | None
+    """when the object came within tolerance for good (None: it did not stay there to the end)"""
+    completion_s: float | None
+    """from the first plan's first motion to ``reached_at_s``"""
+    planned_s: float
+    """how long the first plan moves (nan: no plan)"""
+    path_length_m: float
+    """of the first plan's path of p (nan: no plan)"""
+    straight_m: float
+    """from the object's first pose to the goal"""
+    replans: int
+    final_position_error_m: float
+    final_yaw_error_rad: float
+
+
+@dataclass(frozen=True, slots=True)
 class RobotRecord:
     """One robot's membership of the team during the run."""
 
@@ -160,6 +193,8 @@ class RunMetrics:
     obstacles: int = 0
     """how many obstacles the course has"""
     obstacle_touches: list[ObstacleTouch] = field(default_factory=list)
+    goal: GoalRecord | None = None
+    """for a scenario with a goal"""
 
     @property
     def obstacle_touches_by(self) -> tuple[int, int]:
@@ -211,6 +246,53 @@ def tracking_series(states: list[ObjectState], trajectory: Trajectory) -> Tracki
     return TrackingSeries(t, q, q_d)
 
 
+def desired_path(scenario: Scenario, plans: Sequence[PathPlan]) -> Trajectory:
+    """The run's desired trajectory: the scenario's, or for a goal the coordinator's plans, each from when it
+    was made (``PathPlan``); a goal run with no plan recorded holds the goal."""
+    if scenario.trajectory is not None:
+        return Trajectory.from_spec(scenario.trajectory)
+    assert scenario.goal is not None
+    if not plans:
+        pose = scenario.goal.pose
+        return Trajectory.from_spec(TrajectorySpec(kind="line", times_s=(0.0, 1.0), points=(pose, pose)))
+    return Replanned([(plan.sim_time_s, Trajectory.from_spec(plan.trajectory())) for plan in plans])
+
+
+def _goal_record(
+    goal: GoalSpec,
+    states: list[ObjectState],
+    plans: list[PathPlan],
+    touches: list[ObstacleTouch],
+    start: tuple[float, float, float],
+) -> GoalRecord:
+    """How near ``goal`` the object came and when (``GoalRecord``)."""
+    q = np.array([s.pose for s in states], float).reshape(-1, 3)
+    t = np.array([s.sim_time_s for s in states], float)
+    off_m = np.hypot(q[:, 0] - goal.pose[0], q[:, 1] - goal.pose[1])
+    off_rad = np.abs(np.remainder(q[:, 2] - goal.pose[2] + math.pi, 2 * math.pi) - math.pi)
+    outside = np.flatnonzero((off_m > goal.tolerance[0]) | (off_rad > goal.tolerance[1]))
+    reached_at = None
+    if len(t) and (not len(outside) or outside[-1] < len(t) - 1):
+        reached_at = float(t[outside[-1] + 1] if len(outside) else t[0])
+    at_rest = bool(states) and float(np.hypot(*states[-1].velocity[:2])) <= AT_REST_MPS
+    clean = not any(touch.who == OBJECT_SUBJECT for touch in touches)
+    first = plans[0] if plans else None
+    return GoalRecord(
+        pose=goal.pose,
+        tolerance=goal.tolerance,
+        time_limit_s=goal.time_limit_s,
+        reached=reached_at is not None and reached_at <= goal.time_limit_s and at_rest and clean,
+        reached_at_s=reached_at,
+        completion_s=reached_at - first.times_s[0] if reached_at is not None and first else None,
+        planned_s=first.times_s[-1] - first.times_s[0] if first else math.nan,
+        path_length_m=first.length_m if first else math.nan,
+        straight_m=math.hypot(goal.pose[0] - start[0], goal.pose[1] - start[1]),
+        replans=max(0, len(plans) - 1),
+        final_position_error_m=float(off_m[-1]) if len(t) else math.nan,
+        final_yaw_error_rad=float(off_rad[-1]) if len(t) else math.nan,
+    )
+
+
 def compute_metrics(
     scenario: Scenario, records: Iterable[Record], wall_time_s: float | None = None
 ) -> RunMetrics:
@@ -225,6 +307,7 @@ def compute_metrics(
     steering: list[SteerRecord] = []
     touches: list[TouchRecord] = []
     bumps: list[ObstacleTouch] = []
+    plans: list[PathPlan] = []
     contact_losses = falls = 0
     for record in records:
         try:
@@ -250,6 +333,8 @@ def compute_metrics(
         elif isinstance(message, CoordinatorLog):
             faces.on_log(message)
             _on_steer(steering, message)
+        elif isinstance(message, PathPlan):
+            plans.append(message)
         elif isinstance(message, AgentStatus):
             step_s = last_tick.sim_time_s / last_tick.step if last_tick and last_tick.step else 0.0
             moving = faces.on_status(message, step_s)
@@ -259,7 +344,7 @@ def compute_metrics(
                 falls += 1
             modes[message.robot_id] = message.mode
             fallen[message.robot_id] = message.fallen
-    trajectory = Trajectory.from_spec(scenario.trajectory)
+    trajectory = desired_path(scenario, plans)
     series = tracking_series(states, trajectory)
     pos, yaw = series.position_error, series.yaw_error
     sim_stats = stats["simulator"].as_dict() if "simulator" in stats else {}
@@ -300,6 +385,11 @@ def compute_metrics(
         steering=steering,
         obstacles=len(scenario.obstacles),
         obstacle_touches=bumps,
+        goal=(
+            _goal_record(scenario.goal, states, plans, bumps, scenario.object.initial_pose)
+            if scenario.goal is not None
+            else None
+        ),
     )
 
 

@@ -21,7 +21,7 @@ from typing import Any
 from protocol.messages import EventKind
 from protocol.scenario import Scenario, load_scenario, scenario_toml
 from quadteam.recording.runlog import RunLog, read_run_log
-from quadteam.report.metrics import RunMetrics, TrackingSeries, compute_metrics, write_json
+from quadteam.report.metrics import GoalRecord, RunMetrics, TrackingSeries, compute_metrics, write_json
 from quadteam.report.phases import Phase, run_phases
 from quadteam.report.plots import (
     Marker,
@@ -200,6 +200,7 @@ def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
     bumps = metrics.obstacle_touches_by
     course = [("obstacle touches (object, robots)", f"{bumps[0]}, {bumps[1]}")] if metrics.obstacles else []
     return [
+        *goal_rows(metrics.goal),
         ("position RMSE (m)", _f(metrics.position_rmse_m)),
         ("final position error (m)", _f(metrics.final_position_error_m)),
         ("max position error (m)", _f(metrics.max_position_error_m)),
@@ -219,6 +220,30 @@ def metrics_rows(metrics: RunMetrics) -> list[tuple[str, str]]:
         ("wall time (s)", _f(metrics.wall_time_s, 1)),
         ("real-time factor", _f(metrics.real_time_factor, 2)),
     ]
+
+
+def goal_rows(goal: GoalRecord | None) -> list[tuple[str, str]]:
+    """A goal run's figures (none for a run with a given trajectory)."""
+    if goal is None:
+        return []
+    tol_m, tol_rad = goal.tolerance
+    if goal.reached:
+        outcome = f"yes, at {goal.reached_at_s:.1f} s"
+    elif goal.reached_at_s is not None:
+        outcome = f"no (within tolerance from {goal.reached_at_s:.1f} s, but late, moving or touching)"
+    else:
+        outcome = "no"
+    ratio = goal.path_length_m / goal.straight_m if goal.straight_m > 0 else math.nan
+    completion = _f(goal.completion_s, 1) if goal.completion_s is not None else "n/a"
+    return [
+        (f"goal reached (within {tol_m:g} m, {tol_rad:g} rad, by {goal.time_limit_s:g} s)", outcome),
+        ("distance from the goal at the end (m, rad)",
+         f"{_f(goal.final_position_error_m)}, {_f(goal.final_yaw_error_rad)}"),
+        ("completion time, planned time (s)", f"{completion}, {_f(goal.planned_s, 1)}"),
+        ("planned path, straight line (m)", f"{_f(goal.path_length_m, 2)}, {_f(goal.straight_m, 2)} "
+         f"(x {_f(ratio, 2)})"),
+        ("replans", str(goal.replans)),
+    ]  # fmt: skip
 
 
 def phases_table(phases: tuple[Phase, ...]) -> list[str]:

@@ -38,6 +38,7 @@ from typing import Any
 from protocol.errors import FieldError
 from protocol.scenario import Scenario
 from quadteam.recording.runlog import RunLog, read_run_log
+from quadteam.report.metrics import AT_REST_MPS
 from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, outcomes_by_job, run_batch
 from quadteam.team.feasibility import GRAVITY_MPS2
 from quadteam.team.generator import random_scenario
@@ -45,9 +46,7 @@ from quadteam.team.run import DEFAULT_KIND, RunInterrupted, RunOptions
 from robot_agent.kinds import kind_figures
 
 ARRIVED_M, ARRIVED_RAD = 0.05, 0.05
-"""how near its final desired pose an object must end to have arrived (m, rad)"""
-AT_REST_MPS = 0.01
-"""and how slowly p may still move (m/s)"""
+"""how near its final desired pose an object must end, at rest (``AT_REST_MPS``), to have arrived (m, rad)"""
 
 
 @dataclass(frozen=True, slots=True)

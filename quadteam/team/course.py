@@ -1,9 +1,10 @@
 """A scenario's trajectory planned through its obstacles to a goal pose (``quadteam scenarios plan``).
 
-The object's way is planned from its initial pose (``coordinator.object_path``: OMPL, the footprint kept
-``room_m`` from every obstacle, by default the robot kind's length, the depth of a robot pushing at a face),
-timed at a speed the team can follow, held at the goal for ``hold_s``, and checked as the trajectory it
-becomes (``protocol.course.check_path_clear``).
+The object's way is planned from its initial pose as the coordinator plans a goal's at the start of a run
+(``coordinator.goal``: OMPL, the footprint kept ``room_m`` from every obstacle, by default the robot kind's
+length, the depth of a robot pushing at a face), timed at a speed the team can follow, held at the goal for
+``hold_s``, and checked as the trajectory it becomes (``protocol.course.check_path_clear``): a file that
+tracks a fixed path where a ``[goal]`` scenario's is planned, and planned again, as it runs.
 """
 
 from __future__ import annotations
@@ -11,13 +12,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from coordinator.object_path import PathRequest, path_length_m, plan_path, seed_planning, timed_trajectory
+from coordinator.goal import Course, GoalRules, plan_to_goal
+from coordinator.object_path import seed_planning
 from protocol.course import check_path_clear
 from protocol.errors import FieldError
+from protocol.messages import PlanReason
 from protocol.scenario import Scenario
-
-PATH_START_S = 1.0
-"""when the planned trajectory starts moving, s: the robots' first second at their faces"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,16 +39,16 @@ def plan_course(
     yaw_rate_rps: float = 0.1,
     hold_s: float = 8.0,
 ) -> PlannedCourse:
-    """``scenario`` with its trajectory replaced by a planned way from the object's initial pose to ``goal``
-    (x, y, yaw of p), and its duration by the way's end plus ``hold_s``. Raises FieldError (the planner's
-    ``NoPath`` among them) naming what stands in the way."""
+    """``scenario`` with its trajectory (or goal) replaced by a planned way from the object's initial pose to
+    ``goal`` (x, y, yaw of p), starting ``GoalRules.start_delay_s`` in, and its duration by the way's end plus
+    ``hold_s``. Raises FieldError (the planner's ``NoPath`` among them) naming what stands in the way."""
     if not (math.isfinite(hold_s) and hold_s >= 0):
         raise FieldError("hold", f"must be a finite number >= 0, got {hold_s}")
     seed_planning(scenario.seed)
-    request = PathRequest(scenario.object.initial_pose, goal, scenario.object.outline_about_p(),
-                          scenario.obstacles, room_m)  # fmt: skip
-    waypoints = plan_path(request)
-    spec = timed_trajectory(waypoints, PATH_START_S, speed_mps, yaw_rate_rps)
-    planned = replace(scenario, trajectory=spec, duration_s=spec.times_s[-1] + hold_s)
+    rules = GoalRules(room_m=room_m, speed_mps=speed_mps, yaw_rate_rps=yaw_rate_rps)
+    course = Course(goal, scenario.obstacles, scenario.object.outline_about_p(), rules)
+    plan = plan_to_goal(course, scenario.object.initial_pose, 0, 0.0, 0, PlanReason.START)
+    spec = plan.trajectory()
+    planned = replace(scenario, trajectory=spec, goal=None, duration_s=spec.times_s[-1] + hold_s)
     check_path_clear(planned)
-    return PlannedCourse(planned, path_length_m(waypoints), spec.times_s[-1] - spec.times_s[0])
+    return PlannedCourse(planned, plan.length_m, spec.times_s[-1] - spec.times_s[0])

@@ -21,7 +21,7 @@ from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from protocol.errors import ScenarioError
 from protocol.geometry import face, rotation
-from protocol.scenario import ObjectSpec, RobotSpec, Scenario
+from protocol.scenario import ObjectSpec, RobotSpec, Scenario, TrajectorySpec
 from protocol.schema import UNPLACED
 from protocol.trajectory import Trajectory
 
@@ -80,12 +80,23 @@ def _positive_m(field: str, value: float) -> float:
     return float(value)
 
 
+def checked_path(scenario: Scenario) -> Trajectory:
+    """The path the checks look along: the scenario's trajectory or, for a goal, the straight way from the
+    object's start to it by the time limit (the coordinator plans the real way only when the run starts)."""
+    if scenario.trajectory is not None:
+        return Trajectory.from_spec(scenario.trajectory)
+    assert scenario.goal is not None
+    line = (scenario.object.initial_pose, scenario.goal.pose)
+    spec = TrajectorySpec(kind="line", times_s=(0.0, scenario.goal.time_limit_s), points=line)
+    return Trajectory.from_spec(spec)
+
+
 def _object_pose_at(scenario: Scenario, t_s: float) -> tuple[float, float, float]:
     """Where the object is at ``t_s``: at t = 0 its initial pose, later where its trajectory wants it."""
     if t_s <= 0.0:
         x, y, yaw = scenario.object.initial_pose
         return (x, y, yaw)
-    q = Trajectory.from_spec(scenario.trajectory).sample(t_s).q
+    q = checked_path(scenario).sample(t_s).q
     return (float(q[0]), float(q[1]), float(q[2]))
 
 
@@ -239,7 +250,7 @@ def push_shortfall(
     """
     from scipy.optimize import lsq_linear, nnls
 
-    trajectory = Trajectory.from_spec(scenario.trajectory)
+    trajectory = checked_path(scenario)
     obj = scenario.object
     footprint = obj.footprint_about_p()
     half_diagonal = 0.5 * math.hypot(obj.size[0], obj.size[1])
@@ -294,8 +305,10 @@ def push_direction_warnings(
 
     Ignores the robots' push limits and lets contact points of robots ``width_m`` wide slide on their
     slots, as the allocation QP does: the question is whether the directions exist at all (see
-    :func:`push_shortfall`).
+    :func:`push_shortfall`). A goal's way is planned only once the run starts: nothing to say of it.
     """
+    if scenario.trajectory is None:
+        return []
     worst = push_shortfall(scenario, sliding=True, width_m=width_m)
     if worst.fraction <= threshold:
         return []
@@ -329,7 +342,7 @@ def placed_team(scenario: Scenario, width_m: float = 0.0) -> tuple[RobotSpec, ..
     when they join, together with those joining at the same time and beside the robots placed before (in
     the order they join, then by id, as the coordinator sees them): for the rest of the path, from their
     starts."""
-    trajectory = Trajectory.from_spec(scenario.trajectory)
+    trajectory = checked_path(scenario)
     footprint = scenario.object.footprint_about_p()
     spacing = Spacing(ROBOT_SPACING_M, SIDE_CLEARANCE_M, EDGE_MARGIN_M)
     placed = {r.id: r for r in scenario.robots if r.face != UNPLACED}

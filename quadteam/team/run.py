@@ -201,11 +201,13 @@ def team_processes(
     if options.coordinator:
         sim.append(f"--expect={COORDINATOR_ID}")
         specs[0] = ProcessSpec("simulator", "simulator", tuple(sim))
-        specs.append(ProcessSpec("coordinator", "coordinator", (
-            source, f"--controller={options.controller}", f"--allocator={options.allocator}",
-            f"--face-changes={'on' if options.face_changes else 'off'}",
-            f"--steering={'on' if options.steering else 'off'}", f"--connect={endpoint}",
-            *common)))  # fmt: skip
+        coordinator = [source, f"--controller={options.controller}", f"--allocator={options.allocator}",
+                       f"--face-changes={'on' if options.face_changes else 'off'}",
+                       f"--steering={'on' if options.steering else 'off'}", f"--connect={endpoint}",
+                       *common]  # fmt: skip
+        if scenario.goal is not None:  # the way to it keeps a robot's depth from the obstacles
+            coordinator.append(f"--path-room={kind_figures(team_kind(scenario, options.robots)).length_m}")
+        specs.append(ProcessSpec("coordinator", "coordinator", tuple(coordinator)))
     if options.view_port is not None:  # waited for at start like the recorder, so it sees the whole run
         sim.append(f"--expect={VIEWER_ID}")
         specs[0] = ProcessSpec("simulator", "simulator", tuple(sim))
@@ -233,7 +235,10 @@ class Progress:
 
     def __init__(self, scenario: Scenario, enabled: bool) -> None:
         self.duration_s = scenario.duration_s
-        self.trajectory = Trajectory.from_spec(scenario.trajectory)
+        # a goal's way is the coordinator's to plan: the line shows how far the object is from the goal
+        spec, goal = scenario.trajectory, scenario.goal
+        self.trajectory = Trajectory.from_spec(spec) if spec is not None else None
+        self.goal = goal.pose if goal is not None else None
         self.enabled = enabled
         self.tty = sys.stderr.isatty()
         self.sim_time_s = 0.0
@@ -264,7 +269,7 @@ class Progress:
         self._last = now
         if (state := self._newest) is not None:
             self.sim_time_s = state.sim_time_s
-            q_d = self.trajectory.sample(state.sim_time_s).q
+            q_d = self.goal if self.trajectory is None else self.trajectory.sample(state.sim_time_s).q
             self.error_m = math.hypot(state.pose[0] - q_d[0], state.pose[1] - q_d[1])
         wall = now - self._wall0 if self._wall0 is not None else 0.0
         rtf = self.sim_time_s / wall if wall > 0 else 0.0
@@ -277,7 +282,7 @@ class Progress:
         else:
             line = (
                 f"[{bar}] {self.sim_time_s:6.2f}/{self.duration_s:.1f} s  RTF {rtf:4.2f}  "
-                f"position error {self.error_m:6.3f} m"
+                f"{'position error' if self.goal is None else 'to the goal'} {self.error_m:6.3f} m"
             )
         shown = (self._newest, round(self.error_m, 3)) if self._newest is not None else None
         if not self.tty and self._has_printed and shown == self._printed and (final or shown is None):

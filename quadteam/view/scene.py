@@ -57,6 +57,7 @@ from protocol.messages import (
     EventKind,
     Message,
     ObjectState,
+    PathPlan,
     RobotState,
     WorldEvent,
 )
@@ -174,6 +175,12 @@ class SceneFrame:
         return [(topic, message) for topic, message in found if message is not None]
 
 
+def _path_points(trajectory: Trajectory) -> list[Point3]:
+    """``PATH_SAMPLES`` points of the path of p, just above the ground."""
+    times = np.linspace(trajectory.start_s, trajectory.end_s, PATH_SAMPLES)
+    return [Point3(x=float(q[0]), y=float(q[1]), z=0.005) for q in (trajectory.sample(t).q for t in times)]
+
+
 class TeamScene:
     """The newest state of a team, drawn on demand. ``shapes``: robot kind name -> its MJCF text."""
 
@@ -189,6 +196,8 @@ class TeamScene:
         self._statuses: dict[str, AgentStatus] = {}
         self._allocation: Allocation | None = None
         self._log: CoordinatorLog | None = None
+        self._plans: list[list[Point3]] = []
+        """the coordinator's plans of the way to a goal, in order, as points to draw"""
         self._drawn: set[str] = set()
         self.unknown_kind = 0
         """robot states not drawn: their kind could not be told (no join event, no kind with their joint
@@ -208,6 +217,8 @@ class TeamScene:
             self._allocation = message
         elif isinstance(message, CoordinatorLog):
             self._log = message
+        elif isinstance(message, PathPlan):
+            self._plans.append(_path_points(Trajectory.from_spec(message.trajectory())))
         elif isinstance(message, WorldEvent):
             self._on_event(message)
 
@@ -256,11 +267,6 @@ class TeamScene:
             for patch in self._scenario.terrain
             for x0, x1, y0, y1 in (patch.region,)
         ]
-        trajectory = Trajectory.from_spec(self._scenario.trajectory)
-        times = np.linspace(trajectory.start_s, trajectory.end_s, PATH_SAMPLES)
-        points = [
-            Point3(x=float(q[0]), y=float(q[1]), z=0.005) for q in (trajectory.sample(t).q for t in times)
-        ]
         texts = [
             TextPrimitive(
                 pose=_planar_pose((x0 + x1) / 2, (y0 + y1) / 2, 0.01, 0.0),
@@ -273,28 +279,26 @@ class TeamScene:
             for patch in self._scenario.terrain
             for x0, x1, y0, y1 in (patch.region,)
         ]
-        course = self._obstacles(stamp)
-        return SceneUpdate(
-            entities=[
-                *course,
-                SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id="terrain", cubes=patches, texts=texts),
-                SceneEntity(
-                    timestamp=stamp,
-                    frame_id=WORLD_FRAME,
-                    id="path",
-                    lines=[
-                        LinePrimitive(
-                            type=LinePrimitiveLineType.LineStrip,
-                            pose=_planar_pose(0.0, 0.0, 0.0, 0.0),
-                            thickness=3.0,
-                            scale_invariant=True,
-                            points=points,
-                            color=_color(_PATH_RGBA),
-                        )
-                    ],
-                ),
-            ]
-        )
+        terrain = SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id="terrain", cubes=patches, texts=texts)
+        if self._scenario.trajectory is not None:
+            points = _path_points(Trajectory.from_spec(self._scenario.trajectory))
+            path = [self._path_entity(stamp, "path", [points])]
+        else:  # the way is the coordinator's plans (``frame``): the goal stands, as a ghost
+            assert self._scenario.goal is not None
+            path = [self._ghost_entity(stamp, *self._scenario.goal.pose, name="goal")]
+        return SceneUpdate(entities=[*self._obstacles(stamp), terrain, *path])
+
+    @staticmethod
+    def _path_entity(stamp: Timestamp, name: str, paths: list[list[Point3]]) -> SceneEntity:
+        """``paths`` (from :func:`_path_points`) as lines seen from above, the last in the path's colour
+        and the others faded."""
+        lines = [
+            LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_planar_pose(0.0, 0.0, 0.0, 0.0),
+                          thickness=3.0, scale_invariant=True, points=points,
+                          color=_color(_PATH_RGBA if k == len(paths) - 1 else (*_PATH_RGBA[:3], 0.3)))
+            for k, points in enumerate(paths)
+        ]  # fmt: skip
+        return SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id=name, lines=lines)
 
     def frame(self, stamp_ns: int) -> SceneFrame:
         """The newest state as scene, transform, pose and plot messages stamped ``stamp_ns``."""
@@ -311,6 +315,8 @@ class TeamScene:
             )
         if self._log is not None:
             entities.append(self._ghost_entity(stamp, *self._log.desired_pose))
+        if self._plans:  # a goal's way, each plan the coordinator made: the newest is the one followed
+            entities.append(self._path_entity(stamp, "plans", self._plans))
         drawn: set[str] = set()
         for robot_id, state in sorted(self._robots.items()):
             if self._object is not None and state.sim_time_s < self._object.sim_time_s - STALE_S:
@@ -373,11 +379,13 @@ class TeamScene:
             cubes.append(self._body_cube(x, y, yaw, offset, drop.size, _LOAD_RGBA))
         return SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id="object", cubes=cubes)
 
-    def _ghost_entity(self, stamp: Timestamp, x: float, y: float, yaw: float) -> SceneEntity:
+    def _ghost_entity(
+        self, stamp: Timestamp, x: float, y: float, yaw: float, name: str = "desired"
+    ) -> SceneEntity:
         obj = self._scenario.object
         centre = (-obj.reference_point[0], -obj.reference_point[1], obj.size[2] / 2)
         cube = self._body_cube(x, y, yaw, centre, obj.size, _GHOST_RGBA)
-        return SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id="desired", cubes=[cube])
+        return SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME, id=name, cubes=[cube])
 
     @staticmethod
     def _body_cube(

@@ -17,11 +17,11 @@ import mujoco
 import numpy as np
 
 from protocol.errors import DecodeError, FieldError
-from protocol.messages import ObjectState
+from protocol.messages import ObjectState, PathPlan
 from protocol.process import Parser, number
 from protocol.scenario import load_scenario
-from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import LogError, read_records
+from quadteam.report.metrics import desired_path
 from quadteam.view.mirror import MujocoMirror
 from robot_agent.kinds import mjcf_by_kind
 from simulator.video import VideoConfig, add_ghost, frame_team
@@ -35,6 +35,7 @@ def render_still(run_dir: Path, at_s: float, config: VideoConfig | None = None) 
     config = config or VideoConfig()
     scenario = load_scenario(run_dir / "scenario.toml")
     mirror = MujocoMirror(scenario, mjcf_by_kind())
+    plans: list[PathPlan] = []
     for record in read_records(run_dir / "run.mcap"):
         try:
             message = record.message()
@@ -42,6 +43,8 @@ def render_still(run_dir: Path, at_s: float, config: VideoConfig | None = None) 
             continue
         if isinstance(message, ObjectState) and message.sim_time_s > at_s:
             break
+        if isinstance(message, PathPlan):
+            plans.append(message)
         mirror.on_message(message)
     mirror.pose()
     model = mirror.model
@@ -53,7 +56,7 @@ def render_still(run_dir: Path, at_s: float, config: VideoConfig | None = None) 
     frame_team(camera, model, mirror.data, [mirror.slot(r).root_body for r in mirror.robots], config, False)
     with mujoco.Renderer(model, config.height, config.width) as renderer:
         renderer.update_scene(mirror.data, camera)
-        add_ghost(renderer.scene, scenario, Trajectory.from_spec(scenario.trajectory).sample(at_s).q)
+        add_ghost(renderer.scene, scenario, desired_path(scenario, plans).sample(at_s).q)
         return renderer.render()
 
 

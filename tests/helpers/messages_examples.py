@@ -8,6 +8,7 @@ from protocol.messages import (
     CoordinatorLog,
     Message,
     ObjectState,
+    PathPlan,
     PlanTick,
     ProcessStats,
     RobotAllocation,
@@ -110,6 +111,7 @@ EXAMPLES: dict[str, Message] = {
         lockstep=True,
         footprint_about_p=(0.0, 1.0, -0.3, 0.3),
         object_height_m=0.4,
+        object_pose=(0.5, -0.2, 0.1),
         robots=("r1", "r2"),
         obstacle_shapes=("box", "cylinder"),
         obstacle_geometry=(2.0, 0.8, 0.3, 0.6, 0.3, 4.0, -1.0, 0.4, 0.4, 0.0),
@@ -143,5 +145,14 @@ EXAMPLES: dict[str, Message] = {
     ),
     "process_stats": ProcessStats(
         participant_id="simulator", step=100, names=("missed_deadlines",), values=(0.0,)
+    ),
+    "path_plan": PathPlan(
+        step=0,
+        sim_time_s=0.0,
+        index=0,
+        reason="start",
+        times_s=(1.0, 3.5, 6.0),
+        points=(0.0, 0.0, 0.0, 0.25, 0.0, 0.0, 0.5, 0.1, 0.2),
+        length_m=0.51,
     ),
 }

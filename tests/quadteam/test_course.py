@@ -11,12 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from coordinator.goal import GoalRules
 from coordinator.object_path import seed_planning
 from protocol.errors import FieldError
 from protocol.obstacles import Clearance, Obstacle, ObstacleShape
 from protocol.scenario import load_scenario, parse_scenario, scenario_toml
 from protocol.trajectory import Trajectory
-from quadteam.team.course import PATH_START_S, plan_course
+from quadteam.team.course import plan_course
 from scenarios import builtin_path
 
 # push_line's 0.8 x 0.6 m box with a wall across its way, a 2.3 m gap in it: the box, 0.54 m of room each
@@ -36,7 +37,7 @@ def test_the_planned_trajectory_ends_at_the_goal_clear_of_the_walls_and_holds_th
     planned = plan_course(course, GOAL, room_m=0.54, hold_s=8.0)
     trajectory = Trajectory.from_spec(planned.scenario.trajectory)
     np.testing.assert_allclose(trajectory.sample(trajectory.end_s).q, GOAL, atol=1e-9)
-    assert trajectory.start_s == PATH_START_S
+    assert trajectory.start_s == GoalRules().start_delay_s
     assert planned.scenario.duration_s == pytest.approx(trajectory.end_s + 8.0)
     clear = Clearance(course.object.outline_about_p(), WALLS)
     times = np.linspace(0.0, planned.scenario.duration_s, 3000)

@@ -12,7 +12,7 @@ from protocol.obstacles import Obstacle, ObstacleShape
 from protocol.scenario import load_scenario
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Record
-from quadteam.report.metrics import RunMetrics, compute_metrics
+from quadteam.report.metrics import RunMetrics, compute_metrics, desired_path
 from quadteam.report.summary import metrics_rows
 from scenarios import builtin_path
 from simulator.touches import OBJECT_SUBJECT, obstacle_detail, touch_detail
@@ -160,3 +160,52 @@ def test_the_path_plot_draws_the_obstacles(tmp_path, monkeypatch) -> None:
     assert any(isinstance(p, Circle) and p.center == (3.0, -2.0) and p.radius == 0.2 for p in obstacles)
     boxes = [p for p in obstacles if isinstance(p, Polygon)]
     assert len(boxes) == 1 and np.allclose(boxes[0].get_xy()[:4], wall.corners())
+
+
+def _gap_run(final: tuple[float, float, float], speed: float = 0.0, touch: bool = False):
+    """through_gap's metrics for a run whose object ends at ``final``, the coordinator having planned once at
+    0 s and again at 12 s, the second plan ending at the goal."""
+    scenario = load_scenario(builtin_path("through_gap"))
+    plan, state = EXAMPLES["path_plan"], EXAMPLES["object_state"]
+    first = replace(plan, times_s=(1.0, 27.0), points=(0.0, 0.0, 0.0, 2.6, 0.0, 0.0), length_m=2.6)
+    again = replace(plan, sim_time_s=12.0, index=1, reason="strayed", times_s=(12.0, 30.0),
+                    points=(1.0, 0.4, 0.0, 2.6, 0.0, 0.0), length_m=1.65)  # fmt: skip
+    poses = [(t, (min(2.6, 0.1 * t), 0.0, 0.0)) for t in range(0, 26)] + [(t, final) for t in range(26, 40)]
+    states = [replace(state, step=500 * t, sim_time_s=float(t), pose=q, velocity=(0.0, 0.0, 0.0))
+              for t, q in poses]  # fmt: skip
+    states[-1] = replace(states[-1], velocity=(speed, 0.0, 0.0))
+    bump = WorldEvent(step=5000, sim_time_s=10.0, kind=EventKind.OBSTACLE_TOUCHED, subject=OBJECT_SUBJECT,
+                      detail=obstacle_detail(1, scenario.obstacles[1]))  # fmt: skip
+    bumps = [bump] if touch else []
+    return compute_metrics(scenario, _records(first, *states[:12], again, *states[12:], *bumps))
+
+
+def test_a_goal_run_is_measured_against_the_goal_and_the_plans_it_followed() -> None:
+    metrics = _gap_run((2.58, 0.01, 0.02))
+    goal = metrics.goal
+    assert goal is not None and goal.reached and goal.reached_at_s == 26.0
+    assert goal.completion_s == 25.0  # from the first plan's first motion, at 1 s
+    assert (goal.planned_s, goal.path_length_m, goal.straight_m, goal.replans) == (26.0, 2.6, 2.6, 1)
+    assert goal.final_position_error_m == pytest.approx(0.0224, abs=1e-4)
+    # tracking follows each plan from when it was made: the second starts off the first, at (1.0, 0.4)
+    scenario = load_scenario(builtin_path("through_gap"))
+    plans = [replace(EXAMPLES["path_plan"], times_s=(1.0, 27.0), points=(0.0, 0.0, 0.0, 2.6, 0.0, 0.0)),
+             replace(EXAMPLES["path_plan"], sim_time_s=12.0, times_s=(12.0, 30.0),
+                     points=(1.0, 0.4, 0.0, 2.6, 0.0, 0.0))]  # fmt: skip
+    path = desired_path(scenario, plans)
+    assert path.sample(11.99).q[1] == 0.0 and path.sample(12.0).q.tolist() == [1.0, 0.4, 0.0]
+    assert path.sample(40.0).q.tolist() == [2.6, 0.0, 0.0]
+    rows = dict(metrics_rows(metrics))
+    assert rows["goal reached (within 0.05 m, 0.05 rad, by 38 s)"] == "yes, at 26.0 s"
+    assert rows["replans"] == "1"
+
+
+@pytest.mark.parametrize(
+    ("final", "speed", "touch"),
+    [((2.5, 0.0, 0.0), 0.0, False), ((2.6, 0.0, 0.08), 0.0, False), ((2.6, 0.0, 0.0), 0.05, False),
+     ((2.6, 0.0, 0.0), 0.0, True)],
+    ids=["short", "turned", "still moving", "touched a wall"],
+)  # fmt: skip
+def test_a_goal_is_not_reached_short_turned_moving_or_after_touching_an_obstacle(final, speed, touch) -> None:
+    goal = _gap_run(final, speed, touch).goal
+    assert goal is not None and not goal.reached

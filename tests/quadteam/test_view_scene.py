@@ -224,6 +224,29 @@ def test_the_static_scene_stands_each_obstacle_where_the_simulator_does() -> Non
     assert "obstacles" not in {e["id"] for e in no_course}
 
 
+def test_a_goal_run_shows_its_goal_and_each_plan_the_newest_one_bright() -> None:
+    from dataclasses import replace
+
+    from protocol.scenario import load_scenario
+    from scenarios import builtin_path
+
+    from helpers.messages_examples import EXAMPLES
+
+    scene = TeamScene(load_scenario(builtin_path("through_gap")), MJCF)
+    static = {e["id"]: e for e in as_dict(SCENE, scene.static(0).encode())["entities"]}
+    assert "path" not in static
+    goal = static["goal"]["cubes"][0]["pose"]["position"]
+    assert (goal["x"], goal["y"]) == pytest.approx((2.6, 0.0))
+    first = replace(EXAMPLES["path_plan"], times_s=(1.0, 27.0), points=(0.0, 0.0, 0.0, 2.6, 0.0, 0.0))
+    again = replace(first, index=1, times_s=(12.0, 30.0), points=(1.0, 0.4, 0.0, 2.6, 0.0, 0.0))
+    for message in (_object(0, (0.0, 0.0, 0.0)), first, again):
+        scene.on_message(message)
+    lines = {e["id"]: e for e in as_dict(SCENE, scene.frame(0).scene.encode())["entities"]}["plans"]["lines"]
+    starts = [coordinate for line in lines for coordinate in (line["points"][0]["x"], line["points"][0]["y"])]
+    assert starts == pytest.approx([0.0, 0.0, 1.0, 0.4])
+    assert lines[0]["color"]["a"] < lines[1]["color"]["a"] == 1.0
+
+
 def test_the_shipped_foxglove_layout_is_current_and_plots_only_fields_the_view_publishes() -> None:
     shipped = Path(__file__).parents[2] / "docs" / "foxglove" / "layout.json"
     assert shipped.read_text() == layout_json(), (
