@@ -17,8 +17,9 @@ error it leaves stays for good: the team must push from another side. The rule:
   0.04 m off at the path's end: two of three robots sent from -x to -y, the last one 1.5 s behind the first,
   and the first alone turned the box 0.4 rad).
 - **To which face**: the one whose inward normal points most along the residual's force, if it points within
-  ``max_angle_rad`` of it, a robot fits there (``coordinator.placement.offset_on_face``), and the rest of the
-  path has a use for it (below); else the next.
+  ``max_angle_rad`` of it, a robot fits there (``coordinator.placement.offset_on_face``), no obstacle stands
+  within a robot's depth of it (:func:`blocked_faces`: a robot sent there would push from inside the
+  obstacle), and the rest of the path has a use for it (below); else the next.
 - **How many**: as many as it takes, with the robots already there, to give ``spare_margin`` times the asked
   force's share along the new face's normal with their force limits, as many as fit there. An object at rest
   held by static friction moves only under the whole breakaway force, which one robot may not have (four
@@ -52,7 +53,29 @@ import numpy as np
 from coordinator.placement import Place, Spacing, offset_on_face
 from protocol.errors import FieldError
 from protocol.geometry import face, faces_toward
+from protocol.obstacles import Clearance, Obstacle
 from protocol.schema import FACES
+
+ROBOT_DEPTH_M = 0.6
+"""how far out from a face a robot pushing it stands: the A1's length, the longest kind's, m"""
+
+
+def blocked_faces(
+    footprint_about_p: tuple[float, ...],
+    pose: tuple[float, float, float],
+    obstacles: Sequence[Obstacle],
+    depth_m: float = ROBOT_DEPTH_M,
+) -> frozenset[str]:
+    """The faces of the footprint at ``pose`` (x, y, yaw of p) with an obstacle less than ``depth_m`` out
+    from them, along their whole length: no robot can stand there to push."""
+    if not obstacles:
+        return frozenset()
+    x0, x1, y0, y1 = footprint_about_p
+    strips = {"-x": (x0 - depth_m, x0, y0, y1), "+x": (x1, x1 + depth_m, y0, y1),
+              "-y": (x0, x1, y0 - depth_m, y0), "+y": (x0, x1, y1, y1 + depth_m)}  # fmt: skip
+    return frozenset(
+        name for name, strip in strips.items() if Clearance([strip], obstacles).hit(*pose) is not None
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,12 +167,13 @@ class FaceChanger:
         error_body: np.ndarray,
         seats: Sequence[Member],
         path_ahead: Callable[[float, float], np.ndarray],
+        blocked: frozenset[str] = frozenset(),
     ) -> tuple[FaceChange, ...]:
         """The changes to make after this tick's allocation, asked ``asked_body`` (3,: N, N, N m), left
         ``residual_body`` of it undone with the object's position off its desired one by ``error_body``
         (2,: q - q_d, m), all object frame (none, mostly). ``path_ahead(t0, t1)``: the unit directions
         (k, 2) the path moves the object in over [t0, t1], each in the object's desired frame then (none,
-        (0, 2), where it holds still)."""
+        (0, 2), where it holds still). ``blocked``: faces no robot can be sent to (:func:`blocked_faces`)."""
         present = {s.robot_id for s in seats}
         for robot_id in [r for r in self.in_transit if r not in present]:
             self.arrived(robot_id, sim_time_s)
@@ -173,7 +197,7 @@ class FaceChanger:
         ):
             return ()
         ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
-        changes = self._choose(np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead)
+        changes = self._choose(np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead, blocked)
         if changes and changes[-1].sim_time_s + self.rules.transit_s > self.run_end_s:
             return ()  # it could not end before the run does
         self.in_transit = {c.robot_id: c for c in changes}
@@ -189,6 +213,7 @@ class FaceChanger:
         seats: Sequence[Member],
         sim_time_s: float,
         ahead: np.ndarray,
+        blocked: frozenset[str],
     ) -> tuple[FaceChange, ...]:
         """The face and robots of the module docstring's rule, for an ``asked`` force (2,) of which ``force``
         (2,) is left undone, the path moving along ``ahead`` (k, 2): as many robots as it takes, with those
@@ -202,7 +227,7 @@ class FaceChanger:
         for name in faces_toward(self.footprint, direction):
             if alignment[name] < cos_max:
                 return ()
-            if not of_use[name]:
+            if not of_use[name] or name in blocked:
                 continue
             normal = face(self.footprint, name).normal
             there = sum(s.limit_n for s in seats if s.face == name and s.pushing)

@@ -3,7 +3,10 @@ it plans again.
 
 A scenario with a ``[goal]`` gives no trajectory: the coordinator plans one (``coordinator.object_path``)
 from the object's pose when the run starts, the footprint kept ``room_m`` from every obstacle, and tracks it
-with the law like a given one. The plan is timed at ``speed_mps`` and ``yaw_rate_rps`` and starts moving
+with the law like a given one. A team whose robots are all on one face can push the object only along that
+face's normal, so the plan for it keeps that push along the way, turning the object in place at the corners
+(``object_path.pushed_along``); the first plan takes the faces the scenario's starting robots name, a replan
+those of the robots reporting. The plan is timed at ``speed_mps`` and ``yaw_rate_rps`` and starts moving
 ``start_delay_s`` after it is made (the robots' first moments at their faces).
 
 It plans again when the object has strayed: more than ``stray_m`` off the plan's desired position for
@@ -21,14 +24,18 @@ process with the scenario's seed), so a lockstep run plans the same paths every 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
+from coordinator.faces import ROBOT_DEPTH_M
 from coordinator.object_path import PathRequest, path_length_m, plan_path, timed_trajectory
 from protocol.errors import FieldError
+from protocol.geometry import face
 from protocol.messages import PathPlan, PlanReason
 from protocol.obstacles import Clearance, Obstacle, Rect
+from protocol.schema import UNPLACED
 
 ROOM_SHARES = (1.0, 0.75, 0.5, 0.25)
 """the shares of ``room_m`` a plan keeps, the first that its start allows (else none)"""
@@ -38,9 +45,9 @@ ROOM_SHARES = (1.0, 0.75, 0.5, 0.25)
 class GoalRules:
     """How the coordinator plans to a goal and when it plans again (m, s, m/s, rad/s)."""
 
-    room_m: float = 0.6
-    """kept between the footprint and every obstacle: a robot's depth at a face (the A1's length, the
-    longest kind's; ``quadteam run`` gives the team's kind's)"""
+    room_m: float = ROBOT_DEPTH_M
+    """kept between the footprint and every obstacle: a robot's depth at a face (``quadteam run`` gives the
+    team's kind's length)"""
     speed_mps: float = 0.1
     yaw_rate_rps: float = 0.1
     start_delay_s: float = 1.0
@@ -70,6 +77,16 @@ class Course:
     rules: GoalRules = GoalRules()
 
 
+def push_direction(footprint_about_p: tuple[float, ...], faces: Iterable[str]) -> float | None:
+    """The direction (object frame, rad) a team on ``faces`` pushes in, when they are all one face (its
+    inward normal); None when they are several, or none."""
+    named = set(faces) - {UNPLACED}
+    if len(named) != 1:
+        return None
+    n_x, n_y = face(footprint_about_p, named.pop()).normal.tolist()
+    return math.atan2(n_y, n_x)
+
+
 def plan_to_goal(
     course: Course,
     pose: tuple[float, float, float],
@@ -77,16 +94,19 @@ def plan_to_goal(
     sim_time_s: float,
     index: int,
     reason: PlanReason,
+    push_rad: float | None = None,
 ) -> PathPlan:
-    """Plan number ``index``, from ``pose`` (x, y, yaw of p) at ``sim_time_s``: the first waits
-    ``start_delay_s`` before it moves, a replan starts at once. Raises ``coordinator.object_path.NoPath``
-    when there is no way."""
+    """Plan number ``index``, from ``pose`` (x, y, yaw of p) at ``sim_time_s``, for a team pushing along
+    ``push_rad`` (``push_direction``; None: no one direction): the first waits ``start_delay_s`` before it
+    moves, a replan starts at once. Raises ``coordinator.object_path.NoPath`` when there is no way."""
     r = course.rules
     # an object that strayed toward an obstacle is planned out with the room it has left
     rooms = (r.room_m * share for share in ROOM_SHARES)
     clear = (room for room in rooms if Clearance(course.outline, course.obstacles, room).hit(*pose) is None)
     room_m = next(clear, 0.0)
-    request = PathRequest(tuple(pose), course.goal, course.outline, course.obstacles, room_m)
+    request = PathRequest(
+        tuple(pose), course.goal, course.outline, course.obstacles, room_m, push_rad=push_rad
+    )
     waypoints = plan_path(request)
     start_s = sim_time_s + (r.start_delay_s if reason == PlanReason.START else 0.0)
     spec = timed_trajectory(waypoints, start_s, r.speed_mps, r.yaw_rate_rps)

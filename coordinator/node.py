@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import zenoh
 
-from coordinator.goal import Course, plan_to_goal
+from coordinator.goal import Course, plan_to_goal, push_direction
 from coordinator.object_path import NoPath, seed_planning
 from coordinator.planner import Plan, Planner, PlannerConfig, RobotReport
 from coordinator.reports import RealtimePlans, ReportBook
@@ -235,15 +235,17 @@ class CoordinatorNode:
         object is (``coordinator.goal``; put with the first allocation, when every observer listens)."""
         if self.task.trajectory is not None:
             trajectory = Trajectory.from_spec(self.task.trajectory)
-            return Planner(self.planner_config, info.footprint_about_p, trajectory, self.task.duration_s)
+            return Planner(self.planner_config, info.footprint_about_p, trajectory, self.task.duration_s,
+                           obstacles=self.task.obstacles)  # fmt: skip
         assert self.task.goal is not None
         course = Course(self.task.goal.pose, self.task.obstacles, (info.footprint_about_p,),
                         self.planner_config.goal_rules)  # fmt: skip
         seed_planning(self.task.seed)
         started = time.monotonic()
         try:
+            push = push_direction(info.footprint_about_p, self.task.start_faces)
             plan = plan_to_goal(course, info.object_pose, info.step, info.step * info.control_period_s, 0,
-                                PlanReason.START)  # fmt: skip
+                                PlanReason.START, push)  # fmt: skip
         except NoPath as exc:
             raise CoordinatorExit(f"no way to the goal {self.task.goal.pose}: {exc}") from exc
         log.info("planned the way to the goal: %.2f m, %d waypoints, %.1f s (%.2f s to plan)",
@@ -251,7 +253,8 @@ class CoordinatorNode:
                  time.monotonic() - started)  # fmt: skip
         self._plans.append(plan)
         trajectory = Trajectory.from_spec(plan.trajectory())
-        return Planner(self.planner_config, info.footprint_about_p, trajectory, self.task.duration_s, course)
+        return Planner(self.planner_config, info.footprint_about_p, trajectory, self.task.duration_s, course,
+                       self.task.obstacles)  # fmt: skip
 
     def _run_lockstep(self, planner: Planner, decimation: int, dt_s: float) -> None:
         """Plan every ``decimation`` ticks with the reports each plan tick names, waiting for them, and answer

@@ -9,12 +9,14 @@ farthest point, and the path returned again every ``SAMPLE_STEP_M``. The planner
 it finds a way fast but not the shortest one (round a wall rather than through a gap beside it), and RRT*,
 which shortens as it goes, needs far more validity checks than these Python callbacks afford. Its samples are
 uniform, so a gap less than about 0.3 m wider than the footprint and the room on both sides is a narrow
-passage it rarely finds, and the way round is taken instead. The path's yaw is then turned evenly from the
-start's to the goal's along it, where that keeps it clear (RRT's yaws are random draws, and can turn the
-object the long way round), and the path is densified to points at most ``WAYPOINT_STEP_M`` apart, so that the
-smooth trajectory through them (``protocol.trajectory``, quintic between waypoints) hugs the polyline that was
-checked. :func:`timed_trajectory` gives each leg the time its length takes at ``speed_mps`` or its turn at
-``yaw_rate_rps``, whichever is longer.
+passage it rarely finds, and the way round is taken instead. The path's yaw is then shaped, where that keeps
+it clear (RRT's yaws are random draws, and can turn the object the long way round): for a team that pushes
+from one face, so that the face's push points along each leg, the object turned in place at the corners
+(:func:`pushed_along`: a team on one face cannot push the object sideways); else turned evenly from the
+start's to the goal's along the way; and the path is densified to points at most ``WAYPOINT_STEP_M`` apart, so
+that the smooth trajectory through them (``protocol.trajectory``, quintic between waypoints) hugs the polyline
+that was checked. :func:`timed_trajectory` gives each leg the time its length takes at ``speed_mps`` or its
+turn at ``yaw_rate_rps``, whichever is longer.
 
 Deterministic: OMPL draws from one random generator per process, seeded once (:func:`seed_planning`) before
 any plan; each attempt stops on its first solution or after ``max_iterations``, never on wall time, which
@@ -34,6 +36,10 @@ from protocol.errors import FieldError
 from protocol.obstacles import SAMPLE_STEP_M, Clearance, Obstacle, Rect, reach_m
 from protocol.scenario import TrajectorySpec
 
+TURN_RADIUS_M = 1.0
+"""the radius a team on one face turns the object at, where the way turns (``pushed_along``), m"""
+ARC_STEP_RAD = 0.2
+"""between two waypoints of such a turn, rad"""
 WAYPOINT_STEP_M = 0.25
 """the longest leg between two waypoints of a planned path, m"""
 MARGIN_M = 1.0
@@ -60,6 +66,10 @@ class PathRequest:
     motion_step_m: float = 0.05
     """how far the footprint's farthest point moves between two poses the planner checks along a motion, m;
     the path it returns is checked again at ``SAMPLE_STEP_M``"""
+    push_rad: float | None = None
+    """the direction the team pushes the object in, object frame (the inward normal of the one face its
+    robots are on), rad; the path keeps it along the way, turning in place where the way turns. None:
+    the yaw is turned evenly from start to goal"""
     attempts: int = 8
     """plans made one after another (each from the generator's next draws); the shortest is kept"""
     max_iterations: int = 200_000
@@ -114,12 +124,63 @@ def plan_path(request: PathRequest) -> np.ndarray:
     for found in _solve(request, clearance):
         states = np.array(found)
         states[:, 2] = np.unwrap(states[:, 2])
-        for path in (even_yaw(states), states):
+        shaped = [even_yaw(states), states]
+        if request.push_rad is not None:
+            shaped.insert(0, pushed_along(states, request.push_rad))
+        for path in shaped:
             if all(clearance.hit(*pose) is None for pose in densify(path, step)):
                 return densify(path, WAYPOINT_STEP_M)
     raise NoPath(
         "goal", f"every path found comes within {request.room_m:g} m of an obstacle between its checks"
     )
+
+
+def pushed_along(states: np.ndarray, push_rad: float, radius_m: float = TURN_RADIUS_M) -> np.ndarray:
+    """``states`` (k, 3) as a path a team pushing along ``push_rad`` (object frame) can follow: the push
+    points along each leg, and each corner is rounded into an arc of up to ``radius_m`` (at most half of each
+    leg it joins), along which the object turns as it goes, as a pushed object must (a team on one face
+    cannot turn it in place without pushing it on). Only the start and the goal, where the given yaws need
+    not point along the way, are turned in place. (m, 3)"""
+    points = [states[0, :2]]
+    for p in states[1:, :2]:  # legs of no length have no direction
+        if float(np.hypot(*(p - points[-1]))) > 1e-9:
+            points.append(p)
+    if len(points) < 2:
+        return states[[0, -1]]
+    headings = [math.atan2(b[1] - a[1], b[0] - a[0]) for a, b in itertools.pairwise(points)]
+    lengths = [float(np.hypot(*(b - a))) for a, b in itertools.pairwise(points)]
+    yaw = float(states[0, 2])
+    out = [np.array((*points[0], yaw))]
+
+    def along(heading: float) -> float:
+        return yaw + math.remainder(heading - push_rad - yaw, 2 * math.pi)
+
+    yaw = along(headings[0])
+    out.append(np.array((*points[0], yaw)))
+    for k in range(1, len(points) - 1):
+        turn = math.remainder(headings[k] - headings[k - 1], 2 * math.pi)
+        cut = min(radius_m * math.tan(abs(turn) / 2), lengths[k - 1] / 2, lengths[k] / 2)
+        if abs(turn) < 1e-6 or cut < 1e-9:  # straight on, or no room to round it: turned where it stands
+            out.append(np.array((*points[k], yaw)))
+            yaw = along(headings[k])
+            out.append(np.array((*points[k], yaw)))
+            continue
+        radius = cut / math.tan(abs(turn) / 2)
+        entry = points[k] - cut * np.array((math.cos(headings[k - 1]), math.sin(headings[k - 1])))
+        normal = np.sign(turn) * np.array((-math.sin(headings[k - 1]), math.cos(headings[k - 1])))
+        centre = entry + radius * normal
+        steps = max(2, math.ceil(abs(turn) / ARC_STEP_RAD))
+        start_yaw = yaw
+        for j in range(steps + 1):
+            swept = turn * j / steps
+            offset = entry - centre
+            c, s_ = math.cos(swept), math.sin(swept)
+            point = centre + np.array((c * offset[0] - s_ * offset[1], s_ * offset[0] + c * offset[1]))
+            out.append(np.array((*point, start_yaw + swept)))
+        yaw = start_yaw + turn
+    out.append(np.array((*points[-1], yaw)))
+    out.append(np.array((*points[-1], yaw + math.remainder(float(states[-1, 2]) - yaw, 2 * math.pi))))
+    return np.array([pose for k, pose in enumerate(out) if k == 0 or not np.allclose(pose, out[k - 1])])
 
 
 def even_yaw(states: np.ndarray) -> np.ndarray:

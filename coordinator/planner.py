@@ -32,8 +32,8 @@ from coordinator.allocation import (
     achieved_wrench,
 )
 from coordinator.demand import path_demand
-from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member
-from coordinator.goal import Course, GoalRules, Replanning, plan_to_goal
+from coordinator.faces import FaceChange, FaceChanger, FaceRules, Member, blocked_faces
+from coordinator.goal import Course, GoalRules, Replanning, plan_to_goal, push_direction
 from coordinator.object_model import N_PSI, N_THETA
 from coordinator.object_path import NoPath
 from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team
@@ -52,6 +52,7 @@ from protocol.messages import (
     PlanReason,
     RobotAllocation,
 )
+from protocol.obstacles import Obstacle
 from protocol.schema import FACES, UNPLACED, Choice
 from protocol.trajectory import Trajectory
 
@@ -222,13 +223,16 @@ class Planner:
         trajectory: Trajectory,
         run_end_s: float = math.inf,
         course: Course | None = None,
+        obstacles: tuple[Obstacle, ...] = (),
     ) -> None:
         """``run_end_s``: when the run ends (the scenario's duration), s: no face change starts too late to
         end before it. ``course``: the goal ``trajectory`` was planned to (``coordinator.goal``), planned
-        again when the object strays; None: a given trajectory, followed as it is."""
+        again when the object strays; None: a given trajectory, followed as it is. ``obstacles``: the
+        course's, which no robot is sent to push from."""
         self.config = config
         self.footprint = footprint_about_p
         self.trajectory = trajectory
+        self.obstacles = obstacles
         self.course = course
         self._replanning = Replanning(course.rules) if course is not None else None
         if self._replanning is not None:
@@ -385,7 +389,7 @@ class Planner:
         path = self.trajectory.sample(sim_time_s)
         may_replan = self._replanning is not None and np.all(np.isfinite(q))
         if may_replan and self._replanning.due(sim_time_s, q[:2], path.q[:2]):
-            self._replan(step, sim_time_s, q, warnings)
+            self._replan(step, sim_time_s, q, reports, warnings)
             path = self.trajectory.sample(sim_time_s)
         desired = path if self.steering is None else self.steering.reshape(path)
         reports = sorted(reports, key=lambda r: r.robot_id)
@@ -433,7 +437,7 @@ class Planner:
         if np.all(np.isfinite(q)):
             error_body = rot.T @ (q[:2] - path.q[:2])
             if self.faces is not None:
-                self._change_faces(sim_time_s, wrench_body, reports, pushing, result, limits, error_body)
+                self._change_faces(sim_time_s, q, wrench_body, reports, pushing, result, limits, error_body)
             if self.steering is not None:
                 moving = float(np.hypot(path.qd[0], path.qd[1])) > PATH_MOVING_MPS
                 self.steering.update(
@@ -446,14 +450,20 @@ class Planner:
             held=not result.solved,
         )
 
-    def _replan(self, step: int, sim_time_s: float, q: np.ndarray, warnings: list[str]) -> None:
-        """Plan the way to the goal again from the object's pose ``q`` (3,), and follow it from now; with no
-        way found, keep the plan (and try again once ``min_interval_s`` has gone)."""
+    def _replan(
+        self, step: int, sim_time_s: float, q: np.ndarray, reports: list[RobotReport], warnings: list[str]
+    ) -> None:
+        """Plan the way to the goal again from the object's pose ``q`` (3,) for the team of ``reports``, and
+        follow it from now; with no way found, keep the plan (and try again once ``min_interval_s`` has
+        gone)."""
         assert self.course is not None and self._replanning is not None
         self._replanning.planned(sim_time_s)
         pose = (float(q[0]), float(q[1]), float(q[2]))
+        push = push_direction(self.footprint, (r.face for r in reports))
         try:
-            plan = plan_to_goal(self.course, pose, step, sim_time_s, self.plans_made, PlanReason.STRAYED)
+            plan = plan_to_goal(
+                self.course, pose, step, sim_time_s, self.plans_made, PlanReason.STRAYED, push
+            )
         except NoPath as exc:
             warnings.append(f"the object strayed from its path, and no new one was found: {exc}")
             return
@@ -492,6 +502,7 @@ class Planner:
     def _change_faces(
         self,
         sim_time_s: float,
+        q: np.ndarray,
         asked_body: np.ndarray,
         reports: list[RobotReport],
         pushing: np.ndarray,
@@ -506,8 +517,9 @@ class Planner:
             Member(r.robot_id, r.face, r.nominal_offset_m, bool(p), float(f), limit, r.width_m)
             for r, p, f, limit in zip(reports, pushing, result.force_n, limits, strict=True)
         ]
+        blocked = blocked_faces(self.footprint, (float(q[0]), float(q[1]), float(q[2])), self.obstacles)
         changes = self.faces.update(
-            sim_time_s, asked_body, result.residual, error_body, seats, self._path_ahead
+            sim_time_s, asked_body, result.residual, error_body, seats, self._path_ahead, blocked
         )
         for change in changes:
             self._places[change.robot_id] = change.place

@@ -867,10 +867,15 @@ class Task:
     obstacles: tuple[Obstacle, ...] = ()
     seed: int = 0
     """the scenario's, which seeds the coordinator's path planner"""
+    start_faces: tuple[str, ...] = ()
+    """the faces the robots that start the run name (``UNPLACED`` for one the coordinator places): which
+    way the team can push the object along the first plan to a goal"""
 
     def __post_init__(self) -> None:
         _check_path_or_goal(self.trajectory, self.goal)
         _integer("seed", self.seed, 0)
+        for i, name in enumerate(self.start_faces):
+            _choice(f"start_faces[{i}]", name, (*FACES, UNPLACED))
 
 
 def load_task(path: str | Path) -> Task:
@@ -881,7 +886,13 @@ def load_task(path: str | Path) -> Task:
             raise ScenarioError(key, "missing required key")
     name = _string("name", data["name"])
     duration = _bounded("duration", data["duration"], 0.0, MAX_DURATION_S)
-    return Task(name, duration, _parse_path(data), _parse_goal(data), _parse_obstacles(data), data["seed"])
+    robots = (
+        _parse_robot(f"robot[{i}]", t) for i, t in enumerate(_array_of_tables("robot", data.get("robot", [])))
+    )
+    faces = tuple(robot.face for robot in robots if robot.join_at_s == 0.0)
+    return Task(
+        name, duration, _parse_path(data), _parse_goal(data), _parse_obstacles(data), data["seed"], faces
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coordinator.faces import FaceChanger, FaceRules, Member
+from coordinator.faces import FaceChanger, FaceRules, Member, blocked_faces
 from coordinator.placement import Spacing
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M
+from protocol.obstacles import Obstacle, ObstacleShape
 
 FOOTPRINT = (-0.45, 0.45, -0.3, 0.3)
 SPACING = Spacing(ROBOT_SPACING_M, SIDE_CLEARANCE_M, EDGE_MARGIN_M)
@@ -21,6 +22,8 @@ SIDEWAYS = np.array([0.0, 60.0, 0.0])
 """a residual force the -x face cannot give: +y, N"""
 BEHIND_IN_Y = np.array([0.0, -0.1])
 """the object 0.1 m short of its desired position along +y"""
+NONE: frozenset[str] = frozenset()
+"""no face blocked"""
 
 
 def _team(*faces: str, force_n: float = 0.0) -> list[Member]:
@@ -29,12 +32,12 @@ def _team(*faces: str, force_n: float = 0.0) -> list[Member]:
     ]
 
 
-def _run(changer: FaceChanger, seconds: float, residual, error, team, ahead=STILL, t0: float = 0.0):
+def _run(changer: FaceChanger, seconds: float, residual, error, team, ahead=STILL, t0=0.0, blocked=NONE):
     """Ticks of the rule from ``t0``; every change made, with its time."""
     made = []
     undone = np.asarray(residual, float)  # asked, and all of it undone: nobody can push that way
     for k in range(round(seconds / DT)):
-        made += changer.update(t0 + k * DT, undone, undone, np.asarray(error, float), team, ahead)
+        made += changer.update(t0 + k * DT, undone, undone, np.asarray(error, float), team, ahead, blocked)
     return made
 
 
@@ -123,3 +126,18 @@ def test_a_change_whose_last_robot_could_not_arrive_before_the_run_ends_does_not
     assert _run(late, 8.0, [0.0, 80.0, 0.0], BEHIND_IN_Y, team) == []  # one robot alone would have had time
     in_time = FaceChanger(RULES, FOOTPRINT, SPACING, run_end_s=ends_at + 0.1)
     assert len(_run(in_time, 8.0, [0.0, 80.0, 0.0], BEHIND_IN_Y, team)) == 3
+
+
+def test_no_robot_is_sent_to_a_face_an_obstacle_stands_against() -> None:
+    """A wall 0.3 m beside the -y face: a robot there would push from inside it, so the sideways residual
+    moves nobody (no other face pushes +y); the face where the wall stands off the footprint by more than
+    a robot's depth takes robots as before."""
+    near = (Obstacle(ObstacleShape.BOX, (0.0, -0.8), size=(2.0, 0.4)),)  # its edge 0.3 m below the face
+    assert blocked_faces(FOOTPRINT, (0.0, 0.0, 0.0), near) == frozenset({"-y"})
+    assert blocked_faces(FOOTPRINT, (0.0, 0.5, 0.0), near) == frozenset()  # 0.8 m off
+    assert blocked_faces(FOOTPRINT, (0.0, 0.0, 0.0), ()) == frozenset()
+    team, blocked = _team("-x", "-x"), blocked_faces(FOOTPRINT, (0.0, 0.0, 0.0), near)
+    held = _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, SIDEWAYS, BEHIND_IN_Y, team, blocked=blocked)
+    assert held == []
+    changes = _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, SIDEWAYS, BEHIND_IN_Y, team)
+    assert changes[0].place.face == "-y"

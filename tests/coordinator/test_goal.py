@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
-from coordinator.goal import Course, GoalRules, Replanning, plan_to_goal
-from coordinator.object_path import seed_planning
+from coordinator.goal import Course, GoalRules, Replanning, plan_to_goal, push_direction
+from coordinator.object_path import pushed_along, seed_planning
 from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.messages import PlanReason
 from protocol.obstacles import Clearance
 from protocol.scenario import load_scenario
+from protocol.schema import UNPLACED
 from protocol.trajectory import Trajectory
 from scenarios import builtin_path
 
@@ -84,3 +87,26 @@ def test_a_planner_with_a_given_trajectory_never_replans() -> None:
     for k in range(300):
         planner.plan(k, 5.0 + 0.01 * k, np.array([0.0, 2.0, 0.0]), np.zeros(3), [], 0.01)
     assert planner.replans == [] and planner.trajectory is line
+
+
+def test_a_team_on_one_face_pushes_along_its_normal_and_a_team_on_several_in_no_one_direction() -> None:
+    footprint = (-0.4, 0.4, -0.3, 0.3)
+    assert push_direction(footprint, ["-x", "-x"]) == 0.0
+    assert push_direction(footprint, ["+y"]) == pytest.approx(-math.pi / 2)
+    assert push_direction(footprint, ["-x", "-y"]) is None
+    assert push_direction(footprint, [UNPLACED]) is None and push_direction(footprint, []) is None
+
+
+@pytest.mark.parametrize("push_rad", [0.0, math.pi / 2])
+def test_the_way_for_one_face_keeps_its_push_along_each_leg_and_rounds_the_corner(push_rad: float) -> None:
+    corner = np.array([[0.0, 0.0, 0.3], [2.0, 0.0, 0.0], [2.0, 2.0, 1.0]])
+    path = pushed_along(corner, push_rad)
+    legs = np.diff(path[:, :2], axis=0)
+    moving = np.hypot(*legs.T) > 1e-9
+    heading = np.arctan2(legs[:, 1], legs[:, 0])
+    off = np.abs(np.remainder(heading - path[:-1, 2] - push_rad + math.pi, 2 * math.pi) - math.pi)
+    assert off[moving].max() < 0.11  # a chord of a 0.2 rad arc step is 0.1 rad off its tangents
+    # the object turns in place only at the start and at the goal: the corner is an arc of 1 m
+    assert not moving[0] and not moving[-1] and moving[1:-1].all()
+    assert min(math.dist(p, (2.0, 0.0)) for p in path[:, :2]) == pytest.approx(math.sqrt(2) - 1, abs=0.02)
+    np.testing.assert_allclose(path[[0, -1]], corner[[0, -1]], atol=1e-12)
