@@ -479,6 +479,7 @@ def test_a_trajectory_ending_after_the_duration_is_an_error_naming_its_last_time
         check_trajectory_ends_in_time(scenario)
 
 
+@pytest.mark.system  # quadteam.cli imports mujoco, whose first import probes GLFW in a subprocess
 def test_quadteam_run_refuses_a_file_whose_trajectory_ends_after_its_duration_before_starting_anything(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
