@@ -18,8 +18,8 @@ error it leaves stays for good: the team must push from another side. The rule:
   and the first alone turned the box 0.4 rad).
 - **To which face**: the one whose inward normal points most along the residual's force, if it points within
   ``max_angle_rad`` of it, a robot fits there (``coordinator.placement.offset_on_face``), no obstacle stands
-  within a robot's depth of it (:func:`blocked_faces`: a robot sent there would push from inside the
-  obstacle), and the rest of the path has a use for it (below); else the next.
+  within ``FACE_ROOM_M`` of it (:func:`blocked_faces`: a robot sent there could not walk in, and would
+  push from against the obstacle), and the rest of the path has a use for it (below); else the next.
 - **How many**: as many as it takes, with the robots already there, to give ``spare_margin`` times the asked
   force's share along the new face's normal with their force limits, as many as fit there. An object at rest
   held by static friction moves only under the whole breakaway force, which one robot may not have (four
@@ -58,13 +58,16 @@ from protocol.schema import FACES
 
 ROBOT_DEPTH_M = 0.6
 """how far out from a face a robot pushing it stands: the A1's length, the longest kind's, m"""
+FACE_ROOM_M = 1.0
+"""how far out from a face a robot needs the ground clear to walk in and push there: an A1 stands 0.6 m
+deep, lines up 0.75 m out, and keeps 0.3 m from an obstacle as it walks (``robot_agent.route``), m"""
 
 
 def blocked_faces(
     footprint_about_p: tuple[float, ...],
     pose: tuple[float, float, float],
     obstacles: Sequence[Obstacle],
-    depth_m: float = ROBOT_DEPTH_M,
+    depth_m: float = FACE_ROOM_M,
 ) -> frozenset[str]:
     """The faces of the footprint at ``pose`` (x, y, yaw of p) with an obstacle less than ``depth_m`` out
     from them, along their whole length: no robot can stand there to push."""

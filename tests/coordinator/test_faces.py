@@ -129,12 +129,12 @@ def test_a_change_whose_last_robot_could_not_arrive_before_the_run_ends_does_not
 
 
 def test_no_robot_is_sent_to_a_face_an_obstacle_stands_against() -> None:
-    """A wall 0.3 m beside the -y face: a robot there would push from inside it, so the sideways residual
-    moves nobody (no other face pushes +y); the face where the wall stands off the footprint by more than
-    a robot's depth takes robots as before."""
+    """A wall 0.3 m beside the -y face: a robot there would push from against it, so the sideways residual
+    moves nobody (no other face pushes +y); a face the wall stands further off than ``FACE_ROOM_M`` takes
+    robots as before."""
     near = (Obstacle(ObstacleShape.BOX, (0.0, -0.8), size=(2.0, 0.4)),)  # its edge 0.3 m below the face
     assert blocked_faces(FOOTPRINT, (0.0, 0.0, 0.0), near) == frozenset({"-y"})
-    assert blocked_faces(FOOTPRINT, (0.0, 0.5, 0.0), near) == frozenset()  # 0.8 m off
+    assert blocked_faces(FOOTPRINT, (0.0, 0.8, 0.0), near) == frozenset()  # 1.1 m off
     assert blocked_faces(FOOTPRINT, (0.0, 0.0, 0.0), ()) == frozenset()
     team, blocked = _team("-x", "-x"), blocked_faces(FOOTPRINT, (0.0, 0.0, 0.0), near)
     held = _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, SIDEWAYS, BEHIND_IN_Y, team, blocked=blocked)
