@@ -3,10 +3,9 @@
 Given the allocation's contact point on the object, the robot aims its base at ``touching`` (the plate on the
 contact point) and first at ``pre``, ``standoff_m`` out from it along the face normal. The transitions:
 
-- ``idle``/``approach`` -> ``approach`` while far from ``pre`` (position or yaw) and not touching at the face,
-  else ``engage``;
-- ``engage`` -> ``push`` when the (debounced) contact is on and the base is not astray (below): a plate that
-  brushes another robot or the object's side on the way round has not reached its face;
+- ``idle``/``approach`` -> ``approach`` while far from ``pre`` (position or yaw) and not touching, else
+  ``engage``;
+- ``engage`` -> ``push`` when the (debounced) contact is on;
 - ``push`` -> ``engage`` when contact has been off for longer than ``lost_after_s``;
 - ``engage`` -> ``approach`` when it is astray: more than ``reapproach_dist_m`` to the side of its contact
   point, more than two standoffs behind it, or turned more than ``REENGAGE_YAW_RAD`` from the normal;
@@ -251,20 +250,18 @@ def next_mode(
 ) -> AgentMode:
     """The mode after this tick (module docstring), from the base's ``offsets`` to its target."""
     yaw_err = offsets.yaw_err_rad
+    if mode in (AgentMode.IDLE, AgentMode.APPROACH):
+        far = offsets.to_pre_m > limits.arrive_tol_m or abs(yaw_err) > limits.arrive_tol_rad
+        mode = AgentMode.APPROACH if far and not in_contact else AgentMode.ENGAGE
+    if mode == AgentMode.ENGAGE and in_contact:
+        mode = AgentMode.PUSH
+    if mode == AgentMode.PUSH and no_contact_s > limits.lost_after_s:
+        mode = AgentMode.ENGAGE
     astray = (
         abs(offsets.lateral_m) > limits.reapproach_dist_m
         or offsets.along_m < -2 * limits.standoff_m
         or abs(yaw_err) > REENGAGE_YAW_RAD
     )
-    # a touch felt astray is not the face's: another robot or the object's side, brushed on the way
-    at_face = in_contact and not astray
-    if mode in (AgentMode.IDLE, AgentMode.APPROACH):
-        far = offsets.to_pre_m > limits.arrive_tol_m or abs(yaw_err) > limits.arrive_tol_rad
-        mode = AgentMode.APPROACH if far and not at_face else AgentMode.ENGAGE
-    if mode == AgentMode.ENGAGE and at_face:
-        mode = AgentMode.PUSH
-    if mode == AgentMode.PUSH and no_contact_s > limits.lost_after_s:
-        mode = AgentMode.ENGAGE
     if mode == AgentMode.ENGAGE and astray:
         mode = AgentMode.APPROACH
     return mode

@@ -72,24 +72,8 @@ def test_it_approaches_while_far_engages_at_pre_and_pushes_on_contact() -> None:
     assert (
         next_mode(AgentMode.ENGAGE, target.offsets(target.touching, 0.0), True, 0.0, LIMITS) == AgentMode.PUSH
     )
-    # touching its face while still off pre (it was pushed into the object): engage, then push
-    beside = target.touching + np.array((0.0, 0.1))
-    assert next_mode(AgentMode.APPROACH, target.offsets(beside, 0.0), True, 0.0, LIMITS) == AgentMode.PUSH
-
-
-@pytest.mark.parametrize(
-    "offset",
-    [
-        (0.0, LIMITS.reapproach_dist_m * 1.2),  # beside its contact point, the object's corner
-        (-2.5 * LIMITS.standoff_m, 0.0),  # far behind it, a robot at the face
-    ],
-)
-def test_a_touch_felt_away_from_the_face_is_not_an_arrival(offset: tuple[float, float]) -> None:
-    """A robot walking round to its face whose plate brushes another robot or the object's side goes on
-    walking: neither engage nor push."""
-    where = _target().touching + np.array(offset)
-    for mode in (AgentMode.APPROACH, AgentMode.ENGAGE):
-        assert next_mode(mode, _target().offsets(where, 0.0), True, 0.0, LIMITS) == AgentMode.APPROACH
+    # touching while still far from pre (it was pushed into the object): engage, then push
+    assert next_mode(AgentMode.APPROACH, target.offsets(far, 0.0), True, 0.0, LIMITS) == AgentMode.PUSH
 
 
 def test_a_push_survives_a_short_loss_and_re_engages_after_lost_after_s() -> None:
