@@ -875,7 +875,9 @@ class Task:
         _check_path_or_goal(self.trajectory, self.goal)
         _integer("seed", self.seed, 0)
         for i, name in enumerate(self.start_faces):
-            _choice(f"start_faces[{i}]", name, (*FACES, UNPLACED))
+            if name not in (*FACES, UNPLACED):
+                expected = f"one of {list(FACES)} or none"
+                raise ScenarioError(f"start_faces[{i}]", f"must be {expected}, got {name!r}")
 
 
 def load_task(path: str | Path) -> Task:

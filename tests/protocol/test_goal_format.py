@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 
 import pytest
 
 import scenarios
 from protocol.errors import ScenarioError
 from protocol.scenario import load_scenario, load_task, parse_scenario, scenario_toml
+from protocol.schema import UNPLACED
 
 
 def _document(**goal: object) -> dict:
@@ -71,3 +73,14 @@ def test_a_scenario_has_a_trajectory_or_a_goal_never_both_nor_neither() -> None:
 def test_a_run_cut_short_brings_the_time_limit_down_to_its_duration() -> None:
     cut = load_scenario(scenarios.builtin_path("through_gap")).with_overrides(duration_s=5.0)
     assert cut.goal is not None and cut.goal.time_limit_s == 5.0
+
+
+def test_the_task_says_which_faces_the_starting_robots_name_none_for_those_the_coordinator_places(
+    tmp_path: Path,
+) -> None:
+    document = tomllib.loads(scenarios.builtin_path("through_gap").read_text())
+    document["robot"][1] = {k: v for k, v in document["robot"][1].items() if k not in ("face", "offset")}
+    document["robot"].append({**document["robot"][0], "id": "r3", "join_at": 5.0})
+    path = tmp_path / "course.toml"
+    path.write_text(scenario_toml(parse_scenario(document)))
+    assert load_task(path).start_faces == ("-x", UNPLACED)
