@@ -1,25 +1,27 @@
 """The way to a scenario's goal: the coordinator's plans of the object's path through the obstacles, and when
 it plans again.
 
-A scenario with a ``[goal]`` gives no trajectory: the coordinator plans one (``coordinator.object_path``)
-from the object's pose when the run starts, the footprint kept ``room_m`` from every obstacle, and tracks it
-with the law like a given one. A team whose robots are all on one face can push the object only along that
-face's normal, so the plan for it keeps that push along the way, turning the object in place at the corners
+A scenario with a ``[goal]`` gives no trajectory: the coordinator plans one (``coordinator.object_path``) from
+the object's pose when the run starts, the footprint kept ``room_m`` from every obstacle, and tracks it with
+the law like a given one. A team whose robots are all on one face can push the object only along that face's
+normal, so the plan for it keeps that push along the way, rounding each corner into an arc
 (``object_path.pushed_along``); the first plan takes the faces the scenario's starting robots name, a replan
-those of the robots reporting. The plan is timed at ``speed_mps`` and ``yaw_rate_rps`` and starts moving
+those of the robots reporting. A replan sets off along its first leg at once, where the first plan turns the
+object onto it first: a turn where the object stands, through the waypoint trajectory's spline, dips the
+desired position back along the way, which the face rule reads as a use for the opposite face, while the
+robots pushing are asked nothing. The plan is timed at ``speed_mps`` and ``yaw_rate_rps`` and starts moving
 ``start_delay_s`` after it is made (the robots' first moments at their faces).
 
 It plans again when the object has strayed: more than ``stray_m`` off the plan's desired position for
 ``stray_for_s`` without a break, ``min_interval_s`` or more after the last plan. The new plan starts where the
-object is, at once, so the law's error starts from nought; a stray is what a load dropped, a slip or a team
-short of force leaves, and tracking back to the old plan would drag the object along its error rather than
-through the clear way from where it is. A stray toward an obstacle can leave the object nearer it than
+object is, at once, so the law's position error starts from nought; a stray is what a load dropped, a slip or
+a team short of force leaves, and tracking back to the old plan would drag the object along its error rather
+than through the clear way from where it is. A stray toward an obstacle can leave the object nearer it than
 ``room_m``: the new plan then keeps the largest share of the room (``ROOM_SHARES``) its start allows, all the
-way (the planner's room is one number; the robots at the faces need it where they push, which a stray
-sideways does not take from them). Between plans the decision is pure (:class:`Replanning`); each plan
-is a deterministic function of the pose it starts from (the planner's random generator is seeded once per
-process with the scenario's seed), so a lockstep run plans the same paths every time.
-"""
+way (the planner's room is one number; the robots at the faces need it where they push, which a stray sideways
+does not take from them). Between plans the decision is pure (:class:`Replanning`); each plan is a
+deterministic function of the pose it starts from (the planner's random generator is seeded once per process
+with the scenario's seed), so a lockstep run plans the same paths every time. """
 
 from __future__ import annotations
 
@@ -105,7 +107,13 @@ def plan_to_goal(
     clear = (room for room in rooms if Clearance(course.outline, course.obstacles, room).hit(*pose) is None)
     room_m = next(clear, 0.0)
     request = PathRequest(
-        tuple(pose), course.goal, course.outline, course.obstacles, room_m, push_rad=push_rad
+        tuple(pose),
+        course.goal,
+        course.outline,
+        course.obstacles,
+        room_m,
+        push_rad=push_rad,
+        turn_at_start=reason == PlanReason.START,
     )
     waypoints = plan_path(request)
     start_s = sim_time_s + (r.start_delay_s if reason == PlanReason.START else 0.0)

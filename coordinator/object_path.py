@@ -68,8 +68,11 @@ class PathRequest:
     the path it returns is checked again at ``SAMPLE_STEP_M``"""
     push_rad: float | None = None
     """the direction the team pushes the object in, object frame (the inward normal of the one face its
-    robots are on), rad; the path keeps it along the way, turning in place where the way turns. None:
-    the yaw is turned evenly from start to goal"""
+    robots are on), rad; the path keeps it along the way (``pushed_along``). None: the yaw is turned evenly
+    from start to goal"""
+    turn_at_start: bool = True
+    """with ``push_rad``: the object turned onto the first leg where it stands before it sets off (False:
+    the path sets off along it at once)"""
     attempts: int = 8
     """plans made one after another (each from the generator's next draws); the shortest is kept"""
     max_iterations: int = 200_000
@@ -126,7 +129,7 @@ def plan_path(request: PathRequest) -> np.ndarray:
         states[:, 2] = np.unwrap(states[:, 2])
         shaped = [even_yaw(states), states]
         if request.push_rad is not None:
-            shaped.insert(0, pushed_along(states, request.push_rad))
+            shaped.insert(0, pushed_along(states, request.push_rad, turn_at_start=request.turn_at_start))
         for path in shaped:
             if all(clearance.hit(*pose) is None for pose in densify(path, step)):
                 return densify(path, WAYPOINT_STEP_M)
@@ -135,12 +138,15 @@ def plan_path(request: PathRequest) -> np.ndarray:
     )
 
 
-def pushed_along(states: np.ndarray, push_rad: float, radius_m: float = TURN_RADIUS_M) -> np.ndarray:
+def pushed_along(
+    states: np.ndarray, push_rad: float, radius_m: float = TURN_RADIUS_M, turn_at_start: bool = True
+) -> np.ndarray:
     """``states`` (k, 3) as a path a team pushing along ``push_rad`` (object frame) can follow: the push
     points along each leg, and each corner is rounded into an arc of up to ``radius_m`` (at most half of each
     leg it joins), along which the object turns as it goes, as a pushed object must (a team on one face
-    cannot turn it in place without pushing it on). Only the start and the goal, where the given yaws need
-    not point along the way, are turned in place. (m, 3)"""
+    cannot turn it in place without pushing it on). Only the goal, and the start if ``turn_at_start``, where
+    the given yaws need not point along the way, are turned in place; without, the path sets off along its
+    first leg at once, and the law turns the object onto it as it pushes. (m, 3)"""
     points = [states[0, :2]]
     for p in states[1:, :2]:  # legs of no length have no direction
         if float(np.hypot(*(p - points[-1]))) > 1e-9:
@@ -156,7 +162,7 @@ def pushed_along(states: np.ndarray, push_rad: float, radius_m: float = TURN_RAD
         return yaw + math.remainder(heading - push_rad - yaw, 2 * math.pi)
 
     yaw = along(headings[0])
-    out.append(np.array((*points[0], yaw)))
+    out = [*out, np.array((*points[0], yaw))] if turn_at_start else [np.array((*points[0], yaw))]
     for k in range(1, len(points) - 1):
         turn = math.remainder(headings[k] - headings[k - 1], 2 * math.pi)
         cut = min(radius_m * math.tan(abs(turn) / 2), lengths[k - 1] / 2, lengths[k] / 2)

@@ -77,7 +77,8 @@ def test_the_planner_follows_a_new_plan_from_the_object_once_it_has_strayed(cour
     assert len(planner.replans) == 1 and 9.0 <= t <= 9.1  # 1 s after it strayed
     replan = planner.replans[0]
     assert (replan.index, replan.reason) == (1, PlanReason.STRAYED)
-    np.testing.assert_allclose(planner.trajectory.sample(t).q, strayed, atol=1e-3)
+    # from where the object is, along its first leg at once (the team is on one face)
+    np.testing.assert_allclose(planner.trajectory.sample(t).q[:2], strayed[:2], atol=1e-3)
     np.testing.assert_allclose(planner.trajectory.sample(planner.trajectory.end_s).q, course.goal, atol=1e-9)
 
 
@@ -110,3 +111,11 @@ def test_the_way_for_one_face_keeps_its_push_along_each_leg_and_rounds_the_corne
     assert not moving[0] and not moving[-1] and moving[1:-1].all()
     assert min(math.dist(p, (2.0, 0.0)) for p in path[:, :2]) == pytest.approx(math.sqrt(2) - 1, abs=0.02)
     np.testing.assert_allclose(path[[0, -1]], corner[[0, -1]], atol=1e-12)
+
+
+def test_a_replans_way_for_one_face_sets_off_along_its_first_leg_at_once() -> None:
+    leg = np.array([[0.0, 0.0, 0.3], [2.0, 0.0, 0.0]])
+    first = pushed_along(leg, 0.0)
+    again = pushed_along(leg, 0.0, turn_at_start=False)
+    assert first[0].tolist() == [0.0, 0.0, 0.3] and first[1].tolist() == [0.0, 0.0, 0.0]  # turned, then off
+    assert again[0].tolist() == [0.0, 0.0, 0.0] and again[1][0] > 0.0  # off at once, along the leg
