@@ -21,7 +21,8 @@ than through the clear way from where it is. A stray toward an obstacle can leav
 way (the planner's room is one number; the robots at the faces need it where they push, which a stray sideways
 does not take from them). Between plans the decision is pure (:class:`Replanning`); each plan is a
 deterministic function of the pose it starts from (the planner's random generator is seeded once per process
-with the scenario's seed), so a lockstep run plans the same paths every time. """
+with the scenario's seed), so a lockstep run plans the same paths every time.
+"""
 
 from __future__ import annotations
 
