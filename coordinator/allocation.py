@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from protocol.errors import FieldError
+from protocol.errors import FieldError, check_finite
 from protocol.qp import proxqp  # the scalar build: answers independent of the heap layout
 
 MIN_FORCE_FOR_OFFSET_N = 1e-3
@@ -112,10 +112,7 @@ class AllocationWeights:
     slack: float = 1e5
 
     def __post_init__(self) -> None:
-        for name in ("gamma1", "gamma2", "gamma3", "slack"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise FieldError(name, f"must be a finite number >= 0, got {value}")
+        check_finite(self, ("gamma1", "gamma2", "gamma3", "slack"))
         if self.slack <= 0:
             raise FieldError("slack", f"must be > 0, got {self.slack}")
 

@@ -51,7 +51,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from coordinator.placement import Place, Spacing, offset_on_face
-from protocol.errors import FieldError
+from protocol.errors import check_finite
 from protocol.geometry import face, faces_toward
 from protocol.obstacles import Clearance, Obstacle
 from protocol.schema import FACES
@@ -108,10 +108,7 @@ class FaceRules:
     engagement; a change whose last robot would not arrive before the run ends does not start"""
 
     def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise FieldError(name, f"must be a finite number >= 0, got {value}")
+        check_finite(self, self.__dataclass_fields__)
 
 
 @dataclass(frozen=True, slots=True)

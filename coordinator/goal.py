@@ -34,7 +34,7 @@ import numpy as np
 
 from coordinator.faces import ROBOT_DEPTH_M
 from coordinator.object_path import PathRequest, path_length_m, plan_path, timed_trajectory
-from protocol.errors import FieldError
+from protocol.errors import check_finite
 from protocol.geometry import face
 from protocol.messages import PathPlan, PlanReason
 from protocol.obstacles import Clearance, Obstacle, Rect
@@ -60,13 +60,8 @@ class GoalRules:
     min_interval_s: float = 5.0
 
     def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise FieldError(name, f"must be a finite number >= 0, got {value}")
-        for name in ("speed_mps", "yaw_rate_rps"):
-            if getattr(self, name) <= 0:
-                raise FieldError(name, f"must be > 0, got {getattr(self, name)}")
+        check_finite(self, self.__dataclass_fields__)
+        check_finite(self, ("speed_mps", "yaw_rate_rps"), positive=True)
 
 
 @dataclass(frozen=True, slots=True)

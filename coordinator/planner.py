@@ -39,7 +39,7 @@ from coordinator.object_path import NoPath
 from coordinator.placement import Newcomer, Place, Placed, Spacing, place_team
 from coordinator.slots import EDGE_MARGIN_M, ROBOT_SPACING_M, SIDE_CLEARANCE_M, Seat, slots
 from coordinator.steering import Steering, SteeringRules
-from protocol.errors import FieldError
+from protocol.errors import check_finite
 from protocol.geometry import face, rotation
 from protocol.messages import (
     AgentMode,
@@ -135,19 +135,9 @@ class PlannerConfig:
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller", Choice(ControllerKind).check(self.controller, "controller"))
         object.__setattr__(self, "allocator", Choice(AllocatorKind).check(self.allocator, "allocator"))
-        for name in (
-            "force_limit_n",
-            "edge_margin_m",
-            "robot_spacing_m",
-            "side_clearance_m",
-            "offset_rate_mps",
-            "heuristic_gain_m_per_rad",
-            "contact_tolerance_m",
-            "force_rate_n_per_s",
-        ):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise FieldError(name, f"must be a finite number >= 0, got {value}")
+        check_finite(self, ("force_limit_n", "edge_margin_m", "robot_spacing_m", "side_clearance_m",
+                            "offset_rate_mps", "heuristic_gain_m_per_rad", "contact_tolerance_m",
+                            "force_rate_n_per_s"))  # fmt: skip
 
 
 def reachable_projector(sites: list[ContactSite], pushing: np.ndarray, yaw: float) -> np.ndarray:

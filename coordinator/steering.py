@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from protocol.errors import FieldError
+from protocol.errors import check_finite
 from protocol.trajectory import TrajectorySample
 
 
@@ -54,10 +54,7 @@ class SteeringRules:
     """the natural frequency of the turn's filter, rad/s"""
 
     def __post_init__(self) -> None:
-        for name in self.__dataclass_fields__:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise FieldError(name, f"must be a finite number > 0, got {value}")
+        check_finite(self, self.__dataclass_fields__, positive=True)
 
 
 @dataclass(slots=True)

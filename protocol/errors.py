@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterable
+
 
 class ProtocolError(ValueError):
     """Base class: something that crossed a process boundary is not valid."""
@@ -22,3 +25,12 @@ class DecodeError(FieldError):
 
 class ScenarioError(FieldError):
     """A scenario file is invalid; ``field`` is the TOML path, e.g. ``object.mass``."""
+
+
+def check_finite(owner: object, names: Iterable[str], positive: bool = False) -> None:
+    """Raise FieldError naming the first of ``owner``'s attributes ``names`` that is not a finite number >= 0
+    (> 0 with ``positive``): the check of every frozen set of gains, rules and figures."""
+    for name in names:
+        value = getattr(owner, name)
+        if not (math.isfinite(value) and (value > 0 if positive else value >= 0)):
+            raise FieldError(name, f"must be a finite number {'>' if positive else '>='} 0, got {value}")

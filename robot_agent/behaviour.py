@@ -12,7 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
-from protocol.errors import FieldError
+from protocol.errors import FieldError, check_finite
 from protocol.messages import ObjectState, RobotAllocation, RobotState, SpawnReply, WorldInfo
 from protocol.robot_kind import Kind
 
@@ -70,10 +70,8 @@ class KindFigures:
     tracking_tolerance_m: float
 
     def __post_init__(self) -> None:
-        for name in ("width_m", "push_limit_n", "standoff_m", "length_m", "tracking_tolerance_m"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise FieldError(name, f"must be a finite number > 0, got {value}")
+        figures = ("width_m", "push_limit_n", "standoff_m", "length_m", "tracking_tolerance_m")
+        check_finite(self, figures, positive=True)
 
 
 @dataclass(frozen=True, slots=True)
