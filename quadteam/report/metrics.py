@@ -264,17 +264,15 @@ def _goal_record(
     plans: list[PathPlan],
     touches: list[ObstacleTouch],
     start: tuple[float, float, float],
+    final_speed_mps: float,
 ) -> GoalRecord:
-    """How near ``goal`` the object came and when (``GoalRecord``)."""
-    q = np.array([s.pose for s in states], float).reshape(-1, 3)
+    """How near ``goal`` the object came and when (``GoalRecord``); ``final_speed_mps``: of p at the end."""
     t = np.array([s.sim_time_s for s in states], float)
-    off_m = np.hypot(q[:, 0] - goal.pose[0], q[:, 1] - goal.pose[1])
-    off_rad = np.abs(np.remainder(q[:, 2] - goal.pose[2] + math.pi, 2 * math.pi) - math.pi)
-    outside = np.flatnonzero((off_m > goal.tolerance[0]) | (off_rad > goal.tolerance[1]))
-    reached_at = None
-    if len(t) and (not len(outside) or outside[-1] < len(t) - 1):
-        reached_at = float(t[outside[-1] + 1] if len(outside) else t[0])
-    at_rest = bool(states) and float(np.hypot(*states[-1].velocity[:2])) <= AT_REST_MPS
+    q = np.array([s.pose for s in states], float).reshape(-1, 3)
+    off = TrackingSeries(t, q, np.tile(goal.pose, (len(t), 1)))
+    off_m, off_rad = off.position_error, np.abs(off.yaw_error)
+    reached_at = _inside_since(t, (off_m > goal.tolerance[0]) | (off_rad > goal.tolerance[1]))
+    at_rest = final_speed_mps <= AT_REST_MPS
     clean = not any(touch.who == OBJECT_SUBJECT for touch in touches)
     first = plans[0] if plans else None
     return GoalRecord(
@@ -346,6 +344,7 @@ def compute_metrics(
             fallen[message.robot_id] = message.fallen
     trajectory = desired_path(scenario, plans)
     series = tracking_series(states, trajectory)
+    final_speed = float(np.hypot(*states[-1].velocity[:2])) if states else math.nan
     pos, yaw = series.position_error, series.yaw_error
     sim_stats = stats["simulator"].as_dict() if "simulator" in stats else {}
     ends = [e.sim_time_s for e in events if e.kind == EventKind.RUN_END]
@@ -379,14 +378,14 @@ def compute_metrics(
         late_commands=int(sim_stats.get("late_commands", 0)),
         process_counters={pid: s.as_dict() for pid, s in sorted(stats.items())},
         settle_time_s=_settle_time(series, trajectory.end_s),
-        final_speed_mps=float(np.hypot(*states[-1].velocity[:2])) if states else math.nan,
+        final_speed_mps=final_speed,
         face_changes=faces.changes,
         touches=touches,
         steering=steering,
         obstacles=len(scenario.obstacles),
         obstacle_touches=bumps,
         goal=(
-            _goal_record(scenario.goal, states, plans, bumps, scenario.object.initial_pose)
+            _goal_record(scenario.goal, states, plans, bumps, scenario.object.initial_pose, final_speed)
             if scenario.goal is not None
             else None
         ),
@@ -397,11 +396,19 @@ def _settle_time(series: TrackingSeries, end_s: float) -> float | None:
     """How long after ``end_s`` the errors fall within SETTLED_M and SETTLED_RAD for good, s; None if they
     never do (or the run ended before the path)."""
     outside = (series.position_error > SETTLED_M) | (np.abs(series.yaw_error) > SETTLED_RAD)
-    if not len(outside) or series.t[-1] < end_s or outside[-1]:
+    since = _inside_since(series.t, outside)
+    if since is None or series.t[-1] < end_s:
+        return None
+    return max(0.0, since - end_s)
+
+
+def _inside_since(t: np.ndarray, outside: np.ndarray) -> float | None:
+    """From when (s) ``outside`` (n,) stays False to the end, at times ``t`` (n,); None if its last is True
+    (or it has none)."""
+    if not len(outside) or outside[-1]:
         return None
     last_out = np.flatnonzero(outside)
-    since = series.t[last_out[-1] + 1] if len(last_out) else series.t[0]
-    return max(0.0, float(since) - end_s)
+    return float(t[last_out[-1] + 1] if len(last_out) else t[0])
 
 
 def _on_steer(spells: list[SteerRecord], log: CoordinatorLog) -> None:
