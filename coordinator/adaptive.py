@@ -62,7 +62,7 @@ stop at the force given even where the team could push harder. And at rest the f
 back would otherwise teach the law that its friction had vanished. The bound and the asymmetry depart from the
 argument above, which holds while the object slides.
 
-Arrival at rest (beyond the paper). Three things keep an object from coming to rest at its target.
+Arrival at rest (beyond the paper). Four things keep an object from coming to rest at its target.
 - A small error asks for a small breakaway force. At rest the Coulomb column is evaluated at qd_r = -lambda e,
   smoothed over a boundary layer: over 0.02 m/s it asked 0.45 of the breakaway force at e = 0.01 m, so the
   object stopped short and its estimate wound up to twice the truth before it broke away and slid past. At
@@ -81,6 +81,12 @@ Arrival at rest (beyond the paper). Three things keep an object from coming to r
   sigma(e)`` with ``sigma = L tanh(e / L)`` per axis, exact derivative in qdd_r. The argument above holds for
   any smooth qd_r with its exact qdd_r, so s still converges, and s = 0 gives ``ed = -lambda sigma(e)``,
   which closes each axis' error at most at lambda L.
+- Friction compensated past the target. While the object slides, the sliding friction is compensated along
+  its velocity, so an object that slides onto its target, or runs ahead of a path that slows, is carried on
+  until the feedback outweighs a whole sliding force: 3-8 cm past the goal on the random courses, where a
+  team on one face cannot pull it back. The sliding columns are weighted by :func:`carried_weight`: in full
+  while qd_r points along the motion, none once it points back, so friction, the one brake a pushing team
+  always has, stops the object.
 
 Identifiability: the mass column is driven by the reference acceleration, the Coulomb column by the
 direction of motion. At constant velocity only the sliding force (mu m g, loads included) and its moment are
@@ -306,6 +312,32 @@ def friction_velocity(
     return qd + rest_weight(qd, blend_mps) * toward
 
 
+CARRY_LAYER_MPS = 0.01
+"""how far (m/s) the reference velocity must point along the motion for the sliding friction to be
+compensated in full while the object slides (:func:`carried_weight`)"""
+
+SLIDING_COLUMNS = [0, 1, 4, 5]
+"""Y_Psi's columns of the sliding force: Coulomb and viscous, and the Coulomb force's moment about p"""
+
+
+def carried_weight(qd: np.ndarray, qd_r: np.ndarray, layer_mps: float = CARRY_LAYER_MPS) -> float:
+    """How much of the sliding friction the law compensates: ``r + (1 - r) clip(u . qd_r / layer, 0, 1)``,
+    r = :func:`rest_weight`, u the unit vector of the measured velocity v = qd[:2], qd_r (3,).
+
+    While the object slides the compensation carries it on, which helps only while the reference motion goes
+    its way: 1 while ``qd_r`` points along v by at least ``layer_mps``, falling to 0 where it stops pointing
+    there. An object that reaches its target (qd_d = 0, qd_r = -lambda sigma(e)) or runs ahead of a slowing
+    reference is then braked by the friction itself, the one brake a team that can only push always has.
+    Leaving friction uncompensated keeps ``V' <= -s^T K_D s``: where the weight is below 1, ``u . qd_r <
+    layer``, so the friction left, along -u, does work ``-(1 - w) f . s <= 0`` on s = qd - qd_r for |v| beyond
+    the layer. At rest (r -> 1) the breakaway force is asked as before.
+    """
+    rest = rest_weight(qd)
+    v = np.asarray(qd, float)[:2]
+    along = float(_planar_unit(v) @ np.asarray(qd_r, float)[:2])
+    return rest + (1.0 - rest) * min(1.0, max(0.0, along / layer_mps))
+
+
 def breakaway_across(qd: np.ndarray, qd_r: np.ndarray, reachable: np.ndarray, layer_mps: float) -> np.ndarray:
     """The Coulomb column's share across the faces pushed on (planar, world; (2,)): ``b / (|v| + b) (I - P)
     qd_r / sqrt(|qd_r|^2 + layer^2)``, P ``reachable`` (3, 3).
@@ -387,6 +419,7 @@ class AdaptiveController:
         layers = coulomb_layers(qd)
         # (3, 6): the compensation and the adaptation
         y_psi = friction_regressor(q, friction_at, self.r_prior, *layers)
+        y_psi[:, SLIDING_COLUMNS] *= carried_weight(qd, qd_r)
         if reachable is not None:
             y_psi[:2, 0] += breakaway_across(qd, qd_r, np.asarray(reachable, float), layers[0])
         k_d = np.asarray(g.k_d)

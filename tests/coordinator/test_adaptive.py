@@ -325,6 +325,26 @@ def test_at_rest_the_breakaway_is_asked_in_full_along_the_face_pushed_on_and_onl
     assert _resting((-0.03, -0.03, 0.0))[0] < 0.8 * 40.0
 
 
+def _sliding(error_x_m: float, desired_mps: float, sliding_n: float = 40.0) -> float:
+    """The push asked along x for an object sliding along x at 0.1 m/s, ``error_x_m`` past its desired point
+    moving at ``desired_mps``, once it has learnt ``sliding_n`` of pure Coulomb friction (N)."""
+    controller = AdaptiveController(psi_hat=np.array([sliding_n, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    desired = TrajectorySample(np.array([-error_x_m, 0.0, 0.0]), np.array([desired_mps, 0.0, 0.0]),
+                               np.zeros(3))
+    return float(controller.step(np.zeros(3), np.array([0.1, 0.0, 0.0]), desired, 0.01).wrench[0])
+
+
+def test_an_object_sliding_onto_its_target_is_braked_by_its_friction_not_pushed_on() -> None:
+    # at the target, the path ended: compensating the sliding friction would push it past (36 N of 40 N)
+    assert _sliding(0.0, 0.0) < 0.25 * 40.0
+    assert _sliding(0.03, 0.0) < 0.25 * 40.0 - AdaptiveGains().k_d[0] * 0.03
+    # following a path that still moves, a little ahead or behind, the friction is compensated in full
+    gains = AdaptiveGains()
+    for error_m in (-0.03, 0.0, 0.03):
+        feedback = -gains.k_d[0] * gains.lambda_per_s * error_m
+        assert _sliding(error_m, 0.1) == pytest.approx(40.0 + feedback, abs=0.5)
+
+
 def test_the_reference_velocity_that_closes_a_large_error_is_bounded_along_each_of_the_objects_axes() -> None:
     gains = AdaptiveGains()
     yaw = 0.6
