@@ -25,7 +25,11 @@ the old plan is kept. A stray toward an obstacle can leave the object nearer it 
 new plan then keeps the largest share of it (``ROOM_SHARES``) its start allows, all the way. Between plans
 the decision is pure (:class:`Replanning`); each plan is a deterministic function of the pose it starts from
 (the planner's random generator is seeded once per process with the scenario's seed), so a lockstep run
-plans the same paths every time.
+plans the same paths every time. That pose is rounded to ``POSE_RESOLUTION`` first: the planner's way turns
+on every bit of its start, and one pose reported by two processes differs in its last bits (the scenario's
+initial yaw -0.34 comes back from the simulator as -0.33999999999999997, and the way found from it was
+13.5 m long where the other was 6.9 m), so the first plan is the one a process planning the scenario's file
+finds (``quadteam scenarios plan``, the random courses' time limits).
 """
 
 from __future__ import annotations
@@ -47,6 +51,8 @@ from protocol.trajectory import Trajectory
 
 WAY_STEP_S = 0.2
 """between two points of a plan's way that a stray is measured from (2 cm at the plans' 0.1 m/s), s"""
+POSE_RESOLUTION = 1e-6
+"""what a plan's start pose is rounded to (m, rad): far below what a sensor tells apart"""
 ROOM_SHARES = (1.0, 0.75, 0.5, 0.25)
 """the shares of its room a plan keeps, the first that its start allows (else none)"""
 
@@ -107,6 +113,13 @@ def push_direction(footprint_about_p: tuple[float, ...], faces: Iterable[str]) -
     return math.atan2(n_y, n_x)
 
 
+def planning_pose(pose: Sequence[float]) -> tuple[float, float, float]:
+    """``pose`` (x, y, yaw) rounded to ``POSE_RESOLUTION``, -0.0 made 0.0: what a plan starts from."""
+    digits = round(-math.log10(POSE_RESOLUTION))
+    x, y, yaw = (round(float(v), digits) + 0.0 for v in pose)
+    return x, y, yaw
+
+
 def plan_to_goal(
     course: Course,
     pose: tuple[float, float, float],
@@ -123,6 +136,7 @@ def plan_to_goal(
     with the desired yaw far from the object's). Raises
     ``coordinator.object_path.NoPath`` when there is no way."""
     r = course.rules
+    pose = planning_pose(pose)
     named = set(faces) - {UNPLACED}
     push_rad = push_direction(course.footprint, named)
     if push_rad is None:
@@ -134,7 +148,7 @@ def plan_to_goal(
     rooms = (room_m * share for share in ROOM_SHARES)
     clear = (room for room in rooms if Clearance(outline, course.obstacles, room).hit(*pose) is None)
     request = PathRequest(
-        tuple(pose),
+        pose,
         course.goal,
         outline,
         course.obstacles,

@@ -27,13 +27,21 @@ give); otherwise everything is drawn again from the same generator.
 The planner draws from OMPL's one random generator per process, which is seeded with the course's seed
 before the first draw (``coordinator.object_path.seed_planning``): a process draws one course, and the same
 seed, kind and count always give the same bytes. The coordinator plans again when the run starts, in its
-own process, and may find another way.
+own process, where nothing has drawn before: a draw kept after others were rejected is planned again by a
+process of its own (``quadteam scenarios plan``), as the coordinator will plan it, and its time limit, its
+detour and the team's checks come from that plan (this process's, drawn after the rejected ones', can be
+another way: 82 s where the coordinator's took 112 s).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass, replace
+from itertools import pairwise
+from pathlib import Path
 
 import numpy as np
 
@@ -43,7 +51,16 @@ from protocol.errors import FieldError
 from protocol.messages import PlanReason
 from protocol.obstacles import Clearance, Obstacle, ObstacleShape
 from protocol.robot_kind import Kind
-from protocol.scenario import GoalSpec, ObjectSpec, RobotSpec, Scenario, ScenarioError, scenario_toml
+from protocol.scenario import (
+    GoalSpec,
+    ObjectSpec,
+    RobotSpec,
+    Scenario,
+    ScenarioError,
+    TrajectorySpec,
+    load_scenario,
+    scenario_toml,
+)
 from protocol.trajectory import Trajectory
 from quadteam.team.feasibility import GRAVITY_MPS2
 from quadteam.team.generator import (
@@ -127,6 +144,8 @@ def random_course(
     rng = np.random.default_rng(seed)
     for attempt in range(1, MAX_ATTEMPTS + 1):
         scenario = _draw(rng, seed, kind, obstacles, spec, distribution, scenarios)
+        if scenario is not None and attempt > 1:
+            scenario = _as_the_coordinator_plans(scenario, spec, distribution)
         if scenario is not None:
             return Generated(scenario, scenario_toml(scenario, _header(seed, kind, obstacles)), attempt)
     raise RuntimeError(f"no feasible course in {MAX_ATTEMPTS} draws for seed {seed}, robots {kind}")
@@ -169,7 +188,7 @@ def _draw(
     mass = obj.mass_kg + sum(e.mass_kg for e in events)
     if MAX_ROBOTS * spec.push_limit_n < FORCE_MARGIN * max(p.friction for p in terrain) * mass * GRAVITY_MPS2:
         return None  # no team is strong enough: do not search for one
-    time_limit = float(math.ceil(rules.start_delay_s + dist.time_margin * path.duration_s))
+    time_limit = _time_limit(path, rules, dist)
     duration = time_limit + dist.after_limit_s
     name = f"random_course_{kind}_{seed}"
     for size in range(MIN_ROBOTS, MAX_ROBOTS + 1):
@@ -195,6 +214,43 @@ def _draw(
         except ScenarioError:
             continue
     return None
+
+
+def _time_limit(path: Trajectory, rules: GoalRules, dist: CourseDistribution) -> float:
+    """The plan's start plus ``time_margin`` times the planned way's time, rounded up to a second (s)."""
+    return float(math.ceil(rules.start_delay_s + dist.time_margin * path.duration_s))
+
+
+def _as_the_coordinator_plans(
+    course: Scenario, spec: KindFigures, dist: CourseDistribution
+) -> Scenario | None:
+    """``course`` with its time limit from the way the coordinator will plan (:func:`coordinators_way`);
+    None when that way is missing, longer than ``max_detour`` allows, or one the team cannot push."""
+    assert course.goal is not None
+    way = coordinators_way(course)
+    if way is None:
+        return None
+    length_m = math.fsum(math.dist(a[:2], b[:2]) for a, b in pairwise(way.points))
+    if length_m > dist.max_detour * math.dist(course.object.initial_pose[:2], course.goal.pose[:2]):
+        return None
+    twin = replace(course, trajectory=way, goal=None)
+    if not feasible(twin, spec, dist.max_shortfall):
+        return None
+    time_limit = _time_limit(Trajectory.from_spec(way), GoalRules(room_m=spec.length_m), dist)
+    return replace(course, goal=replace(course.goal, time_limit_s=time_limit),
+                   duration_s=time_limit + dist.after_limit_s)  # fmt: skip
+
+
+def coordinators_way(course: Scenario) -> TrajectorySpec | None:
+    """The trajectory the coordinator plans for the goal ``course`` when its run starts, planned by a process
+    of its own that has drawn nothing before (``quadteam scenarios plan``); None when it finds no way."""
+    with tempfile.TemporaryDirectory(prefix="quadteam-course-") as folder:
+        source, planned = Path(folder) / "course.toml", Path(folder) / "planned.toml"
+        source.write_text(scenario_toml(course, f"# {course.name}, to be planned"))
+        argv = [sys.executable, "-m", "quadteam", "scenarios", "plan", str(source), "--hold", "0",
+                "--out", str(planned)]  # fmt: skip
+        done = subprocess.run(argv, capture_output=True, text=True, check=False)
+        return load_scenario(planned).trajectory if done.returncode == 0 else None
 
 
 def _draw_obstacle(

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from coordinator.faces import face_strip
-from coordinator.goal import Course, GoalRules, Replanning, plan_to_goal, push_direction
+from coordinator.goal import Course, GoalRules, Replanning, plan_to_goal, planning_pose, push_direction
 from coordinator.object_path import TURN_RADIUS_M, pushed_along, seed_planning
 from coordinator.planner import Planner, PlannerConfig, RobotReport
 from protocol.messages import PlanReason
@@ -44,10 +44,20 @@ def test_the_first_plan_waits_then_goes_from_the_pose_to_the_goal_clear_of_the_w
 
 
 def test_a_replan_starts_at_once_from_where_the_object_is(course: Course) -> None:
-    plan = plan_to_goal(course, (0.6, 0.3, 0.1), 900, 9.0, 1, PlanReason.STRAYED)
+    # measured, with the last bits a pose reported by another process may differ in
+    plan = plan_to_goal(course, (0.6 + 1e-12, 0.3 - 1e-12, 0.09999999999999999), 900, 9.0, 1,
+                        PlanReason.STRAYED)  # fmt: skip
     trajectory = Trajectory.from_spec(plan.trajectory())
     assert trajectory.start_s == pytest.approx(9.0)
     np.testing.assert_allclose(trajectory.sample(9.0).q, (0.6, 0.3, 0.1), atol=1e-9)
+    # planned from the pose rounded: the way found turns on every bit of its start
+    assert plan.points[:3] == (0.6, 0.3, 0.1)
+
+
+def test_a_pose_is_planned_from_rounded_to_a_micrometre_and_a_microradian() -> None:
+    assert planning_pose((2.7755575615628914e-17, -2.7755575615628914e-17, -0.33999999999999997)) == (
+        0.0, 0.0, -0.34)  # fmt: skip
+    assert planning_pose((1.2345674, -0.0000004, 3.1415926536)) == (1.234567, 0.0, 3.141593)
 
 
 def test_it_replans_only_after_straying_off_the_way_a_while_and_not_too_soon_after_the_last_plan() -> None:

@@ -80,3 +80,16 @@ def test_a_course_of_more_obstacles_than_it_draws_is_refused_in_one_line_naming_
     done = _draw(1, tmp_path / "bad.toml", obstacles=MAX_OBSTACLES + 1)
     assert done.returncode == 2 and "--obstacles" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_course_is_timed_by_the_way_the_coordinator_plans_for_it(drawn, tmp_path) -> None:
+    # the coordinator plans in a process that has drawn nothing before, and so does `quadteam scenarios plan`
+    for seed, path in drawn.items():
+        planned = tmp_path / f"planned-{seed}.toml"
+        argv = [sys.executable, "-m", "quadteam", "scenarios", "plan", str(path), "--hold", "0",
+                "--out", str(planned)]  # fmt: skip
+        assert subprocess.run(argv, capture_output=True, timeout=300, check=False).returncode == 0
+        way = load_scenario(planned).trajectory
+        scenario = load_scenario(path)
+        moving_s = way.times_s[-1] - way.times_s[0]
+        assert scenario.goal.time_limit_s == math.ceil(way.times_s[0] + COURSES.time_margin * moving_s)
