@@ -264,14 +264,19 @@ def pushed_dubins(
         return np.array((c * r[0] - s_ * r[1], s_ * r[0] + c * r[1]))
 
     space = ob.DubinsStateSpace(radius_m, False)
+
+    def state_at(x: float, y: float, car: float) -> Any:
+        """A Dubins state: the centre at (x, y), moving along ``car`` (rad)."""
+        state = space.allocState()
+        state.setX(x)
+        state.setY(y)
+        state.setYaw(car)
+        return state
+
     poses = []
     for p, car in zip(points, cars, strict=True):
-        state = space.allocState()
         centre = p + offset(car - push_rad)
-        state.setX(float(centre[0]))
-        state.setY(float(centre[1]))
-        state.setYaw(car)
-        poses.append(state)
+        poses.append(state_at(float(centre[0]), float(centre[1]), car))
     scratch = space.allocState()
     # on an arc the outline's farthest point moves 1 + reach / radius times as far as the centre
     check_m = SAMPLE_STEP_M / (1.0 + (reach_m(clearance.outline) + float(np.hypot(*r))) / radius_m)
@@ -311,11 +316,8 @@ def pushed_dubins(
             curve = joined(poses)
             break
         # the last leg straight, along the push at the goal's yaw, so the object comes to rest with it settled
-        entry = space.allocState()
         start_of_leg = np.array((goal.getX(), goal.getY())) - length * heading
-        entry.setX(float(start_of_leg[0]))
-        entry.setY(float(start_of_leg[1]))
-        entry.setYaw(goal.getYaw())
+        entry = state_at(float(start_of_leg[0]), float(start_of_leg[1]), goal.getYaw())
         before = [pose for pose in poses[1:-1]
                   if (np.array((pose.getX(), pose.getY())) - start_of_leg) @ heading < 0]  # fmt: skip
         leg = along(entry, goal, check_m)

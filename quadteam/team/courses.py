@@ -49,7 +49,7 @@ from coordinator.goal import Course, GoalRules, plan_to_goal
 from coordinator.object_path import NoPath, seed_planning
 from protocol.errors import FieldError
 from protocol.messages import PlanReason
-from protocol.obstacles import Clearance, Obstacle, ObstacleShape
+from protocol.obstacles import Clearance, Obstacle, ObstacleShape, first_hit
 from protocol.robot_kind import Kind
 from protocol.scenario import (
     GoalSpec,
@@ -279,13 +279,11 @@ def _in_the_way(
 ) -> bool:
     """Whether the footprint, moved straight from ``start`` to ``goal`` with its yaw turned evenly, meets an
     obstacle."""
-    clearance = Clearance(obj.outline_about_p(), obstacles)
     turn = math.remainder(goal[2] - start[2], 2 * math.pi)
-    for s in np.linspace(0.0, 1.0, 200):
-        x, y = np.asarray(start[:2]) + s * (np.asarray(goal[:2]) - np.asarray(start[:2]))
-        if clearance.hit(float(x), float(y), start[2] + s * turn) is not None:
-            return True
-    return False
+    shares = np.linspace(0.0, 1.0, 200)
+    origin, way = np.asarray(start[:2]), np.asarray(goal[:2]) - np.asarray(start[:2])
+    poses = [(*(origin + s * way), start[2] + s * turn) for s in shares]
+    return first_hit(shares, poses, obj.outline_about_p(), obstacles) is not None
 
 
 def _starts_clear(team: tuple[RobotSpec, ...], spec: KindFigures, obstacles: tuple[Obstacle, ...]) -> bool:
