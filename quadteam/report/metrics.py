@@ -21,9 +21,11 @@ from typing import Any
 import numpy as np
 
 from protocol.errors import DecodeError
+from protocol.geometry import to_world
 from protocol.messages import (
     AgentMode,
     AgentStatus,
+    ControllerKind,
     CoordinatorLog,
     EventKind,
     ObjectState,
@@ -35,6 +37,7 @@ from protocol.messages import (
 from protocol.scenario import GoalSpec, Scenario, TrajectorySpec
 from protocol.trajectory import Replanned, Trajectory
 from quadteam.recording.recorder import Record
+from quadteam.team.feasibility import GRAVITY_MPS2
 from simulator.touches import OBJECT_SUBJECT, touched_obstacle, touched_part
 
 
@@ -195,6 +198,11 @@ class RunMetrics:
     obstacle_touches: list[ObstacleTouch] = field(default_factory=list)
     goal: GoalRecord | None = None
     """for a scenario with a goal"""
+    mass_estimate_error: float | None = None
+    """the adaptive law's (m_hat - m) / m at the end, m the object's mass plus the loads dropped by then;
+    None for another controller (:func:`estimate_errors`)"""
+    friction_estimate_error: float | None = None
+    """its (Psi_hat[0] - mu m g) / (mu m g) at the end"""
 
     @property
     def obstacle_touches_by(self) -> tuple[int, int]:
@@ -306,6 +314,7 @@ def compute_metrics(
     touches: list[TouchRecord] = []
     bumps: list[ObstacleTouch] = []
     plans: list[PathPlan] = []
+    last_log: CoordinatorLog | None = None
     contact_losses = falls = 0
     for record in records:
         try:
@@ -329,6 +338,7 @@ def compute_metrics(
                     ObstacleTouch(message.subject, message.sim_time_s, touched_obstacle(message.detail))
                 )
         elif isinstance(message, CoordinatorLog):
+            last_log = message
             faces.on_log(message)
             _on_steer(steering, message)
         elif isinstance(message, PathPlan):
@@ -342,6 +352,7 @@ def compute_metrics(
                 falls += 1
             modes[message.robot_id] = message.mode
             fallen[message.robot_id] = message.fallen
+    mass_error, friction_error = estimate_errors(scenario, states[-1], last_log) if states else (None, None)
     trajectory = desired_path(scenario, plans)
     series = tracking_series(states, trajectory)
     final_speed = float(np.hypot(*states[-1].velocity[:2])) if states else math.nan
@@ -389,7 +400,32 @@ def compute_metrics(
             if scenario.goal is not None
             else None
         ),
+        mass_estimate_error=mass_error,
+        friction_estimate_error=friction_error,
     )
+
+
+def estimate_errors(
+    scenario: Scenario, final: ObjectState, log: CoordinatorLog | None
+) -> tuple[float | None, float | None]:
+    """The adaptive law's last estimates (``log``) against the truth when the object is at ``final``,
+    relative: (m_hat - m) / m, m the object's mass plus the loads dropped by then, and (Psi_hat[0] - mu m g)
+    / (mu m g), mu the friction of the patch under its centre of mass (the terrain's friction governs every
+    contact on it: simulator/world.py). None for a run without the law. The report reads the ground truth
+    from the scenario: it is the judge, not a controller."""
+    if log is None or log.controller != ControllerKind.ADAPTIVE:
+        return None, None
+    mass = scenario.object.mass_kg + sum(e.mass_kg for e in scenario.events if e.at_s <= final.sim_time_s)
+    com_body = np.subtract(scenario.object.com_offset, scenario.object.reference_point)
+    com = to_world(final.pose, com_body)
+    mu = scenario.friction_at(float(com[0]), float(com[1])) or max(p.friction for p in scenario.terrain)
+    sliding_n = mu * mass * GRAVITY_MPS2
+    return _relative(log.theta_hat[0], mass), _relative(log.psi_hat[0], sliding_n)
+
+
+def _relative(estimate: float, truth: float) -> float | None:
+    value = (estimate - truth) / truth if truth else math.nan
+    return value if math.isfinite(value) else None
 
 
 def _settle_time(series: TrackingSeries, end_s: float) -> float | None:

@@ -19,12 +19,8 @@ A scenario succeeds when its final position error is within its kind's ``trackin
 (``quadteam.report.metrics.GoalRecord.reached``: within tolerance by the time limit, at rest, the object
 never touching an obstacle) and no robot fell; its table gives, as MAPush reports, the completion time
 beside the planned time, and the planned path's length over the straight line, the replans and the
-obstacle touches. The estimate errors are
-relative, at the end of the run:
-(m_hat - m) / m with m the object's mass plus the loads dropped by then, and (Psi_hat[0] - mu m g) / (mu m g)
-with mu the friction of the patch under the object's centre of mass (the terrain's friction governs every
-contact on it: see simulator/world.py). The sweep reads the ground truth from the scenario: it is the judge,
-not a controller.
+obstacle touches. The estimate errors are the run's (``quadteam.report.metrics.RunMetrics``), so a sweep
+reads each run's ``metrics.json`` and never its log.
 """
 
 from __future__ import annotations
@@ -43,10 +39,8 @@ from typing import Any
 
 from protocol.errors import FieldError
 from protocol.scenario import Scenario, load_scenario
-from quadteam.recording.runlog import RunLog, read_run_log
 from quadteam.report.metrics import AT_REST_MPS
 from quadteam.team.batch import BatchInterrupted, RunJob, RunOutcome, outcomes_by_job, run_batch
-from quadteam.team.feasibility import GRAVITY_MPS2
 from quadteam.team.generator import random_scenario
 from quadteam.team.run import DEFAULT_KIND, RunInterrupted, RunOptions
 from robot_agent.kinds import kind_figures
@@ -200,35 +194,14 @@ def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def true_sliding(scenario: Scenario, run: RunLog) -> tuple[float, float] | None:
-    """(m, mu m g) at the end of ``run``, kg and N: the object's mass plus the loads dropped by then, and the
-    friction of the patch under its centre of mass (where it ended); None without a final state."""
-    if not run.states:
-        return None
-    final = run.states[-1]
-    mass = scenario.object.mass_kg + sum(e.mass_kg for e in scenario.events if e.at_s <= final.sim_time_s)
-    x, y, yaw = final.pose
-    cx = scenario.object.com_offset[0] - scenario.object.reference_point[0]
-    cy = scenario.object.com_offset[1] - scenario.object.reference_point[1]
-    com = (x + math.cos(yaw) * cx - math.sin(yaw) * cy, y + math.sin(yaw) * cx + math.cos(yaw) * cy)
-    mu = scenario.friction_at(*com) or max(p.friction for p in scenario.terrain)
-    return mass, mu * mass * GRAVITY_MPS2
-
-
-def _relative(estimate: float, truth: float) -> float | None:
-    return _finite((estimate - truth) / truth) if truth else None
+def _number(value: float | None) -> float | None:
+    """A figure of ``metrics.json`` (null where there was none), None unless finite."""
+    return None if value is None else _finite(float(value))
 
 
 def evaluate(seed: int, scenario: Scenario, kind: str, run_dir: Path) -> SweepEntry:
-    """The entry of one finished run in ``run_dir`` (its ``metrics.json`` and ``run.mcap``)."""
+    """The entry of one finished run in ``run_dir`` (its ``metrics.json``)."""
     metrics = json.loads((run_dir / "metrics.json").read_text())
-    run = read_run_log(run_dir / "run.mcap")
-    mass_error = friction_error = None
-    truth = true_sliding(scenario, run)
-    if truth is not None and run.coordinator and run.controller == "adaptive":
-        last = run.coordinator[-1]
-        mass_error = _relative(last.theta_hat[0], truth[0])
-        friction_error = _relative(last.psi_hat[0], truth[1])
     final = _finite(float(metrics["final_position_error_m"] or math.nan))
     falls = int(metrics["falls"])
     goal = _goal_entry(metrics)
@@ -243,8 +216,8 @@ def evaluate(seed: int, scenario: Scenario, kind: str, run_dir: Path) -> SweepEn
         robots=len(scenario.robots),
         final_position_error_m=final,
         position_rmse_m=_finite(float(metrics["position_rmse_m"] or math.nan)),
-        mass_estimate_error=mass_error,
-        friction_estimate_error=friction_error,
+        mass_estimate_error=_number(metrics.get("mass_estimate_error")),
+        friction_estimate_error=_number(metrics.get("friction_estimate_error")),
         contact_losses=int(metrics["contact_losses"]),
         falls=falls,
         success=success,

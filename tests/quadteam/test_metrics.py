@@ -12,7 +12,7 @@ from protocol.obstacles import Obstacle, ObstacleShape
 from protocol.scenario import load_scenario
 from protocol.trajectory import Trajectory
 from quadteam.recording.recorder import Record
-from quadteam.report.metrics import RunMetrics, compute_metrics, desired_path
+from quadteam.report.metrics import RunMetrics, compute_metrics, desired_path, estimate_errors
 from quadteam.report.summary import metrics_rows
 from scenarios import builtin_path
 from simulator.touches import OBJECT_SUBJECT, obstacle_detail, touch_detail
@@ -209,3 +209,18 @@ def test_a_goal_run_is_measured_against_the_goal_and_the_plans_it_followed() -> 
 def test_a_goal_is_not_reached_short_turned_moving_or_after_touching_an_obstacle(final, speed, touch) -> None:
     goal = _gap_run(final, speed, touch).goal
     assert goal is not None and not goal.reached
+
+
+def test_the_laws_last_estimates_are_judged_against_the_mass_and_sliding_force_with_loads_dropped() -> None:
+    # adaptive_drop: 5 kg on mu 0.3, three 2 kg loads at 6, 10 and 14 s; at 12 s two have been dropped
+    scenario = load_scenario(builtin_path("adaptive_drop"))
+    final = replace(EXAMPLES["object_state"], sim_time_s=12.0, pose=(1.2, 0.0, 0.15))
+    log = replace(EXAMPLES["coordinator_log"], theta_hat=(6.3, 0.0, 0.0, 1.0),
+                  psi_hat=(27.0, 0.0, 0.0, 0.0, 0.0, 0.0))  # fmt: skip
+    mass_error, friction_error = estimate_errors(scenario, final, log)
+    assert mass_error == pytest.approx((6.3 - 9.0) / 9.0)
+    assert friction_error == pytest.approx((27.0 - 0.3 * 9.0 * 9.81) / (0.3 * 9.0 * 9.81))
+    # the PD baseline has no estimates, and a run's metrics carry the last ones
+    assert estimate_errors(scenario, final, replace(log, controller="pd")) == (None, None)
+    metrics = compute_metrics(scenario, _records(final, log))
+    assert (metrics.mass_estimate_error, metrics.friction_estimate_error) == (mass_error, friction_error)
