@@ -25,17 +25,19 @@ reads each run's ``metrics.json`` and never its log.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from protocol.errors import FieldError
 from protocol.scenario import Scenario, load_scenario
@@ -48,6 +50,8 @@ from simulator.touches import OBJECT_SUBJECT
 
 ARRIVED_M, ARRIVED_RAD = 0.05, 0.05
 """how near its final desired pose an object must end, at rest (``AT_REST_MPS``), to have arrived (m, rad)"""
+DRAW_POLL_S = 0.1
+"""how often the courses' draws are looked at while they run, s of wall time"""
 
 
 @dataclass(frozen=True, slots=True)
@@ -307,15 +311,17 @@ def run_sweep(
     scenario_dir = out_dir / "scenarios"
     scenario_dir.mkdir(parents=True, exist_ok=True)
     # every scenario is drawn (and written) before the first one runs for minutes
-    drawn, batch = [], []
-    for seed in seeds:
-        path = scenario_dir / f"seed-{seed}.toml"
-        if obstacles:
-            scenario = draw_course(seed, kind, obstacles, path)
-        else:
+    paths = [scenario_dir / f"seed-{seed}.toml" for seed in seeds]
+    if obstacles:
+        scenarios = draw_courses(seeds, kind, obstacles, paths, jobs)
+    else:
+        scenarios = []
+        for seed, path in zip(seeds, paths, strict=True):
             generated = random_scenario(seed, kind)
             path.write_text(generated.text)
-            scenario = generated.scenario
+            scenarios.append(generated.scenario)
+    drawn, batch = [], []
+    for seed, path, scenario in zip(seeds, paths, scenarios, strict=True):
         drawn.append((seed, scenario.with_overrides(duration_s=duration_s)))
         # the drawn scenario names its kind
         run_dir = out_dir / f"seed-{seed}"
@@ -342,16 +348,38 @@ def run_sweep(
     return result
 
 
-def draw_course(seed: int, kind: str, obstacles: int, path: Path) -> Scenario:
-    """The course of ``seed`` written to ``path`` by a process of its own, read back; FieldError naming the
-    seed and the generator's last line when it could not draw one."""
-    argv = [sys.executable, "-m", "quadteam", "scenarios", "random", "--seed", str(seed), "--robots", kind,
-            "--obstacles", str(obstacles), "--out", str(path)]  # fmt: skip
-    done = subprocess.run(argv, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
-        raise FieldError("--obstacles", f"no course drawn for seed {seed}: {last}")
-    return load_scenario(path)
+def draw_courses(
+    seeds: Sequence[int], kind: str, obstacles: int, paths: Sequence[Path], jobs: int = 1
+) -> list[Scenario]:
+    """The course of each seed written to its path, each by a process of its own (OMPL is seeded once per
+    process), ``jobs`` at a time, and read back in the seeds' order. FieldError naming the seed and the
+    generator's last line when one could not be drawn; a stop (KeyboardInterrupt) or an error ends the
+    draws still under way."""
+    pending = list(zip(seeds, paths, strict=True))
+    running: list[tuple[int, subprocess.Popen, IO[str]]] = []
+    with contextlib.ExitStack() as files:
+        try:
+            while pending or running:
+                while pending and len(running) < max(1, jobs):
+                    seed, path = pending.pop(0)
+                    argv = [sys.executable, "-m", "quadteam", "scenarios", "random", "--seed", str(seed),
+                            "--robots", kind, "--obstacles", str(obstacles), "--out", str(path)]  # fmt: skip
+                    errors = files.enter_context(tempfile.TemporaryFile("w+"))  # a file: a pipe would fill
+                    process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=errors)
+                    running.append((seed, process, errors))
+                for entry in [entry for entry in running if entry[1].poll() is not None]:
+                    running.remove(entry)
+                    seed, process, errors = entry
+                    if process.returncode != 0:
+                        errors.seek(0)
+                        last = (errors.read().strip().splitlines() or ["no output"])[-1]
+                        raise FieldError("--obstacles", f"no course drawn for seed {seed}: {last}")
+                time.sleep(DRAW_POLL_S)
+        finally:
+            for _, process, _ in running:
+                process.kill()
+                process.wait()
+    return [load_scenario(path) for path in paths]
 
 
 def sweep_result(

@@ -13,6 +13,8 @@ import pytest
 
 from protocol.obstacles import Clearance
 from protocol.scenario import load_scenario
+from quadteam.report import sweep
+from quadteam.report.sweep import draw_courses
 from quadteam.team.courses import COURSES, MAX_OBSTACLES
 from robot_agent.kinds import kind_figures
 
@@ -29,15 +31,16 @@ def _draw(seed: int, path: Path, obstacles: int = 3, kind: str = "pusher") -> su
 
 @pytest.fixture(scope="module")
 def drawn(tmp_path_factory) -> dict[int, Path]:
+    """The SEEDS' courses, drawn two at a time as a sweep with two jobs draws them."""
     folder = tmp_path_factory.mktemp("courses")
-    out = {}
-    for seed in SEEDS:
-        out[seed] = folder / f"seed-{seed}.toml"
-        assert _draw(seed, out[seed]).returncode == 0
+    out = {seed: folder / f"seed-{seed}.toml" for seed in SEEDS}
+    draw_courses(SEEDS, "pusher", 3, list(out.values()), jobs=2)
     return out
 
 
-def test_the_same_seed_draws_the_same_bytes_and_another_seed_another_course(drawn, tmp_path) -> None:
+def test_the_same_seed_draws_the_same_bytes_alone_or_beside_another_and_another_seed_another_course(
+    drawn, tmp_path
+) -> None:
     again = tmp_path / "again.toml"
     assert _draw(SEEDS[0], again).returncode == 0
     assert again.read_bytes() == drawn[SEEDS[0]].read_bytes()
@@ -93,3 +96,21 @@ def test_a_course_is_timed_by_the_way_the_coordinator_plans_for_it(drawn, tmp_pa
         scenario = load_scenario(path)
         moving_s = way.times_s[-1] - way.times_s[0]
         assert scenario.goal.time_limit_s == math.ceil(way.times_s[0] + COURSES.time_margin * moving_s)
+
+
+def test_a_stop_while_courses_are_drawn_ends_every_draw_under_way(tmp_path, monkeypatch) -> None:
+    started: list[subprocess.Popen] = []
+
+    class Recorded(subprocess.Popen):
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            started.append(self)
+
+    def stop(_seconds: float) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep.subprocess, "Popen", Recorded)
+    monkeypatch.setattr(sweep.time, "sleep", stop)
+    with pytest.raises(KeyboardInterrupt):
+        draw_courses(SEEDS, "pusher", 3, [tmp_path / f"seed-{seed}.toml" for seed in SEEDS], jobs=2)
+    assert len(started) == 2 and all(process.returncode is not None for process in started)
