@@ -27,9 +27,9 @@ from protocol.schema import FACES
 from quadteam.recording.runlog import RunLog
 from quadteam.report.metrics import TrackingSeries
 from quadteam.report.phases import Phase
+from quadteam.team.feasibility import GRAVITY_MPS2
 
 DPI = 110
-GRAVITY = 9.81
 EVENT_STYLES = {
     EventKind.LOAD_DROPPED: ("tab:red", "-", "load dropped"),
     EventKind.ROBOT_JOINED: ("tab:green", "--", "robot joins"),
@@ -240,7 +240,7 @@ def plot_estimates(
     mass = true_mass(scenario, t)
     axes[0, 0].plot(t, mass, "k--", label="true mass (+ loads)")
     mu = np.array([scenario.friction_at(*log.measured_pose[:2]) or np.nan for log in run.coordinator])
-    axes[1, 0].plot(t, mu * mass * GRAVITY, "k--", label="true μ m g (μ under p)")
+    axes[1, 0].plot(t, mu * mass * GRAVITY_MPS2, "k--", label="true μ m g (μ under p)")
     axes[1, 0].legend(loc="best", fontsize=7)
     for ax in axes.flat:
         _draw_markers(ax, markers, legend=ax is axes[0, 0])
