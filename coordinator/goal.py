@@ -194,7 +194,7 @@ class Replanning:
         if len(self._way) == 0:
             return math.inf
         nearest = int(np.argmin(np.hypot(*(self._way - np.asarray(position, float)[:2]).T)))
-        return float(np.hypot(*np.diff(self._way[nearest:], axis=0).T).sum())
+        return path_length_m(self._way[nearest:])
 
     def keeps(self, plan: PathPlan, position: np.ndarray) -> bool:
         """Whether a new ``plan`` from ``position`` (2,) is short enough to replace the old one: at most

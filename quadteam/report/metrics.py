@@ -37,7 +37,7 @@ from protocol.messages import (
 from protocol.scenario import GoalSpec, Scenario, TrajectorySpec
 from protocol.trajectory import Replanned, Trajectory
 from quadteam.recording.recorder import Record
-from quadteam.team.feasibility import GRAVITY_MPS2
+from quadteam.team.feasibility import GRAVITY_MPS2, loaded_mass_kg
 from simulator.touches import OBJECT_SUBJECT, touched_obstacle, touched_part
 
 
@@ -415,7 +415,7 @@ def estimate_errors(
     from the scenario: it is the judge, not a controller."""
     if log is None or log.controller != ControllerKind.ADAPTIVE:
         return None, None
-    mass = scenario.object.mass_kg + sum(e.mass_kg for e in scenario.events if e.at_s <= final.sim_time_s)
+    mass = loaded_mass_kg(scenario, final.sim_time_s)
     com_body = np.subtract(scenario.object.com_offset, scenario.object.reference_point)
     com = to_world(final.pose, com_body)
     mu = scenario.friction_at(float(com[0]), float(com[1])) or max(p.friction for p in scenario.terrain)

@@ -27,7 +27,7 @@ from protocol.schema import FACES
 from quadteam.recording.runlog import RunLog
 from quadteam.report.metrics import TrackingSeries
 from quadteam.report.phases import Phase
-from quadteam.team.feasibility import GRAVITY_MPS2
+from quadteam.team.feasibility import GRAVITY_MPS2, loaded_mass_kg
 
 DPI = 110
 EVENT_STYLES = {
@@ -213,11 +213,8 @@ def plot_faces(run: RunLog, markers: Sequence[Marker], path: Path, title: str) -
 
 
 def true_mass(scenario: Scenario, t: np.ndarray) -> np.ndarray:
-    """The object's mass plus the loads dropped on it by each time, kg."""
-    mass = np.full(len(t), scenario.object.mass_kg)
-    for event in scenario.events:
-        mass += np.where(t >= event.at_s, event.mass_kg, 0.0)
-    return mass
+    """The object's mass plus the loads dropped on it by each time ``t`` (n,), kg. (n,)"""
+    return np.array([loaded_mass_kg(scenario, float(ti)) for ti in t])
 
 
 def plot_estimates(

@@ -40,13 +40,12 @@ import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass, replace
-from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
 
 from coordinator.goal import Course, GoalRules, plan_to_goal
-from coordinator.object_path import NoPath, seed_planning
+from coordinator.object_path import NoPath, path_length_m, seed_planning
 from protocol.errors import FieldError
 from protocol.messages import PlanReason
 from protocol.obstacles import Clearance, Obstacle, ObstacleShape, first_hit
@@ -230,8 +229,8 @@ def _as_the_coordinator_plans(
     way = coordinators_way(course)
     if way is None:
         return None
-    length_m = math.fsum(math.dist(a[:2], b[:2]) for a, b in pairwise(way.points))
-    if length_m > dist.max_detour * math.dist(course.object.initial_pose[:2], course.goal.pose[:2]):
+    straight_m = math.dist(course.object.initial_pose[:2], course.goal.pose[:2])
+    if path_length_m(way.points) > dist.max_detour * straight_m:
         return None
     twin = replace(course, trajectory=way, goal=None)
     if not feasible(twin, spec, dist.max_shortfall):

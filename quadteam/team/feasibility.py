@@ -31,6 +31,11 @@ PUSH_WARNING_FRACTION = 0.1
 _FIT_SLACK_M = 1e-9
 
 
+def loaded_mass_kg(scenario: Scenario, t_s: float) -> float:
+    """The object's mass plus the loads dropped on it by ``t_s``, kg."""
+    return scenario.object.mass_kg + sum(e.mass_kg for e in scenario.events if e.at_s <= t_s)
+
+
 def check_team_fits(scenario: Scenario, robot_width_m: float, robot_length_m: float | None = None) -> None:
     """Raise ScenarioError if the robots, each ``robot_width_m`` (m, > 0) wide, cannot take their places.
 
@@ -262,7 +267,7 @@ def push_shortfall(
         sample = trajectory.sample(float(t))
         c, s = math.cos(sample.q[2]), math.sin(sample.q[2])
         to_body = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        mass = obj.mass_kg + sum(e.mass_kg for e in scenario.events if e.at_s <= t)
+        mass = loaded_mass_kg(scenario, float(t))
         mu = scenario.friction_at(sample.q[0], sample.q[1]) or mu_max
         needed = needed_wrench(obj, mass, mu, to_body @ sample.qd, to_body @ sample.qdd, margin)
         needed[2] /= half_diagonal
