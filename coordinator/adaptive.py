@@ -126,7 +126,11 @@ class AdaptiveGains:
     """Gains of the object controller (SI units: lambda 1/s, K_D N s/m and N m s)."""
 
     lambda_per_s: float = 1.0
-    k_d: tuple[float, float, float] = (40.0, 40.0, 40.0)
+    k_d: tuple[float, float, float] = (40.0, 40.0, 120.0)
+    """(N s/m, N s/m, N m s/rad). The yaw entry is the stiffer: a yaw error turns the push off the path, and
+    the object drifts across it at v e_yaw, which no push from the same face gives back. Until the moment
+    estimates learn the COM, the sliding force's moment is off by about F dr (an 80 N sliding force and a COM
+    0.1 m off the centroid: 8 N m), held by a yaw error of about F dr / (lambda K_D) (docs/adaptation.md)"""
     gamma_theta: tuple[float, float, float, float] = (4.0, 0.5, 0.5, 1.0)
     gamma_psi: tuple[float, ...] = (60.0, 10.0, 20.0, 5.0, 20.0, 20.0)
     dead_zone: float = 0.01

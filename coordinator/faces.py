@@ -5,9 +5,11 @@ nor pull it back when it has gone past its target; the allocation then leaves pa
 residual, asked minus achieved). Static friction holds an object at rest whatever that part is, so the
 error it leaves stays for good: the team must push from another side. The rule:
 
-- **When**: the residual's force (object frame) has stayed above ``FaceRules.residual_n`` and above
-  ``residual_share`` of the asked force (most of the push is missing, not a side part of it while the team
-  gives the rest) for ``persist_s`` of simulated time, while the object is more than ``error_m`` off its
+- **When**: the residual's force (object frame) has stayed above ``FaceRules.residual_n`` and, while the
+  path moves within the next ``horizon_s``, above ``residual_share`` of the asked force (most of the push is
+  missing, not a side part of it while the team gives the rest; once the path holds still any share counts:
+  a side robot at its limit short of the breakaway force moves nothing, whatever the rest of the team
+  gives) for ``persist_s`` of simulated time, while the object is more than ``error_m`` off its
   desired position the way that force would move it (a residual the tracking does without, as while a path
   turns and the object yaws into it, is no reason to move anyone); no robot is changing face, ``dwell_s``
   has passed since the last change ended (so the team settles between changes and a change cannot
@@ -99,7 +101,7 @@ class FaceRules:
     residual_n: float = 4.0
     """the force the allocation must leave undone for a change, N"""
     residual_share: float = 0.5
-    """and at least this share of the asked force"""
+    """and, while the path moves, at least this share of the asked force"""
     error_m: float = 0.03
     """how far off its desired position the object must be, along that force, m"""
     persist_s: float = 1.5
@@ -202,9 +204,15 @@ class FaceChanger:
         size = float(np.linalg.norm(force))
         share = size / max(float(np.linalg.norm(np.asarray(asked_body, float)[:2])), 1e-9)
         behind = -float(np.asarray(error_body, float)[:2] @ force) / size if size > 0 else 0.0
-        if size <= self.rules.residual_n or share < self.rules.residual_share or behind <= self.rules.error_m:
+        if size <= self.rules.residual_n or behind <= self.rules.error_m:
             self._large_since = None
             return ()
+        ahead = None
+        if share < self.rules.residual_share:
+            ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
+            if len(ahead) > 0:
+                self._large_since = None  # a side part of a push the team gives, while the path moves
+                return ()
         if self._large_since is None:
             self._large_since = sim_time_s
         if (
@@ -213,7 +221,8 @@ class FaceChanger:
             or sim_time_s - self._ended_at < self.rules.dwell_s - 1e-9
         ):
             return ()
-        ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
+        if ahead is None:
+            ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
         changes = self._choose(np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead, blocked)
         if changes and changes[-1].sim_time_s + self.rules.transit_s > self.run_end_s:
             return ()  # it could not end before the run does

@@ -522,6 +522,8 @@ class Planner:
         )
         for change in changes:
             self._places[change.robot_id] = change.place
+            # its contact offset slid along the old face: on the new one it starts at its place
+            self._offset.pop(change.robot_id, None)
             self._transit[change.robot_id] = False
             self._newcomers.add(change.robot_id)
             self.face_changes.append(change)
@@ -540,6 +542,8 @@ class Planner:
         """The unit directions the path moves the object in over [t0_s, t1_s], each in the object's desired
         frame then, every ``PATH_AHEAD_STEP_S``; (0, 2) where it holds still. (k, 2)"""
         directions = []
+        if t0_s >= self.trajectory.end_s:
+            return np.zeros((0, 2))  # the path holds its last pose from end_s on
         for t in np.arange(t0_s, t1_s + 1e-9, PATH_AHEAD_STEP_S):
             d = self.trajectory.sample(float(t))
             speed = float(np.hypot(d.qd[0], d.qd[1]))

@@ -58,3 +58,26 @@ def test_a_box_at_rest_short_of_its_target_is_pushed_there_and_comes_to_rest_on_
     assert max(ahead) < 0.02  # no overshoot the robots on -x could not undo
     position, yaw = run.final_errors()
     assert position < 0.015 and yaw < 0.03
+
+
+# a 13 kg box with its COM 0.13 m off its centroid, four pushers on -x along a straight 1.3 m: the sliding
+# force's moment, off by the COM the law does not know yet, turns the box when it breaks away, and a turned
+# box pushed on drifts across the path, which no push from -x gives back
+OFF_CENTRE = {
+    "name": "heavy_off_centre",
+    "duration": 18.0,
+    "seed": 0,
+    "object": {"shape": "box", "size": [0.74, 0.86, 0.27], "mass": 13.0, "com_offset": [0.07, 0.11],
+               "reference_point": [-0.13, -0.34], "initial_pose": [0.0, 0.0, 0.0]},
+    "terrain": [{"friction": 0.6, "region": [-20.0, 20.0, -20.0, 20.0]}],
+    "trajectory": {"kind": "line", "points": [[0.0, 0.0, 0.0], [1.3, 0.0, 0.0]], "times": [1.0, 15.0],
+                   "yaw": "given"},
+    "robot": [{"id": f"r{i + 1}", "face": "-x", "offset": offset, "start": [-1.0, 0.34 + offset, 0.0],
+               "join_at": 0.0} for i, offset in enumerate((-0.33, -0.11, 0.11, 0.33))],
+}  # fmt: skip
+
+
+def test_a_box_whose_com_is_off_its_centroid_is_held_to_its_heading_and_so_to_its_path() -> None:
+    run = run_closed_loop(parse_scenario(OFF_CENTRE), PlannerConfig())
+    assert max(abs(pose[2]) for pose in run.pose) < 0.08  # the yaw the moment's error leaves (K_D's yaw)
+    assert run.final_errors()[0] < 0.05  # and so the drift across

@@ -74,6 +74,24 @@ def test_no_robot_leaves_a_face_the_path_still_needs_nor_goes_to_one_it_does_not
     assert [(c.robot_id, c.from_face, c.place.face) for c in changes[:1]] == [("r2", "+y", "-y")]
 
 
+def test_at_rest_a_side_push_short_of_the_breakaway_calls_another_robot_however_little_is_missing() -> None:
+    """One robot on +y at its limit cannot break the object away toward -y: a third of the asked force is
+    missing, and static friction holds the object whatever the rest gives. At rest that calls a robot to
+    +y; while the path moves on, the same share is a side part of a push the team gives, and calls nobody."""
+    team = [Member("r1", "-x", -0.1, True, 20.0, 36.0, 0.18), Member("r2", "-x", 0.1, True, 20.0, 36.0, 0.18),
+            Member("r3", "+y", 0.0, True, 36.0, 36.0, 0.18)]  # fmt: skip
+    asked, undone = np.array([40.0, -54.0, 0.0]), np.array([0.0, -18.0, 0.0])
+    short_in_y = np.array([0.0, 0.05])
+
+    def changes(ahead) -> list:
+        changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+        return [c for k in range(300) for c in changer.update(k * DT, asked, undone, short_in_y, team, ahead)]
+
+    moved = changes(STILL)
+    assert moved and moved[0].place.face == "+y" and moved[0].from_face == "-x"
+    assert changes(ALONG_X) == []
+
+
 def test_a_robot_whose_face_mates_cannot_take_over_its_push_stays() -> None:
     changer = FaceChanger(RULES, FOOTPRINT, SPACING)
     busy = [Member("r1", "-x", -0.1, True, 30.0, 36.0, 0.18), Member("r2", "-x", 0.1, True, 30.0, 36.0, 0.18)]

@@ -14,6 +14,7 @@ from coordinator.adaptive import AdaptiveGains
 from coordinator.allocation import Allocator
 from coordinator.placement import Place
 from coordinator.planner import Planner, PlannerConfig, RobotReport
+from protocol.geometry import face
 from protocol.scenario import TrajectorySpec, load_scenario
 from protocol.trajectory import Trajectory
 from scenarios import builtin_path
@@ -287,6 +288,25 @@ def test_a_robot_sent_to_another_face_gets_nothing_until_it_has_let_go_and_pushe
         assert mine.face == "-y", name
         assert (mine.force_n > 0.0) == (name == "pushing on -y"), name
         assert (robot in planner.faces.in_transit) == (name != "pushing on -y"), name
+
+
+def test_a_robot_sent_to_another_face_is_told_to_push_at_its_place_there_not_where_it_slid_to() -> None:
+    """Both robots on -x have slid their contact points 0.05 m along it when one is sent to -y: its
+    allocation names its place on -y, not that place shifted by the offset it had on -x (which, on a face
+    the robot had slid far along, lies past the new face's end, where the robot walks into the others)."""
+    planner = Planner(PlannerConfig(), FOOTPRINT, STILL)
+    q, t = np.array([1.0, -0.2, 0.0]), 12.0
+    team = [_report("r1", -0.15, point=(1.0, -0.25)), _report("r2", 0.15, point=(1.0, 0.05))]
+    for k in range(400):
+        planner._offset.update(r1=0.05, r2=-0.05)  # slid toward each other, within their slots
+        planner.plan(k, t + 0.01 * k, q, np.zeros(3), team, 0.01)
+        if planner.face_changes:
+            break
+    moved = planner.face_changes[0]
+    plan = planner.plan(k + 1, t + 0.01 * (k + 1), q, np.zeros(3), team, 0.01)
+    mine = plan.allocation.for_robot(moved.robot_id)
+    assert mine.face == "-y"
+    assert mine.contact_point_body == pytest.approx(tuple(face(FOOTPRINT, "-y").point(moved.place.offset_m)))
 
 
 def test_with_face_changes_off_every_robot_keeps_its_face() -> None:
