@@ -18,6 +18,8 @@ from protocol.messages import Allocation, Message, ObjectState, ProcessStats, St
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from quadteam.team.launcher import Launched, ProcessSpec, Team, free_tcp_port
 
+from helpers.progress import RunProgress
+
 
 @dataclass
 class TeamRun:
@@ -75,8 +77,17 @@ class TeamRun:
     def session_options(self) -> SessionOptions:
         return SessionOptions(connect=(self.endpoint,), namespace=self.namespace)
 
-    def wait_all(self, timeout_s: float = 120.0) -> dict[str, int | None]:
-        return {p.spec.name: self.team.wait(p, timeout_s) for p in self.team.processes}
+    def wait(self, launched: Launched) -> int | None:
+        """``launched``'s exit code, waiting as long as the run moves (:mod:`helpers.progress`); None if the
+        run stalls first. Call it once every process of the test is started."""
+        with RunProgress(self.session_options()) as progress:
+            return progress.wait(launched)
+
+    def wait_all(self) -> dict[str, int | None]:
+        """Every process's exit code, waiting as long as the run moves; None for one still running when the
+        run stalled. Call it once every process of the test is started."""
+        with RunProgress(self.session_options()) as progress:
+            return {p.spec.name: progress.wait(p) for p in self.team.processes}
 
     def logs(self) -> str:
         return "\n".join(f"--- {p.spec.name}\n{p.tail(30)}" for p in self.team.processes)

@@ -35,7 +35,7 @@ def test_an_a1_agent_walks_up_to_the_box_and_pushes_it_over_the_wire(tmp_path: P
 
         status_sub = driver.session.declare_subscriber(driver.keys.agent_status("r1"), on_status)
         try:
-            codes = team.wait_all(timeout_s=120.0)
+            codes = team.wait_all()
             assert set(codes.values()) == {0}, team.logs()
             assert driver.ended.wait(5.0)
         finally:

@@ -34,6 +34,7 @@ from robot_agent.pusher.behaviour import PUSHER
 
 from helpers.detection import record_detection
 from helpers.driver import TeamRun
+from helpers.progress import RunProgress
 from helpers.worlds import every_tick_put, write_scenario
 
 pytestmark = pytest.mark.system
@@ -104,9 +105,9 @@ def test_coordinator_killed_agent_goes_safe_within_0_1_s_and_resumes_when_it_res
     agent = team.agent("r1", "--start=-1.3,0,0")
     observer = Observer(team, _at_time(3.0, first.popen.kill))
     try:
-        assert team.team.wait(first, 60.0) == -9, team.logs()
+        assert team.wait(first) == -9, team.logs()
         second = _coordinator(team, scenario, "coordinator-2")  # a fresh planner, mid-run
-        assert team.team.wait(team.team.processes[0], 120.0) == 0, team.logs()
+        assert team.wait(team.team.processes[0]) == 0, team.logs()
         assert team.team.wait(agent, 15.0) == 0 and team.team.wait(second, 15.0) == 0, team.logs()
     finally:
         messages = observer.close()
@@ -144,7 +145,7 @@ def test_simulator_killed_agent_and_coordinator_exit_at_once_saying_so(team: Tea
 
     observer = Observer(team, _at_time(1.0, kill))
     try:
-        assert team.team.wait(simulator, 60.0) == -9, team.logs()
+        assert team.wait(simulator) == -9, team.logs()
         exits = {}
         for p in (agent, coordinator):
             assert team.team.wait(p, 5.0) == 1, team.logs()
@@ -197,7 +198,7 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
         time.sleep(2.0)  # well past the deadline: the barrier goes on without it
         victim.popen.send_signal(signal.SIGCONT)
         resumed_at = time.monotonic()
-        codes = team.wait_all(timeout_s=120.0)
+        codes = team.wait_all()
         assert set(codes.values()) == {0}, team.logs()
     finally:
         messages = observer.close()
@@ -250,7 +251,7 @@ def test_with_messages_dropped_and_delayed_the_team_finishes_and_counts_what_it_
     team.team.start(ProcessSpec("agent-r1", "robot_agent", agent_args), faults)
     observer = Observer(team, lambda _key, _message: None)
     try:
-        codes = team.wait_all(timeout_s=120.0)
+        codes = team.wait_all()
         assert set(codes.values()) == {0}, team.logs()
     finally:
         messages = observer.close()
@@ -309,7 +310,7 @@ def test_a_hung_coordinator_sends_the_agents_safe_within_0_1_s_and_they_push_aga
         while newest_tick[0] < 4.0 and time.monotonic() < deadline:
             time.sleep(0.005)
         coordinator.popen.send_signal(signal.SIGCONT)
-        codes = team.wait_all(timeout_s=120.0)
+        codes = team.wait_all()
         assert set(codes.values()) == {0}, team.logs()  # no frozen run, and the coordinator carried on
     finally:
         messages = observer.close()
@@ -366,14 +367,14 @@ def test_a_recorder_killed_mid_run_keeps_its_log_up_to_the_kill_and_the_run_goes
     args = (str(scenario), "--out", str(out), "--connect", team.endpoint, "--namespace", team.namespace)
     recorder = team.team.start(ProcessSpec("record", "quadteam.recording.record", args))
     log = out / "run.mcap"
-    deadline = time.monotonic() + 120.0
-    while not (log.exists() and log.stat().st_size > 200_000):  # well into the run
-        assert time.monotonic() < deadline and recorder.popen.poll() is None, team.logs()
-        time.sleep(0.05)
-    recorder.popen.kill()
-    size_at_kill = log.stat().st_size
-    assert team.team.wait(recorder, 10.0) == -9
-    codes = {p.spec.name: team.team.wait(p, 120.0) for p in team.team.processes if p is not recorder}
+    with RunProgress(team.session_options()) as progress:
+        while not (log.exists() and log.stat().st_size > 200_000):  # well into the run
+            assert not progress.stalled() and recorder.popen.poll() is None, team.logs()
+            time.sleep(0.05)
+        recorder.popen.kill()
+        size_at_kill = log.stat().st_size
+        assert team.team.wait(recorder, 10.0) == -9
+        codes = {p.spec.name: progress.wait(p) for p in team.team.processes if p is not recorder}
     assert set(codes.values()) == {0}, team.logs()  # an observer's death does not stop the run
     records = list(read_records(log))  # no summary section: read as a stream, up to the last whole record
     ticks = [m for m in (r.message() for r in records) if isinstance(m, WorldTick)]

@@ -70,7 +70,7 @@ def _team_by_hand(tmp: Path, newcomer: tuple[str, ...] | None, newcomer_id: str 
             with (tmp / "logs" / f"agent-{newcomer_id}.log").open("wb") as out:
                 late = subprocess.Popen(["sh", "-c", f"{wait}; exec {command}"], stdout=out,
                                         stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
-        assert team.team.wait(sim, timeout_s=120.0) == 0, team.logs()
+        assert team.wait(sim) == 0, team.logs()
         assert team.team.wait(recorder, timeout_s=30.0) == 0, team.logs()
         if late is not None:
             late.wait(timeout=30.0)

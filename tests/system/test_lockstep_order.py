@@ -111,7 +111,7 @@ def _applied_forces(team: TeamRun, order: Lockstep, every: int = 1) -> dict[int,
     try:
         robot.spawn()
         assert robot.ended.wait(60.0), team.logs()
-        assert set(team.wait_all(30.0).values()) == {0}, team.logs()
+        assert set(team.wait_all().values()) == {0}, team.logs()
     finally:
         robot.close()
     answered = [0, *range(1, TICKS, every)]

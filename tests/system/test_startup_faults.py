@@ -126,4 +126,4 @@ def test_an_expected_observer_that_dies_before_the_start_is_not_waited_for(team:
     team.agent("r1", "--start=-1.3,0,0")
     wait_for_text(sim.log_path, " started ", timeout_s=15.0)  # well within the simulator's start-up grace
     assert time.monotonic() - killed_at < 10.0
-    assert team.team.wait(sim, timeout_s=60.0) == 0, team.logs()
+    assert team.wait(sim) == 0, team.logs()

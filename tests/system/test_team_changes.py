@@ -57,7 +57,7 @@ def test_robot_added_mid_run_and_one_killed_the_run_completes_and_tracks(tmp_pat
         recorder = Recorder(session, team.session_options().keys, tmp_path / "run.mcap", on_message)
         token = session.liveliness().declare_token(team.session_options().keys.observer_alive("recorder"))
         try:
-            codes = team.wait_all(timeout_s=180.0)
+            codes = team.wait_all()
             assert codes.pop("agent-r2") == -9 and set(codes.values()) == {0}, team.logs()
             third.wait(timeout=30)
         finally:

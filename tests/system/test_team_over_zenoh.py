@@ -74,7 +74,7 @@ def _run(
         team.agent("r2", "--start=-1.3,1.5,0", "--join-at", str(late_join_at))
     driver = Driver(team.session_options(), allocation, on_tick)
     try:
-        codes = team.wait_all(timeout_s=120.0)
+        codes = team.wait_all()
         assert set(codes.values()) == {0}, team.logs()
         assert driver.ended.wait(5.0)
     finally:
@@ -131,7 +131,7 @@ def test_robots_starting_together_are_spawned_in_id_order_whatever_order_they_as
         wait_for_log(second, "simulator found", timeout_s=60.0)
         time.sleep(3.0)  # its spawn request is in, ahead of r1's: r2 must still not be spawned first
         team.agent("r1", "--start=-1.3,0,0")
-        codes = team.wait_all(timeout_s=120.0)
+        codes = team.wait_all()
         assert set(codes.values()) == {0}, team.logs()
         assert driver.ended.wait(5.0)
     finally:
@@ -248,7 +248,7 @@ def test_killed_agent_is_dropped_at_once_and_its_robot_leaves(team: TeamRun) -> 
 
     driver = Driver(team.session_options(), None, kill_r2)
     try:
-        assert team.team.wait(team.team.processes[0], 120.0) == 0, team.logs()
+        assert team.wait(team.team.processes[0]) == 0, team.logs()
         assert driver.ended.wait(5.0)
     finally:
         driver.close()
@@ -265,7 +265,7 @@ def test_realtime_mode_is_paced_by_the_wall_clock(team: TeamRun) -> None:
     team.agent("r1", "--start=-1.3,0,0")
     driver = Driver(team.session_options(), None)
     try:
-        assert set(team.wait_all(60.0).values()) == {0}, team.logs()
+        assert set(team.wait_all().values()) == {0}, team.logs()
         assert driver.ended.wait(5.0)
     finally:
         driver.close()
