@@ -34,12 +34,14 @@ from robot_agent.pusher.behaviour import PUSHER
 
 from helpers.detection import record_detection
 from helpers.driver import TeamRun
-from helpers.progress import RunProgress
+from helpers.progress import STALL_S, RunProgress
 from helpers.worlds import every_tick_put, write_scenario
 
 pytestmark = pytest.mark.system
 
 CONTROL_PERIOD_S = 0.002
+HUNG_TICKS = 300
+"""how long a hung agent stays stopped once the barrier has dropped it, ticks (0.6 s simulated)"""
 
 
 class Observer:
@@ -162,9 +164,8 @@ def test_simulator_killed_agent_and_coordinator_exit_at_once_saying_so(team: Tea
 
 
 def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes(team: TeamRun) -> None:
-    # long enough that the re-admitted robot has seconds of simulated time to push again, however many ticks
-    # the others ran while it was stopped for 2 s of wall time (about 700 on this machine, and more as the
-    # team gets faster: at 6 s the faster team ended with it still engaging)
+    # it is stopped at 2 s and resumed HUNG_TICKS after its drop (about 2.6 s): seconds of simulated time
+    # are left for the re-admitted robot to push again, however fast or slow the machine runs the team
     scenario = write_scenario(team.tmp / "wire.toml", duration=10.0, late_join_at=0.0)
     team.simulator(scenario, "--expect", "coordinator", "--expect", "recorder", "--deadline", "0.25",
                    "--max-misses", "2")  # fmt: skip
@@ -181,7 +182,9 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
         stopped.set()
 
     dropped_wall: list[float] = []
+    dropped_step: list[int] = []
     readmitted_wall: list[float] = []
+    long_gone = threading.Event()
     hang_at_2_s = _at_time(2.0, hang)
 
     def on_message(key: str, message: Message) -> None:
@@ -189,13 +192,17 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
         if isinstance(message, WorldEvent) and message.subject == "r2":
             if message.kind == "robot_dropped":
                 dropped_wall.append(time.monotonic())
+                dropped_step.append(message.step)
             elif message.kind == "robot_joined" and "re-admitted" in message.detail:
                 readmitted_wall.append(time.monotonic())
+        if isinstance(message, WorldTick) and dropped_step and message.step >= dropped_step[0] + HUNG_TICKS:
+            long_gone.set()
 
     observer = Observer(team, on_message)
     try:
         assert stopped.wait(60.0), team.logs()
-        time.sleep(2.0)  # well past the deadline: the barrier goes on without it
+        # the barrier goes on without it: ticks, not wall seconds, say how long it has been gone
+        assert long_gone.wait(STALL_S), team.logs()
         victim.popen.send_signal(signal.SIGCONT)
         resumed_at = time.monotonic()
         codes = team.wait_all()
@@ -212,8 +219,8 @@ def test_a_hung_agent_is_dropped_gets_no_force_and_is_readmitted_when_it_resumes
         dropped.sim_time_s >= 2.0 and "missed 2 deadlines" in dropped.detail and "damping" in dropped.detail
     )
     assert back.step > dropped.step + 100  # the run went on meanwhile: no frozen lockstep
-    # once dropped, its motors only damp (the simulator's watchdog): -kd dq, no held push; 100 ticks take
-    # well under the 2 s it is stopped for, after which its late commands drive it again
+    # once dropped, its motors only damp (the simulator's watchdog): -kd dq, no held push, for the
+    # HUNG_TICKS it stays stopped, after which its late commands drive it again
     damped = [m for m in messages if isinstance(m, RobotState) and m.robot_id == "r2"
               and dropped.step + 2 <= m.step < dropped.step + 100]  # fmt: skip
     limits = (40.0, 40.0, 15.0)  # the pusher's motors: x and y force, yaw torque
