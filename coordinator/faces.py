@@ -17,7 +17,10 @@ error it leaves stays for good: the team must push from another side. The rule:
   ``transit_s``): a robot still walking round at the end has only stopped pushing, and a face left half
   manned, once the path holds still, breaks the object away from one side only (random pusher scenario 17,
   0.04 m off at the path's end: two of three robots sent from -x to -y, the last one 1.5 s behind the first,
-  and the first alone turned the box 0.4 rad).
+  and the first alone turned the box 0.4 rad). Nor once the object rests within its goal's tolerance: the
+  task asks no more, and robots sent round can only bump it out (random pusher course 5: 0.038 m off at
+  rest, both pushers sent to +x for the 3 cm it had gone past; as the second arrived, the box went 0.12 m
+  short).
 - **To which face**: the one whose inward normal points most along the residual's force, if it points within
   ``max_angle_rad`` of it, a robot fits there (``coordinator.placement.offset_on_face``), no obstacle stands
   within ``FACE_ROOM_M`` of it (:func:`blocked_faces`: a robot sent there could not walk in, and would
@@ -25,8 +28,11 @@ error it leaves stays for good: the team must push from another side. The rule:
 - **How many**: as many as it takes, with the robots already there, to give ``spare_margin`` times the asked
   force's share along the new face's normal with their force limits, as many as fit there. An object at rest
   held by static friction moves only under the whole breakaway force, which one robot may not have (four
-  pushers of 36 N on -x, a 12 kg box 0.07 m off sideways on mu 0.7: three must go to -y). They set off
-  ``stagger_s`` apart, so that they walk round in file rather than into each other.
+  pushers of 36 N on -x, a 12 kg box 0.07 m off sideways on mu 0.7: three must go to -y). Each goes to the
+  best spot beside those already there; on a face that had nobody, those that no longer fit beside the
+  first are placed again side by side with it, centred (two A1s fit on a 0.8 m face, but not beside one at
+  its centre). They set off ``stagger_s`` apart, so that they walk round in file rather than into each
+  other.
 - **Which robots**: once the path holds still, any: static friction holds the object whatever the robots
   that leave gave. While it moves, those on a face the rest of the path has no use for, or whose force the
   robots that stay on their face can take over (their limits less their forces cover it, with
@@ -55,7 +61,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from coordinator.placement import Place, Spacing, offset_on_face
+from coordinator.placement import Place, Spacing, offset_on_face, side_by_side
 from protocol.errors import check_finite
 from protocol.geometry import face, faces_toward
 from protocol.obstacles import Clearance, Obstacle, Rect
@@ -186,12 +192,15 @@ class FaceChanger:
         seats: Sequence[Member],
         path_ahead: Callable[[float, float], np.ndarray],
         blocked: frozenset[str] = frozenset(),
+        at_goal: bool = False,
     ) -> tuple[FaceChange, ...]:
         """The changes to make after this tick's allocation, asked ``asked_body`` (3,: N, N, N m), left
         ``residual_body`` of it undone with the object's position off its desired one by ``error_body``
         (2,: q - q_d, m), all object frame (none, mostly). ``path_ahead(t0, t1)``: the unit directions
         (k, 2) the path moves the object in over [t0, t1], each in the object's desired frame then (none,
-        (0, 2), where it holds still). ``blocked``: faces no robot can be sent to (:func:`blocked_faces`)."""
+        (0, 2), where it holds still). ``blocked``: faces no robot can be sent to (:func:`blocked_faces`).
+        ``at_goal``: the path holds still and the object rests within its goal's tolerance, which is all the
+        task asks: no change starts (those under way go on)."""
         present = {s.robot_id for s in seats}
         for robot_id in [r for r in self.in_transit if r not in present]:
             self.arrived(robot_id, sim_time_s)
@@ -204,7 +213,7 @@ class FaceChanger:
         size = float(np.linalg.norm(force))
         share = size / max(float(np.linalg.norm(np.asarray(asked_body, float)[:2])), 1e-9)
         behind = -float(np.asarray(error_body, float)[:2] @ force) / size if size > 0 else 0.0
-        if size <= self.rules.residual_n or behind <= self.rules.error_m:
+        if at_goal or size <= self.rules.residual_n or behind <= self.rules.error_m:
             self._large_since = None
             return ()
         ahead = None
@@ -263,7 +272,9 @@ class FaceChanger:
                 key=lambda s: (of_use[s.face], round(self._gives(s), 6), self._walk_m(s, name), s.robot_id)
             )
             changes: list[FaceChange] = []
+            movers: list[Member] = []
             placed = list(seats)
+            free = not any(s.face == name for s in seats)
             for mover in candidates:
                 leaving = {c.robot_id for c in changes} | {mover.robot_id}
                 if not self._may_leave(mover, seats, of_use, leaving, still=len(ahead) == 0):
@@ -272,11 +283,17 @@ class FaceChanger:
                     (Place(s.face, s.offset_m), s.width_m) for s in placed if s.robot_id != mover.robot_id
                 ]
                 margin, offset = offset_on_face(self.footprint, name, others, mover.width_m, self.spacing)
-                if margin < -1e-9:
-                    break  # the face is full
                 departs = sim_time_s + len(changes) * self.rules.stagger_s
+                if margin < -1e-9:
+                    row = self._row(name, [*movers, mover]) if free else None
+                    if row is None:
+                        break  # the face is full
+                    changes = [replace(c, place=Place(name, row[c.robot_id])) for c in changes]
+                    offset = row[mover.robot_id]
                 changes.append(FaceChange(mover.robot_id, mover.face, Place(name, offset), departs))
-                placed = [s if s.robot_id != mover.robot_id else replace(s, face=name, offset_m=offset)
+                movers.append(mover)
+                moved = {c.robot_id: c.place.offset_m for c in changes}
+                placed = [s if s.robot_id not in moved else replace(s, face=name, offset_m=moved[s.robot_id])
                           for s in placed]  # fmt: skip
                 needed -= mover.limit_n
                 if needed <= 0.0:
@@ -284,6 +301,16 @@ class FaceChanger:
             if changes:
                 return tuple(changes)
         return ()
+
+    def _row(self, name: str, movers: Sequence[Member]) -> dict[str, float] | None:
+        """Each of ``movers``' offsets (m) on the free face ``name``, side by side (``side_by_side``), in the
+        order their places project on it, so that their ways in do not cross; None if they do not fit."""
+        f = face(self.footprint, name)
+        along = {m.robot_id: float((face(self.footprint, m.face).point(m.offset_m) - f.centre) @ f.tangent)
+                 for m in movers}  # fmt: skip
+        order = sorted(movers, key=lambda m: (along[m.robot_id], m.robot_id))
+        row = side_by_side(self.footprint, name, [m.width_m for m in order], self.spacing)
+        return None if row is None else {m.robot_id: d for m, d in zip(order, row, strict=True)}
 
     def _may_leave(
         self, mover: Member, seats: Sequence[Member], of_use: dict[str, bool], leaving: set[str], still: bool

@@ -46,6 +46,7 @@ from protocol.errors import check_finite
 from protocol.geometry import face
 from protocol.messages import PathPlan, PlanReason
 from protocol.obstacles import Clearance, Obstacle, Rect
+from protocol.scenario import DEFAULT_GOAL_TOLERANCE
 from protocol.schema import UNPLACED
 from protocol.trajectory import Trajectory
 
@@ -97,6 +98,13 @@ class Course:
     outline: tuple[Rect, ...]
     """the main rectangle first (the footprint), then the parts'"""
     rules: GoalRules = GoalRules()
+    tolerance: tuple[float, float] = DEFAULT_GOAL_TOLERANCE
+    """how near the goal the object must rest (m, rad): the task asks no more"""
+
+    def reached(self, q: np.ndarray) -> bool:
+        """Whether the pose ``q`` (3,: x, y, yaw of p) is within ``tolerance`` of the goal."""
+        yaw_off = abs(math.remainder(float(q[2]) - self.goal[2], 2 * math.pi))
+        return math.dist(q[:2], self.goal[:2]) <= self.tolerance[0] and yaw_off <= self.tolerance[1]
 
     @property
     def footprint(self) -> Rect:

@@ -243,7 +243,7 @@ class CoordinatorNode:
                            obstacles=self.task.obstacles)  # fmt: skip
         assert self.task.goal is not None
         course = Course(self.task.goal.pose, self.task.obstacles, (info.footprint_about_p,),
-                        self.planner_config.goal_rules)  # fmt: skip
+                        self.planner_config.goal_rules, self.task.goal.tolerance)  # fmt: skip
         seed_planning(self.task.seed)
         started = time.monotonic()
         try:

@@ -132,6 +132,23 @@ def offset_on_face(
     return float(margins[i]), float(candidates[i])
 
 
+def side_by_side(
+    footprint: tuple[float, ...], name: str, widths_m: Sequence[float], spacing: Spacing
+) -> list[float] | None:
+    """The offsets (m, ascending) of robots ``widths_m`` wide (in that order) on face ``name`` with nobody
+    else on it: side by side, each pair the gap apart that :func:`_spots` asks, the row centred on the face;
+    None when the row is longer than the face's room (``edge_margin_m`` in from its ends). A robot placed
+    alone at a free face's centre may leave no room for a second that would fit beside it (two A1s, 0.3 m
+    wide, on a 0.8 m face)."""
+    room = max(0.0, face(footprint, name).half_length_m - spacing.edge_margin_m)
+    pairs = itertools.pairwise(widths_m)
+    gaps = [max(spacing.spacing_m, 0.5 * (a + b) + spacing.clearance_m) for a, b in pairs]
+    span = float(sum(gaps))
+    if span > 2 * room + 1e-9:
+        return None
+    return [float(d) for d in -0.5 * span + np.concatenate([[0.0], np.cumsum(gaps)])]
+
+
 def _along(footprint: tuple[float, ...], name: str, position_body: np.ndarray) -> float:
     """Where ``position_body`` (2,) projects on face ``name``, m along it from its centre."""
     f = face(footprint, name)

@@ -517,8 +517,11 @@ class Planner:
             for r, p, f, limit in zip(reports, pushing, result.force_n, limits, strict=True)
         ]
         blocked = blocked_faces(self.footprint, (float(q[0]), float(q[1]), float(q[2])), self.obstacles)
+        # resting within the goal's tolerance the task is done: a robot sent round now could only bump it out
+        at_goal = (self.course is not None and sim_time_s >= self.trajectory.end_s
+                   and self.course.reached(q))  # fmt: skip
         changes = self.faces.update(
-            sim_time_s, asked_body, result.residual, error_body, seats, self._path_ahead, blocked
+            sim_time_s, asked_body, result.residual, error_body, seats, self._path_ahead, blocked, at_goal
         )
         for change in changes:
             self._places[change.robot_id] = change.place

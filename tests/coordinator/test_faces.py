@@ -32,12 +32,14 @@ def _team(*faces: str, force_n: float = 0.0) -> list[Member]:
     ]
 
 
-def _run(changer: FaceChanger, seconds: float, residual, error, team, ahead=STILL, t0=0.0, blocked=NONE):
+def _run(changer: FaceChanger, seconds: float, residual, error, team, ahead=STILL, t0=0.0, blocked=NONE,
+         at_goal=False):  # fmt: skip
     """Ticks of the rule from ``t0``; every change made, with its time."""
     made = []
     undone = np.asarray(residual, float)  # asked, and all of it undone: nobody can push that way
     for k in range(round(seconds / DT)):
-        made += changer.update(t0 + k * DT, undone, undone, np.asarray(error, float), team, ahead, blocked)
+        error_body = np.asarray(error, float)
+        made += changer.update(t0 + k * DT, undone, undone, error_body, team, ahead, blocked, at_goal)
     return made
 
 
@@ -171,3 +173,29 @@ def test_a_robot_asked_nothing_for_a_moment_still_counts_what_it_gave_while_the_
     # once they have given nothing for recall_s, the other can take the leaver's 0 N over
     later = _run(changer, RULES.recall_s, SIDEWAYS, BEHIND_IN_Y, idle, ahead=ahead, t0=4.0)
     assert later and {c.place.face for c in later} == {"-y"}
+
+
+def test_robots_sent_together_to_a_free_face_stand_side_by_side_where_one_at_its_centre_would_block_the_next(
+) -> None:
+    """Three A1s (0.3 m wide, 25.6 N) behind the 1.2 m -x face of a box whose -y face is 0.8 m long: two fit
+    on -y, 0.32 m apart, but not beside one at its centre. A push toward +y at rest that needs more than
+    one of them sends two, side by side about the centre."""
+    footprint = (-0.4, 0.4, -0.6, 0.6)
+    team = [Member(f"r{i + 1}", "-x", d, True, 0.0, 25.6, 0.3) for i, d in enumerate((-0.4, 0.0, 0.4))]
+    changes = _run(FaceChanger(RULES, footprint, SPACING), 6.0, [0.0, 50.0, 0.0], BEHIND_IN_Y, team)
+    assert [c.place.face for c in changes] == ["-y", "-y"]
+    offsets = sorted(c.place.offset_m for c in changes)
+    np.testing.assert_allclose(offsets, [-0.16, 0.16], atol=1e-9)
+    # the first to go (the nearest -y: r1, at -0.4 on -x) takes the end of the row nearest it
+    assert changes[0].robot_id == "r1" and changes[0].place.offset_m == offsets[0]
+
+
+def test_an_object_resting_within_its_goals_tolerance_sends_nobody_round() -> None:
+    """4 cm past its goal (of the 5 cm it may be off), the robots behind it on -x: the push back it asks
+    is one only robots sent to +x could give, and the task is done."""
+    past = np.array([0.04, 0.0])  # q - q_d: 0.04 m past along +x
+    back = [-30.0, 0.0, 0.0]
+    team = _team("-x", "-x")
+    assert _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, back, past, team, at_goal=True) == []
+    changes = _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, back, past, team)  # a path's end, no goal
+    assert [c.place.face for c in changes] == ["+x"]

@@ -195,3 +195,10 @@ def test_a_team_on_one_face_passes_obstacles_nearer_its_sides_than_a_robots_dept
     anywhere = plan_to_goal(course, (0.0, 0.0, 0.0), 0, 0.0, 0, PlanReason.START, ["-x", "+y"])
     way = np.array(anywhere.points).reshape(-1, 3)
     assert np.abs(way[:, 1]).max() > 1.1  # robots on several faces: round a wall
+
+
+def test_a_pose_is_at_the_goal_within_its_tolerance_in_position_and_in_yaw_the_short_way_round() -> None:
+    goal = Course((1.0, 2.0, math.pi - 0.01), (), ((-0.4, 0.4, -0.3, 0.3),), tolerance=(0.05, 0.05))
+    assert goal.reached(np.array([1.03, 2.03, -math.pi + 0.02]))  # 0.042 m; 0.03 rad across +-pi
+    assert not goal.reached(np.array([1.04, 2.04, math.pi - 0.01]))  # 0.057 m
+    assert not goal.reached(np.array([1.0, 2.0, math.pi - 0.07]))  # 0.06 rad

@@ -66,3 +66,20 @@ def test_quadteam_scenarios_plan_writes_the_file_a_run_takes(tmp_path: Path, cou
     assert planned.obstacles == WALLS and planned.trajectory.points[-1] == pytest.approx(GOAL)
     assert out.read_text().startswith("# push_line, its trajectory planned to (5.0, 1.5, 1.57):")
     assert main(["scenarios", "plan", str(source), "--goal", "2.5", "2.0", "0", "--out", str(out)]) == 2
+
+
+@pytest.mark.system  # the generator's checks import mujoco (see above)
+@pytest.mark.parametrize(("name", "kind"), [("through_gap", "pusher"), ("obstacle_course", "a1")])
+def test_a_built_in_course_is_one_the_random_courses_keep_along_the_way_the_coordinator_plans(
+    name: str, kind: str
+) -> None:
+    from quadteam.team.courses import COURSES
+    from quadteam.team.generator import feasible
+    from robot_agent.kinds import kind_figures
+
+    scenario = load_scenario(builtin_path(name))
+    assert scenario.goal is not None
+    spec = kind_figures(kind)
+    planned = plan_course(scenario, scenario.goal.pose, room_m=spec.length_m, hold_s=0.0)
+    # the same force margin and shortfall as a random course's team: a task the team can push, with room
+    assert feasible(planned.scenario, spec, COURSES.max_shortfall)
