@@ -34,6 +34,7 @@ from quadteam.recording.recorder import Recorder, read_records
 from robot_agent.pusher.description import pusher_mjcf
 
 from helpers.driver import TeamRun
+from helpers.progress import RunProgress
 from helpers.worlds import write_scenario
 
 pytestmark = pytest.mark.system
@@ -104,8 +105,10 @@ def test_an_observer_of_every_command_can_neither_forge_nor_replay_one_and_no_lo
             commands.put(encode(key.sign("r1", tick.step, tick.step + 1, ZEROS, ZEROS, ZEROS, ZEROS, ZEROS)))
 
         held += [agent.declare_subscriber(keys.tick, answer)]
-        assert ended.wait(120.0), team.logs()
-        assert team.wait_all(30.0) == {"simulator": 0}, team.logs()
+        with RunProgress(options) as progress:
+            while not ended.wait(0.1):
+                assert not progress.stalled(), team.logs()
+        assert team.wait_all() == {"simulator": 0}, team.logs()
         recorder.close()
     finally:
         for session in sessions:
