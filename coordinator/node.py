@@ -5,7 +5,9 @@ who reported at the step before, on the ticks a planner is due to answer, so the
 every control tick.
 
 Lockstep (``WorldInfo.lockstep``): every ``decimation`` control ticks it plans, then answers the simulator's
-barrier (StepDone), naming the tick it answers next so that the barrier does not wait for it in between. To
+barrier (StepDone), naming the tick it answers next so that the barrier does not wait for it in between.
+While it plans, it says every half second that it is still working on that tick (``protocol.working``): a
+replan through the obstacles takes seconds on a loaded machine, and the simulator waits for it. To
 plan it takes the reports (AgentStatus) the robots in the barrier gave at the previous step, waiting for those
 the plan tick names (the previous tick asked for them), so the run stays deterministic. It publishes the
 allocation, answers, and only then publishes the plan's log, which nobody in the run waits for.
@@ -52,6 +54,7 @@ from protocol.session import SessionOptions
 from protocol.tick_trace import Phase, mark
 from protocol.timeouts import INPUT_TIMEOUT_S, WORLD_WAIT_S
 from protocol.trajectory import Trajectory
+from protocol.working import WorkingBeacon
 
 log = logging.getLogger("coordinator")
 
@@ -116,6 +119,7 @@ class CoordinatorNode:
         self._plans: list[PathPlan] = []
         """the plans of the way to the goal not yet put"""
         self._pub_done = self.node.publisher(k.step_done(PARTICIPANT_ID))
+        self._working = WorkingBeacon(self.node.publisher(k.working(PARTICIPANT_ID)), PARTICIPANT_ID)
         # read by the loop itself (protocol.loop_channel.LoopChannel)
         self._ticks = self.node.loop_channel(k.plan_tick, PlanTick, TICKS_KEPT)
         self._statuses = self.node.loop_channel(
@@ -286,7 +290,8 @@ class CoordinatorNode:
                 reports = self._wait_reports(tick.step, wanted)
                 if reports is None:
                     continue  # stopping, or the run is over: the next tick is the None that ends the loop
-                plan = self._plan(planner, tick, reports, dt_s)
+                with self._working.on(tick.step):  # a replan through the obstacles takes seconds
+                    plan = self._plan(planner, tick, reports, dt_s)
                 allocation_step = tick.step
             with self._lock:
                 self._book.listed(tick.step, tick.robots)
@@ -359,4 +364,7 @@ class CoordinatorNode:
         self._wake()
 
     def close(self) -> None:
-        self.node.close()
+        try:
+            self._working.close()
+        finally:
+            self.node.close()

@@ -92,6 +92,14 @@ class Keys:
     def all_step_done(self) -> str:
         return self._k("barrier", "*")
 
+    def working(self, participant_id: str) -> str:
+        """a participant still computing its answer to a tick (``Working``)"""
+        return self._k("barrier", participant_id, "working")
+
+    @property
+    def all_working(self) -> str:
+        return self._k("barrier", "*", "working")
+
     def robot_alive(self, robot_id: str) -> str:
         """liveliness token of a robot agent; when it goes, the robot leaves the world"""
         return self._k("alive", "robot", robot_id)

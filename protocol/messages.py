@@ -33,8 +33,8 @@ from protocol.schema import (
     Strs,
 )
 
-SCHEMA_VERSION = 9
-"""9: the world info says where the object is, and the coordinator publishes its plans (``PathPlan``)"""
+SCHEMA_VERSION = 10
+"""10: a participant still working on its answer to a tick says so (``Working``)"""
 
 Step = Annotated[int, Int(0)]
 TimeS = Annotated[float, Float(0.0)]
@@ -226,6 +226,18 @@ class StepDone(Message):
     def _check(self, path: str) -> None:
         if self.next_step <= self.step:
             raise FieldError(f"{path}.next_step", f"must be after step {self.step}, got {self.next_step}")
+
+
+@dataclass(frozen=True, slots=True)
+class Working(Message):
+    """A barrier participant still computing its answer to ``step`` (the coordinator planning a new way to
+    the goal), put every ``WORKING_PERIOD_S`` of wall time while it does (``protocol.working``): the
+    simulator's deadline for that tick runs from the newest one (``simulator.barrier.TickDeadline``). A hung
+    process puts none, and misses the deadline as before."""
+
+    KIND = "working"
+    participant_id: Annotated[str, PARTICIPANT_ID]
+    step: Step
 
 
 @dataclass(frozen=True, slots=True)
@@ -552,6 +564,7 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     RobotState,
     RobotCommand,
     StepDone,
+    Working,
     Allocation,
     AgentStatus,
     SpawnRequest,

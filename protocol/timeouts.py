@@ -11,6 +11,13 @@ from __future__ import annotations
 
 TICK_DEADLINE_S = 2.0
 """lockstep: how long the simulator waits for a participant's answer to one tick (``--deadline``)"""
+WORKING_PERIOD_S = 0.5
+"""lockstep: how often a participant still computing its answer to a tick says so (``Working``); well
+inside ``TICK_DEADLINE_S``, so that one late message does not cost the tick"""
+MAX_WORKING_S = 600.0
+"""lockstep: the longest a tick waits for a participant that keeps saying it is working on its answer,
+counted from the tick; a bound on a participant stuck in a computation that never ends, far above any
+plan's (seconds)"""
 MAX_MISSES = 3
 """lockstep: missed deadlines in a row before a participant is dropped from the barrier (``--max-misses``)"""
 STARTUP_GRACE_S = 60.0

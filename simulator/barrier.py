@@ -1,8 +1,9 @@
 """The lockstep barrier: the simulator steps only once every live participant has answered the current tick.
 
 A participant that misses the wall-clock deadline is counted and its last command held; after ``max_misses``
-consecutive misses it is dropped from the barrier (it may come back by answering a later tick). Pure logic,
-no clocks or threads: the node tells it what happened.
+consecutive misses it is dropped from the barrier (it may come back by answering a later tick). A participant
+still computing its answer says so (``Working``), and the deadline then runs from its newest word
+(``TickDeadline``). Pure logic, no clocks or threads: the node tells it what happened and when.
 """
 
 from __future__ import annotations
@@ -112,6 +113,28 @@ class Barrier:
                 self.drop(participant, f"missed {member.consecutive_misses} deadlines in a row")
         self._waiting.clear()
         return missed, dropped
+
+
+@dataclass(slots=True)
+class TickDeadline:
+    """When the wait for one tick's answers ends (wall s, monotonic): ``deadline_s`` after the tick opened
+    at ``opened_s``, or after the newest word from a participant still waited for that it is working on its
+    answer, whichever is later; never later than ``max_working_s`` after the tick opened (a computation
+    that never ends)."""
+
+    opened_s: float
+    deadline_s: float
+    max_working_s: float
+    last_word_s: float | None = None
+
+    def working(self, now_s: float) -> None:
+        """A participant the tick waits for said at ``now_s`` that it is still working on its answer."""
+        self.last_word_s = now_s if self.last_word_s is None else max(self.last_word_s, now_s)
+
+    @property
+    def ends_s(self) -> float:
+        start = self.opened_s if self.last_word_s is None else max(self.opened_s, self.last_word_s)
+        return min(start + self.deadline_s, self.opened_s + max(self.max_working_s, self.deadline_s))
 
 
 REPORT_RATE_HZ = 100.0

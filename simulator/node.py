@@ -33,6 +33,7 @@ from protocol.messages import (
     SpawnReply,
     SpawnRequest,
     StepDone,
+    Working,
     WorldEvent,
     WorldTick,
 )
@@ -40,8 +41,8 @@ from protocol.scenario import Scenario
 from protocol.session import SessionOptions, open_session, reliable_publisher
 from protocol.tick_cpu import TickCpu
 from protocol.tick_trace import Phase, mark
-from protocol.timeouts import JOIN_GRACE_S, MAX_MISSES, STARTUP_GRACE_S, TICK_DEADLINE_S
-from simulator.barrier import REPORT_RATE_HZ, Barrier, readmissible, reports_due
+from protocol.timeouts import JOIN_GRACE_S, MAX_MISSES, MAX_WORKING_S, STARTUP_GRACE_S, TICK_DEADLINE_S
+from simulator.barrier import REPORT_RATE_HZ, Barrier, TickDeadline, readmissible, reports_due
 from simulator.lockstep import DEFAULT_LOCKSTEP, Lockstep
 from simulator.robots import CommandReplayed
 from simulator.simulation import Simulation
@@ -81,6 +82,8 @@ class Inbound(StrEnum):
     REJECTED = "rejected"
     """a message that did not decode: its reason"""
     STEP_DONE = "step_done"
+    WORKING = "working"
+    """a participant still computing its answer to a tick: (its word, when it came)"""
     ROBOT_ALIVE = "robot_alive"
     OBSERVER_ALIVE = "observer_alive"
     NODE_ALIVE = "node_alive"
@@ -94,6 +97,8 @@ class SimulatorConfig:
     lockstep: Lockstep = DEFAULT_LOCKSTEP
     """the order of a lockstep tick: which command drives its physics (ignored in real time)"""
     deadline_s: float = TICK_DEADLINE_S
+    """from the tick, or from the newest word of a participant still working on its answer"""
+    max_working_s: float = MAX_WORKING_S
     max_misses: int = MAX_MISSES
     startup_timeout_s: float = STARTUP_GRACE_S
     """how long the start waits for an expected participant that never showed a token, after the start-up
@@ -106,6 +111,9 @@ class SimulatorConfig:
     def __post_init__(self) -> None:
         if not 0.001 <= self.deadline_s <= 600:
             raise FieldError("deadline_s", f"must be in [0.001, 600], got {self.deadline_s}")
+        if self.max_working_s < self.deadline_s:
+            limit = f"must be >= deadline_s ({self.deadline_s}), got {self.max_working_s}"
+            raise FieldError("max_working_s", limit)
         if self.max_misses < 1:
             raise FieldError("max_misses", f"must be >= 1, got {self.max_misses}")
         if self.startup_timeout_s < 0 or self.join_timeout_s < 0:
@@ -142,6 +150,8 @@ class SimulatorNode:
         """participants whose liveliness token appeared, then went (and has not come back)"""
         self.allocation_step = -1
         self.tick_step = 0
+        self._deadline: TickDeadline | None = None
+        """the wait for the answers to the tick open now (lockstep)"""
         """the step of the tick being answered (pipelined, the world is one step ahead while it waits)"""
         self._next_states: tuple[tuple[int, int], States] | None = None
         """the states of the next tick, built while the barrier waits: ((step, world version), states)"""
@@ -172,6 +182,7 @@ class SimulatorNode:
         self._handlers: dict[Inbound, Callable[[Any], None]] = {
             Inbound.REJECTED: self._reject,
             Inbound.STEP_DONE: self._on_step_done_received,
+            Inbound.WORKING: self._on_working_received,
             Inbound.ROBOT_ALIVE: self._on_robot_token,
             Inbound.OBSERVER_ALIVE: self._on_observer_token,
             Inbound.NODE_ALIVE: self._on_node_token,
@@ -191,6 +202,7 @@ class SimulatorNode:
         self._declared = [
             self._commands.subscriber,
             self.session.declare_subscriber(k.all_step_done, self._on_step_done),
+            self.session.declare_subscriber(k.all_working, self._on_working),
             *(
                 self.session.liveliness().declare_subscriber(key, self._on_alive(kind), history=True)
                 for key, kind in (
@@ -221,6 +233,10 @@ class SimulatorNode:
     def _on_step_done(self, sample: zenoh.Sample) -> None:
         if (msg := self._decode(sample, StepDone)) is not None:
             self._queue(Inbound.STEP_DONE, msg)
+
+    def _on_working(self, sample: zenoh.Sample) -> None:
+        if (msg := self._decode(sample, Working)) is not None:
+            self._queue(Inbound.WORKING, (msg, time.monotonic()))
 
     def _on_alive(self, kind: Inbound) -> Callable[[zenoh.Sample], None]:
         """The liveliness callback of one kind of participant: (its id, whether its token appeared)."""
@@ -300,6 +316,15 @@ class SimulatorNode:
             self.allocation_step = max(self.allocation_step, payload.allocation_step)
             self.counters["readmitted_nodes"] += 1
             log.info("%s re-admitted to the barrier at step %d", payload.participant_id, payload.step)
+
+    def _on_working_received(self, payload: tuple[Working, float]) -> None:
+        """A word that a participant is still working on its answer: the tick it names waits on, if it is
+        the one open and waits for that participant (one put just before its answer may come after it)."""
+        word, received_s = payload
+        waited = word.step == self.tick_step and word.participant_id in self.barrier.waiting
+        if self._deadline is not None and waited:
+            self._deadline.working(received_s)
+            self.counters["working_words"] += 1
 
     def _note_token(self, participant: str, alive: bool) -> None:
         (self.vanished.discard if alive else self.vanished.add)(participant)
@@ -581,10 +606,9 @@ class SimulatorNode:
 
     def _wait_barrier(self) -> None:
         step = self.tick_step
-        deadline = time.monotonic() + self.config.deadline_s
-        # a robot the scenario schedules for this step has until the join timeout to ask
+        self._deadline = TickDeadline(time.monotonic(), self.config.deadline_s, self.config.max_working_s)
         while not self.barrier.complete and not self._stop:
-            remaining = deadline - time.monotonic()
+            remaining = self._deadline.ends_s - time.monotonic()
             if remaining <= 0:
                 missed, dropped = self.barrier.expire()
                 for participant in missed:
@@ -629,6 +653,7 @@ class SimulatorNode:
             "missed_deadlines": float(self.barrier.missed_deadlines),
             "rejected_messages": 0.0,
             "late_commands": 0.0,  # reported when none came, so that a reader can tell 0 from unknown
+            "working_words": 0.0,
             **({"slipped_ticks": 0.0} if self.config.realtime else {}),
             **{k: float(v) for k, v in self.counters.items()},
             **self.measures,

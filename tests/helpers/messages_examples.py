@@ -17,6 +17,7 @@ from protocol.messages import (
     SpawnReply,
     SpawnRequest,
     StepDone,
+    Working,
     WorldEvent,
     WorldInfo,
     WorldTick,
@@ -54,6 +55,7 @@ EXAMPLES: dict[str, Message] = {
         tau=(0.0, 1.0, -1.0),
     ),
     "step_done": StepDone(participant_id="coordinator", step=12, allocation_step=10, next_step=15),
+    "working": Working(participant_id="coordinator", step=12),
     "allocation": Allocation(
         step=10,
         sim_time_s=0.02,

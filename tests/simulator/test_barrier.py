@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from simulator.barrier import Barrier, readmissible, reports_due
+from simulator.barrier import Barrier, TickDeadline, readmissible, reports_due
 
 
 def _barrier(*members: str, max_misses: int = 3) -> Barrier:
@@ -157,3 +157,19 @@ def test_a_planner_or_a_robot_that_has_not_answered_yet_has_reports_every_tick()
     assert all(reports_due(s, s + 1, 5, barrier.answers_after(s, exclude={"r1"})) for s in range(6))
     assert barrier.next_answer("r1", 7) is None
     assert all(reports_due(step, None, 5, []) for step in range(6))
+
+
+def test_a_tick_deadline_runs_from_the_newest_word_that_a_participant_is_still_working() -> None:
+    deadline = TickDeadline(opened_s=100.0, deadline_s=2.0, max_working_s=60.0)
+    assert deadline.ends_s == 102.0
+    deadline.working(101.5)
+    deadline.working(101.0)  # words that overtook each other: the newest counts
+    assert deadline.ends_s == 103.5
+    deadline.working(130.0)
+    assert deadline.ends_s == 132.0
+
+
+def test_a_participant_that_keeps_saying_it_works_is_waited_for_no_longer_than_the_bound() -> None:
+    deadline = TickDeadline(opened_s=100.0, deadline_s=2.0, max_working_s=60.0)
+    deadline.working(159.5)
+    assert deadline.ends_s == 160.0

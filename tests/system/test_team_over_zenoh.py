@@ -29,6 +29,7 @@ from protocol.messages import (
     WorldTick,
 )
 from protocol.session import reliable_publisher
+from protocol.working import WorkingBeacon
 from quadteam.recording.recorder import read_records
 
 from helpers.detection import record_detection
@@ -311,3 +312,42 @@ def test_pipelined_runs_with_the_coordinator_are_bit_identical(tmp_path: Path) -
     assert len(poses[0]) == 900  # the ticks the coordinator (5 k) and the pusher (1 + 2 k) answer
     assert poses[0][-1][0] > 0.01  # the coordinator made the pusher move it (it reaches the box at 2.7 s)
     assert poses[0] == poses[1]
+
+
+@pytest.mark.parametrize("says_so", [True, False], ids=["saying-it-works", "silent"])
+def test_a_participant_working_past_the_deadline_is_waited_for_while_it_says_so(
+    team: TeamRun, says_so: bool
+) -> None:
+    path = write_scenario(team.tmp / "wire.toml", duration=1.0)
+    team.simulator(path, "--expect", "allocator", "--deadline", "0.3")
+    team.agent("r1", "--start=-1.3,0,0")
+    beacons: list[WorkingBeacon] = []
+
+    def plan_slowly(driver: Driver, tick: WorldTick) -> None:
+        if tick.step != 200:
+            return
+        if not beacons:
+            beacons.append(WorkingBeacon(reliable_publisher(driver.session, driver.keys.working("allocator")),
+                                         "allocator", period_s=0.1))  # fmt: skip
+        if says_so:
+            with beacons[0].on(tick.step):
+                time.sleep(1.0)  # a computation of more than three deadlines
+        else:
+            time.sleep(1.0)
+
+    driver = Driver(team.session_options(), None, plan_slowly)
+    try:
+        assert team.wait(team.team.processes[0]) == 0, team.logs()
+        assert driver.ended.wait(5.0)
+    finally:
+        for beacon in beacons:
+            beacon.close()
+        driver.close()
+    simulator = driver.stats("simulator")
+    if says_so:
+        assert simulator["missed_deadlines"] == 0 and simulator["working_words"] >= 5
+        assert not [e for e in driver.of_type(WorldEvent) if e.kind == "robot_dropped"]
+    else:  # dropped after three misses, re-admitted by a later answer
+        assert simulator["missed_deadlines"] >= 3 and simulator["working_words"] == 0
+        dropped = [e.subject for e in driver.of_type(WorldEvent) if e.kind == "robot_dropped"]
+        assert dropped == ["allocator"]
