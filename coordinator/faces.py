@@ -5,22 +5,23 @@ nor pull it back when it has gone past its target; the allocation then leaves pa
 residual, asked minus achieved). Static friction holds an object at rest whatever that part is, so the
 error it leaves stays for good: the team must push from another side. The rule:
 
-- **When**: the residual's force (object frame) has stayed above ``FaceRules.residual_n`` and, while the
-  path moves within the next ``horizon_s``, above ``residual_share`` of the asked force (most of the push is
-  missing, not a side part of it while the team gives the rest; once the path holds still any share counts:
-  a side robot at its limit short of the breakaway force moves nothing, whatever the rest of the team
-  gives) for ``persist_s`` of simulated time, while the object is more than ``error_m`` off its
-  desired position the way that force would move it (a residual the tracking does without, as while a path
-  turns and the object yaws into it, is no reason to move anyone); no robot is changing face, ``dwell_s``
-  has passed since the last change ended (so the team settles between changes and a change cannot
-  chatter), and every robot the change sends can reach its new face before the run ends (its departure plus
-  ``transit_s``): a robot still walking round at the end has only stopped pushing, and a face left half
-  manned, once the path holds still, breaks the object away from one side only (random pusher scenario 17,
-  0.04 m off at the path's end: two of three robots sent from -x to -y, the last one 1.5 s behind the first,
-  and the first alone turned the box 0.4 rad). Nor once the object rests within its goal's tolerance: the
-  task asks no more, and robots sent round can only bump it out (random pusher course 5: 0.038 m off at
-  rest, both pushers sent to +x for the 3 cm it had gone past; as the second arrived, the box went 0.12 m
-  short).
+- **When**: the residual's force (object frame) has stayed above ``FaceRules.residual_n`` and, while the path
+  moves within the next ``horizon_s``, above ``residual_share`` of the asked force (most of the push is
+  missing, not a side part of it while the team gives the rest; once the path holds still any share counts: a
+  side robot at its limit short of the breakaway force moves nothing, whatever the rest of the team gives; nor
+  in the path's last ``final_s``: what the team leaves undone then is an error it will rest with, and a robot
+  sent for it at once arrives as the object comes to rest, while it still slides and gives way to a push
+  across) for ``persist_s`` of simulated time, while the object is more than ``error_m`` off its desired
+  position the way that force would move it (a residual the tracking does without, as while a path turns and
+  the object yaws into it, is no reason to move anyone); no robot is changing face, ``dwell_s`` has passed
+  since the last change ended (so the team settles between changes and a change cannot chatter), and every
+  robot the change sends can reach its new face before the run ends (its departure plus ``transit_s``): a
+  robot still walking round at the end has only stopped pushing, and a face left half manned, once the path
+  holds still, breaks the object away from one side only (random pusher scenario 17, 0.04 m off at the path's
+  end: two of three robots sent from -x to -y, the last one 1.5 s behind the first, and the first alone turned
+  the box 0.4 rad). Nor once the object rests within its goal's tolerance: the task asks no more, and robots
+  sent round can only bump it out (random pusher course 5: 0.038 m off at rest, both pushers sent to +x for
+  the 3 cm it had gone past; as the second arrived, the box went 0.12 m short).
 - **To which face**: the one whose inward normal points most along the residual's force, if it points within
   ``max_angle_rad`` of it, a robot fits there (``coordinator.placement.offset_on_face``), no obstacle stands
   within ``FACE_ROOM_M`` of it (:func:`blocked_faces`: a robot sent there could not walk in, and would
@@ -49,7 +50,7 @@ the way the object is to go, in the object's frame (the desired velocity turned 
 instant of the next ``horizon_s``. A residual while the path turns is often one the tracking works off by
 yawing the object, and a robot that goes to the face it asks for would be on the wrong side for the rest of
 the path (qp_vs_heuristic: sent from +y to -y at the turn, the box ended 0.73 m off against 0.02 m). Once
-the path holds still, every face is of use.
+the path holds still, every face is of use, and in its last ``final_s`` every face is of use to go to.
 """
 
 from __future__ import annotations
@@ -128,6 +129,9 @@ class FaceRules:
     transit_s: float = 8.0
     """how long a robot sent to another face takes to push there, s: about a walk half round and an
     engagement; a change whose last robot would not arrive before the run ends does not start"""
+    final_s: float = 10.0
+    """how long before the path comes to rest the rule sends robots for the error it will rest with, s:
+    about a transit, so that they push as the object comes to rest"""
 
     def __post_init__(self) -> None:
         check_finite(self, self.__dataclass_fields__)
@@ -193,6 +197,7 @@ class FaceChanger:
         path_ahead: Callable[[float, float], np.ndarray],
         blocked: frozenset[str] = frozenset(),
         at_goal: bool = False,
+        rest_in_s: float = math.inf,
     ) -> tuple[FaceChange, ...]:
         """The changes to make after this tick's allocation, asked ``asked_body`` (3,: N, N, N m), left
         ``residual_body`` of it undone with the object's position off its desired one by ``error_body``
@@ -200,7 +205,8 @@ class FaceChanger:
         (k, 2) the path moves the object in over [t0, t1], each in the object's desired frame then (none,
         (0, 2), where it holds still). ``blocked``: faces no robot can be sent to (:func:`blocked_faces`).
         ``at_goal``: the path holds still and the object rests within its goal's tolerance, which is all the
-        task asks: no change starts (those under way go on)."""
+        task asks: no change starts (those under way go on). ``rest_in_s``: how long until the path holds
+        still for good, s (inf: not known)."""
         present = {s.robot_id for s in seats}
         for robot_id in [r for r in self.in_transit if r not in present]:
             self.arrived(robot_id, sim_time_s)
@@ -217,7 +223,10 @@ class FaceChanger:
             self._large_since = None
             return ()
         ahead = None
-        if share < self.rules.residual_share:
+        # an error across the push the team leaves undone in the path's last moments is one it will rest
+        # with: a robot sent for it now pushes as the object comes to rest, while it still slides
+        ending = rest_in_s <= self.rules.final_s
+        if share < self.rules.residual_share and not ending:
             ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
             if len(ahead) > 0:
                 self._large_since = None  # a side part of a push the team gives, while the path moves
@@ -232,7 +241,9 @@ class FaceChanger:
             return ()
         if ahead is None:
             ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
-        changes = self._choose(np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead, blocked)
+        changes = self._choose(
+            np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead, blocked, ending
+        )
         if changes and changes[-1].sim_time_s + self.rules.transit_s > self.run_end_s:
             return ()  # it could not end before the run does
         self.in_transit = {c.robot_id: c for c in changes}
@@ -249,11 +260,12 @@ class FaceChanger:
         sim_time_s: float,
         ahead: np.ndarray,
         blocked: frozenset[str],
+        ending: bool = False,
     ) -> tuple[FaceChange, ...]:
         """The face and robots of the module docstring's rule, for an ``asked`` force (2,) of which ``force``
         (2,) is left undone, the path moving along ``ahead`` (k, 2): as many robots as it takes, with those
         already there, to give the asked force's share along the face's normal (``spare_margin`` times it),
-        as many as fit there."""
+        as many as fit there. ``ending``: the path comes to rest soon, and any face has a use then."""
         cos_max = math.cos(self.rules.max_angle_rad)
         direction = force / float(np.linalg.norm(force))
         alignment = {name: float(face(self.footprint, name).normal @ direction) for name in FACES}
@@ -262,7 +274,7 @@ class FaceChanger:
         for name in faces_toward(self.footprint, direction):
             if alignment[name] < cos_max:
                 return ()
-            if not of_use[name] or name in blocked:
+            if not (of_use[name] or ending) or name in blocked:
                 continue
             normal = face(self.footprint, name).normal
             there = sum(s.limit_n for s in seats if s.face == name and s.pushing)

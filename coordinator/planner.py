@@ -520,9 +520,9 @@ class Planner:
         # resting within the goal's tolerance the task is done: a robot sent round now could only bump it out
         at_goal = (self.course is not None and sim_time_s >= self.trajectory.end_s
                    and self.course.reached(q))  # fmt: skip
-        changes = self.faces.update(
-            sim_time_s, asked_body, result.residual, error_body, seats, self._path_ahead, blocked, at_goal
-        )
+        rest_in_s = max(0.0, self.trajectory.end_s - sim_time_s)
+        changes = self.faces.update(sim_time_s, asked_body, result.residual, error_body, seats,
+                                    self._path_ahead, blocked, at_goal, rest_in_s)  # fmt: skip
         for change in changes:
             self._places[change.robot_id] = change.place
             # its contact offset slid along the old face: on the new one it starts at its place

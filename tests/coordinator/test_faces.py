@@ -199,3 +199,21 @@ def test_an_object_resting_within_its_goals_tolerance_sends_nobody_round() -> No
     assert _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, back, past, team, at_goal=True) == []
     changes = _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, back, past, team)  # a path's end, no goal
     assert [c.place.face for c in changes] == ["+x"]
+
+
+def test_in_the_paths_last_moments_an_error_across_it_sends_a_robot_the_others_can_spare() -> None:
+    """While the path moves on along +x, 8 N across it of 31 N asked is a side part of a push the team
+    gives: nobody moves, until the path comes to rest within ``final_s``; then the error is one the object
+    would rest with, and the robot that gives least goes to the face that pushes across."""
+    team = [Member("r1", "-x", -0.1, True, 25.0, 36.0, 0.18), Member("r2", "-x", 0.1, True, 5.0, 36.0, 0.18)]
+    asked, undone, short_in_y = np.array([30.0, 8.0, 0.0]), np.array([0.0, 8.0, 0.0]), np.array([0.0, -0.05])
+
+    def changes(rest_in_s: float) -> list:
+        changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+        return [c for k in range(300)
+                for c in changer.update(k * DT, asked, undone, short_in_y, team, ALONG_X, NONE, False,
+                                        rest_in_s - k * DT)]  # fmt: skip
+
+    assert changes(RULES.final_s + 5.0) == []
+    moved = changes(RULES.final_s - 1.0)
+    assert [(c.robot_id, c.from_face, c.place.face) for c in moved] == [("r2", "-x", "-y")]
