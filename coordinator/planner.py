@@ -316,9 +316,11 @@ class Planner:
 
         A newcomer (joined once the team was pushing) takes no room from the others until it pushes itself:
         the robots at work keep their share of the face, and so of the wrench, while it approaches, and it
-        gets its own interval among them all.
+        gets its own interval among them all. A robot sent to another face holds its place there from the
+        start: it was placed beside the robots there, and one of them sliding into that place as it pushes
+        leaves it no way in.
         """
-        settled = [r for r in reports if r.robot_id not in self._newcomers]
+        settled = [r for r in reports if r.robot_id not in self._newcomers or r.robot_id in self._transit]
         return {**self._face_slots(reports), **self._face_slots(settled)}
 
     def _face_slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:

@@ -309,6 +309,29 @@ def test_a_robot_sent_to_another_face_is_told_to_push_at_its_place_there_not_whe
     assert mine.contact_point_body == pytest.approx(tuple(face(FOOTPRINT, "-y").point(moved.place.offset_m)))
 
 
+def test_a_robot_sent_to_a_face_holds_its_place_there_and_the_robot_at_work_keeps_out_of_it() -> None:
+    """The object rests 0.2 m short sideways, and r3 alone on -y (10 N) cannot push it there: a robot goes
+    from -x to -y, placed beside r3. From then on r3's slot leaves that place free, or r3 slides along the
+    face into it as it pushes, and the robot walking round finds no way in (unlike a robot joining the team,
+    which takes no room until it pushes: ``test_robots_at_work_keep_their_slots_until_a_newcomer_pushes``)."""
+    planner = Planner(PlannerConfig(robot_spacing_m=0.2), FOOTPRINT, STILL)
+    q, t = np.array([1.0, -0.2, 0.0]), 12.0
+    team = [_report("r1", -0.15, point=(1.0, -0.25)), _report("r2", 0.15, point=(1.0, 0.05)),
+            _report("r3", 0.25, point=(1.15, -0.5), name="-y", limit_n=10.0)]  # fmt: skip
+    whole_face = planner._slots(team)["r3"]
+    for k in range(400):
+        planner.plan(k, t + 0.01 * k, q, np.zeros(3), team, 0.01)
+        if planner.face_changes:
+            break
+    moved = planner.face_changes[0]
+    assert moved.place.face == "-y"
+    placed = planner._placed(team, t + 0.01 * k, q)
+    lo, hi = planner._slots(placed)["r3"]
+    assert (lo, hi) != whole_face
+    assert min(abs(moved.place.offset_m - lo), abs(moved.place.offset_m - hi)) >= 0.1 - 1e-9
+    assert not lo <= moved.place.offset_m <= hi
+
+
 def test_with_face_changes_off_every_robot_keeps_its_face() -> None:
     planner = Planner(PlannerConfig(face_rules=None), FOOTPRINT, STILL)
     q = np.array([1.0, -0.1, 0.0])
