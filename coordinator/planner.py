@@ -316,11 +316,11 @@ class Planner:
 
         A newcomer (joined once the team was pushing) takes no room from the others until it pushes itself:
         the robots at work keep their share of the face, and so of the wrench, while it approaches, and it
-        gets its own interval among them all. A robot sent to another face holds its place there from the
-        start: it was placed beside the robots there, and one of them sliding into that place as it pushes
-        leaves it no way in.
+        gets its own interval among them all. A robot sent to another face is no newcomer: it holds its place
+        there from the start, for it was placed beside the robots there, and one of them sliding into that
+        place as it pushes leaves it no way in.
         """
-        settled = [r for r in reports if r.robot_id not in self._newcomers or r.robot_id in self._transit]
+        settled = [r for r in reports if r.robot_id not in self._newcomers]
         return {**self._face_slots(reports), **self._face_slots(settled)}
 
     def _face_slots(self, reports: list[RobotReport]) -> dict[str, tuple[float, float]]:
@@ -530,7 +530,6 @@ class Planner:
             # its contact offset slid along the old face: on the new one it starts at its place
             self._offset.pop(change.robot_id, None)
             self._transit[change.robot_id] = False
-            self._newcomers.add(change.robot_id)
             self.face_changes.append(change)
 
     def _steer_along(self, reports: list[RobotReport], pushing: np.ndarray) -> np.ndarray | None:

@@ -150,9 +150,9 @@ class SimulatorNode:
         """participants whose liveliness token appeared, then went (and has not come back)"""
         self.allocation_step = -1
         self.tick_step = 0
+        """the step of the tick being answered (pipelined, the world is one step ahead while it waits)"""
         self._deadline: TickDeadline | None = None
         """the wait for the answers to the tick open now (lockstep)"""
-        """the step of the tick being answered (pipelined, the world is one step ahead while it waits)"""
         self._next_states: tuple[tuple[int, int], States] | None = None
         """the states of the next tick, built while the barrier waits: ((step, world version), states)"""
         self._report_every = max(1, round(1.0 / (REPORT_RATE_HZ * period)))
