@@ -9,8 +9,9 @@ object's yaw to the goal's (``object_path.pushed_dubins``). Its robots go where 
 ``room_m`` deep behind that face, and the plan keeps the footprint with that strip ``clearance_m`` from every
 obstacle. A team on several faces has robots on any side, and its plan keeps the footprint ``room_m`` from
 every obstacle. The first plan takes the faces the scenario's starting robots name, a replan those of the
-robots reporting. The plan is timed at ``speed_mps`` and ``yaw_rate_rps``, and the first starts moving
-``start_delay_s`` after it is made (the robots' first moments at their faces).
+robots reporting. The plan is timed at ``speed_mps`` and ``yaw_rate_rps``, starting and stopping over
+``ramp_s``, and the first starts moving ``start_delay_s`` after it is made (the robots' first moments at
+their faces).
 
 It plans again when the object has strayed: more than ``stray_m`` off the plan's way (from its nearest
 point, not from the desired position now: a lag along the way is the law's to close) for ``stray_for_s``
@@ -42,7 +43,7 @@ import numpy as np
 
 from coordinator.faces import ROBOT_DEPTH_M, face_strip
 from coordinator.object_path import TURN_RADIUS_M, PathRequest, path_length_m, plan_path, timed_trajectory
-from protocol.errors import check_finite
+from protocol.errors import FieldError, check_finite
 from protocol.geometry import face
 from protocol.messages import PathPlan, PlanReason
 from protocol.obstacles import Clearance, Obstacle, Rect
@@ -70,6 +71,9 @@ class GoalRules:
     for a team on one face: the slack of its tracking, as far as it strays before a replan"""
     speed_mps: float = 0.1
     yaw_rate_rps: float = 0.1
+    ramp_s: float = 10.0
+    """how long a plan takes to reach its speed from rest, and to come to rest from it, s
+    (``object_path.timed_trajectory``): the object arrives at a walk, not from a sprint past its speed"""
     start_delay_s: float = 1.0
     """from the first plan to its first motion"""
     stray_m: float = 0.1
@@ -86,6 +90,8 @@ class GoalRules:
     def __post_init__(self) -> None:
         check_finite(self, self.__dataclass_fields__)
         check_finite(self, ("speed_mps", "yaw_rate_rps"), positive=True)
+        if self.ramp_s < 0:
+            raise FieldError("ramp_s", f"must be >= 0, got {self.ramp_s}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -166,7 +172,7 @@ def plan_to_goal(
     )
     waypoints = plan_path(request)
     start_s = sim_time_s + (r.start_delay_s if reason == PlanReason.START else 0.0)
-    spec = timed_trajectory(waypoints, start_s, r.speed_mps, r.yaw_rate_rps)
+    spec = timed_trajectory(waypoints, start_s, r.speed_mps, r.yaw_rate_rps, r.ramp_s)
     return PathPlan(
         step=step,
         sim_time_s=sim_time_s,

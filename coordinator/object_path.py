@@ -19,7 +19,8 @@ failing that the polyline pushed along, its corners rounded (:func:`pushed_along
 is turned evenly from the start's to the goal's along the way. The path is densified to points at most
 ``WAYPOINT_STEP_M`` apart, so that the smooth trajectory through them (``protocol.trajectory``, quintic
 between waypoints) hugs the polyline that was checked. :func:`timed_trajectory` gives each leg the time its
-length takes at ``speed_mps`` or its turn at ``yaw_rate_rps``, whichever is longer.
+length takes at ``speed_mps`` or its turn at ``yaw_rate_rps``, whichever is longer, and slows the legs near
+either end so that the object starts and stops at a constant acceleration.
 
 Deterministic: OMPL draws from one random generator per process, seeded once (:func:`seed_planning`) before
 any plan; each attempt stops on its first solution or after ``max_iterations``, never on wall time, which
@@ -422,14 +423,35 @@ def densify(waypoints: np.ndarray, step_m: float) -> np.ndarray:
 
 
 def timed_trajectory(
-    waypoints: np.ndarray, start_s: float, speed_mps: float, yaw_rate_rps: float
+    waypoints: np.ndarray, start_s: float, speed_mps: float, yaw_rate_rps: float, ramp_s: float = 0.0
 ) -> TrajectorySpec:
     """The waypoints (k, 3) as a trajectory of p starting at ``start_s``: each leg takes its length at
-    ``speed_mps`` or its turn at ``yaw_rate_rps``, whichever is longer."""
+    ``speed_mps`` or its turn at ``yaw_rate_rps``, whichever is longer, slowed near either end for a start
+    from rest and a stop at constant acceleration over ``ramp_s``.
+
+    The trajectory through the waypoints is quintic per leg, at rest at both ends and at each interior
+    waypoint at the mean of its two legs' rates (``protocol.trajectory``). A first or last leg timed at full
+    speed then covers its length at full speed on average while starting or ending at rest, so the path
+    runs half as fast again as asked in its middle, and stops from there within a second: an object that
+    lags a little catches up at that speed, and a team that can only push carries it past the goal. With the
+    ramp, a leg whose middle lies ``sigma`` of full-speed time from the nearer end runs at ``min(1,
+    sqrt(2 sigma / ramp_s))`` of full speed, the rate an acceleration of ``speed_mps / ramp_s`` from rest has
+    there: full speed from ``ramp_s / 2`` of full-speed time in (0.5 m for 0.1 m/s and 10 s). With legs of
+    0.25 m the path then runs no faster than 4 % over ``speed_mps``, and brakes at 0.034 m/s^2 at most
+    (0.158 without the ramp)."""
     if not (speed_mps > 0 and yaw_rate_rps > 0):
         raise FieldError("speed_mps", f"speed and yaw rate must be > 0, got {speed_mps}, {yaw_rate_rps}")
+    if not (math.isfinite(ramp_s) and ramp_s >= 0):
+        raise FieldError("ramp_s", f"must be a finite number >= 0, got {ramp_s}")
     legs = np.diff(waypoints, axis=0)
-    durations = np.maximum(np.hypot(legs[:, 0], legs[:, 1]) / speed_mps, np.abs(legs[:, 2]) / yaw_rate_rps)
+    full = np.maximum(np.hypot(legs[:, 0], legs[:, 1]) / speed_mps, np.abs(legs[:, 2]) / yaw_rate_rps)
+    durations = full
+    if ramp_s > 0 and len(full) > 0:
+        ends = np.concatenate([[0.0], np.cumsum(full)])
+        middle = 0.5 * (ends[:-1] + ends[1:])
+        from_end = np.minimum(middle, ends[-1] - middle)
+        rate = np.minimum(1.0, np.sqrt(2.0 * from_end / ramp_s))
+        durations = np.divide(full, rate, out=np.zeros_like(full), where=rate > 0)
     times = start_s + np.concatenate([[0.0], np.cumsum(np.maximum(durations, 1e-3))])
     return TrajectorySpec(
         kind="waypoints",

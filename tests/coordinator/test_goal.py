@@ -38,8 +38,9 @@ def test_the_first_plan_waits_then_goes_from_the_pose_to_the_goal_clear_of_the_w
     clear = Clearance(course.outline, course.obstacles, RULES.room_m)
     times = np.linspace(trajectory.start_s, trajectory.end_s, 2000)
     assert all(clear.hit(*trajectory.sample(float(t)).q) is None for t in times)
-    # at the speed the rules set: 2.6 m at 0.1 m/s
-    assert trajectory.duration_s == pytest.approx(plan.length_m / RULES.speed_mps, rel=1e-6)
+    # at the speed the rules set, 2.6 m at 0.1 m/s, slower as it starts and stops
+    full_speed_s = plan.length_m / RULES.speed_mps
+    assert full_speed_s + 0.25 * RULES.ramp_s < trajectory.duration_s < full_speed_s + RULES.ramp_s
     assert (plan.index, plan.reason, plan.step) == (0, PlanReason.START, 500)
 
 

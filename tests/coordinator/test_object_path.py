@@ -21,6 +21,7 @@ from coordinator.object_path import (
     seed_planning,
     timed_trajectory,
 )
+from protocol.errors import FieldError
 from protocol.obstacles import SAMPLE_STEP_M, Clearance, Obstacle, ObstacleShape
 from protocol.trajectory import Trajectory
 
@@ -89,13 +90,33 @@ def test_a_goal_without_room_or_without_a_way_is_refused_naming_it() -> None:
 
 def test_the_timed_path_goes_no_faster_than_asked_and_its_trajectory_keeps_clear() -> None:
     path = plan_path(THROUGH)
-    spec = timed_trajectory(path, 1.0, speed_mps=0.1, yaw_rate_rps=0.1)
+    spec = timed_trajectory(path, 1.0, speed_mps=0.1, yaw_rate_rps=0.1, ramp_s=10.0)
     trajectory = Trajectory.from_spec(spec)
     assert trajectory.start_s == 1.0
     assert trajectory.end_s >= 1.0 + path_length_m(path) / 0.1 - 1e-9
     exact = Clearance(BOX, WALLS)
     samples = np.linspace(trajectory.start_s, trajectory.end_s, 4000)
     assert all(exact.hit(*trajectory.sample(float(t)).q) is None for t in samples)
+    speeds = [float(np.hypot(*trajectory.sample(float(t)).qd[:2])) for t in samples]
+    assert max(speeds) <= 0.1 * 1.05
+
+
+def test_a_timed_path_starts_and_stops_over_its_ramp_not_faster_than_its_speed() -> None:
+    line = np.array([(0.25 * k, 0.0, 0.0) for k in range(13)])  # 3 m in legs of 0.25 m
+    ramped = Trajectory.from_spec(timed_trajectory(line, 0.0, 0.1, 0.1, ramp_s=10.0))
+    sudden = Trajectory.from_spec(timed_trajectory(line, 0.0, 0.1, 0.1))
+    for trajectory, fastest in ((ramped, 0.104), (sudden, 0.16)):
+        samples = [trajectory.sample(float(t)) for t in np.linspace(0.0, trajectory.end_s, 3000)]
+        assert max(float(d.qd[0]) for d in samples) == pytest.approx(fastest, abs=0.01)
+    # how hard each brakes at the end: the sudden one from half again its speed within 2.5 s
+    for trajectory, hardest in ((ramped, 0.034), (sudden, 0.158)):
+        ts = np.linspace(trajectory.end_s - 5.0, trajectory.end_s, 500)
+        assert min(trajectory.sample(float(t)).qdd[0] for t in ts) == pytest.approx(-hardest, abs=0.005)
+    # the last leg takes twice its time at full speed, the one before it 1 / sqrt(3/4) times: 2.5 s x 1.155
+    # more at each end
+    assert ramped.end_s == pytest.approx(30.0 + 2 * 2.5 * 1.155, abs=0.01)
+    with pytest.raises(FieldError, match="ramp_s"):
+        timed_trajectory(line, 0.0, 0.1, 0.1, ramp_s=-1.0)
 
 
 @pytest.mark.system  # a fresh process each: OMPL is seeded once per process
