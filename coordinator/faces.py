@@ -25,7 +25,12 @@ error it leaves stays for good: the team must push from another side. The rule:
 - **To which face**: the one whose inward normal points most along the residual's force, if it points within
   ``max_angle_rad`` of it, a robot fits there (``coordinator.placement.offset_on_face``), no obstacle stands
   within ``FACE_ROOM_M`` of it (:func:`blocked_faces`: a robot sent there could not walk in, and would
-  push from against the obstacle), and the rest of the path has a use for it (below); else the next.
+  push from against the obstacle), and the rest of the path has a use for it (below); else the next. Once
+  the path holds still, of the faces within ``max_angle_rad`` of the residual, the one whose push points
+  most where the object must go (against its error) comes first: at rest the law asks the breakaway force
+  in full along the faces pushed on and only in proportion across them (``coordinator.adaptive``), so the
+  residual leans toward pulling against an overshoot (random course 18: resting 0.026 m past its goal and
+  0.050 m beside it, both pushers went to +x for the 0.026 m, and the 0.050 m kept it out of tolerance).
 - **How many**: as many as it takes, with the robots already there, to give ``spare_margin`` times the asked
   force's share along the new face's normal with their force limits, as many as fit there. An object at rest
   held by static friction moves only under the whole breakaway force, which one robot may not have (four
@@ -254,8 +259,10 @@ class FaceChanger:
             return ()
         if ahead is None:
             ahead = path_ahead(sim_time_s, sim_time_s + self.rules.horizon_s)
+        # at rest, where the object must go: the face the residual leans to need not be the one it asks
+        toward = -np.asarray(error_body, float)[:2] if len(ahead) == 0 else None
         changes = self._choose(
-            np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead, blocked, ending
+            np.asarray(asked_body, float)[:2], force, seats, sim_time_s, ahead, blocked, ending, toward
         )
         if changes and changes[-1].sim_time_s + self.rules.transit_s > self.run_end_s:
             return ()  # it could not end before the run does
@@ -274,19 +281,24 @@ class FaceChanger:
         ahead: np.ndarray,
         blocked: frozenset[str],
         ending: bool = False,
+        toward: np.ndarray | None = None,
     ) -> tuple[FaceChange, ...]:
         """The face and robots of the module docstring's rule, for an ``asked`` force (2,) of which ``force``
         (2,) is left undone, the path moving along ``ahead`` (k, 2): as many robots as it takes, with those
         already there, to give the asked force's share along the face's normal (``spare_margin`` times it),
-        as many as fit there. ``ending``: the path comes to rest soon, and any face has a use then."""
+        as many as fit there. ``ending``: the path comes to rest soon, and any face has a use then.
+        ``toward`` (2,): where the object must go, once the path holds still; of the faces within
+        ``max_angle_rad`` of the residual, the one whose push points most along it is tried first."""
         cos_max = math.cos(self.rules.max_angle_rad)
         direction = force / float(np.linalg.norm(force))
         alignment = {name: float(face(self.footprint, name).normal @ direction) for name in FACES}
         of_use = {name: len(ahead) == 0 or float(np.max(ahead @ face(self.footprint, name).normal)) >= cos_max
                   for name in FACES}  # fmt: skip
-        for name in faces_toward(self.footprint, direction):
-            if alignment[name] < cos_max:
-                return ()
+        order = [name for name in faces_toward(self.footprint, direction) if alignment[name] >= cos_max]
+        if toward is not None and float(np.linalg.norm(toward)) > 0:
+            first = faces_toward(self.footprint, toward)
+            order.sort(key=first.index)
+        for name in order:
             if not (of_use[name] or ending) or name in blocked:
                 continue
             normal = face(self.footprint, name).normal

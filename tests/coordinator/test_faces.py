@@ -96,6 +96,23 @@ def test_at_rest_a_side_push_short_of_the_breakaway_calls_another_robot_however_
     assert changes(ALONG_X) == []
 
 
+def test_at_rest_robots_go_to_the_face_that_moves_the_object_where_it_must_go_of_those_the_residual_allows(
+) -> None:
+    # random course 18 at rest: 0.026 m past the goal and 0.050 m beside it, both pushers on -x; the law asks
+    # the breakaway force in full against the overshoot (a pull) and 0.89 of it across
+    team = _team("-x", "-x")
+    residual, error = [-36.0, -34.5, 0.0], [0.026, 0.050]
+    changes = _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, residual, error, team)
+    assert {c.place.face for c in changes} == {"+y"}  # +x leans nearer the residual; +y closes the error
+    # while the path moves (where both faces are of use) the residual alone decides
+    changes = _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, residual, error, team,
+                   ahead=lambda t0, t1: np.array([[-0.7, -0.7]]))  # fmt: skip
+    assert {c.place.face for c in changes} == {"+x"}
+    # a face the residual does not point to within max_angle_rad is not taken, whatever the error says
+    changes = _run(FaceChanger(RULES, FOOTPRINT, SPACING), 8.0, [-36.0, 0.0, 0.0], [0.04, 0.05], team)
+    assert {c.place.face for c in changes} == {"+x"}
+
+
 def test_a_robot_whose_face_mates_cannot_take_over_its_push_stays() -> None:
     changer = FaceChanger(RULES, FOOTPRINT, SPACING)
     busy = [Member("r1", "-x", -0.1, True, 30.0, 36.0, 0.18), Member("r2", "-x", 0.1, True, 30.0, 36.0, 0.18)]
