@@ -40,12 +40,15 @@ error it leaves stays for good: the team must push from another side. The rule:
   its centre). They set off ``stagger_s`` apart, so that they walk round in file rather than into each
   other.
 - **Which robots**: once the path holds still, any: static friction holds the object whatever the robots
-  that leave gave. While it moves, those on a face the rest of the path has no use for, or whose force the
-  robots that stay on their face can take over (their limits less their forces cover it, with
-  ``spare_margin``), each robot's force the most it gave over the last ``recall_s`` (a robot asked nothing
-  for a moment, as while the desired position dips back and the law would pull, is still needed). Among
-  those, first those on a face of no use, then the ones that gave least, then the ones nearest the new face
-  (the shortest walk round), then by id: deterministic.
+  that leave gave. While it moves, those whose force the robots that stay on their face can take over
+  (their limits less their forces cover it, with ``spare_margin``), each robot's force the most it gave
+  over the last ``recall_s`` (a robot asked nothing for a moment, as while the desired position dips back
+  and the law would pull, is still needed). That holds on a face the path has no use for too: a side push
+  of a few newtons turns a sliding object's way, and the robot giving it alone holds the object on its
+  path (random pusher scenario 14: the one robot on -y, giving 4 N, was sent to +y 8.5 s before the arc
+  ended; the 17.6 kg box drifted 0.10 m to -y while it walked round, and it ended 0.102 m off where it had
+  ended 0.017 m off without the change). Among those, first those on a face of no use, then the ones that
+  gave least, then the ones nearest the new face (the shortest walk round), then by id: deterministic.
 - **Until when**: a robot is in transit from the change until it pushes on the new face; the planner
   allocates it nothing meanwhile and the robots at work keep the object on track. The next change waits for
   every robot of this one, each for ``given_up_s`` after it set off at most: one that cannot get in (stuck
@@ -314,7 +317,7 @@ class FaceChanger:
             free = not any(s.face == name for s in seats)
             for mover in candidates:
                 leaving = {c.robot_id for c in changes} | {mover.robot_id}
-                if not self._may_leave(mover, seats, of_use, leaving, still=len(ahead) == 0):
+                if not self._may_leave(mover, seats, leaving, still=len(ahead) == 0):
                     continue
                 others = [
                     (Place(s.face, s.offset_m), s.width_m) for s in placed if s.robot_id != mover.robot_id
@@ -349,13 +352,11 @@ class FaceChanger:
         row = side_by_side(self.footprint, name, [m.width_m for m in order], self.spacing)
         return None if row is None else {m.robot_id: d for m, d in zip(order, row, strict=True)}
 
-    def _may_leave(
-        self, mover: Member, seats: Sequence[Member], of_use: dict[str, bool], leaving: set[str], still: bool
-    ) -> bool:
-        """Whether ``mover`` may leave its face: the path holds ``still`` from now on, it has no use for the
-        face, or the robots staying on it (all but ``leaving``) can take over the force of those that leave
-        it, each robot's force the most it gave over the last ``recall_s``."""
-        if still or not of_use[mover.face]:
+    def _may_leave(self, mover: Member, seats: Sequence[Member], leaving: set[str], still: bool) -> bool:
+        """Whether ``mover`` may leave its face: the path holds ``still`` from now on, or the robots staying
+        on it (all but ``leaving``) can take over the force of those that leave it, each robot's force the
+        most it gave over the last ``recall_s``; on a face the path has no use for as on any other."""
+        if still:
             return True
         on_face = [s for s in seats if s.face == mover.face and s.pushing]
         spare = sum(s.limit_n - self._gives(s) for s in on_face if s.robot_id not in leaving)

@@ -121,6 +121,25 @@ def test_a_robot_whose_face_mates_cannot_take_over_its_push_stays() -> None:
     assert _run(changer, 10.0, SIDEWAYS, BEHIND_IN_Y, busy, ahead=ahead) == []
 
 
+def test_while_the_path_moves_a_robot_giving_a_side_push_stays_though_the_path_has_no_use_for_its_face(
+) -> None:
+    # random pusher scenario 14: three on -x, one on -y giving 4 N; 8 N of -y is missing in the path's last
+    # 10 s, with the object 0.035 m to +y
+    team = [*_team("-x", "-x", "-x", force_n=24.0), Member("r4", "-y", 0.0, True, 4.0, 36.0, 0.18)]
+    asked, missing = np.array([80.0, -8.0, 0.0]), np.array([0.0, -8.0, 0.0])
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+    made = []
+    for k in range(round(8.0 / DT)):
+        made += changer.update(k * DT, asked, missing, np.array([0.0, 0.035]), team, ALONG_X, rest_in_s=8.5)
+    assert made == []
+    # giving nothing, it may go
+    team[3] = replace(team[3], force_n=0.0)
+    changer = FaceChanger(RULES, FOOTPRINT, SPACING)
+    for k in range(round(8.0 / DT)):
+        made += changer.update(k * DT, asked, missing, np.array([0.0, 0.035]), team, ALONG_X, rest_in_s=8.5)
+    assert [(c.robot_id, c.place.face) for c in made] == [("r4", "+y")]
+
+
 def test_the_next_change_waits_for_every_robot_of_the_last_to_arrive_and_a_dwell() -> None:
     changer = FaceChanger(RULES, FOOTPRINT, SPACING)
     team = _team("-x", "-x", "-x")
