@@ -7,12 +7,14 @@ SIGINT and SIGTERM call the process's ``stop`` (it then closes its Zenoh session
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import math
 import re
 import signal
+import threading
 from argparse import SUPPRESS
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from types import FrameType
 from typing import Any, NoReturn
 
@@ -56,6 +58,26 @@ def interrupt_on_stop_signal() -> None:
 
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+
+
+@contextlib.contextmanager
+def stop_signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM ignored while a stop is under way, then their handlers back (in the main thread;
+    elsewhere nothing changes: only the main thread may set them).
+
+    A stop that must reach every child, each bounded by its grace and a kill, is then not cut short by a
+    second Ctrl-C: raised as KeyboardInterrupt half way, it would leave the children not yet stopped
+    running, orphaned, with their teams.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 class HelpFormatter(argparse.HelpFormatter):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from protocol.errors import FieldError
-from protocol.process import number
+from protocol.process import number, stop_signals_held
 from quadteam.team.run import RunOptions
 
 LOG_NAME = "launcher.log"
@@ -217,15 +217,18 @@ def run_batch(
                 if on_done is not None:
                     on_done(finished, outcome)
     except KeyboardInterrupt:
-        # a run that had already ended on its own finished; the others are stopped mid-way
-        for r in running:
-            if r.popen.poll() is not None:
-                outcomes[r.index] = r.outcome()
-            else:
-                r.stop()
+        # a run that had already ended on its own finished; the others are stopped mid-way, every one of
+        # them whatever Ctrl-C comes meanwhile
+        with stop_signals_held():
+            for r in running:
+                if r.popen.poll() is not None:
+                    outcomes[r.index] = r.outcome()
+                else:
+                    r.stop()
         raise BatchInterrupted([o for o in outcomes if o is not None]) from None
     except BaseException:
-        for r in running:
-            r.stop()
+        with stop_signals_held():
+            for r in running:
+                r.stop()
         raise
     return [o for o in outcomes if o is not None]

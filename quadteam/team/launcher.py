@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from protocol.process import stop_signals_held
+
 log = logging.getLogger("quadteam")
 
 STOP_GRACE_S = 5.0
@@ -127,6 +129,10 @@ class Team:
         return None
 
     def stop(self, grace_s: float = STOP_GRACE_S) -> None:
+        with stop_signals_held():  # a second Ctrl-C does not leave the rest of the team running
+            self._stop(grace_s)
+
+    def _stop(self, grace_s: float) -> None:
         alive = [p for p in self.processes if p.popen.poll() is None]
         for p in alive:
             p.popen.send_signal(signal.SIGTERM)

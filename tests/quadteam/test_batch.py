@@ -4,6 +4,7 @@ and hands back the runs that had finished."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import signal
@@ -78,8 +79,11 @@ _FAKE = """
 import os, pathlib, signal, sys, time
 out = pathlib.Path(sys.argv[1]); mode = sys.argv[2]
 def stop(*_):
+    (out / "stopping").write_text("term")
+    time.sleep(1.0 if mode == "slow stop" else 0.0)
     (out / "stopped").write_text("term"); sys.exit(143)
 signal.signal(signal.SIGTERM, stop)
+(out / "pid").write_text(str(os.getpid()))
 (out / "started").write_text(repr(time.monotonic()))
 time.sleep(float(sys.argv[3]))
 (out / "ended").write_text(repr(time.monotonic()))
@@ -90,10 +94,12 @@ if mode == "fail":
 
 @pytest.fixture
 def fake_runs(monkeypatch: pytest.MonkeyPatch):
-    """RunJob.argv replaced by the stand-in; a job's seed picks it: 1 sleeps 0.6 s, 2 fails, 3 sleeps 60 s."""
+    """RunJob.argv replaced by the stand-in; a job's seed picks it: 1 sleeps 0.6 s, 2 fails, 3 sleeps 60 s,
+    4 sleeps 60 s and takes 1 s to stop."""
 
     def argv(self: RunJob, progress: bool = False) -> list[str]:
-        mode, sleep_s = {1: ("ok", 0.6), 2: ("fail", 0.3), 3: ("ok", 60.0)}[self.seed or 1]
+        modes = {1: ("ok", 0.6), 2: ("fail", 0.3), 3: ("ok", 60.0), 4: ("slow stop", 60.0)}
+        mode, sleep_s = modes[self.seed or 1]
         return [sys.executable, "-c", _FAKE, str(self.out_dir), mode, str(sleep_s)]
 
     monkeypatch.setattr(RunJob, "argv", argv)
@@ -164,6 +170,26 @@ def test_an_interrupted_batch_stops_every_running_run_and_starts_no_more(
     assert time.monotonic() - started < 30  # the runs sleep 60 s: they were stopped
     assert [(j.out_dir / "stopped").is_file() for j in jobs] == [True, True, False]
     assert not (jobs[2].out_dir / "started").exists()
+
+
+@pytest.mark.system
+def test_a_second_ctrl_c_while_the_batch_stops_its_runs_still_stops_every_one(
+    tmp_path: Path, fake_runs: None, ctrl_c: None
+) -> None:
+    jobs = [RunJob("s", _options(tmp_path / f"job{i}"), seed=4) for i in range(2)]
+    first = _interrupt_once(jobs[0].out_dir / "started", jobs[1].out_dir / "started")
+    second = _interrupt_once(jobs[0].out_dir / "stopping")  # while the batch waits for the first to stop
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_batch(jobs, 2)
+    finally:
+        first.set()
+        second.set()
+        left = [j for j in jobs if not (j.out_dir / "stopped").is_file()]
+        for job in left:  # had the batch left it running, it goes now: the test leaves no process behind
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(int((job.out_dir / "pid").read_text()), signal.SIGKILL)
+    assert left == []
 
 
 def test_outcome_ok_is_a_zero_exit(tmp_path: Path) -> None:
