@@ -432,8 +432,9 @@ def timed_trajectory(
     The trajectory through the waypoints is quintic per leg, at rest at both ends and at each interior
     waypoint at the mean of its two legs' rates (``protocol.trajectory``). A first or last leg timed at full
     speed then covers its length at full speed on average while starting or ending at rest, so the path
-    runs half as fast again as asked in its middle, and stops from there within a second: an object that
-    lags a little catches up at that speed, and a team that can only push carries it past the goal. With the
+    runs half as fast again as asked in its middle, and brakes from there to rest within the leg (2.5 s
+    for 0.25 m): an object that lags a little catches up at that speed, and a team that can only push
+    carries it past the goal. With the
     ramp, a leg whose middle lies ``sigma`` of full-speed time from the nearer end runs at ``min(1,
     sqrt(2 sigma / ramp_s))`` of full speed, the rate an acceleration of ``speed_mps / ramp_s`` from rest has
     there: full speed from ``ramp_s / 2`` of full-speed time in (0.5 m for 0.1 m/s and 10 s). With legs of
