@@ -434,12 +434,11 @@ def timed_trajectory(
     speed then covers its length at full speed on average while starting or ending at rest, so the path
     runs half as fast again as asked in its middle, and brakes from there to rest within the leg (2.5 s
     for 0.25 m): an object that lags a little catches up at that speed, and a team that can only push
-    carries it past the goal. With the
-    ramp, a leg whose middle lies ``sigma`` of full-speed time from the nearer end runs at ``min(1,
-    sqrt(2 sigma / ramp_s))`` of full speed, the rate an acceleration of ``speed_mps / ramp_s`` from rest has
-    there: full speed from ``ramp_s / 2`` of full-speed time in (0.5 m for 0.1 m/s and 10 s). With legs of
-    0.25 m the path then runs no faster than 4 % over ``speed_mps``, and brakes at 0.034 m/s^2 at most
-    (0.158 without the ramp)."""
+    carries it past the goal. With the ramp, a leg whose middle lies ``sigma`` of full-speed time from the
+    nearer end runs at ``min(1, sqrt(2 sigma / ramp_s))`` of full speed, the rate an acceleration of
+    ``speed_mps / ramp_s`` from rest has there: full speed from ``ramp_s / 2`` of full-speed time in (0.5 m
+    for 0.1 m/s and 10 s). With legs of 0.25 m the path then runs no faster than 4 % over ``speed_mps``, and
+    brakes at 0.034 m/s^2 at most (0.158 without the ramp)."""
     if not (speed_mps > 0 and yaw_rate_rps > 0):
         raise FieldError("speed_mps", f"speed and yaw rate must be > 0, got {speed_mps}, {yaw_rate_rps}")
     if not (math.isfinite(ramp_s) and ramp_s >= 0):
