@@ -437,8 +437,9 @@ def timed_trajectory(
     carries it past the goal. With the ramp, a leg whose middle lies ``sigma`` of full-speed time from the
     nearer end runs at ``min(1, sqrt(2 sigma / ramp_s))`` of full speed, the rate an acceleration of
     ``speed_mps / ramp_s`` from rest has there: full speed from ``ramp_s / 2`` of full-speed time in (0.5 m
-    for 0.1 m/s and 10 s). With legs of 0.25 m the path then runs no faster than 4 % over ``speed_mps``, and
-    brakes at 0.034 m/s^2 at most (0.158 without the ramp)."""
+    for 0.1 m/s and 10 s). With legs of 0.25 m a straight way then runs no faster than 4 % over
+    ``speed_mps`` (7 % where a turn's legs meet straight ones), and brakes at 0.034 m/s^2 at most (0.158
+    without the ramp)."""
     if not (speed_mps > 0 and yaw_rate_rps > 0):
         raise FieldError("speed_mps", f"speed and yaw rate must be > 0, got {speed_mps}, {yaw_rate_rps}")
     if not (math.isfinite(ramp_s) and ramp_s >= 0):
