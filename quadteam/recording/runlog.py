@@ -19,6 +19,7 @@ from protocol.messages import (
     AgentStatus,
     CoordinatorLog,
     EventKind,
+    Message,
     ObjectState,
     PathPlan,
     RobotState,
@@ -66,8 +67,9 @@ class RunLog:
     events: list[WorldEvent] = field(default_factory=list)
     plans: list[PathPlan] = field(default_factory=list)
     """the coordinator's plans of the way to a goal, in order"""
-    records: list[Record] = field(default_factory=list)
-    """the records the metrics read (every one but the unused channels and the skipped robot states)"""
+    messages: list[Message] = field(default_factory=list)
+    """the messages the metrics read, in the log's order (every one but the unused channels and the skipped
+    robot states)"""
 
     def tracking(self, scenario: Scenario) -> TrackingSeries:
         return tracking_series(self.states, self.desired_path(scenario))
@@ -142,11 +144,11 @@ def parse_records(records: Iterable[Record]) -> RunLog:
             robot_state_count[record.key] = n + 1
             if n % ROBOT_STATE_DECIMATION:
                 continue
-        run.records.append(record)
         try:
             message = record.message()
         except DecodeError:
             continue
+        run.messages.append(message)
         if isinstance(message, ObjectState):
             run.states.append(message)
         elif isinstance(message, CoordinatorLog):

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -28,6 +28,7 @@ from protocol.messages import (
     ControllerKind,
     CoordinatorLog,
     EventKind,
+    Message,
     ObjectState,
     PathPlan,
     ProcessStats,
@@ -299,10 +300,26 @@ def _goal_record(
     )
 
 
+def decoded(records: Iterable[Record]) -> Iterator[Message]:
+    """The messages of ``records`` in order; undecodable ones are skipped (the log keeps them raw)."""
+    for record in records:
+        try:
+            yield record.message()
+        except DecodeError:
+            continue
+
+
 def compute_metrics(
     scenario: Scenario, records: Iterable[Record], wall_time_s: float | None = None
 ) -> RunMetrics:
     """Metrics of a run from its records (undecodable records are skipped: the log keeps them raw)."""
+    return metrics_of(scenario, decoded(records), wall_time_s)
+
+
+def metrics_of(
+    scenario: Scenario, messages: Iterable[Message], wall_time_s: float | None = None
+) -> RunMetrics:
+    """Metrics of a run from its decoded messages, in the log's order (:func:`compute_metrics`)."""
     states: list[ObjectState] = []
     last_tick: WorldTick | None = None
     stats: dict[str, ProcessStats] = {}
@@ -316,11 +333,7 @@ def compute_metrics(
     plans: list[PathPlan] = []
     last_log: CoordinatorLog | None = None
     contact_losses = falls = 0
-    for record in records:
-        try:
-            message = record.message()
-        except DecodeError:
-            continue
+    for message in messages:
         if isinstance(message, ObjectState):
             states.append(message)
         elif isinstance(message, WorldTick):

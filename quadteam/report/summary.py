@@ -21,7 +21,7 @@ from typing import Any
 from protocol.messages import EventKind
 from protocol.scenario import Scenario, load_scenario, scenario_toml
 from quadteam.recording.runlog import RunLog, read_run_log
-from quadteam.report.metrics import GoalRecord, RunMetrics, TrackingSeries, compute_metrics, write_json
+from quadteam.report.metrics import GoalRecord, RunMetrics, TrackingSeries, metrics_of, write_json
 from quadteam.report.phases import Phase, run_phases
 from quadteam.report.plots import (
     Marker,
@@ -142,7 +142,7 @@ def write_report(
     log_path, out = run_paths(log_or_dir)
     scenario = load_run_scenario(out, scenario)
     run = read_run_log(log_path)
-    metrics = compute_metrics(scenario, run.records, wall_time_s)
+    metrics = metrics_of(scenario, run.messages, wall_time_s)
     series = run.tracking(scenario)
     phases = tuple(run_phases(scenario, series, run))
     markers = tuple(event_markers(run, phases))
