@@ -32,7 +32,7 @@ import numpy as np
 
 from protocol.geometry import face
 from protocol.messages import AgentMode, RobotAllocation
-from robot_agent.route import blocked, enters, inflate, inside, route
+from robot_agent.route import blocked, enters, inflate, inside, route, within
 
 REENGAGE_YAW_RAD = 0.5
 """engage gives up and approaches again when turned this far from the push direction, rad"""
@@ -193,10 +193,11 @@ def detour_aim(
     """Where a base that cannot go straight to its lane heads instead; None when it can.
 
     A base in its lane (at most ``FROM_THE_SIDE_M`` to the side of its contact point, and short of the face)
-    goes straight, unless an obstacle stands in the way. Any other goes to where its lane meets the ring, the
-    footprint inflated by ``margin_m`` (``robot_agent.route.ring_margin_m``); if the straight way there
-    enters the ring or one of ``obstacles`` (world polygons (k, 2), grown by
-    ``robot_agent.route.obstacle_margin_m``), it heads for the next point of the shortest route around them.
+    goes straight, unless that way enters the margin of an obstacle it is not within already. Any other goes
+    to where its lane meets the ring, the footprint inflated by ``margin_m``
+    (``robot_agent.route.ring_margin_m``); if the straight way there enters the ring or one of ``obstacles``
+    (world polygons (k, 2), grown by ``robot_agent.route.obstacle_margin_m``), it heads for the next point of
+    the shortest route around them.
     From the ring it goes in along its lane: the ring is clear of the robots at the faces, and a lane's entry
     farther out would stand in the way of the robots walking round.
     """
@@ -214,8 +215,9 @@ def detour_aim(
     entry = to_body(target.contact_point - margin_m * target.normal)
     rect = inflate(footprint, margin_m)
     polygons = tuple(tuple(to_body(corner) for corner in polygon) for polygon in obstacles)
-    if in_lane and not any(enters(here, entry, polygon) for polygon in polygons):
-        return None  # straight in along its lane, no obstacle in the way
+    pre = to_body(target.pre)
+    if in_lane and not any(enters(here, pre, p) for p in polygons if not within(here, p)):
+        return None  # straight in along its lane, into no obstacle's margin it is not in already
     if not blocked(here, entry, rect, polygons):
         return None
     path = route(here, entry, rect, polygons)

@@ -4,8 +4,8 @@ the course's obstacles.
 A robot sent to a face it cannot reach in a straight line (the coordinator moved it to another face, or it
 starts on the far side) walks around the object's footprint inflated by a ring wide enough to pass the robots
 pushing at the faces: the ring's margin is the depth of a robot at a face (its length) plus the walker's half
-width and a clearance (:func:`ring_margin_m`). Each obstacle is a convex polygon grown by the walker's half
-width and the clearance (:func:`obstacle_margin_m`; a cylinder as the octagon around its grown circle). The
+width and a clearance (:func:`ring_margin_m`). Each obstacle is a convex polygon grown by half the walker's
+diagonal and the clearance (:func:`obstacle_margin_m`; a cylinder as the octagon around its grown circle). The
 shortest path from a point to another among convex polygons runs along straight segments between their
 corners, so the route is the shortest path in the visibility graph of the two points, the ring's four
 corners and the obstacles' (Dijkstra). A point inside the ring (a robot leaving the face it pushed on) first
@@ -40,10 +40,11 @@ def ring_margin_m(robot_length_m: float, robot_width_m: float) -> float:
     return robot_length_m + 0.5 * robot_width_m + CLEARANCE_M
 
 
-def obstacle_margin_m(robot_width_m: float) -> float:
-    """How far from an obstacle a walker's centre keeps, m: its half width (it walks along its route, past
-    the obstacle's side) plus ``CLEARANCE_M``."""
-    return 0.5 * robot_width_m + CLEARANCE_M
+def obstacle_margin_m(robot_length_m: float, robot_width_m: float) -> float:
+    """How far from an obstacle a walker's centre keeps, m: half its footprint's diagonal plus
+    ``CLEARANCE_M``. A walker keeps the heading of the face it goes to, not of its way, so any side of it,
+    its plate's corners included, may pass an obstacle."""
+    return 0.5 * math.hypot(robot_length_m, robot_width_m) + CLEARANCE_M
 
 
 def enters(a: Point, b: Point, polygon: Polygon) -> bool:
@@ -131,19 +132,37 @@ def route(start: Point, goal: Point, rect: Rect, obstacles: Sequence[Polygon] = 
     frame)
 
     A start or goal inside ``rect`` is joined to it by a straight step through the nearest side
-    (:func:`step_out`): the leg off the face a robot leaves, and the lane into the face it goes to. Corners
-    inside the ring or an obstacle are no way through; where the obstacles leave no way at all, the route is
-    the one around the ring alone. An obstacle whose grown polygon holds the start or the goal (a robot
-    closer to it than its margin, or a face's lane beside it) cannot be kept clear of by that margin, and is
-    left out.
+    (:func:`step_out`): the leg off the face a robot leaves, and the lane into the face it goes to. Likewise
+    a start or goal inside an obstacle's grown polygon (a robot nearer to it than its margin, a face's lane
+    beside it) is joined to the nearest point of that polygon's boundary outside the ring, so that the
+    walker comes about no nearer to the obstacle than the point it starts from or goes to; an obstacle
+    whose margin holds both is left out. Corners inside the ring or an obstacle are no way through; where
+    the obstacles leave no way at all, the route is the one around the ring alone. An obstacle that cannot
+    be left so (the way out ends in another obstacle) is left out.
     """
     exit_, entry = step_out(start, rect), step_out(goal, rect)
+    # within the margin of the same obstacle at both ends, the walker is as near to it as it must be
+    obstacles = [p for p in obstacles if not (within(exit_, p) and within(entry, p))]
+    away, near = _escape(exit_, rect, obstacles), _escape(entry, rect, obstacles)
+    begin, end = away or exit_, near or entry
+    kept = [p for p in obstacles if not (within(begin, p) or within(end, p))]
+    path = _shortest(begin, end, rect, kept)
+    if path is None:
+        path = _shortest(exit_, entry, rect, []) or [entry]
+    else:
+        path = [*([begin] if away else []), *path, *([entry] if near else [])]
+    return _without_repeats([*([exit_] if exit_ != start else []), *path, goal], start)
+
+
+def _shortest(begin: Point, end: Point, rect: Rect, obstacles: Sequence[Polygon]) -> list[Point] | None:
+    """The shortest path from ``begin`` to ``end``, both outside ``rect`` and ``obstacles``, round their
+    corners (Dijkstra on the visibility graph), as the points after ``begin`` (``end`` last); None when
+    there is none."""
     corners = [(rect[0], rect[2]), (rect[1], rect[2]), (rect[1], rect[3]), (rect[0], rect[3])]
-    obstacles = [p for p in obstacles if not (_within(exit_, p) or _within(entry, p))]
     if obstacles:
         corners += [c for polygon in obstacles for c in polygon if not inside(c, rect)]
-        corners = [c for c in corners if not any(_within(c, polygon) for polygon in obstacles)]
-    nodes = [exit_, *corners, entry]
+        corners = [c for c in corners if not any(within(c, polygon) for polygon in obstacles)]
+    nodes = [begin, *corners, end]
     target = len(nodes) - 1
     best = [math.inf] * len(nodes)
     previous = [-1] * len(nodes)
@@ -161,22 +180,50 @@ def route(start: Point, goal: Point, rect: Rect, obstacles: Sequence[Polygon] = 
                 if c < best[j] - 1e-12:
                     best[j], previous[j] = c, i
                     heapq.heappush(queue, (c, j))
-    if obstacles and best[target] == math.inf:
-        return route(start, goal, rect)
+    if best[target] == math.inf:
+        return None
     path: list[Point] = []
     i = target
     while i > 0:
         path.append(nodes[i])
         i = previous[i]
     path.reverse()
-    if exit_ != start:
-        path.insert(0, exit_)
-    if entry != goal:
-        path.append(goal)
-    return _without_repeats(path, start)
+    return path
 
 
-def _within(point: Point, polygon: Polygon) -> bool:
+def _escape(point: Point, rect: Rect, obstacles: Sequence[Polygon]) -> Point | None:
+    """The nearest point to ``point``, inside one of ``obstacles`` (grown), on that obstacle's boundary and
+    outside ``rect`` and the other obstacles: where a walker nearer to the obstacle than its margin leaves
+    that margin, or enters it on its way to a point within it. None when ``point`` is in no obstacle, or in
+    more than one, or when no point of that boundary is clear."""
+    holding = [polygon for polygon in obstacles if within(point, polygon)]
+    if len(holding) != 1:
+        return None
+    polygon = holding[0]
+    clear = [c for c in _boundary_candidates(point, polygon, rect)
+             if not inside(c, rect) and not any(within(c, other) for other in obstacles)]  # fmt: skip
+    return min(clear, key=lambda c: math.dist(c, point), default=None)
+
+
+def _boundary_candidates(point: Point, polygon: Polygon, rect: Rect) -> list[Point]:
+    """Points of the convex ``polygon``'s boundary among which the nearest one to ``point`` outside
+    ``rect`` lies: the foot of the perpendicular from ``point`` on each side, the corners, and where the
+    sides cross the lines of ``rect``'s sides."""
+    x, y = point
+    found: list[Point] = list(polygon)
+    for (px, py), (qx, qy) in itertools.pairwise((*polygon, polygon[0])):
+        dx, dy = qx - px, qy - py
+        length2 = dx * dx + dy * dy
+        t = min(max(((x - px) * dx + (y - py) * dy) / length2, 0.0), 1.0)
+        found.append((px + t * dx, py + t * dy))
+        for axis, value in ((0, rect[0]), (0, rect[1]), (1, rect[2]), (1, rect[3])):
+            d = dx if axis == 0 else dy
+            if d != 0.0 and 0.0 < (t := (value - (px if axis == 0 else py)) / d) < 1.0:
+                found.append((px + t * dx, py + t * dy))
+    return found
+
+
+def within(point: Point, polygon: Polygon) -> bool:
     """Whether ``point`` lies in the open interior of the convex ``polygon`` (counter-clockwise)."""
     x, y = point
     return all((qx - px) * (y - py) - (qy - py) * (x - px) > _INSIDE_EPS_M

@@ -164,7 +164,7 @@ class A1Controller:
         self._no_contact_s = 0.0
         self._faces = FaceFollower()
         self._ring_margin_m = ring_margin_m(2 * plate_reach_m, A1_WIDTH_M)
-        clear_m = obstacle_margin_m(A1_WIDTH_M)
+        clear_m = obstacle_margin_m(2 * plate_reach_m, A1_WIDTH_M)
         self._obstacles = tuple(o.polygon(clear_m) for o in obstacles)
         """the course's obstacles, grown by how far the robot's centre keeps from them (world polygons)"""
         self.contact = ContactState(gains.contact)

@@ -103,7 +103,7 @@ class PusherController:
         self._lining_up = False
         self._faces = FaceFollower()
         self._ring_margin_m = ring_margin_m(2 * params.plate_reach_m, 2 * params.half_width_m)
-        clear_m = obstacle_margin_m(2 * params.half_width_m)
+        clear_m = obstacle_margin_m(2 * params.plate_reach_m, 2 * params.half_width_m)
         self._obstacles = tuple(o.polygon(clear_m) for o in obstacles)
         """the course's obstacles, grown by how far the robot's centre keeps from them (world polygons)"""
         self.contact = ContactState(gains.contact)

@@ -157,3 +157,51 @@ def test_random_routes_round_the_ring_never_enter_an_obstacle_beside_it(seed: in
     assert path[-1] == goal and _clear(start, path, rect)
     if not any(inside(corner, rect) for corner in box):  # else it may have no way but the ring's alone
         assert _polygon_clear(start, path, box)
+
+
+Point = tuple[float, float]
+
+
+def _nearest_m(start: Point, path: list[Point], centre: Point) -> float:
+    """How near the polyline comes to ``centre``, by sampling."""
+    return min(
+        math.dist((a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])), centre)
+        for a, b in itertools.pairwise([start, *path])
+        for u in np.linspace(0.0, 1.0, 401)
+    )
+
+
+def _to_boundary_m(point: tuple[float, float], polygon) -> float:
+    """How far ``point`` is from the polygon's boundary (the nearest point of its sides)."""
+    p = np.asarray(point)
+    gaps = []
+    for a, b in itertools.pairwise([*map(np.asarray, polygon), np.asarray(polygon[0])]):
+        t = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+        gaps.append(float(np.linalg.norm(a + t * (b - a) - p)))
+    return min(gaps)
+
+
+def test_a_walker_within_an_obstacles_margin_backs_straight_out_of_it_and_then_keeps_clear() -> None:
+    start, goal = (-2.05, -0.3), (-1.0, 0.8)  # 0.3 m from the octagon's centre, inside it; goal on the ring
+    assert not _polygon_clear(start, [start], PILLAR)
+    path = route(start, goal, RECT, [PILLAR])
+    assert path[-1] == goal and _clear(start, path, RECT)
+    first = path[0]  # out by the shortest way, then round it
+    assert math.dist(start, first) == pytest.approx(_to_boundary_m(start, PILLAR), abs=1e-6)
+    assert _polygon_clear(first, path[1:], PILLAR)
+    assert _nearest_m(start, path, (-2.0, 0.0)) == pytest.approx(math.dist(start, (-2.0, 0.0)), abs=1e-3)
+
+
+BIG = tuple((-1.6 + 0.8 * math.cos(a), 0.8 * math.sin(a)) for a in np.arange(8) * math.pi / 4)
+"""an octagon of circumradius 0.8 m whose margin reaches over the ring's -x side"""
+
+
+def test_a_goal_within_an_obstacles_margin_is_walked_to_round_it_and_no_nearer_to_it_than_the_goal() -> None:
+    start, goal = (-3.0, -0.1), (-1.0, 0.25)  # the goal on the ring's -x side, within the octagon
+    assert not _polygon_clear(goal, [goal], BIG)
+    path = route(start, goal, RECT, [BIG])
+    assert path[-1] == goal and _clear(start, path, RECT)
+    # round the octagon to the nearest point of its boundary outside the ring, then straight to the goal
+    assert _polygon_clear(start, path[:-1], BIG)
+    assert path[-2][0] == pytest.approx(-1.0) and path[-2][1] > goal[1]
+    assert _nearest_m(start, path, (-1.6, 0.0)) == pytest.approx(math.dist(goal, (-1.6, 0.0)), abs=1e-3)
