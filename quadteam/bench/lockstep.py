@@ -62,15 +62,21 @@ class BenchResult:
     lockstep: Lockstep = DEFAULT_LOCKSTEP
 
 
+BENCH_SPEED_MPS = 0.1
+"""the bench world's box is pushed along x this fast on average: 1 m over the full bench's 10 s run, and a
+quick run's path no steeper (1 m in its 0.5 s would need a pull to stop)"""
+
+
 def bench_scenario(kind: str, robots: int, duration_s: float) -> Scenario:
     """The bench world for a team of ``robots`` of ``kind``: side by side on the -x face, 5 cm apart, of a
-    6 kg box on mu 0.4 made long enough for them, to be pushed 1 m along x over the run."""
+    6 kg box on mu 0.4 made long enough for them, to be pushed along x at ``BENCH_SPEED_MPS`` over the
+    run."""
     pitch = kind_figures(kind).width_m + 0.05
     face_m = max(0.8, robots * pitch + 0.1)
     offsets = [round(pitch * (i - (robots - 1) / 2), 3) for i in range(robots)]
     team = [RobotSpec(id=f"r{i + 1}", face="-x", offset_m=o, start=(-1.5, o, 0.0), join_at_s=0.0)
             for i, o in enumerate(offsets)]  # fmt: skip
-    return box_world(f"bench_{robots}", duration_s, team, path_x_m=1.0, mass_kg=6.0,
+    return box_world(f"bench_{robots}", duration_s, team, path_x_m=BENCH_SPEED_MPS * duration_s, mass_kg=6.0,
                      size_m=(1.0, round(face_m, 3), 0.4), friction=0.4)  # fmt: skip
 
 

@@ -15,10 +15,10 @@ from quadteam.bench.floors import inprocess_team, physics_step
 from quadteam.bench.lockstep import BenchResult, CpuPerTick, bench_scenario
 from quadteam.bench.pingpong import WARM_UP, lockstep_work, measure
 from quadteam.bench.stats import Percentiles
-from quadteam.bench.suite import SuiteResult, format_markdown, write_outputs
+from quadteam.bench.suite import FULL, QUICK, SuiteResult, format_markdown, write_outputs
 from quadteam.bench.targets import format_targets
 from quadteam.bench.tick_trace import TickPhases
-from quadteam.team.feasibility import check_team_fits
+from quadteam.team.feasibility import check_team_fits, push_direction_warnings
 from robot_agent.kinds import kind_figures
 from simulator.lockstep import Lockstep
 
@@ -28,6 +28,12 @@ def test_the_bench_world_has_room_for_its_team(kind: str, robots: int) -> None:
     scenario = bench_scenario(kind, robots, 1.0)
     assert len(scenario.robots) == robots
     check_team_fits(scenario, kind_figures(kind).width_m, kind_figures(kind).length_m)  # raises if not
+
+
+@pytest.mark.parametrize("duration_s", [QUICK.team_s, FULL.team_s])
+def test_the_bench_worlds_path_needs_no_push_its_team_cannot_give_quick_or_full(duration_s: float) -> None:
+    scenario = bench_scenario("a1", 3, duration_s)
+    assert push_direction_warnings(scenario, kind_figures("a1").width_m) == []
 
 
 def test_percentiles_need_samples_and_give_ms() -> None:
