@@ -111,14 +111,18 @@ def crosses(a: Point, b: Point, rect: Rect) -> bool:
     return True
 
 
-def step_out(point: Point, rect: Rect) -> Point:
-    """Where a point inside ``rect`` leaves it: straight out through the nearest side (itself if outside)."""
+def step_out(point: Point, rect: Rect, obstacles: Sequence[Polygon] = ()) -> Point:
+    """Where a point inside ``rect`` leaves it: straight out through the nearest side whose way out enters
+    none of ``obstacles`` (but one that holds ``point`` already), or the nearest side if every way does
+    (itself if outside)."""
     if not inside(point, rect):
         return point
     x, y = point
-    exits = ((x - rect[0], (rect[0], y)), (rect[1] - x, (rect[1], y)),
-             (y - rect[2], (x, rect[2])), (rect[3] - y, (x, rect[3])))  # fmt: skip
-    return min(exits, key=lambda e: e[0])[1]
+    exits = sorted(((x - rect[0], (rect[0], y)), (rect[1] - x, (rect[1], y)),
+                    (y - rect[2], (x, rect[2])), (rect[3] - y, (x, rect[3]))))  # fmt: skip
+    ahead = [p for p in obstacles if not within(point, p)]
+    clear = (out for _, out in exits if not any(enters(point, out, p) or within(out, p) for p in ahead))
+    return next(clear, exits[0][1])
 
 
 def blocked(a: Point, b: Point, rect: Rect, obstacles: Sequence[Polygon] = ()) -> bool:
@@ -132,7 +136,8 @@ def route(start: Point, goal: Point, rect: Rect, obstacles: Sequence[Polygon] = 
     frame)
 
     A start or goal inside ``rect`` is joined to it by a straight step through the nearest side
-    (:func:`step_out`): the leg off the face a robot leaves, and the lane into the face it goes to. Likewise
+    (:func:`step_out`): the leg off the face a robot leaves (through the nearest side whose way out enters
+    no obstacle's margin), and the lane into the face it goes to. Likewise
     a start or goal inside an obstacle's grown polygon (a robot nearer to it than its margin, a face's lane
     beside it) is joined to the nearest point of that polygon's boundary outside the ring, so that the
     walker comes about no nearer to the obstacle than the point it starts from or goes to; an obstacle
@@ -140,7 +145,7 @@ def route(start: Point, goal: Point, rect: Rect, obstacles: Sequence[Polygon] = 
     the obstacles leave no way at all, the route is the one around the ring alone. An obstacle that cannot
     be left so (the way out ends in another obstacle) is left out.
     """
-    exit_, entry = step_out(start, rect), step_out(goal, rect)
+    exit_, entry = step_out(start, rect, obstacles), step_out(goal, rect)
     # within the margin of the same obstacle at both ends, the walker is as near to it as it must be
     obstacles = [p for p in obstacles if not (within(exit_, p) and within(entry, p))]
     away, near = _escape(exit_, rect, obstacles), _escape(entry, rect, obstacles)

@@ -205,3 +205,12 @@ def test_a_goal_within_an_obstacles_margin_is_walked_to_round_it_and_no_nearer_t
     assert _polygon_clear(start, path[:-1], BIG)
     assert path[-2][0] == pytest.approx(-1.0) and path[-2][1] > goal[1]
     assert _nearest_m(start, path, (-1.6, 0.0)) == pytest.approx(math.dist(goal, (-1.6, 0.0)), abs=1e-3)
+
+
+def test_a_robot_leaving_a_face_with_an_obstacle_behind_it_steps_out_through_a_side_clear_of_it() -> None:
+    start, goal = (-0.7, 0.3), (0.0, 1.0)  # at the -x face; the goal on the ring's +y side
+    behind = ((-1.3, -0.2), (-0.9, -0.2), (-0.9, 0.8), (-1.3, 0.8))  # its margin reaches into the ring
+    assert route(start, goal, RECT)[0] == (-1.0, 0.3)  # with nothing behind, straight back
+    path = route(start, goal, RECT, [behind])
+    assert path[0] == (-0.7, 1.0) and path[-1] == goal  # up through +y, the nearest clear side
+    assert _polygon_clear(start, path, behind)
