@@ -81,17 +81,24 @@ def _simulate(seconds: float, dt: float = 2e-3) -> tuple[list[float], list[float
     return values, errors
 
 
+@pytest.fixture(scope="module")
+def continuous_loop() -> tuple[list[float], list[float]]:
+    """V and the position error over 20 s of the continuous closed loop (2 ms steps), shared by the tests
+    that read it: it takes seconds."""
+    return _simulate(20.0)
+
+
 @pytest.mark.slow
-def test_lyapunov_function_never_increases_in_closed_loop() -> None:
-    values, _ = _simulate(12.0)
+def test_lyapunov_function_never_increases_in_closed_loop(continuous_loop) -> None:
+    values = continuous_loop[0][: round(12.0 / 2e-3)]  # the first 12 s
     increases = np.diff(values)
     assert increases.max() <= 1e-9 * max(values)
     assert values[-1] < 0.5 * values[0]
 
 
 @pytest.mark.slow
-def test_tracking_error_converges() -> None:
-    _, errors = _simulate(20.0)
+def test_tracking_error_converges(continuous_loop) -> None:
+    errors = continuous_loop[1]
     assert errors[0] > 0.3
     assert max(errors[-500:]) < 0.02
 
