@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
@@ -175,6 +175,15 @@ def read_records(path: Path) -> Iterator[Record]:
     """
     check_run_log(path)
     return _stream(path)
+
+
+def decoded(records: Iterable[Record]) -> Iterator[Message]:
+    """The messages of ``records`` in order; undecodable ones are skipped (the log keeps them raw)."""
+    for record in records:
+        try:
+            yield record.message()
+        except DecodeError:
+            continue
 
 
 def _stream(path: Path) -> Iterator[Record]:

@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from protocol.errors import DecodeError
 from protocol.geometry import to_world
 from protocol.messages import (
     AgentMode,
@@ -37,7 +36,7 @@ from protocol.messages import (
 )
 from protocol.scenario import GoalSpec, Scenario, TrajectorySpec
 from protocol.trajectory import Replanned, Trajectory
-from quadteam.recording.recorder import Record
+from quadteam.recording.recorder import Record, decoded
 from quadteam.team.feasibility import GRAVITY_MPS2, loaded_mass_kg
 from simulator.touches import OBJECT_SUBJECT, touched_obstacle, touched_part
 
@@ -298,15 +297,6 @@ def _goal_record(
         final_position_error_m=float(off_m[-1]) if len(t) else math.nan,
         final_yaw_error_rad=float(off_rad[-1]) if len(t) else math.nan,
     )
-
-
-def decoded(records: Iterable[Record]) -> Iterator[Message]:
-    """The messages of ``records`` in order; undecodable ones are skipped (the log keeps them raw)."""
-    for record in records:
-        try:
-            yield record.message()
-        except DecodeError:
-            continue
 
 
 def compute_metrics(

@@ -16,11 +16,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from protocol.errors import DecodeError, FieldError
+from protocol.errors import FieldError
 from protocol.messages import ObjectState, PathPlan
 from protocol.process import Parser, number
 from protocol.scenario import load_scenario
-from quadteam.recording.recorder import LogError, read_records
+from quadteam.recording.recorder import LogError, decoded, read_records
 from quadteam.report.metrics import desired_path
 from quadteam.view.mirror import MujocoMirror
 from robot_agent.kinds import mjcf_by_kind
@@ -36,11 +36,7 @@ def render_still(run_dir: Path, at_s: float, config: VideoConfig | None = None) 
     scenario = load_scenario(run_dir / "scenario.toml")
     mirror = MujocoMirror(scenario, mjcf_by_kind())
     plans: list[PathPlan] = []
-    for record in read_records(run_dir / "run.mcap"):
-        try:
-            message = record.message()
-        except DecodeError:
-            continue
+    for message in decoded(read_records(run_dir / "run.mcap")):
         if isinstance(message, ObjectState) and message.sim_time_s > at_s:
             break
         if isinstance(message, PathPlan):
